@@ -1,0 +1,14 @@
+//! quadid: identified, physically meaningful models of a quadrotor (the Parrot AR.Drone of the
+//! "Modelling and Identification" laboratory) from its flight logs.
+//!
+//! # Layout
+//! The domain core is usable as a library without the server:
+//! - [`log`]: reading flight logs (CSV, MAT v5) into one validated `FlightLog` type.
+//! - [`model`]: transfer functions, state space, root locus, the quadrotor physics of the
+//!   report's section 2, the height loops and the pitch model.
+//! - [`simulate`]: time responses with exact zero-order hold and delays, Padé, step metrics.
+//!
+//! The shell (feature `server`, on by default) adds the HTTP service and its SQLite storage.
+
+pub mod model;
+pub mod simulate;

@@ -1,0 +1,241 @@
+//! Time responses of linear systems to sampled inputs (exact zero-order hold, exact delays) and
+//! the Padé approximant of a delay.
+//!
+//! Conventions follow python-control: a response is computed on `timepts` for an input
+//! `inputs` sampled at those times and held constant between them, from an initial state `x0`
+//! (zero unless given). The input is zero before the first time point, so a delay τ shifts the
+//! response right by τ with zeros in front, as MATLAB's `lsim` does with an input delay.
+
+pub mod expm;
+pub mod metrics;
+
+pub use metrics::{step_info, StepInfo};
+
+use crate::model::{ModelError, StateSpace, TransferFunction};
+use faer::Mat;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// What keeps a simulation from running.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error("time and input have different lengths ({time} and {input})")]
+    LengthMismatch { time: usize, input: usize },
+    #[error("time must be finite and strictly increasing (sample {index}: {value})")]
+    BadTime { index: usize, value: f64 },
+    #[error("the input is not finite at sample {index}: {value}")]
+    BadInput { index: usize, value: f64 },
+    #[error("the initial state has {found} entries, the system {expected} states")]
+    BadInitialState { expected: usize, found: usize },
+    #[error("at least 1 time point is needed")]
+    Empty,
+    #[error(transparent)]
+    Model(#[from] ModelError),
+}
+
+/// The output of a SISO simulation on its time grid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TimeResponse {
+    pub time: Vec<f64>,
+    pub input: Vec<f64>,
+    pub output: Vec<f64>,
+}
+
+/// The response of `sys` (its delay included) to `inputs` held between `timepts`, from the
+/// state `x0` of its controllable canonical realisation (zeros if `None`).
+pub fn forced_response(
+    sys: &TransferFunction,
+    timepts: &[f64],
+    inputs: &[f64],
+    x0: Option<&[f64]>,
+) -> Result<TimeResponse, SimError> {
+    check_signal(timepts, inputs)?;
+    let ss = StateSpace::from_tf(sys);
+    let output = simulate_ss(&ss, timepts, inputs, sys.delay(), x0)?;
+    Ok(TimeResponse { time: timepts.to_vec(), input: inputs.to_vec(), output })
+}
+
+/// Unit step applied at `timepts[0]`.
+pub fn step_response(sys: &TransferFunction, timepts: &[f64]) -> Result<TimeResponse, SimError> {
+    forced_response(sys, timepts, &vec![1.0; timepts.len()], None)
+}
+
+/// The impulse response sampled at `timepts` (relative to `timepts[0]`): the free response
+/// from x0 = B of the realisation, plus the delay. A biproper system's Dirac part is not a
+/// sampled value and is left out, as MATLAB's `impulse` does.
+pub fn impulse_response(sys: &TransferFunction, timepts: &[f64]) -> Result<TimeResponse, SimError> {
+    let zeros = vec![0.0; timepts.len()];
+    check_signal(timepts, &zeros)?;
+    let ss = StateSpace::from_tf(&sys.rational());
+    let n = ss.states();
+    let x0: Vec<f64> = (0..n).map(|i| ss.b[(i, 0)]).collect();
+    let t0 = timepts[0];
+    let shifted: Vec<f64> = timepts.iter().map(|t| t - t0 - sys.delay()).collect();
+    let mut output = vec![0.0; timepts.len()];
+    let start = shifted.iter().position(|&t| t >= 0.0);
+    if let Some(k0) = start {
+        // The free response of the delay-free system, on the shifted grid from its own zero.
+        let mut grid = vec![0.0];
+        grid.extend(shifted[k0..].iter().copied().filter(|&t| t > 0.0));
+        let free = simulate_ss(&ss, &grid, &vec![0.0; grid.len()], 0.0, Some(&x0))?;
+        let offset = grid.len() - (timepts.len() - k0);
+        output[k0..].copy_from_slice(&free[offset..]);
+    }
+    Ok(TimeResponse { time: timepts.to_vec(), input: zeros, output })
+}
+
+/// A rectangular pulse of height `amplitude` from `start` for `width` seconds.
+pub fn pulse_input(timepts: &[f64], start: f64, width: f64, amplitude: f64) -> Vec<f64> {
+    timepts.iter().map(|&t| if t >= start && t < start + width { amplitude } else { 0.0 }).collect()
+}
+
+/// A sinusoid `amplitude·sin(omega·t + phase)`.
+pub fn sine_input(timepts: &[f64], amplitude: f64, omega: f64, phase: f64) -> Vec<f64> {
+    timepts.iter().map(|&t| amplitude * (omega * t + phase).sin()).collect()
+}
+
+/// `n` + 1 evenly spaced time points from 0 to `t_end`.
+pub fn time_grid(t_end: f64, dt: f64) -> Vec<f64> {
+    let n = (t_end / dt).round() as usize;
+    (0..=n).map(|k| k as f64 * dt).collect()
+}
+
+fn check_signal(timepts: &[f64], inputs: &[f64]) -> Result<(), SimError> {
+    if timepts.is_empty() {
+        return Err(SimError::Empty);
+    }
+    if timepts.len() != inputs.len() {
+        return Err(SimError::LengthMismatch { time: timepts.len(), input: inputs.len() });
+    }
+    for (k, &t) in timepts.iter().enumerate() {
+        if !t.is_finite() || (k > 0 && t <= timepts[k - 1]) {
+            return Err(SimError::BadTime { index: k, value: t });
+        }
+    }
+    if let Some(k) = inputs.iter().position(|u| !u.is_finite()) {
+        return Err(SimError::BadInput { index: k, value: inputs[k] });
+    }
+    Ok(())
+}
+
+/// Exact ZOH simulation of a single-input system with an input delay, on any increasing grid.
+///
+/// Over each interval the delayed input switches where `t_j + delay` falls inside it; the
+/// interval is split there and each piece is propagated with its own exact discretisation.
+/// Discretisations are cached by step length, so a uniform grid costs one or two `expm`s
+/// whatever its length, and a fractional-sample delay is as exact as a whole-sample one.
+pub fn simulate_ss(
+    ss: &StateSpace,
+    timepts: &[f64],
+    inputs: &[f64],
+    delay: f64,
+    x0: Option<&[f64]>,
+) -> Result<Vec<f64>, SimError> {
+    let n = ss.states();
+    let mut x = match x0 {
+        Some(v) if v.len() != n => return Err(SimError::BadInitialState { expected: n, found: v.len() }),
+        Some(v) => v.to_vec(),
+        None => vec![0.0; n],
+    };
+    let c: Vec<f64> = (0..n).map(|j| ss.c[(0, j)]).collect();
+    let d = ss.d[(0, 0)];
+    let u_at = |t: f64| held_value(timepts, inputs, t - delay);
+    let mut cache = DiscreteCache::new(&ss.a, &ss.b);
+    let mut y = Vec::with_capacity(timepts.len());
+    y.push(dot(&c, &x) + d * u_at(timepts[0]));
+    for k in 1..timepts.len() {
+        let (t0, t1) = (timepts[k - 1], timepts[k]);
+        let mut t = t0;
+        for tb in switch_points(timepts, delay, t0, t1).chain(std::iter::once(t1)) {
+            let h = tb - t;
+            if h > 0.0 {
+                // The delayed input is constant on (t, tb); sample it at the middle.
+                cache.step(&mut x, h, u_at(0.5 * (t + tb)));
+            }
+            t = tb;
+        }
+        y.push(dot(&c, &x) + d * u_at(t1));
+    }
+    Ok(y)
+}
+
+/// Times strictly inside (t0, t1) where the delayed, held input changes value.
+fn switch_points<'a>(timepts: &'a [f64], delay: f64, t0: f64, t1: f64) -> impl Iterator<Item = f64> + 'a {
+    let lo = timepts.partition_point(|&tj| tj + delay <= t0);
+    timepts[lo..].iter().map(move |&tj| tj + delay).take_while(move |&s| s < t1)
+}
+
+/// The zero-order-hold value of a sampled signal at time t (zero before the first sample).
+pub fn held_value(timepts: &[f64], values: &[f64], t: f64) -> f64 {
+    let k = timepts.partition_point(|&tj| tj <= t);
+    if k == 0 {
+        0.0
+    } else {
+        values[k - 1]
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Exact discretisations (Ad, Bd) of one continuous system, by step length.
+struct DiscreteCache<'a> {
+    a: &'a Mat<f64>,
+    b: &'a Mat<f64>,
+    steps: HashMap<i64, (Vec<f64>, Vec<f64>)>,
+    scratch: Vec<f64>,
+}
+
+impl<'a> DiscreteCache<'a> {
+    fn new(a: &'a Mat<f64>, b: &'a Mat<f64>) -> Self {
+        Self { a, b, steps: HashMap::new(), scratch: vec![0.0; a.nrows()] }
+    }
+
+    /// x ← Ad(h) x + Bd(h) u.
+    fn step(&mut self, x: &mut [f64], h: f64, u: f64) {
+        let n = x.len();
+        // Steps equal to 1e-12 relative share one discretisation (jitter below that is rounding).
+        let key = (h * 1e12).round() as i64;
+        let (a, b) = (self.a, self.b);
+        let (ad, bd) = self.steps.entry(key).or_insert_with(|| {
+            let (ad, bd) = expm::zoh(a, b, h);
+            let ad = (0..n * n).map(|k| ad[(k / n, k % n)]).collect();
+            let bd = (0..n).map(|i| bd[(i, 0)]).collect();
+            (ad, bd)
+        });
+        for i in 0..n {
+            self.scratch[i] = dot(&ad[i * n..(i + 1) * n], x) + bd[i] * u;
+        }
+        x.copy_from_slice(&self.scratch);
+    }
+}
+
+/// The [n/n] Padé approximant of e^(−sT), as MATLAB's `pade(T, n)` returns it: numerator and
+/// monic denominator in descending powers of s.
+///
+/// e^(−sT) ≈ Σ c_k (−sT)^k / Σ c_k (sT)^k with c_k = (2n−k)! n! / ((2n)! k! (n−k)!).
+pub fn pade(delay: f64, n: usize) -> Result<(Vec<f64>, Vec<f64>), ModelError> {
+    if !(delay.is_finite() && delay >= 0.0) {
+        return Err(ModelError::InvalidParameter { name: "delay", requirement: "finite and >= 0 s", value: delay });
+    }
+    if n == 0 || n > 20 {
+        return Err(ModelError::InvalidParameter { name: "pade order", requirement: "between 1 and 20", value: n as f64 });
+    }
+    if delay == 0.0 {
+        return Ok((vec![1.0], vec![1.0]));
+    }
+    let mut c = vec![1.0];
+    for k in 0..n {
+        let next = c[k] * (n - k) as f64 / (((2 * n - k) * (k + 1)) as f64);
+        c.push(next);
+    }
+    // Descending powers: coefficient of s^k sits at index n − k.
+    let lead = c[n] * delay.powi(n as i32);
+    let num = (0..=n).rev().map(|k| c[k] * (-delay).powi(k as i32) / lead).collect();
+    let den = (0..=n).rev().map(|k| c[k] * delay.powi(k as i32) / lead).collect();
+    Ok((num, den))
+}
+
+#[cfg(test)]
+mod tests;
