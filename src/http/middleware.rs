@@ -1,0 +1,90 @@
+//! Cross-cutting layers: bearer-token checks on writes, the JSON shape for errors that axum or
+//! tower produce before a handler runs, and turning a handler panic into a 500.
+
+use super::error::{error_response, AppError};
+use super::AppState;
+use axum::body::Body;
+use axum::extract::{Request, State};
+use axum::http::{header, HeaderMap, Method, StatusCode};
+use axum::middleware::Next;
+use axum::response::{IntoResponse, Response};
+use sha2::{Digest, Sha256};
+use std::any::Any;
+
+/// Writes (POST, PUT, PATCH, DELETE) need `Authorization: Bearer TOKEN` when a token is
+/// configured; reads stay open so results can be browsed and plotted without one.
+pub async fn require_token(State(state): State<AppState>, req: Request, next: Next) -> Response {
+    let Some(expected) = state.config.token.as_deref() else { return next.run(req).await };
+    let write = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
+    if !write {
+        return next.run(req).await;
+    }
+    match bearer(req.headers()) {
+        None => AppError::Unauthorized("this write needs `Authorization: Bearer TOKEN`").into_response(),
+        Some(given) if !same_secret(given, expected) => {
+            AppError::Unauthorized("the bearer token is not the server's").into_response()
+        }
+        Some(_) => next.run(req).await,
+    }
+}
+
+fn bearer(headers: &HeaderMap) -> Option<&str> {
+    let value = headers.get(header::AUTHORIZATION)?.to_str().ok()?;
+    let (scheme, token) = value.split_once(' ')?;
+    scheme.eq_ignore_ascii_case("bearer").then(|| token.trim())
+}
+
+/// Compares two secrets in time independent of where they differ, and of their lengths:
+/// both are hashed to 32 bytes first, then every byte is compared.
+pub fn same_secret(given: &str, expected: &str) -> bool {
+    let (a, b) = (Sha256::digest(given.as_bytes()), Sha256::digest(expected.as_bytes()));
+    let diff = a.iter().zip(b.iter()).fold(0u8, |acc, (x, y)| acc | (x ^ y));
+    std::hint::black_box(diff) == 0
+}
+
+/// Rewrites error responses that are not already JSON (axum's 405, a rejected body, a layer's
+/// plain-text error) into the service's error shape, so clients parse one format.
+pub async fn json_errors(req: Request, next: Next) -> Response {
+    let (method, path) = (req.method().to_string(), req.uri().path().to_string());
+    let response = next.run(req).await;
+    let status = response.status();
+    if !(status.is_client_error() || status.is_server_error()) || is_json(response.headers()) {
+        return response;
+    }
+    if status == StatusCode::METHOD_NOT_ALLOWED {
+        let allowed = response.headers().get(header::ALLOW).and_then(|v| v.to_str().ok()).unwrap_or("").to_string();
+        let mut out = AppError::MethodNotAllowed { method, path, allowed: allowed.clone() }.into_response();
+        if let Ok(v) = allowed.parse() {
+            out.headers_mut().insert(header::ALLOW, v);
+        }
+        return out;
+    }
+    let text = axum::body::to_bytes(response.into_body(), 4096).await.unwrap_or_default();
+    let text = String::from_utf8_lossy(&text);
+    let message = if text.trim().is_empty() { status.canonical_reason().unwrap_or("error") } else { text.trim() };
+    error_response(status, &code_of(status), message)
+}
+
+fn is_json(headers: &HeaderMap) -> bool {
+    headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).is_some_and(|v| v.starts_with("application/json"))
+}
+
+/// `payload_too_large` from 413 Payload Too Large, and so on.
+fn code_of(status: StatusCode) -> String {
+    status.canonical_reason().unwrap_or("error").to_ascii_lowercase().replace([' ', '-'], "_")
+}
+
+/// The answer to a panic in a handler: logged, and a plain 500 to the client.
+pub fn panic_response(panic: Box<dyn Any + Send + 'static>) -> Response<Body> {
+    let what = panic
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| panic.downcast_ref::<&str>().copied())
+        .unwrap_or("unknown panic");
+    AppError::Internal(format!("handler panicked: {what}")).into_response()
+}
+
+/// The fallback for paths that match no route.
+pub async fn no_route(method: Method, uri: axum::http::Uri) -> AppError {
+    AppError::NoRoute { method: method.to_string(), path: uri.path().to_string() }
+}

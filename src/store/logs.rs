@@ -1,0 +1,182 @@
+//! The `logs` table: uploaded flight logs, their raw bytes and what parsing them found.
+
+use super::{from_json, to_json};
+use serde::{Deserialize, Serialize};
+use sqlx::{FromRow, SqliteConnection, SqlitePool};
+use std::collections::BTreeMap;
+
+/// What the uploader says about a flight, beside the data itself.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LogMeta {
+    pub drone: Option<String>,
+    /// The height gain the flight was flown with, when it was one of the kp experiments.
+    pub kp: Option<f64>,
+    pub notes: Option<String>,
+    /// Role (`input`, `output`, ...) to column name: the defaults for fits and comparisons.
+    #[serde(default)]
+    pub mapping: BTreeMap<String, String>,
+    /// The reference schedule flown, `value@time,...`.
+    pub reference: Option<String>,
+}
+
+/// A parsed, validated upload about to be stored.
+#[derive(Debug, Clone)]
+pub struct NewLog {
+    pub name: String,
+    pub sha256: String,
+    pub format: &'static str,
+    pub bytes: Vec<u8>,
+    pub time_column: String,
+    pub columns: Vec<String>,
+    pub samples: usize,
+    pub sample_time: f64,
+    pub duration: f64,
+    pub meta: LogMeta,
+}
+
+/// A stored log without its bytes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StoredLog {
+    pub id: i64,
+    pub name: String,
+    pub sha256: String,
+    pub format: String,
+    pub size: i64,
+    pub time_column: String,
+    pub columns: Vec<String>,
+    pub samples: i64,
+    pub sample_time: f64,
+    pub duration: f64,
+    #[serde(flatten)]
+    pub meta: LogMeta,
+    pub created_at: String,
+}
+
+#[derive(FromRow)]
+struct LogRow {
+    id: i64,
+    name: String,
+    sha256: String,
+    format: String,
+    size: i64,
+    time_column: String,
+    columns: String,
+    samples: i64,
+    sample_time: f64,
+    duration: f64,
+    drone: Option<String>,
+    kp: Option<f64>,
+    notes: Option<String>,
+    mapping: Option<String>,
+    reference: Option<String>,
+    created_at: String,
+}
+
+impl LogRow {
+    fn into_log(self) -> Result<StoredLog, sqlx::Error> {
+        let mapping = match self.mapping {
+            Some(text) => from_json("mapping", &text)?,
+            None => BTreeMap::new(),
+        };
+        Ok(StoredLog {
+            id: self.id,
+            columns: from_json("columns", &self.columns)?,
+            meta: LogMeta { drone: self.drone, kp: self.kp, notes: self.notes, mapping, reference: self.reference },
+            name: self.name,
+            sha256: self.sha256,
+            format: self.format,
+            size: self.size,
+            time_column: self.time_column,
+            samples: self.samples,
+            sample_time: self.sample_time,
+            duration: self.duration,
+            created_at: self.created_at,
+        })
+    }
+}
+
+/// The columns of [`LogRow`], for `concat!` into static queries (sqlx 0.9 takes only
+/// `'static` SQL, so no `format!`). The bytes are left out: listing must not load them.
+macro_rules! log_columns {
+    () => {
+        "id, name, sha256, format, size, time_column, columns, samples, sample_time, duration, \
+         drone, kp, notes, mapping, reference, created_at"
+    };
+}
+
+/// Stores `log` unless a log with the same bytes exists; either way returns the stored log and
+/// whether it is new. The uniqueness of sha256 settles two identical uploads racing.
+pub async fn insert(conn: &mut SqliteConnection, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
+    let mapping = (!log.meta.mapping.is_empty()).then(|| to_json(&log.meta.mapping));
+    let inserted: Option<(i64,)> = sqlx::query_as(
+        "INSERT INTO logs (name, sha256, format, size, bytes, time_column, columns, samples, \
+         sample_time, duration, drone, kp, notes, mapping, reference) \
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) \
+         ON CONFLICT (sha256) DO NOTHING RETURNING id",
+    )
+    .bind(&log.name)
+    .bind(&log.sha256)
+    .bind(log.format)
+    .bind(log.bytes.len() as i64)
+    .bind(&log.bytes)
+    .bind(&log.time_column)
+    .bind(to_json(&log.columns))
+    .bind(log.samples as i64)
+    .bind(log.sample_time)
+    .bind(log.duration)
+    .bind(&log.meta.drone)
+    .bind(log.meta.kp)
+    .bind(&log.meta.notes)
+    .bind(mapping)
+    .bind(&log.meta.reference)
+    .fetch_optional(&mut *conn)
+    .await?;
+    let stored = find_by_sha256(&mut *conn, &log.sha256).await?.ok_or(sqlx::Error::RowNotFound)?;
+    Ok((stored, inserted.is_some()))
+}
+
+async fn find_by_sha256(conn: &mut SqliteConnection, sha256: &str) -> Result<Option<StoredLog>, sqlx::Error> {
+    let row: Option<LogRow> = sqlx::query_as(
+        concat!("SELECT ", log_columns!(), " FROM logs WHERE sha256 = ?"),
+    )
+    .bind(sha256)
+    .fetch_optional(conn)
+    .await?;
+    row.map(LogRow::into_log).transpose()
+}
+
+/// The log with this id, if any.
+pub async fn get(pool: &SqlitePool, id: i64) -> Result<Option<StoredLog>, sqlx::Error> {
+    let row: Option<LogRow> = sqlx::query_as(
+        concat!("SELECT ", log_columns!(), " FROM logs WHERE id = ?"),
+    )
+    .bind(id)
+    .fetch_optional(pool)
+    .await?;
+    row.map(LogRow::into_log).transpose()
+}
+
+/// The log and its raw bytes, exactly as uploaded.
+pub async fn get_with_bytes(pool: &SqlitePool, id: i64) -> Result<Option<(StoredLog, Vec<u8>)>, sqlx::Error> {
+    let Some(log) = get(pool, id).await? else { return Ok(None) };
+    let bytes: Option<(Vec<u8>,)> =
+        sqlx::query_as("SELECT bytes FROM logs WHERE id = ?").bind(id).fetch_optional(pool).await?;
+    Ok(bytes.map(|(b,)| (log, b)))
+}
+
+/// All logs, oldest first, optionally those of one drone only.
+pub async fn list(pool: &SqlitePool, drone: Option<&str>) -> Result<Vec<StoredLog>, sqlx::Error> {
+    let rows: Vec<LogRow> = sqlx::query_as(
+        concat!("SELECT ", log_columns!(), " FROM logs WHERE ?1 IS NULL OR drone = ?1 ORDER BY id"),
+    )
+    .bind(drone)
+    .fetch_all(pool)
+    .await?;
+    rows.into_iter().map(LogRow::into_log).collect()
+}
+
+/// Deletes a log; false when there was none. Models fitted on it keep its name and sha256.
+pub async fn delete(conn: &mut SqliteConnection, id: i64) -> Result<bool, sqlx::Error> {
+    let done = sqlx::query("DELETE FROM logs WHERE id = ?").bind(id).execute(conn).await?;
+    Ok(done.rows_affected() > 0)
+}
