@@ -2,9 +2,10 @@
 //! the report's section 2.
 
 pub mod height;
+pub mod linear;
 pub mod pitch;
 pub mod poly;
-// pub mod quadrotor;
+pub mod quadrotor;
 pub mod rlocus;
 pub mod ss;
 pub mod tf;
