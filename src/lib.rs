@@ -10,5 +10,6 @@
 //!
 //! The shell (feature `server`, on by default) adds the HTTP service and its SQLite storage.
 
+pub mod cli;
 pub mod model;
 pub mod simulate;

@@ -1,0 +1,58 @@
+//! The `quadid` command line: each subcommand prints a readable table, or one JSON object per
+//! result with `--json`, for lab scripts.
+
+mod physics;
+
+use clap::{Parser, Subcommand};
+use std::fmt::Display;
+
+#[derive(Debug, Parser)]
+#[command(name = "quadid", version, about = "Identified models of a quadrotor from its flight logs")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// The linearised model at hover (A, B of the report's eqs 32 and 34).
+    Linearize(physics::LinearizeArgs),
+    /// The closed-loop height transfer function of a scheme and its gains (eqs 41, 42).
+    HeightLoop(physics::HeightLoopArgs),
+    /// The largest height step a gain kp allows before the speed reference saturates.
+    PlanHeightStep(physics::PlanArgs),
+    /// Thrust, roll and pitch that produce a commanded acceleration at a yaw (eqs 17-19).
+    Trim(physics::TrimArgs),
+}
+
+/// What a subcommand failed on, printed as `error: ...` with exit status 1.
+pub type CliResult = Result<(), Box<dyn std::error::Error>>;
+
+/// Runs one parsed command.
+pub fn run(cli: Cli) -> CliResult {
+    match cli.command {
+        Command::Linearize(a) => physics::linearize(a),
+        Command::HeightLoop(a) => physics::height_loop(a),
+        Command::PlanHeightStep(a) => physics::plan_height_step(a),
+        Command::Trim(a) => physics::trim(a),
+    }
+}
+
+/// Prints a value as one line of JSON.
+pub(crate) fn print_json(value: &impl serde::Serialize) -> CliResult {
+    println!("{}", serde_json::to_string(value)?);
+    Ok(())
+}
+
+/// Prints `name  value` rows aligned on the names.
+pub(crate) fn print_rows(rows: &[(&str, String)]) {
+    let width = rows.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
+    for (name, value) in rows {
+        println!("{name:<width$}  {value}");
+    }
+}
+
+/// Formats a list of numbers compactly.
+pub(crate) fn list<T: Display>(values: &[T]) -> String {
+    values.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(", ")
+}
