@@ -9,7 +9,7 @@ CREATE TABLE logs (
     size        INTEGER NOT NULL,
     bytes       BLOB    NOT NULL,
     time_column TEXT    NOT NULL,
-    columns     TEXT    NOT NULL,  -- JSON array of column names, time column included
+    columns     TEXT    NOT NULL,  -- JSON array of the signal column names (time_column apart)
     samples     INTEGER NOT NULL,
     sample_time REAL    NOT NULL,
     duration    REAL    NOT NULL,

@@ -63,6 +63,15 @@ pub fn negotiate<T: Serialize>(headers: &HeaderMap, status: StatusCode, json: &T
     }
 }
 
+/// 201 Created with a `Location` header and the new resource as JSON.
+pub fn created<T: Serialize>(location: &str, body: &T) -> Response {
+    let mut response = (StatusCode::CREATED, axum::Json(body)).into_response();
+    if let Ok(v) = HeaderValue::from_str(location) {
+        response.headers_mut().insert(header::LOCATION, v);
+    }
+    response
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,172 @@
+//! The HTTP service: axum on tokio over the SQLite store.
+//!
+//! [`app`] builds the router from the one route table in [`routes`], so tests can drive it
+//! with `oneshot` or serve it on 127.0.0.1:0 with [`serve`]; [`run`] is `quadid serve`.
+//! Handlers parse, call the core, persist in one transaction, and respond; CPU-bound work
+//! (parsing large logs, fits, long simulations) runs on the blocking pool behind a semaphore.
+
+mod analysis;
+pub mod error;
+pub mod extract;
+mod fits;
+mod health;
+mod logs;
+mod middleware;
+mod models;
+pub mod openapi;
+pub mod respond;
+pub mod routes;
+mod simulate;
+mod upload;
+
+pub use error::{AppError, AppResult};
+
+use axum::extract::DefaultBodyLimit;
+use axum::Router;
+use sqlx::SqlitePool;
+use std::future::Future;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use tokio::net::TcpListener;
+use tokio::sync::Semaphore;
+use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::trace::{DefaultMakeSpan, DefaultOnResponse, TraceLayer};
+use tracing::Level;
+
+/// The default request body limit: a long MAT log is a few MiB.
+pub const DEFAULT_BODY_LIMIT: usize = 16 * 1024 * 1024;
+
+/// How the service behaves, apart from where it listens and stores.
+#[derive(Debug, Clone)]
+pub struct Config {
+    /// When set, writes need `Authorization: Bearer <token>`.
+    pub token: Option<String>,
+    /// Largest request body in bytes; larger ones get 413.
+    pub body_limit: usize,
+    /// How many fits and other heavy computations run at once.
+    pub workers: usize,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2);
+        Self { token: None, body_limit: DEFAULT_BODY_LIMIT, workers: cpus }
+    }
+}
+
+impl Config {
+    /// The defaults, with the token from `QUADID_TOKEN` (empty means none).
+    pub fn from_env() -> Self {
+        let token = std::env::var("QUADID_TOKEN").ok().filter(|t| !t.is_empty());
+        Self { token, ..Self::default() }
+    }
+}
+
+/// What every handler can reach.
+#[derive(Clone)]
+pub struct AppState {
+    pub db: SqlitePool,
+    pub config: Arc<Config>,
+    compute: Arc<Semaphore>,
+}
+
+impl AppState {
+    pub fn new(db: SqlitePool, config: Config) -> Self {
+        let compute = Arc::new(Semaphore::new(config.workers.max(1)));
+        Self { db, config: Arc::new(config), compute }
+    }
+
+    /// Runs CPU-bound work off the async runtime, at most `workers` at a time, so requests
+    /// keep being answered while fits run. A panic in `work` becomes a 500, never a crash.
+    pub async fn compute<T, F>(&self, work: F) -> AppResult<T>
+    where
+        T: Send + 'static,
+        F: FnOnce() -> T + Send + 'static,
+    {
+        // The permit is taken before spawning, so queued work waits here and does not occupy
+        // blocking threads.
+        let permit = self.compute.clone().acquire_owned().await.map_err(|e| AppError::Internal(e.to_string()))?;
+        let task = tokio::task::spawn_blocking(move || {
+            let _permit = permit;
+            work()
+        });
+        task.await.map_err(|e| AppError::Internal(format!("computation failed: {e}")))
+    }
+}
+
+/// The service's router with all its layers.
+pub fn app(state: AppState) -> Router {
+    let router = routes::table().into_iter().fold(Router::new(), |r, (route, handler)| r.route(route.path, handler));
+    let trace = TraceLayer::new_for_http()
+        .make_span_with(DefaultMakeSpan::new().level(Level::INFO))
+        .on_response(DefaultOnResponse::new().level(Level::INFO));
+    router
+        .fallback(middleware::no_route)
+        .layer(DefaultBodyLimit::max(state.config.body_limit))
+        .layer(axum::middleware::from_fn_with_state(state.clone(), middleware::require_token))
+        .layer(axum::middleware::from_fn(middleware::json_errors))
+        .layer(CatchPanicLayer::custom(middleware::panic_response))
+        .layer(trace)
+        .with_state(state)
+}
+
+/// Serves `app(state)` on `listener` until `shutdown` resolves, lets the requests in flight
+/// finish, then closes the database (which checkpoints the WAL).
+pub async fn serve<F>(listener: TcpListener, state: AppState, shutdown: F) -> std::io::Result<()>
+where
+    F: Future<Output = ()> + Send + 'static,
+{
+    let db = state.db.clone();
+    axum::serve(listener, app(state)).with_graceful_shutdown(shutdown).await?;
+    db.close().await;
+    Ok(())
+}
+
+/// `quadid serve`: logs to stderr, opens (and migrates) the database, serves until SIGINT or
+/// SIGTERM.
+pub fn run(addr: SocketAddr, db: PathBuf) -> Result<(), Box<dyn std::error::Error>> {
+    init_tracing();
+    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    runtime.block_on(async move {
+        let config = Config::from_env();
+        let pool = crate::store::open(&db, 8).await?;
+        let listener = TcpListener::bind(addr).await?;
+        let local = listener.local_addr()?;
+        tracing::info!(db = %db.display(), auth = config.token.is_some(), "listening on http://{local}");
+        serve(listener, AppState::new(pool, config), shutdown_signal()).await?;
+        tracing::info!("stopped");
+        Ok(())
+    })
+}
+
+fn init_tracing() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("quadid=info,tower_http=info"));
+    // try_init: a second call (tests, embedding) keeps the first subscriber.
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}
+
+/// Resolves on Ctrl-C (SIGINT) or, on Unix, SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        if tokio::signal::ctrl_c().await.is_err() {
+            std::future::pending::<()>().await;
+        }
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => tracing::info!("SIGINT: shutting down"),
+        _ = term => tracing::info!("SIGTERM: shutting down"),
+    }
+}
