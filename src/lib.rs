@@ -11,5 +11,7 @@
 //! The shell (feature `server`, on by default) adds the HTTP service and its SQLite storage.
 
 pub mod cli;
+pub mod identify;
+pub mod log;
 pub mod model;
 pub mod simulate;

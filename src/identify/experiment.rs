@@ -1,0 +1,153 @@
+//! Finding the experiment in a log: choosing signals, the reference (logged or scheduled), the
+//! window, the weights of held samples, step detection and the saturation check.
+
+use super::{Experiment, IdentifyError};
+use crate::log::{FlightLog, ReferenceSchedule};
+use serde::{Deserialize, Serialize};
+
+/// Which data a fit used, so it can be replayed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DataRef {
+    pub name: String,
+    pub input: String,
+    pub output: String,
+    pub window: [f64; 2],
+    pub samples: usize,
+    /// Samples left out because the log repeats the previous value there.
+    pub held_samples: usize,
+}
+
+/// The reference signal on the log's time grid: a logged column or a schedule.
+pub fn reference(log: &FlightLog, input: &str, schedule: Option<&str>) -> Result<(Vec<f64>, String), IdentifyError> {
+    match schedule {
+        Some(text) => {
+            let s = ReferenceSchedule::parse(text).map_err(|e| IdentifyError::InvalidOption { name: "reference", message: e.to_string() })?;
+            Ok((s.sample(log.time()), format!("schedule {s}")))
+        }
+        None => Ok((log.column(input)?.to_vec(), input.to_string())),
+    }
+}
+
+/// The signals of `log` between `window` (whole log if None), with held output samples weighted
+/// out.
+pub fn select(
+    log: &FlightLog,
+    input: &str,
+    output: &str,
+    schedule: Option<&str>,
+    window: Option<[f64; 2]>,
+) -> Result<(Experiment, DataRef), IdentifyError> {
+    let (u, input_name) = reference(log, input, schedule)?;
+    let y = log.column(output)?;
+    let held = log.held_mask(output)?;
+    let t = log.time();
+    let [t0, t1] = window.unwrap_or([t[0], t[t.len() - 1]]);
+    if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
+        return Err(IdentifyError::InvalidOption { name: "window", message: format!("need START < END, got {t0},{t1}") });
+    }
+    let idx: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= t0 && t[k] <= t1).collect();
+    // The first sample of a window is a measurement even if it repeats the one before it.
+    let weight: Vec<f64> = idx.iter().enumerate().map(|(i, &k)| if i > 0 && held[k] { 0.0 } else { 1.0 }).collect();
+    let exp = Experiment {
+        time: idx.iter().map(|&k| t[k]).collect(),
+        input: idx.iter().map(|&k| u[k]).collect(),
+        output: idx.iter().map(|&k| y[k]).collect(),
+        weight,
+    };
+    let used = exp.used();
+    if used < 8 {
+        return Err(IdentifyError::TooFewSamples { file: log.name().into(), found: used, needed: 8 });
+    }
+    let data = DataRef {
+        name: log.name().into(),
+        input: input_name,
+        output: output.into(),
+        window: [exp.time[0], exp.time[exp.time.len() - 1]],
+        samples: exp.time.len(),
+        held_samples: exp.time.len() - used,
+    };
+    Ok((exp, data))
+}
+
+/// Times at which a piecewise-constant reference changes, with the size of each change.
+pub fn steps(time: &[f64], reference: &[f64]) -> Vec<(f64, f64)> {
+    let span = reference.iter().fold(0.0_f64, |m, v| m.max(v.abs())).max(1e-9);
+    (1..reference.len())
+        .filter(|&k| (reference[k] - reference[k - 1]).abs() > 1e-6 * span)
+        .map(|k| (time[k], reference[k] - reference[k - 1]))
+        .collect()
+}
+
+/// The window of the last height step: from just before it (0.2 s, the lab's habit) to the next
+/// change of the reference, the end of the log, or the start of the landing, whichever comes
+/// first. The landing is the drone's own manoeuvre: the first time after the response has
+/// reached half of the step that the height falls more than 60 % of the step (and 5 cm) below
+/// the final reference; the window ends 0.5 s before it.
+pub fn height_step_window(log_name: &str, time: &[f64], reference: &[f64], height: &[f64]) -> Result<[f64; 2], IdentifyError> {
+    let st = steps(time, reference);
+    let Some(&(ts, size)) = st.iter().rev().find(|(ts, _)| *ts > time[0] + 1.0) else {
+        return Err(IdentifyError::NoExperiment {
+            file: log_name.into(),
+            message: "no step in the height reference (give --reference or --window)".into(),
+        });
+    };
+    let next_change = st.iter().map(|s| s.0).find(|&t| t > ts).unwrap_or(f64::INFINITY);
+    let k0 = time.partition_point(|&t| t < ts);
+    let target = reference[k0.min(reference.len() - 1)];
+    let start_level = target - size;
+    let reached = (k0..time.len()).find(|&k| (height[k] - start_level) * size.signum() >= 0.5 * size.abs());
+    let mut end = time[time.len() - 1].min(next_change - 1e-9);
+    if let Some(kr) = reached {
+        let fall = 0.6 * size.abs() + 0.05;
+        if let Some(kl) = (kr..time.len()).find(|&k| height[k] < target - fall && time[k] < end) {
+            end = time[kl] - 0.5;
+        }
+    }
+    let start = ts - 0.2;
+    if end <= ts + 1.0 {
+        return Err(IdentifyError::NoExperiment {
+            file: log_name.into(),
+            message: format!("the step at {ts} s is followed by less than 1 s of closed-loop data"),
+        });
+    }
+    Ok([start, end])
+}
+
+/// A part of a window where the vertical-speed reference kp·(h_ref − h) passes its limit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Saturation {
+    pub saturated: bool,
+    pub limit_m_s: f64,
+    pub peak_speed_reference_m_s: f64,
+    /// [start, end] of each interval over the limit, in seconds.
+    pub intervals: Vec<[f64; 2]>,
+}
+
+/// Checks kp·(h_ref − h) against ±`limit` over an experiment (or a logged speed reference).
+pub fn saturation(exp: &Experiment, kp: f64, limit: f64, logged_vz_ref: Option<&[f64]>) -> Saturation {
+    let v: Vec<f64> = match logged_vz_ref {
+        Some(vz) => vz.to_vec(),
+        None => exp.input.iter().zip(&exp.output).map(|(r, h)| kp * (r - h)).collect(),
+    };
+    let mut intervals = Vec::new();
+    let mut open: Option<f64> = None;
+    for (k, &t) in exp.time.iter().enumerate() {
+        match (v[k].abs() > limit, open) {
+            (true, None) => open = Some(t),
+            (false, Some(s)) => {
+                intervals.push([s, exp.time[k - 1]]);
+                open = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = open {
+        intervals.push([s, exp.time[exp.time.len() - 1]]);
+    }
+    Saturation {
+        saturated: !intervals.is_empty(),
+        limit_m_s: limit,
+        peak_speed_reference_m_s: v.iter().fold(0.0, |m, x| m.max(x.abs())),
+        intervals,
+    }
+}

@@ -1,0 +1,215 @@
+//! Levenberg–Marquardt with bounds: each step is a bounded QP solved by Clarabel.
+//!
+//! At θ with residuals r and Jacobian J (central differences), the step δ solves
+//!
+//! minimise ‖J δ + r‖² + μ Σⱼ dⱼ δⱼ²  subject to  lower − θ ≤ δ ≤ upper − θ,
+//!
+//! with dⱼ = (JᵀJ)ⱼⱼ (Marquardt's scaling, so the damping is invariant to parameter units). The
+//! step is taken when it lowers the cost ‖r‖², and μ shrinks; otherwise μ grows and the step is
+//! solved again. Convergence is a relative cost decrease below `tolerance` on an accepted step,
+//! or a step shorter than `tolerance` relative to θ.
+
+use super::qp::BoxQp;
+use super::FitStatus;
+use faer::Mat;
+
+/// A least-squares problem: residuals r(θ) (weighted, one per used sample). `false` means the
+/// model cannot be evaluated at θ (unstable, non-physical); the step is then refused.
+pub trait Residuals {
+    fn len(&self) -> usize;
+    fn eval(&self, theta: &[f64], out: &mut [f64]) -> bool;
+}
+
+/// Tuning of the loop, as argmin keeps solver settings apart from the problem.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LmSettings {
+    pub max_iterations: usize,
+    pub tolerance: f64,
+    pub initial_damping: f64,
+}
+
+impl Default for LmSettings {
+    fn default() -> Self {
+        Self { max_iterations: 100, tolerance: 1e-10, initial_damping: 1e-3 }
+    }
+}
+
+/// Where the loop stopped.
+#[derive(Debug, Clone)]
+pub struct LmReport {
+    pub theta: Vec<f64>,
+    pub residuals: Vec<f64>,
+    pub sse: f64,
+    pub jacobian: Mat<f64>,
+    pub iterations: usize,
+    pub status: FitStatus,
+}
+
+/// Minimises ‖r(θ)‖² from `theta0` within the bounds.
+pub fn minimize(problem: &impl Residuals, theta0: &[f64], lower: &[f64], upper: &[f64], settings: &LmSettings) -> LmReport {
+    let mut theta: Vec<f64> = theta0.iter().zip(lower.iter().zip(upper)).map(|(t, (l, u))| t.clamp(*l, *u)).collect();
+    let mut r = vec![0.0; problem.len()];
+    if !problem.eval(&theta, &mut r) {
+        return report(problem, theta, r, 0, FitStatus::Failed { reason: "the initial estimate cannot be simulated".into() }, lower, upper);
+    }
+    let mut sse = sum_sq(&r);
+    let mut mu = settings.initial_damping;
+    let mut trial = vec![0.0; r.len()];
+    for it in 1..=settings.max_iterations {
+        let jac = jacobian(problem, &theta, &r, lower, upper);
+        let mut accepted = false;
+        for _ in 0..12 {
+            let Some(step) = damped_step(&jac, &r, &theta, mu, lower, upper) else {
+                mu *= 10.0;
+                continue;
+            };
+            let cand: Vec<f64> = theta.iter().zip(&step).map(|(t, d)| t + d).collect();
+            if problem.eval(&cand, &mut trial) && sum_sq(&trial) < sse {
+                let new_sse = sum_sq(&trial);
+                let small_step = step.iter().zip(&theta).all(|(d, t)| d.abs() <= settings.tolerance.sqrt() * (t.abs() + 1e-8));
+                let small_gain = (sse - new_sse) <= settings.tolerance * sse;
+                theta = cand;
+                std::mem::swap(&mut r, &mut trial);
+                sse = new_sse;
+                mu = (mu / 3.0).max(1e-12);
+                accepted = true;
+                if small_step || small_gain {
+                    return report(problem, theta, r, it, FitStatus::Converged, lower, upper);
+                }
+                break;
+            }
+            mu *= 4.0;
+        }
+        if !accepted {
+            // No damping makes progress: θ is a (bounded) stationary point to working accuracy.
+            return report(problem, theta, r, it, FitStatus::Converged, lower, upper);
+        }
+    }
+    report(problem, theta, r, settings.max_iterations, FitStatus::IterationLimit, lower, upper)
+}
+
+fn report(problem: &impl Residuals, theta: Vec<f64>, r: Vec<f64>, iterations: usize, status: FitStatus, lower: &[f64], upper: &[f64]) -> LmReport {
+    let jacobian = jacobian(problem, &theta, &r, lower, upper);
+    LmReport { sse: sum_sq(&r), theta, residuals: r, jacobian, iterations, status }
+}
+
+fn sum_sq(r: &[f64]) -> f64 {
+    r.iter().map(|v| v * v).sum()
+}
+
+/// The bounded damped Gauss–Newton step, or None if the QP fails.
+fn damped_step(jac: &Mat<f64>, r: &[f64], theta: &[f64], mu: f64, lower: &[f64], upper: &[f64]) -> Option<Vec<f64>> {
+    let p = theta.len();
+    let jtj = jac.transpose() * jac;
+    let hessian = Mat::from_fn(p, p, |i, j| {
+        let damp = if i == j { mu * jtj[(i, i)].max(1e-12) } else { 0.0 };
+        2.0 * (jtj[(i, j)] + damp)
+    });
+    let gradient: Vec<f64> = (0..p).map(|j| 2.0 * (0..r.len()).map(|i| jac[(i, j)] * r[i]).sum::<f64>()).collect();
+    let lo: Vec<f64> = lower.iter().zip(theta).map(|(l, t)| l - t).collect();
+    let hi: Vec<f64> = upper.iter().zip(theta).map(|(u, t)| u - t).collect();
+    // Scale to unit diagonal so Clarabel sees a well-conditioned problem.
+    let d: Vec<f64> = (0..p).map(|i| 1.0 / hessian[(i, i)].sqrt()).collect();
+    let hs = Mat::from_fn(p, p, |i, j| hessian[(i, j)] * d[i] * d[j]);
+    let gs: Vec<f64> = gradient.iter().zip(&d).map(|(g, d)| g * d).collect();
+    let los: Vec<f64> = lo.iter().zip(&d).map(|(l, d)| l / d).collect();
+    let his: Vec<f64> = hi.iter().zip(&d).map(|(h, d)| h / d).collect();
+    let z = BoxQp { hessian: &hs, gradient: &gs, lower: &los, upper: &his, ineq: &[] }.solve().ok()?;
+    let step: Vec<f64> = z.iter().zip(&d).map(|(z, d)| z * d).collect();
+    step.iter().all(|s| s.is_finite()).then_some(step)
+}
+
+/// Central-difference Jacobian (one-sided at an active bound). Steps are 1e-6 relative, the
+/// balance of O(h²) truncation and O(eps/h) rounding for smooth simulations.
+pub fn jacobian(problem: &impl Residuals, theta: &[f64], r: &[f64], lower: &[f64], upper: &[f64]) -> Mat<f64> {
+    let (n, p) = (r.len(), theta.len());
+    let mut jac = Mat::<f64>::zeros(n, p);
+    let (mut plus, mut minus) = (vec![0.0; n], vec![0.0; n]);
+    let mut t = theta.to_vec();
+    for j in 0..p {
+        let h = 1e-6 * theta[j].abs().max(1e-3);
+        let (hi, lo) = ((theta[j] + h).min(upper[j]), (theta[j] - h).max(lower[j]));
+        t[j] = hi;
+        let ok_hi = hi > theta[j] && problem.eval(&t, &mut plus);
+        t[j] = lo;
+        let ok_lo = lo < theta[j] && problem.eval(&t, &mut minus);
+        t[j] = theta[j];
+        for i in 0..n {
+            jac[(i, j)] = match (ok_hi, ok_lo) {
+                (true, true) => (plus[i] - minus[i]) / (hi - lo),
+                (true, false) => (plus[i] - r[i]) / (hi - theta[j]),
+                (false, true) => (r[i] - minus[i]) / (theta[j] - lo),
+                (false, false) => 0.0,
+            };
+        }
+    }
+    jac
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// y = a·exp(−b t) sampled without noise.
+    struct Decay {
+        t: Vec<f64>,
+        y: Vec<f64>,
+    }
+
+    impl Residuals for Decay {
+        fn len(&self) -> usize {
+            self.t.len()
+        }
+        fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
+            for (k, (t, y)) in self.t.iter().zip(&self.y).enumerate() {
+                out[k] = th[0] * (-th[1] * t).exp() - y;
+            }
+            true
+        }
+    }
+
+    fn decay() -> Decay {
+        let t: Vec<f64> = (0..50).map(|k| k as f64 * 0.1).collect();
+        let y = t.iter().map(|t| 2.0 * (-0.7 * t).exp()).collect();
+        Decay { t, y }
+    }
+
+    #[test]
+    fn recovers_an_exponential_decay_from_a_poor_start() {
+        let inf = f64::INFINITY;
+        let rep = minimize(&decay(), &[0.5, 3.0], &[-inf, 0.0], &[inf, inf], &LmSettings::default());
+        assert_eq!(rep.status, FitStatus::Converged);
+        // Noise-free data: the optimum is exact; 1e-6 covers the QP's interior-point tolerance.
+        assert!((rep.theta[0] - 2.0).abs() < 1e-6 && (rep.theta[1] - 0.7).abs() < 1e-6, "{:?}", rep.theta);
+    }
+
+    #[test]
+    fn stops_at_a_bound_when_the_optimum_lies_beyond_it() {
+        let rep = minimize(&decay(), &[1.0, 0.1], &[0.0, 0.0], &[10.0, 0.5], &LmSettings::default());
+        assert!((rep.theta[1] - 0.5).abs() < 1e-7, "{:?}", rep.theta);
+    }
+
+    #[test]
+    fn an_iteration_limit_is_a_status_not_a_failure() {
+        let settings = LmSettings { max_iterations: 1, ..LmSettings::default() };
+        let inf = f64::INFINITY;
+        let rep = minimize(&decay(), &[0.5, 3.0], &[-inf, 0.0], &[inf, inf], &settings);
+        assert_eq!(rep.status, FitStatus::IterationLimit);
+        assert!(rep.theta.iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn numerical_jacobian_matches_the_analytic_one() {
+        let d = decay();
+        let th = [2.0, 0.7];
+        let mut r = vec![0.0; d.len()];
+        d.eval(&th, &mut r);
+        let inf = f64::INFINITY;
+        let j = jacobian(&d, &th, &r, &[-inf, -inf], &[inf, inf]);
+        for (i, t) in d.t.iter().enumerate() {
+            let (da, db) = ((-0.7 * t).exp(), -2.0 * t * (-0.7 * t).exp());
+            // Central differences: O(h²) truncation ≈ 1e-12 and O(eps/h) rounding ≈ 1e-10.
+            assert!((j[(i, 0)] - da).abs() < 1e-8 && (j[(i, 1)] - db).abs() < 1e-8);
+        }
+    }
+}

@@ -1,0 +1,195 @@
+//! Identification: continuous-time models from sampled flight data, by constrained optimisation.
+//!
+//! # The problems
+//! Every fit has the same two stages, on experiments e = 1..E, each a record of times t_k, an
+//! input u_k (the reference) and an output y_k (the measurement), with weights w_k ∈ {0, 1}
+//! (0 for samples the log repeats: a held sensor value is not a measurement).
+//!
+//! 1. **First estimate: bounded linear least squares** (equation error on state-variable-filtered
+//!    signals, Young 1981; Garnier & Wang, *Identification of Continuous-time Models from Sampled
+//!    Data*, 2008, ch. 4). With F(s) = λⁿ/(s + λ)ⁿ and the filtered derivatives
+//!    yᵢ = sⁱF·y, uᵢ = sⁱF·u (computed exactly by ZOH simulation),
+//!
+//!    minimise Σₖ wₖ (yₙ,ₖ + Σᵢ aᵢ yₙ₋ᵢ,ₖ − Σⱼ bⱼ uₘ₋ⱼ,ₖ)²  over (a, b)
+//!    subject to aᵢ ≥ 0 (every denominator coefficient of a stable polynomial is positive; for
+//!    n ≤ 2 this is also sufficient), and the structure's own bounds,
+//!
+//!    solved by Clarabel as a QP (`qp::bounded_least_squares`), for a few λ and, when the delay is
+//!    estimated, on a grid of delays; the candidate with the best simulation fit is kept.
+//! 2. **Refinement: output error** (what MATLAB's `tfest` and `nlinfit` minimise),
+//!
+//!    minimise Σₑ Σₖ wₖ (yₖ − ŷₖ(θ))²,  ŷ = y₀ₑ + G(s; θ)·(u − u₀ₑ),  lower ≤ θ ≤ upper,
+//!
+//!    where the simulation is exact ZOH with an exact (fractional-sample) delay, and y₀ₑ is the
+//!    output level the experiment rests at (a fitted nuisance parameter: the initial condition
+//!    of a system at rest). It is solved by Levenberg–Marquardt (`lm`) whose every step is a
+//!    bounded QP in Clarabel; a θ whose poles leave the left half-plane is refused.
+//!
+//! # What every result carries
+//! Fit % = 100·(1 − ‖y − ŷ‖/‖y − mean(y)‖) on the simulated output (MATLAB's `compare`); the
+//! residual RMS; for each parameter a 95 % interval θ ± t₀.₉₇₅(N − p)·se, se from
+//! s²(JᵀJ)⁻¹ at the optimum (MATLAB's `nlparci`); derived quantities (mass, kd, ωn, ζ) by the
+//! delta method; the status (`converged`, `iteration_limit`, `failed`); and the method,
+//! settings, windows and data names needed to replay it.
+
+pub mod experiment;
+pub mod height;
+pub mod lm;
+pub mod pitch;
+pub mod qp;
+pub mod sine;
+pub mod stats;
+pub mod tf_fit;
+
+pub use height::{fit_height, HeightFit, HeightOptions};
+pub use pitch::{fit_pitch_sine, fit_pitch_table, fit_pitch_time, FrequencyTable, PitchFit, PitchSineOptions, PitchTableOptions, PitchTimeOptions};
+pub use tf_fit::{fit_tf, TfFit, TfOptions};
+
+use serde::{Deserialize, Serialize};
+
+/// How a fit ended. Not an error: a fit that stops at its iteration limit is still a result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "status", content = "reason")]
+pub enum FitStatus {
+    Converged,
+    IterationLimit,
+    Failed { reason: String },
+}
+
+impl FitStatus {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            FitStatus::Converged => "converged",
+            FitStatus::IterationLimit => "iteration_limit",
+            FitStatus::Failed { .. } => "failed",
+        }
+    }
+}
+
+/// One estimated quantity with its 95 % interval.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Param {
+    pub name: String,
+    pub value: f64,
+    pub ci95: [f64; 2],
+    pub std_error: f64,
+}
+
+impl Param {
+    pub fn new(name: &str, value: f64, half_width: f64) -> Self {
+        Self { name: name.into(), value, ci95: [value - half_width, value + half_width], std_error: half_width / 1.96 }
+    }
+}
+
+/// Signals of one experiment, ready to fit: times, input, output and weights of equal length.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Experiment {
+    pub time: Vec<f64>,
+    pub input: Vec<f64>,
+    pub output: Vec<f64>,
+    pub weight: Vec<f64>,
+}
+
+impl Experiment {
+    /// Number of samples that count (non-zero weight).
+    pub fn used(&self) -> usize {
+        self.weight.iter().filter(|&&w| w > 0.0).count()
+    }
+
+    /// The median sample time.
+    pub fn sample_time(&self) -> f64 {
+        let mut d: Vec<f64> = self.time.windows(2).map(|w| w[1] - w[0]).collect();
+        d.sort_by(f64::total_cmp);
+        d.get(d.len() / 2).copied().unwrap_or(f64::NAN)
+    }
+}
+
+/// What keeps a fit from being attempted: bad data or options, located.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IdentifyError {
+    #[error("{0}")]
+    Log(String),
+    #[error("invalid option {name}: {message}")]
+    InvalidOption { name: &'static str, message: String },
+    #[error("{file}: {message}")]
+    NoExperiment { file: String, message: String },
+    #[error("{file}: too few samples to fit ({found} used, {needed} needed)")]
+    TooFewSamples { file: String, found: usize, needed: usize },
+    #[error("{file}: frequency {omega} rad/s is above the Nyquist limit {nyquist:.3} rad/s of the sample time")]
+    AboveNyquist { file: String, omega: f64, nyquist: f64 },
+    #[error("{file}, row {row}, column {column}: {message}")]
+    Table { file: String, row: usize, column: String, message: String },
+}
+
+impl IdentifyError {
+    /// A stable machine-readable code for the HTTP layer.
+    pub fn code(&self) -> &'static str {
+        match self {
+            IdentifyError::Log(_) => "bad_log",
+            IdentifyError::InvalidOption { .. } => "invalid_option",
+            IdentifyError::NoExperiment { .. } => "no_experiment",
+            IdentifyError::TooFewSamples { .. } => "too_few_samples",
+            IdentifyError::AboveNyquist { .. } => "above_nyquist",
+            IdentifyError::Table { .. } => "bad_table",
+        }
+    }
+}
+
+impl From<crate::log::LogError> for IdentifyError {
+    fn from(e: crate::log::LogError) -> Self {
+        IdentifyError::Log(e.to_string())
+    }
+}
+
+/// How the delay is treated: fitted, absent, or fixed at a number of seconds.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum DelayOption {
+    #[default]
+    Estimate,
+    None,
+    Fixed(f64),
+}
+
+impl std::str::FromStr for DelayOption {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim() {
+            "estimate" => Ok(Self::Estimate),
+            "none" | "0" => Ok(Self::None),
+            v => match v.parse::<f64>() {
+                Ok(x) if x.is_finite() && x >= 0.0 => Ok(Self::Fixed(x)),
+                _ => Err(format!("expected estimate, none or a delay in seconds >= 0, got {v:?}")),
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for DelayOption {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Estimate => f.write_str("estimate"),
+            Self::None => f.write_str("none"),
+            Self::Fixed(x) => write!(f, "{x}"),
+        }
+    }
+}
+
+impl Serialize for DelayOption {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Self::Fixed(x) => s.serialize_f64(*x),
+            other => s.serialize_str(&other.to_string()),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for DelayOption {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        match serde_json::Value::deserialize(d)? {
+            serde_json::Value::Number(n) => n.as_f64().map(Self::Fixed).ok_or_else(|| serde::de::Error::custom("bad number")),
+            serde_json::Value::String(s) => s.parse().map_err(serde::de::Error::custom),
+            serde_json::Value::Null => Ok(Self::Estimate),
+            other => Err(serde::de::Error::custom(format!("delay: expected a string or a number, got {other}"))),
+        }
+    }
+}

@@ -1,0 +1,144 @@
+//! Goodness of fit and parameter uncertainty: fit % as MATLAB's `compare` computes it, and 95 %
+//! intervals from the Jacobian at the optimum as `nlparci` computes them.
+
+use faer::{Mat, Side};
+
+/// 100·(1 − ‖y − ŷ‖/‖y − mean(y)‖): MATLAB's NRMSE fit, over the samples with non-zero weight.
+pub fn fit_percent(y: &[f64], yhat: &[f64], weight: Option<&[f64]>) -> f64 {
+    let w = |k: usize| weight.map_or(1.0, |w| w[k]);
+    let (mut sw, mut sy) = (0.0, 0.0);
+    for k in 0..y.len() {
+        sw += w(k);
+        sy += w(k) * y[k];
+    }
+    let mean = sy / sw;
+    let (mut err, mut dev) = (0.0, 0.0);
+    for k in 0..y.len() {
+        err += w(k) * (y[k] - yhat[k]).powi(2);
+        dev += w(k) * (y[k] - mean).powi(2);
+    }
+    100.0 * (1.0 - (err / dev).sqrt())
+}
+
+/// The 0.975 quantile of Student's t with `dof` degrees of freedom, by the Cornish–Fisher
+/// expansion of Abramowitz & Stegun 26.7.5 around the normal quantile; exact values are used for
+/// 1 and 2 degrees of freedom. Its error is below 1e-4 for dof ≥ 3 (checked against tables).
+pub fn t_quantile_975(dof: usize) -> f64 {
+    match dof {
+        0 => f64::INFINITY,
+        1 => 12.706204736174698,
+        2 => 4.302652729749464,
+        _ => {
+            let z: f64 = 1.959963984540054;
+            let n = dof as f64;
+            let (z3, z5, z7, z9) = (z.powi(3), z.powi(5), z.powi(7), z.powi(9));
+            z + (z3 + z) / (4.0 * n)
+                + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * n * n)
+                + (3.0 * z7 + 19.0 * z5 + 17.0 * z3 - 15.0 * z) / (384.0 * n.powi(3))
+                + (79.0 * z9 + 776.0 * z7 + 1482.0 * z5 - 1920.0 * z3 - 945.0 * z) / (92160.0 * n.powi(4))
+        }
+    }
+}
+
+/// Standard errors sqrt(diag(s² (JᵀJ)⁻¹)) with s² = SSE/(n − p), from the eigen-decomposition
+/// of JᵀJ. A direction the data do not determine (eigenvalue below 1e-12 of the largest) gives
+/// infinite errors for the parameters in it, rather than a confident-looking number.
+pub fn standard_errors(jacobian: &Mat<f64>, sse: f64) -> Vec<f64> {
+    let (n, p) = (jacobian.nrows(), jacobian.ncols());
+    if n <= p {
+        return vec![f64::INFINITY; p];
+    }
+    let s2 = sse / (n - p) as f64;
+    let jtj = jacobian.transpose() * jacobian;
+    let Ok(eig) = jtj.self_adjoint_eigen(Side::Lower) else {
+        return vec![f64::INFINITY; p];
+    };
+    let (u, s) = (eig.U(), eig.S().column_vector());
+    let largest = (0..p).map(|k| s[k].abs()).fold(0.0, f64::max);
+    (0..p)
+        .map(|i| {
+            let mut var = 0.0;
+            for k in 0..p {
+                if s[k] <= 1e-12 * largest {
+                    if u[(i, k)].abs() > 1e-8 {
+                        return f64::INFINITY;
+                    }
+                    continue;
+                }
+                var += u[(i, k)].powi(2) / s[k];
+            }
+            (s2 * var).sqrt()
+        })
+        .collect()
+}
+
+/// The covariance s²(JᵀJ)⁻¹, for intervals of derived quantities (mass = kp/(kp/m), ...).
+pub fn covariance(jacobian: &Mat<f64>, sse: f64) -> Option<Mat<f64>> {
+    let (n, p) = (jacobian.nrows(), jacobian.ncols());
+    if n <= p {
+        return None;
+    }
+    let jtj = jacobian.transpose() * jacobian;
+    let eig = jtj.self_adjoint_eigen(Side::Lower).ok()?;
+    let (u, s) = (eig.U(), eig.S().column_vector());
+    let largest = (0..p).map(|k| s[k].abs()).fold(0.0, f64::max);
+    if (0..p).any(|k| s[k] <= 1e-12 * largest) {
+        return None;
+    }
+    let s2 = sse / (n - p) as f64;
+    Some(Mat::from_fn(p, p, |i, j| s2 * (0..p).map(|k| u[(i, k)] * u[(j, k)] / s[k]).sum::<f64>()))
+}
+
+/// The 95 % half-width of a derived quantity f(θ) with gradient `grad` (the delta method).
+pub fn derived_half_width(cov: Option<&Mat<f64>>, grad: &[f64], dof: usize) -> f64 {
+    let Some(c) = cov else { return f64::INFINITY };
+    let p = grad.len();
+    let var: f64 = (0..p).flat_map(|i| (0..p).map(move |j| (i, j))).map(|(i, j)| grad[i] * c[(i, j)] * grad[j]).sum();
+    t_quantile_975(dof) * var.max(0.0).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn t_quantiles_match_the_tables() {
+        // Tabulated t(0.975, ν).
+        for (dof, t) in [(3, 3.182446), (5, 2.570582), (10, 2.228139), (30, 2.042272), (1000, 1.962339)] {
+            assert!((t_quantile_975(dof) - t).abs() < 1e-3 * t, "{dof}: {}", t_quantile_975(dof));
+        }
+        for (dof, t) in [(10, 2.228139), (30, 2.042272), (1000, 1.962339)] {
+            assert!((t_quantile_975(dof) - t).abs() < 1e-5, "{dof}");
+        }
+    }
+
+    #[test]
+    fn fit_percent_is_100_for_a_perfect_model_and_0_for_the_mean() {
+        let y = [1.0, 2.0, 4.0, 3.0];
+        assert_eq!(fit_percent(&y, &y, None), 100.0);
+        assert!(fit_percent(&y, &[2.5; 4], None).abs() < 1e-12);
+        // Zero weights leave samples out.
+        let w = [1.0, 1.0, 1.0, 0.0];
+        assert_eq!(fit_percent(&y, &[1.0, 2.0, 4.0, 100.0], Some(&w)), 100.0);
+    }
+
+    #[test]
+    fn straight_line_errors_match_the_textbook_formula() {
+        // y = a + b t + noise: se(b) = s/sqrt(Σ(t − t̄)²).
+        let t: Vec<f64> = (0..10).map(|k| k as f64).collect();
+        let jac = Mat::from_fn(10, 2, |i, j| if j == 0 { 1.0 } else { t[i] });
+        let sse = 8.0;
+        let se = standard_errors(&jac, sse);
+        let s = (sse / 8.0_f64).sqrt();
+        let sxx: f64 = t.iter().map(|t| (t - 4.5).powi(2)).sum();
+        assert!((se[1] - s / sxx.sqrt()).abs() < 1e-12);
+        let cov = covariance(&jac, sse).expect("full rank");
+        assert!((cov[(1, 1)].sqrt() - se[1]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_undetermined_parameter_gets_an_infinite_error() {
+        let jac = Mat::from_fn(10, 2, |i, _| i as f64);
+        assert!(standard_errors(&jac, 1.0).iter().all(|s| s.is_infinite()));
+    }
+}

@@ -1,0 +1,410 @@
+//! The general fit: a continuous-time transfer function with `poles` poles, `zeros` zeros and
+//! an optional delay from one or more experiments, as MATLAB's `tfest` does (module docs of
+//! [`crate::identify`] write out the two problems it solves).
+
+use super::experiment::{self, DataRef};
+use super::lm::{self, LmReport, LmSettings, Residuals};
+use super::stats::{self, t_quantile_975};
+use super::{qp, DelayOption, Experiment, FitStatus, IdentifyError, Param};
+use crate::log::FlightLog;
+use crate::model::tf::{pairs, TransferFunction};
+use crate::model::{poly, StateSpace};
+use crate::simulate::{forced_response, simulate_ss};
+use faer::Mat;
+use serde::{Deserialize, Serialize};
+
+/// The model structure: numbers of poles and zeros, the delay, and whether the numerator is
+/// tied to the denominator's constant term (unit DC gain: the report's "theory" height model).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Structure {
+    pub poles: usize,
+    pub zeros: usize,
+    pub delay: DelayOption,
+    pub unit_dc_gain: bool,
+}
+
+/// Where each parameter sits in θ = [b…, a…, T?, y0 per experiment].
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    nb: usize,
+    na: usize,
+    delay: Option<usize>,
+    offsets: usize,
+    experiments: usize,
+}
+
+impl Layout {
+    fn new(s: &Structure, experiments: usize) -> Self {
+        let nb = if s.unit_dc_gain { 0 } else { s.zeros + 1 };
+        let delay = matches!(s.delay, DelayOption::Estimate).then_some(nb + s.poles);
+        let offsets = nb + s.poles + usize::from(delay.is_some());
+        Self { nb, na: s.poles, delay, offsets, experiments }
+    }
+    fn len(&self) -> usize {
+        self.offsets + self.experiments
+    }
+}
+
+/// The fitted model and what the optimiser reported.
+#[derive(Debug, Clone)]
+pub struct Estimate {
+    pub model: TransferFunction,
+    pub offsets: Vec<f64>,
+    pub lm: LmReport,
+    pub fit_percent: f64,
+    /// Simulated outputs, one per experiment, on its time grid.
+    pub predictions: Vec<Vec<f64>>,
+}
+
+struct OutputError<'a> {
+    exps: &'a [Experiment],
+    structure: Structure,
+    layout: Layout,
+}
+
+impl OutputError<'_> {
+    fn model(&self, th: &[f64]) -> Option<TransferFunction> {
+        let l = self.layout;
+        let mut den = vec![1.0];
+        den.extend_from_slice(&th[l.nb..l.nb + l.na]);
+        let num = if self.structure.unit_dc_gain { vec![den[l.na]] } else { th[..l.nb].to_vec() };
+        let delay = match self.structure.delay {
+            DelayOption::Estimate => th[l.delay?],
+            DelayOption::None => 0.0,
+            DelayOption::Fixed(t) => t,
+        };
+        let g = TransferFunction::with_delay(num, den, delay).ok()?;
+        stable(&g).then_some(g)
+    }
+
+    fn simulate(&self, th: &[f64], e: usize, g: &TransferFunction) -> Option<Vec<f64>> {
+        let exp = &self.exps[e];
+        let u0 = exp.input[0];
+        let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
+        let y = simulate_ss(&StateSpace::from_tf(g), &exp.time, &du, g.delay(), None).ok()?;
+        let y0 = th[self.layout.offsets + e];
+        Some(y.into_iter().map(|v| v + y0).collect())
+    }
+}
+
+impl Residuals for OutputError<'_> {
+    fn len(&self) -> usize {
+        self.exps.iter().map(Experiment::used).sum()
+    }
+    fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
+        let Some(g) = self.model(th) else { return false };
+        let mut k = 0;
+        for (e, exp) in self.exps.iter().enumerate() {
+            let Some(yhat) = self.simulate(th, e, &g) else { return false };
+            for i in 0..exp.time.len() {
+                if exp.weight[i] > 0.0 {
+                    out[k] = exp.weight[i] * (yhat[i] - exp.output[i]);
+                    k += 1;
+                }
+            }
+        }
+        out.iter().all(|v| v.is_finite())
+    }
+}
+
+/// All poles strictly in the left half-plane.
+pub fn stable(g: &TransferFunction) -> bool {
+    let d = g.den();
+    match d.len() {
+        1 => true,
+        2 | 3 => d[1..].iter().all(|&c| c > 0.0),
+        _ => g.poles().iter().all(|p| p.re < 0.0),
+    }
+}
+
+/// Fits the structure to the experiments: first estimate, then output-error refinement.
+pub fn estimate(exps: &[Experiment], s: &Structure, settings: &LmSettings) -> Result<Estimate, IdentifyError> {
+    let layout = Layout::new(s, exps.len());
+    let needed = layout.len() + 2;
+    let used: usize = exps.iter().map(Experiment::used).sum();
+    if used < needed {
+        return Err(IdentifyError::TooFewSamples { file: "the selected data".into(), found: used, needed });
+    }
+    let problem = OutputError { exps, structure: *s, layout };
+    let theta0 = initial_estimate(&problem);
+    let (lower, upper) = bounds(&problem);
+    let lm = lm::minimize(&problem, &theta0, &lower, &upper, settings);
+    let model = problem.model(&lm.theta).unwrap_or_else(|| TransferFunction::gain(0.0).expect("static gain is valid"));
+    let predictions: Vec<Vec<f64>> =
+        (0..exps.len()).map(|e| problem.simulate(&lm.theta, e, &model).unwrap_or_else(|| vec![f64::NAN; exps[e].time.len()])).collect();
+    let fit_percent = joint_fit_percent(exps, &predictions);
+    let offsets = lm.theta[layout.offsets..].to_vec();
+    Ok(Estimate { model, offsets, lm, fit_percent, predictions })
+}
+
+/// Fit % over all experiments together (each sample with its weight).
+pub fn joint_fit_percent(exps: &[Experiment], predictions: &[Vec<f64>]) -> f64 {
+    let (mut y, mut yh, mut w) = (Vec::new(), Vec::new(), Vec::new());
+    for (e, p) in exps.iter().zip(predictions) {
+        y.extend_from_slice(&e.output);
+        yh.extend_from_slice(p);
+        w.extend_from_slice(&e.weight);
+    }
+    stats::fit_percent(&y, &yh, Some(&w))
+}
+
+fn bounds(p: &OutputError) -> (Vec<f64>, Vec<f64>) {
+    let l = p.layout;
+    let inf = f64::INFINITY;
+    let mut lower = vec![-inf; l.len()];
+    let mut upper = vec![inf; l.len()];
+    for v in &mut lower[l.nb..l.nb + l.na] {
+        *v = 0.0;
+    }
+    if let Some(d) = l.delay {
+        lower[d] = 0.0;
+        upper[d] = max_delay(p.exps);
+    }
+    (lower, upper)
+}
+
+/// Delays up to a quarter of the shortest experiment, and at most 2 s.
+fn max_delay(exps: &[Experiment]) -> f64 {
+    let shortest = exps.iter().map(|e| e.time[e.time.len() - 1] - e.time[0]).fold(f64::INFINITY, f64::min);
+    (0.25 * shortest).min(2.0)
+}
+
+/// The best of the state-variable-filter least-squares estimates over a grid of filter
+/// bandwidths and (when estimated) delays, judged by the output error they give.
+fn initial_estimate(p: &OutputError) -> Vec<f64> {
+    let dt = p.exps[0].sample_time();
+    let nyquist = std::f64::consts::PI / dt;
+    let delays: Vec<f64> = match p.structure.delay {
+        DelayOption::Estimate => (0..=10).map(|k| k as f64 * max_delay(p.exps).min(0.5) / 10.0).collect(),
+        DelayOption::None => vec![0.0],
+        DelayOption::Fixed(t) => vec![t],
+    };
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    let mut r = vec![0.0; p.len()];
+    for &lambda in &[0.02, 0.05, 0.1, 0.2] {
+        for &delay in &delays {
+            let Some(theta) = svf_estimate(p, lambda * nyquist, delay) else { continue };
+            if p.eval(&theta, &mut r) {
+                let sse: f64 = r.iter().map(|v| v * v).sum();
+                if best.as_ref().is_none_or(|(b, _)| sse < *b) {
+                    best = Some((sse, theta));
+                }
+            }
+        }
+    }
+    best.map(|(_, t)| t).unwrap_or_else(|| fallback_theta(p))
+}
+
+/// A stable, harmless start when no least-squares estimate simulates: poles at −1.
+fn fallback_theta(p: &OutputError) -> Vec<f64> {
+    let l = p.layout;
+    let den = poly::from_roots(&vec![faer::c64::new(-1.0, 0.0); l.na]);
+    let mut th = vec![0.0; l.len()];
+    if l.nb > 0 {
+        th[l.nb - 1] = den[l.na];
+    }
+    th[l.nb..l.nb + l.na].copy_from_slice(&den[1..]);
+    for (e, exp) in p.exps.iter().enumerate() {
+        th[l.offsets + e] = exp.output[0];
+    }
+    th
+}
+
+/// Equation-error estimate on signals filtered by λⁿ/(s + λ)ⁿ, the input delayed by `delay`.
+fn svf_estimate(p: &OutputError, lambda: f64, delay: f64) -> Option<Vec<f64>> {
+    let l = p.layout;
+    let n = l.na;
+    let (mut rows, mut target, mut weights) = (Vec::new(), Vec::new(), Vec::new());
+    for exp in p.exps {
+        let y0 = exp.output[0];
+        let u0 = exp.input[0];
+        let dy: Vec<f64> = exp.output.iter().map(|y| y - y0).collect();
+        let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
+        let yf: Vec<Vec<f64>> = (0..=n).map(|i| filtered(&exp.time, &dy, i, n, lambda, 0.0)).collect::<Option<_>>()?;
+        let uf: Vec<Vec<f64>> = (0..=l.nb.max(1) - 1).map(|j| filtered(&exp.time, &du, j, n, lambda, delay)).collect::<Option<_>>()?;
+        for k in 0..exp.time.len() {
+            // sⁿy = −Σ aᵢ sⁿ⁻ⁱ y + Σ bⱼ s^(m−j) u, with unit-DC models putting a_n on (u − y).
+            let mut row = Vec::with_capacity(l.nb + n);
+            for j in 0..l.nb {
+                row.push(uf[l.nb - 1 - j][k]);
+            }
+            for i in 1..=n {
+                let mut v = -yf[n - i][k];
+                if p.structure.unit_dc_gain && i == n {
+                    v += uf[0][k];
+                }
+                row.push(v);
+            }
+            rows.push(row);
+            target.push(yf[n][k]);
+            weights.push(exp.weight[k]);
+        }
+    }
+    let a = Mat::from_fn(rows.len(), l.nb + n, |i, j| rows[i][j] * weights[i]);
+    let b: Vec<f64> = target.iter().zip(&weights).map(|(t, w)| t * w).collect();
+    let inf = f64::INFINITY;
+    let mut lower = vec![-inf; l.nb + n];
+    let upper = vec![inf; l.nb + n];
+    for v in &mut lower[l.nb..] {
+        *v = 1e-6;
+    }
+    let x = qp::bounded_least_squares(&a, &b, &lower, &upper, &[]).ok()?;
+    let mut theta = x;
+    if l.delay.is_some() {
+        theta.push(delay);
+    }
+    theta.extend(p.exps.iter().map(|e| e.output[0]));
+    Some(theta)
+}
+
+/// sⁱ λⁿ/(s + λ)ⁿ applied to a signal (with a delay), by exact simulation.
+fn filtered(time: &[f64], x: &[f64], i: usize, n: usize, lambda: f64, delay: f64) -> Option<Vec<f64>> {
+    let den = poly::from_roots(&vec![faer::c64::new(-lambda, 0.0); n]);
+    let mut num = vec![lambda.powi(n as i32)];
+    num.extend(std::iter::repeat_n(0.0, i));
+    let f = TransferFunction::with_delay(num, den, delay).ok()?;
+    forced_response(&f, time, x, None).ok().map(|r| r.output)
+}
+
+/// Intervals for θ and the names of its entries.
+pub fn theta_params(names: &[String], lm: &LmReport) -> Vec<Param> {
+    let se = stats::standard_errors(&lm.jacobian, lm.sse);
+    let dof = lm.residuals.len().saturating_sub(lm.theta.len());
+    let t = t_quantile_975(dof);
+    names.iter().zip(&lm.theta).zip(&se).map(|((n, v), s)| Param::new(n, *v, t * s)).collect()
+}
+
+/// Names of θ's entries for a structure, in layout order.
+fn theta_names(s: &Structure, experiments: usize) -> Vec<String> {
+    let l = Layout::new(s, experiments);
+    let mut names: Vec<String> = (0..l.nb).map(|j| format!("b{j}")).collect();
+    names.extend((1..=l.na).map(|i| format!("a{i}")));
+    if l.delay.is_some() {
+        names.push("delay_s".into());
+    }
+    names.extend((0..experiments).map(|e| format!("y0[{e}]")));
+    names
+}
+
+/// Options of `quadid fit tf`, with the CLI's names.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TfOptions {
+    pub input: String,
+    pub output: String,
+    pub time: String,
+    pub poles: usize,
+    pub zeros: usize,
+    pub delay: DelayOption,
+    pub window: Option<[f64; 2]>,
+    pub reference: Option<String>,
+    pub joint: bool,
+    pub max_iterations: usize,
+}
+
+impl Default for TfOptions {
+    fn default() -> Self {
+        Self {
+            input: "u".into(),
+            output: "y".into(),
+            time: "t".into(),
+            poles: 2,
+            zeros: 0,
+            delay: DelayOption::None,
+            window: None,
+            reference: None,
+            joint: false,
+            max_iterations: LmSettings::default().max_iterations,
+        }
+    }
+}
+
+/// A transfer function fitted to data, with everything needed to judge and replay it.
+#[derive(Debug, Clone, Serialize)]
+pub struct TfFit {
+    pub kind: &'static str,
+    pub num: Vec<f64>,
+    pub den: Vec<f64>,
+    pub delay_s: f64,
+    pub poles: Vec<[f64; 2]>,
+    pub zeros: Vec<[f64; 2]>,
+    pub params: Vec<Param>,
+    pub fit_percent: f64,
+    pub residual_rms: f64,
+    pub sse: f64,
+    pub status: String,
+    pub iterations: usize,
+    pub method: String,
+    pub settings: TfOptions,
+    pub data: Vec<DataRef>,
+}
+
+impl TfFit {
+    pub fn model(&self) -> TransferFunction {
+        TransferFunction::with_delay(self.num.clone(), self.den.clone(), self.delay_s)
+            .unwrap_or_else(|_| TransferFunction::gain(0.0).expect("static gain is valid"))
+    }
+    pub fn kind(&self) -> &'static str {
+        self.kind
+    }
+
+    /// Assembles the report of an estimate.
+    pub fn from_estimate(kind: &'static str, est: &Estimate, s: &Structure, settings: TfOptions, data: Vec<DataRef>) -> Self {
+        let names = theta_names(s, data.len().max(est.offsets.len()));
+        let n = est.lm.residuals.len().max(1);
+        TfFit {
+            kind,
+            num: est.model.num().to_vec(),
+            den: est.model.den().to_vec(),
+            delay_s: est.model.delay(),
+            poles: pairs(&est.model.poles()),
+            zeros: pairs(&est.model.zeros()),
+            params: theta_params(&names, &est.lm),
+            fit_percent: est.fit_percent,
+            residual_rms: (est.lm.sse / n as f64).sqrt(),
+            sse: est.lm.sse,
+            status: status_text(&est.lm.status),
+            iterations: est.lm.iterations,
+            method: format!(
+                "output error, {} poles {} zeros, delay {}: SVF least squares (Clarabel) then bounded Levenberg-Marquardt",
+                s.poles, s.zeros, s.delay
+            ),
+            settings,
+            data,
+        }
+    }
+}
+
+/// The status as one word, with the reason of a failure after a colon.
+pub fn status_text(s: &FitStatus) -> String {
+    match s {
+        FitStatus::Failed { reason } => format!("failed: {reason}"),
+        other => other.as_str().into(),
+    }
+}
+
+/// `quadid fit tf`: each log in turn, or all of them jointly (one model, one offset each).
+pub fn fit_tf(logs: &[FlightLog], opts: &TfOptions) -> Result<Vec<TfFit>, IdentifyError> {
+    if opts.poles == 0 || opts.poles > 8 || opts.zeros > opts.poles {
+        return Err(IdentifyError::InvalidOption {
+            name: "poles/zeros",
+            message: format!("need 1 <= poles <= 8 and zeros <= poles, got {} poles, {} zeros", opts.poles, opts.zeros),
+        });
+    }
+    let s = Structure { poles: opts.poles, zeros: opts.zeros, delay: opts.delay, unit_dc_gain: false };
+    let settings = LmSettings { max_iterations: opts.max_iterations, ..LmSettings::default() };
+    let mut prepared = Vec::new();
+    for log in logs {
+        prepared.push(experiment::select(log, &opts.input, &opts.output, opts.reference.as_deref(), opts.window)?);
+    }
+    let groups: Vec<Vec<(Experiment, DataRef)>> =
+        if opts.joint { vec![prepared] } else { prepared.into_iter().map(|p| vec![p]).collect() };
+    groups
+        .into_iter()
+        .map(|g| {
+            let (exps, refs): (Vec<_>, Vec<_>) = g.into_iter().unzip();
+            let est = estimate(&exps, &s, &settings)?;
+            Ok(TfFit::from_estimate("tf", &est, &s, opts.clone(), refs))
+        })
+        .collect()
+}
