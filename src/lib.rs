@@ -8,10 +8,16 @@
 //!   report's section 2, the height loops and the pitch model.
 //! - [`simulate`]: time responses with exact zero-order hold and delays, Padé, step metrics.
 //!
-//! The shell (feature `server`, on by default) adds the HTTP service and its SQLite storage.
+//! The shell (feature `server`, on by default) adds the HTTP service and its SQLite storage:
+//! - [`http`]: axum routes, one module per resource, the JSON error shape, auth, `quadid serve`.
+//! - [`store`]: the SQL, one module per table, over the migrations in `migrations/`.
 
 pub mod cli;
+#[cfg(feature = "server")]
+pub mod http;
 pub mod identify;
 pub mod log;
 pub mod model;
 pub mod simulate;
+#[cfg(feature = "server")]
+pub mod store;

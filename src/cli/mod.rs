@@ -23,6 +23,22 @@ pub enum Command {
     PlanHeightStep(physics::PlanArgs),
     /// Thrust, roll and pitch that produce a commanded acceleration at a yaw (eqs 17-19).
     Trim(physics::TrimArgs),
+    /// The HTTP service: logs, fits and models over HTTP, kept in SQLite.
+    #[cfg(feature = "server")]
+    Serve(ServeArgs),
+}
+
+/// Where `quadid serve` listens and stores. Writes need `Authorization: Bearer $QUADID_TOKEN`
+/// when that variable is set.
+#[cfg(feature = "server")]
+#[derive(Debug, clap::Args)]
+pub struct ServeArgs {
+    /// Address to listen on.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub addr: std::net::SocketAddr,
+    /// SQLite database file (created, and migrated, at start).
+    #[arg(long, default_value = "quadid.db")]
+    pub db: std::path::PathBuf,
 }
 
 /// What a subcommand failed on, printed as `error: ...` with exit status 1.
@@ -35,6 +51,8 @@ pub fn run(cli: Cli) -> CliResult {
         Command::HeightLoop(a) => physics::height_loop(a),
         Command::PlanHeightStep(a) => physics::plan_height_step(a),
         Command::Trim(a) => physics::trim(a),
+        #[cfg(feature = "server")]
+        Command::Serve(a) => crate::http::run(a.addr, a.db),
     }
 }
 

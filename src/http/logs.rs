@@ -12,7 +12,6 @@ use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-use std::sync::Arc;
 
 /// The time column of a CSV upload that names none.
 pub const DEFAULT_TIME_COLUMN: &str = "t";
@@ -93,13 +92,13 @@ pub async fn load_log(state: &AppState, id: i64) -> AppResult<StoredLog> {
 }
 
 /// A stored log, re-parsed from its bytes (parsing is fast; the bytes are the record).
-pub async fn load_flight_log(state: &AppState, id: i64) -> AppResult<(StoredLog, Arc<FlightLog>)> {
+pub async fn load_flight_log(state: &AppState, id: i64) -> AppResult<(StoredLog, FlightLog)> {
     let (log, bytes) = store::logs::get_with_bytes(&state.db, id).await?.ok_or(AppError::NotFound { resource: "log", id })?;
     let (name, time) = (log.name.clone(), log.time_column.clone());
     let parsed = state.compute(move || FlightLog::from_bytes(&name, &bytes, &time)).await?;
     // It parsed when it was stored, so failing now is the server's fault, not the client's.
     let parsed = parsed.map_err(|e| AppError::Internal(format!("stored log {id} no longer parses: {e}")))?;
-    Ok((log, Arc::new(parsed)))
+    Ok((log, parsed))
 }
 
 pub async fn get_log(State(state): State<AppState>, Path(id): Path<i64>) -> AppResult<axum::Json<StoredLog>> {
@@ -143,7 +142,7 @@ pub async fn get_log_data(
     let log = match q.window.as_deref() {
         Some(w) => {
             let [t0, t1] = parse_window(w)?;
-            Arc::new(log.window(t0, t1)?)
+            log.window(t0, t1)?
         }
         None => log,
     };

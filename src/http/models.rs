@@ -34,18 +34,39 @@ pub async fn load_model(state: &AppState, id: i64) -> AppResult<StoredModel> {
     store::models::get(&state.db, id).await?.ok_or(AppError::NotFound { resource: "model", id })
 }
 
+/// Maps a foreign-key failure on insert: a source log was deleted while the model was built.
+fn insert_error(e: sqlx::Error) -> AppError {
+    if store::is_foreign_key_violation(&e) {
+        AppError::Conflict { code: "log_deleted", message: "a source log was deleted while the model was built".into() }
+    } else {
+        e.into()
+    }
+}
+
 /// Stores a model in one transaction and answers 201 with it.
 pub async fn store_model(state: &AppState, model: NewModel) -> AppResult<Response> {
     let mut tx = store::begin_write(&state.db).await?;
-    let stored = store::models::insert(&mut tx, &model).await.map_err(|e| {
-        if store::is_foreign_key_violation(&e) {
-            AppError::Conflict { code: "log_deleted", message: "a source log was deleted while the model was built".into() }
-        } else {
-            e.into()
-        }
-    })?;
+    let stored = store::models::insert(&mut tx, &model).await.map_err(insert_error)?;
     tx.commit().await?;
     Ok(created(&format!("/api/models/{}", stored.id), &ModelView::from(stored)))
+}
+
+/// The answer of the fit routes: every model the fit produced.
+#[derive(Serialize)]
+pub struct ModelList {
+    pub models: Vec<ModelView>,
+}
+
+/// Stores several models in one transaction (all or none) and answers 201 with them.
+pub async fn store_models(state: &AppState, models: Vec<NewModel>) -> AppResult<Response> {
+    let mut tx = store::begin_write(&state.db).await?;
+    let mut stored = Vec::with_capacity(models.len());
+    for model in &models {
+        stored.push(ModelView::from(store::models::insert(&mut tx, model).await.map_err(insert_error)?));
+    }
+    tx.commit().await?;
+    let location = stored.first().map(|m| format!("/api/models/{}", m.model.id)).unwrap_or_default();
+    Ok(created(&location, &ModelList { models: stored }))
 }
 
 pub async fn list_models(State(state): State<AppState>, Query(filter): Query<ModelFilter>) -> AppResult<Response> {

@@ -1,0 +1,234 @@
+//! `/api/fits/*`: the identification fits on stored logs (or an inline frequency table), run on
+//! the bounded compute pool, each result stored as a model with its provenance.
+//!
+//! A request body is the CLI's options under the same names, plus `log_id` or `log_ids`, and
+//! optionally `name` and `notes` for the stored model. Options the body leaves out are taken
+//! from the logs' metadata where it has them (`input`, `output` from the column mapping,
+//! `reference`, `kp`), then from the fit's own defaults.
+
+use super::error::AppError;
+use super::extract::Json;
+use super::logs::{load_flight_log, load_log};
+use super::models::store_models;
+use super::{AppResult, AppState};
+use crate::identify::{self, FrequencyTable, HeightFit, IdentifyError, PitchFit, TfFit};
+use crate::log::FlightLog;
+use crate::model::TransferFunction;
+use crate::store::{self, ModelSource, NewModel, StoredLog};
+use axum::extract::State;
+use axum::response::Response;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use serde_json::{Map, Value};
+
+impl From<IdentifyError> for AppError {
+    fn from(e: IdentifyError) -> Self {
+        let code = e.code();
+        match e {
+            IdentifyError::InvalidOption { .. } | IdentifyError::Table { .. } | IdentifyError::Log(_) => {
+                AppError::invalid(code, e.to_string())
+            }
+            _ => AppError::Unprocessable { code, message: e.to_string() },
+        }
+    }
+}
+
+/// What every fit result gives the store.
+trait FitOutput: Serialize {
+    fn transfer_function(&self) -> TransferFunction;
+    fn kind_name(&self) -> &'static str;
+}
+
+macro_rules! fit_output {
+    ($($t:ty),*) => {$(
+        impl FitOutput for $t {
+            fn transfer_function(&self) -> TransferFunction { self.model() }
+            fn kind_name(&self) -> &'static str { self.kind() }
+        }
+    )*};
+}
+fit_output!(HeightFit, PitchFit, TfFit);
+
+/// The request envelope around the options.
+struct FitRequest {
+    log_ids: Vec<i64>,
+    name: Option<String>,
+    notes: Option<String>,
+    table: Option<Value>,
+    table_csv: Option<String>,
+    options: Map<String, Value>,
+}
+
+fn take_string(body: &mut Map<String, Value>, key: &str) -> AppResult<Option<String>> {
+    match body.remove(key) {
+        None | Some(Value::Null) => Ok(None),
+        Some(Value::String(s)) => Ok(Some(s)),
+        Some(other) => Err(AppError::invalid("invalid_body", format!("{key} must be a string, got {other}"))),
+    }
+}
+
+fn parse_request(body: Value) -> AppResult<FitRequest> {
+    let Value::Object(mut body) = body else {
+        return Err(AppError::invalid("invalid_body", "the body must be a JSON object of fit options"));
+    };
+    let bad_ids = || AppError::invalid("invalid_body", "log_id must be an integer and log_ids an array of integers");
+    let mut log_ids: Vec<i64> = match body.remove("log_ids") {
+        None | Some(Value::Null) => Vec::new(),
+        Some(v) => serde_json::from_value(v).map_err(|_| bad_ids())?,
+    };
+    if let Some(v) = body.remove("log_id").filter(|v| !v.is_null()) {
+        log_ids.insert(0, v.as_i64().ok_or_else(bad_ids)?);
+    }
+    Ok(FitRequest {
+        log_ids,
+        name: take_string(&mut body, "name")?,
+        notes: take_string(&mut body, "notes")?,
+        table: body.remove("table"),
+        table_csv: take_string(&mut body, "table_csv")?,
+        options: body,
+    })
+}
+
+/// Fills options the client left out from the first log's metadata, for the fields this fit
+/// has; a scalar `kp` becomes the one-element list the height fit takes.
+fn fill_from_logs(options: &mut Map<String, Value>, fields: &[&str], logs: &[StoredLog]) {
+    let Some(first) = logs.first() else { return };
+    for &field in fields {
+        if options.contains_key(field) {
+            continue;
+        }
+        let value = match field {
+            "input" | "output" => first.meta.mapping.get(field).map(|c| Value::from(c.as_str())),
+            "reference" => first.meta.reference.as_deref().map(Value::from),
+            "kp" => logs.iter().map(|l| l.meta.kp).collect::<Option<Vec<f64>>>().map(Value::from),
+            _ => None,
+        };
+        if let Some(v) = value {
+            options.insert(field.to_string(), v);
+        }
+    }
+    if let Some(k @ Value::Number(_)) = options.get("kp").cloned() {
+        options.insert("kp".into(), Value::Array(vec![k]));
+    }
+}
+
+fn options<T: DeserializeOwned>(options: Map<String, Value>) -> AppResult<T> {
+    serde_json::from_value(Value::Object(options)).map_err(|e| AppError::invalid("invalid_option", e.to_string()))
+}
+
+/// The logs a request names, their records and their parsed data.
+async fn load_logs(state: &AppState, ids: &[i64]) -> AppResult<(Vec<StoredLog>, Vec<FlightLog>)> {
+    if ids.is_empty() {
+        return Err(AppError::invalid("missing_log", "name the data with log_id or log_ids"));
+    }
+    let (mut stored, mut parsed) = (Vec::new(), Vec::new());
+    for &id in ids {
+        let (s, p) = load_flight_log(state, id).await?;
+        stored.push(s);
+        parsed.push(p);
+    }
+    Ok((stored, parsed))
+}
+
+/// A fit result as a model to store; `logs` are the logs this result came from.
+fn to_model<F: FitOutput>(fit: &F, req: &FitRequest, logs: &[StoredLog], settings: &Value) -> NewModel {
+    let result = serde_json::to_value(fit).unwrap_or(Value::Null);
+    let names: Vec<&str> = logs.iter().map(|l| l.name.as_str()).collect();
+    let default_name = if names.is_empty() { format!("{} fit", fit.kind_name()) } else { format!("{} fit of {}", fit.kind_name(), names.join(", ")) };
+    let window = result.get("window").cloned().or_else(|| {
+        let data = result.get("data")?.as_array()?;
+        Some(Value::Array(data.iter().filter_map(|d| d.get("window").cloned()).collect()))
+    });
+    NewModel {
+        kind: fit.kind_name().to_string(),
+        name: req.name.clone().filter(|n| !n.trim().is_empty()).unwrap_or(default_name),
+        notes: req.notes.clone(),
+        method: result.get("method").and_then(Value::as_str).unwrap_or(fit.kind_name()).to_string(),
+        drone: logs.iter().find_map(|l| l.meta.drone.clone()),
+        tf: fit.transfer_function(),
+        fit_percent: result.get("fit_percent").and_then(Value::as_f64),
+        status: result.get("status").and_then(Value::as_str).map(str::to_string),
+        settings: settings.clone(),
+        window,
+        sources: logs.iter().map(|l| ModelSource { log_id: Some(l.id), name: l.name.clone(), sha256: l.sha256.clone() }).collect(),
+        result,
+    }
+}
+
+/// Stores fits that each came from one log, or together from all of them.
+fn to_models<F: FitOutput>(fits: &[F], req: &FitRequest, logs: &[StoredLog], settings: &Value) -> Vec<NewModel> {
+    let per_log = fits.len() == logs.len() && fits.len() > 1;
+    fits.iter()
+        .enumerate()
+        .map(|(i, f)| to_model(f, req, if per_log { &logs[i..=i] } else { logs }, settings))
+        .collect()
+}
+
+/// Loads the logs, fills the options, runs `fit` on the compute pool and stores the results.
+async fn run_log_fit<O, F, R>(state: &AppState, body: Value, fields: &[&str], fit: F) -> AppResult<Response>
+where
+    O: DeserializeOwned + Serialize + Send + 'static,
+    R: FitOutput + Send + 'static,
+    F: FnOnce(&[FlightLog], &O) -> Result<Vec<R>, IdentifyError> + Send + 'static,
+{
+    let mut req = parse_request(body)?;
+    let (stored, logs) = load_logs(state, &req.log_ids).await?;
+    fill_from_logs(&mut req.options, fields, &stored);
+    let opts: O = options(std::mem::take(&mut req.options))?;
+    let settings = serde_json::to_value(&opts).unwrap_or(Value::Null);
+    let fits = state.compute(move || fit(&logs, &opts)).await??;
+    store_models(state, to_models(&fits, &req, &stored, &settings)).await
+}
+
+pub async fn create_height_fit(State(state): State<AppState>, Json(body): Json<Value>) -> AppResult<Response> {
+    let fields = ["input", "output", "reference", "kp"];
+    run_log_fit(&state, body, &fields, |logs, o: &identify::HeightOptions| identify::fit_height(logs, o)).await
+}
+
+pub async fn create_tf_fit(State(state): State<AppState>, Json(body): Json<Value>) -> AppResult<Response> {
+    let fields = ["input", "output", "reference"];
+    run_log_fit(&state, body, &fields, |logs, o: &identify::TfOptions| identify::fit_tf(logs, o)).await
+}
+
+pub async fn create_pitch_sine_fit(State(state): State<AppState>, Json(body): Json<Value>) -> AppResult<Response> {
+    let fit = |logs: &[FlightLog], o: &identify::PitchSineOptions| identify::fit_pitch_sine(logs, o).map(|f| vec![f]);
+    run_log_fit(&state, body, &["input", "output"], fit).await
+}
+
+pub async fn create_pitch_time_fit(State(state): State<AppState>, Json(body): Json<Value>) -> AppResult<Response> {
+    let fit = |logs: &[FlightLog], o: &identify::PitchTimeOptions| identify::fit_pitch_time(logs, o).map(|f| vec![f]);
+    run_log_fit(&state, body, &["input", "output"], fit).await
+}
+
+/// The frequency table of a pitch-table request: inline JSON points, inline CSV, or a stored
+/// log holding the table's CSV.
+async fn table_of(state: &AppState, req: &FitRequest) -> AppResult<(FrequencyTable, Vec<StoredLog>)> {
+    match (&req.table, &req.table_csv, req.log_ids.as_slice()) {
+        (Some(t), None, []) => {
+            let mut t = t.clone();
+            if let Value::Object(m) = &mut t {
+                m.entry("name").or_insert_with(|| Value::from("inline table"));
+            }
+            let table: FrequencyTable =
+                serde_json::from_value(t).map_err(|e| AppError::invalid("invalid_table", format!("table: {e}")))?;
+            table.validate()?;
+            Ok((table, Vec::new()))
+        }
+        (None, Some(csv), []) => Ok((FrequencyTable::from_csv("table_csv", csv.as_bytes())?, Vec::new())),
+        (None, None, [id]) => {
+            let log = load_log(state, *id).await?;
+            let (_, bytes) = store::logs::get_with_bytes(&state.db, *id).await?.ok_or(AppError::NotFound { resource: "log", id: *id })?;
+            Ok((FrequencyTable::from_csv(&log.name, &bytes)?, vec![log]))
+        }
+        _ => Err(AppError::invalid("invalid_table", "give exactly one of table (points), table_csv, or log_id (a stored table)")),
+    }
+}
+
+pub async fn create_pitch_table_fit(State(state): State<AppState>, Json(body): Json<Value>) -> AppResult<Response> {
+    let mut req = parse_request(body)?;
+    let (table, logs) = table_of(&state, &req).await?;
+    let opts: identify::PitchTableOptions = options(std::mem::take(&mut req.options))?;
+    let settings = serde_json::to_value(&opts).unwrap_or(Value::Null);
+    let fit = state.compute(move || identify::fit_pitch_table(&table, &opts)).await??;
+    store_models(&state, vec![to_model(&fit, &req, &logs, &settings)]).await
+}
