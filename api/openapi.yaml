@@ -2,4 +2,724 @@ openapi: 3.1.0
 info:
   title: quadid
   version: 0.1.0
-paths: {}
+  description: |
+    Parrot AR.Drone flight logs in, identified models out. Every log and model is kept in
+    SQLite. Reads are open; when the server has QUADID_TOKEN set, every write (POST, PATCH,
+    DELETE) needs `Authorization: Bearer TOKEN`. Every error has the body
+    `{"error": {"code": "...", "message": "..."}}`; a request that fails stores nothing.
+    Tables of numbers (log data, simulations, Bode data, step responses, comparisons) come as
+    JSON, or as CSV with `Accept: text/csv`.
+servers:
+  - url: http://127.0.0.1:8080
+security:
+  - {}
+  - bearer: []
+
+paths:
+  /healthz:
+    get:
+      operationId: healthz
+      summary: The process is up and its database answers.
+      security: []
+      responses:
+        "200":
+          description: Healthy.
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  status: { type: string, const: ok }
+                  version: { type: string }
+        "500": { $ref: "#/components/responses/Internal" }
+
+  /api/openapi.json:
+    get:
+      operationId: get_openapi
+      summary: This document, as JSON.
+      security: []
+      responses:
+        "200":
+          description: The OpenAPI document.
+          content:
+            application/json:
+              schema: { type: object }
+
+  /api/logs:
+    post:
+      operationId: create_log
+      summary: Upload a flight log (CSV or MAT v5).
+      description: |
+        Either `multipart/form-data` with the file in the field `file` and the metadata as text
+        fields, or the raw file as the body with the metadata in the query string. The same
+        bytes uploaded again give back the stored log (200), not a copy.
+      parameters:
+        - { $ref: "#/components/parameters/UploadName" }
+        - { $ref: "#/components/parameters/UploadDrone" }
+        - { $ref: "#/components/parameters/UploadKp" }
+        - { $ref: "#/components/parameters/UploadNotes" }
+        - { $ref: "#/components/parameters/UploadTime" }
+        - { $ref: "#/components/parameters/UploadColumns" }
+        - { $ref: "#/components/parameters/UploadReference" }
+      requestBody:
+        required: true
+        content:
+          multipart/form-data:
+            schema:
+              type: object
+              required: [file]
+              properties:
+                file: { type: string, format: binary }
+                name: { type: string }
+                drone: { type: string }
+                kp: { type: number }
+                notes: { type: string }
+                time: { type: string, description: "CSV time column (default t)" }
+                columns: { type: string, description: "role=column,... or a JSON object" }
+                reference: { type: string, description: "value@time,..." }
+          text/csv:
+            schema: { type: string }
+          application/octet-stream:
+            schema: { type: string, format: binary }
+          application/x-matlab-data:
+            schema: { type: string, format: binary }
+      responses:
+        "201":
+          description: Stored.
+          headers:
+            Location: { schema: { type: string } }
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Log" }
+        "200":
+          description: These bytes were stored before; the stored log.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Log" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "413": { $ref: "#/components/responses/TooLarge" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+    get:
+      operationId: list_logs
+      summary: Every stored log, oldest first.
+      parameters:
+        - name: drone
+          in: query
+          schema: { type: string }
+      responses:
+        "200":
+          description: The logs (without their bytes).
+          content:
+            application/json:
+              schema:
+                type: array
+                items: { $ref: "#/components/schemas/Log" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+
+  /api/logs/{id}:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    get:
+      operationId: get_log
+      summary: One log's record.
+      responses:
+        "200":
+          description: The log.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Log" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+    delete:
+      operationId: delete_log
+      summary: Delete a log. Models fitted on it keep its name and sha256.
+      responses:
+        "204": { description: Deleted. }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /api/logs/{id}/data:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    get:
+      operationId: get_log_data
+      summary: A log's samples.
+      parameters:
+        - name: columns
+          in: query
+          description: Comma-separated signal columns (default all).
+          schema: { type: string }
+        - name: window
+          in: query
+          description: START,END in seconds.
+          schema: { type: string }
+      responses:
+        "200":
+          description: Time and the columns asked for.
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  log_id: { type: integer }
+                  time_column: { type: string }
+                  time: { $ref: "#/components/schemas/Numbers" }
+                  columns:
+                    type: object
+                    additionalProperties: { $ref: "#/components/schemas/Numbers" }
+            text/csv:
+              schema: { type: string }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /api/fits/height:
+    post:
+      operationId: create_height_fit
+      summary: Fit the closed height loop to height-step logs (quadid fit height).
+      requestBody: { $ref: "#/components/requestBodies/Fit" }
+      responses: &fit_responses
+        "201":
+          description: "The fit ran (converged or not: see each model's status) and is stored."
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  models:
+                    type: array
+                    items: { $ref: "#/components/schemas/Model" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "413": { $ref: "#/components/responses/TooLarge" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
+
+  /api/fits/pitch-sine:
+    post:
+      operationId: create_pitch_sine_fit
+      summary: Fit the pitch model to sinusoid experiments (quadid fit pitch-sine).
+      requestBody: { $ref: "#/components/requestBodies/Fit" }
+      responses: *fit_responses
+
+  /api/fits/pitch-table:
+    post:
+      operationId: create_pitch_table_fit
+      summary: Fit the pitch model to a frequency table (quadid fit pitch-table).
+      description: |
+        The table is inline (`table: {points: [{w, ref_amp, meas_amp, phase?}]}`), inline CSV
+        (`table_csv`) or a stored log holding the table's CSV (`log_id`).
+      requestBody: { $ref: "#/components/requestBodies/Fit" }
+      responses: *fit_responses
+
+  /api/fits/pitch-time:
+    post:
+      operationId: create_pitch_time_fit
+      summary: Fit 2 poles, 1 zero and a delay to pitch time responses (quadid fit pitch-time).
+      requestBody: { $ref: "#/components/requestBodies/Fit" }
+      responses: *fit_responses
+
+  /api/fits/tf:
+    post:
+      operationId: create_tf_fit
+      summary: Fit a transfer function of given order (quadid fit tf).
+      requestBody: { $ref: "#/components/requestBodies/Fit" }
+      responses: *fit_responses
+
+  /api/models:
+    get:
+      operationId: list_models
+      summary: Stored models, oldest first.
+      parameters:
+        - { name: kind, in: query, schema: { type: string }, description: "height, tf, theory-height, ..." }
+        - { name: log, in: query, schema: { type: integer }, description: "fitted on this log" }
+        - { name: drone, in: query, schema: { type: string } }
+      responses:
+        "200":
+          description: The models.
+          content:
+            application/json:
+              schema:
+                type: array
+                items: { $ref: "#/components/schemas/Model" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+
+  /api/models/theory:
+    post:
+      operationId: create_theory_model
+      summary: A model from physical parameters, built with the model core.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: "#/components/schemas/TheoryRequest" }
+      responses:
+        "201":
+          description: Stored.
+          headers:
+            Location: { schema: { type: string } }
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Model" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "413": { $ref: "#/components/responses/TooLarge" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+
+  /api/models/{id}:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    get:
+      operationId: get_model
+      summary: One model with its provenance.
+      responses:
+        "200":
+          description: The model.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Model" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+    patch:
+      operationId: update_model
+      summary: Rename a model or change its notes.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              additionalProperties: false
+              properties:
+                name: { type: string }
+                notes: { type: string }
+      responses:
+        "200":
+          description: The changed model.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Model" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+    delete:
+      operationId: delete_model
+      summary: Delete a model.
+      responses:
+        "204": { description: Deleted. }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /api/models/{id}/simulate:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    post:
+      operationId: simulate_model
+      summary: The model's response to a step, pulse, sinusoid, input series or a log's input.
+      description: |
+        With a log's input the answer also holds the log's output and the fit %
+        100·(1 − ‖y − ŷ‖/‖y − mean(y)‖), the model started at rest at the first sample's levels
+        (ŷ = y₀ + G·(u − u₀)). The columns default to the log's mapping (`input`, `output`),
+        the input to its reference schedule.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: "#/components/schemas/SimulateRequest" }
+      responses:
+        "200":
+          description: The simulation.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Simulation" }
+            text/csv:
+              schema: { type: string, description: "time,input,output[,measured]" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "413": { $ref: "#/components/responses/TooLarge" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+
+  /api/models/{id}/bode:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    get:
+      operationId: get_bode
+      summary: Magnitude and phase over frequency.
+      parameters:
+        - { name: w, in: query, schema: { type: string }, description: "comma-separated rad/s" }
+        - { name: w_min, in: query, schema: { type: number, default: 0.01 } }
+        - { name: w_max, in: query, schema: { type: number, default: 100 } }
+        - { name: n, in: query, schema: { type: integer, default: 200 } }
+      responses:
+        "200":
+          description: The frequency response.
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  model_id: { type: integer }
+                  omega: { $ref: "#/components/schemas/Numbers" }
+                  magnitude: { $ref: "#/components/schemas/Numbers" }
+                  magnitude_db: { $ref: "#/components/schemas/Numbers" }
+                  phase: { $ref: "#/components/schemas/Numbers" }
+                  phase_deg: { $ref: "#/components/schemas/Numbers" }
+            text/csv:
+              schema: { type: string }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /api/models/{id}/poles:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    get:
+      operationId: get_poles
+      summary: Poles, zeros, damping, DC gain.
+      responses:
+        "200":
+          description: The model's roots.
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  model_id: { type: integer }
+                  poles: { $ref: "#/components/schemas/ComplexList" }
+                  zeros: { $ref: "#/components/schemas/ComplexList" }
+                  damping:
+                    type: array
+                    items:
+                      type: object
+                      properties:
+                        pole: { type: array, items: { type: number } }
+                        wn: { type: number }
+                        zeta: { type: number }
+                  dc_gain: { type: [number, "null"] }
+                  delay: { type: number }
+                  stable: { type: boolean }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /api/models/{id}/step:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    get:
+      operationId: get_step
+      summary: The unit step response and its metrics.
+      parameters:
+        - { name: t_end, in: query, schema: { type: number }, description: "default: 7 time constants of the slowest pole" }
+        - { name: dt, in: query, schema: { type: number }, description: "default t_end/1000" }
+      responses:
+        "200":
+          description: The step response.
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  model_id: { type: integer }
+                  time: { $ref: "#/components/schemas/Numbers" }
+                  input: { $ref: "#/components/schemas/Numbers" }
+                  output: { $ref: "#/components/schemas/Numbers" }
+                  info: { type: [object, "null"] }
+            text/csv:
+              schema: { type: string }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /api/compare:
+    post:
+      operationId: compare_models
+      summary: Several models on one log's input, each with its fit % on the log's output.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              required: [log_id, model_ids]
+              additionalProperties: false
+              properties:
+                log_id: { type: integer }
+                model_ids: { type: array, items: { type: integer }, minItems: 1 }
+                input: { type: string }
+                output: { type: string }
+                window: { type: array, items: { type: number }, minItems: 2, maxItems: 2 }
+      responses:
+        "200":
+          description: The comparison.
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  log_id: { type: integer }
+                  input: { type: string }
+                  output: { type: string }
+                  time: { $ref: "#/components/schemas/Numbers" }
+                  measured: { $ref: "#/components/schemas/Numbers" }
+                  models:
+                    type: array
+                    items:
+                      type: object
+                      properties:
+                        model_id: { type: integer }
+                        name: { type: string }
+                        kind: { type: string }
+                        output: { $ref: "#/components/schemas/Numbers" }
+                        fit_percent: { type: number }
+            text/csv:
+              schema: { type: string, description: "time,measured,model_ID,..." }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+
+  parameters:
+    Id:
+      name: id
+      in: path
+      required: true
+      schema: { type: integer }
+    UploadName: { name: name, in: query, schema: { type: string }, description: "raw bodies: the log's name" }
+    UploadDrone: { name: drone, in: query, schema: { type: string } }
+    UploadKp: { name: kp, in: query, schema: { type: number }, description: "the height gain flown" }
+    UploadNotes: { name: notes, in: query, schema: { type: string } }
+    UploadTime: { name: time, in: query, schema: { type: string, default: t }, description: "CSV time column" }
+    UploadColumns: { name: columns, in: query, schema: { type: string }, description: "role=column,... e.g. input=h_ref,output=h" }
+    UploadReference: { name: reference, in: query, schema: { type: string }, description: "reference schedule value@time,..." }
+
+  requestBodies:
+    Fit:
+      required: true
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/FitRequest" }
+
+  responses:
+    BadRequest:
+      description: Malformed or invalid input; the message says what and where.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    Unauthorized:
+      description: A write without the server's bearer token.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    NotFound:
+      description: No such id.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    Conflict:
+      description: A source log was deleted while the model was built.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    TooLarge:
+      description: The body is over the server's limit (16 MiB by default).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    UnsupportedMediaType:
+      description: A content type the route does not take.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    Unprocessable:
+      description: The data cannot give the fit asked for (too few samples, no experiment found).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    Internal:
+      description: A server fault; the details are in the server log only.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+
+  schemas:
+    Error:
+      type: object
+      required: [error]
+      properties:
+        error:
+          type: object
+          required: [code, message]
+          properties:
+            code: { type: string, examples: [ragged_row, unknown_column, not_found] }
+            message: { type: string }
+
+    Numbers:
+      type: array
+      items: { type: number }
+
+    ComplexList:
+      type: array
+      items: { type: array, items: { type: number }, minItems: 2, maxItems: 2, description: "[re, im]" }
+
+    Log:
+      type: object
+      properties:
+        id: { type: integer }
+        name: { type: string }
+        sha256: { type: string }
+        format: { type: string, enum: [csv, mat] }
+        size: { type: integer, description: bytes }
+        time_column: { type: string }
+        columns: { type: array, items: { type: string }, description: "signal columns; MAT ones are VARIABLE:INDEX" }
+        samples: { type: integer }
+        sample_time: { type: number, description: "median step, s" }
+        duration: { type: number, description: s }
+        drone: { type: [string, "null"] }
+        kp: { type: [number, "null"] }
+        notes: { type: [string, "null"] }
+        mapping: { type: object, additionalProperties: { type: string } }
+        reference: { type: [string, "null"] }
+        created_at: { type: string, format: date-time }
+
+    TransferFunction:
+      type: object
+      properties:
+        num: { $ref: "#/components/schemas/Numbers" }
+        den: { $ref: "#/components/schemas/Numbers" }
+        delay: { type: number, description: s }
+
+    Model:
+      type: object
+      properties:
+        id: { type: integer }
+        kind: { type: string, examples: [height, pitch-sine, pitch-table, pitch-time, tf, theory-height, theory-pitch] }
+        name: { type: string }
+        notes: { type: [string, "null"] }
+        method: { type: string }
+        drone: { type: [string, "null"] }
+        tf: { $ref: "#/components/schemas/TransferFunction" }
+        matlab: { type: string }
+        fit_percent: { type: [number, "null"] }
+        status: { type: [string, "null"] }
+        result: { description: "the full fit report, or the theory's derived quantities" }
+        settings: { type: object, description: "the options the model was built with" }
+        window: { description: "the data windows used" }
+        sources:
+          type: array
+          items:
+            type: object
+            properties:
+              log_id: { type: [integer, "null"], description: "null once the log is deleted" }
+              name: { type: string }
+              sha256: { type: string }
+        quadid_version: { type: string }
+        created_at: { type: string, format: date-time }
+
+    FitRequest:
+      type: object
+      description: |
+        The CLI's options under the same names (kp, window, structure, delay, joint, input,
+        output, time, reference, poles, zeros, fit, settle, max_iterations, ...), plus the data
+        and the stored model's name and notes. Options left out come from the logs' metadata
+        (column mapping, reference, kp), then from the fit's defaults.
+      properties:
+        log_id: { type: integer }
+        log_ids: { type: array, items: { type: integer } }
+        table: { type: object, description: "pitch-table: {points: [{w, ref_amp, meas_amp, phase?}]}" }
+        table_csv: { type: string, description: "pitch-table: CSV with w, ref_amp, meas_amp[, phase]" }
+        name: { type: string }
+        notes: { type: string }
+        kp: { oneOf: [{ type: number }, { type: array, items: { type: number } }] }
+        delay: { oneOf: [{ type: string, enum: [estimate, none] }, { type: number }] }
+      additionalProperties: true
+      examples:
+        - { log_id: 1, kp: 1.0, delay: estimate }
+
+    TheoryRequest:
+      type: object
+      required: [kind]
+      properties:
+        kind: { type: string, enum: [height, pitch] }
+        name: { type: string }
+        notes: { type: string }
+        drone: { type: string }
+        mass: { type: number, description: "height: kg" }
+        kp: { type: number, description: "height: outer gain" }
+        kd: { type: number, description: "height: inner gain, N/(m/s)" }
+        scheme: { type: string, enum: [inner-outer, pd], default: inner-outer }
+        k: { type: number, description: "pitch: gain of k(s + a)/(s² + 2ζωn s + ωn²)" }
+        a: { type: number }
+        wn: { type: number }
+        zeta: { type: number }
+        delay: { type: number, default: 0 }
+      examples:
+        - { kind: height, mass: 0.42, kp: 1.3, kd: 0.9 }
+        - { kind: pitch, k: 1.8838, a: 2.8285, wn: 3.4057, zeta: 0.4872 }
+
+    SimulateRequest:
+      type: object
+      required: [input]
+      additionalProperties: false
+      properties:
+        t_end: { type: number, default: 10, description: "generated inputs: end of the grid, s" }
+        dt: { type: number, description: "generated inputs: step, s (default t_end/1000)" }
+        input:
+          oneOf:
+            - type: object
+              required: [type]
+              properties:
+                type: { const: step }
+                amplitude: { type: number, default: 1 }
+                start: { type: number, default: 0 }
+            - type: object
+              required: [type, width]
+              properties:
+                type: { const: pulse }
+                amplitude: { type: number, default: 1 }
+                start: { type: number, default: 0 }
+                width: { type: number }
+            - type: object
+              required: [type, omega]
+              properties:
+                type: { const: sine }
+                amplitude: { type: number, default: 1 }
+                omega: { type: number, description: rad/s }
+                phase: { type: number, default: 0 }
+            - type: object
+              required: [type, time, values]
+              properties:
+                type: { const: series }
+                time: { $ref: "#/components/schemas/Numbers" }
+                values: { $ref: "#/components/schemas/Numbers" }
+            - type: object
+              required: [type, log_id]
+              properties:
+                type: { const: log }
+                log_id: { type: integer }
+                input: { type: string }
+                output: { type: string }
+                window: { type: array, items: { type: number }, minItems: 2, maxItems: 2 }
+
+    Simulation:
+      type: object
+      properties:
+        model_id: { type: integer }
+        time: { $ref: "#/components/schemas/Numbers" }
+        input: { $ref: "#/components/schemas/Numbers" }
+        output: { $ref: "#/components/schemas/Numbers" }
+        log:
+          type: object
+          description: only for a log's input
+          properties:
+            log_id: { type: integer }
+            input: { type: string }
+            output: { type: [string, "null"] }
+            measured: { oneOf: [{ $ref: "#/components/schemas/Numbers" }, { type: "null" }] }
+            fit_percent: { type: [number, "null"] }
