@@ -12,7 +12,9 @@ const METHODS: [&str; 7] = ["get", "post", "put", "patch", "delete", "head", "op
 
 /// (METHOD, path) of every operation in the spec.
 fn documented() -> BTreeSet<(String, String)> {
-    let paths = openapi::spec()["paths"].as_object().expect("the spec has paths");
+    let paths = openapi::spec()["paths"]
+        .as_object()
+        .expect("the spec has paths");
     let mut out = BTreeSet::new();
     for (path, item) in paths {
         for method in METHODS {
@@ -25,25 +27,38 @@ fn documented() -> BTreeSet<(String, String)> {
 }
 
 fn served() -> BTreeSet<(String, String)> {
-    routes().into_iter().map(|r| (r.method.to_string(), r.path.to_string())).collect()
+    routes()
+        .into_iter()
+        .map(|r| (r.method.to_string(), r.path.to_string()))
+        .collect()
 }
 
 #[test]
 fn every_route_in_the_router_is_in_the_spec() {
     let missing: Vec<_> = served().difference(&documented()).cloned().collect();
-    assert!(missing.is_empty(), "routes not in api/openapi.yaml: {missing:?}");
+    assert!(
+        missing.is_empty(),
+        "routes not in api/openapi.yaml: {missing:?}"
+    );
 }
 
 #[test]
 fn every_operation_in_the_spec_is_in_the_router() {
     let missing: Vec<_> = documented().difference(&served()).cloned().collect();
-    assert!(missing.is_empty(), "operations in api/openapi.yaml with no route: {missing:?}");
+    assert!(
+        missing.is_empty(),
+        "operations in api/openapi.yaml with no route: {missing:?}"
+    );
 }
 
 #[test]
 fn route_paths_are_unique_per_method() {
     let all = routes();
-    assert_eq!(all.len(), served().len(), "a method and path appear twice in the route table");
+    assert_eq!(
+        all.len(),
+        served().len(),
+        "a method and path appear twice in the route table"
+    );
 }
 
 /// Resolves a local JSON pointer such as `#/components/schemas/Log`.
@@ -80,14 +95,22 @@ fn every_operation_documents_its_errors_in_the_one_shape() {
     let spec = openapi::spec();
     for (method, path) in documented() {
         let op = &spec["paths"][&path][method.to_ascii_lowercase()];
-        let responses = op["responses"].as_object().unwrap_or_else(|| panic!("{method} {path} has no responses"));
-        for (status, response) in responses.iter().filter(|(s, _)| s.starts_with('4') || s.starts_with('5')) {
+        let responses = op["responses"]
+            .as_object()
+            .unwrap_or_else(|| panic!("{method} {path} has no responses"));
+        for (status, response) in responses
+            .iter()
+            .filter(|(s, _)| s.starts_with('4') || s.starts_with('5'))
+        {
             let response = match response.get("$ref").and_then(Value::as_str) {
                 Some(r) => resolve(spec, r).expect("resolves"),
                 None => response,
             };
             let schema = &response["content"]["application/json"]["schema"]["$ref"];
-            assert_eq!(schema, "#/components/schemas/Error", "{method} {path} {status}");
+            assert_eq!(
+                schema, "#/components/schemas/Error",
+                "{method} {path} {status}"
+            );
         }
     }
 }
@@ -97,23 +120,41 @@ fn every_operation_documents_its_errors_in_the_one_shape() {
 #[tokio::test]
 async fn every_route_reaches_a_handler_with_its_method() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let pool = quadid::store::open(&dir.path().join("c.db"), 2).await.expect("open");
+    let pool = quadid::store::open(&dir.path().join("c.db"), 2)
+        .await
+        .expect("open");
     let router = app(AppState::new(pool, Config::default()));
     for route in routes() {
         let uri = route.path.replace("{id}", "424242");
-        let req = Request::builder().method(route.method.clone()).uri(&uri).body(Body::empty()).expect("request");
+        let req = Request::builder()
+            .method(route.method.clone())
+            .uri(&uri)
+            .body(Body::empty())
+            .expect("request");
         let response = router.clone().oneshot(req).await.expect("infallible");
         let status = response.status();
-        let bytes = axum::body::to_bytes(response.into_body(), 1 << 20).await.expect("body");
+        let bytes = axum::body::to_bytes(response.into_body(), 1 << 20)
+            .await
+            .expect("body");
         let body: Value = serde_json::from_slice(&bytes).unwrap_or(Value::Null);
-        assert_ne!(body["error"]["code"], "no_route", "{} {}", route.method, route.path);
+        assert_ne!(
+            body["error"]["code"], "no_route",
+            "{} {}",
+            route.method, route.path
+        );
         assert_ne!(status.as_u16(), 405, "{} {}", route.method, route.path);
     }
     // And a method the table does not list is refused in the error shape.
-    let req = Request::builder().method(Method::PUT).uri("/api/logs").body(Body::empty()).expect("request");
+    let req = Request::builder()
+        .method(Method::PUT)
+        .uri("/api/logs")
+        .body(Body::empty())
+        .expect("request");
     let response = router.oneshot(req).await.expect("infallible");
     assert_eq!(response.status(), 405);
-    let bytes = axum::body::to_bytes(response.into_body(), 1 << 20).await.expect("body");
+    let bytes = axum::body::to_bytes(response.into_body(), 1 << 20)
+        .await
+        .expect("body");
     let body: Value = serde_json::from_slice(&bytes).expect("json");
     assert_eq!(body["error"]["code"], "method_not_allowed");
 }

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{height_log_csv, spawn_app};
+use common::{height_log_csv, mat_file, spawn_app};
 use serde_json::{json, Value};
 
 #[tokio::test]
@@ -19,9 +19,22 @@ async fn health_answers_ok() {
 async fn an_upload_reports_columns_samples_and_sha256() {
     let app = spawn_app().await;
     let csv = height_log_csv(1);
-    let r = app.upload("kp1.csv", &csv, &[("drone", "ardrone-3"), ("kp", "1.0"), ("columns", "input=h_ref,output=h")]).await;
+    let r = app
+        .upload(
+            "kp1.csv",
+            &csv,
+            &[
+                ("drone", "ardrone-3"),
+                ("kp", "1.0"),
+                ("columns", "input=h_ref,output=h"),
+            ],
+        )
+        .await;
     assert_eq!(r.status(), 201);
-    assert!(r.headers()["location"].to_str().expect("ascii").starts_with("/api/logs/"));
+    assert!(r.headers()["location"]
+        .to_str()
+        .expect("ascii")
+        .starts_with("/api/logs/"));
     let log: Value = r.json().await.expect("json");
     assert_eq!(log["name"], "kp1.csv");
     assert_eq!(log["columns"], json!(["h_ref", "h"]));
@@ -62,11 +75,69 @@ async fn a_raw_csv_body_is_a_log_with_metadata_from_the_query() {
         .expect("post");
     assert_eq!(r.status(), 201);
     let log: Value = r.json().await.expect("json");
-    assert_eq!((log["name"].as_str(), log["drone"].as_str(), log["kp"].as_f64()), (Some("raw.csv"), Some("d1"), Some(2.0)));
-    let listed: Value = app.get("/api/logs?drone=d1").await.json().await.expect("json");
+    assert_eq!(
+        (
+            log["name"].as_str(),
+            log["drone"].as_str(),
+            log["kp"].as_f64()
+        ),
+        (Some("raw.csv"), Some("d1"), Some(2.0))
+    );
+    let listed: Value = app
+        .get("/api/logs?drone=d1")
+        .await
+        .json()
+        .await
+        .expect("json");
     assert_eq!(listed.as_array().expect("list").len(), 1);
-    let none: Value = app.get("/api/logs?drone=other").await.json().await.expect("json");
+    let none: Value = app
+        .get("/api/logs?drone=other")
+        .await
+        .json()
+        .await
+        .expect("json");
     assert_eq!(none, json!([]));
+}
+
+#[tokio::test]
+async fn a_mat_file_uploads_with_variable_index_columns() {
+    let app = spawn_app().await;
+    let t: Vec<f64> = (0..50).map(|k| k as f64 * 0.065).collect();
+    let states: Vec<f64> = (0..100).map(|k| (k as f64 * 0.1).sin() + 2.0).collect();
+    let bytes = mat_file(&[("t", 50, &t), ("states", 50, &states)]);
+    let raw = app
+        .client
+        .post(app.url("/api/logs?name=pitch.mat&columns=input=states:1,output=states:2"))
+        .header("content-type", "application/x-matlab-data")
+        .body(bytes.clone())
+        .send()
+        .await
+        .expect("post");
+    assert_eq!(raw.status(), 201);
+    let log: Value = raw.json().await.expect("json");
+    assert_eq!(log["format"], "mat");
+    assert_eq!(log["time_column"], "t");
+    assert_eq!(log["columns"], json!(["states:1", "states:2"]));
+    assert_eq!(log["samples"], 50);
+    let data: Value = app
+        .get(&format!("/api/logs/{}/data?columns=states:2", log["id"]))
+        .await
+        .json()
+        .await
+        .expect("json");
+    assert_eq!(data["columns"]["states:2"][0], states[50]);
+    // The same bytes as a multipart upload are the same log.
+    let part = reqwest::multipart::Part::bytes(bytes).file_name("again.mat");
+    let form = reqwest::multipart::Form::new().part("file", part);
+    let again = app
+        .client
+        .post(app.url("/api/logs"))
+        .multipart(form)
+        .send()
+        .await
+        .expect("post");
+    assert_eq!(again.status(), 200);
+    assert_eq!(again.json::<Value>().await.expect("json")["id"], log["id"]);
 }
 
 #[tokio::test]
@@ -74,23 +145,51 @@ async fn log_data_comes_as_json_or_csv() {
     let app = spawn_app().await;
     let csv = height_log_csv(4);
     let id = app.upload_ok("d.csv", &csv, &[]).await;
-    let data: Value = app.get(&format!("/api/logs/{id}/data?columns=h")).await.json().await.expect("json");
+    let data: Value = app
+        .get(&format!("/api/logs/{id}/data?columns=h"))
+        .await
+        .json()
+        .await
+        .expect("json");
     let rows = csv.lines().count() - 1;
     assert_eq!(data["time"].as_array().expect("time").len(), rows);
     assert_eq!(data["columns"]["h"].as_array().expect("h").len(), rows);
     assert!(data["columns"].get("h_ref").is_none());
-    let r = app.client.get(app.url(&format!("/api/logs/{id}/data"))).header("accept", "text/csv").send().await.expect("get");
-    assert!(r.headers()["content-type"].to_str().expect("ascii").starts_with("text/csv"));
+    let r = app
+        .client
+        .get(app.url(&format!("/api/logs/{id}/data")))
+        .header("accept", "text/csv")
+        .send()
+        .await
+        .expect("get");
+    assert!(r.headers()["content-type"]
+        .to_str()
+        .expect("ascii")
+        .starts_with("text/csv"));
     // Shortest round-trip floats: the CSV served is the CSV uploaded.
     assert_eq!(r.text().await.expect("text"), csv);
-    let windowed: Value = app.get(&format!("/api/logs/{id}/data?columns=h&window=1,2")).await.json().await.expect("json");
-    assert!(windowed["time"].as_array().expect("time").iter().all(|t| (1.0..=2.0).contains(&t.as_f64().expect("t"))));
+    let windowed: Value = app
+        .get(&format!("/api/logs/{id}/data?columns=h&window=1,2"))
+        .await
+        .json()
+        .await
+        .expect("json");
+    assert!(windowed["time"]
+        .as_array()
+        .expect("time")
+        .iter()
+        .all(|t| (1.0..=2.0).contains(&t.as_f64().expect("t"))));
 }
 
 #[tokio::test]
 async fn a_theory_model_is_stored_and_simulated() {
     let app = spawn_app().await;
-    let r = app.post_json("/api/models/theory", &json!({"kind": "height", "mass": 0.42, "kp": 1.3, "kd": 0.9})).await;
+    let r = app
+        .post_json(
+            "/api/models/theory",
+            &json!({"kind": "height", "mass": 0.42, "kp": 1.3, "kd": 0.9}),
+        )
+        .await;
     assert_eq!(r.status(), 201);
     let m: Value = r.json().await.expect("json");
     assert_eq!(m["kind"], "theory-height");
@@ -100,16 +199,31 @@ async fn a_theory_model_is_stored_and_simulated() {
     let den = m["tf"]["den"].as_array().expect("den");
     assert!((den[2].as_f64().expect("a0") - 1.3 / 0.42).abs() < 1e-12);
 
-    let step: Value = app.get(&format!("/api/models/{id}/step")).await.json().await.expect("json");
+    let step: Value = app
+        .get(&format!("/api/models/{id}/step"))
+        .await
+        .json()
+        .await
+        .expect("json");
     let y = step["output"].as_array().expect("output");
     assert!((y.last().and_then(Value::as_f64).expect("y_end") - 1.0).abs() < 1e-3);
     assert!(step["info"]["overshoot_percent"].as_f64().is_some());
 
-    let poles: Value = app.get(&format!("/api/models/{id}/poles")).await.json().await.expect("json");
+    let poles: Value = app
+        .get(&format!("/api/models/{id}/poles"))
+        .await
+        .json()
+        .await
+        .expect("json");
     assert_eq!(poles["poles"].as_array().expect("poles").len(), 2);
     assert_eq!(poles["stable"], true);
 
-    let bode: Value = app.get(&format!("/api/models/{id}/bode?w=0,1,10")).await.json().await.expect("json");
+    let bode: Value = app
+        .get(&format!("/api/models/{id}/bode?w=0,1,10"))
+        .await
+        .json()
+        .await
+        .expect("json");
     assert!((bode["magnitude"][0].as_f64().expect("dc") - 1.0).abs() < 1e-12);
     assert_eq!(bode["phase_deg"].as_array().expect("phase").len(), 3);
 }
@@ -117,7 +231,15 @@ async fn a_theory_model_is_stored_and_simulated() {
 #[tokio::test]
 async fn every_generated_input_simulates() {
     let app = spawn_app().await;
-    let m: Value = app.post_json("/api/models/theory", &json!({"kind": "pitch", "k": 1.8838, "a": 2.8285, "wn": 3.4057, "zeta": 0.4872})).await.json().await.expect("json");
+    let m: Value = app
+        .post_json(
+            "/api/models/theory",
+            &json!({"kind": "pitch", "k": 1.8838, "a": 2.8285, "wn": 3.4057, "zeta": 0.4872}),
+        )
+        .await
+        .json()
+        .await
+        .expect("json");
     let path = format!("/api/models/{}/simulate", m["id"]);
     for input in [
         json!({"type": "step", "amplitude": 0.2}),
@@ -125,13 +247,22 @@ async fn every_generated_input_simulates() {
         json!({"type": "sine", "omega": 2.0, "amplitude": 0.1}),
         json!({"type": "series", "time": [0.0, 0.1, 0.2, 0.3], "values": [0.0, 1.0, 1.0, 0.0]}),
     ] {
-        let r = app.post_json(&path, &json!({"input": input, "t_end": 5.0, "dt": 0.01})).await;
+        let r = app
+            .post_json(&path, &json!({"input": input, "t_end": 5.0, "dt": 0.01}))
+            .await;
         assert_eq!(r.status(), 200, "{input}");
         let sim: Value = r.json().await.expect("json");
         let n = sim["time"].as_array().expect("time").len();
         assert_eq!(sim["output"].as_array().expect("output").len(), n);
     }
-    let r = app.client.post(app.url(&path)).header("accept", "text/csv").json(&json!({"input": {"type": "step"}, "t_end": 1.0, "dt": 0.5})).send().await.expect("post");
+    let r = app
+        .client
+        .post(app.url(&path))
+        .header("accept", "text/csv")
+        .json(&json!({"input": {"type": "step"}, "t_end": 1.0, "dt": 0.5}))
+        .send()
+        .await
+        .expect("post");
     let text = r.text().await.expect("csv");
     assert_eq!(text.lines().next(), Some("time,input,output"));
     assert_eq!(text.lines().count(), 4);
@@ -141,9 +272,24 @@ async fn every_generated_input_simulates() {
 #[tokio::test]
 async fn the_whole_workflow_runs_over_http() {
     let app = spawn_app().await;
-    let log_id = app.upload_ok("kp1.csv", &height_log_csv(7), &[("drone", "d7"), ("kp", "1.0"), ("columns", "input=h_ref,output=h")]).await;
+    let log_id = app
+        .upload_ok(
+            "kp1.csv",
+            &height_log_csv(7),
+            &[
+                ("drone", "d7"),
+                ("kp", "1.0"),
+                ("columns", "input=h_ref,output=h"),
+            ],
+        )
+        .await;
 
-    let r = app.post_json("/api/fits/height", &json!({"log_id": log_id, "kp": 1.0, "delay": "none", "structure": "theory"})).await;
+    let r = app
+        .post_json(
+            "/api/fits/height",
+            &json!({"log_id": log_id, "kp": 1.0, "delay": "none", "structure": "theory"}),
+        )
+        .await;
     let status = r.status();
     let fit: Value = r.json().await.expect("json");
     assert_eq!(status, 201, "{fit}");
@@ -152,13 +298,29 @@ async fn the_whole_workflow_runs_over_http() {
     assert_eq!(model["kind"], "height");
     assert_eq!(model["drone"], "d7");
     assert_eq!(model["sources"][0]["log_id"], log_id);
-    assert_eq!(model["sources"][0]["sha256"].as_str().expect("sha").len(), 64);
-    assert!(model["fit_percent"].as_f64().expect("fit") > 90.0, "{model}");
+    assert_eq!(
+        model["sources"][0]["sha256"].as_str().expect("sha").len(),
+        64
+    );
+    assert!(
+        model["fit_percent"].as_f64().expect("fit") > 90.0,
+        "{model}"
+    );
     assert_eq!(model["settings"]["kp"], json!([1.0]));
 
-    let listed: Value = app.get(&format!("/api/models?kind=height&log={log_id}&drone=d7")).await.json().await.expect("json");
+    let listed: Value = app
+        .get(&format!("/api/models?kind=height&log={log_id}&drone=d7"))
+        .await
+        .json()
+        .await
+        .expect("json");
     assert_eq!(listed.as_array().expect("list").len(), 1);
-    let none: Value = app.get("/api/models?kind=tf").await.json().await.expect("json");
+    let none: Value = app
+        .get("/api/models?kind=tf")
+        .await
+        .json()
+        .await
+        .expect("json");
     assert_eq!(none, json!([]));
 
     let patched: Value = app
@@ -171,31 +333,99 @@ async fn the_whole_workflow_runs_over_http() {
         .json()
         .await
         .expect("json");
-    assert_eq!((patched["name"].as_str(), patched["notes"].as_str()), (Some("kp 1.0 theory fit"), Some("group 3")));
+    assert_eq!(
+        (patched["name"].as_str(), patched["notes"].as_str()),
+        (Some("kp 1.0 theory fit"), Some("group 3"))
+    );
 
-    let sim: Value = app.post_json(&format!("/api/models/{model_id}/simulate"), &json!({"input": {"type": "log", "log_id": log_id}})).await.json().await.expect("json");
-    assert!(sim["log"]["fit_percent"].as_f64().expect("fit") > 90.0, "{}", sim["log"]);
+    let sim: Value = app
+        .post_json(
+            &format!("/api/models/{model_id}/simulate"),
+            &json!({"input": {"type": "log", "log_id": log_id}}),
+        )
+        .await
+        .json()
+        .await
+        .expect("json");
+    assert!(
+        sim["log"]["fit_percent"].as_f64().expect("fit") > 90.0,
+        "{}",
+        sim["log"]
+    );
 
-    let theory: Value = app.post_json("/api/models/theory", &json!({"kind": "height", "mass": 0.1737, "kp": 1.0, "kd": 0.2939})).await.json().await.expect("json");
-    let cmp: Value = app.post_json("/api/compare", &json!({"log_id": log_id, "model_ids": [model_id, theory["id"]]})).await.json().await.expect("json");
+    let theory: Value = app
+        .post_json(
+            "/api/models/theory",
+            &json!({"kind": "height", "mass": 0.1737, "kp": 1.0, "kd": 0.2939}),
+        )
+        .await
+        .json()
+        .await
+        .expect("json");
+    let cmp: Value = app
+        .post_json(
+            "/api/compare",
+            &json!({"log_id": log_id, "model_ids": [model_id, theory["id"]]}),
+        )
+        .await
+        .json()
+        .await
+        .expect("json");
     assert_eq!(cmp["models"].as_array().expect("models").len(), 2);
     for m in cmp["models"].as_array().expect("models") {
-        assert!(m["fit_percent"].as_f64().expect("fit") > 80.0, "{}", m["fit_percent"]);
+        assert!(
+            m["fit_percent"].as_f64().expect("fit") > 80.0,
+            "{}",
+            m["fit_percent"]
+        );
     }
 
-    assert_eq!(app.client.delete(app.url(&format!("/api/logs/{log_id}"))).send().await.expect("delete").status(), 204);
-    let kept: Value = app.get(&format!("/api/models/{model_id}")).await.json().await.expect("json");
-    assert_eq!(kept["sources"][0]["log_id"], Value::Null, "the model outlives its log");
+    assert_eq!(
+        app.client
+            .delete(app.url(&format!("/api/logs/{log_id}")))
+            .send()
+            .await
+            .expect("delete")
+            .status(),
+        204
+    );
+    let kept: Value = app
+        .get(&format!("/api/models/{model_id}"))
+        .await
+        .json()
+        .await
+        .expect("json");
+    assert_eq!(
+        kept["sources"][0]["log_id"],
+        Value::Null,
+        "the model outlives its log"
+    );
     assert_eq!(kept["sources"][0]["name"], "kp1.csv");
-    assert_eq!(app.client.delete(app.url(&format!("/api/models/{model_id}"))).send().await.expect("delete").status(), 204);
-    assert_eq!(app.get(&format!("/api/models/{model_id}")).await.status(), 404);
+    assert_eq!(
+        app.client
+            .delete(app.url(&format!("/api/models/{model_id}")))
+            .send()
+            .await
+            .expect("delete")
+            .status(),
+        204
+    );
+    assert_eq!(
+        app.get(&format!("/api/models/{model_id}")).await.status(),
+        404
+    );
     assert_eq!(app.count("model_logs").await, 0);
 }
 
 #[tokio::test]
 async fn the_contract_is_served_as_json() {
     let app = spawn_app().await;
-    let spec: Value = app.get("/api/openapi.json").await.json().await.expect("json");
+    let spec: Value = app
+        .get("/api/openapi.json")
+        .await
+        .json()
+        .await
+        .expect("json");
     assert!(spec["openapi"].as_str().expect("version").starts_with("3."));
     assert!(spec["paths"]["/api/logs"].is_object());
 }

@@ -39,12 +39,22 @@ fn omega(q: &BodeQuery) -> AppResult<Vec<f64>> {
     let w: Vec<f64> = match &q.w {
         Some(list) => list
             .split(',')
-            .map(|x| x.trim().parse::<f64>().map_err(|_| bad(format!("w: {x:?} is not a number"))))
+            .map(|x| {
+                x.trim()
+                    .parse::<f64>()
+                    .map_err(|_| bad(format!("w: {x:?} is not a number")))
+            })
             .collect::<AppResult<_>>()?,
         None => {
-            let (lo, hi, n) = (q.w_min.unwrap_or(0.01), q.w_max.unwrap_or(100.0), q.n.unwrap_or(200));
+            let (lo, hi, n) = (
+                q.w_min.unwrap_or(0.01),
+                q.w_max.unwrap_or(100.0),
+                q.n.unwrap_or(200),
+            );
             if !(lo > 0.0 && hi > lo && hi.is_finite()) || n < 2 {
-                return Err(bad(format!("need 0 < w_min < w_max and n >= 2, got {lo}, {hi}, {n}")));
+                return Err(bad(format!(
+                    "need 0 < w_min < w_max and n >= 2, got {lo}, {hi}, {n}"
+                )));
             }
             let step = (hi / lo).ln() / (n - 1) as f64;
             (0..n).map(|k| lo * (step * k as f64).exp()).collect()
@@ -54,7 +64,9 @@ fn omega(q: &BodeQuery) -> AppResult<Vec<f64>> {
         return Err(bad(format!("more than {MAX_POINTS} frequencies")));
     }
     if let Some(x) = w.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
-        return Err(bad(format!("frequencies must be finite and >= 0 rad/s, got {x}")));
+        return Err(bad(format!(
+            "frequencies must be finite and >= 0 rad/s, got {x}"
+        )));
     }
     Ok(w)
 }
@@ -70,7 +82,11 @@ pub async fn get_bode(
     let w = omega(&q)?;
     let response = state.compute(move || tf.frequency_response(&w)).await?;
     let phase_deg = response.phase.iter().map(|p| p.to_degrees()).collect();
-    let bode = Bode { model_id: id, response, phase_deg };
+    let bode = Bode {
+        model_id: id,
+        response,
+        phase_deg,
+    };
     Ok(negotiate(&headers, StatusCode::OK, &bode, || {
         let mut t = Table::default();
         t.push("omega", bode.response.omega.clone());
@@ -128,8 +144,17 @@ struct Step {
 /// A horizon that shows the response settle: seven time constants of the slowest pole past the
 /// delay, within [1 s, 600 s].
 fn default_horizon(tf: &TransferFunction) -> f64 {
-    let slowest = tf.poles().iter().map(|p| p.re.abs()).filter(|s| *s > 1e-9).fold(f64::INFINITY, f64::min);
-    let t = if slowest.is_finite() { 7.0 / slowest } else { 10.0 };
+    let slowest = tf
+        .poles()
+        .iter()
+        .map(|p| p.re.abs())
+        .filter(|s| *s > 1e-9)
+        .fold(f64::INFINITY, f64::min);
+    let t = if slowest.is_finite() {
+        7.0 / slowest
+    } else {
+        10.0
+    };
     (t + tf.delay()).clamp(1.0, 600.0)
 }
 
@@ -143,13 +168,24 @@ pub async fn get_step(
     let tf = load_model(&state, id).await?.tf;
     let t_end = q.t_end.unwrap_or_else(|| default_horizon(&tf));
     let dt = q.dt.unwrap_or(t_end / 1000.0);
-    if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0) || t_end / dt > MAX_POINTS as f64 {
-        return Err(AppError::invalid("invalid_grid", format!("need t_end, dt > 0 and t_end/dt <= {MAX_POINTS}")));
+    if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0)
+        || t_end / dt > MAX_POINTS as f64
+    {
+        return Err(AppError::invalid(
+            "invalid_grid",
+            format!("need t_end, dt > 0 and t_end/dt <= {MAX_POINTS}"),
+        ));
     }
     let steady = Some(tf.dc_gain()).filter(|g| g.is_finite());
-    let response = state.compute(move || step_response(&tf, &time_grid(t_end, dt))).await??;
+    let response = state
+        .compute(move || step_response(&tf, &time_grid(t_end, dt)))
+        .await??;
     let info = step_info(&response.time, &response.output, steady, 0.02);
-    let step = Step { model_id: id, response, info };
+    let step = Step {
+        model_id: id,
+        response,
+        info,
+    };
     Ok(negotiate(&headers, StatusCode::OK, &step, || {
         let mut t = Table::default();
         t.push("time", step.response.time.clone());

@@ -25,11 +25,18 @@ pub enum AppError {
     #[error("no route for {method} {path}")]
     NoRoute { method: String, path: String },
     #[error("{method} is not allowed on {path} (allowed: {allowed})")]
-    MethodNotAllowed { method: String, path: String, allowed: String },
+    MethodNotAllowed {
+        method: String,
+        path: String,
+        allowed: String,
+    },
     #[error("{0}")]
     Unauthorized(&'static str),
     #[error("unsupported content type {found:?}: expected {expected}")]
-    UnsupportedMediaType { found: String, expected: &'static str },
+    UnsupportedMediaType {
+        found: String,
+        expected: &'static str,
+    },
     #[error("the request body is over the limit of {limit} bytes")]
     PayloadTooLarge { limit: usize },
     #[error("{message}")]
@@ -42,7 +49,10 @@ pub enum AppError {
 
 impl AppError {
     pub fn invalid(code: &'static str, message: impl Into<String>) -> Self {
-        Self::Invalid { code, message: message.into() }
+        Self::Invalid {
+            code,
+            message: message.into(),
+        }
     }
 
     pub fn status(&self) -> StatusCode {
@@ -62,7 +72,9 @@ impl AppError {
     /// The stable, machine-readable part of the error.
     pub fn code(&self) -> &'static str {
         match self {
-            Self::Invalid { code, .. } | Self::Unprocessable { code, .. } | Self::Conflict { code, .. } => code,
+            Self::Invalid { code, .. }
+            | Self::Unprocessable { code, .. }
+            | Self::Conflict { code, .. } => code,
             Self::NotFound { .. } => "not_found",
             Self::NoRoute { .. } => "no_route",
             Self::MethodNotAllowed { .. } => "method_not_allowed",
@@ -85,11 +97,17 @@ impl IntoResponse for AppError {
         let status = self.status();
         if status.is_server_error() {
             tracing::error!(error = %self, "request failed");
-            return error_response(status, self.code(), "internal server error; the server log has the details");
+            return error_response(
+                status,
+                self.code(),
+                "internal server error; the server log has the details",
+            );
         }
         let mut response = error_response(status, self.code(), &self.to_string());
         if let Self::Unauthorized(_) = self {
-            response.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+            response
+                .headers_mut()
+                .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
         }
         response
     }

@@ -19,15 +19,28 @@ pub struct Path<T>(pub T);
 
 /// The request's content type, or "none".
 pub fn content_type(headers: &HeaderMap) -> String {
-    headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).unwrap_or("none").to_string()
+    headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("none")
+        .to_string()
 }
 
 /// Maps an axum rejection by its status: 413 and 415 keep theirs, the rest is a 400 with
 /// axum's own description (which names the line and column of bad JSON, or the bad field).
-fn rejection(status: StatusCode, text: String, code: &'static str, found: String, limit: usize) -> AppError {
+fn rejection(
+    status: StatusCode,
+    text: String,
+    code: &'static str,
+    found: String,
+    limit: usize,
+) -> AppError {
     match status {
         StatusCode::PAYLOAD_TOO_LARGE => AppError::PayloadTooLarge { limit },
-        StatusCode::UNSUPPORTED_MEDIA_TYPE => AppError::UnsupportedMediaType { found, expected: "application/json" },
+        StatusCode::UNSUPPORTED_MEDIA_TYPE => AppError::UnsupportedMediaType {
+            found,
+            expected: "application/json",
+        },
         _ => AppError::invalid(code, text),
     }
 }
@@ -39,7 +52,13 @@ impl<T: DeserializeOwned> FromRequest<AppState> for Json<T> {
         let found = content_type(req.headers());
         match axum::Json::<T>::from_request(req, state).await {
             Ok(axum::Json(value)) => Ok(Self(value)),
-            Err(e) => Err(rejection(e.status(), e.body_text(), "invalid_json", found, state.config.body_limit)),
+            Err(e) => Err(rejection(
+                e.status(),
+                e.body_text(),
+                "invalid_json",
+                found,
+                state.config.body_limit,
+            )),
         }
     }
 }

@@ -25,10 +25,13 @@ impl From<IdentifyError> for AppError {
     fn from(e: IdentifyError) -> Self {
         let code = e.code();
         match e {
-            IdentifyError::InvalidOption { .. } | IdentifyError::Table { .. } | IdentifyError::Log(_) => {
-                AppError::invalid(code, e.to_string())
-            }
-            _ => AppError::Unprocessable { code, message: e.to_string() },
+            IdentifyError::InvalidOption { .. }
+            | IdentifyError::Table { .. }
+            | IdentifyError::Log(_) => AppError::invalid(code, e.to_string()),
+            _ => AppError::Unprocessable {
+                code,
+                message: e.to_string(),
+            },
         }
     }
 }
@@ -63,15 +66,26 @@ fn take_string(body: &mut Map<String, Value>, key: &str) -> AppResult<Option<Str
     match body.remove(key) {
         None | Some(Value::Null) => Ok(None),
         Some(Value::String(s)) => Ok(Some(s)),
-        Some(other) => Err(AppError::invalid("invalid_body", format!("{key} must be a string, got {other}"))),
+        Some(other) => Err(AppError::invalid(
+            "invalid_body",
+            format!("{key} must be a string, got {other}"),
+        )),
     }
 }
 
 fn parse_request(body: Value) -> AppResult<FitRequest> {
     let Value::Object(mut body) = body else {
-        return Err(AppError::invalid("invalid_body", "the body must be a JSON object of fit options"));
+        return Err(AppError::invalid(
+            "invalid_body",
+            "the body must be a JSON object of fit options",
+        ));
     };
-    let bad_ids = || AppError::invalid("invalid_body", "log_id must be an integer and log_ids an array of integers");
+    let bad_ids = || {
+        AppError::invalid(
+            "invalid_body",
+            "log_id must be an integer and log_ids an array of integers",
+        )
+    };
     let mut log_ids: Vec<i64> = match body.remove("log_ids") {
         None | Some(Value::Null) => Vec::new(),
         Some(v) => serde_json::from_value(v).map_err(|_| bad_ids())?,
@@ -98,9 +112,17 @@ fn fill_from_logs(options: &mut Map<String, Value>, fields: &[&str], logs: &[Sto
             continue;
         }
         let value = match field {
-            "input" | "output" => first.meta.mapping.get(field).map(|c| Value::from(c.as_str())),
+            "input" | "output" => first
+                .meta
+                .mapping
+                .get(field)
+                .map(|c| Value::from(c.as_str())),
             "reference" => first.meta.reference.as_deref().map(Value::from),
-            "kp" => logs.iter().map(|l| l.meta.kp).collect::<Option<Vec<f64>>>().map(Value::from),
+            "kp" => logs
+                .iter()
+                .map(|l| l.meta.kp)
+                .collect::<Option<Vec<f64>>>()
+                .map(Value::from),
             _ => None,
         };
         if let Some(v) = value {
@@ -113,13 +135,17 @@ fn fill_from_logs(options: &mut Map<String, Value>, fields: &[&str], logs: &[Sto
 }
 
 fn options<T: DeserializeOwned>(options: Map<String, Value>) -> AppResult<T> {
-    serde_json::from_value(Value::Object(options)).map_err(|e| AppError::invalid("invalid_option", e.to_string()))
+    serde_json::from_value(Value::Object(options))
+        .map_err(|e| AppError::invalid("invalid_option", e.to_string()))
 }
 
 /// The logs a request names, their records and their parsed data.
 async fn load_logs(state: &AppState, ids: &[i64]) -> AppResult<(Vec<StoredLog>, Vec<FlightLog>)> {
     if ids.is_empty() {
-        return Err(AppError::invalid("missing_log", "name the data with log_id or log_ids"));
+        return Err(AppError::invalid(
+            "missing_log",
+            "name the data with log_id or log_ids",
+        ));
     }
     let (mut stored, mut parsed) = (Vec::new(), Vec::new());
     for &id in ids {
@@ -131,32 +157,66 @@ async fn load_logs(state: &AppState, ids: &[i64]) -> AppResult<(Vec<StoredLog>, 
 }
 
 /// A fit result as a model to store; `logs` are the logs this result came from.
-fn to_model<F: FitOutput>(fit: &F, req: &FitRequest, logs: &[StoredLog], settings: &Value) -> NewModel {
+fn to_model<F: FitOutput>(
+    fit: &F,
+    req: &FitRequest,
+    logs: &[StoredLog],
+    settings: &Value,
+) -> NewModel {
     let result = serde_json::to_value(fit).unwrap_or(Value::Null);
-    let names: Vec<&str> = logs.iter().map(|l| l.name.as_str()).collect();
-    let default_name = if names.is_empty() { format!("{} fit", fit.kind_name()) } else { format!("{} fit of {}", fit.kind_name(), names.join(", ")) };
-    let window = result.get("window").cloned().or_else(|| {
-        let data = result.get("data")?.as_array()?;
-        Some(Value::Array(data.iter().filter_map(|d| d.get("window").cloned()).collect()))
-    });
+    let text = |key: &str| result.get(key).and_then(Value::as_str).map(str::to_string);
+    let given_name = req.name.clone().filter(|n| !n.trim().is_empty());
     NewModel {
         kind: fit.kind_name().to_string(),
-        name: req.name.clone().filter(|n| !n.trim().is_empty()).unwrap_or(default_name),
+        name: given_name.unwrap_or_else(|| default_name(fit.kind_name(), logs)),
         notes: req.notes.clone(),
-        method: result.get("method").and_then(Value::as_str).unwrap_or(fit.kind_name()).to_string(),
+        method: text("method").unwrap_or_else(|| fit.kind_name().to_string()),
         drone: logs.iter().find_map(|l| l.meta.drone.clone()),
         tf: fit.transfer_function(),
         fit_percent: result.get("fit_percent").and_then(Value::as_f64),
-        status: result.get("status").and_then(Value::as_str).map(str::to_string),
+        status: text("status"),
         settings: settings.clone(),
-        window,
-        sources: logs.iter().map(|l| ModelSource { log_id: Some(l.id), name: l.name.clone(), sha256: l.sha256.clone() }).collect(),
+        window: windows(&result),
+        sources: logs.iter().map(source).collect(),
         result,
     }
 }
 
+fn default_name(kind: &str, logs: &[StoredLog]) -> String {
+    let names: Vec<&str> = logs.iter().map(|l| l.name.as_str()).collect();
+    match names.is_empty() {
+        true => format!("{kind} fit"),
+        false => format!("{kind} fit of {}", names.join(", ")),
+    }
+}
+
+/// The data windows a result reports: its own `window`, or those of its `data` entries.
+fn windows(result: &Value) -> Option<Value> {
+    result.get("window").cloned().or_else(|| {
+        let data = result.get("data")?.as_array()?;
+        Some(
+            data.iter()
+                .filter_map(|d| d.get("window").cloned())
+                .collect(),
+        )
+    })
+}
+
+fn source(log: &StoredLog) -> ModelSource {
+    ModelSource {
+        log_id: Some(log.id),
+        name: log.name.clone(),
+        sha256: log.sha256.clone(),
+    }
+}
+
 /// Stores fits that each came from one log, or together from all of them.
-fn to_models<F: FitOutput>(fits: &[F], req: &FitRequest, logs: &[StoredLog], settings: &Value) -> Vec<NewModel> {
+fn to_models<F: FitOutput>(
+    fits: &[F],
+    req: &FitRequest,
+    logs: &[StoredLog],
+    settings: &Value,
+) -> Vec<NewModel> {
     let per_log = fits.len() == logs.len() && fits.len() > 1;
     fits.iter()
         .enumerate()
@@ -165,7 +225,12 @@ fn to_models<F: FitOutput>(fits: &[F], req: &FitRequest, logs: &[StoredLog], set
 }
 
 /// Loads the logs, fills the options, runs `fit` on the compute pool and stores the results.
-async fn run_log_fit<O, F, R>(state: &AppState, body: Value, fields: &[&str], fit: F) -> AppResult<Response>
+async fn run_log_fit<O, F, R>(
+    state: &AppState,
+    body: Value,
+    fields: &[&str],
+    fit: F,
+) -> AppResult<Response>
 where
     O: DeserializeOwned + Serialize + Send + 'static,
     R: FitOutput + Send + 'static,
@@ -180,55 +245,101 @@ where
     store_models(state, to_models(&fits, &req, &stored, &settings)).await
 }
 
-pub async fn create_height_fit(State(state): State<AppState>, Json(body): Json<Value>) -> AppResult<Response> {
+pub async fn create_height_fit(
+    State(state): State<AppState>,
+    Json(body): Json<Value>,
+) -> AppResult<Response> {
     let fields = ["input", "output", "reference", "kp"];
-    run_log_fit(&state, body, &fields, |logs, o: &identify::HeightOptions| identify::fit_height(logs, o)).await
+    run_log_fit(
+        &state,
+        body,
+        &fields,
+        |logs, o: &identify::HeightOptions| identify::fit_height(logs, o),
+    )
+    .await
 }
 
-pub async fn create_tf_fit(State(state): State<AppState>, Json(body): Json<Value>) -> AppResult<Response> {
+pub async fn create_tf_fit(
+    State(state): State<AppState>,
+    Json(body): Json<Value>,
+) -> AppResult<Response> {
     let fields = ["input", "output", "reference"];
-    run_log_fit(&state, body, &fields, |logs, o: &identify::TfOptions| identify::fit_tf(logs, o)).await
+    run_log_fit(&state, body, &fields, |logs, o: &identify::TfOptions| {
+        identify::fit_tf(logs, o)
+    })
+    .await
 }
 
-pub async fn create_pitch_sine_fit(State(state): State<AppState>, Json(body): Json<Value>) -> AppResult<Response> {
-    let fit = |logs: &[FlightLog], o: &identify::PitchSineOptions| identify::fit_pitch_sine(logs, o).map(|f| vec![f]);
+pub async fn create_pitch_sine_fit(
+    State(state): State<AppState>,
+    Json(body): Json<Value>,
+) -> AppResult<Response> {
+    let fit = |logs: &[FlightLog], o: &identify::PitchSineOptions| {
+        identify::fit_pitch_sine(logs, o).map(|f| vec![f])
+    };
     run_log_fit(&state, body, &["input", "output"], fit).await
 }
 
-pub async fn create_pitch_time_fit(State(state): State<AppState>, Json(body): Json<Value>) -> AppResult<Response> {
-    let fit = |logs: &[FlightLog], o: &identify::PitchTimeOptions| identify::fit_pitch_time(logs, o).map(|f| vec![f]);
+pub async fn create_pitch_time_fit(
+    State(state): State<AppState>,
+    Json(body): Json<Value>,
+) -> AppResult<Response> {
+    let fit = |logs: &[FlightLog], o: &identify::PitchTimeOptions| {
+        identify::fit_pitch_time(logs, o).map(|f| vec![f])
+    };
     run_log_fit(&state, body, &["input", "output"], fit).await
 }
 
 /// The frequency table of a pitch-table request: inline JSON points, inline CSV, or a stored
 /// log holding the table's CSV.
-async fn table_of(state: &AppState, req: &FitRequest) -> AppResult<(FrequencyTable, Vec<StoredLog>)> {
+async fn table_of(
+    state: &AppState,
+    req: &FitRequest,
+) -> AppResult<(FrequencyTable, Vec<StoredLog>)> {
     match (&req.table, &req.table_csv, req.log_ids.as_slice()) {
         (Some(t), None, []) => {
             let mut t = t.clone();
             if let Value::Object(m) = &mut t {
-                m.entry("name").or_insert_with(|| Value::from("inline table"));
+                m.entry("name")
+                    .or_insert_with(|| Value::from("inline table"));
             }
-            let table: FrequencyTable =
-                serde_json::from_value(t).map_err(|e| AppError::invalid("invalid_table", format!("table: {e}")))?;
+            let table: FrequencyTable = serde_json::from_value(t)
+                .map_err(|e| AppError::invalid("invalid_table", format!("table: {e}")))?;
             table.validate()?;
             Ok((table, Vec::new()))
         }
-        (None, Some(csv), []) => Ok((FrequencyTable::from_csv("table_csv", csv.as_bytes())?, Vec::new())),
+        (None, Some(csv), []) => Ok((
+            FrequencyTable::from_csv("table_csv", csv.as_bytes())?,
+            Vec::new(),
+        )),
         (None, None, [id]) => {
             let log = load_log(state, *id).await?;
-            let (_, bytes) = store::logs::get_with_bytes(&state.db, *id).await?.ok_or(AppError::NotFound { resource: "log", id: *id })?;
+            let (_, bytes) =
+                store::logs::get_with_bytes(&state.db, *id)
+                    .await?
+                    .ok_or(AppError::NotFound {
+                        resource: "log",
+                        id: *id,
+                    })?;
             Ok((FrequencyTable::from_csv(&log.name, &bytes)?, vec![log]))
         }
-        _ => Err(AppError::invalid("invalid_table", "give exactly one of table (points), table_csv, or log_id (a stored table)")),
+        _ => Err(AppError::invalid(
+            "invalid_table",
+            "give exactly one of table (points), table_csv, or log_id (a stored table)",
+        )),
     }
 }
 
-pub async fn create_pitch_table_fit(State(state): State<AppState>, Json(body): Json<Value>) -> AppResult<Response> {
+pub async fn create_pitch_table_fit(
+    State(state): State<AppState>,
+    Json(body): Json<Value>,
+) -> AppResult<Response> {
     let mut req = parse_request(body)?;
     let (table, logs) = table_of(&state, &req).await?;
     let opts: identify::PitchTableOptions = options(std::mem::take(&mut req.options))?;
     let settings = serde_json::to_value(&opts).unwrap_or(Value::Null);
-    let fit = state.compute(move || identify::fit_pitch_table(&table, &opts)).await??;
+    let fit = state
+        .compute(move || identify::fit_pitch_table(&table, &opts))
+        .await??;
     store_models(&state, vec![to_model(&fit, &req, &logs, &settings)]).await
 }

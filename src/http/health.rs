@@ -7,5 +7,7 @@ use serde_json::{json, Value};
 
 pub async fn healthz(State(state): State<AppState>) -> AppResult<Json<Value>> {
     sqlx::query("SELECT 1").execute(&state.db).await?;
-    Ok(Json(json!({ "status": "ok", "version": env!("CARGO_PKG_VERSION") })))
+    Ok(Json(
+        json!({ "status": "ok", "version": env!("CARGO_PKG_VERSION") }),
+    ))
 }

@@ -42,8 +42,14 @@ async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<NewLog> {
     let meta = parse_meta(&upload.fields)?;
     let is_mat = upload.bytes.starts_with(b"MATLAB");
     let name = upload.fields.name.clone().filter(|n| !n.trim().is_empty());
-    let name = name.or(upload.file_name).unwrap_or_else(|| if is_mat { "upload.mat" } else { "upload.csv" }.into());
-    let time = upload.fields.time.clone().unwrap_or_else(|| DEFAULT_TIME_COLUMN.into());
+    let name = name
+        .or(upload.file_name)
+        .unwrap_or_else(|| if is_mat { "upload.mat" } else { "upload.csv" }.into());
+    let time = upload
+        .fields
+        .time
+        .clone()
+        .unwrap_or_else(|| DEFAULT_TIME_COLUMN.into());
     let bytes = upload.bytes;
     // Parsing a long log and hashing it are CPU work: off the async threads.
     let (log, sha256, bytes) = state
@@ -55,7 +61,8 @@ async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<NewLog> {
     let log = log?;
     for (role, column) in &meta.mapping {
         if column != log.time_name() {
-            log.column(column).map_err(|e| AppError::invalid(e.code(), format!("columns: {role}: {e}")))?;
+            log.column(column)
+                .map_err(|e| AppError::invalid(e.code(), format!("columns: {role}: {e}")))?;
         }
     }
     Ok(NewLog {
@@ -82,33 +89,61 @@ pub struct ListQuery {
     drone: Option<String>,
 }
 
-pub async fn list_logs(State(state): State<AppState>, Query(q): Query<ListQuery>) -> AppResult<axum::Json<Vec<StoredLog>>> {
-    Ok(axum::Json(store::logs::list(&state.db, q.drone.as_deref()).await?))
+pub async fn list_logs(
+    State(state): State<AppState>,
+    Query(q): Query<ListQuery>,
+) -> AppResult<axum::Json<Vec<StoredLog>>> {
+    Ok(axum::Json(
+        store::logs::list(&state.db, q.drone.as_deref()).await?,
+    ))
 }
 
 /// The log with this id, or a 404 naming it.
 pub async fn load_log(state: &AppState, id: i64) -> AppResult<StoredLog> {
-    store::logs::get(&state.db, id).await?.ok_or(AppError::NotFound { resource: "log", id })
+    store::logs::get(&state.db, id)
+        .await?
+        .ok_or(AppError::NotFound {
+            resource: "log",
+            id,
+        })
 }
 
 /// A stored log, re-parsed from its bytes (parsing is fast; the bytes are the record).
 pub async fn load_flight_log(state: &AppState, id: i64) -> AppResult<(StoredLog, FlightLog)> {
-    let (log, bytes) = store::logs::get_with_bytes(&state.db, id).await?.ok_or(AppError::NotFound { resource: "log", id })?;
+    let (log, bytes) =
+        store::logs::get_with_bytes(&state.db, id)
+            .await?
+            .ok_or(AppError::NotFound {
+                resource: "log",
+                id,
+            })?;
     let (name, time) = (log.name.clone(), log.time_column.clone());
-    let parsed = state.compute(move || FlightLog::from_bytes(&name, &bytes, &time)).await?;
+    let parsed = state
+        .compute(move || FlightLog::from_bytes(&name, &bytes, &time))
+        .await?;
     // It parsed when it was stored, so failing now is the server's fault, not the client's.
-    let parsed = parsed.map_err(|e| AppError::Internal(format!("stored log {id} no longer parses: {e}")))?;
+    let parsed =
+        parsed.map_err(|e| AppError::Internal(format!("stored log {id} no longer parses: {e}")))?;
     Ok((log, parsed))
 }
 
-pub async fn get_log(State(state): State<AppState>, Path(id): Path<i64>) -> AppResult<axum::Json<StoredLog>> {
+pub async fn get_log(
+    State(state): State<AppState>,
+    Path(id): Path<i64>,
+) -> AppResult<axum::Json<StoredLog>> {
     Ok(axum::Json(load_log(&state, id).await?))
 }
 
-pub async fn delete_log(State(state): State<AppState>, Path(id): Path<i64>) -> AppResult<StatusCode> {
+pub async fn delete_log(
+    State(state): State<AppState>,
+    Path(id): Path<i64>,
+) -> AppResult<StatusCode> {
     let mut tx = store::begin_write(&state.db).await?;
     if !store::logs::delete(&mut tx, id).await? {
-        return Err(AppError::NotFound { resource: "log", id });
+        return Err(AppError::NotFound {
+            resource: "log",
+            id,
+        });
     }
     tx.commit().await?;
     Ok(StatusCode::NO_CONTENT)
@@ -158,15 +193,28 @@ pub async fn get_log_data(
         columns.insert(name.clone(), serde_json::json!(values));
         table.push(name.clone(), values);
     }
-    let data = LogData { log_id: id, time_column: log.time_name().to_string(), time: log.time().to_vec(), columns };
+    let data = LogData {
+        log_id: id,
+        time_column: log.time_name().to_string(),
+        time: log.time().to_vec(),
+        columns,
+    };
     Ok(negotiate(&headers, StatusCode::OK, &data, || table))
 }
 
 /// `START,END` in seconds, START < END.
 pub fn parse_window(text: &str) -> AppResult<[f64; 2]> {
-    let bad = || AppError::invalid("invalid_window", format!("window must be START,END in seconds, got {text:?}"));
+    let bad = || {
+        AppError::invalid(
+            "invalid_window",
+            format!("window must be START,END in seconds, got {text:?}"),
+        )
+    };
     let (a, b) = text.split_once(',').ok_or_else(bad)?;
-    let (a, b): (f64, f64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+    let (a, b): (f64, f64) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
     if a.is_finite() && b.is_finite() && a < b {
         Ok([a, b])
     } else {

@@ -14,13 +14,17 @@ use std::any::Any;
 /// Writes (POST, PUT, PATCH, DELETE) need `Authorization: Bearer TOKEN` when a token is
 /// configured; reads stay open so results can be browsed and plotted without one.
 pub async fn require_token(State(state): State<AppState>, req: Request, next: Next) -> Response {
-    let Some(expected) = state.config.token.as_deref() else { return next.run(req).await };
+    let Some(expected) = state.config.token.as_deref() else {
+        return next.run(req).await;
+    };
     let write = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
     if !write {
         return next.run(req).await;
     }
     match bearer(req.headers()) {
-        None => AppError::Unauthorized("this write needs `Authorization: Bearer TOKEN`").into_response(),
+        None => {
+            AppError::Unauthorized("this write needs `Authorization: Bearer TOKEN`").into_response()
+        }
         Some(given) if !same_secret(given, expected) => {
             AppError::Unauthorized("the bearer token is not the server's").into_response()
         }
@@ -37,8 +41,14 @@ fn bearer(headers: &HeaderMap) -> Option<&str> {
 /// Compares two secrets in time independent of where they differ, and of their lengths:
 /// both are hashed to 32 bytes first, then every byte is compared.
 pub fn same_secret(given: &str, expected: &str) -> bool {
-    let (a, b) = (Sha256::digest(given.as_bytes()), Sha256::digest(expected.as_bytes()));
-    let diff = a.iter().zip(b.iter()).fold(0u8, |acc, (x, y)| acc | (x ^ y));
+    let (a, b) = (
+        Sha256::digest(given.as_bytes()),
+        Sha256::digest(expected.as_bytes()),
+    );
+    let diff = a
+        .iter()
+        .zip(b.iter())
+        .fold(0u8, |acc, (x, y)| acc | (x ^ y));
     std::hint::black_box(diff) == 0
 }
 
@@ -52,26 +62,49 @@ pub async fn json_errors(req: Request, next: Next) -> Response {
         return response;
     }
     if status == StatusCode::METHOD_NOT_ALLOWED {
-        let allowed = response.headers().get(header::ALLOW).and_then(|v| v.to_str().ok()).unwrap_or("").to_string();
-        let mut out = AppError::MethodNotAllowed { method, path, allowed: allowed.clone() }.into_response();
+        let allowed = response
+            .headers()
+            .get(header::ALLOW)
+            .and_then(|v| v.to_str().ok())
+            .unwrap_or("")
+            .to_string();
+        let mut out = AppError::MethodNotAllowed {
+            method,
+            path,
+            allowed: allowed.clone(),
+        }
+        .into_response();
         if let Ok(v) = allowed.parse() {
             out.headers_mut().insert(header::ALLOW, v);
         }
         return out;
     }
-    let text = axum::body::to_bytes(response.into_body(), 4096).await.unwrap_or_default();
+    let text = axum::body::to_bytes(response.into_body(), 4096)
+        .await
+        .unwrap_or_default();
     let text = String::from_utf8_lossy(&text);
-    let message = if text.trim().is_empty() { status.canonical_reason().unwrap_or("error") } else { text.trim() };
+    let message = if text.trim().is_empty() {
+        status.canonical_reason().unwrap_or("error")
+    } else {
+        text.trim()
+    };
     error_response(status, &code_of(status), message)
 }
 
 fn is_json(headers: &HeaderMap) -> bool {
-    headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).is_some_and(|v| v.starts_with("application/json"))
+    headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with("application/json"))
 }
 
 /// `payload_too_large` from 413 Payload Too Large, and so on.
 fn code_of(status: StatusCode) -> String {
-    status.canonical_reason().unwrap_or("error").to_ascii_lowercase().replace([' ', '-'], "_")
+    status
+        .canonical_reason()
+        .unwrap_or("error")
+        .to_ascii_lowercase()
+        .replace([' ', '-'], "_")
 }
 
 /// The answer to a panic in a handler: logged, and a plain 500 to the client.
@@ -86,5 +119,8 @@ pub fn panic_response(panic: Box<dyn Any + Send + 'static>) -> Response<Body> {
 
 /// The fallback for paths that match no route.
 pub async fn no_route(method: Method, uri: axum::http::Uri) -> AppError {
-    AppError::NoRoute { method: method.to_string(), path: uri.path().to_string() }
+    AppError::NoRoute {
+        method: method.to_string(),
+        path: uri.path().to_string(),
+    }
 }

@@ -6,6 +6,7 @@
 //! (parsing large logs, fits, long simulations) runs on the blocking pool behind a semaphore.
 
 mod analysis;
+mod compare;
 pub mod error;
 pub mod extract;
 mod fits;
@@ -50,8 +51,14 @@ pub struct Config {
 
 impl Default for Config {
     fn default() -> Self {
-        let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2);
-        Self { token: None, body_limit: DEFAULT_BODY_LIMIT, workers: cpus }
+        let cpus = std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(2);
+        Self {
+            token: None,
+            body_limit: DEFAULT_BODY_LIMIT,
+            workers: cpus,
+        }
     }
 }
 
@@ -59,7 +66,10 @@ impl Config {
     /// The defaults, with the token from `QUADID_TOKEN` (empty means none).
     pub fn from_env() -> Self {
         let token = std::env::var("QUADID_TOKEN").ok().filter(|t| !t.is_empty());
-        Self { token, ..Self::default() }
+        Self {
+            token,
+            ..Self::default()
+        }
     }
 }
 
@@ -74,7 +84,11 @@ pub struct AppState {
 impl AppState {
     pub fn new(db: SqlitePool, config: Config) -> Self {
         let compute = Arc::new(Semaphore::new(config.workers.max(1)));
-        Self { db, config: Arc::new(config), compute }
+        Self {
+            db,
+            config: Arc::new(config),
+            compute,
+        }
     }
 
     /// Runs CPU-bound work off the async runtime, at most `workers` at a time, so requests
@@ -86,25 +100,38 @@ impl AppState {
     {
         // The permit is taken before spawning, so queued work waits here and does not occupy
         // blocking threads.
-        let permit = self.compute.clone().acquire_owned().await.map_err(|e| AppError::Internal(e.to_string()))?;
+        let permit = self
+            .compute
+            .clone()
+            .acquire_owned()
+            .await
+            .map_err(|e| AppError::Internal(e.to_string()))?;
         let task = tokio::task::spawn_blocking(move || {
             let _permit = permit;
             work()
         });
-        task.await.map_err(|e| AppError::Internal(format!("computation failed: {e}")))
+        task.await
+            .map_err(|e| AppError::Internal(format!("computation failed: {e}")))
     }
 }
 
 /// The service's router with all its layers.
 pub fn app(state: AppState) -> Router {
-    let router = routes::table().into_iter().fold(Router::new(), |r, (route, handler)| r.route(route.path, handler));
+    let router = routes::table()
+        .into_iter()
+        .fold(Router::new(), |r, (route, handler)| {
+            r.route(route.path, handler)
+        });
     let trace = TraceLayer::new_for_http()
         .make_span_with(DefaultMakeSpan::new().level(Level::INFO))
         .on_response(DefaultOnResponse::new().level(Level::INFO));
     router
         .fallback(middleware::no_route)
         .layer(DefaultBodyLimit::max(state.config.body_limit))
-        .layer(axum::middleware::from_fn_with_state(state.clone(), middleware::require_token))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            middleware::require_token,
+        ))
         .layer(axum::middleware::from_fn(middleware::json_errors))
         .layer(CatchPanicLayer::custom(middleware::panic_response))
         .layer(trace)
@@ -118,7 +145,9 @@ where
     F: Future<Output = ()> + Send + 'static,
 {
     let db = state.db.clone();
-    axum::serve(listener, app(state)).with_graceful_shutdown(shutdown).await?;
+    axum::serve(listener, app(state))
+        .with_graceful_shutdown(shutdown)
+        .await?;
     db.close().await;
     Ok(())
 }
@@ -127,7 +156,9 @@ where
 /// SIGTERM.
 pub fn run(addr: SocketAddr, db: PathBuf) -> Result<(), Box<dyn std::error::Error>> {
     init_tracing();
-    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
     runtime.block_on(async move {
         let config = Config::from_env();
         let pool = crate::store::open(&db, 8).await?;
@@ -142,9 +173,16 @@ pub fn run(addr: SocketAddr, db: PathBuf) -> Result<(), Box<dyn std::error::Erro
 
 fn init_tracing() {
     use tracing_subscriber::EnvFilter;
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("quadid=info,tower_http=info"));
+    let filter = EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| EnvFilter::new("quadid=info,tower_http=info"));
+    use std::io::IsTerminal;
+    let ansi = std::io::stderr().is_terminal();
     // try_init: a second call (tests, embedding) keeps the first subscriber.
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(ansi)
+        .try_init();
 }
 
 /// Resolves on Ctrl-C (SIGINT) or, on Unix, SIGTERM.

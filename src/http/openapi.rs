@@ -11,7 +11,9 @@ pub const OPENAPI_YAML: &str = include_str!("../../api/openapi.yaml");
 pub fn spec() -> &'static Value {
     static SPEC: OnceLock<Value> = OnceLock::new();
     // A test parses the same text, so a malformed spec fails the build's tests, not a request.
-    SPEC.get_or_init(|| serde_yaml_ng::from_str(OPENAPI_YAML).expect("api/openapi.yaml is valid YAML"))
+    SPEC.get_or_init(|| {
+        serde_yaml_ng::from_str(OPENAPI_YAML).expect("api/openapi.yaml is valid YAML")
+    })
 }
 
 pub async fn get_openapi() -> Json<&'static Value> {

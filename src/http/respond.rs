@@ -22,11 +22,19 @@ impl Table {
     /// to the same f64, so nothing is lost on the way to a lab script.
     pub fn to_csv(&self) -> String {
         let rows = self.columns.iter().map(Vec::len).max().unwrap_or(0);
-        let mut out = self.names.iter().map(|n| csv_field(n)).collect::<Vec<_>>().join(",");
+        let mut out = self
+            .names
+            .iter()
+            .map(|n| csv_field(n))
+            .collect::<Vec<_>>()
+            .join(",");
         out.push('\n');
         for k in 0..rows {
-            let cells: Vec<String> =
-                self.columns.iter().map(|c| c.get(k).map(|v| v.to_string()).unwrap_or_default()).collect();
+            let cells: Vec<String> = self
+                .columns
+                .iter()
+                .map(|c| c.get(k).map(|v| v.to_string()).unwrap_or_default())
+                .collect();
             out.push_str(&cells.join(","));
             out.push('\n');
         }
@@ -53,10 +61,18 @@ pub fn wants_csv(headers: &HeaderMap) -> bool {
 }
 
 /// `json` as JSON, or the table `csv` builds as CSV when the client asked for it.
-pub fn negotiate<T: Serialize>(headers: &HeaderMap, status: StatusCode, json: &T, csv: impl FnOnce() -> Table) -> Response {
+pub fn negotiate<T: Serialize>(
+    headers: &HeaderMap,
+    status: StatusCode,
+    json: &T,
+    csv: impl FnOnce() -> Table,
+) -> Response {
     if wants_csv(headers) {
         let mut response = (status, csv().to_csv()).into_response();
-        response.headers_mut().insert(header::CONTENT_TYPE, HeaderValue::from_static("text/csv; charset=utf-8"));
+        response.headers_mut().insert(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("text/csv; charset=utf-8"),
+        );
         response
     } else {
         (status, axum::Json(json)).into_response()
@@ -87,7 +103,10 @@ mod tests {
     #[test]
     fn accept_lists_are_searched_for_csv() {
         let mut h = HeaderMap::new();
-        h.insert(header::ACCEPT, HeaderValue::from_static("application/json;q=0.5, text/csv"));
+        h.insert(
+            header::ACCEPT,
+            HeaderValue::from_static("application/json;q=0.5, text/csv"),
+        );
         assert!(wants_csv(&h));
         h.insert(header::ACCEPT, HeaderValue::from_static("*/*"));
         assert!(!wants_csv(&h));

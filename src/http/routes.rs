@@ -1,7 +1,7 @@
 //! The one table of routes. The router is built from it and a test compares it with
 //! api/openapi.yaml both ways, so the contract and the code cannot drift apart.
 
-use super::{analysis, fits, health, logs, models, openapi, simulate, AppState};
+use super::{analysis, compare, fits, health, logs, models, openapi, simulate, AppState};
 use axum::handler::Handler;
 use axum::http::Method;
 use axum::routing::{on, MethodFilter, MethodRouter};
@@ -37,7 +37,11 @@ pub fn table() -> Vec<(Route, MethodRouter<AppState>)> {
         route(M::GET, "/api/logs/{id}/data", logs::get_log_data),
         route(M::POST, "/api/fits/height", fits::create_height_fit),
         route(M::POST, "/api/fits/pitch-sine", fits::create_pitch_sine_fit),
-        route(M::POST, "/api/fits/pitch-table", fits::create_pitch_table_fit),
+        route(
+            M::POST,
+            "/api/fits/pitch-table",
+            fits::create_pitch_table_fit,
+        ),
         route(M::POST, "/api/fits/pitch-time", fits::create_pitch_time_fit),
         route(M::POST, "/api/fits/tf", fits::create_tf_fit),
         route(M::GET, "/api/models", models::list_models),
@@ -45,11 +49,15 @@ pub fn table() -> Vec<(Route, MethodRouter<AppState>)> {
         route(M::GET, "/api/models/{id}", models::get_model),
         route(M::PATCH, "/api/models/{id}", models::update_model),
         route(M::DELETE, "/api/models/{id}", models::delete_model),
-        route(M::POST, "/api/models/{id}/simulate", simulate::simulate_model),
+        route(
+            M::POST,
+            "/api/models/{id}/simulate",
+            simulate::simulate_model,
+        ),
         route(M::GET, "/api/models/{id}/bode", analysis::get_bode),
         route(M::GET, "/api/models/{id}/poles", analysis::get_poles),
         route(M::GET, "/api/models/{id}/step", analysis::get_step),
-        route(M::POST, "/api/compare", simulate::compare_models),
+        route(M::POST, "/api/compare", compare::compare_models),
     ]
 }
 

@@ -1,6 +1,5 @@
 //! Simulation on request: a stored model's response to a step, pulse, sinusoid, an input series
-//! or a stored log's input (then compared with the log's output), and several models compared
-//! on one log.
+//! or a stored log's input (then compared with the log's output).
 
 use super::error::AppError;
 use super::extract::{Json, Path};
@@ -100,27 +99,51 @@ fn grid(t_end: Option<f64>, dt: Option<f64>) -> AppResult<Vec<f64>> {
     let t_end = t_end.unwrap_or(10.0);
     let dt = dt.unwrap_or(t_end / 1000.0);
     if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0) {
-        return Err(AppError::invalid("invalid_grid", format!("t_end and dt must be finite and > 0 s, got {t_end} and {dt}")));
+        return Err(AppError::invalid(
+            "invalid_grid",
+            format!("t_end and dt must be finite and > 0 s, got {t_end} and {dt}"),
+        ));
     }
     if t_end / dt > MAX_POINTS as f64 {
-        return Err(AppError::invalid("too_many_points", format!("t_end/dt is over {MAX_POINTS} samples")));
+        return Err(AppError::invalid(
+            "too_many_points",
+            format!("t_end/dt is over {MAX_POINTS} samples"),
+        ));
     }
     Ok(time_grid(t_end, dt))
 }
 
 /// Time and input of a generated signal.
-fn generated(input: &Input, t_end: Option<f64>, dt: Option<f64>) -> AppResult<(Vec<f64>, Vec<f64>)> {
+fn generated(
+    input: &Input,
+    t_end: Option<f64>,
+    dt: Option<f64>,
+) -> AppResult<(Vec<f64>, Vec<f64>)> {
     if let Input::Series { time, values } = input {
         if time.len() > MAX_POINTS {
-            return Err(AppError::invalid("too_many_points", format!("the series is over {MAX_POINTS} samples")));
+            return Err(AppError::invalid(
+                "too_many_points",
+                format!("the series is over {MAX_POINTS} samples"),
+            ));
         }
         return Ok((time.clone(), values.clone()));
     }
     let t = grid(t_end, dt)?;
     let u = match *input {
-        Input::Step { amplitude, start } => t.iter().map(|&x| if x >= start { amplitude } else { 0.0 }).collect(),
-        Input::Pulse { amplitude, start, width } => pulse_input(&t, start, width, amplitude),
-        Input::Sine { amplitude, omega, phase } => sine_input(&t, amplitude, omega, phase),
+        Input::Step { amplitude, start } => t
+            .iter()
+            .map(|&x| if x >= start { amplitude } else { 0.0 })
+            .collect(),
+        Input::Pulse {
+            amplitude,
+            start,
+            width,
+        } => pulse_input(&t, start, width, amplitude),
+        Input::Sine {
+            amplitude,
+            omega,
+            phase,
+        } => sine_input(&t, amplitude, omega, phase),
         Input::Series { .. } | Input::Log(_) => unreachable!("handled above and by the caller"),
     };
     Ok((t, u))
@@ -139,11 +162,21 @@ pub async fn simulate_model(
         other => {
             let (time, input) = generated(other, req.t_end, req.dt)?;
             let tf = model.tf;
-            let r = state.compute(move || forced_response(&tf, &time, &input, None)).await??;
-            Simulation { model_id: id, log: None, time: r.time, input: r.input, output: r.output }
+            let r = state
+                .compute(move || forced_response(&tf, &time, &input, None))
+                .await??;
+            Simulation {
+                model_id: id,
+                log: None,
+                time: r.time,
+                input: r.input,
+                output: r.output,
+            }
         }
     };
-    Ok(negotiate(&headers, StatusCode::OK, &sim, || simulation_table(&sim)))
+    Ok(negotiate(&headers, StatusCode::OK, &sim, || {
+        simulation_table(&sim)
+    }))
 }
 
 fn simulation_table(sim: &Simulation) -> Table {
@@ -157,11 +190,24 @@ fn simulation_table(sim: &Simulation) -> Table {
     t
 }
 
-async fn simulate_on_log(state: &AppState, id: i64, tf: TransferFunction, spec: &LogInput) -> AppResult<Simulation> {
+async fn simulate_on_log(
+    state: &AppState,
+    id: i64,
+    tf: TransferFunction,
+    spec: &LogInput,
+) -> AppResult<Simulation> {
     let (stored, log) = load_flight_log(state, spec.log_id).await?;
-    let signals = log_signals(&stored, &log, spec.input.as_deref(), spec.output.as_deref(), spec.window)?;
+    let signals = log_signals(
+        &stored,
+        &log,
+        spec.input.as_deref(),
+        spec.output.as_deref(),
+        spec.window,
+    )?;
     let sig = signals.clone();
-    let output = state.compute(move || respond_from_rest(&tf, &sig.time, &sig.input, sig.measured.as_deref())).await??;
+    let output = state
+        .compute(move || respond_from_rest(&tf, &sig.time, &sig.input, sig.measured.as_deref()))
+        .await??;
     let fit = signals.measured.as_ref().map(|y| fit_percent(y, &output));
     let log = LogComparison {
         log_id: spec.log_id,
@@ -170,20 +216,26 @@ async fn simulate_on_log(state: &AppState, id: i64, tf: TransferFunction, spec: 
         measured: signals.measured,
         fit_percent: fit,
     };
-    Ok(Simulation { model_id: id, log: Some(log), time: signals.time, input: signals.input, output })
+    Ok(Simulation {
+        model_id: id,
+        log: Some(log),
+        time: signals.time,
+        input: signals.input,
+        output,
+    })
 }
 
 /// The input (and output, when known) of a log over a window.
 #[derive(Debug, Clone)]
-struct LogSignals {
-    time: Vec<f64>,
-    input: Vec<f64>,
-    input_name: String,
-    measured: Option<Vec<f64>>,
-    output_name: Option<String>,
+pub(super) struct LogSignals {
+    pub time: Vec<f64>,
+    pub input: Vec<f64>,
+    pub input_name: String,
+    pub measured: Option<Vec<f64>>,
+    pub output_name: Option<String>,
 }
 
-fn log_signals(
+pub(super) fn log_signals(
     stored: &StoredLog,
     log: &FlightLog,
     input: Option<&str>,
@@ -210,82 +262,40 @@ fn log_signals(
         }
     };
     let output_name = output.map(str::to_string).or_else(|| mapped("output"));
-    let measured = output_name.as_deref().map(|n| log.column(n).map(<[f64]>::to_vec)).transpose()?;
-    Ok(LogSignals { time: log.time().to_vec(), input, input_name, measured, output_name })
+    let measured = output_name
+        .as_deref()
+        .map(|n| log.column(n).map(<[f64]>::to_vec))
+        .transpose()?;
+    Ok(LogSignals {
+        time: log.time().to_vec(),
+        input,
+        input_name,
+        measured,
+        output_name,
+    })
 }
 
 /// ŷ = y₀ + G·(u − u₀): the system at rest at the first sample's levels, as the fits model an
 /// experiment. Without a measured output, the plain response from zero.
-fn respond_from_rest(tf: &TransferFunction, time: &[f64], u: &[f64], y: Option<&[f64]>) -> AppResult<Vec<f64>> {
-    let Some(y) = y else { return Ok(forced_response(tf, time, u, None)?.output) };
+pub(super) fn respond_from_rest(
+    tf: &TransferFunction,
+    time: &[f64],
+    u: &[f64],
+    y: Option<&[f64]>,
+) -> AppResult<Vec<f64>> {
+    let Some(y) = y else {
+        return Ok(forced_response(tf, time, u, None)?.output);
+    };
     let (u0, y0) = (u[0], y[0]);
     let du: Vec<f64> = u.iter().map(|v| v - u0).collect();
-    Ok(forced_response(tf, time, &du, None)?.output.into_iter().map(|v| v + y0).collect())
+    Ok(forced_response(tf, time, &du, None)?
+        .output
+        .into_iter()
+        .map(|v| v + y0)
+        .collect())
 }
 
-/// 100·(1 − ‖y − ŷ‖/‖y − mean(y)‖), MATLAB's `compare`.
-fn fit_percent(y: &[f64], yhat: &[f64]) -> f64 {
-    let mean = y.iter().sum::<f64>() / y.len() as f64;
-    let err: f64 = y.iter().zip(yhat).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
-    let spread: f64 = y.iter().map(|a| (a - mean).powi(2)).sum::<f64>().sqrt();
-    100.0 * (1.0 - err / spread)
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CompareRequest {
-    log_id: i64,
-    model_ids: Vec<i64>,
-    input: Option<String>,
-    output: Option<String>,
-    window: Option<[f64; 2]>,
-}
-
-#[derive(Serialize)]
-struct Comparison {
-    log_id: i64,
-    input: String,
-    output: String,
-    time: Vec<f64>,
-    measured: Vec<f64>,
-    models: Vec<ModelOutput>,
-}
-
-#[derive(Serialize)]
-struct ModelOutput {
-    model_id: i64,
-    name: String,
-    kind: String,
-    output: Vec<f64>,
-    fit_percent: f64,
-}
-
-/// `POST /api/compare`: several models on one log's input, each with its fit % on its output.
-pub async fn compare_models(State(state): State<AppState>, headers: HeaderMap, Json(req): Json<CompareRequest>) -> AppResult<Response> {
-    if req.model_ids.is_empty() {
-        return Err(AppError::invalid("no_models", "model_ids must name at least one model"));
-    }
-    let (stored, log) = load_flight_log(&state, req.log_id).await?;
-    let sig = log_signals(&stored, &log, req.input.as_deref(), req.output.as_deref(), req.window)?;
-    let (Some(measured), Some(output)) = (sig.measured.clone(), sig.output_name.clone()) else {
-        return Err(AppError::invalid("missing_output", format!("log {}: name the output column (`output`) to compare with", req.log_id)));
-    };
-    let mut models = Vec::with_capacity(req.model_ids.len());
-    for &id in &req.model_ids {
-        let model = load_model(&state, id).await?;
-        let (tf, s, y) = (model.tf, sig.clone(), measured.clone());
-        let yhat = state.compute(move || respond_from_rest(&tf, &s.time, &s.input, Some(&y))).await??;
-        let fit_percent = fit_percent(&measured, &yhat);
-        models.push(ModelOutput { model_id: id, name: model.name, kind: model.kind, output: yhat, fit_percent });
-    }
-    let cmp = Comparison { log_id: req.log_id, input: sig.input_name, output, time: sig.time, measured, models };
-    Ok(negotiate(&headers, StatusCode::OK, &cmp, || {
-        let mut t = Table::default();
-        t.push("time", cmp.time.clone());
-        t.push("measured", cmp.measured.clone());
-        for m in &cmp.models {
-            t.push(format!("model_{}", m.model_id), m.output.clone());
-        }
-        t
-    }))
+/// MATLAB's `compare` fit %, the measure the fits report, over every sample.
+pub(super) fn fit_percent(y: &[f64], yhat: &[f64]) -> f64 {
+    crate::identify::stats::fit_percent(y, yhat, None)
 }

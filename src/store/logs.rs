@@ -81,7 +81,13 @@ impl LogRow {
         Ok(StoredLog {
             id: self.id,
             columns: from_json("columns", &self.columns)?,
-            meta: LogMeta { drone: self.drone, kp: self.kp, notes: self.notes, mapping, reference: self.reference },
+            meta: LogMeta {
+                drone: self.drone,
+                kp: self.kp,
+                notes: self.notes,
+                mapping,
+                reference: self.reference,
+            },
             name: self.name,
             sha256: self.sha256,
             format: self.format,
@@ -106,7 +112,10 @@ macro_rules! log_columns {
 
 /// Stores `log` unless a log with the same bytes exists; either way returns the stored log and
 /// whether it is new. The uniqueness of sha256 settles two identical uploads racing.
-pub async fn insert(conn: &mut SqliteConnection, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
+pub async fn insert(
+    conn: &mut SqliteConnection,
+    log: &NewLog,
+) -> Result<(StoredLog, bool), sqlx::Error> {
     let mapping = (!log.meta.mapping.is_empty()).then(|| to_json(&log.meta.mapping));
     let inserted: Option<(i64,)> = sqlx::query_as(
         "INSERT INTO logs (name, sha256, format, size, bytes, time_column, columns, samples, \
@@ -131,14 +140,21 @@ pub async fn insert(conn: &mut SqliteConnection, log: &NewLog) -> Result<(Stored
     .bind(&log.meta.reference)
     .fetch_optional(&mut *conn)
     .await?;
-    let stored = find_by_sha256(&mut *conn, &log.sha256).await?.ok_or(sqlx::Error::RowNotFound)?;
+    let stored = find_by_sha256(&mut *conn, &log.sha256)
+        .await?
+        .ok_or(sqlx::Error::RowNotFound)?;
     Ok((stored, inserted.is_some()))
 }
 
-async fn find_by_sha256(conn: &mut SqliteConnection, sha256: &str) -> Result<Option<StoredLog>, sqlx::Error> {
-    let row: Option<LogRow> = sqlx::query_as(
-        concat!("SELECT ", log_columns!(), " FROM logs WHERE sha256 = ?"),
-    )
+async fn find_by_sha256(
+    conn: &mut SqliteConnection,
+    sha256: &str,
+) -> Result<Option<StoredLog>, sqlx::Error> {
+    let row: Option<LogRow> = sqlx::query_as(concat!(
+        "SELECT ",
+        log_columns!(),
+        " FROM logs WHERE sha256 = ?"
+    ))
     .bind(sha256)
     .fetch_optional(conn)
     .await?;
@@ -147,9 +163,11 @@ async fn find_by_sha256(conn: &mut SqliteConnection, sha256: &str) -> Result<Opt
 
 /// The log with this id, if any.
 pub async fn get(pool: &SqlitePool, id: i64) -> Result<Option<StoredLog>, sqlx::Error> {
-    let row: Option<LogRow> = sqlx::query_as(
-        concat!("SELECT ", log_columns!(), " FROM logs WHERE id = ?"),
-    )
+    let row: Option<LogRow> = sqlx::query_as(concat!(
+        "SELECT ",
+        log_columns!(),
+        " FROM logs WHERE id = ?"
+    ))
     .bind(id)
     .fetch_optional(pool)
     .await?;
@@ -157,18 +175,27 @@ pub async fn get(pool: &SqlitePool, id: i64) -> Result<Option<StoredLog>, sqlx::
 }
 
 /// The log and its raw bytes, exactly as uploaded.
-pub async fn get_with_bytes(pool: &SqlitePool, id: i64) -> Result<Option<(StoredLog, Vec<u8>)>, sqlx::Error> {
-    let Some(log) = get(pool, id).await? else { return Ok(None) };
-    let bytes: Option<(Vec<u8>,)> =
-        sqlx::query_as("SELECT bytes FROM logs WHERE id = ?").bind(id).fetch_optional(pool).await?;
+pub async fn get_with_bytes(
+    pool: &SqlitePool,
+    id: i64,
+) -> Result<Option<(StoredLog, Vec<u8>)>, sqlx::Error> {
+    let Some(log) = get(pool, id).await? else {
+        return Ok(None);
+    };
+    let bytes: Option<(Vec<u8>,)> = sqlx::query_as("SELECT bytes FROM logs WHERE id = ?")
+        .bind(id)
+        .fetch_optional(pool)
+        .await?;
     Ok(bytes.map(|(b,)| (log, b)))
 }
 
 /// All logs, oldest first, optionally those of one drone only.
 pub async fn list(pool: &SqlitePool, drone: Option<&str>) -> Result<Vec<StoredLog>, sqlx::Error> {
-    let rows: Vec<LogRow> = sqlx::query_as(
-        concat!("SELECT ", log_columns!(), " FROM logs WHERE ?1 IS NULL OR drone = ?1 ORDER BY id"),
-    )
+    let rows: Vec<LogRow> = sqlx::query_as(concat!(
+        "SELECT ",
+        log_columns!(),
+        " FROM logs WHERE ?1 IS NULL OR drone = ?1 ORDER BY id"
+    ))
     .bind(drone)
     .fetch_all(pool)
     .await?;
@@ -177,6 +204,9 @@ pub async fn list(pool: &SqlitePool, drone: Option<&str>) -> Result<Vec<StoredLo
 
 /// Deletes a log; false when there was none. Models fitted on it keep its name and sha256.
 pub async fn delete(conn: &mut SqliteConnection, id: i64) -> Result<bool, sqlx::Error> {
-    let done = sqlx::query("DELETE FROM logs WHERE id = ?").bind(id).execute(conn).await?;
+    let done = sqlx::query("DELETE FROM logs WHERE id = ?")
+        .bind(id)
+        .execute(conn)
+        .await?;
     Ok(done.rows_affected() > 0)
 }

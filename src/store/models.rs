@@ -124,7 +124,10 @@ macro_rules! model_columns {
 }
 
 /// Stores a model and its sources; fails with a foreign-key violation if a source log is gone.
-pub async fn insert(conn: &mut SqliteConnection, model: &NewModel) -> Result<StoredModel, sqlx::Error> {
+pub async fn insert(
+    conn: &mut SqliteConnection,
+    model: &NewModel,
+) -> Result<StoredModel, sqlx::Error> {
     let (id,): (i64,) = sqlx::query_as(
         "INSERT INTO models (kind, name, notes, method, drone, tf, fit_percent, status, result, \
          settings, window, quadid_version) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
@@ -159,17 +162,28 @@ pub async fn insert(conn: &mut SqliteConnection, model: &NewModel) -> Result<Sto
 }
 
 async fn fetch(conn: &mut SqliteConnection, id: i64) -> Result<Option<StoredModel>, sqlx::Error> {
-    let row: Option<ModelRow> = sqlx::query_as(concat!("SELECT ", model_columns!(), " FROM models WHERE id = ?"))
-        .bind(id)
-        .fetch_optional(&mut *conn)
-        .await?;
+    let row: Option<ModelRow> = sqlx::query_as(concat!(
+        "SELECT ",
+        model_columns!(),
+        " FROM models WHERE id = ?"
+    ))
+    .bind(id)
+    .fetch_optional(&mut *conn)
+    .await?;
     let Some(row) = row else { return Ok(None) };
-    let sources = sources_of(conn, &[id]).await?.into_iter().map(|(_, s)| s).collect();
+    let sources = sources_of(conn, &[id])
+        .await?
+        .into_iter()
+        .map(|(_, s)| s)
+        .collect();
     row.into_model(sources).map(Some)
 }
 
 /// The sources of the given models, in each model's order.
-async fn sources_of(conn: &mut SqliteConnection, ids: &[i64]) -> Result<Vec<(i64, ModelSource)>, sqlx::Error> {
+async fn sources_of(
+    conn: &mut SqliteConnection,
+    ids: &[i64],
+) -> Result<Vec<(i64, ModelSource)>, sqlx::Error> {
     // json_each turns one bound JSON array into a set, so the id list stays a parameter.
     let rows: Vec<SourceRow> = sqlx::query_as(
         "SELECT model_id, log_id, log_name, log_sha256 FROM model_logs \
@@ -180,7 +194,16 @@ async fn sources_of(conn: &mut SqliteConnection, ids: &[i64]) -> Result<Vec<(i64
     .await?;
     Ok(rows
         .into_iter()
-        .map(|r| (r.model_id, ModelSource { log_id: r.log_id, name: r.log_name, sha256: r.log_sha256 }))
+        .map(|r| {
+            (
+                r.model_id,
+                ModelSource {
+                    log_id: r.log_id,
+                    name: r.log_name,
+                    sha256: r.log_sha256,
+                },
+            )
+        })
         .collect())
 }
 
@@ -190,7 +213,10 @@ pub async fn get(pool: &SqlitePool, id: i64) -> Result<Option<StoredModel>, sqlx
 }
 
 /// The models matching `filter`, oldest first.
-pub async fn list(pool: &SqlitePool, filter: &ModelFilter) -> Result<Vec<StoredModel>, sqlx::Error> {
+pub async fn list(
+    pool: &SqlitePool,
+    filter: &ModelFilter,
+) -> Result<Vec<StoredModel>, sqlx::Error> {
     let mut conn = pool.acquire().await?;
     let rows: Vec<ModelRow> = sqlx::query_as(concat!(
         "SELECT ",
@@ -217,13 +243,19 @@ pub async fn list(pool: &SqlitePool, filter: &ModelFilter) -> Result<Vec<StoredM
 }
 
 /// Changes the name and/or notes; `None` when there is no such model.
-pub async fn patch(conn: &mut SqliteConnection, id: i64, patch: &ModelPatch) -> Result<Option<StoredModel>, sqlx::Error> {
-    let done = sqlx::query("UPDATE models SET name = COALESCE(?, name), notes = COALESCE(?, notes) WHERE id = ?")
-        .bind(&patch.name)
-        .bind(&patch.notes)
-        .bind(id)
-        .execute(&mut *conn)
-        .await?;
+pub async fn patch(
+    conn: &mut SqliteConnection,
+    id: i64,
+    patch: &ModelPatch,
+) -> Result<Option<StoredModel>, sqlx::Error> {
+    let done = sqlx::query(
+        "UPDATE models SET name = COALESCE(?, name), notes = COALESCE(?, notes) WHERE id = ?",
+    )
+    .bind(&patch.name)
+    .bind(&patch.notes)
+    .bind(id)
+    .execute(&mut *conn)
+    .await?;
     if done.rows_affected() == 0 {
         return Ok(None);
     }
@@ -232,6 +264,9 @@ pub async fn patch(conn: &mut SqliteConnection, id: i64, patch: &ModelPatch) -> 
 
 /// Deletes a model and its source rows; false when there was none.
 pub async fn delete(conn: &mut SqliteConnection, id: i64) -> Result<bool, sqlx::Error> {
-    let done = sqlx::query("DELETE FROM models WHERE id = ?").bind(id).execute(conn).await?;
+    let done = sqlx::query("DELETE FROM models WHERE id = ?")
+        .bind(id)
+        .execute(conn)
+        .await?;
     Ok(done.rows_affected() > 0)
 }

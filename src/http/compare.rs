@@ -1,0 +1,111 @@
+//! `POST /api/compare`: several stored models on one log's input, each with its fit % on the
+//! log's output, so prediction and measurement can be set side by side.
+
+use super::error::AppError;
+use super::extract::Json;
+use super::logs::load_flight_log;
+use super::models::load_model;
+use super::respond::{negotiate, Table};
+use super::simulate::{fit_percent, log_signals, respond_from_rest, LogSignals};
+use super::{AppResult, AppState};
+use axum::extract::State;
+use axum::http::{HeaderMap, StatusCode};
+use axum::response::Response;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompareRequest {
+    log_id: i64,
+    model_ids: Vec<i64>,
+    input: Option<String>,
+    output: Option<String>,
+    window: Option<[f64; 2]>,
+}
+
+#[derive(Serialize)]
+struct Comparison {
+    log_id: i64,
+    input: String,
+    output: String,
+    time: Vec<f64>,
+    measured: Vec<f64>,
+    models: Vec<ModelOutput>,
+}
+
+#[derive(Serialize)]
+struct ModelOutput {
+    model_id: i64,
+    name: String,
+    kind: String,
+    output: Vec<f64>,
+    fit_percent: f64,
+}
+
+/// `POST /api/compare`: several models on one log's input, each with its fit % on its output.
+pub async fn compare_models(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    Json(req): Json<CompareRequest>,
+) -> AppResult<Response> {
+    if req.model_ids.is_empty() {
+        let message = "model_ids must name at least one model";
+        return Err(AppError::invalid("no_models", message));
+    }
+    let (stored, log) = load_flight_log(&state, req.log_id).await?;
+    let (input, output) = (req.input.as_deref(), req.output.as_deref());
+    let sig = log_signals(&stored, &log, input, output, req.window)?;
+    let (Some(measured), Some(output)) = (sig.measured.clone(), sig.output_name.clone()) else {
+        let message = format!(
+            "log {}: name the output column (`output`) to compare with",
+            req.log_id
+        );
+        return Err(AppError::invalid("missing_output", message));
+    };
+    let models = simulate_models(&state, &req.model_ids, &sig, &measured).await?;
+    let cmp = Comparison {
+        log_id: req.log_id,
+        input: sig.input_name,
+        output,
+        time: sig.time,
+        measured,
+        models,
+    };
+    Ok(negotiate(&headers, StatusCode::OK, &cmp, || table(&cmp)))
+}
+
+/// Each model on the log's input, from rest at the log's first levels.
+async fn simulate_models(
+    state: &AppState,
+    ids: &[i64],
+    sig: &LogSignals,
+    measured: &[f64],
+) -> AppResult<Vec<ModelOutput>> {
+    let mut models = Vec::with_capacity(ids.len());
+    for &id in ids {
+        let model = load_model(state, id).await?;
+        let (tf, s, y) = (model.tf, sig.clone(), measured.to_vec());
+        let yhat = state
+            .compute(move || respond_from_rest(&tf, &s.time, &s.input, Some(&y)))
+            .await??;
+        models.push(ModelOutput {
+            model_id: id,
+            name: model.name,
+            kind: model.kind,
+            fit_percent: fit_percent(measured, &yhat),
+            output: yhat,
+        });
+    }
+    Ok(models)
+}
+
+/// time, measured, then one `model_ID` column per model.
+fn table(cmp: &Comparison) -> Table {
+    let mut t = Table::default();
+    t.push("time", cmp.time.clone());
+    t.push("measured", cmp.measured.clone());
+    for m in &cmp.models {
+        t.push(format!("model_{}", m.model_id), m.output.clone());
+    }
+    t
+}
