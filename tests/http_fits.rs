@@ -1,0 +1,176 @@
+//! Every fit route on synthetic data with a known answer: the stored model recovers it.
+
+mod common;
+
+use common::{error_of, height_log_csv, spawn_app, TestApp};
+use quadid::model::pitch::PitchModel;
+use quadid::simulate::{forced_response, time_grid};
+use serde_json::{json, Value};
+
+/// A CSV of `t`, `theta_ref` and `theta`, the report's pitch model driven by `theta_ref`,
+/// plus a little sensor noise (which also keeps the resting rows from being all zero, the
+/// pattern of rows before the first packet that the log reader drops).
+fn pitch_log_csv(t: &[f64], theta_ref: &[f64]) -> String {
+    let g = PitchModel::REPORT.transfer_function().expect("valid");
+    let theta = forced_response(&g, t, theta_ref, None)
+        .expect("simulate")
+        .output;
+    let mut csv = String::from("t,theta_ref,theta\n");
+    for k in 0..t.len() {
+        let noise = 1e-4 * (7.3 * k as f64).sin();
+        csv.push_str(&format!("{},{},{}\n", t[k], theta_ref[k], theta[k] + noise));
+    }
+    csv
+}
+
+/// Sinusoid segments at 1, 2, 4 and 8 rad/s, 25 s each, 2 s of rest between them.
+fn sine_sweep_csv() -> String {
+    let t = time_grid(110.0, 0.02);
+    let r = t
+        .iter()
+        .map(|&x| {
+            let (seg, local) = ((x / 27.0).floor(), x % 27.0);
+            let w = [1.0, 2.0, 4.0, 8.0]
+                .get(seg as usize)
+                .copied()
+                .unwrap_or(0.0);
+            if local < 25.0 && w > 0.0 {
+                0.1 * (w * local).sin()
+            } else {
+                0.0
+            }
+        })
+        .collect::<Vec<f64>>();
+    pitch_log_csv(&t, &r)
+}
+
+async fn fit(app: &TestApp, route: &str, body: Value) -> Value {
+    let r = app.post_json(route, &body).await;
+    let status = r.status();
+    let body: Value = r.json().await.expect("json");
+    assert_eq!(status, 201, "{route}: {body}");
+    body["models"][0].clone()
+}
+
+fn assert_report_pitch(model: &Value, tol: f64) {
+    let r = &model["result"];
+    let p = PitchModel::REPORT;
+    for (name, want) in [("k", p.k), ("a", p.a), ("wn", p.wn), ("zeta", p.zeta)] {
+        let got = r[name].as_f64().unwrap_or(f64::NAN);
+        assert!(
+            (got - want).abs() <= tol * want.abs(),
+            "{name}: {got} vs {want}"
+        );
+    }
+}
+
+#[tokio::test]
+async fn a_tf_fit_recovers_the_height_loop() {
+    let app = spawn_app().await;
+    let id = app.upload_ok("h.csv", &height_log_csv(3), &[]).await;
+    let body = json!({"log_id": id, "input": "h_ref", "output": "h", "poles": 2, "zeros": 0});
+    let model = fit(&app, "/api/fits/tf", body).await;
+    assert_eq!(model["kind"], "tf");
+    assert!(model["fit_percent"].as_f64().expect("fit") > 95.0);
+    let den = model["tf"]["den"].as_array().expect("den");
+    assert!(
+        (den[1].as_f64().expect("a1") - 1.692).abs() < 0.05,
+        "{den:?}"
+    );
+    assert!(
+        (den[2].as_f64().expect("a0") - 5.757).abs() < 0.1,
+        "{den:?}"
+    );
+    assert_eq!(model["settings"]["poles"], 2);
+}
+
+#[tokio::test]
+async fn a_pitch_table_fit_takes_inline_points_csv_or_a_stored_table() {
+    let app = spawn_app().await;
+    let g = PitchModel::REPORT.transfer_function().expect("valid");
+    let w = [0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0];
+    let fr = g.frequency_response(&w);
+    let points: Vec<Value> = (0..w.len())
+        .map(|k| json!({"w": w[k], "ref_amp": 1.0, "meas_amp": fr.magnitude[k], "phase": fr.phase[k]}))
+        .collect();
+    let inline = fit(
+        &app,
+        "/api/fits/pitch-table",
+        json!({"table": {"points": points}}),
+    )
+    .await;
+    assert_eq!(inline["kind"], "pitch-table");
+    assert_report_pitch(&inline, 1e-3);
+    assert_eq!(inline["sources"], json!([]));
+
+    let mut csv = String::from("w,ref_amp,meas_amp,phase\n");
+    for k in 0..w.len() {
+        csv.push_str(&format!("{},1,{},{}\n", w[k], fr.magnitude[k], fr.phase[k]));
+    }
+    let from_csv = fit(
+        &app,
+        "/api/fits/pitch-table",
+        json!({"table_csv": csv, "fit": "magnitude"}),
+    )
+    .await;
+    assert_report_pitch(&from_csv, 1e-2);
+
+    let log = app.upload_ok("table3.csv", &csv, &[("time", "w")]).await;
+    let stored = fit(&app, "/api/fits/pitch-table", json!({"log_id": log})).await;
+    assert_report_pitch(&stored, 1e-3);
+    assert_eq!(stored["sources"][0]["log_id"], log);
+
+    let both = json!({"log_id": log, "table_csv": csv});
+    let (status, code, _) = error_of(app.post_json("/api/fits/pitch-table", &both).await).await;
+    assert_eq!((status, code.as_str()), (400, "invalid_table"));
+}
+
+#[tokio::test]
+async fn a_pitch_time_fit_recovers_the_report_model_from_a_step() {
+    let app = spawn_app().await;
+    let t = time_grid(10.0, 0.02);
+    let r: Vec<f64> = t
+        .iter()
+        .map(|&x| if x >= 1.0 { 0.1 } else { 0.0 })
+        .collect();
+    let id = app.upload_ok("step.csv", &pitch_log_csv(&t, &r), &[]).await;
+    let model = fit(
+        &app,
+        "/api/fits/pitch-time",
+        json!({"log_id": id, "delay": "none"}),
+    )
+    .await;
+    assert_eq!(model["kind"], "pitch-time");
+    assert!(
+        model["fit_percent"].as_f64().expect("fit") > 99.0,
+        "{}",
+        model["result"]
+    );
+    let poles: Value = app
+        .get(&format!("/api/models/{}/poles", model["id"]))
+        .await
+        .json()
+        .await
+        .expect("json");
+    for p in poles["poles"].as_array().expect("poles") {
+        assert!((p[0].as_f64().expect("re") + 1.66).abs() < 0.02, "{p}");
+    }
+}
+
+#[tokio::test]
+async fn a_pitch_sine_fit_reads_the_frequency_response_off_sinusoid_segments() {
+    let app = spawn_app().await;
+    let id = app.upload_ok("sweep.csv", &sine_sweep_csv(), &[]).await;
+    let model = fit(
+        &app,
+        "/api/fits/pitch-sine",
+        json!({"log_ids": [id], "delay": "none"}),
+    )
+    .await;
+    assert_eq!(model["kind"], "pitch-sine");
+    assert_eq!(
+        model["result"]["points"].as_array().expect("points").len(),
+        4
+    );
+    assert_report_pitch(&model, 0.05);
+}
