@@ -1,6 +1,7 @@
 //! The `quadid` command line: each subcommand prints a readable table, or one JSON object per
 //! result with `--json`, for lab scripts.
 
+mod fit;
 mod physics;
 
 use clap::{Parser, Subcommand};
@@ -23,6 +24,9 @@ pub enum Command {
     PlanHeightStep(physics::PlanArgs),
     /// Thrust, roll and pitch that produce a commanded acceleration at a yaw (eqs 17-19).
     Trim(physics::TrimArgs),
+    /// Identify a model from flight logs.
+    #[command(subcommand)]
+    Fit(fit::FitCommand),
 }
 
 /// What a subcommand failed on, printed as `error: ...` with exit status 1.
@@ -35,6 +39,7 @@ pub fn run(cli: Cli) -> CliResult {
         Command::HeightLoop(a) => physics::height_loop(a),
         Command::PlanHeightStep(a) => physics::plan_height_step(a),
         Command::Trim(a) => physics::trim(a),
+        Command::Fit(c) => fit::run(c),
     }
 }
 

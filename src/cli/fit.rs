@@ -1,0 +1,288 @@
+//! `quadid fit ...`: the identification subcommands, one JSON object per fit with `--json`.
+
+use super::{print_json, print_rows, CliResult};
+use crate::identify::{self, height::HeightStructure, pitch::FreqFitKind, DelayOption};
+use crate::log::FlightLog;
+use clap::{Args, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Debug, Subcommand)]
+pub enum FitCommand {
+    /// Height loop from step responses (section 3).
+    Height(HeightArgs),
+    /// Pitch model from sinusoidal tests (section 4.1-4.2).
+    PitchSine(PitchSineArgs),
+    /// Pitch model from a table of amplitudes (w, ref_amp, meas_amp[, phase]).
+    PitchTable(PitchTableArgs),
+    /// Pitch model (2 poles, 1 zero) from time responses (section 4.4).
+    PitchTime(PitchTimeArgs),
+    /// Any SISO transfer function, as MATLAB's tfest.
+    Tf(TfArgs),
+}
+
+/// Signal selection shared by the fits.
+#[derive(Debug, Args)]
+pub struct Columns {
+    /// Time column of CSV logs.
+    #[arg(long, default_value = "t")]
+    time: String,
+    /// Input (reference) column; MAT columns are VARIABLE:INDEX, 1-based.
+    #[arg(long)]
+    input: Option<String>,
+    /// Output (measurement) column, e.g. states:9 for the height in the kit's MAT logs.
+    #[arg(long)]
+    output: Option<String>,
+    /// Print one JSON object per fit.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
+pub struct HeightArgs {
+    files: Vec<PathBuf>,
+    /// Outer gain: one value, or one per file separated by commas.
+    #[arg(long, value_delimiter = ',', required = true)]
+    kp: Vec<f64>,
+    /// START,END in seconds (default: found from the reference step).
+    #[arg(long, value_delimiter = ',', num_args = 1)]
+    window: Option<Vec<f64>>,
+    /// free, theory, loop, or best (default).
+    #[arg(long, default_value = "best")]
+    structure: HeightStructure,
+    /// estimate, none, or seconds.
+    #[arg(long, default_value = "estimate")]
+    delay: DelayOption,
+    /// Piecewise-constant reference value@time,... when it is not logged.
+    #[arg(long)]
+    reference: Option<String>,
+    /// One mass and kd for all files.
+    #[arg(long)]
+    joint: bool,
+    /// Vertical-speed reference limit, m/s.
+    #[arg(long, default_value_t = 1.0)]
+    vz_max: f64,
+    #[command(flatten)]
+    cols: Columns,
+}
+
+#[derive(Debug, Args)]
+pub struct PitchSineArgs {
+    files: Vec<PathBuf>,
+    /// auto, magnitude or complex.
+    #[arg(long, default_value = "auto")]
+    fit: String,
+    #[arg(long)]
+    delay: Option<DelayOption>,
+    #[command(flatten)]
+    cols: Columns,
+}
+
+#[derive(Debug, Args)]
+pub struct PitchTableArgs {
+    file: PathBuf,
+    /// auto, magnitude or complex.
+    #[arg(long, default_value = "auto")]
+    fit: String,
+    #[arg(long)]
+    delay: Option<DelayOption>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct PitchTimeArgs {
+    files: Vec<PathBuf>,
+    #[arg(long, value_delimiter = ',', num_args = 1)]
+    window: Option<Vec<f64>>,
+    #[arg(long, default_value = "estimate")]
+    delay: DelayOption,
+    #[command(flatten)]
+    cols: Columns,
+}
+
+#[derive(Debug, Args)]
+pub struct TfArgs {
+    files: Vec<PathBuf>,
+    #[arg(long)]
+    poles: usize,
+    #[arg(long, default_value_t = 0)]
+    zeros: usize,
+    #[arg(long, default_value = "none")]
+    delay: DelayOption,
+    #[arg(long, value_delimiter = ',', num_args = 1)]
+    window: Option<Vec<f64>>,
+    #[arg(long)]
+    reference: Option<String>,
+    #[arg(long)]
+    joint: bool,
+    #[command(flatten)]
+    cols: Columns,
+}
+
+pub fn run(cmd: FitCommand) -> CliResult {
+    match cmd {
+        FitCommand::Height(a) => height(a),
+        FitCommand::PitchSine(a) => pitch_sine(a),
+        FitCommand::PitchTable(a) => pitch_table(a),
+        FitCommand::PitchTime(a) => pitch_time(a),
+        FitCommand::Tf(a) => tf(a),
+    }
+}
+
+fn load(files: &[PathBuf], time: &str) -> Result<Vec<FlightLog>, Box<dyn std::error::Error>> {
+    if files.is_empty() {
+        return Err("no log file given".into());
+    }
+    files.iter().map(|f| FlightLog::from_path(f, time).map_err(Into::into)).collect()
+}
+
+fn window(w: &Option<Vec<f64>>) -> Result<Option<[f64; 2]>, Box<dyn std::error::Error>> {
+    match w.as_deref() {
+        None => Ok(None),
+        Some([a, b]) => Ok(Some([*a, *b])),
+        Some(other) => Err(format!("--window takes START,END, got {} values", other.len()).into()),
+    }
+}
+
+fn freq_kind(s: &str) -> Result<FreqFitKind, Box<dyn std::error::Error>> {
+    match s {
+        "auto" => Ok(FreqFitKind::Auto),
+        "magnitude" => Ok(FreqFitKind::Magnitude),
+        "complex" => Ok(FreqFitKind::Complex),
+        _ => Err(format!("--fit takes auto, magnitude or complex, got {s:?}").into()),
+    }
+}
+
+fn height(a: HeightArgs) -> CliResult {
+    let logs = load(&a.files, &a.cols.time)?;
+    let d = identify::HeightOptions::default();
+    let opts = identify::HeightOptions {
+        kp: a.kp,
+        time: a.cols.time.clone(),
+        input: a.cols.input.unwrap_or(d.input),
+        output: a.cols.output.unwrap_or(d.output),
+        reference: a.reference,
+        window: window(&a.window)?,
+        structure: a.structure,
+        delay: a.delay,
+        joint: a.joint,
+        vz_max: a.vz_max,
+        ..d
+    };
+    for fit in identify::fit_height(&logs, &opts)? {
+        if a.cols.json {
+            print_json(&fit)?;
+        } else {
+            print_rows(&[
+                ("data", fit.data.iter().map(|d| d.name.as_str()).collect::<Vec<_>>().join(", ")),
+                ("structure", format!("{:?}", fit.structure).to_lowercase()),
+                ("H/Href", format!("{:.4}/(s^2 + {:.4}s + {:.4}), delay {:.3} s ({})", fit.num[0], fit.kd_over_m, fit.kp_over_m, fit.delay_s, fit.delay_placement)),
+                ("mass (kg)", interval(&fit, "mass_kg", fit.mass_kg)),
+                ("kd", interval(&fit, "kd", fit.kd)),
+                ("wn, zeta", format!("{:.4} rad/s, {:.4}", fit.wn, fit.zeta)),
+                ("fit %", format!("{:.2}", fit.fit_percent)),
+                ("window (s)", format!("{:?}", fit.window)),
+                ("saturated", fit.saturated.to_string()),
+                ("status", fit.status.clone()),
+            ]);
+            println!();
+        }
+    }
+    Ok(())
+}
+
+fn interval(fit: &identify::HeightFit, name: &str, value: f64) -> String {
+    match fit.ci95.get(name) {
+        Some([lo, hi]) => format!("{value:.4}  (95%: {lo:.4} .. {hi:.4})"),
+        None => format!("{value:.4}"),
+    }
+}
+
+fn pitch_sine(a: PitchSineArgs) -> CliResult {
+    let logs = load(&a.files, &a.cols.time)?;
+    let d = identify::PitchSineOptions::default();
+    let opts = identify::PitchSineOptions {
+        time: a.cols.time.clone(),
+        input: a.cols.input.unwrap_or(d.input),
+        output: a.cols.output.unwrap_or(d.output),
+        fit: freq_kind(&a.fit)?,
+        delay: a.delay,
+        ..d
+    };
+    print_pitch(&identify::fit_pitch_sine(&logs, &opts)?, a.cols.json)
+}
+
+fn pitch_table(a: PitchTableArgs) -> CliResult {
+    let bytes = std::fs::read(&a.file).map_err(|e| format!("{}: {e}", a.file.display()))?;
+    let table = identify::FrequencyTable::from_csv(&a.file.display().to_string(), &bytes)?;
+    let opts = identify::PitchTableOptions { fit: freq_kind(&a.fit)?, delay: a.delay, ..Default::default() };
+    print_pitch(&identify::fit_pitch_table(&table, &opts)?, a.json)
+}
+
+fn print_pitch(fit: &identify::PitchFit, json: bool) -> CliResult {
+    if json {
+        return print_json(fit);
+    }
+    print_rows(&[
+        ("G(s)", format!("{:.4}(s {:+.4})/(s^2 + {:.4}s + {:.4}), delay {:.3} s", fit.k, fit.a, 2.0 * fit.zeta * fit.wn, fit.wn * fit.wn, fit.delay_s)),
+        ("k, a", format!("{:.4}, {:.4}", fit.k, fit.a)),
+        ("wn, zeta", format!("{:.4} rad/s, {:.4}", fit.wn, fit.zeta)),
+        ("zero sign", fit.zero_sign.to_string()),
+        ("SSE (meas/ref)", format!("{:.6}", fit.sse)),
+        ("points", fit.points.len().to_string()),
+        ("status", fit.status.clone()),
+    ]);
+    Ok(())
+}
+
+fn pitch_time(a: PitchTimeArgs) -> CliResult {
+    let logs = load(&a.files, &a.cols.time)?;
+    let d = identify::PitchTimeOptions::default();
+    let opts = identify::PitchTimeOptions {
+        time: a.cols.time.clone(),
+        input: a.cols.input.unwrap_or(d.input),
+        output: a.cols.output.unwrap_or(d.output),
+        window: window(&a.window)?,
+        delay: a.delay,
+        ..d
+    };
+    print_tf(&identify::fit_pitch_time(&logs, &opts)?, a.cols.json)
+}
+
+fn tf(a: TfArgs) -> CliResult {
+    let logs = load(&a.files, &a.cols.time)?;
+    let opts = identify::TfOptions {
+        input: a.cols.input.ok_or("--input is required")?,
+        output: a.cols.output.ok_or("--output is required")?,
+        time: a.cols.time.clone(),
+        poles: a.poles,
+        zeros: a.zeros,
+        delay: a.delay,
+        window: window(&a.window)?,
+        reference: a.reference,
+        joint: a.joint,
+        ..Default::default()
+    };
+    for fit in identify::fit_tf(&logs, &opts)? {
+        print_tf(&fit, a.cols.json)?;
+    }
+    Ok(())
+}
+
+fn print_tf(fit: &identify::TfFit, json: bool) -> CliResult {
+    if json {
+        return print_json(fit);
+    }
+    print_rows(&[
+        ("data", fit.data.iter().map(|d| d.name.as_str()).collect::<Vec<_>>().join(", ")),
+        ("num", super::list(&fit.num)),
+        ("den", super::list(&fit.den)),
+        ("delay (s)", format!("{:.4}", fit.delay_s)),
+        ("fit %", format!("{:.2}", fit.fit_percent)),
+        ("status", fit.status.clone()),
+    ]);
+    println!();
+    Ok(())
+}
