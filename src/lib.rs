@@ -15,3 +15,4 @@ pub mod identify;
 pub mod log;
 pub mod model;
 pub mod simulate;
+pub mod synth;

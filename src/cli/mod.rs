@@ -24,6 +24,12 @@ pub enum Command {
     PlanHeightStep(physics::PlanArgs),
     /// Thrust, roll and pitch that produce a commanded acceleration at a yaw (eqs 17-19).
     Trim(physics::TrimArgs),
+    /// Write the sample logs of data/ and their ground truth (deterministic).
+    MakeData {
+        /// Output folder.
+        #[arg(long, default_value = "data")]
+        out: std::path::PathBuf,
+    },
     /// Identify a model from flight logs.
     #[command(subcommand)]
     Fit(fit::FitCommand),
@@ -40,6 +46,7 @@ pub fn run(cli: Cli) -> CliResult {
         Command::PlanHeightStep(a) => physics::plan_height_step(a),
         Command::Trim(a) => physics::trim(a),
         Command::Fit(c) => fit::run(c),
+        Command::MakeData { out } => make_data(&out),
     }
 }
 
@@ -60,4 +67,16 @@ pub(crate) fn print_rows(rows: &[(&str, String)]) {
 /// Formats a list of numbers compactly.
 pub(crate) fn list<T: Display>(values: &[T]) -> String {
     values.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(", ")
+}
+
+/// Writes each sample log as CSV with its ground truth beside it as JSON.
+fn make_data(out: &std::path::Path) -> CliResult {
+    std::fs::create_dir_all(out)?;
+    for (name, csv, truth) in crate::synth::sample_data() {
+        let path = out.join(&name);
+        std::fs::write(&path, csv)?;
+        std::fs::write(path.with_extension("truth.json"), truth)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
 }

@@ -1,0 +1,215 @@
+//! Synthetic flight logs with known ground truth, made by quadid's own simulators, for the
+//! sample data in data/ and the tests. Deterministic: a seeded generator, no clock.
+//!
+//! - Height: the nonlinear quadrotor model (section 2.4, RK4) under the height loop
+//!   m·ḧ = e^(−sT)·(sat(kp·(h_ref − h)) − kd·ḣ), the vertical-speed reference kp·(h_ref − h)
+//!   saturated at ±vz_max, the controller run at the sample time, the thrust T = m g + F reaching
+//!   the vehicle T seconds late; the altimeter adds Gaussian noise and repeats (holds) a
+//!   fraction of its samples, as the real kit's does.
+//! - Pitch: G(s) = k(s + a)/(s² + 2ζωn s + ωn²)·e^(−sT) (eq 48 with a dead time) driven by the
+//!   sinusoids of the report's Table 3, and by the pulse of eq 50, with noise.
+
+use crate::model::pitch::PitchModel;
+use crate::model::quadrotor::{self, QuadrotorParams};
+use crate::simulate::forced_response;
+use serde::Serialize;
+
+/// splitmix64 with Box–Muller normals: small, seeded and the same on every machine.
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+    pub fn uniform(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn normal(&mut self) -> f64 {
+        let (u1, u2) = (self.uniform().max(1e-300), self.uniform());
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+}
+
+/// The ground truth of a height log.
+#[derive(Debug, Clone, Serialize)]
+pub struct HeightTruth {
+    pub mass_kg: f64,
+    pub kd: f64,
+    pub kp: f64,
+    pub delay_s: f64,
+    pub vz_max: f64,
+    pub dt: f64,
+    pub step_time_s: f64,
+    pub step_m: f64,
+    pub noise_std_m: f64,
+    pub held_fraction: f64,
+    pub seed: u64,
+    pub saturates: bool,
+}
+
+/// A log as columns: names and values, the first column the time.
+pub struct Table {
+    pub names: Vec<&'static str>,
+    pub columns: Vec<Vec<f64>>,
+}
+
+impl Table {
+    pub fn to_csv(&self) -> String {
+        let mut s = self.names.join(",");
+        s.push('\n');
+        for k in 0..self.columns[0].len() {
+            let row: Vec<String> = self.columns.iter().map(|c| format!("{:.6}", c[k])).collect();
+            s.push_str(&row.join(","));
+            s.push('\n');
+        }
+        s
+    }
+}
+
+/// A height-step flight: hover at 1 m from t = 0, a step of `step_m` at `step_time_s`, 20 s
+/// after it. Columns t, h_ref, h (measured), vz_ref, vz (true vertical speed).
+pub fn height_log(truth: &HeightTruth) -> Table {
+    let params = QuadrotorParams { mass: truth.mass_kg, ..QuadrotorParams::default() };
+    let (mut x, _) = quadrotor::hover(&params, [0.0, 0.0, -1.0], 0.0);
+    let mut rng = Rng::new(truth.seed);
+    let n = ((truth.step_time_s + 20.0) / truth.dt).round() as usize;
+    let mut cols: Vec<Vec<f64>> = vec![Vec::with_capacity(n); 5];
+    let mut forces = vec![0.0; n];
+    let mut last_meas = 1.0;
+    for k in 0..n {
+        let t = k as f64 * truth.dt;
+        let href = if t >= truth.step_time_s { 1.0 + truth.step_m } else { 1.0 };
+        let (h, vz) = (quadrotor::height(&quadrotor::inertial_state(&x)), -quadrotor::inertial_state(&x)[5]);
+        let vz_ref = (truth.kp * (href - h)).clamp(-truth.vz_max, truth.vz_max);
+        forces[k] = vz_ref - truth.kd * vz;
+        if k == 0 || rng.uniform() >= truth.held_fraction {
+            last_meas = h + truth.noise_std_m * rng.normal();
+        }
+        for (c, v) in cols.iter_mut().zip([t, href, last_meas, vz_ref, vz]) {
+            c.push(v);
+        }
+        x = advance(&params, x, &forces, k, truth.dt, truth.delay_s);
+    }
+    Table { names: vec!["t", "h_ref", "h", "vz_ref", "vz"], columns: cols }
+}
+
+/// Integrates from t_k to t_{k+1} with the force that reaches the vehicle in each part of the
+/// interval (the command of sample j acts on [t_j + T, t_{j+1} + T)).
+fn advance(params: &QuadrotorParams, x: [f64; 12], forces: &[f64], k: usize, dt: f64, delay: f64) -> [f64; 12] {
+    let shift = delay / dt;
+    let whole = shift.floor() as usize;
+    let frac = shift - whole as f64;
+    let force_at = |j: isize| if j >= 0 { forces[j as usize] } else { 0.0 };
+    // In [t_k, t_k + frac·dt) the command of sample k − whole − 1 acts, then that of k − whole.
+    let parts = [(frac * dt, force_at(k as isize - whole as isize - 1)), ((1.0 - frac) * dt, force_at(k as isize - whole as isize))];
+    let mut x = x;
+    for (h, f) in parts {
+        if h <= 1e-12 {
+            continue;
+        }
+        let u = [params.mass * params.gravity + f, 0.0, 0.0, 0.0];
+        if let Ok(tr) = quadrotor::simulate(params, &x, |_| u, h, h / 4.0) {
+            if let Some(last) = tr.states.last() {
+                x = *last;
+            }
+        }
+    }
+    x
+}
+
+/// The ground truth of the pitch logs.
+#[derive(Debug, Clone, Serialize)]
+pub struct PitchTruth {
+    pub model: PitchModel,
+    pub dt: f64,
+    pub noise_std_rad: f64,
+    pub seed: u64,
+    /// (ω rad/s, reference amplitude rad) of each sinusoid segment, as in Table 3.
+    pub sines: Vec<(f64, f64)>,
+}
+
+/// Sinusoid segments in sequence, each at least 8 periods and 8 s, 3 s of rest between them.
+/// Columns t, theta_ref, theta.
+pub fn pitch_sine_log(truth: &PitchTruth) -> Table {
+    let mut t_ref: Vec<(f64, f64, f64, f64)> = Vec::new(); // (start, end, w, amp)
+    let mut t0 = 2.0;
+    for &(w, amp) in &truth.sines {
+        let periods = (8.0_f64).max((8.0 * w / (2.0 * std::f64::consts::PI)).ceil());
+        let len = periods * 2.0 * std::f64::consts::PI / w;
+        t_ref.push((t0, t0 + len, w, amp));
+        t0 += len + 3.0;
+    }
+    let n = ((t0 + 1.0) / truth.dt).round() as usize;
+    let time: Vec<f64> = (0..n).map(|k| k as f64 * truth.dt).collect();
+    let r: Vec<f64> = time
+        .iter()
+        .map(|&t| t_ref.iter().find(|s| t >= s.0 && t < s.1).map_or(0.0, |s| s.3 * (s.2 * (t - s.0)).sin()))
+        .collect();
+    pitch_table(truth, time, r)
+}
+
+/// The pulse of eq 50 (0.2 rad from 20 s to 23 s), 35 s in all.
+pub fn pitch_pulse_log(truth: &PitchTruth) -> Table {
+    let n = (35.0 / truth.dt).round() as usize;
+    let time: Vec<f64> = (0..n).map(|k| k as f64 * truth.dt).collect();
+    let r = time.iter().map(|&t| if (20.0..23.0).contains(&t) { 0.2 } else { 0.0 }).collect();
+    pitch_table(&PitchTruth { seed: truth.seed + 1, ..truth.clone() }, time, r)
+}
+
+fn pitch_table(truth: &PitchTruth, time: Vec<f64>, r: Vec<f64>) -> Table {
+    let g = truth.model.transfer_function().expect("ground-truth pitch model is valid");
+    let y = forced_response(&g, &time, &r, None).expect("the time grid is uniform and finite").output;
+    let mut rng = Rng::new(truth.seed);
+    let y: Vec<f64> = y.into_iter().map(|v| v + truth.noise_std_rad * rng.normal()).collect();
+    Table { names: vec!["t", "theta_ref", "theta"], columns: vec![time, r, y] }
+}
+
+/// The sample data of data/: (file name, CSV text, ground truth JSON).
+pub fn sample_data() -> Vec<(String, String, String)> {
+    let mut out = Vec::new();
+    let base = HeightTruth {
+        mass_kg: 0.42,
+        kd: 1.3,
+        kp: 1.0,
+        delay_s: 0.1,
+        vz_max: 1.0,
+        dt: 0.065,
+        step_time_s: 5.0,
+        step_m: 0.5,
+        noise_std_m: 0.005,
+        held_fraction: 0.15,
+        seed: 1,
+        saturates: false,
+    };
+    let heights = [
+        ("height_kp1.0", HeightTruth { ..base.clone() }),
+        ("height_kp2.4", HeightTruth { kp: 2.4, step_m: 0.25, seed: 2, ..base.clone() }),
+        ("height_kp2.0_saturating", HeightTruth { kp: 2.0, step_m: 1.0, seed: 3, saturates: true, ..base.clone() }),
+    ];
+    for (name, truth) in heights {
+        out.push((format!("{name}.csv"), height_log(&truth).to_csv(), json(&truth)));
+    }
+    let pitch = report_pitch_truth();
+    out.push(("pitch_sines.csv".into(), pitch_sine_log(&pitch).to_csv(), json(&pitch)));
+    out.push(("pitch_pulse.csv".into(), pitch_pulse_log(&pitch).to_csv(), json(&pitch)));
+    out
+}
+
+/// The report's pitch model with a 60 ms dead time, at Table 3's frequencies and amplitudes.
+pub fn report_pitch_truth() -> PitchTruth {
+    PitchTruth {
+        model: PitchModel { delay: 0.06, ..PitchModel::REPORT },
+        dt: 0.03,
+        noise_std_rad: 0.002,
+        seed: 7,
+        sines: vec![(1.0, 0.2), (2.0, 0.2), (3.0, 0.3), (5.0, 0.5), (10.0, 0.5), (15.0, 0.5), (20.0, 0.5)],
+    }
+}
+
+fn json(v: &impl Serialize) -> String {
+    serde_json::to_string_pretty(v).unwrap_or_default() + "\n"
+}
