@@ -81,6 +81,9 @@ pub struct PitchSineArgs {
 #[derive(Debug, Args)]
 pub struct PitchTableArgs {
     file: PathBuf,
+    /// Sample time of the tests, s: points above its Nyquist limit are refused.
+    #[arg(long)]
+    sample_time: Option<f64>,
     /// auto, magnitude or complex.
     #[arg(long, default_value = "auto")]
     fit: String,
@@ -217,7 +220,7 @@ fn pitch_sine(a: PitchSineArgs) -> CliResult {
 fn pitch_table(a: PitchTableArgs) -> CliResult {
     let bytes = std::fs::read(&a.file).map_err(|e| format!("{}: {e}", a.file.display()))?;
     let table = identify::FrequencyTable::from_csv(&a.file.display().to_string(), &bytes)?;
-    let opts = identify::PitchTableOptions { fit: freq_kind(&a.fit)?, delay: a.delay, ..Default::default() };
+    let opts = identify::PitchTableOptions { fit: freq_kind(&a.fit)?, sample_time: a.sample_time, delay: a.delay, ..Default::default() };
     print_pitch(&identify::fit_pitch_table(&table, &opts)?, a.json)
 }
 

@@ -15,6 +15,12 @@
 //! reports a ≥ 0 and says the sign is ambiguous. With phase, the sign is fitted. A complex fit
 //! that ignores a dead time pushes the zero into the right half-plane to imitate the delay's
 //! phase lag, so with phase the delay is estimated by default.
+//!
+//! Sine points are read against the held reference (its fundamental lags the samples by ω·dt/2
+//! and is scaled by sinc(ω·dt/2)). What remains is the aliasing of the held reference's
+//! harmonics at 2π/dt ± ω back onto ω in the sampled response: a bias of about 1 % at
+//! 10 rad/s and 3 % at 20 rad/s for dt = 0.03 s, small beside the report's reading errors; a
+//! fit of the exact discrete-time (ZOH) frequency response would remove it.
 
 use super::experiment::DataRef;
 use super::lm::{self, LmReport, LmSettings, Residuals};
@@ -113,6 +119,8 @@ pub enum FreqFitKind {
 #[serde(default, deny_unknown_fields)]
 pub struct PitchTableOptions {
     pub fit: FreqFitKind,
+    /// The sample time of the tests (s); points at or above its Nyquist limit π/dt are refused.
+    pub sample_time: Option<f64>,
     /// `estimate` (default where there is phase), `none`, or seconds.
     pub delay: Option<DelayOption>,
     pub max_iterations: usize,
@@ -120,7 +128,7 @@ pub struct PitchTableOptions {
 
 impl Default for PitchTableOptions {
     fn default() -> Self {
-        Self { fit: FreqFitKind::Auto, delay: None, max_iterations: LmSettings::default().max_iterations }
+        Self { fit: FreqFitKind::Auto, sample_time: None, delay: None, max_iterations: LmSettings::default().max_iterations }
     }
 }
 
@@ -133,7 +141,8 @@ pub struct PitchSineOptions {
     pub output: String,
     pub fit: FreqFitKind,
     pub delay: Option<DelayOption>,
-    /// Seconds of each segment skipped as transient (default: two periods, at least 1 s).
+    /// Seconds of each segment skipped as transient (default: 40 % of it, at least two
+    /// periods and 1 s).
     pub settle: Option<f64>,
     pub max_iterations: usize,
 }
@@ -241,6 +250,15 @@ impl Residuals for FreqProblem<'_> {
 
 /// Fits eq 48 to a frequency response.
 pub fn fit_pitch_table(table: &FrequencyTable, opts: &PitchTableOptions) -> Result<PitchFit, IdentifyError> {
+    if let Some(dt) = opts.sample_time {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(IdentifyError::InvalidOption { name: "sample_time", message: format!("must be > 0 s, got {dt}") });
+        }
+        let nyquist = std::f64::consts::PI / dt;
+        if let Some(p) = table.points.iter().find(|p| p.w >= nyquist) {
+            return Err(IdentifyError::AboveNyquist { file: table.name.clone(), omega: p.w, nyquist });
+        }
+    }
     fit_points(table, opts.fit, opts.delay, opts.max_iterations, vec![])
 }
 
@@ -401,14 +419,23 @@ fn sine_points(log: &FlightLog, opts: &PitchSineOptions) -> Result<(Vec<FreqPoin
             return Err(IdentifyError::AboveNyquist { file: log.name().into(), omega: w, nyquist });
         }
         let period = 2.0 * std::f64::consts::PI / w;
-        let settle = opts.settle.unwrap_or((2.0 * period).max(1.0));
+        // The transient of the loop (time constant ~1/(ζωn), unknown before the fit) must die
+        // out before the steady-state sine is read: skip 40 % of the segment, at least two
+        // periods and 1 s.
+        let settle = opts.settle.unwrap_or((2.0 * period).max(1.0).max(0.4 * (ts[ts.len() - 1] - ts[0])));
         let k0 = s + ts.partition_point(|&x| x < ts[0] + settle);
         if t[e - 1] - t[k0.min(e - 1)] < 1.5 * period {
             continue;
         }
         let (Some(fr), Some(fy)) = (fit_sine(&t[k0..e], &r[k0..e], w), fit_sine(&t[k0..e], &y[k0..e], w)) else { continue };
-        let phase = (fy.phase - fr.phase + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
-        points.push(FreqPoint { w, ref_amp: fr.amplitude, meas_amp: fy.amplitude, phase: Some(phase) });
+        // The reference acts held between samples (the link and the drone hold it, as the
+        // time-domain simulations do); the fundamental of a held sinusoid lags its samples by
+        // ω·dt/2 and is scaled by sinc(ω·dt/2), so the point is taken against that signal.
+        let half = 0.5 * w * dt;
+        let held_amp = fr.amplitude * half.sin() / half;
+        let lag = fy.phase - (fr.phase - half);
+        let phase = (lag + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+        points.push(FreqPoint { w, ref_amp: held_amp, meas_amp: fy.amplitude, phase: Some(phase) });
         data.push(DataRef { name: log.name().into(), input: opts.input.clone(), output: opts.output.clone(), window: [t[k0], t[e - 1]], samples: e - k0, held_samples: 0 });
     }
     if points.is_empty() {
