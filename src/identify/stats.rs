@@ -20,14 +20,25 @@ pub fn fit_percent(y: &[f64], yhat: &[f64], weight: Option<&[f64]>) -> f64 {
     100.0 * (1.0 - (err / dev).sqrt())
 }
 
-/// The 0.975 quantile of Student's t with `dof` degrees of freedom, by the Cornish–Fisher
-/// expansion of Abramowitz & Stegun 26.7.5 around the normal quantile; exact values are used for
-/// 1 and 2 degrees of freedom. Its error is below 1e-4 for dof ≥ 3 (checked against tables).
+/// The 0.975 quantile of Student's t with `dof` degrees of freedom: tabulated values up to 10
+/// degrees of freedom, beyond that the Cornish–Fisher expansion of Abramowitz & Stegun 26.7.5
+/// around the normal quantile, whose error there is below 1e-5.
 pub fn t_quantile_975(dof: usize) -> f64 {
+    const TABLE: [f64; 11] = [
+        f64::INFINITY,
+        12.706204736174698,
+        4.302652729749464,
+        3.182446305284263,
+        2.776445105197793,
+        2.570581835636314,
+        2.446911851144969,
+        2.364624251592785,
+        2.306004135204166,
+        2.262157162798205,
+        2.228138851986274,
+    ];
     match dof {
-        0 => f64::INFINITY,
-        1 => 12.706204736174698,
-        2 => 4.302652729749464,
+        0..=10 => TABLE[dof],
         _ => {
             let z: f64 = 1.959963984540054;
             let n = dof as f64;
@@ -107,8 +118,8 @@ mod tests {
         for (dof, t) in [(3, 3.182446), (5, 2.570582), (10, 2.228139), (30, 2.042272), (1000, 1.962339)] {
             assert!((t_quantile_975(dof) - t).abs() < 1e-3 * t, "{dof}: {}", t_quantile_975(dof));
         }
-        for (dof, t) in [(10, 2.228139), (30, 2.042272), (1000, 1.962339)] {
-            assert!((t_quantile_975(dof) - t).abs() < 1e-5, "{dof}");
+        for (dof, t) in [(11, 2.200985), (30, 2.042272), (1000, 1.962339)] {
+            assert!((t_quantile_975(dof) - t).abs() < 1e-5, "{dof}: {}", t_quantile_975(dof));
         }
     }
 
