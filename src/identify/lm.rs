@@ -1,16 +1,18 @@
 //! Levenberg–Marquardt with bounds: each step is a bounded QP solved by Clarabel.
 //!
-//! At θ with residuals r and Jacobian J (central differences), the step δ solves
+//! At θ with residuals r and Jacobian J (central differences), the step δ solves the QP
 //!
 //! minimise ‖J δ + r‖² + μ Σⱼ dⱼ δⱼ²  subject to  lower − θ ≤ δ ≤ upper − θ,
 //!
 //! with dⱼ = (JᵀJ)ⱼⱼ (Marquardt's scaling, so the damping is invariant to parameter units). The
 //! step is taken when it lowers the cost ‖r‖², and μ shrinks; otherwise μ grows and the step is
-//! solved again. Convergence is a relative cost decrease below `tolerance` on an accepted step,
+//! solved again. When the unconstrained minimiser of the QP is inside the bounds it is the QP's
+//! solution and comes from a Cholesky factorisation; otherwise Clarabel solves it. Convergence is a relative cost decrease below `tolerance` on an accepted step,
 //! or a step shorter than `tolerance` relative to θ.
 
 use super::qp::BoxQp;
 use super::FitStatus;
+use faer::linalg::solvers::Solve;
 use faer::Mat;
 
 /// A least-squares problem: residuals r(θ) (weighted, one per used sample). `false` means the
@@ -108,6 +110,14 @@ fn damped_step(jac: &Mat<f64>, r: &[f64], theta: &[f64], mu: f64, lower: &[f64],
     let gradient: Vec<f64> = (0..p).map(|j| 2.0 * (0..r.len()).map(|i| jac[(i, j)] * r[i]).sum::<f64>()).collect();
     let lo: Vec<f64> = lower.iter().zip(theta).map(|(l, t)| l - t).collect();
     let hi: Vec<f64> = upper.iter().zip(theta).map(|(u, t)| u - t).collect();
+    // A convex QP whose unconstrained minimiser is feasible has that point as its solution, so
+    // the damped normal equations are solved first (faer Cholesky); Clarabel solves the QP
+    // when a bound would be crossed.
+    if let Some(step) = unconstrained_step(&hessian, &gradient) {
+        if step.iter().zip(lo.iter().zip(&hi)).all(|(s, (l, h))| s >= l && s <= h) {
+            return Some(step);
+        }
+    }
     // Scale to unit diagonal so Clarabel sees a well-conditioned problem.
     let d: Vec<f64> = (0..p).map(|i| 1.0 / hessian[(i, i)].sqrt()).collect();
     let hs = Mat::from_fn(p, p, |i, j| hessian[(i, j)] * d[i] * d[j]);
@@ -116,6 +126,16 @@ fn damped_step(jac: &Mat<f64>, r: &[f64], theta: &[f64], mu: f64, lower: &[f64],
     let his: Vec<f64> = hi.iter().zip(&d).map(|(h, d)| h / d).collect();
     let z = BoxQp { hessian: &hs, gradient: &gs, lower: &los, upper: &his, ineq: &[] }.solve().ok()?;
     let step: Vec<f64> = z.iter().zip(&d).map(|(z, d)| z * d).collect();
+    step.iter().all(|s| s.is_finite()).then_some(step)
+}
+
+/// The minimiser of ½δᵀHδ + gᵀδ, by Cholesky (H is positive definite once damped).
+fn unconstrained_step(hessian: &Mat<f64>, gradient: &[f64]) -> Option<Vec<f64>> {
+    let p = gradient.len();
+    let llt = hessian.llt(faer::Side::Lower).ok()?;
+    let rhs = Mat::from_fn(p, 1, |i, _| -gradient[i]);
+    let x = llt.solve(&rhs);
+    let step: Vec<f64> = (0..p).map(|i| x[(i, 0)]).collect();
     step.iter().all(|s| s.is_finite()).then_some(step)
 }
 

@@ -179,18 +179,28 @@ fn initial_estimate(p: &OutputError) -> Vec<f64> {
         DelayOption::None => vec![0.0],
         DelayOption::Fixed(t) => vec![t],
     };
-    let mut best: Option<(f64, Vec<f64>)> = None;
     let mut r = vec![0.0; p.len()];
+    let mut score = |theta: Option<Vec<f64>>| -> Option<(f64, Vec<f64>)> {
+        let theta = theta?;
+        p.eval(&theta, &mut r).then(|| (r.iter().map(|v| v * v).sum(), theta))
+    };
+    let better = |a: Option<(f64, Vec<f64>)>, b: Option<(f64, Vec<f64>)>| match (a, b) {
+        (Some(a), Some(b)) => Some(if b.0 < a.0 { b } else { a }),
+        (a, b) => a.or(b),
+    };
+    // The filter bandwidth first (at the first delay of the grid), then the delay with it:
+    // 4 + 11 least-squares problems rather than 4 × 11.
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    let mut best_lambda = 0.05;
     for &lambda in &[0.02, 0.05, 0.1, 0.2] {
-        for &delay in &delays {
-            let Some(theta) = svf_estimate(p, lambda * nyquist, delay) else { continue };
-            if p.eval(&theta, &mut r) {
-                let sse: f64 = r.iter().map(|v| v * v).sum();
-                if best.as_ref().is_none_or(|(b, _)| sse < *b) {
-                    best = Some((sse, theta));
-                }
-            }
+        let cand = score(svf_estimate(p, lambda * nyquist, delays[0]));
+        if cand.as_ref().is_some_and(|c| best.as_ref().is_none_or(|b| c.0 < b.0)) {
+            best_lambda = lambda;
         }
+        best = better(best, cand);
+    }
+    for &delay in &delays[1..] {
+        best = better(best, score(svf_estimate(p, best_lambda * nyquist, delay)));
     }
     best.map(|(_, t)| t).unwrap_or_else(|| fallback_theta(p))
 }

@@ -139,6 +139,9 @@ pub fn simulate_ss(
     };
     let c: Vec<f64> = (0..n).map(|j| ss.c[(0, j)]).collect();
     let d = ss.d[(0, 0)];
+    if let Some(dt) = uniform_step(timepts) {
+        return Ok(simulate_uniform(ss, &c, d, dt, inputs, delay, x));
+    }
     let u_at = |t: f64| held_value(timepts, inputs, t - delay);
     let mut cache = DiscreteCache::new(&ss.a, &ss.b);
     let mut y = Vec::with_capacity(timepts.len());
@@ -157,6 +160,95 @@ pub fn simulate_ss(
         y.push(dot(&c, &x) + d * u_at(t1));
     }
     Ok(y)
+}
+
+/// The step of a grid whose steps agree to 1e-9 relative (rounding of k·dt), else None.
+fn uniform_step(timepts: &[f64]) -> Option<f64> {
+    if timepts.len() < 2 {
+        return None;
+    }
+    let dt = (timepts[timepts.len() - 1] - timepts[0]) / (timepts.len() - 1) as f64;
+    let ok = timepts.windows(2).all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-9 * dt);
+    ok.then_some(dt)
+}
+
+/// The uniform-grid case of [`simulate_ss`], with the delay τ = (d + f)·dt split into whole
+/// samples d and a fraction f: over [t_k, t_k+1) the input u[k−d−1] acts for f·dt, then
+/// u[k−d], so x[k+1] = Ad x[k] + E·Γ(f·dt) u[k−d−1] + Γ((1−f)·dt) u[k−d] with
+/// E = e^(A(1−f)dt). Two discretisations, then a loop without allocation or search.
+fn simulate_uniform(ss: &StateSpace, c: &[f64], d: f64, dt: f64, u: &[f64], delay: f64, mut x: Vec<f64>) -> Vec<f64> {
+    let n = x.len();
+    let shift = delay / dt;
+    // A delay within 1e-9 of a whole number of samples is that number (rounding of τ/dt).
+    let whole = (shift + 1e-9).floor();
+    let frac = (shift - whole).max(0.0);
+    let whole = whole as usize;
+    let (ad, g_full) = expm::zoh(&ss.a, &ss.b, dt);
+    let (_, g2) = expm::zoh(&ss.a, &ss.b, (1.0 - frac) * dt);
+    // E·Γ(f·dt) = Γ(dt) − Γ((1−f)dt): the part of the full-step input integral before f·dt.
+    let g1: Vec<f64> = (0..n).map(|i| g_full[(i, 0)] - g2[(i, 0)]).collect();
+    let g2: Vec<f64> = (0..n).map(|i| g2[(i, 0)]).collect();
+    let a: Vec<f64> = (0..n * n).map(|k| ad[(k / n, k % n)]).collect();
+    // The delayed input sequence, zero before the start: v[k] = u[k − d − 1], so the inputs
+    // acting over step k are v[k] (first part) and v[k + 1] (rest).
+    let mut v = vec![0.0; whole + 1];
+    v.extend_from_slice(u);
+    let steps = Steps { a: &a, g1: &g1, g2: &g2, c, d, frac };
+    match n {
+        1 => steps.run::<1>(&v, u.len(), &x),
+        2 => steps.run::<2>(&v, u.len(), &x),
+        3 => steps.run::<3>(&v, u.len(), &x),
+        4 => steps.run::<4>(&v, u.len(), &x),
+        _ => steps.run_dyn(&v, u.len(), x),
+    }
+}
+
+/// The discretised update of [`simulate_uniform`], run with the state size known at compile
+/// time for the small systems the fits simulate thousands of times.
+struct Steps<'a> {
+    a: &'a [f64],
+    g1: &'a [f64],
+    g2: &'a [f64],
+    c: &'a [f64],
+    d: f64,
+    frac: f64,
+}
+
+impl Steps<'_> {
+    fn run<const N: usize>(&self, v: &[f64], len: usize, x0: &[f64]) -> Vec<f64> {
+        let mut x = [0.0; N];
+        x.copy_from_slice(x0);
+        let (a, g1, g2, c) = (&self.a[..N * N], &self.g1[..N], &self.g2[..N], &self.c[..N]);
+        let mut y = Vec::with_capacity(len);
+        for k in 0..len {
+            let (u1, u2) = (v[k], v[k + 1]);
+            // The input acting at t_k itself is the one released last.
+            let now = if self.frac > 0.0 { u1 } else { u2 };
+            y.push((0..N).map(|j| c[j] * x[j]).sum::<f64>() + self.d * now);
+            let mut next = [0.0; N];
+            for i in 0..N {
+                next[i] = (0..N).map(|j| a[i * N + j] * x[j]).sum::<f64>() + g1[i] * u1 + g2[i] * u2;
+            }
+            x = next;
+        }
+        y
+    }
+
+    fn run_dyn(&self, v: &[f64], len: usize, mut x: Vec<f64>) -> Vec<f64> {
+        let n = x.len();
+        let mut next = vec![0.0; n];
+        let mut y = Vec::with_capacity(len);
+        for k in 0..len {
+            let (u1, u2) = (v[k], v[k + 1]);
+            let now = if self.frac > 0.0 { u1 } else { u2 };
+            y.push(dot(self.c, &x) + self.d * now);
+            for i in 0..n {
+                next[i] = dot(&self.a[i * n..(i + 1) * n], &x) + self.g1[i] * u1 + self.g2[i] * u2;
+            }
+            std::mem::swap(&mut x, &mut next);
+        }
+        y
+    }
 }
 
 /// Times strictly inside (t0, t1) where the delayed, held input changes value.
