@@ -158,3 +158,35 @@ async fn every_route_reaches_a_handler_with_its_method() {
     let body: Value = serde_json::from_slice(&bytes).expect("json");
     assert_eq!(body["error"]["code"], "method_not_allowed");
 }
+
+/// The `{name}` segments of a path.
+fn path_params(path: &str) -> BTreeSet<String> {
+    path.split('/')
+        .filter_map(|s| s.strip_prefix('{')?.strip_suffix('}').map(str::to_string))
+        .collect()
+}
+
+#[test]
+fn every_path_parameter_is_declared_in_the_spec() {
+    let spec = openapi::spec();
+    for (method, path) in documented() {
+        let item = &spec["paths"][&path];
+        let op = &item[method.to_ascii_lowercase()];
+        let mut declared = BTreeSet::new();
+        for p in item["parameters"]
+            .as_array()
+            .into_iter()
+            .chain(op["parameters"].as_array())
+            .flatten()
+        {
+            let p = match p.get("$ref").and_then(Value::as_str) {
+                Some(r) => resolve(spec, r).expect("resolves"),
+                None => p,
+            };
+            if p["in"] == "path" {
+                declared.insert(p["name"].as_str().expect("name").to_string());
+            }
+        }
+        assert_eq!(declared, path_params(&path), "{method} {path}");
+    }
+}
