@@ -1,5 +1,6 @@
 //! Many uploads and fits at once: all complete, none meets "database is locked", and the
 //! server keeps answering while the fits run.
+#![cfg(feature = "server")]
 
 mod common;
 

@@ -1,4 +1,5 @@
 //! api/openapi.yaml and the router held to each other, both ways.
+#![cfg(feature = "server")]
 
 use axum::body::Body;
 use axum::http::{Method, Request};

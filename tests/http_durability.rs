@@ -1,5 +1,6 @@
 //! What outlives the process: a restart on the same file keeps everything, and a process
 //! killed in the middle of uploads leaves a consistent database with no partial log.
+#![cfg(feature = "server")]
 
 mod common;
 

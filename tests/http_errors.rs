@@ -1,5 +1,6 @@
 //! Bad input, unknown ids and missing credentials: each a 4xx in the one JSON error shape whose
 //! message says what is wrong and where, and none of them stores anything.
+#![cfg(feature = "server")]
 
 mod common;
 

@@ -1,4 +1,5 @@
 //! Every fit route on synthetic data with a known answer: the stored model recovers it.
+#![cfg(feature = "server")]
 
 mod common;
 

@@ -1,5 +1,6 @@
 //! The whole lab workflow over HTTP against the real server: upload, fit, list, simulate,
 //! compare, delete.
+#![cfg(feature = "server")]
 
 mod common;
 

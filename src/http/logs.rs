@@ -53,7 +53,7 @@ async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<NewLog> {
     let bytes = upload.bytes;
     // Parsing a long log and hashing it are CPU work: off the async threads.
     let (log, sha256, bytes) = state
-        .compute(move || {
+        .blocking(move || {
             let log = FlightLog::from_bytes(&name, &bytes, &time);
             (log, hex(&Sha256::digest(&bytes)), bytes)
         })
@@ -119,7 +119,7 @@ pub async fn load_flight_log(state: &AppState, id: i64) -> AppResult<(StoredLog,
             })?;
     let (name, time) = (log.name.clone(), log.time_column.clone());
     let parsed = state
-        .compute(move || FlightLog::from_bytes(&name, &bytes, &time))
+        .blocking(move || FlightLog::from_bytes(&name, &bytes, &time))
         .await?;
     // It parsed when it was stored, so failing now is the server's fault, not the client's.
     let parsed =

@@ -124,3 +124,44 @@ pub async fn no_route(method: Method, uri: axum::http::Uri) -> AppError {
         path: uri.path().to_string(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use axum::routing::get;
+    use axum::Router;
+    use tower::ServiceExt;
+    use tower_http::catch_panic::CatchPanicLayer;
+
+    async fn boom() -> &'static str {
+        panic!("index out of bounds")
+    }
+
+    #[tokio::test]
+    async fn a_panicking_handler_answers_500_in_the_error_shape() {
+        let router: Router = Router::new()
+            .route("/boom", get(boom))
+            .layer(CatchPanicLayer::custom(panic_response));
+        let req = Request::builder().uri("/boom").body(Body::empty()).expect("request");
+        let response = router.oneshot(req).await.expect("infallible");
+        assert_eq!(response.status(), StatusCode::INTERNAL_SERVER_ERROR);
+        let bytes = axum::body::to_bytes(response.into_body(), 4096).await.expect("body");
+        let body: serde_json::Value = serde_json::from_slice(&bytes).expect("json");
+        assert_eq!(body["error"]["code"], "internal");
+        // The panic's text is logged, not shown.
+        assert!(!body.to_string().contains("index out of bounds"));
+    }
+
+    #[test]
+    fn secrets_compare_equal_only_when_equal() {
+        assert!(same_secret("s3cret", "s3cret"));
+        assert!(!same_secret("s3cret", "s3creT"));
+        assert!(!same_secret("", "s3cret"));
+    }
+
+    #[test]
+    fn status_codes_read_as_snake_case() {
+        assert_eq!(code_of(StatusCode::PAYLOAD_TOO_LARGE), "payload_too_large");
+        assert_eq!(code_of(StatusCode::REQUEST_TIMEOUT), "request_timeout");
+    }
+}

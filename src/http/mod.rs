@@ -113,6 +113,18 @@ impl AppState {
         task.await
             .map_err(|e| AppError::Internal(format!("computation failed: {e}")))
     }
+
+    /// Runs short blocking work (parsing and hashing an upload) off the async runtime without
+    /// queueing it behind the fits.
+    pub async fn blocking<T, F>(&self, work: F) -> AppResult<T>
+    where
+        T: Send + 'static,
+        F: FnOnce() -> T + Send + 'static,
+    {
+        tokio::task::spawn_blocking(work)
+            .await
+            .map_err(|e| AppError::Internal(format!("parsing failed: {e}")))
+    }
 }
 
 /// The service's router with all its layers.
