@@ -269,6 +269,14 @@ async fn malformed_json_and_bad_parameters_are_400s() {
     .await;
     assert_eq!(status, 400);
     assert!(message.contains("mass"), "{message}");
+    let typo = json!({"kind": "height", "mass": 0.4, "kp": 1.0, "kd": 1.0, "shceme": "pd"});
+    let (status, _, message) = error_of(app.post_json("/api/models/theory", &typo).await).await;
+    assert_eq!(status, 400);
+    assert!(message.contains("shceme"), "{message}");
+    let rocket = json!({"kind": "rocket"});
+    let (status, _, message) = error_of(app.post_json("/api/models/theory", &rocket).await).await;
+    assert_eq!(status, 400);
+    assert!(message.contains("rocket"), "{message}");
     let (status, code, _) = error_of(app.get("/api/logs/abc").await).await;
     assert_eq!((status, code.as_str()), (400, "invalid_path"));
     let (status, code, _) = error_of(app.get("/api/models?log=x").await).await;

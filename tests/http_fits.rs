@@ -105,8 +105,8 @@ async fn a_pitch_table_fit_takes_inline_points_csv_or_a_stored_table() {
     assert_eq!(inline["sources"], json!([]));
 
     let mut csv = String::from("w,ref_amp,meas_amp,phase\n");
-    for k in 0..w.len() {
-        csv.push_str(&format!("{},1,{},{}\n", w[k], fr.magnitude[k], fr.phase[k]));
+    for ((w, m), p) in w.iter().zip(&fr.magnitude).zip(&fr.phase) {
+        csv.push_str(&format!("{w},1,{m},{p}\n"));
     }
     let from_csv = fit(
         &app,

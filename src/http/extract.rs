@@ -1,7 +1,7 @@
 //! axum's extractors with their rejections turned into [`AppError`], so a malformed body,
 //! query or path gets the same JSON error shape as everything else.
 
-use super::error::AppError;
+use super::error::{AppError, AppResult};
 use super::AppState;
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
@@ -88,4 +88,19 @@ impl<T: DeserializeOwned + Send> FromRequestParts<AppState> for Path<T> {
 /// Maps a body-reading failure (raw uploads, multipart) the same way as a JSON one.
 pub fn body_rejection(status: StatusCode, text: String, found: String, limit: usize) -> AppError {
     rejection(status, text, "invalid_body", found, limit)
+}
+
+/// Takes an optional string field out of a JSON object.
+pub fn take_text(
+    body: &mut serde_json::Map<String, serde_json::Value>,
+    key: &str,
+) -> AppResult<Option<String>> {
+    match body.remove(key) {
+        None | Some(serde_json::Value::Null) => Ok(None),
+        Some(serde_json::Value::String(s)) => Ok(Some(s).filter(|s| !s.trim().is_empty())),
+        Some(other) => Err(AppError::invalid(
+            "invalid_body",
+            format!("{key} must be a string, got {other}"),
+        )),
+    }
 }

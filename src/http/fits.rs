@@ -7,7 +7,7 @@
 //! `reference`, `kp`), then from the fit's own defaults.
 
 use super::error::AppError;
-use super::extract::Json;
+use super::extract::{take_text, Json};
 use super::logs::{load_flight_log, load_log};
 use super::models::store_models;
 use super::{AppResult, AppState};
@@ -62,17 +62,6 @@ struct FitRequest {
     options: Map<String, Value>,
 }
 
-fn take_string(body: &mut Map<String, Value>, key: &str) -> AppResult<Option<String>> {
-    match body.remove(key) {
-        None | Some(Value::Null) => Ok(None),
-        Some(Value::String(s)) => Ok(Some(s)),
-        Some(other) => Err(AppError::invalid(
-            "invalid_body",
-            format!("{key} must be a string, got {other}"),
-        )),
-    }
-}
-
 fn parse_request(body: Value) -> AppResult<FitRequest> {
     let Value::Object(mut body) = body else {
         return Err(AppError::invalid(
@@ -95,10 +84,10 @@ fn parse_request(body: Value) -> AppResult<FitRequest> {
     }
     Ok(FitRequest {
         log_ids,
-        name: take_string(&mut body, "name")?,
-        notes: take_string(&mut body, "notes")?,
+        name: take_text(&mut body, "name")?,
+        notes: take_text(&mut body, "notes")?,
         table: body.remove("table"),
-        table_csv: take_string(&mut body, "table_csv")?,
+        table_csv: take_text(&mut body, "table_csv")?,
         options: body,
     })
 }

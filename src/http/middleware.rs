@@ -142,10 +142,15 @@ mod tests {
         let router: Router = Router::new()
             .route("/boom", get(boom))
             .layer(CatchPanicLayer::custom(panic_response));
-        let req = Request::builder().uri("/boom").body(Body::empty()).expect("request");
+        let req = Request::builder()
+            .uri("/boom")
+            .body(Body::empty())
+            .expect("request");
         let response = router.oneshot(req).await.expect("infallible");
         assert_eq!(response.status(), StatusCode::INTERNAL_SERVER_ERROR);
-        let bytes = axum::body::to_bytes(response.into_body(), 4096).await.expect("body");
+        let bytes = axum::body::to_bytes(response.into_body(), 4096)
+            .await
+            .expect("body");
         let body: serde_json::Value = serde_json::from_slice(&bytes).expect("json");
         assert_eq!(body["error"]["code"], "internal");
         // The panic's text is logged, not shown.

@@ -1,7 +1,7 @@
 //! `/api/models`: stored models (listing, reading, renaming, deleting) and theoretical models
 //! built from physical parameters with the model core.
 
-use super::extract::{Json, Path, Query};
+use super::extract::{take_text, Json, Path, Query};
 use super::respond::created;
 use super::{AppError, AppResult, AppState};
 use crate::model::height::{HeightLoop, HeightScheme};
@@ -139,98 +139,123 @@ pub async fn delete_model(
     Ok(StatusCode::NO_CONTENT)
 }
 
-/// The physical system a theoretical model describes.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
-enum Theory {
-    /// The closed height loop of section 2.9 from the mass and the gains.
-    Height {
-        mass: f64,
-        kp: f64,
-        kd: f64,
-        #[serde(default)]
-        scheme: HeightScheme,
-    },
-    /// The pitch model of eq 48.
-    Pitch(PitchModel),
+/// The closed height loop of section 2.9 from the mass and the gains.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct HeightTheory {
+    mass: f64,
+    kp: f64,
+    kd: f64,
+    #[serde(default)]
+    scheme: HeightScheme,
 }
 
-#[derive(Debug, Clone, Deserialize)]
-pub struct TheoryRequest {
-    name: Option<String>,
-    notes: Option<String>,
-    drone: Option<String>,
-    #[serde(flatten)]
-    theory: Theory,
+/// The pitch model of eq 48.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct PitchTheory {
+    k: f64,
+    a: f64,
+    wn: f64,
+    zeta: f64,
+    #[serde(default)]
+    delay: f64,
+}
+
+/// The physical system a theoretical model describes; stored as its settings.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+enum Theory {
+    Height(HeightTheory),
+    Pitch(PitchTheory),
+}
+
+/// What a theory model is: its system, stored kind, default name and derived quantities.
+struct Built {
+    tf: TransferFunction,
+    kind: &'static str,
+    name: String,
+    result: Value,
 }
 
 impl Theory {
-    /// The transfer function, the stored kind, a default name and the derived quantities.
-    fn build(&self) -> AppResult<(TransferFunction, &'static str, String, Value)> {
-        match *self {
-            Theory::Height {
+    fn build(self) -> AppResult<Built> {
+        match self {
+            Theory::Height(HeightTheory {
                 mass,
                 kp,
                 kd,
                 scheme,
-            } => {
+            }) => {
                 let lp = HeightLoop::new(mass, kp, kd, scheme)?;
                 let (wn, zeta) = lp.wn_zeta();
-                let name = format!("height loop m={mass} kp={kp} kd={kd}");
-                Ok((
-                    lp.closed_loop()?,
-                    "theory-height",
-                    name,
-                    json!({ "loop": lp, "wn": wn, "zeta": zeta }),
-                ))
+                Ok(Built {
+                    tf: lp.closed_loop()?,
+                    kind: "theory-height",
+                    name: format!("height loop m={mass} kp={kp} kd={kd}"),
+                    result: json!({ "loop": lp, "wn": wn, "zeta": zeta }),
+                })
             }
-            Theory::Pitch(p) => {
-                if !(p.wn.is_finite() && p.wn > 0.0 && p.zeta.is_finite()) {
-                    return Err(AppError::invalid(
-                        "invalid_model",
-                        "wn must be finite and > 0 rad/s, zeta finite",
-                    ));
+            Theory::Pitch(PitchTheory {
+                k,
+                a,
+                wn,
+                zeta,
+                delay,
+            }) => {
+                if !(wn.is_finite() && wn > 0.0 && zeta.is_finite()) {
+                    let message = "wn must be finite and > 0 rad/s, zeta finite";
+                    return Err(AppError::invalid("invalid_model", message));
                 }
-                let name = format!("pitch k={} a={} wn={} zeta={}", p.k, p.a, p.wn, p.zeta);
-                Ok((
-                    p.transfer_function()?,
-                    "theory-pitch",
-                    name,
-                    json!({ "pitch": p }),
-                ))
+                let p = PitchModel {
+                    k,
+                    a,
+                    wn,
+                    zeta,
+                    delay,
+                };
+                Ok(Built {
+                    tf: p.transfer_function()?,
+                    kind: "theory-pitch",
+                    name: format!("pitch k={k} a={a} wn={wn} zeta={zeta}"),
+                    result: json!({ "pitch": p }),
+                })
             }
         }
     }
 }
 
+/// `POST /api/models/theory`: `kind` (`height` or `pitch`), its parameters, and optionally
+/// `name`, `notes` and `drone`. Unknown fields are refused, so a misspelt gain is not ignored.
 pub async fn create_theory_model(
     State(state): State<AppState>,
-    Json(req): Json<TheoryRequest>,
+    Json(body): Json<Value>,
 ) -> AppResult<Response> {
-    let (tf, kind, default_name, result) = req.theory.build()?;
-    let settings = match &req.theory {
-        Theory::Height {
-            mass,
-            kp,
-            kd,
-            scheme,
-        } => json!({ "mass": mass, "kp": kp, "kd": kd, "scheme": scheme }),
-        Theory::Pitch(p) => json!(p),
+    let Value::Object(mut body) = body else {
+        return Err(AppError::invalid(
+            "invalid_body",
+            "the body must be a JSON object",
+        ));
     };
+    let (name, notes, drone) = (
+        take_text(&mut body, "name")?,
+        take_text(&mut body, "notes")?,
+        take_text(&mut body, "drone")?,
+    );
+    let theory: Theory = serde_json::from_value(Value::Object(body))
+        .map_err(|e| AppError::invalid("invalid_body", e.to_string()))?;
+    let built = theory.build()?;
     let model = NewModel {
-        kind: kind.to_string(),
-        name: req
-            .name
-            .filter(|n| !n.trim().is_empty())
-            .unwrap_or(default_name),
-        notes: req.notes,
+        kind: built.kind.to_string(),
+        name: name.unwrap_or(built.name),
+        notes,
         method: "theory".to_string(),
-        drone: req.drone,
-        tf,
+        drone,
+        tf: built.tf,
         fit_percent: None,
         status: None,
-        result,
-        settings,
+        result: built.result,
+        settings: json!(theory),
         window: None,
         sources: Vec::new(),
     };
