@@ -645,6 +645,7 @@ components:
     TheoryRequest:
       type: object
       required: [kind]
+      additionalProperties: false
       properties:
         kind: { type: string, enum: [height, pitch] }
         name: { type: string }
