@@ -11,11 +11,23 @@ fn main() {
 }
 
 fn log(name: &str) -> FlightLog {
-    FlightLog::from_path(&Path::new(env!("CARGO_MANIFEST_DIR")).join("data").join(name), "t").expect("sample data")
+    FlightLog::from_path(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("data")
+            .join(name),
+        "t",
+    )
+    .expect("sample data")
 }
 
 fn height(structure: HeightStructure, delay: DelayOption) -> HeightOptions {
-    HeightOptions { kp: vec![1.0], structure, delay, window: Some([4.8, 24.935]), ..Default::default() }
+    HeightOptions {
+        kp: vec![1.0],
+        structure,
+        delay,
+        window: Some([4.8, 24.935]),
+        ..Default::default()
+    }
 }
 
 #[divan::bench]
@@ -49,7 +61,9 @@ fn height_best_of_three(b: divan::Bencher) {
 #[divan::bench]
 fn pitch_sine_seven_frequencies(b: divan::Bencher) {
     let l = log("pitch_sines.csv");
-    b.bench(|| identify::fit_pitch_sine(std::slice::from_ref(&l), &Default::default()).expect("fits"));
+    b.bench(|| {
+        identify::fit_pitch_sine(std::slice::from_ref(&l), &Default::default()).expect("fits")
+    });
 }
 
 #[divan::bench]
@@ -62,12 +76,15 @@ fn pitch_table_3(b: divan::Bencher) {
 #[divan::bench]
 fn pitch_time_pulse(b: divan::Bencher) {
     let l = log("pitch_pulse.csv");
-    b.bench(|| identify::fit_pitch_time(std::slice::from_ref(&l), &Default::default()).expect("fits"));
+    b.bench(|| {
+        identify::fit_pitch_time(std::slice::from_ref(&l), &Default::default()).expect("fits")
+    });
 }
 
 #[divan::bench]
 fn step_response_900_samples(b: divan::Bencher) {
-    let g = quadid::model::TransferFunction::with_delay(vec![2.38], vec![1.0, 3.1, 2.38], 0.1).expect("valid");
+    let g = quadid::model::TransferFunction::with_delay(vec![2.38], vec![1.0, 3.1, 2.38], 0.1)
+        .expect("valid");
     let t = quadid::simulate::time_grid(900.0 * 0.065, 0.065);
     b.bench(|| quadid::simulate::step_response(&g, &t).expect("simulates"));
 }

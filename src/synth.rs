@@ -62,7 +62,11 @@ impl Table {
         let mut s = self.names.join(",");
         s.push('\n');
         for k in 0..self.columns[0].len() {
-            let row: Vec<String> = self.columns.iter().map(|c| format!("{:.6}", c[k])).collect();
+            let row: Vec<String> = self
+                .columns
+                .iter()
+                .map(|c| format!("{:.6}", c[k]))
+                .collect();
             s.push_str(&row.join(","));
             s.push('\n');
         }
@@ -73,7 +77,10 @@ impl Table {
 /// A height-step flight: hover at 1 m from t = 0, a step of `step_m` at `step_time_s`, 20 s
 /// after it. Columns t, h_ref, h (measured), vz_ref, vz (true vertical speed).
 pub fn height_log(truth: &HeightTruth) -> Table {
-    let params = QuadrotorParams { mass: truth.mass_kg, ..QuadrotorParams::default() };
+    let params = QuadrotorParams {
+        mass: truth.mass_kg,
+        ..QuadrotorParams::default()
+    };
     let (mut x, _) = quadrotor::hover(&params, [0.0, 0.0, -1.0], 0.0);
     let mut rng = Rng::new(truth.seed);
     let n = ((truth.step_time_s + 20.0) / truth.dt).round() as usize;
@@ -82,8 +89,15 @@ pub fn height_log(truth: &HeightTruth) -> Table {
     let mut last_meas = 1.0;
     for k in 0..n {
         let t = k as f64 * truth.dt;
-        let href = if t >= truth.step_time_s { 1.0 + truth.step_m } else { 1.0 };
-        let (h, vz) = (quadrotor::height(&quadrotor::inertial_state(&x)), -quadrotor::inertial_state(&x)[5]);
+        let href = if t >= truth.step_time_s {
+            1.0 + truth.step_m
+        } else {
+            1.0
+        };
+        let (h, vz) = (
+            quadrotor::height(&quadrotor::inertial_state(&x)),
+            -quadrotor::inertial_state(&x)[5],
+        );
         let vz_ref = (truth.kp * (href - h)).clamp(-truth.vz_max, truth.vz_max);
         forces[k] = vz_ref - truth.kd * vz;
         if k == 0 || rng.uniform() >= truth.held_fraction {
@@ -94,18 +108,31 @@ pub fn height_log(truth: &HeightTruth) -> Table {
         }
         x = advance(&params, x, &forces, k, truth.dt, truth.delay_s);
     }
-    Table { names: vec!["t", "h_ref", "h", "vz_ref", "vz"], columns: cols }
+    Table {
+        names: vec!["t", "h_ref", "h", "vz_ref", "vz"],
+        columns: cols,
+    }
 }
 
 /// Integrates from t_k to t_{k+1} with the force that reaches the vehicle in each part of the
 /// interval (the command of sample j acts on [t_j + T, t_{j+1} + T)).
-fn advance(params: &QuadrotorParams, x: [f64; 12], forces: &[f64], k: usize, dt: f64, delay: f64) -> [f64; 12] {
+fn advance(
+    params: &QuadrotorParams,
+    x: [f64; 12],
+    forces: &[f64],
+    k: usize,
+    dt: f64,
+    delay: f64,
+) -> [f64; 12] {
     let shift = delay / dt;
     let whole = shift.floor() as usize;
     let frac = shift - whole as f64;
     let force_at = |j: isize| if j >= 0 { forces[j as usize] } else { 0.0 };
     // In [t_k, t_k + frac·dt) the command of sample k − whole − 1 acts, then that of k − whole.
-    let parts = [(frac * dt, force_at(k as isize - whole as isize - 1)), ((1.0 - frac) * dt, force_at(k as isize - whole as isize))];
+    let parts = [
+        (frac * dt, force_at(k as isize - whole as isize - 1)),
+        ((1.0 - frac) * dt, force_at(k as isize - whole as isize)),
+    ];
     let mut x = x;
     for (h, f) in parts {
         if h <= 1e-12 {
@@ -147,7 +174,12 @@ pub fn pitch_sine_log(truth: &PitchTruth) -> Table {
     let time: Vec<f64> = (0..n).map(|k| k as f64 * truth.dt).collect();
     let r: Vec<f64> = time
         .iter()
-        .map(|&t| t_ref.iter().find(|s| t >= s.0 && t < s.1).map_or(0.0, |s| s.3 * (s.2 * (t - s.0)).sin()))
+        .map(|&t| {
+            t_ref
+                .iter()
+                .find(|s| t >= s.0 && t < s.1)
+                .map_or(0.0, |s| s.3 * (s.2 * (t - s.0)).sin())
+        })
         .collect();
     pitch_table(truth, time, r)
 }
@@ -156,16 +188,37 @@ pub fn pitch_sine_log(truth: &PitchTruth) -> Table {
 pub fn pitch_pulse_log(truth: &PitchTruth) -> Table {
     let n = (35.0 / truth.dt).round() as usize;
     let time: Vec<f64> = (0..n).map(|k| k as f64 * truth.dt).collect();
-    let r = time.iter().map(|&t| if (20.0..23.0).contains(&t) { 0.2 } else { 0.0 }).collect();
-    pitch_table(&PitchTruth { seed: truth.seed + 1, ..truth.clone() }, time, r)
+    let r = time
+        .iter()
+        .map(|&t| if (20.0..23.0).contains(&t) { 0.2 } else { 0.0 })
+        .collect();
+    pitch_table(
+        &PitchTruth {
+            seed: truth.seed + 1,
+            ..truth.clone()
+        },
+        time,
+        r,
+    )
 }
 
 fn pitch_table(truth: &PitchTruth, time: Vec<f64>, r: Vec<f64>) -> Table {
-    let g = truth.model.transfer_function().expect("ground-truth pitch model is valid");
-    let y = forced_response(&g, &time, &r, None).expect("the time grid is uniform and finite").output;
+    let g = truth
+        .model
+        .transfer_function()
+        .expect("ground-truth pitch model is valid");
+    let y = forced_response(&g, &time, &r, None)
+        .expect("the time grid is uniform and finite")
+        .output;
     let mut rng = Rng::new(truth.seed);
-    let y: Vec<f64> = y.into_iter().map(|v| v + truth.noise_std_rad * rng.normal()).collect();
-    Table { names: vec!["t", "theta_ref", "theta"], columns: vec![time, r, y] }
+    let y: Vec<f64> = y
+        .into_iter()
+        .map(|v| v + truth.noise_std_rad * rng.normal())
+        .collect();
+    Table {
+        names: vec!["t", "theta_ref", "theta"],
+        columns: vec![time, r, y],
+    }
 }
 
 /// The sample data of data/: (file name, CSV text, ground truth JSON).
@@ -187,26 +240,66 @@ pub fn sample_data() -> Vec<(String, String, String)> {
     };
     let heights = [
         ("height_kp1.0", HeightTruth { ..base.clone() }),
-        ("height_kp2.4", HeightTruth { kp: 2.4, step_m: 0.25, seed: 2, ..base.clone() }),
-        ("height_kp2.0_saturating", HeightTruth { kp: 2.0, step_m: 1.0, seed: 3, saturates: true, ..base.clone() }),
+        (
+            "height_kp2.4",
+            HeightTruth {
+                kp: 2.4,
+                step_m: 0.25,
+                seed: 2,
+                ..base.clone()
+            },
+        ),
+        (
+            "height_kp2.0_saturating",
+            HeightTruth {
+                kp: 2.0,
+                step_m: 1.0,
+                seed: 3,
+                saturates: true,
+                ..base.clone()
+            },
+        ),
     ];
     for (name, truth) in heights {
-        out.push((format!("{name}.csv"), height_log(&truth).to_csv(), json(&truth)));
+        out.push((
+            format!("{name}.csv"),
+            height_log(&truth).to_csv(),
+            json(&truth),
+        ));
     }
     let pitch = report_pitch_truth();
-    out.push(("pitch_sines.csv".into(), pitch_sine_log(&pitch).to_csv(), json(&pitch)));
-    out.push(("pitch_pulse.csv".into(), pitch_pulse_log(&pitch).to_csv(), json(&pitch)));
+    out.push((
+        "pitch_sines.csv".into(),
+        pitch_sine_log(&pitch).to_csv(),
+        json(&pitch),
+    ));
+    out.push((
+        "pitch_pulse.csv".into(),
+        pitch_pulse_log(&pitch).to_csv(),
+        json(&pitch),
+    ));
     out
 }
 
 /// The report's pitch model with a 60 ms dead time, at Table 3's frequencies and amplitudes.
 pub fn report_pitch_truth() -> PitchTruth {
     PitchTruth {
-        model: PitchModel { delay: 0.06, ..PitchModel::REPORT },
+        model: PitchModel {
+            delay: 0.06,
+            ..PitchModel::REPORT
+        },
         dt: 0.03,
         noise_std_rad: 0.002,
         seed: 7,
-        sines: vec![(1.0, 0.2), (2.0, 0.2), (3.0, 0.3), (5.0, 0.5), (10.0, 0.5), (15.0, 0.5), (20.0, 0.5)],
+        sines: vec![
+            (1.0, 0.2),
+            (2.0, 0.2),
+            (3.0, 0.3),
+            (5.0, 0.5),
+            (10.0, 0.5),
+            (15.0, 0.5),
+            (20.0, 0.5),
+        ],
     }
 }
 

@@ -4,8 +4,15 @@ use serde_json::Value;
 use std::process::Command;
 
 fn quadid(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_quadid")).args(args).output().expect("binary runs");
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+    let out = Command::new(env!("CARGO_BIN_EXE_quadid"))
+        .args(args)
+        .output()
+        .expect("binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 fn json(args: &[&str]) -> Value {
@@ -31,7 +38,16 @@ fn linearize_prints_the_report_a_and_b() {
 
 #[test]
 fn height_loop_prints_equation_41_and_its_poles() {
-    let v = json(&["height-loop", "--mass", "0.4", "--kp", "1.6", "--kd", "0.8", "--json"]);
+    let v = json(&[
+        "height-loop",
+        "--mass",
+        "0.4",
+        "--kp",
+        "1.6",
+        "--kd",
+        "0.8",
+        "--json",
+    ]);
     assert_eq!(v["num"], serde_json::json!([4.0]));
     assert_eq!(v["den"], serde_json::json!([1.0, 2.0, 4.0]));
     assert!((v["wn"].as_f64().expect("wn") - 2.0).abs() < 1e-12);
@@ -44,7 +60,18 @@ fn height_loop_prints_equation_41_and_its_poles() {
 
 #[test]
 fn pd_scheme_has_the_zero_of_equation_42() {
-    let v = json(&["height-loop", "--mass", "0.4", "--kp", "1.6", "--kd", "0.8", "--scheme", "pd", "--json"]);
+    let v = json(&[
+        "height-loop",
+        "--mass",
+        "0.4",
+        "--kp",
+        "1.6",
+        "--kd",
+        "0.8",
+        "--scheme",
+        "pd",
+        "--json",
+    ]);
     assert_eq!(v["num"], serde_json::json!([2.0, 4.0]));
     assert!((v["zeros"][0][0].as_f64().expect("zero") + 2.0).abs() < 1e-12);
 }
@@ -53,7 +80,14 @@ fn pd_scheme_has_the_zero_of_equation_42() {
 fn plan_height_step_divides_the_speed_limit_by_kp() {
     let v = json(&["plan-height-step", "--kp", "2.0", "--json"]);
     assert_eq!(v["max_step_m"], 0.5);
-    let v = json(&["plan-height-step", "--kp", "0.5", "--vz-max", "0.8", "--json"]);
+    let v = json(&[
+        "plan-height-step",
+        "--kp",
+        "0.5",
+        "--vz-max",
+        "0.8",
+        "--json",
+    ]);
     assert!((v["max_step_m"].as_f64().expect("step") - 1.6).abs() < 1e-15);
 }
 
@@ -85,6 +119,9 @@ fn bad_arguments_get_a_message_and_a_non_zero_exit() {
     ] {
         let (code, out, err) = quadid(&args);
         assert_ne!(code, 0, "{args:?} succeeded: {out}");
-        assert!(!err.is_empty() && !err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            !err.is_empty() && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
     }
 }

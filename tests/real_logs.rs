@@ -8,9 +8,9 @@
 
 use quadid::identify::{fit_height, height::HeightStructure, stats, HeightOptions};
 use quadid::log::{FlightLog, ReferenceSchedule};
+use quadid::model::StateSpace;
 use quadid::model::TransferFunction;
 use quadid::simulate::simulate_ss;
-use quadid::model::StateSpace;
 use std::path::PathBuf;
 
 fn data_dir() -> Option<PathBuf> {
@@ -25,14 +25,52 @@ fn data_dir() -> Option<PathBuf> {
 
 /// (file, kp, step, published num, published a1, published a0, published fit %)
 const FLIGHTS: [(&str, f64, f64, f64, f64, f64, f64); 4] = [
-    ("height_step_0_5_1_0.mat", 0.5, 1.0, 2.052, 5.418, 2.061, 94.9),
-    ("height_step_1_0_0_5.mat", 1.0, 0.5, 3.018, 3.426, 3.043, 91.55),
-    ("height_step_2_4_0_25.mat", 2.4, 0.25, 5.74, 1.692, 5.757, 86.71),
-    ("height_step_3_2_0_2.mat", 3.2, 0.2, 7.499, 0.8165, 7.518, 73.97),
+    (
+        "height_step_0_5_1_0.mat",
+        0.5,
+        1.0,
+        2.052,
+        5.418,
+        2.061,
+        94.9,
+    ),
+    (
+        "height_step_1_0_0_5.mat",
+        1.0,
+        0.5,
+        3.018,
+        3.426,
+        3.043,
+        91.55,
+    ),
+    (
+        "height_step_2_4_0_25.mat",
+        2.4,
+        0.25,
+        5.74,
+        1.692,
+        5.757,
+        86.71,
+    ),
+    (
+        "height_step_3_2_0_2.mat",
+        3.2,
+        0.2,
+        7.499,
+        0.8165,
+        7.518,
+        73.97,
+    ),
 ];
 
 /// Fit % of a fixed model on an experiment's samples, with the offset that suits it best.
-fn fit_of(g: &TransferFunction, time: &[f64], input: &[f64], output: &[f64], weight: &[f64]) -> f64 {
+fn fit_of(
+    g: &TransferFunction,
+    time: &[f64],
+    input: &[f64],
+    output: &[f64],
+    weight: &[f64],
+) -> f64 {
     let u0 = input[0];
     let du: Vec<f64> = input.iter().map(|u| u - u0).collect();
     let y = simulate_ss(&StateSpace::from_tf(g), time, &du, 0.0, None).expect("simulates");
@@ -58,13 +96,28 @@ fn height_fits_of_the_real_flights_beat_the_published_models_on_the_same_samples
         };
         let fit = fit_height(&[log.clone()], &opts).expect("fits").remove(0);
         assert_eq!(fit.status, "converged", "{file}");
-        let (exp, _) = quadid::identify::experiment::select(&log, "h_ref", "states:9", opts.reference.as_deref(), Some(fit.window[0])).expect("window");
+        let (exp, _) = quadid::identify::experiment::select(
+            &log,
+            "h_ref",
+            "states:9",
+            opts.reference.as_deref(),
+            Some(fit.window[0]),
+        )
+        .expect("window");
         let published = TransferFunction::new(vec![b0], vec![1.0, a1, a0]).expect("valid");
         let theirs = fit_of(&published, &exp.time, &exp.input, &exp.output, &exp.weight);
         eprintln!("{file}: quadid {:?} {:.2} % (mass {:.3} kg, delay {:.3} s), published model {theirs:.2} %", fit.structure, fit.fit_percent, fit.mass_kg, fit.delay_s);
-        assert!(fit.fit_percent >= theirs, "{file}: {} < {theirs}", fit.fit_percent);
+        assert!(
+            fit.fit_percent >= theirs,
+            "{file}: {} < {theirs}",
+            fit.fit_percent
+        );
         // The window starts 0.2 s before the step (the report's 14.8 s) and stops before landing.
-        assert!((fit.window[0][0] - 14.8).abs() < 0.07, "{file}: {:?}", fit.window);
+        assert!(
+            (fit.window[0][0] - 14.8).abs() < 0.07,
+            "{file}: {:?}",
+            fit.window
+        );
         assert!(!fit.saturated, "{file}: kp·Δh = {} < 1 m/s", kp * step);
     }
 }
@@ -77,7 +130,9 @@ fn a_joint_fit_of_the_four_flights_gives_one_mass_with_its_interval() {
         .iter()
         .map(|f| {
             let log = FlightLog::from_path(&dir.join(f.0), "t").expect("reads");
-            let r = ReferenceSchedule::parse(&format!("0@0,1@5,{}@15", 1.0 + f.2)).expect("schedule").sample(log.time());
+            let r = ReferenceSchedule::parse(&format!("0@0,1@5,{}@15", 1.0 + f.2))
+                .expect("schedule")
+                .sample(log.time());
             log.with_column("h_ref", r).expect("same length")
         })
         .collect();
@@ -92,10 +147,16 @@ fn a_joint_fit_of_the_four_flights_gives_one_mass_with_its_interval() {
     assert_eq!(fits.len(), 1);
     let f = &fits[0];
     let [lo, hi] = f.ci95["mass_kg"];
-    eprintln!("joint: mass {:.4} kg (95 %: {lo:.4} .. {hi:.4}), kd {:.4}, delay {:.3} s, fit {:.2} %", f.mass_kg, f.kd, f.delay_s, f.fit_percent);
+    eprintln!(
+        "joint: mass {:.4} kg (95 %: {lo:.4} .. {hi:.4}), kd {:.4}, delay {:.3} s, fit {:.2} %",
+        f.mass_kg, f.kd, f.delay_s, f.fit_percent
+    );
     assert_eq!(f.status, "converged");
     assert_eq!(f.window.len(), 4);
     // One interval that contains the estimate and is narrower than the spread of the four
     // single-flight masses (0.42 to 0.61 kg): the point of fitting jointly.
-    assert!(lo < f.mass_kg && f.mass_kg < hi && hi - lo < 0.19, "{lo} {hi}");
+    assert!(
+        lo < f.mass_kg && f.mass_kg < hi && hi - lo < 0.19,
+        "{lo} {hi}"
+    );
 }

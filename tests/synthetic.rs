@@ -11,8 +11,14 @@ use quadid::log::FlightLog;
 use serde_json::Value;
 
 fn sample(name: &str) -> (FlightLog, Value) {
-    let (_, csv, truth) = quadid::synth::sample_data().into_iter().find(|(n, _, _)| n == name).expect("sample exists");
-    (FlightLog::from_csv(name, csv.as_bytes(), "t").expect("valid CSV"), serde_json::from_str(&truth).expect("JSON"))
+    let (_, csv, truth) = quadid::synth::sample_data()
+        .into_iter()
+        .find(|(n, _, _)| n == name)
+        .expect("sample exists");
+    (
+        FlightLog::from_csv(name, csv.as_bytes(), "t").expect("valid CSV"),
+        serde_json::from_str(&truth).expect("JSON"),
+    )
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -24,8 +30,15 @@ fn committed_sample_data_is_what_make_data_writes() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
     for (name, csv, truth) in quadid::synth::sample_data() {
         let path = dir.join(&name);
-        assert_eq!(std::fs::read_to_string(&path).expect("committed"), csv, "{name}: run `quadid make-data`");
-        assert_eq!(std::fs::read_to_string(path.with_extension("truth.json")).expect("committed"), truth);
+        assert_eq!(
+            std::fs::read_to_string(&path).expect("committed"),
+            csv,
+            "{name}: run `quadid make-data`"
+        );
+        assert_eq!(
+            std::fs::read_to_string(path.with_extension("truth.json")).expect("committed"),
+            truth
+        );
     }
 }
 
@@ -34,17 +47,32 @@ fn loop_height_fit_recovers_mass_kd_and_delay_of_the_synthetic_flights() {
     for name in ["height_kp1.0.csv", "height_kp2.4.csv"] {
         let (log, truth) = sample(name);
         let kp = truth["kp"].as_f64().expect("kp");
-        let opts = HeightOptions { kp: vec![kp], structure: HeightStructure::Loop, ..Default::default() };
+        let opts = HeightOptions {
+            kp: vec![kp],
+            structure: HeightStructure::Loop,
+            ..Default::default()
+        };
         let fit = identify::fit_height(&[log], &opts).expect("fits").remove(0);
-        let (m, kd, t) = (truth["mass_kg"].as_f64().expect("m"), truth["kd"].as_f64().expect("kd"), truth["delay_s"].as_f64().expect("T"));
+        let (m, kd, t) = (
+            truth["mass_kg"].as_f64().expect("m"),
+            truth["kd"].as_f64().expect("kd"),
+            truth["delay_s"].as_f64().expect("T"),
+        );
         assert_eq!(fit.status, "converged");
         assert!(rel(fit.mass_kg, m) < 0.04, "{name}: mass {}", fit.mass_kg);
         let [lo, hi] = fit.ci95["mass_kg"];
         assert!(lo <= m && m <= hi, "{name}: {m} outside [{lo}, {hi}]");
         assert!(rel(fit.kd, kd) < 0.04, "{name}: kd {}", fit.kd);
-        assert!((fit.delay_s - t).abs() < 0.01, "{name}: delay {}", fit.delay_s);
+        assert!(
+            (fit.delay_s - t).abs() < 0.01,
+            "{name}: delay {}",
+            fit.delay_s
+        );
         assert!(!fit.saturated);
-        assert!(fit.data[0].held_samples > 0, "held samples are weighted out");
+        assert!(
+            fit.data[0].held_samples > 0,
+            "held samples are weighted out"
+        );
     }
 }
 
@@ -53,8 +81,14 @@ fn a_two_pole_model_with_an_output_dead_time_puts_the_mass_low_and_the_loop_does
     let (log, truth) = sample("height_kp1.0.csv");
     let m = truth["mass_kg"].as_f64().expect("m");
     let fit = |structure| {
-        let opts = HeightOptions { kp: vec![1.0], structure, ..Default::default() };
-        identify::fit_height(&[log.clone()], &opts).expect("fits").remove(0)
+        let opts = HeightOptions {
+            kp: vec![1.0],
+            structure,
+            ..Default::default()
+        };
+        identify::fit_height(&[log.clone()], &opts)
+            .expect("fits")
+            .remove(0)
     };
     let (free, looped) = (fit(HeightStructure::Free), fit(HeightStructure::Loop));
     // The free model imitates the in-loop delay with its poles: its fit is as good, its mass is
@@ -67,25 +101,59 @@ fn a_two_pole_model_with_an_output_dead_time_puts_the_mass_low_and_the_loop_does
 #[test]
 fn the_default_structure_is_chosen_by_the_data_and_names_the_alternatives() {
     let (log, _) = sample("height_kp2.4.csv");
-    let fit = identify::fit_height(&[log], &HeightOptions { kp: vec![2.4], ..Default::default() }).expect("fits").remove(0);
+    let fit = identify::fit_height(
+        &[log],
+        &HeightOptions {
+            kp: vec![2.4],
+            ..Default::default()
+        },
+    )
+    .expect("fits")
+    .remove(0);
     assert_eq!(fit.alternatives.len(), 3);
-    let best = fit.alternatives.iter().map(|a| a.aic).fold(f64::INFINITY, f64::min);
+    let best = fit
+        .alternatives
+        .iter()
+        .map(|a| a.aic)
+        .fold(f64::INFINITY, f64::min);
     assert_eq!(fit.aic, best);
-    assert!(fit.window[0][0] > 4.7 && fit.window[0][0] < 4.9, "window {:?}", fit.window);
+    assert!(
+        fit.window[0][0] > 4.7 && fit.window[0][0] < 4.9,
+        "window {:?}",
+        fit.window
+    );
 }
 
 #[test]
 fn a_saturating_step_is_flagged_with_its_interval() {
     let (log, truth) = sample("height_kp2.0_saturating.csv");
     assert_eq!(truth["saturates"], true);
-    let opts = HeightOptions { kp: vec![2.0], structure: HeightStructure::Loop, ..Default::default() };
-    let fit = identify::fit_height(&[log.clone()], &opts).expect("fits").remove(0);
+    let opts = HeightOptions {
+        kp: vec![2.0],
+        structure: HeightStructure::Loop,
+        ..Default::default()
+    };
+    let fit = identify::fit_height(&[log.clone()], &opts)
+        .expect("fits")
+        .remove(0);
     assert!(fit.saturated);
     let s = &fit.saturation[0];
     assert!(s.peak_speed_reference_m_s > 1.0 && !s.intervals.is_empty());
-    assert!(s.intervals[0][0] >= 5.0 - 1e-9 && s.intervals[0][0] < 5.2, "{:?}", s.intervals);
+    assert!(
+        s.intervals[0][0] >= 5.0 - 1e-9 && s.intervals[0][0] < 5.2,
+        "{:?}",
+        s.intervals
+    );
     // The logged speed reference (clamped at the limit) tells the same story.
-    let logged = identify::fit_height(&[log], &HeightOptions { vz_ref: Some("vz_ref".into()), vz_max: 0.999, ..opts }).expect("fits");
+    let logged = identify::fit_height(
+        &[log],
+        &HeightOptions {
+            vz_ref: Some("vz_ref".into()),
+            vz_max: 0.999,
+            ..opts
+        },
+    )
+    .expect("fits");
     assert!(logged[0].saturated);
 }
 
@@ -93,9 +161,20 @@ fn a_saturating_step_is_flagged_with_its_interval() {
 fn a_fixed_or_absent_delay_is_respected() {
     let (log, _) = sample("height_kp1.0.csv");
     for (delay, expect) in [(DelayOption::None, 0.0), (DelayOption::Fixed(0.1), 0.1)] {
-        for structure in [HeightStructure::Free, HeightStructure::Theory, HeightStructure::Loop] {
-            let opts = HeightOptions { kp: vec![1.0], structure, delay, ..Default::default() };
-            let fit = identify::fit_height(&[log.clone()], &opts).expect("fits").remove(0);
+        for structure in [
+            HeightStructure::Free,
+            HeightStructure::Theory,
+            HeightStructure::Loop,
+        ] {
+            let opts = HeightOptions {
+                kp: vec![1.0],
+                structure,
+                delay,
+                ..Default::default()
+            };
+            let fit = identify::fit_height(&[log.clone()], &opts)
+                .expect("fits")
+                .remove(0);
             assert_eq!(fit.delay_s, expect, "{structure:?}");
             assert!(!fit.ci95.contains_key("delay_s"));
         }
@@ -107,10 +186,22 @@ fn pitch_sine_fit_recovers_the_ground_truth_model() {
     let (log, truth) = sample("pitch_sines.csv");
     let fit = identify::fit_pitch_sine(&[log], &Default::default()).expect("fits");
     let t = &truth["model"];
-    for (name, v) in [("k", fit.k), ("a", fit.a), ("wn", fit.wn), ("zeta", fit.zeta)] {
-        assert!(rel(v, t[name].as_f64().expect("truth")) < 0.02, "{name}: {v}");
+    for (name, v) in [
+        ("k", fit.k),
+        ("a", fit.a),
+        ("wn", fit.wn),
+        ("zeta", fit.zeta),
+    ] {
+        assert!(
+            rel(v, t[name].as_f64().expect("truth")) < 0.02,
+            "{name}: {v}"
+        );
     }
-    assert!((fit.delay_s - t["delay"].as_f64().expect("T")).abs() < 0.005, "delay {}", fit.delay_s);
+    assert!(
+        (fit.delay_s - t["delay"].as_f64().expect("T")).abs() < 0.005,
+        "delay {}",
+        fit.delay_s
+    );
     assert_eq!(fit.points.len(), 7);
     assert_eq!(fit.zero_sign, "fitted from the phase");
     // Every frequency, 20 rad/s included, is measured within 1 % of what the same sampled
@@ -118,12 +209,21 @@ fn pitch_sine_fit_recovers_the_ground_truth_model() {
     // well under 1 %). Against |G(jω)| itself the sampled test is biased by aliasing of the
     // held reference's harmonics (about 3 % at 20 rad/s with dt = 0.03 s), a property of the
     // experiment, not of the sine fit.
-    let clean = quadid::synth::PitchTruth { noise_std_rad: 0.0, ..quadid::synth::report_pitch_truth() };
+    let clean = quadid::synth::PitchTruth {
+        noise_std_rad: 0.0,
+        ..quadid::synth::report_pitch_truth()
+    };
     let csv = quadid::synth::pitch_sine_log(&clean).to_csv();
     let clean_log = FlightLog::from_csv("clean.csv", csv.as_bytes(), "t").expect("valid");
     let reference = identify::fit_pitch_sine(&[clean_log], &Default::default()).expect("fits");
     for (p, q) in fit.points.iter().zip(&reference.points) {
-        assert!(rel(p.magnitude, q.magnitude) < 0.01, "w {}: {} vs {}", p.w, p.magnitude, q.magnitude);
+        assert!(
+            rel(p.magnitude, q.magnitude) < 0.01,
+            "w {}: {} vs {}",
+            p.w,
+            p.magnitude,
+            q.magnitude
+        );
         assert!((p.phase.expect("phase") - q.phase.expect("phase")).abs() < 0.01);
     }
 }
@@ -134,10 +234,17 @@ fn magnitude_fit_of_table_3_is_at_least_as_good_as_the_report() {
     let table = FrequencyTable::from_csv("table3.csv", csv.as_bytes()).expect("valid");
     let fit = identify::fit_pitch_table(&table, &Default::default()).expect("fits");
     let report = quadid::model::pitch::PitchModel::REPORT;
-    let report_sse: f64 = table.points.iter().map(|p| (report.magnitude(p.w) - p.meas_amp / p.ref_amp).powi(2)).sum();
+    let report_sse: f64 = table
+        .points
+        .iter()
+        .map(|p| (report.magnitude(p.w) - p.meas_amp / p.ref_amp).powi(2))
+        .sum();
     assert!(fit.sse <= report_sse, "{} > {report_sse}", fit.sse);
     assert!(fit.zero_sign.starts_with("ambiguous"));
-    assert!(fit.params.iter().all(|p| p.ci95[0] <= p.value && p.value <= p.ci95[1]));
+    assert!(fit
+        .params
+        .iter()
+        .all(|p| p.ci95[0] <= p.value && p.value <= p.ci95[1]));
 }
 
 #[test]
@@ -145,11 +252,17 @@ fn frequencies_above_nyquist_are_refused() {
     // Table 3 with a sample time of 0.03 s (Nyquist 104.7 rad/s) and one point at 120 rad/s.
     let csv = "w,ref_amp,meas_amp\n1,0.2,0.101\n2,0.2,0.131\n3,0.3,0.225\n120,0.5,0.001\n";
     let table = FrequencyTable::from_csv("t.csv", csv.as_bytes()).expect("valid");
-    let opts = quadid::identify::PitchTableOptions { sample_time: Some(0.03), ..Default::default() };
+    let opts = quadid::identify::PitchTableOptions {
+        sample_time: Some(0.03),
+        ..Default::default()
+    };
     let e = identify::fit_pitch_table(&table, &opts).expect_err("above Nyquist");
     assert_eq!(e.code(), "above_nyquist");
     assert!(e.to_string().contains("120"), "{e}");
-    let fine = quadid::identify::PitchTableOptions { sample_time: Some(0.005), ..Default::default() };
+    let fine = quadid::identify::PitchTableOptions {
+        sample_time: Some(0.005),
+        ..Default::default()
+    };
     assert!(identify::fit_pitch_table(&table, &fine).is_ok());
 }
 
@@ -157,13 +270,28 @@ fn frequencies_above_nyquist_are_refused() {
 fn bad_tables_are_refused_with_row_and_column() {
     for (csv, row, col) in [
         ("w,ref_amp\n1,0.2\n", 1, "w, ref_amp, meas_amp"),
-        ("w,ref_amp,meas_amp\n1,0.2,0.1\n2,x,0.1\n3,0.2,0.1\n", 3, "ref_amp"),
-        ("w,ref_amp,meas_amp\n1,0.2,0.1\n2,0.2,-1\n3,0.2,0.1\n", 3, "meas_amp"),
-        ("w,ref_amp,meas_amp\n1,0.2,0.1\n2,0.2,NaN\n3,0.2,0.1\n", 3, "meas_amp"),
+        (
+            "w,ref_amp,meas_amp\n1,0.2,0.1\n2,x,0.1\n3,0.2,0.1\n",
+            3,
+            "ref_amp",
+        ),
+        (
+            "w,ref_amp,meas_amp\n1,0.2,0.1\n2,0.2,-1\n3,0.2,0.1\n",
+            3,
+            "meas_amp",
+        ),
+        (
+            "w,ref_amp,meas_amp\n1,0.2,0.1\n2,0.2,NaN\n3,0.2,0.1\n",
+            3,
+            "meas_amp",
+        ),
     ] {
         let e = FrequencyTable::from_csv("t.csv", csv.as_bytes()).expect_err("bad");
         let msg = e.to_string();
-        assert!(msg.contains(&format!("row {row}")) && msg.contains(col), "{msg}");
+        assert!(
+            msg.contains(&format!("row {row}")) && msg.contains(col),
+            "{msg}"
+        );
     }
 }
 
@@ -180,12 +308,36 @@ fn pitch_time_fit_of_the_pulse_finds_the_delay_and_fits_well() {
 #[test]
 fn bad_options_are_refused_with_their_name() {
     let (log, _) = sample("height_kp1.0.csv");
-    let e = identify::fit_height(&[log.clone()], &HeightOptions::default()).expect_err("kp missing");
+    let e =
+        identify::fit_height(&[log.clone()], &HeightOptions::default()).expect_err("kp missing");
     assert_eq!(e.code(), "invalid_option");
-    let e = identify::fit_height(&[log.clone()], &HeightOptions { kp: vec![1.0, 2.0], ..Default::default() }).expect_err("2 gains, 1 log");
+    let e = identify::fit_height(
+        &[log.clone()],
+        &HeightOptions {
+            kp: vec![1.0, 2.0],
+            ..Default::default()
+        },
+    )
+    .expect_err("2 gains, 1 log");
     assert!(e.to_string().contains("2 gains for 1 logs"));
-    let e = identify::fit_height(&[log.clone()], &HeightOptions { kp: vec![1.0], output: "nope".into(), ..Default::default() }).expect_err("column");
+    let e = identify::fit_height(
+        &[log.clone()],
+        &HeightOptions {
+            kp: vec![1.0],
+            output: "nope".into(),
+            ..Default::default()
+        },
+    )
+    .expect_err("column");
     assert!(e.to_string().contains("nope"), "{e}");
-    let e = identify::fit_height(&[log], &HeightOptions { kp: vec![1.0], window: Some([9.0, 3.0]), ..Default::default() }).expect_err("window");
+    let e = identify::fit_height(
+        &[log],
+        &HeightOptions {
+            kp: vec![1.0],
+            window: Some([9.0, 3.0]),
+            ..Default::default()
+        },
+    )
+    .expect_err("window");
     assert!(e.to_string().contains("window"));
 }

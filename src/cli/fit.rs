@@ -138,7 +138,10 @@ fn load(files: &[PathBuf], time: &str) -> Result<Vec<FlightLog>, Box<dyn std::er
     if files.is_empty() {
         return Err("no log file given".into());
     }
-    files.iter().map(|f| FlightLog::from_path(f, time).map_err(Into::into)).collect()
+    files
+        .iter()
+        .map(|f| FlightLog::from_path(f, time).map_err(Into::into))
+        .collect()
 }
 
 fn window(w: &Option<Vec<f64>>) -> Result<Option<[f64; 2]>, Box<dyn std::error::Error>> {
@@ -179,9 +182,22 @@ fn height(a: HeightArgs) -> CliResult {
             print_json(&fit)?;
         } else {
             print_rows(&[
-                ("data", fit.data.iter().map(|d| d.name.as_str()).collect::<Vec<_>>().join(", ")),
+                (
+                    "data",
+                    fit.data
+                        .iter()
+                        .map(|d| d.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                ),
                 ("structure", format!("{:?}", fit.structure).to_lowercase()),
-                ("H/Href", format!("{:.4}/(s^2 + {:.4}s + {:.4}), delay {:.3} s ({})", fit.num[0], fit.kd_over_m, fit.kp_over_m, fit.delay_s, fit.delay_placement)),
+                (
+                    "H/Href",
+                    format!(
+                        "{:.4}/(s^2 + {:.4}s + {:.4}), delay {:.3} s ({})",
+                        fit.num[0], fit.kd_over_m, fit.kp_over_m, fit.delay_s, fit.delay_placement
+                    ),
+                ),
                 ("mass (kg)", interval(&fit, "mass_kg", fit.mass_kg)),
                 ("kd", interval(&fit, "kd", fit.kd)),
                 ("wn, zeta", format!("{:.4} rad/s, {:.4}", fit.wn, fit.zeta)),
@@ -220,7 +236,12 @@ fn pitch_sine(a: PitchSineArgs) -> CliResult {
 fn pitch_table(a: PitchTableArgs) -> CliResult {
     let bytes = std::fs::read(&a.file).map_err(|e| format!("{}: {e}", a.file.display()))?;
     let table = identify::FrequencyTable::from_csv(&a.file.display().to_string(), &bytes)?;
-    let opts = identify::PitchTableOptions { fit: freq_kind(&a.fit)?, sample_time: a.sample_time, delay: a.delay, ..Default::default() };
+    let opts = identify::PitchTableOptions {
+        fit: freq_kind(&a.fit)?,
+        sample_time: a.sample_time,
+        delay: a.delay,
+        ..Default::default()
+    };
     print_pitch(&identify::fit_pitch_table(&table, &opts)?, a.json)
 }
 
@@ -229,7 +250,17 @@ fn print_pitch(fit: &identify::PitchFit, json: bool) -> CliResult {
         return print_json(fit);
     }
     print_rows(&[
-        ("G(s)", format!("{:.4}(s {:+.4})/(s^2 + {:.4}s + {:.4}), delay {:.3} s", fit.k, fit.a, 2.0 * fit.zeta * fit.wn, fit.wn * fit.wn, fit.delay_s)),
+        (
+            "G(s)",
+            format!(
+                "{:.4}(s {:+.4})/(s^2 + {:.4}s + {:.4}), delay {:.3} s",
+                fit.k,
+                fit.a,
+                2.0 * fit.zeta * fit.wn,
+                fit.wn * fit.wn,
+                fit.delay_s
+            ),
+        ),
         ("k, a", format!("{:.4}, {:.4}", fit.k, fit.a)),
         ("wn, zeta", format!("{:.4} rad/s, {:.4}", fit.wn, fit.zeta)),
         ("zero sign", fit.zero_sign.to_string()),
@@ -279,7 +310,14 @@ fn print_tf(fit: &identify::TfFit, json: bool) -> CliResult {
         return print_json(fit);
     }
     print_rows(&[
-        ("data", fit.data.iter().map(|d| d.name.as_str()).collect::<Vec<_>>().join(", ")),
+        (
+            "data",
+            fit.data
+                .iter()
+                .map(|d| d.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+        ),
         ("num", super::list(&fit.num)),
         ("den", super::list(&fit.den)),
         ("delay (s)", format!("{:.4}", fit.delay_s)),

@@ -8,7 +8,11 @@ use clap::{Parser, Subcommand};
 use std::fmt::Display;
 
 #[derive(Debug, Parser)]
-#[command(name = "quadid", version, about = "Identified models of a quadrotor from its flight logs")]
+#[command(
+    name = "quadid",
+    version,
+    about = "Identified models of a quadrotor from its flight logs"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -66,7 +70,11 @@ pub(crate) fn print_rows(rows: &[(&str, String)]) {
 
 /// Formats a list of numbers compactly.
 pub(crate) fn list<T: Display>(values: &[T]) -> String {
-    values.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(", ")
+    values
+        .iter()
+        .map(|v| format!("{v:.6}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Writes each sample log as CSV with its ground truth beside it as JSON.

@@ -53,7 +53,11 @@ pub struct LinearizeArgs {
 pub fn linearize(args: LinearizeArgs) -> CliResult {
     let mut lin = quadrotor::linearize_analytic(&args.body.params()?)?;
     // Adding +0.0 turns the −0.0 entries of the skew blocks into plain zeros in the output.
-    lin.a.iter_mut().flatten().chain(lin.b.iter_mut().flatten()).for_each(|v| *v += 0.0);
+    lin.a
+        .iter_mut()
+        .flatten()
+        .chain(lin.b.iter_mut().flatten())
+        .for_each(|v| *v += 0.0);
     if args.json {
         return print_json(&json!({
             "state": quadrotor::STATE_NAMES, "input": quadrotor::INPUT_NAMES, "A": lin.a, "B": lin.b,
@@ -61,11 +65,17 @@ pub fn linearize(args: LinearizeArgs) -> CliResult {
     }
     println!("A (rows and columns: {})", quadrotor::STATE_NAMES.join(" "));
     for (name, row) in quadrotor::STATE_NAMES.iter().zip(&lin.a) {
-        println!("{name:>6} {}", row.iter().map(|v| format!("{v:>8.3}")).collect::<String>());
+        println!(
+            "{name:>6} {}",
+            row.iter().map(|v| format!("{v:>8.3}")).collect::<String>()
+        );
     }
     println!("B (columns: {})", quadrotor::INPUT_NAMES.join(" "));
     for (name, row) in quadrotor::STATE_NAMES.iter().zip(&lin.b) {
-        println!("{name:>6} {}", row.iter().map(|v| format!("{v:>10.3}")).collect::<String>());
+        println!(
+            "{name:>6} {}",
+            row.iter().map(|v| format!("{v:>10.3}")).collect::<String>()
+        );
     }
     Ok(())
 }
@@ -109,7 +119,12 @@ pub fn height_loop(args: HeightLoopArgs) -> CliResult {
             "num": g.num(), "den": g.den(), "poles": poles, "zeros": zeros, "wn": wn, "zeta": zeta,
         }));
     }
-    let fmt = |z: &[[f64; 2]]| z.iter().map(|p| format!("{:.4}{:+.4}j", p[0], p[1])).collect::<Vec<_>>().join(", ");
+    let fmt = |z: &[[f64; 2]]| {
+        z.iter()
+            .map(|p| format!("{:.4}{:+.4}j", p[0], p[1]))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     print_rows(&[
         ("H/Href num", list(g.num())),
         ("H/Href den", list(g.den())),
@@ -168,9 +183,17 @@ pub struct TrimArgs {
 }
 
 pub fn trim(args: TrimArgs) -> CliResult {
-    let params = QuadrotorParams { mass: args.mass, ..QuadrotorParams::default() };
+    let params = QuadrotorParams {
+        mass: args.mass,
+        ..QuadrotorParams::default()
+    };
     params.validate()?;
-    for (name, v) in [("ax", args.ax), ("ay", args.ay), ("az", args.az), ("yaw", args.yaw)] {
+    for (name, v) in [
+        ("ax", args.ax),
+        ("ay", args.ay),
+        ("az", args.az),
+        ("yaw", args.yaw),
+    ] {
         if !v.is_finite() {
             return Err(format!("--{name} must be a finite number, got {v}").into());
         }

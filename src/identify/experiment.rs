@@ -18,10 +18,17 @@ pub struct DataRef {
 }
 
 /// The reference signal on the log's time grid: a logged column or a schedule.
-pub fn reference(log: &FlightLog, input: &str, schedule: Option<&str>) -> Result<(Vec<f64>, String), IdentifyError> {
+pub fn reference(
+    log: &FlightLog,
+    input: &str,
+    schedule: Option<&str>,
+) -> Result<(Vec<f64>, String), IdentifyError> {
     match schedule {
         Some(text) => {
-            let s = ReferenceSchedule::parse(text).map_err(|e| IdentifyError::InvalidOption { name: "reference", message: e.to_string() })?;
+            let s = ReferenceSchedule::parse(text).map_err(|e| IdentifyError::InvalidOption {
+                name: "reference",
+                message: e.to_string(),
+            })?;
             Ok((s.sample(log.time()), format!("schedule {s}")))
         }
         None => Ok((log.column(input)?.to_vec(), input.to_string())),
@@ -43,11 +50,18 @@ pub fn select(
     let t = log.time();
     let [t0, t1] = window.unwrap_or([t[0], t[t.len() - 1]]);
     if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
-        return Err(IdentifyError::InvalidOption { name: "window", message: format!("need START < END, got {t0},{t1}") });
+        return Err(IdentifyError::InvalidOption {
+            name: "window",
+            message: format!("need START < END, got {t0},{t1}"),
+        });
     }
     let idx: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= t0 && t[k] <= t1).collect();
     // The first sample of a window is a measurement even if it repeats the one before it.
-    let weight: Vec<f64> = idx.iter().enumerate().map(|(i, &k)| if i > 0 && held[k] { 0.0 } else { 1.0 }).collect();
+    let weight: Vec<f64> = idx
+        .iter()
+        .enumerate()
+        .map(|(i, &k)| if i > 0 && held[k] { 0.0 } else { 1.0 })
+        .collect();
     let exp = Experiment {
         time: idx.iter().map(|&k| t[k]).collect(),
         input: idx.iter().map(|&k| u[k]).collect(),
@@ -56,7 +70,11 @@ pub fn select(
     };
     let used = exp.used();
     if used < 8 {
-        return Err(IdentifyError::TooFewSamples { file: log.name().into(), found: used, needed: 8 });
+        return Err(IdentifyError::TooFewSamples {
+            file: log.name().into(),
+            found: used,
+            needed: 8,
+        });
     }
     let data = DataRef {
         name: log.name().into(),
@@ -71,7 +89,10 @@ pub fn select(
 
 /// Times at which a piecewise-constant reference changes, with the size of each change.
 pub fn steps(time: &[f64], reference: &[f64]) -> Vec<(f64, f64)> {
-    let span = reference.iter().fold(0.0_f64, |m, v| m.max(v.abs())).max(1e-9);
+    let span = reference
+        .iter()
+        .fold(0.0_f64, |m, v| m.max(v.abs()))
+        .max(1e-9);
     (1..reference.len())
         .filter(|&k| (reference[k] - reference[k - 1]).abs() > 1e-6 * span)
         .map(|k| (time[k], reference[k] - reference[k - 1]))
@@ -83,7 +104,12 @@ pub fn steps(time: &[f64], reference: &[f64]) -> Vec<(f64, f64)> {
 /// first. The landing is the drone's own manoeuvre: the first time after the response has
 /// reached half of the step that the height falls more than 60 % of the step (and 5 cm) below
 /// the final reference; the window ends 0.5 s before it.
-pub fn height_step_window(log_name: &str, time: &[f64], reference: &[f64], height: &[f64]) -> Result<[f64; 2], IdentifyError> {
+pub fn height_step_window(
+    log_name: &str,
+    time: &[f64],
+    reference: &[f64],
+    height: &[f64],
+) -> Result<[f64; 2], IdentifyError> {
     let st = steps(time, reference);
     let Some(&(ts, size)) = st.iter().rev().find(|(ts, _)| *ts > time[0] + 1.0) else {
         return Err(IdentifyError::NoExperiment {
@@ -91,11 +117,16 @@ pub fn height_step_window(log_name: &str, time: &[f64], reference: &[f64], heigh
             message: "no step in the height reference (give --reference or --window)".into(),
         });
     };
-    let next_change = st.iter().map(|s| s.0).find(|&t| t > ts).unwrap_or(f64::INFINITY);
+    let next_change = st
+        .iter()
+        .map(|s| s.0)
+        .find(|&t| t > ts)
+        .unwrap_or(f64::INFINITY);
     let k0 = time.partition_point(|&t| t < ts);
     let target = reference[k0.min(reference.len() - 1)];
     let start_level = target - size;
-    let reached = (k0..time.len()).find(|&k| (height[k] - start_level) * size.signum() >= 0.5 * size.abs());
+    let reached =
+        (k0..time.len()).find(|&k| (height[k] - start_level) * size.signum() >= 0.5 * size.abs());
     let mut end = time[time.len() - 1].min(next_change - 1e-9);
     if let Some(kr) = reached {
         let fall = 0.6 * size.abs() + 0.05;
@@ -124,10 +155,20 @@ pub struct Saturation {
 }
 
 /// Checks kp·(h_ref − h) against ±`limit` over an experiment (or a logged speed reference).
-pub fn saturation(exp: &Experiment, kp: f64, limit: f64, logged_vz_ref: Option<&[f64]>) -> Saturation {
+pub fn saturation(
+    exp: &Experiment,
+    kp: f64,
+    limit: f64,
+    logged_vz_ref: Option<&[f64]>,
+) -> Saturation {
     let v: Vec<f64> = match logged_vz_ref {
         Some(vz) => vz.to_vec(),
-        None => exp.input.iter().zip(&exp.output).map(|(r, h)| kp * (r - h)).collect(),
+        None => exp
+            .input
+            .iter()
+            .zip(&exp.output)
+            .map(|(r, h)| kp * (r - h))
+            .collect(),
     };
     let mut intervals = Vec::new();
     let mut open: Option<f64> = None;

@@ -143,9 +143,11 @@ impl HeightFit {
         let fallback = || TransferFunction::gain(0.0).expect("static gain is valid");
         if self.delay_placement == "in_loop" {
             let kp = self.kp.first().copied().unwrap_or(1.0);
-            return loop_sim::padé_closed_loop(self.mass_kg, self.kd, kp, self.delay_s).unwrap_or_else(|_| fallback());
+            return loop_sim::padé_closed_loop(self.mass_kg, self.kd, kp, self.delay_s)
+                .unwrap_or_else(|_| fallback());
         }
-        TransferFunction::with_delay(self.num.clone(), self.den.clone(), self.delay_s).unwrap_or_else(|_| fallback())
+        TransferFunction::with_delay(self.num.clone(), self.den.clone(), self.delay_s)
+            .unwrap_or_else(|_| fallback())
     }
     pub fn kind(&self) -> &'static str {
         self.kind
@@ -153,7 +155,10 @@ impl HeightFit {
 }
 
 /// `quadid fit height`: each log in turn, or jointly (one m and kd for all) with `joint`.
-pub fn fit_height(logs: &[FlightLog], opts: &HeightOptions) -> Result<Vec<HeightFit>, IdentifyError> {
+pub fn fit_height(
+    logs: &[FlightLog],
+    opts: &HeightOptions,
+) -> Result<Vec<HeightFit>, IdentifyError> {
     let kps = gains(opts, logs.len())?;
     let mut prepared = Vec::new();
     for (log, &kp) in logs.iter().zip(&kps) {
@@ -168,7 +173,10 @@ pub fn fit_height(logs: &[FlightLog], opts: &HeightOptions) -> Result<Vec<Height
         }
         return Ok(vec![fit_group(prepared, opts)?]);
     }
-    prepared.into_iter().map(|p| fit_group(vec![p], opts)).collect()
+    prepared
+        .into_iter()
+        .map(|p| fit_group(vec![p], opts))
+        .collect()
 }
 
 /// One experiment with its gain and saturation check.
@@ -180,7 +188,10 @@ struct Prepared {
 }
 
 fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {
-    let bad = |m: String| IdentifyError::InvalidOption { name: "kp", message: m };
+    let bad = |m: String| IdentifyError::InvalidOption {
+        name: "kp",
+        message: m,
+    };
     if let Some(k) = opts.kp.iter().find(|k| !(k.is_finite() && **k > 0.0)) {
         return Err(bad(format!("every kp must be finite and > 0, got {k}")));
     }
@@ -188,7 +199,9 @@ fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {
         0 => Err(bad("kp is required (one value, or one per log)".into())),
         1 => Ok(vec![opts.kp[0]; logs]),
         n if n == logs => Ok(opts.kp.clone()),
-        n => Err(bad(format!("{n} gains for {logs} logs: give one, or one per log"))),
+        n => Err(bad(format!(
+            "{n} gains for {logs} logs: give one, or one per log"
+        ))),
     }
 }
 
@@ -200,24 +213,47 @@ fn prepare(log: &FlightLog, opts: &HeightOptions, kp: f64) -> Result<Prepared, I
             experiment::height_step_window(log.name(), log.time(), &r, log.column(&opts.output)?)?
         }
     };
-    let (exp, data) = experiment::select(log, &opts.input, &opts.output, opts.reference.as_deref(), Some(window))?;
+    let (exp, data) = experiment::select(
+        log,
+        &opts.input,
+        &opts.output,
+        opts.reference.as_deref(),
+        Some(window),
+    )?;
     let vz = match &opts.vz_ref {
         Some(c) => {
             let col = log.column(c)?;
             let t = log.time();
-            Some((0..t.len()).filter(|&k| t[k] >= exp.time[0] && t[k] <= exp.time[exp.time.len() - 1]).map(|k| col[k]).collect::<Vec<_>>())
+            Some(
+                (0..t.len())
+                    .filter(|&k| t[k] >= exp.time[0] && t[k] <= exp.time[exp.time.len() - 1])
+                    .map(|k| col[k])
+                    .collect::<Vec<_>>(),
+            )
         }
         None => None,
     };
     let saturation = experiment::saturation(&exp, kp, opts.vz_max, vz.as_deref());
-    Ok(Prepared { exp, data, kp, saturation })
+    Ok(Prepared {
+        exp,
+        data,
+        kp,
+        saturation,
+    })
 }
 
 /// Fits one group of experiments (one, or several jointly) with the chosen structure.
 fn fit_group(group: Vec<Prepared>, opts: &HeightOptions) -> Result<HeightFit, IdentifyError> {
-    let settings = LmSettings { max_iterations: opts.max_iterations, ..LmSettings::default() };
+    let settings = LmSettings {
+        max_iterations: opts.max_iterations,
+        ..LmSettings::default()
+    };
     let candidates = match opts.structure {
-        HeightStructure::Best => vec![HeightStructure::Free, HeightStructure::Theory, HeightStructure::Loop],
+        HeightStructure::Best => vec![
+            HeightStructure::Free,
+            HeightStructure::Theory,
+            HeightStructure::Loop,
+        ],
         s => vec![s],
     };
     let joint = group.len() > 1;
@@ -228,10 +264,18 @@ fn fit_group(group: Vec<Prepared>, opts: &HeightOptions) -> Result<HeightFit, Id
         }
         fits.push(fit_structure(&group, s, opts, &settings)?);
     }
-    let best = (0..fits.len()).min_by(|&a, &b| fits[a].aic.total_cmp(&fits[b].aic)).unwrap_or(0);
+    let best = (0..fits.len())
+        .min_by(|&a, &b| fits[a].aic.total_cmp(&fits[b].aic))
+        .unwrap_or(0);
     let alternatives: Vec<Alternative> = fits
         .iter()
-        .map(|f| Alternative { structure: f.structure, fit_percent: f.fit_percent, aic: f.aic, mass_kg: f.mass_kg, delay_s: f.delay_s })
+        .map(|f| Alternative {
+            structure: f.structure,
+            fit_percent: f.fit_percent,
+            aic: f.aic,
+            mass_kg: f.mass_kg,
+            delay_s: f.delay_s,
+        })
         .collect();
     let mut chosen = fits.swap_remove(best);
     if opts.structure == HeightStructure::Best {
@@ -245,7 +289,12 @@ fn aic(sse: f64, n: usize, p: usize) -> f64 {
     n * (sse / n).max(1e-300).ln() + 2.0 * p as f64
 }
 
-fn fit_structure(group: &[Prepared], s: HeightStructure, opts: &HeightOptions, settings: &LmSettings) -> Result<HeightFit, IdentifyError> {
+fn fit_structure(
+    group: &[Prepared],
+    s: HeightStructure,
+    opts: &HeightOptions,
+    settings: &LmSettings,
+) -> Result<HeightFit, IdentifyError> {
     match s {
         HeightStructure::Loop => fit_loop(group, opts, settings),
         _ => fit_rational(group, s, opts, settings),
@@ -253,14 +302,28 @@ fn fit_structure(group: &[Prepared], s: HeightStructure, opts: &HeightOptions, s
 }
 
 /// `free` and `theory`, through the general engine; the physical quantities are derived.
-fn fit_rational(group: &[Prepared], s: HeightStructure, opts: &HeightOptions, settings: &LmSettings) -> Result<HeightFit, IdentifyError> {
+fn fit_rational(
+    group: &[Prepared],
+    s: HeightStructure,
+    opts: &HeightOptions,
+    settings: &LmSettings,
+) -> Result<HeightFit, IdentifyError> {
     let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
-    let structure = Structure { poles: 2, zeros: 0, delay: opts.delay, unit_dc_gain: s == HeightStructure::Theory };
+    let structure = Structure {
+        poles: 2,
+        zeros: 0,
+        delay: opts.delay,
+        unit_dc_gain: s == HeightStructure::Theory,
+    };
     let est = tf_fit::estimate(&exps, &structure, settings)?;
     let th = &est.lm.theta;
     let kp = group[0].kp;
     // θ = [b0, a1, a0, ...] (free) or [a1, a0, ...] (theory).
-    let (ib0, ia1, ia0) = if s == HeightStructure::Free { (Some(0), 1, 2) } else { (None, 0, 1) };
+    let (ib0, ia1, ia0) = if s == HeightStructure::Free {
+        (Some(0), 1, 2)
+    } else {
+        (None, 0, 1)
+    };
     let b0 = ib0.map_or(th[ia0], |i| th[i]);
     let (a1, a0) = (th[ia1], th[ia0]);
     let mass = kp / b0;
@@ -272,10 +335,35 @@ fn fit_rational(group: &[Prepared], s: HeightStructure, opts: &HeightOptions, se
     grad_kd[ia1] = kp / b0;
     grad_kd[ib0.unwrap_or(ia0)] += -a1 * kp / (b0 * b0);
     let mut params = tf_fit::theta_params(&names(s, opts.delay, exps.len()), &est.lm);
-    params.push(Param::new("mass_kg", mass, derived_half_width(cov.as_ref(), &grad_m, dof)));
-    params.push(Param::new("kd", a1 * mass, derived_half_width(cov.as_ref(), &grad_kd, dof)));
-    let phys = Physical { kp_over_m: a0, kd_over_m: a1, mass, kd: a1 * mass, delay: est.model.delay() };
-    Ok(assemble(group, s, opts, &est.lm, est.fit_percent, est.model.num().to_vec(), phys, params, est.predictions, "output"))
+    params.push(Param::new(
+        "mass_kg",
+        mass,
+        derived_half_width(cov.as_ref(), &grad_m, dof),
+    ));
+    params.push(Param::new(
+        "kd",
+        a1 * mass,
+        derived_half_width(cov.as_ref(), &grad_kd, dof),
+    ));
+    let phys = Physical {
+        kp_over_m: a0,
+        kd_over_m: a1,
+        mass,
+        kd: a1 * mass,
+        delay: est.model.delay(),
+    };
+    Ok(assemble(
+        group,
+        s,
+        opts,
+        &est.lm,
+        est.fit_percent,
+        est.model.num().to_vec(),
+        phys,
+        params,
+        est.predictions,
+        "output",
+    ))
 }
 
 fn names(s: HeightStructure, delay: DelayOption, experiments: usize) -> Vec<String> {
@@ -359,11 +447,28 @@ fn method_text(s: HeightStructure, delay: DelayOption) -> String {
 }
 
 /// The loop structure: θ = [m, kd, T?, h0 per experiment].
-fn fit_loop(group: &[Prepared], opts: &HeightOptions, settings: &LmSettings) -> Result<HeightFit, IdentifyError> {
+fn fit_loop(
+    group: &[Prepared],
+    opts: &HeightOptions,
+    settings: &LmSettings,
+) -> Result<HeightFit, IdentifyError> {
     // Start from the theory structure (its kd/m, kp/m give m and kd); the delay from a grid.
-    let theory = fit_rational(group, HeightStructure::Theory, &HeightOptions { delay: DelayOption::None, ..opts.clone() }, settings)?;
-    let problem = loop_sim::LoopProblem::new(group.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay);
-    let theta0 = problem.initial(theory.mass_kg, theory.kd, group.iter().map(|p| p.exp.output[0]).collect());
+    let theory = fit_rational(
+        group,
+        HeightStructure::Theory,
+        &HeightOptions {
+            delay: DelayOption::None,
+            ..opts.clone()
+        },
+        settings,
+    )?;
+    let problem =
+        loop_sim::LoopProblem::new(group.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay);
+    let theta0 = problem.initial(
+        theory.mass_kg,
+        theory.kd,
+        group.iter().map(|p| p.exp.output[0]).collect(),
+    );
     let (lower, upper) = problem.bounds();
     let lm = lm::minimize(&problem, &theta0, &lower, &upper, settings);
     let (mass, kd, delay) = problem.physical(&lm.theta);
@@ -372,14 +477,41 @@ fn fit_loop(group: &[Prepared], opts: &HeightOptions, settings: &LmSettings) -> 
     let fit_percent = tf_fit::joint_fit_percent(&exps, &simulation);
     let se = stats::standard_errors(&lm.jacobian, lm.sse);
     let t = t_quantile_975(lm.residuals.len().saturating_sub(lm.theta.len()));
-    let params: Vec<Param> = problem.names().iter().zip(&lm.theta).zip(&se).map(|((n, v), s)| Param::new(n, *v, t * s)).collect();
+    let params: Vec<Param> = problem
+        .names()
+        .iter()
+        .zip(&lm.theta)
+        .zip(&se)
+        .map(|((n, v), s)| Param::new(n, *v, t * s))
+        .collect();
     let kp = group[0].kp;
-    let phys = Physical { kp_over_m: kp / mass, kd_over_m: kd / mass, mass, kd, delay };
-    Ok(assemble(group, HeightStructure::Loop, opts, &lm, fit_percent, vec![kp / mass], phys, params, simulation, "in_loop"))
+    let phys = Physical {
+        kp_over_m: kp / mass,
+        kd_over_m: kd / mass,
+        mass,
+        kd,
+        delay,
+    };
+    Ok(assemble(
+        group,
+        HeightStructure::Loop,
+        opts,
+        &lm,
+        fit_percent,
+        vec![kp / mass],
+        phys,
+        params,
+        simulation,
+        "in_loop",
+    ))
 }
 
 /// H/Href with the in-loop delay as a Padé approximant (re-exported for tests and the shell).
-pub fn loop_closed_loop(mass: f64, kd: f64, kp: f64, delay: f64) -> Result<TransferFunction, crate::model::ModelError> {
+pub fn loop_closed_loop(
+    mass: f64,
+    kd: f64,
+    kp: f64,
+    delay: f64,
+) -> Result<TransferFunction, crate::model::ModelError> {
     loop_sim::padé_closed_loop(mass, kd, kp, delay)
 }
-

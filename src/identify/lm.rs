@@ -32,7 +32,11 @@ pub struct LmSettings {
 
 impl Default for LmSettings {
     fn default() -> Self {
-        Self { max_iterations: 100, tolerance: 1e-10, initial_damping: 1e-3 }
+        Self {
+            max_iterations: 100,
+            tolerance: 1e-10,
+            initial_damping: 1e-3,
+        }
     }
 }
 
@@ -48,11 +52,31 @@ pub struct LmReport {
 }
 
 /// Minimises ‖r(θ)‖² from `theta0` within the bounds.
-pub fn minimize(problem: &impl Residuals, theta0: &[f64], lower: &[f64], upper: &[f64], settings: &LmSettings) -> LmReport {
-    let mut theta: Vec<f64> = theta0.iter().zip(lower.iter().zip(upper)).map(|(t, (l, u))| t.clamp(*l, *u)).collect();
+pub fn minimize(
+    problem: &impl Residuals,
+    theta0: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    settings: &LmSettings,
+) -> LmReport {
+    let mut theta: Vec<f64> = theta0
+        .iter()
+        .zip(lower.iter().zip(upper))
+        .map(|(t, (l, u))| t.clamp(*l, *u))
+        .collect();
     let mut r = vec![0.0; problem.len()];
     if !problem.eval(&theta, &mut r) {
-        return report(problem, theta, r, 0, FitStatus::Failed { reason: "the initial estimate cannot be simulated".into() }, lower, upper);
+        return report(
+            problem,
+            theta,
+            r,
+            0,
+            FitStatus::Failed {
+                reason: "the initial estimate cannot be simulated".into(),
+            },
+            lower,
+            upper,
+        );
     }
     let mut sse = sum_sq(&r);
     let mut mu = settings.initial_damping;
@@ -68,7 +92,10 @@ pub fn minimize(problem: &impl Residuals, theta0: &[f64], lower: &[f64], upper: 
             let cand: Vec<f64> = theta.iter().zip(&step).map(|(t, d)| t + d).collect();
             if problem.eval(&cand, &mut trial) && sum_sq(&trial) < sse {
                 let new_sse = sum_sq(&trial);
-                let small_step = step.iter().zip(&theta).all(|(d, t)| d.abs() <= settings.tolerance.sqrt() * (t.abs() + 1e-8));
+                let small_step = step
+                    .iter()
+                    .zip(&theta)
+                    .all(|(d, t)| d.abs() <= settings.tolerance.sqrt() * (t.abs() + 1e-8));
                 let small_gain = (sse - new_sse) <= settings.tolerance * sse;
                 theta = cand;
                 std::mem::swap(&mut r, &mut trial);
@@ -87,12 +114,35 @@ pub fn minimize(problem: &impl Residuals, theta0: &[f64], lower: &[f64], upper: 
             return report(problem, theta, r, it, FitStatus::Converged, lower, upper);
         }
     }
-    report(problem, theta, r, settings.max_iterations, FitStatus::IterationLimit, lower, upper)
+    report(
+        problem,
+        theta,
+        r,
+        settings.max_iterations,
+        FitStatus::IterationLimit,
+        lower,
+        upper,
+    )
 }
 
-fn report(problem: &impl Residuals, theta: Vec<f64>, r: Vec<f64>, iterations: usize, status: FitStatus, lower: &[f64], upper: &[f64]) -> LmReport {
+fn report(
+    problem: &impl Residuals,
+    theta: Vec<f64>,
+    r: Vec<f64>,
+    iterations: usize,
+    status: FitStatus,
+    lower: &[f64],
+    upper: &[f64],
+) -> LmReport {
     let jacobian = jacobian(problem, &theta, &r, lower, upper);
-    LmReport { sse: sum_sq(&r), theta, residuals: r, jacobian, iterations, status }
+    LmReport {
+        sse: sum_sq(&r),
+        theta,
+        residuals: r,
+        jacobian,
+        iterations,
+        status,
+    }
 }
 
 fn sum_sq(r: &[f64]) -> f64 {
@@ -100,21 +150,38 @@ fn sum_sq(r: &[f64]) -> f64 {
 }
 
 /// The bounded damped Gauss–Newton step, or None if the QP fails.
-fn damped_step(jac: &Mat<f64>, r: &[f64], theta: &[f64], mu: f64, lower: &[f64], upper: &[f64]) -> Option<Vec<f64>> {
+fn damped_step(
+    jac: &Mat<f64>,
+    r: &[f64],
+    theta: &[f64],
+    mu: f64,
+    lower: &[f64],
+    upper: &[f64],
+) -> Option<Vec<f64>> {
     let p = theta.len();
     let jtj = jac.transpose() * jac;
     let hessian = Mat::from_fn(p, p, |i, j| {
-        let damp = if i == j { mu * jtj[(i, i)].max(1e-12) } else { 0.0 };
+        let damp = if i == j {
+            mu * jtj[(i, i)].max(1e-12)
+        } else {
+            0.0
+        };
         2.0 * (jtj[(i, j)] + damp)
     });
-    let gradient: Vec<f64> = (0..p).map(|j| 2.0 * (0..r.len()).map(|i| jac[(i, j)] * r[i]).sum::<f64>()).collect();
+    let gradient: Vec<f64> = (0..p)
+        .map(|j| 2.0 * (0..r.len()).map(|i| jac[(i, j)] * r[i]).sum::<f64>())
+        .collect();
     let lo: Vec<f64> = lower.iter().zip(theta).map(|(l, t)| l - t).collect();
     let hi: Vec<f64> = upper.iter().zip(theta).map(|(u, t)| u - t).collect();
     // A convex QP whose unconstrained minimiser is feasible has that point as its solution, so
     // the damped normal equations are solved first (faer Cholesky); Clarabel solves the QP
     // when a bound would be crossed.
     if let Some(step) = unconstrained_step(&hessian, &gradient) {
-        if step.iter().zip(lo.iter().zip(&hi)).all(|(s, (l, h))| s >= l && s <= h) {
+        if step
+            .iter()
+            .zip(lo.iter().zip(&hi))
+            .all(|(s, (l, h))| s >= l && s <= h)
+        {
             return Some(step);
         }
     }
@@ -124,7 +191,15 @@ fn damped_step(jac: &Mat<f64>, r: &[f64], theta: &[f64], mu: f64, lower: &[f64],
     let gs: Vec<f64> = gradient.iter().zip(&d).map(|(g, d)| g * d).collect();
     let los: Vec<f64> = lo.iter().zip(&d).map(|(l, d)| l / d).collect();
     let his: Vec<f64> = hi.iter().zip(&d).map(|(h, d)| h / d).collect();
-    let z = BoxQp { hessian: &hs, gradient: &gs, lower: &los, upper: &his, ineq: &[] }.solve().ok()?;
+    let z = BoxQp {
+        hessian: &hs,
+        gradient: &gs,
+        lower: &los,
+        upper: &his,
+        ineq: &[],
+    }
+    .solve()
+    .ok()?;
     let step: Vec<f64> = z.iter().zip(&d).map(|(z, d)| z * d).collect();
     step.iter().all(|s| s.is_finite()).then_some(step)
 }
@@ -141,7 +216,13 @@ fn unconstrained_step(hessian: &Mat<f64>, gradient: &[f64]) -> Option<Vec<f64>> 
 
 /// Central-difference Jacobian (one-sided at an active bound). Steps are 1e-6 relative, the
 /// balance of O(h²) truncation and O(eps/h) rounding for smooth simulations.
-pub fn jacobian(problem: &impl Residuals, theta: &[f64], r: &[f64], lower: &[f64], upper: &[f64]) -> Mat<f64> {
+pub fn jacobian(
+    problem: &impl Residuals,
+    theta: &[f64],
+    r: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+) -> Mat<f64> {
     let (n, p) = (r.len(), theta.len());
     let mut jac = Mat::<f64>::zeros(n, p);
     let (mut plus, mut minus) = (vec![0.0; n], vec![0.0; n]);
@@ -197,21 +278,40 @@ mod tests {
     #[test]
     fn recovers_an_exponential_decay_from_a_poor_start() {
         let inf = f64::INFINITY;
-        let rep = minimize(&decay(), &[0.5, 3.0], &[-inf, 0.0], &[inf, inf], &LmSettings::default());
+        let rep = minimize(
+            &decay(),
+            &[0.5, 3.0],
+            &[-inf, 0.0],
+            &[inf, inf],
+            &LmSettings::default(),
+        );
         assert_eq!(rep.status, FitStatus::Converged);
         // Noise-free data: the optimum is exact; 1e-6 covers the QP's interior-point tolerance.
-        assert!((rep.theta[0] - 2.0).abs() < 1e-6 && (rep.theta[1] - 0.7).abs() < 1e-6, "{:?}", rep.theta);
+        assert!(
+            (rep.theta[0] - 2.0).abs() < 1e-6 && (rep.theta[1] - 0.7).abs() < 1e-6,
+            "{:?}",
+            rep.theta
+        );
     }
 
     #[test]
     fn stops_at_a_bound_when_the_optimum_lies_beyond_it() {
-        let rep = minimize(&decay(), &[1.0, 0.1], &[0.0, 0.0], &[10.0, 0.5], &LmSettings::default());
+        let rep = minimize(
+            &decay(),
+            &[1.0, 0.1],
+            &[0.0, 0.0],
+            &[10.0, 0.5],
+            &LmSettings::default(),
+        );
         assert!((rep.theta[1] - 0.5).abs() < 1e-7, "{:?}", rep.theta);
     }
 
     #[test]
     fn an_iteration_limit_is_a_status_not_a_failure() {
-        let settings = LmSettings { max_iterations: 1, ..LmSettings::default() };
+        let settings = LmSettings {
+            max_iterations: 1,
+            ..LmSettings::default()
+        };
         let inf = f64::INFINITY;
         let rep = minimize(&decay(), &[0.5, 3.0], &[-inf, 0.0], &[inf, inf], &settings);
         assert_eq!(rep.status, FitStatus::IterationLimit);

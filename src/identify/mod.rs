@@ -42,7 +42,10 @@ pub mod stats;
 pub mod tf_fit;
 
 pub use height::{fit_height, HeightFit, HeightOptions};
-pub use pitch::{fit_pitch_sine, fit_pitch_table, fit_pitch_time, FrequencyTable, PitchFit, PitchSineOptions, PitchTableOptions, PitchTimeOptions};
+pub use pitch::{
+    fit_pitch_sine, fit_pitch_table, fit_pitch_time, FrequencyTable, PitchFit, PitchSineOptions,
+    PitchTableOptions, PitchTimeOptions,
+};
 pub use tf_fit::{fit_tf, TfFit, TfOptions};
 
 use serde::{Deserialize, Serialize};
@@ -77,7 +80,12 @@ pub struct Param {
 
 impl Param {
     pub fn new(name: &str, value: f64, half_width: f64) -> Self {
-        Self { name: name.into(), value, ci95: [value - half_width, value + half_width], std_error: half_width / 1.96 }
+        Self {
+            name: name.into(),
+            value,
+            ci95: [value - half_width, value + half_width],
+            std_error: half_width / 1.96,
+        }
     }
 }
 
@@ -105,39 +113,46 @@ impl Experiment {
 }
 
 /// What keeps a fit from being attempted: bad data or options, located.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum IdentifyError {
-    #[error("{0}")]
-    Log(String),
+    #[error(transparent)]
+    Log(#[from] crate::log::LogError),
     #[error("invalid option {name}: {message}")]
     InvalidOption { name: &'static str, message: String },
     #[error("{file}: {message}")]
     NoExperiment { file: String, message: String },
     #[error("{file}: too few samples to fit ({found} used, {needed} needed)")]
-    TooFewSamples { file: String, found: usize, needed: usize },
+    TooFewSamples {
+        file: String,
+        found: usize,
+        needed: usize,
+    },
     #[error("{file}: frequency {omega} rad/s is above the Nyquist limit {nyquist:.3} rad/s of the sample time")]
-    AboveNyquist { file: String, omega: f64, nyquist: f64 },
+    AboveNyquist {
+        file: String,
+        omega: f64,
+        nyquist: f64,
+    },
     #[error("{file}, row {row}, column {column}: {message}")]
-    Table { file: String, row: usize, column: String, message: String },
+    Table {
+        file: String,
+        row: usize,
+        column: String,
+        message: String,
+    },
 }
 
 impl IdentifyError {
     /// A stable machine-readable code for the HTTP layer.
     pub fn code(&self) -> &'static str {
         match self {
-            IdentifyError::Log(_) => "bad_log",
+            IdentifyError::Log(e) => e.code(),
             IdentifyError::InvalidOption { .. } => "invalid_option",
             IdentifyError::NoExperiment { .. } => "no_experiment",
             IdentifyError::TooFewSamples { .. } => "too_few_samples",
             IdentifyError::AboveNyquist { .. } => "above_nyquist",
             IdentifyError::Table { .. } => "bad_table",
         }
-    }
-}
-
-impl From<crate::log::LogError> for IdentifyError {
-    fn from(e: crate::log::LogError) -> Self {
-        IdentifyError::Log(e.to_string())
     }
 }
 
@@ -158,7 +173,9 @@ impl std::str::FromStr for DelayOption {
             "none" | "0" => Ok(Self::None),
             v => match v.parse::<f64>() {
                 Ok(x) if x.is_finite() && x >= 0.0 => Ok(Self::Fixed(x)),
-                _ => Err(format!("expected estimate, none or a delay in seconds >= 0, got {v:?}")),
+                _ => Err(format!(
+                    "expected estimate, none or a delay in seconds >= 0, got {v:?}"
+                )),
             },
         }
     }
@@ -186,10 +203,15 @@ impl Serialize for DelayOption {
 impl<'de> Deserialize<'de> for DelayOption {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         match serde_json::Value::deserialize(d)? {
-            serde_json::Value::Number(n) => n.as_f64().map(Self::Fixed).ok_or_else(|| serde::de::Error::custom("bad number")),
+            serde_json::Value::Number(n) => n
+                .as_f64()
+                .map(Self::Fixed)
+                .ok_or_else(|| serde::de::Error::custom("bad number")),
             serde_json::Value::String(s) => s.parse().map_err(serde::de::Error::custom),
             serde_json::Value::Null => Ok(Self::Estimate),
-            other => Err(serde::de::Error::custom(format!("delay: expected a string or a number, got {other}"))),
+            other => Err(serde::de::Error::custom(format!(
+                "delay: expected a string or a number, got {other}"
+            ))),
         }
     }
 }

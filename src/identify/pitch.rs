@@ -60,12 +60,28 @@ pub struct FrequencyTable {
 impl FrequencyTable {
     /// Reads a CSV with columns `w`, `ref_amp`, `meas_amp` and optionally `phase`.
     pub fn from_csv(name: &str, bytes: &[u8]) -> Result<Self, IdentifyError> {
-        let bad = |row: usize, column: &str, message: String| IdentifyError::Table { file: name.into(), row, column: column.into(), message };
-        let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(bytes);
-        let header: Vec<String> = rdr.headers().map_err(|e| bad(1, "-", e.to_string()))?.iter().map(str::to_string).collect();
+        let bad = |row: usize, column: &str, message: String| IdentifyError::Table {
+            file: name.into(),
+            row,
+            column: column.into(),
+            message,
+        };
+        let mut rdr = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_reader(bytes);
+        let header: Vec<String> = rdr
+            .headers()
+            .map_err(|e| bad(1, "-", e.to_string()))?
+            .iter()
+            .map(str::to_string)
+            .collect();
         let col = |n: &str| header.iter().position(|h| h == n);
         let (Some(iw), Some(ir), Some(im)) = (col("w"), col("ref_amp"), col("meas_amp")) else {
-            return Err(bad(1, "w, ref_amp, meas_amp", format!("missing column(s); the header has {header:?}")));
+            return Err(bad(
+                1,
+                "w, ref_amp, meas_amp",
+                format!("missing column(s); the header has {header:?}"),
+            ));
         };
         let ip = col("phase");
         let mut points = Vec::new();
@@ -73,11 +89,24 @@ impl FrequencyTable {
             let row = i + 2;
             let rec = rec.map_err(|e| bad(row, "-", e.to_string()))?;
             let num = |j: usize, n: &str| -> Result<f64, IdentifyError> {
-                let s = rec.get(j).ok_or_else(|| bad(row, n, "missing value".into()))?;
-                let v: f64 = s.parse().map_err(|_| bad(row, n, format!("not a number: {s:?}")))?;
-                if v.is_finite() { Ok(v) } else { Err(bad(row, n, format!("not finite: {s}"))) }
+                let s = rec
+                    .get(j)
+                    .ok_or_else(|| bad(row, n, "missing value".into()))?;
+                let v: f64 = s
+                    .parse()
+                    .map_err(|_| bad(row, n, format!("not a number: {s:?}")))?;
+                if v.is_finite() {
+                    Ok(v)
+                } else {
+                    Err(bad(row, n, format!("not finite: {s}")))
+                }
             };
-            let p = FreqPoint { w: num(iw, "w")?, ref_amp: num(ir, "ref_amp")?, meas_amp: num(im, "meas_amp")?, phase: ip.map(|j| num(j, "phase")).transpose()? };
+            let p = FreqPoint {
+                w: num(iw, "w")?,
+                ref_amp: num(ir, "ref_amp")?,
+                meas_amp: num(im, "meas_amp")?,
+                phase: ip.map(|j| num(j, "phase")).transpose()?,
+            };
             for (v, n) in [(p.w, "w"), (p.ref_amp, "ref_amp"), (p.meas_amp, "meas_amp")] {
                 if v <= 0.0 {
                     return Err(bad(row, n, format!("must be > 0, got {v}")));
@@ -85,7 +114,10 @@ impl FrequencyTable {
             }
             points.push(p);
         }
-        let t = FrequencyTable { name: name.into(), points };
+        let t = FrequencyTable {
+            name: name.into(),
+            points,
+        };
         t.validate()?;
         Ok(t)
     }
@@ -93,7 +125,11 @@ impl FrequencyTable {
     /// At least 3 points at distinct positive frequencies.
     pub fn validate(&self) -> Result<(), IdentifyError> {
         if self.points.len() < 3 {
-            return Err(IdentifyError::TooFewSamples { file: self.name.clone(), found: self.points.len(), needed: 3 });
+            return Err(IdentifyError::TooFewSamples {
+                file: self.name.clone(),
+                found: self.points.len(),
+                needed: 3,
+            });
         }
         Ok(())
     }
@@ -128,7 +164,12 @@ pub struct PitchTableOptions {
 
 impl Default for PitchTableOptions {
     fn default() -> Self {
-        Self { fit: FreqFitKind::Auto, sample_time: None, delay: None, max_iterations: LmSettings::default().max_iterations }
+        Self {
+            fit: FreqFitKind::Auto,
+            sample_time: None,
+            delay: None,
+            max_iterations: LmSettings::default().max_iterations,
+        }
     }
 }
 
@@ -200,9 +241,15 @@ pub struct PointOut {
 
 impl PitchFit {
     pub fn model(&self) -> TransferFunction {
-        PitchModel { k: self.k, a: self.a, wn: self.wn, zeta: self.zeta, delay: self.delay_s }
-            .transfer_function()
-            .unwrap_or_else(|_| TransferFunction::gain(0.0).expect("static gain is valid"))
+        PitchModel {
+            k: self.k,
+            a: self.a,
+            wn: self.wn,
+            zeta: self.zeta,
+            delay: self.delay_s,
+        }
+        .transfer_function()
+        .unwrap_or_else(|_| TransferFunction::gain(0.0).expect("static gain is valid"))
     }
     pub fn kind(&self) -> &'static str {
         self.kind
@@ -223,7 +270,13 @@ impl FreqProblem<'_> {
             DelayOption::None => 0.0,
             DelayOption::Fixed(t) => t,
         };
-        PitchModel { k: th[0], a: th[1], wn: th[2], zeta: th[3], delay }
+        PitchModel {
+            k: th[0],
+            a: th[1],
+            wn: th[2],
+            zeta: th[3],
+            delay,
+        }
     }
 }
 
@@ -235,7 +288,9 @@ impl Residuals for FreqProblem<'_> {
         let m = self.model(th);
         for (i, p) in self.points.iter().enumerate() {
             if self.complex {
-                let Ok(g) = m.transfer_function() else { return false };
+                let Ok(g) = m.transfer_function() else {
+                    return false;
+                };
                 let h = c64::from_polar(p.ratio(), p.phase.unwrap_or(0.0));
                 let d = g.eval(c64::new(0.0, p.w)) - h;
                 out[2 * i] = d.re;
@@ -249,32 +304,63 @@ impl Residuals for FreqProblem<'_> {
 }
 
 /// Fits eq 48 to a frequency response.
-pub fn fit_pitch_table(table: &FrequencyTable, opts: &PitchTableOptions) -> Result<PitchFit, IdentifyError> {
+pub fn fit_pitch_table(
+    table: &FrequencyTable,
+    opts: &PitchTableOptions,
+) -> Result<PitchFit, IdentifyError> {
     if let Some(dt) = opts.sample_time {
         if !(dt.is_finite() && dt > 0.0) {
-            return Err(IdentifyError::InvalidOption { name: "sample_time", message: format!("must be > 0 s, got {dt}") });
+            return Err(IdentifyError::InvalidOption {
+                name: "sample_time",
+                message: format!("must be > 0 s, got {dt}"),
+            });
         }
         let nyquist = std::f64::consts::PI / dt;
         if let Some(p) = table.points.iter().find(|p| p.w >= nyquist) {
-            return Err(IdentifyError::AboveNyquist { file: table.name.clone(), omega: p.w, nyquist });
+            return Err(IdentifyError::AboveNyquist {
+                file: table.name.clone(),
+                omega: p.w,
+                nyquist,
+            });
         }
     }
     fit_points(table, opts.fit, opts.delay, opts.max_iterations, vec![])
 }
 
-fn fit_points(table: &FrequencyTable, fit: FreqFitKind, delay: Option<DelayOption>, max_iter: usize, data: Vec<DataRef>) -> Result<PitchFit, IdentifyError> {
+fn fit_points(
+    table: &FrequencyTable,
+    fit: FreqFitKind,
+    delay: Option<DelayOption>,
+    max_iter: usize,
+    data: Vec<DataRef>,
+) -> Result<PitchFit, IdentifyError> {
     table.validate()?;
     let complex = match fit {
         FreqFitKind::Auto => table.has_phase(),
         FreqFitKind::Magnitude => false,
         FreqFitKind::Complex if table.has_phase() => true,
         FreqFitKind::Complex => {
-            return Err(IdentifyError::InvalidOption { name: "fit", message: "a complex fit needs a phase at every point".into() });
+            return Err(IdentifyError::InvalidOption {
+                name: "fit",
+                message: "a complex fit needs a phase at every point".into(),
+            });
         }
     };
-    let delay = delay.unwrap_or(if complex { DelayOption::Estimate } else { DelayOption::None });
-    let problem = FreqProblem { points: &table.points, complex, delay };
-    let theta0 = if complex { levy_start(&table.points, delay) } else { magnitude_start(&table.points) };
+    let delay = delay.unwrap_or(if complex {
+        DelayOption::Estimate
+    } else {
+        DelayOption::None
+    });
+    let problem = FreqProblem {
+        points: &table.points,
+        complex,
+        delay,
+    };
+    let theta0 = if complex {
+        levy_start(&table.points, delay)
+    } else {
+        magnitude_start(&table.points)
+    };
     let inf = f64::INFINITY;
     let mut lower = vec![-inf, if complex { -inf } else { 0.0 }, 1e-6, 1e-4];
     let mut upper = vec![inf, inf, inf, 10.0];
@@ -285,15 +371,30 @@ fn fit_points(table: &FrequencyTable, fit: FreqFitKind, delay: Option<DelayOptio
     } else {
         theta0.truncate(4);
     }
-    let settings = LmSettings { max_iterations: max_iter, ..LmSettings::default() };
+    let settings = LmSettings {
+        max_iterations: max_iter,
+        ..LmSettings::default()
+    };
     let lm = lm::minimize(&problem, &theta0, &lower, &upper, &settings);
     Ok(report(table, &problem, &lm, fit, data))
 }
 
-fn report(table: &FrequencyTable, problem: &FreqProblem, lm: &LmReport, fit: FreqFitKind, data: Vec<DataRef>) -> PitchFit {
+fn report(
+    table: &FrequencyTable,
+    problem: &FreqProblem,
+    lm: &LmReport,
+    fit: FreqFitKind,
+    data: Vec<DataRef>,
+) -> PitchFit {
     let m = problem.model(&lm.theta);
-    let g = m.transfer_function().unwrap_or_else(|_| TransferFunction::gain(0.0).expect("valid"));
-    let sse = table.points.iter().map(|p| (m.magnitude(p.w) - p.ratio()).powi(2)).sum();
+    let g = m
+        .transfer_function()
+        .unwrap_or_else(|_| TransferFunction::gain(0.0).expect("valid"));
+    let sse = table
+        .points
+        .iter()
+        .map(|p| (m.magnitude(p.w) - p.ratio()).powi(2))
+        .sum();
     let mut names = vec!["k", "a", "wn", "zeta"];
     if problem.delay == DelayOption::Estimate {
         names.push("delay_s");
@@ -334,11 +435,18 @@ fn magnitude_start(points: &[FreqPoint]) -> Vec<f64> {
         let (w2, m2) = (points[i].w.powi(2), points[i].ratio().powi(2));
         [-m2 * w2, -m2, w2, 1.0][j]
     });
-    let b: Vec<f64> = points.iter().map(|p| p.ratio().powi(2) * p.w.powi(4)).collect();
+    let b: Vec<f64> = points
+        .iter()
+        .map(|p| p.ratio().powi(2) * p.w.powi(4))
+        .collect();
     let inf = f64::INFINITY;
-    let x = qp::bounded_least_squares(&a, &b, &[-inf, 1e-9, 1e-9, 0.0], &[inf; 4], &[]).unwrap_or_else(|_| vec![0.0, 1.0, 1.0, 1.0]);
+    let x = qp::bounded_least_squares(&a, &b, &[-inf, 1e-9, 1e-9, 0.0], &[inf; 4], &[])
+        .unwrap_or_else(|_| vec![0.0, 1.0, 1.0, 1.0]);
     let wn = x[1].max(1e-9).powf(0.25);
-    let zeta = ((x[0] + 2.0 * wn * wn) / (4.0 * wn * wn)).max(1e-4).sqrt().min(5.0);
+    let zeta = ((x[0] + 2.0 * wn * wn) / (4.0 * wn * wn))
+        .max(1e-4)
+        .sqrt()
+        .min(5.0);
     let k = x[2].max(1e-12).sqrt();
     vec![k, (x[3] / (k * k)).sqrt(), wn, zeta, 0.0]
 }
@@ -352,24 +460,55 @@ fn levy_start(points: &[FreqPoint], delay: DelayOption) -> Vec<f64> {
     };
     let mut best = (f64::INFINITY, vec![1.0, 1.0, 1.0, 0.5, 0.0]);
     for t in grid {
-        let h: Vec<c64> = points.iter().map(|p| c64::from_polar(p.ratio(), p.phase.unwrap_or(0.0) + p.w * t)).collect();
+        let h: Vec<c64> = points
+            .iter()
+            .map(|p| c64::from_polar(p.ratio(), p.phase.unwrap_or(0.0) + p.w * t))
+            .collect();
         // k·jω + k·a − H·jω·d1 − H·d0 = −H ω²   (unknowns k, ka, d1, d0)
         let rows = 2 * points.len();
         let a = Mat::from_fn(rows, 4, |r, j| {
             let (i, im) = (r / 2, r % 2 == 1);
             let (w, hi) = (points[i].w, h[i]);
-            let v = [c64::new(0.0, w), c64::new(1.0, 0.0), -hi * c64::new(0.0, w), -hi][j];
-            if im { v.im } else { v.re }
+            let v = [
+                c64::new(0.0, w),
+                c64::new(1.0, 0.0),
+                -hi * c64::new(0.0, w),
+                -hi,
+            ][j];
+            if im {
+                v.im
+            } else {
+                v.re
+            }
         });
-        let b: Vec<f64> = (0..rows).map(|r| {
-            let v = -h[r / 2] * points[r / 2].w.powi(2);
-            if r % 2 == 1 { v.im } else { v.re }
-        }).collect();
+        let b: Vec<f64> = (0..rows)
+            .map(|r| {
+                let v = -h[r / 2] * points[r / 2].w.powi(2);
+                if r % 2 == 1 {
+                    v.im
+                } else {
+                    v.re
+                }
+            })
+            .collect();
         let inf = f64::INFINITY;
-        let Ok(x) = qp::bounded_least_squares(&a, &b, &[-inf, -inf, 1e-9, 1e-9], &[inf; 4], &[]) else { continue };
+        let Ok(x) = qp::bounded_least_squares(&a, &b, &[-inf, -inf, 1e-9, 1e-9], &[inf; 4], &[])
+        else {
+            continue;
+        };
         let wn = x[3].sqrt();
-        let th = vec![x[0], if x[0] != 0.0 { x[1] / x[0] } else { 0.0 }, wn, (x[2] / (2.0 * wn)).clamp(1e-4, 10.0), t];
-        let problem = FreqProblem { points, complex: true, delay: DelayOption::Estimate };
+        let th = vec![
+            x[0],
+            if x[0] != 0.0 { x[1] / x[0] } else { 0.0 },
+            wn,
+            (x[2] / (2.0 * wn)).clamp(1e-4, 10.0),
+            t,
+        ];
+        let problem = FreqProblem {
+            points,
+            complex: true,
+            delay: DelayOption::Estimate,
+        };
         let mut r = vec![0.0; problem.len()];
         if problem.eval(&th, &mut r) {
             let sse: f64 = r.iter().map(|v| v * v).sum();
@@ -383,7 +522,10 @@ fn levy_start(points: &[FreqPoint], delay: DelayOption) -> Vec<f64> {
 
 /// `quadid fit pitch-sine`: every sinusoid segment of every log gives one point; together they
 /// make one frequency response and one model.
-pub fn fit_pitch_sine(logs: &[FlightLog], opts: &PitchSineOptions) -> Result<PitchFit, IdentifyError> {
+pub fn fit_pitch_sine(
+    logs: &[FlightLog],
+    opts: &PitchSineOptions,
+) -> Result<PitchFit, IdentifyError> {
     let mut points = Vec::new();
     let mut data = Vec::new();
     for log in logs {
@@ -393,7 +535,10 @@ pub fn fit_pitch_sine(logs: &[FlightLog], opts: &PitchSineOptions) -> Result<Pit
     }
     points.sort_by(|a, b| a.w.total_cmp(&b.w));
     unwrap_phases(&mut points);
-    let table = FrequencyTable { name: logs.iter().map(|l| l.name()).collect::<Vec<_>>().join(", "), points };
+    let table = FrequencyTable {
+        name: logs.iter().map(|l| l.name()).collect::<Vec<_>>().join(", "),
+        points,
+    };
     fit_points(&table, opts.fit, opts.delay, opts.max_iterations, data)
 }
 
@@ -406,40 +551,78 @@ fn unwrap_phases(points: &mut [FreqPoint]) {
     }
 }
 
-fn sine_points(log: &FlightLog, opts: &PitchSineOptions) -> Result<(Vec<FreqPoint>, Vec<DataRef>), IdentifyError> {
-    let (t, r, y) = (log.time(), log.column(&opts.input)?, log.column(&opts.output)?);
+fn sine_points(
+    log: &FlightLog,
+    opts: &PitchSineOptions,
+) -> Result<(Vec<FreqPoint>, Vec<DataRef>), IdentifyError> {
+    let (t, r, y) = (
+        log.time(),
+        log.column(&opts.input)?,
+        log.column(&opts.output)?,
+    );
     let dt = log.sample_time();
     let nyquist = std::f64::consts::PI / dt;
     let mut points = Vec::new();
     let mut data = Vec::new();
     for (s, e) in moving_segments(t, r, 1.0) {
         let (ts, rs) = (&t[s..e], &r[s..e]);
-        let Some(w) = estimate_frequency(ts, rs) else { continue };
+        let Some(w) = estimate_frequency(ts, rs) else {
+            continue;
+        };
         if w >= nyquist {
-            return Err(IdentifyError::AboveNyquist { file: log.name().into(), omega: w, nyquist });
+            return Err(IdentifyError::AboveNyquist {
+                file: log.name().into(),
+                omega: w,
+                nyquist,
+            });
         }
         let period = 2.0 * std::f64::consts::PI / w;
         // The transient of the loop (time constant ~1/(ζωn), unknown before the fit) must die
         // out before the steady-state sine is read: skip 40 % of the segment, at least two
         // periods and 1 s.
-        let settle = opts.settle.unwrap_or((2.0 * period).max(1.0).max(0.4 * (ts[ts.len() - 1] - ts[0])));
+        let settle = opts.settle.unwrap_or(
+            (2.0 * period)
+                .max(1.0)
+                .max(0.4 * (ts[ts.len() - 1] - ts[0])),
+        );
         let k0 = s + ts.partition_point(|&x| x < ts[0] + settle);
         if t[e - 1] - t[k0.min(e - 1)] < 1.5 * period {
             continue;
         }
-        let (Some(fr), Some(fy)) = (fit_sine(&t[k0..e], &r[k0..e], w), fit_sine(&t[k0..e], &y[k0..e], w)) else { continue };
+        let (Some(fr), Some(fy)) = (
+            fit_sine(&t[k0..e], &r[k0..e], w),
+            fit_sine(&t[k0..e], &y[k0..e], w),
+        ) else {
+            continue;
+        };
         // The reference acts held between samples (the link and the drone hold it, as the
         // time-domain simulations do); the fundamental of a held sinusoid lags its samples by
         // ω·dt/2 and is scaled by sinc(ω·dt/2), so the point is taken against that signal.
         let half = 0.5 * w * dt;
         let held_amp = fr.amplitude * half.sin() / half;
         let lag = fy.phase - (fr.phase - half);
-        let phase = (lag + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
-        points.push(FreqPoint { w, ref_amp: held_amp, meas_amp: fy.amplitude, phase: Some(phase) });
-        data.push(DataRef { name: log.name().into(), input: opts.input.clone(), output: opts.output.clone(), window: [t[k0], t[e - 1]], samples: e - k0, held_samples: 0 });
+        let phase = (lag + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+            - std::f64::consts::PI;
+        points.push(FreqPoint {
+            w,
+            ref_amp: held_amp,
+            meas_amp: fy.amplitude,
+            phase: Some(phase),
+        });
+        data.push(DataRef {
+            name: log.name().into(),
+            input: opts.input.clone(),
+            output: opts.output.clone(),
+            window: [t[k0], t[e - 1]],
+            samples: e - k0,
+            held_samples: 0,
+        });
     }
     if points.is_empty() {
-        return Err(IdentifyError::NoExperiment { file: log.name().into(), message: format!("no sinusoid segment found in {}", opts.input) });
+        return Err(IdentifyError::NoExperiment {
+            file: log.name().into(),
+            message: format!("no sinusoid segment found in {}", opts.input),
+        });
     }
     Ok((points, data))
 }
@@ -458,7 +641,14 @@ pub struct PitchTimeOptions {
 
 impl Default for PitchTimeOptions {
     fn default() -> Self {
-        Self { time: "t".into(), input: "theta_ref".into(), output: "theta".into(), window: None, delay: DelayOption::Estimate, max_iterations: 100 }
+        Self {
+            time: "t".into(),
+            input: "theta_ref".into(),
+            output: "theta".into(),
+            window: None,
+            delay: DelayOption::Estimate,
+            max_iterations: 100,
+        }
     }
 }
 
@@ -479,8 +669,10 @@ pub fn fit_pitch_time(logs: &[FlightLog], opts: &PitchTimeOptions) -> Result<TfF
         max_iterations: opts.max_iterations,
     };
     let mut fits = tf_fit::fit_tf(logs, &tf_opts)?;
-    let mut fit = fits.pop().ok_or_else(|| IdentifyError::InvalidOption { name: "logs", message: "no log given".into() })?;
+    let mut fit = fits.pop().ok_or_else(|| IdentifyError::InvalidOption {
+        name: "logs",
+        message: "no log given".into(),
+    })?;
     fit.kind = "pitch-time";
     Ok(fit)
 }
-

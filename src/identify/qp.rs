@@ -36,8 +36,16 @@ impl BoxQp<'_> {
         let p = upper_triangle(self.hessian);
         let (a, b) = self.constraints(n);
         let m = b.len();
-        let cones = if m > 0 { vec![NonnegativeConeT(m)] } else { Vec::new() };
-        let settings = DefaultSettings { verbose: false, max_iter: 200, ..DefaultSettings::default() };
+        let cones = if m > 0 {
+            vec![NonnegativeConeT(m)]
+        } else {
+            Vec::new()
+        };
+        let settings = DefaultSettings {
+            verbose: false,
+            max_iter: 200,
+            ..DefaultSettings::default()
+        };
         let mut solver = DefaultSolver::new(&p, self.gradient, &a, &b, &cones, settings)
             .map_err(|e| QpError::Setup(format!("{e:?}")))?;
         solver.solve();
@@ -58,7 +66,14 @@ impl BoxQp<'_> {
             }
         }
         for (coef, bound) in self.ineq {
-            rows.push((coef.iter().copied().enumerate().filter(|(_, c)| *c != 0.0).collect(), *bound));
+            rows.push((
+                coef.iter()
+                    .copied()
+                    .enumerate()
+                    .filter(|(_, c)| *c != 0.0)
+                    .collect(),
+                *bound,
+            ));
         }
         let (mut ii, mut jj, mut vv) = (Vec::new(), Vec::new(), Vec::new());
         for (i, (entries, _)) in rows.iter().enumerate() {
@@ -103,19 +118,37 @@ pub fn bounded_least_squares(
     let n = a.ncols();
     let scale: Vec<f64> = (0..n)
         .map(|j| {
-            let norm = (0..a.nrows()).map(|i| a[(i, j)].powi(2)).sum::<f64>().sqrt();
-            if norm > 0.0 { 1.0 / norm } else { 1.0 }
+            let norm = (0..a.nrows())
+                .map(|i| a[(i, j)].powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if norm > 0.0 {
+                1.0 / norm
+            } else {
+                1.0
+            }
         })
         .collect();
     let scaled = Mat::from_fn(a.nrows(), n, |i, j| a[(i, j)] * scale[j]);
     // ‖A S z − b‖² = zᵀ(SᵀAᵀA S)z − 2 bᵀ A S z + const: H = 2 SᵀAᵀAS, g = −2 SᵀAᵀb.
     let hessian = scaled.transpose() * &scaled * faer::Scale(2.0);
-    let gradient: Vec<f64> = (0..n).map(|j| -2.0 * (0..a.nrows()).map(|i| scaled[(i, j)] * b[i]).sum::<f64>()).collect();
+    let gradient: Vec<f64> = (0..n)
+        .map(|j| -2.0 * (0..a.nrows()).map(|i| scaled[(i, j)] * b[i]).sum::<f64>())
+        .collect();
     let lo: Vec<f64> = lower.iter().zip(&scale).map(|(l, s)| l / s).collect();
     let hi: Vec<f64> = upper.iter().zip(&scale).map(|(u, s)| u / s).collect();
-    let ineq_z: Vec<(Vec<f64>, f64)> =
-        ineq.iter().map(|(c, h)| (c.iter().zip(&scale).map(|(c, s)| c * s).collect(), *h)).collect();
-    let z = BoxQp { hessian: &hessian, gradient: &gradient, lower: &lo, upper: &hi, ineq: &ineq_z }.solve()?;
+    let ineq_z: Vec<(Vec<f64>, f64)> = ineq
+        .iter()
+        .map(|(c, h)| (c.iter().zip(&scale).map(|(c, s)| c * s).collect(), *h))
+        .collect();
+    let z = BoxQp {
+        hessian: &hessian,
+        gradient: &gradient,
+        lower: &lo,
+        upper: &hi,
+        ineq: &ineq_z,
+    }
+    .solve()?;
     Ok(z.iter().zip(&scale).map(|(z, s)| z * s).collect())
 }
 
@@ -132,7 +165,10 @@ mod tests {
         let inf = f64::INFINITY;
         let x = bounded_least_squares(&a, &b, &[-inf, -inf], &[inf, inf], &[]).expect("solves");
         // Interior-point tolerance 1e-8 on the gap: 1e-6 on x is comfortably above it.
-        assert!((x[0] - 2.0).abs() < 1e-6 && (x[1] - 3.0).abs() < 1e-6, "{x:?}");
+        assert!(
+            (x[0] - 2.0).abs() < 1e-6 && (x[1] - 3.0).abs() < 1e-6,
+            "{x:?}"
+        );
     }
 
     #[test]
@@ -143,16 +179,35 @@ mod tests {
         let a = Mat::from_fn(t.len(), 2, |i, j| if j == 0 { 1.0 } else { t[i] });
         let b: Vec<f64> = t.iter().map(|t| 2.0 + 3.0 * t).collect();
         let mean_t = t.iter().sum::<f64>() / t.len() as f64;
-        let x = bounded_least_squares(&a, &b, &[f64::NEG_INFINITY, 0.0], &[f64::INFINITY, 1.0], &[]).expect("solves");
-        assert!((x[1] - 1.0).abs() < 1e-6 && (x[0] - (2.0 + 2.0 * mean_t)).abs() < 1e-5, "{x:?}");
+        let x = bounded_least_squares(
+            &a,
+            &b,
+            &[f64::NEG_INFINITY, 0.0],
+            &[f64::INFINITY, 1.0],
+            &[],
+        )
+        .expect("solves");
+        assert!(
+            (x[1] - 1.0).abs() < 1e-6 && (x[0] - (2.0 + 2.0 * mean_t)).abs() < 1e-5,
+            "{x:?}"
+        );
     }
 
     #[test]
     fn a_general_inequality_is_respected() {
         // minimise (x0 − 1)² + (x1 − 1)² with x0 + x1 ≤ 1: the answer is (½, ½).
         let h = Mat::from_fn(2, 2, |i, j| if i == j { 2.0 } else { 0.0 });
-        let qp = BoxQp { hessian: &h, gradient: &[-2.0, -2.0], lower: &[], upper: &[], ineq: &[(vec![1.0, 1.0], 1.0)] };
+        let qp = BoxQp {
+            hessian: &h,
+            gradient: &[-2.0, -2.0],
+            lower: &[],
+            upper: &[],
+            ineq: &[(vec![1.0, 1.0], 1.0)],
+        };
         let x = qp.solve().expect("solves");
-        assert!((x[0] - 0.5).abs() < 1e-6 && (x[1] - 0.5).abs() < 1e-6, "{x:?}");
+        assert!(
+            (x[0] - 0.5).abs() < 1e-6 && (x[1] - 0.5).abs() < 1e-6,
+            "{x:?}"
+        );
     }
 }

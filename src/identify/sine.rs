@@ -34,8 +34,16 @@ pub fn fit_sine(time: &[f64], y: &[f64], omega: f64) -> Option<Sine> {
     let x = a.qr().solve_lstsq(&b);
     let (s, c, off) = (x[(0, 0)], x[(1, 0)], x[(2, 0)]);
     // s sin + c cos = A sin(ωt + φ) with A cos φ = s, A sin φ = c.
-    let rss: f64 = (0..n).map(|i| (y[i] - (s * a[(i, 0)] + c * a[(i, 1)] + off)).powi(2)).sum();
-    let sine = Sine { omega, amplitude: s.hypot(c), phase: c.atan2(s), offset: off, rms_residual: (rss / n as f64).sqrt() };
+    let rss: f64 = (0..n)
+        .map(|i| (y[i] - (s * a[(i, 0)] + c * a[(i, 1)] + off)).powi(2))
+        .sum();
+    let sine = Sine {
+        omega,
+        amplitude: s.hypot(c),
+        phase: c.atan2(s),
+        offset: off,
+        rms_residual: (rss / n as f64).sqrt(),
+    };
     sine.amplitude.is_finite().then_some(sine)
 }
 
@@ -72,7 +80,9 @@ pub fn estimate_frequency(time: &[f64], x: &[f64]) -> Option<f64> {
 /// Index ranges [start, end) where the reference moves: runs of changing samples separated by
 /// at least `min_gap` seconds of a constant reference.
 pub fn moving_segments(time: &[f64], reference: &[f64], min_gap: f64) -> Vec<(usize, usize)> {
-    let moving: Vec<bool> = (0..reference.len()).map(|k| k > 0 && reference[k] != reference[k - 1]).collect();
+    let moving: Vec<bool> = (0..reference.len())
+        .map(|k| k > 0 && reference[k] != reference[k - 1])
+        .collect();
     let mut segs = Vec::new();
     let mut start: Option<usize> = None;
     let mut last_move = 0;
@@ -103,10 +113,17 @@ mod tests {
     fn a_fast_sine_sampled_coarsely_is_fitted_exactly() {
         // 20 rad/s at 0.03 s: fewer than 11 samples a period, peaks never sampled.
         let t: Vec<f64> = (0..400).map(|k| k as f64 * 0.03).collect();
-        let y: Vec<f64> = t.iter().map(|t| 0.028 * (20.0 * t - 1.1).sin() + 0.01).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .map(|t| 0.028 * (20.0 * t - 1.1).sin() + 0.01)
+            .collect();
         let s = fit_sine(&t, &y, 20.0).expect("fits");
         // Noise-free: only QR rounding remains (1e-12 of the amplitude).
-        assert!((s.amplitude - 0.028).abs() < 1e-12 && (s.phase + 1.1).abs() < 1e-9 && (s.offset - 0.01).abs() < 1e-12);
+        assert!(
+            (s.amplitude - 0.028).abs() < 1e-12
+                && (s.phase + 1.1).abs() < 1e-9
+                && (s.offset - 0.01).abs() < 1e-12
+        );
     }
 
     #[test]
@@ -121,7 +138,16 @@ mod tests {
     #[test]
     fn segments_are_split_by_quiet_gaps() {
         let t: Vec<f64> = (0..300).map(|k| k as f64 * 0.1).collect();
-        let r: Vec<f64> = t.iter().map(|&t| if (2.0..8.0).contains(&t) || (15.0..20.0).contains(&t) { (t * 2.0).sin() } else { 0.0 }).collect();
+        let r: Vec<f64> = t
+            .iter()
+            .map(|&t| {
+                if (2.0..8.0).contains(&t) || (15.0..20.0).contains(&t) {
+                    (t * 2.0).sin()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         let segs = moving_segments(&t, &r, 1.0);
         assert_eq!(segs.len(), 2, "{segs:?}");
         assert!((t[segs[0].0] - 2.0).abs() < 0.25 && (t[segs[1].0] - 15.0).abs() < 0.25);

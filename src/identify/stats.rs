@@ -46,7 +46,8 @@ pub fn t_quantile_975(dof: usize) -> f64 {
             z + (z3 + z) / (4.0 * n)
                 + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * n * n)
                 + (3.0 * z7 + 19.0 * z5 + 17.0 * z3 - 15.0 * z) / (384.0 * n.powi(3))
-                + (79.0 * z9 + 776.0 * z7 + 1482.0 * z5 - 1920.0 * z3 - 945.0 * z) / (92160.0 * n.powi(4))
+                + (79.0 * z9 + 776.0 * z7 + 1482.0 * z5 - 1920.0 * z3 - 945.0 * z)
+                    / (92160.0 * n.powi(4))
         }
     }
 }
@@ -97,14 +98,19 @@ pub fn covariance(jacobian: &Mat<f64>, sse: f64) -> Option<Mat<f64>> {
         return None;
     }
     let s2 = sse / (n - p) as f64;
-    Some(Mat::from_fn(p, p, |i, j| s2 * (0..p).map(|k| u[(i, k)] * u[(j, k)] / s[k]).sum::<f64>()))
+    Some(Mat::from_fn(p, p, |i, j| {
+        s2 * (0..p).map(|k| u[(i, k)] * u[(j, k)] / s[k]).sum::<f64>()
+    }))
 }
 
 /// The 95 % half-width of a derived quantity f(θ) with gradient `grad` (the delta method).
 pub fn derived_half_width(cov: Option<&Mat<f64>>, grad: &[f64], dof: usize) -> f64 {
     let Some(c) = cov else { return f64::INFINITY };
     let p = grad.len();
-    let var: f64 = (0..p).flat_map(|i| (0..p).map(move |j| (i, j))).map(|(i, j)| grad[i] * c[(i, j)] * grad[j]).sum();
+    let var: f64 = (0..p)
+        .flat_map(|i| (0..p).map(move |j| (i, j)))
+        .map(|(i, j)| grad[i] * c[(i, j)] * grad[j])
+        .sum();
     t_quantile_975(dof) * var.max(0.0).sqrt()
 }
 
@@ -115,11 +121,25 @@ mod tests {
     #[test]
     fn t_quantiles_match_the_tables() {
         // Tabulated t(0.975, ν).
-        for (dof, t) in [(3, 3.182446), (5, 2.570582), (10, 2.228139), (30, 2.042272), (1000, 1.962339)] {
-            assert!((t_quantile_975(dof) - t).abs() < 1e-3 * t, "{dof}: {}", t_quantile_975(dof));
+        for (dof, t) in [
+            (3, 3.182446),
+            (5, 2.570582),
+            (10, 2.228139),
+            (30, 2.042272),
+            (1000, 1.962339),
+        ] {
+            assert!(
+                (t_quantile_975(dof) - t).abs() < 1e-3 * t,
+                "{dof}: {}",
+                t_quantile_975(dof)
+            );
         }
         for (dof, t) in [(11, 2.200985), (30, 2.042272), (1000, 1.962339)] {
-            assert!((t_quantile_975(dof) - t).abs() < 1e-5, "{dof}: {}", t_quantile_975(dof));
+            assert!(
+                (t_quantile_975(dof) - t).abs() < 1e-5,
+                "{dof}: {}",
+                t_quantile_975(dof)
+            );
         }
     }
 

@@ -38,7 +38,13 @@ impl Layout {
         let nb = if s.unit_dc_gain { 0 } else { s.zeros + 1 };
         let delay = matches!(s.delay, DelayOption::Estimate).then_some(nb + s.poles);
         let offsets = nb + s.poles + usize::from(delay.is_some());
-        Self { nb, na: s.poles, delay, offsets, experiments }
+        Self {
+            nb,
+            na: s.poles,
+            delay,
+            offsets,
+            experiments,
+        }
     }
     fn len(&self) -> usize {
         self.offsets + self.experiments
@@ -67,7 +73,11 @@ impl OutputError<'_> {
         let l = self.layout;
         let mut den = vec![1.0];
         den.extend_from_slice(&th[l.nb..l.nb + l.na]);
-        let num = if self.structure.unit_dc_gain { vec![den[l.na]] } else { th[..l.nb].to_vec() };
+        let num = if self.structure.unit_dc_gain {
+            vec![den[l.na]]
+        } else {
+            th[..l.nb].to_vec()
+        };
         let delay = match self.structure.delay {
             DelayOption::Estimate => th[l.delay?],
             DelayOption::None => 0.0,
@@ -92,10 +102,14 @@ impl Residuals for OutputError<'_> {
         self.exps.iter().map(Experiment::used).sum()
     }
     fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
-        let Some(g) = self.model(th) else { return false };
+        let Some(g) = self.model(th) else {
+            return false;
+        };
         let mut k = 0;
         for (e, exp) in self.exps.iter().enumerate() {
-            let Some(yhat) = self.simulate(th, e, &g) else { return false };
+            let Some(yhat) = self.simulate(th, e, &g) else {
+                return false;
+            };
             for i in 0..exp.time.len() {
                 if exp.weight[i] > 0.0 {
                     out[k] = exp.weight[i] * (yhat[i] - exp.output[i]);
@@ -118,23 +132,48 @@ pub fn stable(g: &TransferFunction) -> bool {
 }
 
 /// Fits the structure to the experiments: first estimate, then output-error refinement.
-pub fn estimate(exps: &[Experiment], s: &Structure, settings: &LmSettings) -> Result<Estimate, IdentifyError> {
+pub fn estimate(
+    exps: &[Experiment],
+    s: &Structure,
+    settings: &LmSettings,
+) -> Result<Estimate, IdentifyError> {
     let layout = Layout::new(s, exps.len());
     let needed = layout.len() + 2;
     let used: usize = exps.iter().map(Experiment::used).sum();
     if used < needed {
-        return Err(IdentifyError::TooFewSamples { file: "the selected data".into(), found: used, needed });
+        return Err(IdentifyError::TooFewSamples {
+            file: "the selected data".into(),
+            found: used,
+            needed,
+        });
     }
-    let problem = OutputError { exps, structure: *s, layout };
+    let problem = OutputError {
+        exps,
+        structure: *s,
+        layout,
+    };
     let theta0 = initial_estimate(&problem);
     let (lower, upper) = bounds(&problem);
     let lm = lm::minimize(&problem, &theta0, &lower, &upper, settings);
-    let model = problem.model(&lm.theta).unwrap_or_else(|| TransferFunction::gain(0.0).expect("static gain is valid"));
-    let predictions: Vec<Vec<f64>> =
-        (0..exps.len()).map(|e| problem.simulate(&lm.theta, e, &model).unwrap_or_else(|| vec![f64::NAN; exps[e].time.len()])).collect();
+    let model = problem
+        .model(&lm.theta)
+        .unwrap_or_else(|| TransferFunction::gain(0.0).expect("static gain is valid"));
+    let predictions: Vec<Vec<f64>> = (0..exps.len())
+        .map(|e| {
+            problem
+                .simulate(&lm.theta, e, &model)
+                .unwrap_or_else(|| vec![f64::NAN; exps[e].time.len()])
+        })
+        .collect();
     let fit_percent = joint_fit_percent(exps, &predictions);
     let offsets = lm.theta[layout.offsets..].to_vec();
-    Ok(Estimate { model, offsets, lm, fit_percent, predictions })
+    Ok(Estimate {
+        model,
+        offsets,
+        lm,
+        fit_percent,
+        predictions,
+    })
 }
 
 /// Fit % over all experiments together (each sample with its weight).
@@ -165,7 +204,10 @@ fn bounds(p: &OutputError) -> (Vec<f64>, Vec<f64>) {
 
 /// Delays up to a quarter of the shortest experiment, and at most 2 s.
 fn max_delay(exps: &[Experiment]) -> f64 {
-    let shortest = exps.iter().map(|e| e.time[e.time.len() - 1] - e.time[0]).fold(f64::INFINITY, f64::min);
+    let shortest = exps
+        .iter()
+        .map(|e| e.time[e.time.len() - 1] - e.time[0])
+        .fold(f64::INFINITY, f64::min);
     (0.25 * shortest).min(2.0)
 }
 
@@ -175,14 +217,17 @@ fn initial_estimate(p: &OutputError) -> Vec<f64> {
     let dt = p.exps[0].sample_time();
     let nyquist = std::f64::consts::PI / dt;
     let delays: Vec<f64> = match p.structure.delay {
-        DelayOption::Estimate => (0..=10).map(|k| k as f64 * max_delay(p.exps).min(0.5) / 10.0).collect(),
+        DelayOption::Estimate => (0..=10)
+            .map(|k| k as f64 * max_delay(p.exps).min(0.5) / 10.0)
+            .collect(),
         DelayOption::None => vec![0.0],
         DelayOption::Fixed(t) => vec![t],
     };
     let mut r = vec![0.0; p.len()];
     let mut score = |theta: Option<Vec<f64>>| -> Option<(f64, Vec<f64>)> {
         let theta = theta?;
-        p.eval(&theta, &mut r).then(|| (r.iter().map(|v| v * v).sum(), theta))
+        p.eval(&theta, &mut r)
+            .then(|| (r.iter().map(|v| v * v).sum(), theta))
     };
     let better = |a: Option<(f64, Vec<f64>)>, b: Option<(f64, Vec<f64>)>| match (a, b) {
         (Some(a), Some(b)) => Some(if b.0 < a.0 { b } else { a }),
@@ -194,7 +239,10 @@ fn initial_estimate(p: &OutputError) -> Vec<f64> {
     let mut best_lambda = 0.05;
     for &lambda in &[0.02, 0.05, 0.1, 0.2] {
         let cand = score(svf_estimate(p, lambda * nyquist, delays[0]));
-        if cand.as_ref().is_some_and(|c| best.as_ref().is_none_or(|b| c.0 < b.0)) {
+        if cand
+            .as_ref()
+            .is_some_and(|c| best.as_ref().is_none_or(|b| c.0 < b.0))
+        {
             best_lambda = lambda;
         }
         best = better(best, cand);
@@ -230,8 +278,12 @@ fn svf_estimate(p: &OutputError, lambda: f64, delay: f64) -> Option<Vec<f64>> {
         let u0 = exp.input[0];
         let dy: Vec<f64> = exp.output.iter().map(|y| y - y0).collect();
         let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
-        let yf: Vec<Vec<f64>> = (0..=n).map(|i| filtered(&exp.time, &dy, i, n, lambda, 0.0)).collect::<Option<_>>()?;
-        let uf: Vec<Vec<f64>> = (0..=l.nb.max(1) - 1).map(|j| filtered(&exp.time, &du, j, n, lambda, delay)).collect::<Option<_>>()?;
+        let yf: Vec<Vec<f64>> = (0..=n)
+            .map(|i| filtered(&exp.time, &dy, i, n, lambda, 0.0))
+            .collect::<Option<_>>()?;
+        let uf: Vec<Vec<f64>> = (0..=l.nb.max(1) - 1)
+            .map(|j| filtered(&exp.time, &du, j, n, lambda, delay))
+            .collect::<Option<_>>()?;
         for k in 0..exp.time.len() {
             // sⁿy = −Σ aᵢ sⁿ⁻ⁱ y + Σ bⱼ s^(m−j) u, with unit-DC models putting a_n on (u − y).
             let mut row = Vec::with_capacity(l.nb + n);
@@ -268,7 +320,14 @@ fn svf_estimate(p: &OutputError, lambda: f64, delay: f64) -> Option<Vec<f64>> {
 }
 
 /// sⁱ λⁿ/(s + λ)ⁿ applied to a signal (with a delay), by exact simulation.
-fn filtered(time: &[f64], x: &[f64], i: usize, n: usize, lambda: f64, delay: f64) -> Option<Vec<f64>> {
+fn filtered(
+    time: &[f64],
+    x: &[f64],
+    i: usize,
+    n: usize,
+    lambda: f64,
+    delay: f64,
+) -> Option<Vec<f64>> {
     let den = poly::from_roots(&vec![faer::c64::new(-lambda, 0.0); n]);
     let mut num = vec![lambda.powi(n as i32)];
     num.extend(std::iter::repeat_n(0.0, i));
@@ -281,7 +340,12 @@ pub fn theta_params(names: &[String], lm: &LmReport) -> Vec<Param> {
     let se = stats::standard_errors(&lm.jacobian, lm.sse);
     let dof = lm.residuals.len().saturating_sub(lm.theta.len());
     let t = t_quantile_975(dof);
-    names.iter().zip(&lm.theta).zip(&se).map(|((n, v), s)| Param::new(n, *v, t * s)).collect()
+    names
+        .iter()
+        .zip(&lm.theta)
+        .zip(&se)
+        .map(|((n, v), s)| Param::new(n, *v, t * s))
+        .collect()
 }
 
 /// Names of θ's entries for a structure, in layout order.
@@ -359,7 +423,13 @@ impl TfFit {
     }
 
     /// Assembles the report of an estimate.
-    pub fn from_estimate(kind: &'static str, est: &Estimate, s: &Structure, settings: TfOptions, data: Vec<DataRef>) -> Self {
+    pub fn from_estimate(
+        kind: &'static str,
+        est: &Estimate,
+        s: &Structure,
+        settings: TfOptions,
+        data: Vec<DataRef>,
+    ) -> Self {
         let names = theta_names(s, data.len().max(est.offsets.len()));
         let n = est.lm.residuals.len().max(1);
         TfFit {
@@ -398,17 +468,37 @@ pub fn fit_tf(logs: &[FlightLog], opts: &TfOptions) -> Result<Vec<TfFit>, Identi
     if opts.poles == 0 || opts.poles > 8 || opts.zeros > opts.poles {
         return Err(IdentifyError::InvalidOption {
             name: "poles/zeros",
-            message: format!("need 1 <= poles <= 8 and zeros <= poles, got {} poles, {} zeros", opts.poles, opts.zeros),
+            message: format!(
+                "need 1 <= poles <= 8 and zeros <= poles, got {} poles, {} zeros",
+                opts.poles, opts.zeros
+            ),
         });
     }
-    let s = Structure { poles: opts.poles, zeros: opts.zeros, delay: opts.delay, unit_dc_gain: false };
-    let settings = LmSettings { max_iterations: opts.max_iterations, ..LmSettings::default() };
+    let s = Structure {
+        poles: opts.poles,
+        zeros: opts.zeros,
+        delay: opts.delay,
+        unit_dc_gain: false,
+    };
+    let settings = LmSettings {
+        max_iterations: opts.max_iterations,
+        ..LmSettings::default()
+    };
     let mut prepared = Vec::new();
     for log in logs {
-        prepared.push(experiment::select(log, &opts.input, &opts.output, opts.reference.as_deref(), opts.window)?);
+        prepared.push(experiment::select(
+            log,
+            &opts.input,
+            &opts.output,
+            opts.reference.as_deref(),
+            opts.window,
+        )?);
     }
-    let groups: Vec<Vec<(Experiment, DataRef)>> =
-        if opts.joint { vec![prepared] } else { prepared.into_iter().map(|p| vec![p]).collect() };
+    let groups: Vec<Vec<(Experiment, DataRef)>> = if opts.joint {
+        vec![prepared]
+    } else {
+        prepared.into_iter().map(|p| vec![p]).collect()
+    };
     groups
         .into_iter()
         .map(|g| {
@@ -417,4 +507,50 @@ pub fn fit_tf(logs: &[FlightLog], opts: &TfOptions) -> Result<Vec<TfFit>, Identi
             Ok(TfFit::from_estimate("tf", &est, &s, opts.clone(), refs))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simulate::time_grid;
+
+    fn step_experiment(g: &TransferFunction, dt: f64) -> Experiment {
+        let t = time_grid(10.0, dt);
+        let u: Vec<f64> = t.iter().map(|&t| if t > 1.0 { 1.0 } else { 0.0 }).collect();
+        let y = forced_response(g, &t, &u, None).expect("sim").output;
+        Experiment {
+            weight: vec![1.0; t.len()],
+            time: t,
+            input: u,
+            output: y,
+        }
+    }
+
+    #[test]
+    fn noise_free_step_gives_back_its_second_order_model() {
+        let g = TransferFunction::new(vec![4.0], vec![1.0, 1.6, 4.0]).expect("valid");
+        let exp = step_experiment(&g, 0.02);
+        let s = Structure {
+            poles: 2,
+            zeros: 0,
+            delay: DelayOption::None,
+            unit_dc_gain: false,
+        };
+        let problem = OutputError {
+            exps: std::slice::from_ref(&exp),
+            structure: s,
+            layout: Layout::new(&s, 1),
+        };
+        // The equation-error start is already close on noise-free data (filtering is exact).
+        let theta0 = initial_estimate(&problem);
+        assert!(
+            (theta0[1] - 1.6).abs() < 0.1 && (theta0[2] - 4.0).abs() < 0.5,
+            "{theta0:?}"
+        );
+        let est = estimate(&[exp], &s, &LmSettings::default()).expect("fits");
+        // Noise-free data of the model's own structure: exact up to the LM tolerance.
+        for (a, b) in est.model.den().iter().zip(g.den()) {
+            assert!((a - b).abs() < 1e-5, "{:?}", est.model);
+        }
+    }
 }

@@ -333,10 +333,17 @@ mod tests {
     }
 
     #[test]
-    fn leading_zero_rows_are_dropped_and_counted() {
-        let log = read("t,h,u\n0,0,0\n0,0,0\n0.1,0,0\n0.2,1,0\n0.3,1,1\n").expect("valid");
-        assert_eq!(log.dropped_leading_rows(), 3);
-        assert_eq!(log.time(), &[0.2, 0.3]);
+    fn leading_zero_rows_at_a_repeated_time_are_dropped_and_counted() {
+        let log = read("t,h,u\n0,0,0\n0,0,0\n0,0,0\n0.1,0,0\n0.2,1,0\n0.3,1,1\n").expect("valid");
+        assert_eq!(log.dropped_leading_rows(), 2);
+        assert_eq!(log.time(), &[0.0, 0.1, 0.2, 0.3]);
+    }
+
+    #[test]
+    fn a_csv_that_starts_at_rest_keeps_its_zero_rows() {
+        let log = read("t,h,u\n0,0,0\n0.1,0,0\n0.2,0,1\n0.3,0.5,1\n").expect("valid");
+        assert_eq!(log.dropped_leading_rows(), 0);
+        assert_eq!(log.len(), 4);
     }
 
     #[test]

@@ -20,8 +20,9 @@
 //!   signal is exactly 0 until its first navigation packet arrives (10 rows, 0 to 0.585 s, in
 //!   each of the four lab logs; their time already advances there). Leading rows whose signals
 //!   are all exactly zero are dropped whatever their time stamps are (zero, repeated or
-//!   advancing); [`FlightLog::dropped_leading_rows`] says how many. A log that starts at rest
-//!   with every signal exactly 0 loses those rows too: its later time stamps are unchanged.
+//!   advancing) in MAT files; [`FlightLog::dropped_leading_rows`] says how many. In CSV files
+//!   only leading all-zero rows whose time repeats the first are dropped (keeping the last of
+//!   them), since a CSV that starts at rest with every signal exactly 0 is real data.
 //! - **Repeated time stamps.** A row that repeats the previous one exactly (time and every
 //!   signal) is dropped and counted ([`FlightLog::dropped_duplicate_rows`]); a repeated time
 //!   with any different value is [`LogError::TimeNotIncreasing`], since which sample is right
@@ -82,13 +83,13 @@ impl FlightLog {
 
     /// Parses CSV bytes (see the module docs for the accepted dialect).
     pub fn from_csv(name: &str, bytes: &[u8], time_column: &str) -> Result<FlightLog, LogError> {
-        validate::build(csv::parse(name, bytes, time_column)?, Quirks::Apply)
+        validate::build(csv::parse(name, bytes, time_column)?, Quirks::Csv)
     }
 
     /// Parses MAT v5 bytes (see [`mat`]).
     pub fn from_mat(name: &str, bytes: &[u8]) -> Result<FlightLog, LogError> {
         let variables = mat::parse(name, bytes)?;
-        validate::build(mat_layout::table(name, &variables)?, Quirks::Apply)
+        validate::build(mat_layout::table(name, &variables)?, Quirks::Kit)
     }
 
     /// MAT if the bytes start with the MAT v5 text header, CSV otherwise. (A MAT v7.3 file,

@@ -31,10 +31,15 @@ impl RawTable {
     }
 }
 
-/// Whether to apply the quirk rules of real logs (readers) or only check (code-built logs).
+/// Which quirk rules of real logs to apply: all of them for the kit's MAT files, the ones that
+/// cannot remove real data for CSV files, none for logs built in code.
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Quirks {
-    Apply,
+    /// MAT files of the Simulink kit: leading all-zero rows go whatever their time stamps.
+    Kit,
+    /// CSV: leading all-zero rows go only while their time does not advance (a CSV that starts
+    /// at rest with every signal exactly 0 is real data, e.g. a simulation's).
+    Csv,
     Strict,
 }
 
@@ -45,8 +50,8 @@ pub(crate) fn build(mut t: RawTable, quirks: Quirks) -> Result<FlightLog, LogErr
     check_finite(&t)?;
     let mut dropped_leading = 0;
     let mut dropped_duplicates = 0;
-    if quirks == Quirks::Apply {
-        dropped_leading = leading_zero_rows(&t);
+    if quirks != Quirks::Strict {
+        dropped_leading = leading_zero_rows(&t, quirks == Quirks::Kit);
         remove_rows(&mut t, |i| i < dropped_leading);
         let dup = duplicate_rows(&t)?;
         dropped_duplicates = dup.iter().filter(|d| **d).count();
@@ -132,11 +137,20 @@ fn check_finite(t: &RawTable) -> Result<(), LogError> {
 }
 
 /// Leading rows in which every signal is exactly zero: the kit logs them before the first
-/// navigation packet arrives. Their time stamps do not matter (zero, repeated or advancing).
-fn leading_zero_rows(t: &RawTable) -> usize {
-    (0..t.time.len())
+/// navigation packet arrives, with advancing time stamps (`any_time`); elsewhere only those
+/// whose time repeats the first one are such filler.
+fn leading_zero_rows(t: &RawTable, any_time: bool) -> usize {
+    let first = t.time.first().copied();
+    let n = (0..t.time.len())
         .take_while(|&i| t.columns.iter().all(|(_, v)| v.get(i) == Some(&0.0)))
-        .count()
+        .take_while(|&i| any_time || t.time.get(i).copied() == first)
+        .count();
+    // Without advancing time the last filler row is the first real sample (time 0, at rest).
+    if any_time || n == 0 {
+        n
+    } else {
+        n - 1
+    }
 }
 
 /// Marks rows that repeat the previous kept row exactly (time and every signal). A repeated
@@ -203,11 +217,19 @@ mod tests {
     }
 
     #[test]
-    fn leading_zero_rows_are_dropped_whatever_their_time() {
+    fn leading_zero_rows_of_the_kit_are_dropped_whatever_their_time() {
         let t = table(vec![0.0, 0.0, 0.1, 0.2, 0.3], vec![0.0, 0.0, 0.0, 1.0, 0.0]);
-        let log = build(t, Quirks::Apply).expect("valid");
+        let log = build(t, Quirks::Kit).expect("valid");
         assert_eq!(log.dropped_leading_rows(), 3);
         assert_eq!(log.time(), &[0.2, 0.3]);
+    }
+
+    #[test]
+    fn leading_zero_rows_of_a_csv_go_only_while_their_time_repeats() {
+        let t = table(vec![0.0, 0.0, 0.1, 0.2, 0.3], vec![0.0, 0.0, 0.0, 1.0, 0.0]);
+        let log = build(t, Quirks::Csv).expect("valid");
+        assert_eq!(log.dropped_leading_rows(), 1);
+        assert_eq!(log.time(), &[0.0, 0.1, 0.2, 0.3]);
     }
 
     #[test]
@@ -222,7 +244,7 @@ mod tests {
     #[test]
     fn exact_duplicate_rows_are_dropped_and_counted() {
         let t = table(vec![0.0, 0.1, 0.1, 0.2], vec![1.0, 2.0, 2.0, 3.0]);
-        let log = build(t, Quirks::Apply).expect("valid");
+        let log = build(t, Quirks::Kit).expect("valid");
         assert_eq!(log.time(), &[0.0, 0.1, 0.2]);
         assert_eq!(log.dropped_duplicate_rows(), 1);
     }
@@ -230,7 +252,7 @@ mod tests {
     #[test]
     fn a_repeated_time_with_other_values_is_not_increasing_at_its_row() {
         let t = table(vec![0.0, 0.1, 0.1, 0.2], vec![1.0, 2.0, 2.5, 3.0]);
-        match build(t, Quirks::Apply) {
+        match build(t, Quirks::Kit) {
             Err(LogError::TimeNotIncreasing {
                 row: 3,
                 previous,
@@ -244,7 +266,7 @@ mod tests {
     #[test]
     fn an_all_zero_log_is_too_short_after_dropping() {
         let t = table(vec![0.0, 0.1, 0.2], vec![0.0, 0.0, 0.0]);
-        match build(t, Quirks::Apply) {
+        match build(t, Quirks::Kit) {
             Err(LogError::TooFewSamples {
                 found: 0,
                 dropped_leading: 3,

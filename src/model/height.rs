@@ -33,7 +33,12 @@ pub struct HeightLoop {
 
 impl HeightLoop {
     pub fn new(mass: f64, kp: f64, kd: f64, scheme: HeightScheme) -> Result<Self, ModelError> {
-        Ok(Self { mass: positive("mass", mass)?, kp: positive("kp", kp)?, kd: positive("kd", kd)?, scheme })
+        Ok(Self {
+            mass: positive("mass", mass)?,
+            kp: positive("kp", kp)?,
+            kd: positive("kd", kd)?,
+            scheme,
+        })
     }
 
     /// H/Href by block algebra on the plant, never typed in.
@@ -45,14 +50,19 @@ impl HeightLoop {
                 // Inner: (1/(m s)) / (1 + kd/(m s)) = (1/m)/(s + kd/m)   (eq 40)
                 let speed_plant = inv_mass.series(&integrator)?;
                 let inner = speed_plant.feedback(&TransferFunction::gain(self.kd)?)?;
-                let forward = TransferFunction::gain(self.kp)?.series(&inner)?.series(&integrator)?;
+                let forward = TransferFunction::gain(self.kp)?
+                    .series(&inner)?
+                    .series(&integrator)?;
                 forward.feedback_unity()
             }
             HeightScheme::Pd => {
                 // The PD controller kd·s + kp alone is improper, so it is applied to the
                 // plant's numerator rather than built as a system of its own.
                 let plant = inv_mass.series(&integrator)?.series(&integrator)?;
-                let open = TransferFunction::new(poly::mul(&[self.kd, self.kp], plant.num()), plant.den().to_vec())?;
+                let open = TransferFunction::new(
+                    poly::mul(&[self.kd, self.kp], plant.num()),
+                    plant.den().to_vec(),
+                )?;
                 open.feedback_unity()
             }
         }
@@ -102,20 +112,32 @@ mod tests {
     #[test]
     fn inner_outer_loop_is_equation_41() {
         let (m, kp, kd) = (0.42, 1.3, 0.9);
-        let g = HeightLoop::new(m, kp, kd, HeightScheme::InnerOuter).expect("valid").closed_loop().expect("tf");
+        let g = HeightLoop::new(m, kp, kd, HeightScheme::InnerOuter)
+            .expect("valid")
+            .closed_loop()
+            .expect("tf");
         assert_eq!(g.num().len(), 1);
         assert!(close(g.num()[0], kp / m));
-        assert!(close(g.den()[1], kd / m) && close(g.den()[2], kp / m), "{g:?}");
+        assert!(
+            close(g.den()[1], kd / m) && close(g.den()[2], kp / m),
+            "{g:?}"
+        );
     }
 
     #[test]
     fn pd_loop_is_equation_42() {
         let (m, kp, kd) = (0.42, 1.3, 0.9);
-        let g = HeightLoop::new(m, kp, kd, HeightScheme::Pd).expect("valid").closed_loop().expect("tf");
+        let g = HeightLoop::new(m, kp, kd, HeightScheme::Pd)
+            .expect("valid")
+            .closed_loop()
+            .expect("tf");
         assert!(close(g.num()[0], kd / m) && close(g.num()[1], kp / m));
         assert!(close(g.den()[1], kd / m) && close(g.den()[2], kp / m));
         // Same poles as the inner-outer loop (section 2.9).
-        let io = HeightLoop { scheme: HeightScheme::InnerOuter, ..HeightLoop::new(m, kp, kd, HeightScheme::Pd).expect("v") };
+        let io = HeightLoop {
+            scheme: HeightScheme::InnerOuter,
+            ..HeightLoop::new(m, kp, kd, HeightScheme::Pd).expect("v")
+        };
         assert_eq!(io.closed_loop().expect("tf").den(), g.den());
     }
 
@@ -123,7 +145,9 @@ mod tests {
     fn root_locus_poles_meet_at_minus_kd_over_2m() {
         let m = 0.42;
         for kd_over_m in [1.0, 2.0, 3.5] {
-            let b = kp_root_locus(m, kd_over_m * m, &[0.1, 1.0]).expect("valid").breakaway;
+            let b = kp_root_locus(m, kd_over_m * m, &[0.1, 1.0])
+                .expect("valid")
+                .breakaway;
             assert_eq!(b.len(), 1);
             assert!(close(b[0].s, -kd_over_m / 2.0));
             // kp at the meeting point: m (kd/2m)^2
@@ -134,7 +158,12 @@ mod tests {
     #[test]
     fn table_1_steps_stay_below_the_speed_limit() {
         // Gain, cumulative step (m), max vertical-speed reference (m/s): the report's Table 1.
-        for (kp, step, vz) in [(0.5, 1.0, 0.5), (1.0, 0.8, 0.8), (2.0, 0.3, 0.6), (3.0, 0.2, 0.6)] {
+        for (kp, step, vz) in [
+            (0.5, 1.0, 0.5),
+            (1.0, 0.8, 0.8),
+            (2.0, 0.3, 0.6),
+            (3.0, 0.2, 0.6),
+        ] {
             assert!(close(peak_speed_reference(kp, step), vz));
             assert!(step <= max_height_step(kp, 1.0).expect("valid"));
         }

@@ -38,7 +38,10 @@ impl HoverTransferFunctions {
     pub fn new(params: &QuadrotorParams) -> Result<Self, ModelError> {
         let ss = hover_state_space(params)?;
         let g = |input: &str, output: &str| {
-            ss.tf(index(&quadrotor::INPUT_NAMES, input), index(&quadrotor::STATE_NAMES, output))
+            ss.tf(
+                index(&quadrotor::INPUT_NAMES, input),
+                index(&quadrotor::STATE_NAMES, output),
+            )
         };
         let g_phi = g("nx", "phi")?;
         let g_theta = g("ny", "theta")?;
@@ -48,7 +51,16 @@ impl HoverTransferFunctions {
         // G_x with the inverse of G_θ, whose numerator is a constant.
         let x_over_theta = ratio(&g_x, &g_theta)?;
         let y_over_phi = ratio(&g_y, &g_phi)?;
-        Ok(Self { g_psi: g("nz", "psi")?, g_z: g("T", "z")?, g_phi, g_theta, g_x, g_y, x_over_theta, y_over_phi })
+        Ok(Self {
+            g_psi: g("nz", "psi")?,
+            g_z: g("T", "z")?,
+            g_phi,
+            g_theta,
+            g_x,
+            g_y,
+            x_over_theta,
+            y_over_phi,
+        })
     }
 }
 
@@ -58,7 +70,8 @@ fn ratio(a: &TransferFunction, b: &TransferFunction) -> Result<TransferFunction,
     let den = super::poly::mul(a.den(), b.num());
     let tz = |p: &[f64]| p.iter().rev().take_while(|&&c| c == 0.0).count();
     let k = tz(&num).min(tz(&den));
-    TransferFunction::new(num[..num.len() - k].to_vec(), den[..den.len() - k].to_vec())?.minreal(1e-8)
+    TransferFunction::new(num[..num.len() - k].to_vec(), den[..den.len() - k].to_vec())?
+        .minreal(1e-8)
 }
 
 #[cfg(test)]

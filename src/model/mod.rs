@@ -25,10 +25,16 @@ pub enum ModelError {
     #[error("dimension mismatch: {0}")]
     Dimension(String),
     #[error("{name} must be {requirement}, got {value}")]
-    InvalidParameter { name: &'static str, requirement: &'static str, value: f64 },
+    InvalidParameter {
+        name: &'static str,
+        requirement: &'static str,
+        value: f64,
+    },
     #[error("systems with different delays ({left} s and {right} s) cannot be added")]
     DelayMismatch { left: f64, right: f64 },
-    #[error("a delay inside a feedback loop has no rational form; approximate it with pade() first")]
+    #[error(
+        "a delay inside a feedback loop has no rational form; approximate it with pade() first"
+    )]
     DelayInLoop,
 }
 
@@ -37,6 +43,10 @@ pub fn positive(name: &'static str, value: f64) -> Result<f64, ModelError> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(ModelError::InvalidParameter { name, requirement: "finite and > 0", value })
+        Err(ModelError::InvalidParameter {
+            name,
+            requirement: "finite and > 0",
+            value,
+        })
     }
 }

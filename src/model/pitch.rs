@@ -17,7 +17,13 @@ pub struct PitchModel {
 
 impl PitchModel {
     /// The report's own fit of Table 3 (section 4.2).
-    pub const REPORT: PitchModel = PitchModel { k: 1.8838, a: 2.8285, wn: 3.4057, zeta: 0.4872, delay: 0.0 };
+    pub const REPORT: PitchModel = PitchModel {
+        k: 1.8838,
+        a: 2.8285,
+        wn: 3.4057,
+        zeta: 0.4872,
+        delay: 0.0,
+    };
 
     pub fn transfer_function(&self) -> Result<TransferFunction, ModelError> {
         TransferFunction::with_delay(
@@ -30,7 +36,8 @@ impl PitchModel {
     /// |G(jω)| of eq 49, which cannot tell `a` from `−a`.
     pub fn magnitude(&self, w: f64) -> f64 {
         let num = self.k.abs() * (w * w + self.a * self.a).sqrt();
-        let den = ((self.wn * self.wn - w * w).powi(2) + (2.0 * self.wn * self.zeta * w).powi(2)).sqrt();
+        let den =
+            ((self.wn * self.wn - w * w).powi(2) + (2.0 * self.wn * self.zeta * w).powi(2)).sqrt();
         num / den
     }
 }
@@ -56,7 +63,10 @@ mod tests {
         // Section 4.2: poles at −1.66 ± 2.97i, zero at −2.83.
         let g = PitchModel::REPORT.transfer_function().expect("valid");
         for p in g.poles() {
-            assert!((p.re + 1.66).abs() < 5e-3 && (p.im.abs() - 2.97).abs() < 5e-3, "{p}");
+            assert!(
+                (p.re + 1.66).abs() < 5e-3 && (p.im.abs() - 2.97).abs() < 5e-3,
+                "{p}"
+            );
         }
         assert!((g.zeros()[0].re + 2.8285).abs() < 1e-12);
     }

@@ -7,7 +7,10 @@ use faer::{c64, Mat};
 
 /// Removes leading (highest-power) coefficients that are exactly zero; keeps at least one.
 pub fn trim(p: &[f64]) -> Vec<f64> {
-    let first = p.iter().position(|&c| c != 0.0).unwrap_or(p.len().saturating_sub(1));
+    let first = p
+        .iter()
+        .position(|&c| c != 0.0)
+        .unwrap_or(p.len().saturating_sub(1));
     let mut out = p[first.min(p.len())..].to_vec();
     if out.is_empty() {
         out.push(0.0);
@@ -68,7 +71,11 @@ pub fn derivative(p: &[f64]) -> Vec<f64> {
     if n <= 1 {
         return vec![0.0];
     }
-    p[..n - 1].iter().enumerate().map(|(i, &c)| c * (n - 1 - i) as f64).collect()
+    p[..n - 1]
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| c * (n - 1 - i) as f64)
+        .collect()
 }
 
 /// The roots, as the eigenvalues of the companion matrix (what MATLAB's `roots` does).
@@ -196,7 +203,9 @@ mod tests {
 
     #[test]
     fn characteristic_polynomial_matches_eigenvalues() {
-        let a = Mat::<f64>::from_fn(3, 3, |i, j| [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-6.0, -11.0, -6.0]][i][j]);
+        let a = Mat::<f64>::from_fn(3, 3, |i, j| {
+            [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-6.0, -11.0, -6.0]][i][j]
+        });
         let c = characteristic(&a);
         for (x, y) in c.iter().zip([1.0, 6.0, 11.0, 6.0]) {
             assert!(close(*x, y, 1e-12));

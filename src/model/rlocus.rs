@@ -35,14 +35,20 @@ pub fn root_locus(l: &TransferFunction, gains: &[f64]) -> RootLocus {
         }
         previous = Some(poles);
     }
-    RootLocus { gains: gains.to_vec(), branches, breakaway: breakaway_points(l) }
+    RootLocus {
+        gains: gains.to_vec(),
+        branches,
+        breakaway: breakaway_points(l),
+    }
 }
 
 /// Orders `next` so that each entry is the nearest unused one to the same entry of `prev`.
 fn match_nearest(prev: &[c64], mut next: Vec<c64>) -> Vec<c64> {
     let mut out = Vec::with_capacity(prev.len());
     for p in prev {
-        let Some(i) = (0..next.len()).min_by(|&a, &b| (next[a] - p).norm().total_cmp(&(next[b] - p).norm())) else {
+        let Some(i) =
+            (0..next.len()).min_by(|&a, &b| (next[a] - p).norm().total_cmp(&(next[b] - p).norm()))
+        else {
             break;
         };
         out.push(next.swap_remove(i));
@@ -55,7 +61,10 @@ fn match_nearest(prev: &[c64], mut next: Vec<c64>) -> Vec<c64> {
 /// num·den' − den·num' on the real axis.
 pub fn breakaway_points(l: &TransferFunction) -> Vec<Breakaway> {
     let (n, d) = (l.num(), l.den());
-    let cond = poly::add(&poly::mul(n, &poly::derivative(d)), &poly::scale(&poly::mul(d, &poly::derivative(n)), -1.0));
+    let cond = poly::add(
+        &poly::mul(n, &poly::derivative(d)),
+        &poly::scale(&poly::mul(d, &poly::derivative(n)), -1.0),
+    );
     if cond.iter().all(|&c| c == 0.0) {
         return Vec::new();
     }

@@ -50,7 +50,12 @@ impl StateSpace {
         c: &[Vec<f64>],
         d: &[Vec<f64>],
     ) -> Result<Self, ModelError> {
-        Self::new(mat_from_rows(a)?, mat_from_rows(b)?, mat_from_rows(c)?, mat_from_rows(d)?)
+        Self::new(
+            mat_from_rows(a)?,
+            mat_from_rows(b)?,
+            mat_from_rows(c)?,
+            mat_from_rows(d)?,
+        )
     }
 
     pub fn states(&self) -> usize {
@@ -117,7 +122,9 @@ impl StateSpace {
 /// Coefficients below 1e-13 of the largest are rounding of the subtraction in `tf`.
 fn strip_rounding(p: &[f64]) -> Vec<f64> {
     let big = p.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
-    p.iter().map(|&c| if c.abs() <= 1e-13 * big { 0.0 } else { c }).collect()
+    p.iter()
+        .map(|&c| if c.abs() <= 1e-13 * big { 0.0 } else { c })
+        .collect()
 }
 
 /// Cancels common factors of s exactly (both polynomials ending in zeros).
@@ -147,14 +154,19 @@ fn find_non_finite(m: &Mat<f64>) -> Option<f64> {
 pub fn mat_from_rows(rows: &[Vec<f64>]) -> Result<Mat<f64>, ModelError> {
     let ncols = rows.first().map_or(0, |r| r.len());
     if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != ncols) {
-        return Err(ModelError::Dimension(format!("row {i} has {} entries, expected {ncols}", r.len())));
+        return Err(ModelError::Dimension(format!(
+            "row {i} has {} entries, expected {ncols}",
+            r.len()
+        )));
     }
     Ok(Mat::from_fn(rows.len(), ncols, |i, j| rows[i][j]))
 }
 
 /// Row-major nested vectors, the JSON shape.
 pub fn mat_to_rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect()
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect()
 }
 
 #[cfg(test)]
@@ -163,7 +175,8 @@ mod tests {
 
     #[test]
     fn transfer_function_round_trips_through_state_space() {
-        let g = TransferFunction::new(vec![2.0, 3.0, 5.0], vec![1.0, 4.0, 6.0, 8.0]).expect("valid");
+        let g =
+            TransferFunction::new(vec![2.0, 3.0, 5.0], vec![1.0, 4.0, 6.0, 8.0]).expect("valid");
         let back = StateSpace::from_tf(&g).tf(0, 0).expect("siso");
         for (a, b) in back.num().iter().zip(g.num()) {
             assert!((a - b).abs() < 1e-10, "{back:?}");
@@ -199,7 +212,12 @@ mod tests {
 
     #[test]
     fn wrong_shapes_are_refused() {
-        let r = StateSpace::from_rows(&[vec![0.0]], &[vec![1.0, 2.0]], &[vec![1.0, 1.0]], &[vec![0.0]]);
+        let r = StateSpace::from_rows(
+            &[vec![0.0]],
+            &[vec![1.0, 2.0]],
+            &[vec![1.0, 1.0]],
+            &[vec![0.0]],
+        );
         assert!(matches!(r, Err(ModelError::Dimension(_))));
     }
 }

@@ -59,9 +59,16 @@ impl TransferFunction {
         }
         let num = poly::trim(&num);
         if num.len() > den.len() {
-            return Err(ModelError::Improper { num: num.len() - 1, den: den.len() - 1 });
+            return Err(ModelError::Improper {
+                num: num.len() - 1,
+                den: den.len() - 1,
+            });
         }
-        Ok(Self { num: poly::scale(&num, 1.0 / lead), den: poly::scale(&den, 1.0 / lead), delay })
+        Ok(Self {
+            num: poly::scale(&num, 1.0 / lead),
+            den: poly::scale(&den, 1.0 / lead),
+            delay,
+        })
     }
 
     /// A static gain.
@@ -90,7 +97,10 @@ impl TransferFunction {
 
     /// The same system without its delay.
     pub fn rational(&self) -> Self {
-        Self { delay: 0.0, ..self.clone() }
+        Self {
+            delay: 0.0,
+            ..self.clone()
+        }
     }
 
     pub fn poles(&self) -> Vec<c64> {
@@ -128,7 +138,10 @@ impl TransferFunction {
 
     /// Magnitude (absolute and dB) and unwrapped phase at each ω (rad/s).
     pub fn frequency_response(&self, omega: &[f64]) -> FrequencyResponse {
-        let values: Vec<c64> = omega.iter().map(|&w| self.rational().eval(c64::new(0.0, w))).collect();
+        let values: Vec<c64> = omega
+            .iter()
+            .map(|&w| self.rational().eval(c64::new(0.0, w)))
+            .collect();
         let magnitude: Vec<f64> = values.iter().map(|z| z.norm()).collect();
         let wrapped: Vec<f64> = values.iter().map(|z| z.arg()).collect();
         let phase = unwrap(&wrapped)
@@ -157,9 +170,15 @@ impl TransferFunction {
     /// rational function times one delay).
     pub fn parallel(&self, other: &Self) -> Result<Self, ModelError> {
         if (self.delay - other.delay).abs() > 0.0 {
-            return Err(ModelError::DelayMismatch { left: self.delay, right: other.delay });
+            return Err(ModelError::DelayMismatch {
+                left: self.delay,
+                right: other.delay,
+            });
         }
-        let num = poly::add(&poly::mul(&self.num, &other.den), &poly::mul(&other.num, &self.den));
+        let num = poly::add(
+            &poly::mul(&self.num, &other.den),
+            &poly::mul(&other.num, &self.den),
+        );
         Self::with_delay(num, poly::mul(&self.den, &other.den), self.delay)
     }
 
@@ -212,15 +231,28 @@ impl TransferFunction {
             .into_iter()
             .map(|p| {
                 let wn = p.norm();
-                let zeta = if wn == 0.0 { -1.0_f64.copysign(p.re) } else { -p.re / wn };
-                PoleDamping { pole: [p.re, p.im], wn, zeta }
+                let zeta = if wn == 0.0 {
+                    -1.0_f64.copysign(p.re)
+                } else {
+                    -p.re / wn
+                };
+                PoleDamping {
+                    pole: [p.re, p.im],
+                    wn,
+                    zeta,
+                }
             })
             .collect()
     }
 
     /// A MATLAB expression that rebuilds this system.
     pub fn to_matlab(&self) -> String {
-        let list = |p: &[f64]| p.iter().map(|c| format!("{c}")).collect::<Vec<_>>().join(" ");
+        let list = |p: &[f64]| {
+            p.iter()
+                .map(|c| format!("{c}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
         let mut s = format!("tf([{}], [{}]", list(&self.num), list(&self.den));
         if self.delay > 0.0 {
             s.push_str(&format!(", 'InputDelay', {}", self.delay));
@@ -278,8 +310,14 @@ mod tests {
 
     #[test]
     fn improper_and_zero_denominators_are_refused() {
-        assert!(matches!(TransferFunction::new(vec![1.0, 0.0, 0.0], vec![1.0, 1.0]), Err(ModelError::Improper { .. })));
-        assert!(matches!(TransferFunction::new(vec![1.0], vec![0.0]), Err(ModelError::ZeroDenominator)));
+        assert!(matches!(
+            TransferFunction::new(vec![1.0, 0.0, 0.0], vec![1.0, 1.0]),
+            Err(ModelError::Improper { .. })
+        ));
+        assert!(matches!(
+            TransferFunction::new(vec![1.0], vec![0.0]),
+            Err(ModelError::ZeroDenominator)
+        ));
         assert!(TransferFunction::new(vec![f64::NAN], vec![1.0]).is_err());
     }
 
@@ -320,7 +358,8 @@ mod tests {
         for (p, w) in fr.phase.iter().zip(&omega) {
             assert!((p + 0.5 * w).abs() < 1e-12);
         }
-        let third_order = tf(&[1.0], &[1.0, 3.0, 3.0, 1.0]).frequency_response(&[0.1, 1.0, 10.0, 100.0]);
+        let third_order =
+            tf(&[1.0], &[1.0, 3.0, 3.0, 1.0]).frequency_response(&[0.1, 1.0, 10.0, 100.0]);
         // (s+1)^-3 -> phase -3·atan(ω), continuous down to -3π/2.
         for (p, w) in third_order.phase.iter().zip(&third_order.omega) {
             assert!((p + 3.0 * w.atan()).abs() < 1e-12, "{p} at {w}");
@@ -329,7 +368,9 @@ mod tests {
 
     #[test]
     fn minreal_cancels_common_roots() {
-        let g = tf(&[1.0, 1.0], &[1.0, 3.0, 2.0]).minreal(1e-9).expect("valid");
+        let g = tf(&[1.0, 1.0], &[1.0, 3.0, 2.0])
+            .minreal(1e-9)
+            .expect("valid");
         assert_eq!(g.order(), 1);
         assert!((g.den()[1] - 2.0).abs() < 1e-12);
     }

@@ -28,14 +28,19 @@ const THETA13: f64 = 5.371920351148152;
 pub fn expm(a: &Mat<f64>) -> Mat<f64> {
     let n = a.nrows();
     let norm = a.norm_l1();
-    let s = if norm > THETA13 { (norm / THETA13).log2().ceil() as i32 } else { 0 };
+    let s = if norm > THETA13 {
+        (norm / THETA13).log2().ceil() as i32
+    } else {
+        0
+    };
     let a = a * faer::Scale(0.5_f64.powi(s));
     let id = Mat::<f64>::identity(n, n);
     let a2 = &a * &a;
     let a4 = &a2 * &a2;
     let a6 = &a4 * &a2;
     let b = &B13;
-    let u_inner = &a6 * (&a6 * faer::Scale(b[13]) + &a4 * faer::Scale(b[11]) + &a2 * faer::Scale(b[9]))
+    let u_inner = &a6
+        * (&a6 * faer::Scale(b[13]) + &a4 * faer::Scale(b[11]) + &a2 * faer::Scale(b[9]))
         + &a6 * faer::Scale(b[7])
         + &a4 * faer::Scale(b[5])
         + &a2 * faer::Scale(b[3])
@@ -110,7 +115,11 @@ mod tests {
     fn zoh_of_a_first_order_lag_matches_its_closed_form() {
         // ẋ = −a x + u: Ad = e^(−a h), Bd = (1 − e^(−a h))/a
         let (a, h) = (3.0_f64, 0.07_f64);
-        let (ad, bd) = zoh(&Mat::from_fn(1, 1, |_, _| -a), &Mat::from_fn(1, 1, |_, _| 1.0), h);
+        let (ad, bd) = zoh(
+            &Mat::from_fn(1, 1, |_, _| -a),
+            &Mat::from_fn(1, 1, |_, _| 1.0),
+            h,
+        );
         assert!((ad[(0, 0)] - (-a * h).exp()).abs() < 1e-15);
         assert!((bd[(0, 0)] - (1.0 - (-a * h).exp()) / a).abs() < 1e-15);
     }

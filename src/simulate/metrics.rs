@@ -23,7 +23,12 @@ pub struct StepInfo {
 /// gain times the step when it is known); times are relative to `time[0]`. Crossing times are
 /// interpolated linearly between samples. `None` when there are fewer than 2 samples or the
 /// response does not change.
-pub fn step_info(time: &[f64], y: &[f64], steady_state: Option<f64>, settling_band: f64) -> Option<StepInfo> {
+pub fn step_info(
+    time: &[f64],
+    y: &[f64],
+    steady_state: Option<f64>,
+    settling_band: f64,
+) -> Option<StepInfo> {
     if time.len() < 2 || time.len() != y.len() {
         return None;
     }
@@ -47,7 +52,10 @@ pub fn step_info(time: &[f64], y: &[f64], steady_state: Option<f64>, settling_ba
         (Some(a), Some(b)) => Some(b - a),
         _ => None,
     };
-    let (kpk, rpk) = r.iter().enumerate().fold((0, f64::MIN), |m, (k, &v)| if v > m.1 { (k, v) } else { m });
+    let (kpk, rpk) = r
+        .iter()
+        .enumerate()
+        .fold((0, f64::MIN), |m, (k, &v)| if v > m.1 { (k, v) } else { m });
     let outside = r.iter().rposition(|v| (v - 1.0).abs() > settling_band);
     let settling_time = match outside {
         None => Some(0.0),

@@ -52,7 +52,11 @@ pub fn forced_response(
     check_signal(timepts, inputs)?;
     let ss = StateSpace::from_tf(sys);
     let output = simulate_ss(&ss, timepts, inputs, sys.delay(), x0)?;
-    Ok(TimeResponse { time: timepts.to_vec(), input: inputs.to_vec(), output })
+    Ok(TimeResponse {
+        time: timepts.to_vec(),
+        input: inputs.to_vec(),
+        output,
+    })
 }
 
 /// Unit step applied at `timepts[0]`.
@@ -81,17 +85,33 @@ pub fn impulse_response(sys: &TransferFunction, timepts: &[f64]) -> Result<TimeR
         let offset = grid.len() - (timepts.len() - k0);
         output[k0..].copy_from_slice(&free[offset..]);
     }
-    Ok(TimeResponse { time: timepts.to_vec(), input: zeros, output })
+    Ok(TimeResponse {
+        time: timepts.to_vec(),
+        input: zeros,
+        output,
+    })
 }
 
 /// A rectangular pulse of height `amplitude` from `start` for `width` seconds.
 pub fn pulse_input(timepts: &[f64], start: f64, width: f64, amplitude: f64) -> Vec<f64> {
-    timepts.iter().map(|&t| if t >= start && t < start + width { amplitude } else { 0.0 }).collect()
+    timepts
+        .iter()
+        .map(|&t| {
+            if t >= start && t < start + width {
+                amplitude
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 /// A sinusoid `amplitude·sin(omega·t + phase)`.
 pub fn sine_input(timepts: &[f64], amplitude: f64, omega: f64, phase: f64) -> Vec<f64> {
-    timepts.iter().map(|&t| amplitude * (omega * t + phase).sin()).collect()
+    timepts
+        .iter()
+        .map(|&t| amplitude * (omega * t + phase).sin())
+        .collect()
 }
 
 /// `n` + 1 evenly spaced time points from 0 to `t_end`.
@@ -105,7 +125,10 @@ fn check_signal(timepts: &[f64], inputs: &[f64]) -> Result<(), SimError> {
         return Err(SimError::Empty);
     }
     if timepts.len() != inputs.len() {
-        return Err(SimError::LengthMismatch { time: timepts.len(), input: inputs.len() });
+        return Err(SimError::LengthMismatch {
+            time: timepts.len(),
+            input: inputs.len(),
+        });
     }
     for (k, &t) in timepts.iter().enumerate() {
         if !t.is_finite() || (k > 0 && t <= timepts[k - 1]) {
@@ -113,7 +136,10 @@ fn check_signal(timepts: &[f64], inputs: &[f64]) -> Result<(), SimError> {
         }
     }
     if let Some(k) = inputs.iter().position(|u| !u.is_finite()) {
-        return Err(SimError::BadInput { index: k, value: inputs[k] });
+        return Err(SimError::BadInput {
+            index: k,
+            value: inputs[k],
+        });
     }
     Ok(())
 }
@@ -133,7 +159,12 @@ pub fn simulate_ss(
 ) -> Result<Vec<f64>, SimError> {
     let n = ss.states();
     let mut x = match x0 {
-        Some(v) if v.len() != n => return Err(SimError::BadInitialState { expected: n, found: v.len() }),
+        Some(v) if v.len() != n => {
+            return Err(SimError::BadInitialState {
+                expected: n,
+                found: v.len(),
+            })
+        }
         Some(v) => v.to_vec(),
         None => vec![0.0; n],
     };
@@ -168,7 +199,9 @@ fn uniform_step(timepts: &[f64]) -> Option<f64> {
         return None;
     }
     let dt = (timepts[timepts.len() - 1] - timepts[0]) / (timepts.len() - 1) as f64;
-    let ok = timepts.windows(2).all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-9 * dt);
+    let ok = timepts
+        .windows(2)
+        .all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-9 * dt);
     ok.then_some(dt)
 }
 
@@ -176,7 +209,15 @@ fn uniform_step(timepts: &[f64]) -> Option<f64> {
 /// samples d and a fraction f: over [t_k, t_k+1) the input u[k−d−1] acts for f·dt, then
 /// u[k−d], so x[k+1] = Ad x[k] + E·Γ(f·dt) u[k−d−1] + Γ((1−f)·dt) u[k−d] with
 /// E = e^(A(1−f)dt). Two discretisations, then a loop without allocation or search.
-fn simulate_uniform(ss: &StateSpace, c: &[f64], d: f64, dt: f64, u: &[f64], delay: f64, mut x: Vec<f64>) -> Vec<f64> {
+fn simulate_uniform(
+    ss: &StateSpace,
+    c: &[f64],
+    d: f64,
+    dt: f64,
+    u: &[f64],
+    delay: f64,
+    x: Vec<f64>,
+) -> Vec<f64> {
     let n = x.len();
     let shift = delay / dt;
     // A delay within 1e-9 of a whole number of samples is that number (rounding of τ/dt).
@@ -193,7 +234,14 @@ fn simulate_uniform(ss: &StateSpace, c: &[f64], d: f64, dt: f64, u: &[f64], dela
     // acting over step k are v[k] (first part) and v[k + 1] (rest).
     let mut v = vec![0.0; whole + 1];
     v.extend_from_slice(u);
-    let steps = Steps { a: &a, g1: &g1, g2: &g2, c, d, frac };
+    let steps = Steps {
+        a: &a,
+        g1: &g1,
+        g2: &g2,
+        c,
+        d,
+        frac,
+    };
     match n {
         1 => steps.run::<1>(&v, u.len(), &x),
         2 => steps.run::<2>(&v, u.len(), &x),
@@ -227,7 +275,8 @@ impl Steps<'_> {
             y.push((0..N).map(|j| c[j] * x[j]).sum::<f64>() + self.d * now);
             let mut next = [0.0; N];
             for i in 0..N {
-                next[i] = (0..N).map(|j| a[i * N + j] * x[j]).sum::<f64>() + g1[i] * u1 + g2[i] * u2;
+                next[i] =
+                    (0..N).map(|j| a[i * N + j] * x[j]).sum::<f64>() + g1[i] * u1 + g2[i] * u2;
             }
             x = next;
         }
@@ -252,9 +301,17 @@ impl Steps<'_> {
 }
 
 /// Times strictly inside (t0, t1) where the delayed, held input changes value.
-fn switch_points<'a>(timepts: &'a [f64], delay: f64, t0: f64, t1: f64) -> impl Iterator<Item = f64> + 'a {
+fn switch_points<'a>(
+    timepts: &'a [f64],
+    delay: f64,
+    t0: f64,
+    t1: f64,
+) -> impl Iterator<Item = f64> + 'a {
     let lo = timepts.partition_point(|&tj| tj + delay <= t0);
-    timepts[lo..].iter().map(move |&tj| tj + delay).take_while(move |&s| s < t1)
+    timepts[lo..]
+        .iter()
+        .map(move |&tj| tj + delay)
+        .take_while(move |&s| s < t1)
 }
 
 /// The zero-order-hold value of a sampled signal at time t (zero before the first sample).
@@ -281,7 +338,12 @@ struct DiscreteCache<'a> {
 
 impl<'a> DiscreteCache<'a> {
     fn new(a: &'a Mat<f64>, b: &'a Mat<f64>) -> Self {
-        Self { a, b, steps: HashMap::new(), scratch: vec![0.0; a.nrows()] }
+        Self {
+            a,
+            b,
+            steps: HashMap::new(),
+            scratch: vec![0.0; a.nrows()],
+        }
     }
 
     /// x ← Ad(h) x + Bd(h) u.
@@ -309,10 +371,18 @@ impl<'a> DiscreteCache<'a> {
 /// e^(−sT) ≈ Σ c_k (−sT)^k / Σ c_k (sT)^k with c_k = (2n−k)! n! / ((2n)! k! (n−k)!).
 pub fn pade(delay: f64, n: usize) -> Result<(Vec<f64>, Vec<f64>), ModelError> {
     if !(delay.is_finite() && delay >= 0.0) {
-        return Err(ModelError::InvalidParameter { name: "delay", requirement: "finite and >= 0 s", value: delay });
+        return Err(ModelError::InvalidParameter {
+            name: "delay",
+            requirement: "finite and >= 0 s",
+            value: delay,
+        });
     }
     if n == 0 || n > 20 {
-        return Err(ModelError::InvalidParameter { name: "pade order", requirement: "between 1 and 20", value: n as f64 });
+        return Err(ModelError::InvalidParameter {
+            name: "pade order",
+            requirement: "between 1 and 20",
+            value: n as f64,
+        });
     }
     if delay == 0.0 {
         return Ok((vec![1.0], vec![1.0]));
@@ -324,8 +394,14 @@ pub fn pade(delay: f64, n: usize) -> Result<(Vec<f64>, Vec<f64>), ModelError> {
     }
     // Descending powers: coefficient of s^k sits at index n − k.
     let lead = c[n] * delay.powi(n as i32);
-    let num = (0..=n).rev().map(|k| c[k] * (-delay).powi(k as i32) / lead).collect();
-    let den = (0..=n).rev().map(|k| c[k] * delay.powi(k as i32) / lead).collect();
+    let num = (0..=n)
+        .rev()
+        .map(|k| c[k] * (-delay).powi(k as i32) / lead)
+        .collect();
+    let den = (0..=n)
+        .rev()
+        .map(|k| c[k] * delay.powi(k as i32) / lead)
+        .collect();
     Ok((num, den))
 }
 

@@ -15,7 +15,9 @@ const EXACT: f64 = 1e-11;
 fn first_order_step_matches_one_minus_exponential() {
     let tau = 0.4;
     let t = time_grid(3.0, 0.01);
-    let y = step_response(&tf(&[2.0], &[tau, 1.0]), &t).expect("sim").output;
+    let y = step_response(&tf(&[2.0], &[tau, 1.0]), &t)
+        .expect("sim")
+        .output;
     for (yk, tk) in y.iter().zip(&t) {
         assert!((yk - 2.0 * (1.0 - (-tk / tau).exp())).abs() < EXACT);
     }
@@ -44,7 +46,10 @@ fn second_order_steps_match_closed_forms_for_all_damping_kinds() {
         let y = step_response(&g, &t).expect("sim").output;
         for (yk, tk) in y.iter().zip(&t) {
             let expect = second_order(wn, zeta, *tk);
-            assert!((yk - expect).abs() < EXACT, "zeta {zeta} t {tk}: {yk} vs {expect}");
+            assert!(
+                (yk - expect).abs() < EXACT,
+                "zeta {zeta} t {tk}: {yk} vs {expect}"
+            );
         }
     }
 }
@@ -57,7 +62,11 @@ fn whole_and_fractional_sample_delays_shift_the_step_exactly() {
         let g = tf(&[1.0], &[1.0, 1.0]).delayed(delay).expect("delay");
         let y = step_response(&g, &t).expect("sim").output;
         for (yk, tk) in y.iter().zip(&t) {
-            let expect = if *tk < delay { 0.0 } else { 1.0 - (-(tk - delay)).exp() };
+            let expect = if *tk < delay {
+                0.0
+            } else {
+                1.0 - (-(tk - delay)).exp()
+            };
             assert!((yk - expect).abs() < EXACT, "delay {delay} t {tk}");
         }
     }
@@ -65,7 +74,9 @@ fn whole_and_fractional_sample_delays_shift_the_step_exactly() {
 
 #[test]
 fn sinusoid_response_settles_to_the_frequency_response() {
-    let g = tf(&[4.0, 8.0], &[1.0, 2.0, 9.0]).delayed(0.02).expect("delay");
+    let g = tf(&[4.0, 8.0], &[1.0, 2.0, 9.0])
+        .delayed(0.02)
+        .expect("delay");
     let w = 5.0;
     let dt = 1e-3;
     let t = time_grid(20.0, dt);
@@ -76,7 +87,13 @@ fn sinusoid_response_settles_to_the_frequency_response() {
     let (m, p) = (fr.magnitude[0], fr.phase[0] - w * dt / 2.0);
     for k in (t.len() - 2000)..t.len() {
         let expect = m * (w * t[k] + p).sin();
-        assert!((y[k] - expect).abs() < 1e-4 * m, "t {}: {} vs {}", t[k], y[k], expect);
+        assert!(
+            (y[k] - expect).abs() < 1e-4 * m,
+            "t {}: {} vs {}",
+            t[k],
+            y[k],
+            expect
+        );
     }
 }
 
@@ -97,7 +114,9 @@ fn impulse_of_a_second_order_system_matches_its_closed_form() {
 fn initial_state_response_of_an_integrator_is_constant() {
     let g = tf(&[1.0], &[1.0, 0.0]);
     let t = time_grid(1.0, 0.1);
-    let y = forced_response(&g, &t, &vec![0.0; t.len()], Some(&[2.5])).expect("sim").output;
+    let y = forced_response(&g, &t, &vec![0.0; t.len()], Some(&[2.5]))
+        .expect("sim")
+        .output;
     // Ad = e^0 = 1 up to a few ulps from the Padé solve; 10 steps of that stay below 1e-13.
     assert!(y.iter().all(|v| (v - 2.5).abs() < 1e-13), "{y:?}");
 }
@@ -106,9 +125,15 @@ fn initial_state_response_of_an_integrator_is_constant() {
 fn pulse_response_is_a_step_minus_a_delayed_step() {
     let g = tf(&[3.0], &[1.0, 2.0, 3.0]);
     let t = time_grid(6.0, 0.02);
-    let y = forced_response(&g, &t, &pulse_input(&t, 1.0, 0.5, 1.0), None).expect("sim").output;
-    let s1 = step_response(&g.delayed(1.0).expect("d"), &t).expect("sim").output;
-    let s2 = step_response(&g.delayed(1.5).expect("d"), &t).expect("sim").output;
+    let y = forced_response(&g, &t, &pulse_input(&t, 1.0, 0.5, 1.0), None)
+        .expect("sim")
+        .output;
+    let s1 = step_response(&g.delayed(1.0).expect("d"), &t)
+        .expect("sim")
+        .output;
+    let s2 = step_response(&g.delayed(1.5).expect("d"), &t)
+        .expect("sim")
+        .output;
     for k in 0..t.len() {
         assert!((y[k] - (s1[k] - s2[k])).abs() < EXACT);
     }
@@ -116,12 +141,18 @@ fn pulse_response_is_a_step_minus_a_delayed_step() {
 
 #[test]
 fn non_uniform_grids_are_simulated_exactly() {
-    let t: Vec<f64> = (0..300).map(|k| k as f64 * 0.01 + 0.003 * ((k * 7 % 5) as f64)).collect();
+    let t: Vec<f64> = (0..300)
+        .map(|k| k as f64 * 0.01 + 0.003 * ((k * 7 % 5) as f64))
+        .collect();
     let g = tf(&[1.0], &[0.5, 1.0]).delayed(0.031).expect("d");
     let y = step_response(&g, &t).expect("sim").output;
     for (yk, tk) in y.iter().zip(&t) {
         let tau = tk - t[0] - 0.031;
-        let expect = if tau < 0.0 { 0.0 } else { 1.0 - (-tau / 0.5).exp() };
+        let expect = if tau < 0.0 {
+            0.0
+        } else {
+            1.0 - (-tau / 0.5).exp()
+        };
         assert!((yk - expect).abs() < EXACT, "t {tk}");
     }
 }
@@ -129,9 +160,21 @@ fn non_uniform_grids_are_simulated_exactly() {
 #[test]
 fn bad_signals_are_refused_with_their_index() {
     let g = tf(&[1.0], &[1.0, 1.0]);
-    assert_eq!(forced_response(&g, &[0.0, 1.0], &[0.0], None), Err(SimError::LengthMismatch { time: 2, input: 1 }));
-    assert_eq!(forced_response(&g, &[0.0, 0.0], &[0.0, 0.0], None), Err(SimError::BadTime { index: 1, value: 0.0 }));
-    assert!(matches!(forced_response(&g, &[0.0, 1.0], &[0.0, f64::NAN], None), Err(SimError::BadInput { index: 1, .. })));
+    assert_eq!(
+        forced_response(&g, &[0.0, 1.0], &[0.0], None),
+        Err(SimError::LengthMismatch { time: 2, input: 1 })
+    );
+    assert_eq!(
+        forced_response(&g, &[0.0, 0.0], &[0.0, 0.0], None),
+        Err(SimError::BadTime {
+            index: 1,
+            value: 0.0
+        })
+    );
+    assert!(matches!(
+        forced_response(&g, &[0.0, 1.0], &[0.0, f64::NAN], None),
+        Err(SimError::BadInput { index: 1, .. })
+    ));
 }
 
 #[test]
@@ -140,11 +183,19 @@ fn pade_coefficients_match_matlab() {
     let (n1, d1) = pade(0.1, 1).expect("valid");
     assert_eq!((n1, d1), (vec![-1.0, 20.0], vec![1.0, 20.0]));
     let (n2, d2) = pade(1.0, 2).expect("valid");
-    for (a, b) in n2.iter().zip([1.0, -6.0, 12.0]).chain(d2.iter().zip([1.0, 6.0, 12.0])) {
+    for (a, b) in n2
+        .iter()
+        .zip([1.0, -6.0, 12.0])
+        .chain(d2.iter().zip([1.0, 6.0, 12.0]))
+    {
         assert!((a - b).abs() < 1e-12);
     }
     let (n3, d3) = pade(1.0, 3).expect("valid");
-    for (a, b) in n3.iter().zip([-1.0, 12.0, -60.0, 120.0]).chain(d3.iter().zip([1.0, 12.0, 60.0, 120.0])) {
+    for (a, b) in n3
+        .iter()
+        .zip([-1.0, 12.0, -60.0, 120.0])
+        .chain(d3.iter().zip([1.0, 12.0, 60.0, 120.0]))
+    {
         assert!((a - b).abs() < 1e-10);
     }
     assert!(pade(-1.0, 2).is_err() && pade(1.0, 0).is_err());
@@ -152,12 +203,20 @@ fn pade_coefficients_match_matlab() {
 
 #[test]
 fn pade_approximant_is_all_pass_and_matches_the_delay_phase_at_low_frequency() {
-    let g = tf(&[1.0], &[1.0]).delayed(0.2).expect("d").pade(4).expect("pade");
+    let g = tf(&[1.0], &[1.0])
+        .delayed(0.2)
+        .expect("d")
+        .pade(4)
+        .expect("pade");
     let fr = g.frequency_response(&[0.1, 1.0, 5.0]);
     for (k, w) in fr.omega.iter().enumerate() {
         assert!((fr.magnitude[k] - 1.0).abs() < 1e-12);
         // [4/4] error in phase is O((wT)^9): below 1e-6 for wT <= 1.
-        assert!((fr.phase[k] + 0.2 * w).abs() < 1e-6, "w {w}: {}", fr.phase[k]);
+        assert!(
+            (fr.phase[k] + 0.2 * w).abs() < 1e-6,
+            "w {w}: {}",
+            fr.phase[k]
+        );
     }
 }
 
@@ -182,7 +241,9 @@ fn step_info_of_an_underdamped_pair_matches_the_closed_forms() {
 #[test]
 fn step_info_of_a_first_order_lag_has_the_textbook_rise_time() {
     let t = time_grid(10.0, 1e-3);
-    let y = step_response(&tf(&[1.0], &[1.0, 1.0]), &t).expect("sim").output;
+    let y = step_response(&tf(&[1.0], &[1.0, 1.0]), &t)
+        .expect("sim")
+        .output;
     let info = step_info(&t, &y, Some(1.0), 0.02).expect("changes");
     // 10-90 % rise of e^(-t): ln 9 = 2.1972 s; 2 % settling: ln 50 = 3.912 s.
     assert!((info.rise_time.expect("rises") - 9.0_f64.ln()).abs() < 1e-3);

@@ -25,7 +25,11 @@ pub fn simulate_loop(time: &[f64], r: &[f64], m: f64, kd: f64, kp: f64, delay: f
         // Next event: a sample (k) or a switch (j); at a tie the sample comes first so that
         // with T = 0 the command computed at t_k acts from t_k on.
         let ts = if k < n { time[k] } else { f64::INFINITY };
-        let tw = if j < k { time[j] + delay } else { f64::INFINITY };
+        let tw = if j < k {
+            time[j] + delay
+        } else {
+            f64::INFINITY
+        };
         let te = ts.min(tw);
         if te.is_infinite() {
             break;
@@ -48,7 +52,12 @@ pub fn simulate_loop(time: &[f64], r: &[f64], m: f64, kd: f64, kp: f64, delay: f
 
 /// H/Href of the loop with e^(−sT) replaced by its [3/3] Padé approximant P = Pn/Pd:
 /// H/Href = kp·Pn / (m s² Pd + Pn (kp + kd s)).
-pub fn padé_closed_loop(m: f64, kd: f64, kp: f64, delay: f64) -> Result<TransferFunction, ModelError> {
+pub fn padé_closed_loop(
+    m: f64,
+    kd: f64,
+    kp: f64,
+    delay: f64,
+) -> Result<TransferFunction, ModelError> {
     let (pn, pd) = pade(delay, 3)?;
     let num = poly::scale(&pn, kp);
     let den = poly::add(&poly::mul(&[m, 0.0, 0.0], &pd), &poly::mul(&pn, &[kd, kp]));
@@ -108,8 +117,16 @@ impl<'a> LoopProblem<'a> {
 
     /// θ0 from a delay-free estimate of m and kd, the delay from a grid search.
     pub fn initial(&self, mass: f64, kd: f64, offsets: Vec<f64>) -> Vec<f64> {
-        let mass = if mass.is_finite() && mass > 0.0 { mass } else { 0.5 };
-        let kd = if kd.is_finite() && kd >= 0.0 { kd } else { mass };
+        let mass = if mass.is_finite() && mass > 0.0 {
+            mass
+        } else {
+            0.5
+        };
+        let kd = if kd.is_finite() && kd >= 0.0 {
+            kd
+        } else {
+            mass
+        };
         let build = |t: Option<f64>| {
             let mut th = vec![mass, kd];
             th.extend(t);
@@ -143,7 +160,10 @@ impl<'a> LoopProblem<'a> {
                 let r0 = exp.input[0];
                 let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
                 let h0 = th[self.offset_index() + e];
-                simulate_loop(&exp.time, &r, m, kd, *kp, t).into_iter().map(|h| h + h0).collect()
+                simulate_loop(&exp.time, &r, m, kd, *kp, t)
+                    .into_iter()
+                    .map(|h| h + h0)
+                    .collect()
             })
             .collect()
     }
@@ -183,7 +203,13 @@ mod tests {
         let g = TransferFunction::new(vec![kp / m], vec![1.0, kd / m, kp / m]).expect("valid");
         let y = step_response(&g, &t).expect("sim").output;
         for k in 0..t.len() {
-            assert!((h[k] - y[k]).abs() < 2e-3, "t {}: {} vs {}", t[k], h[k], y[k]);
+            assert!(
+                (h[k] - y[k]).abs() < 2e-3,
+                "t {}: {} vs {}",
+                t[k],
+                h[k],
+                y[k]
+            );
         }
     }
 
