@@ -137,24 +137,33 @@ fn a_saturating_step_is_flagged_with_its_interval() {
         .expect("fits")
         .remove(0);
     assert!(fit.saturated);
+    // The log has the speed reference the drone was sent: it is what gets checked, and it sits
+    // at the limit (clamped) from the step on.
     let s = &fit.saturation[0];
-    assert!(s.peak_speed_reference_m_s > 1.0 && !s.intervals.is_empty());
+    assert_eq!(s.source, "logged vz_ref");
+    assert!(s.peak_speed_reference_m_s >= 1.0 - 1e-9 && !s.intervals.is_empty());
     assert!(
         s.intervals[0][0] >= 5.0 - 1e-9 && s.intervals[0][0] < 5.2,
         "{:?}",
         s.intervals
     );
-    // The logged speed reference (clamped at the limit) tells the same story.
-    let logged = identify::fit_height(
-        &[log],
-        &HeightOptions {
-            vz_ref: Some("vz_ref".into()),
-            vz_max: 0.999,
-            ..opts
-        },
-    )
-    .expect("fits");
-    assert!(logged[0].saturated);
+    // Without that column, kp·(h_ref − h) tells the same story and peaks at kp·Δh = 2 m/s.
+    let t = log.time().to_vec();
+    let cols = ["h_ref", "h"]
+        .iter()
+        .map(|c| (c.to_string(), log.column(c).expect("column").to_vec()))
+        .collect();
+    let bare = FlightLog::new("bare.csv", t, cols).expect("valid");
+    let fit = identify::fit_height(&[bare], &opts)
+        .expect("fits")
+        .remove(0);
+    let s = &fit.saturation[0];
+    assert!(fit.saturated && s.source == "kp*(h_ref - h)");
+    assert!(
+        (s.peak_speed_reference_m_s - 2.0).abs() < 0.05,
+        "{}",
+        s.peak_speed_reference_m_s
+    );
 }
 
 #[test]
@@ -340,4 +349,20 @@ fn bad_options_are_refused_with_their_name() {
     )
     .expect_err("window");
     assert!(e.to_string().contains("window"));
+}
+
+#[test]
+fn a_fit_stopped_by_its_iteration_limit_is_a_result_with_that_status() {
+    let (log, _) = sample("height_kp1.0.csv");
+    let opts = HeightOptions {
+        kp: vec![1.0],
+        structure: HeightStructure::Loop,
+        max_iterations: 1,
+        ..Default::default()
+    };
+    let fit = identify::fit_height(&[log], &opts)
+        .expect("a result, not an error")
+        .remove(0);
+    assert_eq!(fit.status, "iteration_limit");
+    assert!(fit.mass_kg.is_finite() && fit.fit_percent.is_finite());
 }

@@ -148,6 +148,8 @@ pub fn height_step_window(
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Saturation {
     pub saturated: bool,
+    /// What was checked: a logged speed-reference column, or kp·(h_ref − h).
+    pub source: String,
     pub limit_m_s: f64,
     pub peak_speed_reference_m_s: f64,
     /// [start, end] of each interval over the limit, in seconds.
@@ -159,21 +161,25 @@ pub fn saturation(
     exp: &Experiment,
     kp: f64,
     limit: f64,
-    logged_vz_ref: Option<&[f64]>,
+    logged_vz_ref: Option<(&str, &[f64])>,
 ) -> Saturation {
-    let v: Vec<f64> = match logged_vz_ref {
-        Some(vz) => vz.to_vec(),
-        None => exp
-            .input
-            .iter()
-            .zip(&exp.output)
-            .map(|(r, h)| kp * (r - h))
-            .collect(),
+    let (source, v): (String, Vec<f64>) = match logged_vz_ref {
+        Some((name, vz)) => (format!("logged {name}"), vz.to_vec()),
+        None => {
+            let v = exp
+                .input
+                .iter()
+                .zip(&exp.output)
+                .map(|(r, h)| kp * (r - h))
+                .collect();
+            ("kp*(h_ref - h)".into(), v)
+        }
     };
     let mut intervals = Vec::new();
     let mut open: Option<f64> = None;
     for (k, &t) in exp.time.iter().enumerate() {
-        match (v[k].abs() > limit, open) {
+        // A logged reference is clamped at the limit, so reaching it counts as saturating.
+        match (v[k].abs() >= limit * (1.0 - 1e-9), open) {
             (true, None) => open = Some(t),
             (false, Some(s)) => {
                 intervals.push([s, exp.time[k - 1]]);
@@ -187,6 +193,7 @@ pub fn saturation(
     }
     Saturation {
         saturated: !intervals.is_empty(),
+        source,
         limit_m_s: limit,
         peak_speed_reference_m_s: v.iter().fold(0.0, |m, x| m.max(x.abs())),
         intervals,

@@ -65,7 +65,8 @@ pub struct HeightOptions {
     pub joint: bool,
     /// The vertical-speed reference limit, m/s.
     pub vz_max: f64,
-    /// A logged vertical-speed reference column, used for the saturation check if present.
+    /// A logged vertical-speed reference column for the saturation check (default: `vz_ref`
+    /// when the log has one, else kp·(h_ref − h)).
     pub vz_ref: Option<String>,
     pub max_iterations: usize,
 }
@@ -220,7 +221,14 @@ fn prepare(log: &FlightLog, opts: &HeightOptions, kp: f64) -> Result<Prepared, I
         opts.reference.as_deref(),
         Some(window),
     )?;
-    let vz = match &opts.vz_ref {
+    // A logged vertical-speed reference is the better saturation check: it is what the drone
+    // was actually sent. It is used when named, or when the log has a `vz_ref` column.
+    let vz_col = opts.vz_ref.clone().or_else(|| {
+        log.column_names()
+            .contains(&"vz_ref")
+            .then(|| "vz_ref".to_string())
+    });
+    let vz = match &vz_col {
         Some(c) => {
             let col = log.column(c)?;
             let t = log.time();
@@ -233,7 +241,8 @@ fn prepare(log: &FlightLog, opts: &HeightOptions, kp: f64) -> Result<Prepared, I
         }
         None => None,
     };
-    let saturation = experiment::saturation(&exp, kp, opts.vz_max, vz.as_deref());
+    let logged = vz_col.as_deref().zip(vz.as_deref());
+    let saturation = experiment::saturation(&exp, kp, opts.vz_max, logged);
     Ok(Prepared {
         exp,
         data,
