@@ -63,13 +63,25 @@ impl Default for Config {
 }
 
 impl Config {
-    /// The defaults, with the token from `QUADID_TOKEN` (empty means none).
-    pub fn from_env() -> Self {
-        let token = std::env::var("QUADID_TOKEN").ok().filter(|t| !t.is_empty());
-        Self {
-            token,
-            ..Self::default()
-        }
+    /// The defaults, overridden by `QUADID_TOKEN` (empty means none), `QUADID_BODY_LIMIT`
+    /// (bytes) and `QUADID_WORKERS`; a value that does not parse is an error, not ignored.
+    pub fn from_env() -> Result<Self, String> {
+        let var = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
+        let number = |name: &str, default: usize| match var(name) {
+            None => Ok(default),
+            Some(v) => v
+                .trim()
+                .parse::<usize>()
+                .ok()
+                .filter(|n| *n > 0)
+                .ok_or(format!("{name}={v:?} is not a positive integer")),
+        };
+        let defaults = Self::default();
+        Ok(Self {
+            token: var("QUADID_TOKEN"),
+            body_limit: number("QUADID_BODY_LIMIT", defaults.body_limit)?,
+            workers: number("QUADID_WORKERS", defaults.workers)?,
+        })
     }
 }
 
@@ -172,7 +184,7 @@ pub fn run(addr: SocketAddr, db: PathBuf) -> Result<(), Box<dyn std::error::Erro
         .enable_all()
         .build()?;
     runtime.block_on(async move {
-        let config = Config::from_env();
+        let config = Config::from_env()?;
         let pool = crate::store::open(&db, 8).await?;
         let listener = TcpListener::bind(addr).await?;
         let local = listener.local_addr()?;
