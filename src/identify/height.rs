@@ -14,7 +14,7 @@
 
 use super::experiment::{self, DataRef, Saturation};
 use super::lm::{self, LmReport, LmSettings};
-use super::stats::{self, derived_half_width, t_quantile_975};
+use super::stats::{self, derived_std_error, t_quantile_975};
 use super::tf_fit::{self, status_text, Structure};
 use super::{DelayOption, Experiment, IdentifyError, Param};
 use crate::log::FlightLog;
@@ -334,7 +334,7 @@ fn fit_rational(
         (None, 0, 1)
     };
     let b0 = ib0.map_or(th[ia0], |i| th[i]);
-    let (a1, a0) = (th[ia1], th[ia0]);
+    let a1 = th[ia1];
     let mass = kp / b0;
     let cov = stats::covariance(&est.lm.jacobian, est.lm.sse);
     let dof = est.lm.residuals.len().saturating_sub(th.len());
@@ -344,18 +344,23 @@ fn fit_rational(
     grad_kd[ia1] = kp / b0;
     grad_kd[ib0.unwrap_or(ia0)] += -a1 * kp / (b0 * b0);
     let mut params = tf_fit::theta_params(&names(s, opts.delay, exps.len()), &est.lm);
+    let t = t_quantile_975(dof);
     params.push(Param::new(
         "mass_kg",
         mass,
-        derived_half_width(cov.as_ref(), &grad_m, dof),
+        derived_std_error(cov.as_ref(), &grad_m),
+        t,
     ));
     params.push(Param::new(
         "kd",
         a1 * mass,
-        derived_half_width(cov.as_ref(), &grad_kd, dof),
+        derived_std_error(cov.as_ref(), &grad_kd),
+        t,
     ));
+    // kp/m is read from the numerator, as the report computes the mass; the denominator is
+    // the fitted one (for `free` its constant term need not equal the numerator).
     let phys = Physical {
-        kp_over_m: a0,
+        kp_over_m: b0,
         kd_over_m: a1,
         mass,
         kd: a1 * mass,
@@ -367,7 +372,7 @@ fn fit_rational(
         opts,
         &est.lm,
         est.fit_percent,
-        est.model.num().to_vec(),
+        (est.model.num().to_vec(), est.model.den().to_vec()),
         phys,
         params,
         est.predictions,
@@ -403,15 +408,16 @@ fn assemble(
     opts: &HeightOptions,
     lm: &LmReport,
     fit_percent: f64,
-    num: Vec<f64>,
+    (num, den): (Vec<f64>, Vec<f64>),
     phys: Physical,
     params: Vec<Param>,
     simulation: Vec<Vec<f64>>,
     placement: &'static str,
 ) -> HeightFit {
-    let den = vec![1.0, phys.kd_over_m, phys.kp_over_m];
     let g = TransferFunction::new(num.clone(), den.clone()).ok();
-    let wn = phys.kp_over_m.sqrt();
+    // ωn and ζ of the fitted characteristic polynomial s² + d1 s + d0.
+    let wn = den[2].sqrt();
+    let zeta = den[1] / (2.0 * wn);
     let n = lm.residuals.len();
     HeightFit {
         kind: "height",
@@ -426,7 +432,7 @@ fn assemble(
         mass_kg: phys.mass,
         kd: phys.kd,
         wn,
-        zeta: phys.kd_over_m / (2.0 * wn),
+        zeta,
         poles: g.map(|g| pairs(&g.poles())).unwrap_or_default(),
         fit_percent,
         residual_rms: (lm.sse / n.max(1) as f64).sqrt(),
@@ -491,7 +497,7 @@ fn fit_loop(
         .iter()
         .zip(&lm.theta)
         .zip(&se)
-        .map(|((n, v), s)| Param::new(n, *v, t * s))
+        .map(|((n, v), s)| Param::new(n, *v, *s, t))
         .collect();
     let kp = group[0].kp;
     let phys = Physical {
@@ -507,7 +513,7 @@ fn fit_loop(
         opts,
         &lm,
         fit_percent,
-        vec![kp / mass],
+        (vec![kp / mass], vec![1.0, kd / mass, kp / mass]),
         phys,
         params,
         simulation,

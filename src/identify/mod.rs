@@ -79,12 +79,15 @@ pub struct Param {
 }
 
 impl Param {
-    pub fn new(name: &str, value: f64, half_width: f64) -> Self {
+    /// A value with its standard error; the 95 % interval is value ± t·se, t the 0.975
+    /// quantile of Student's t for the fit's degrees of freedom (as `nlparci`).
+    pub fn new(name: &str, value: f64, std_error: f64, t: f64) -> Self {
+        let half_width = t * std_error;
         Self {
             name: name.into(),
             value,
             ci95: [value - half_width, value + half_width],
-            std_error: half_width / 1.96,
+            std_error,
         }
     }
 }

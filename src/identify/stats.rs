@@ -103,15 +103,15 @@ pub fn covariance(jacobian: &Mat<f64>, sse: f64) -> Option<Mat<f64>> {
     }))
 }
 
-/// The 95 % half-width of a derived quantity f(θ) with gradient `grad` (the delta method).
-pub fn derived_half_width(cov: Option<&Mat<f64>>, grad: &[f64], dof: usize) -> f64 {
+/// The standard error of a derived quantity f(θ) with gradient `grad` (the delta method).
+pub fn derived_std_error(cov: Option<&Mat<f64>>, grad: &[f64]) -> f64 {
     let Some(c) = cov else { return f64::INFINITY };
     let p = grad.len();
     let var: f64 = (0..p)
         .flat_map(|i| (0..p).map(move |j| (i, j)))
         .map(|(i, j)| grad[i] * c[(i, j)] * grad[j])
         .sum();
-    t_quantile_975(dof) * var.max(0.0).sqrt()
+    var.max(0.0).sqrt()
 }
 
 #[cfg(test)]

@@ -344,7 +344,7 @@ pub fn theta_params(names: &[String], lm: &LmReport) -> Vec<Param> {
         .iter()
         .zip(&lm.theta)
         .zip(&se)
-        .map(|((n, v), s)| Param::new(n, *v, t * s))
+        .map(|((n, v), s)| Param::new(n, *v, *s, t))
         .collect()
 }
 
