@@ -19,6 +19,6 @@ pub mod identify;
 pub mod log;
 pub mod model;
 pub mod simulate;
-pub mod synth;
 #[cfg(feature = "server")]
 pub mod store;
+pub mod synth;

@@ -259,7 +259,8 @@ fn magnitude_fit_of_table_3_is_at_least_as_good_as_the_report() {
 #[test]
 fn frequencies_above_nyquist_are_refused() {
     // Table 3 with a sample time of 0.03 s (Nyquist 104.7 rad/s) and one point at 120 rad/s.
-    let csv = "w,ref_amp,meas_amp\n1,0.2,0.101\n2,0.2,0.131\n3,0.3,0.225\n120,0.5,0.001\n";
+    let csv =
+        "w,ref_amp,meas_amp\n1,0.2,0.101\n2,0.2,0.131\n3,0.3,0.225\n5,0.5,0.255\n120,0.5,0.001\n";
     let table = FrequencyTable::from_csv("t.csv", csv.as_bytes()).expect("valid");
     let opts = quadid::identify::PitchTableOptions {
         sample_time: Some(0.03),

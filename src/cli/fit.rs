@@ -195,7 +195,7 @@ fn height(a: HeightArgs) -> CliResult {
                     "H/Href",
                     format!(
                         "{:.4}/(s^2 + {:.4}s + {:.4}), delay {:.3} s ({})",
-                        fit.num[0], fit.kd_over_m, fit.kp_over_m, fit.delay_s, fit.delay_placement
+                        fit.num[0], fit.den[1], fit.den[2], fit.delay_s, fit.delay_placement
                     ),
                 ),
                 ("mass (kg)", interval(&fit, "mass_kg", fit.mass_kg)),

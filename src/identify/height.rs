@@ -117,6 +117,8 @@ pub struct HeightFit {
     pub window: Vec<[f64; 2]>,
     pub saturated: bool,
     pub saturation: Vec<Saturation>,
+    /// Median sample time of the (first) window, s.
+    pub sample_time_s: f64,
     pub status: String,
     pub iterations: usize,
     pub alternatives: Vec<Alternative>,
@@ -140,11 +142,16 @@ pub struct Alternative {
 impl HeightFit {
     /// The identified H/Href. For the loop structure the in-loop delay is replaced by its
     /// [3/3] Padé approximant, so the result is rational and can be simulated anywhere.
+    /// For the loop structure (joint fits included) the model is the loop at the first log's
+    /// kp. A model that cannot be built (only after a failed fit) is a zero gain.
     pub fn model(&self) -> TransferFunction {
         let fallback = || TransferFunction::gain(0.0).expect("static gain is valid");
         if self.delay_placement == "in_loop" {
+            // The fitted controller is sampled and its output held, which lags it by about half
+            // a sample more than T: the continuous model carries T + dt/2 in the loop.
             let kp = self.kp.first().copied().unwrap_or(1.0);
-            return loop_sim::padé_closed_loop(self.mass_kg, self.kd, kp, self.delay_s)
+            let dt = self.sample_time_s;
+            return loop_sim::padé_closed_loop(self.mass_kg, self.kd, kp, self.delay_s + 0.5 * dt)
                 .unwrap_or_else(|_| fallback());
         }
         TransferFunction::with_delay(self.num.clone(), self.den.clone(), self.delay_s)
@@ -189,6 +196,12 @@ struct Prepared {
 }
 
 fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {
+    if !(opts.vz_max.is_finite() && opts.vz_max > 0.0) {
+        return Err(IdentifyError::InvalidOption {
+            name: "vz_max",
+            message: format!("must be finite and > 0 m/s, got {}", opts.vz_max),
+        });
+    }
     let bad = |m: String| IdentifyError::InvalidOption {
         name: "kp",
         message: m,
@@ -266,15 +279,29 @@ fn fit_group(group: Vec<Prepared>, opts: &HeightOptions) -> Result<HeightFit, Id
         s => vec![s],
     };
     let joint = group.len() > 1;
+    // One kp/m is shared by the rational structures, so jointly they need one kp.
+    let one_kp = group.iter().all(|p| p.kp == group[0].kp);
+    if joint && !one_kp && opts.structure == HeightStructure::Theory {
+        return Err(IdentifyError::InvalidOption {
+            name: "structure",
+            message: "a joint theory fit shares kp/m, so every log needs the same kp; use loop for logs at different gains".into(),
+        });
+    }
     let mut fits = Vec::new();
     for s in candidates {
-        if joint && s == HeightStructure::Free {
+        if joint && (s == HeightStructure::Free || (s == HeightStructure::Theory && !one_kp)) {
             continue;
         }
         fits.push(fit_structure(&group, s, opts, &settings)?);
     }
+    // A failed fit never wins; among the rest the lowest AIC does.
+    let failed = |f: &HeightFit| f.status.starts_with("failed");
     let best = (0..fits.len())
-        .min_by(|&a, &b| fits[a].aic.total_cmp(&fits[b].aic))
+        .min_by(|&a, &b| {
+            (failed(&fits[a]), fits[a].aic)
+                .partial_cmp(&(failed(&fits[b]), fits[b].aic))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })
         .unwrap_or(0);
     let alternatives: Vec<Alternative> = fits
         .iter()
@@ -382,7 +409,8 @@ fn fit_rational(
 
 fn names(s: HeightStructure, delay: DelayOption, experiments: usize) -> Vec<String> {
     let mut n: Vec<String> = match s {
-        HeightStructure::Free => vec!["b0".into(), "kd_over_m".into(), "kp_over_m".into()],
+        // The reported kp/m of the free model is its numerator b0 (as the report reads it).
+        HeightStructure::Free => vec!["kp_over_m".into(), "kd_over_m".into(), "a0".into()],
         _ => vec!["kd_over_m".into(), "kp_over_m".into()],
     };
     if delay == DelayOption::Estimate {
@@ -442,6 +470,7 @@ fn assemble(
         window: group.iter().map(|p| p.data.window).collect(),
         saturated: group.iter().any(|p| p.saturation.saturated),
         saturation: group.iter().map(|p| p.saturation.clone()).collect(),
+        sample_time_s: group[0].exp.sample_time(),
         status: status_text(&lm.status),
         iterations: lm.iterations,
         alternatives: Vec::new(),
@@ -467,9 +496,10 @@ fn fit_loop(
     opts: &HeightOptions,
     settings: &LmSettings,
 ) -> Result<HeightFit, IdentifyError> {
-    // Start from the theory structure (its kd/m, kp/m give m and kd); the delay from a grid.
+    // Start from the theory structure of the first log (its kd/m, kp/m give m and kd, and a
+    // single log has a single kp); the delay from a grid.
     let theory = fit_rational(
-        group,
+        &group[..1],
         HeightStructure::Theory,
         &HeightOptions {
             delay: DelayOption::None,

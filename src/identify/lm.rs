@@ -8,7 +8,8 @@
 //! step is taken when it lowers the cost ‖r‖², and μ shrinks; otherwise μ grows and the step is
 //! solved again. When the unconstrained minimiser of the QP is inside the bounds it is the QP's
 //! solution and comes from a Cholesky factorisation; otherwise Clarabel solves it. Convergence is a relative cost decrease below `tolerance` on an accepted step,
-//! or a step shorter than `tolerance` relative to θ.
+//! or a step shorter than √`tolerance` relative to θ; when no damping lowers the cost, it is
+//! convergence if the Gauss–Newton step predicts no real decrease, `no_progress` otherwise.
 
 use super::qp::BoxQp;
 use super::FitStatus;
@@ -66,6 +67,8 @@ pub fn minimize(
         .collect();
     let mut r = vec![0.0; problem.len()];
     if !problem.eval(&theta, &mut r) {
+        // Nothing was evaluated: infinite residuals keep this from ever looking like a good fit.
+        r.iter_mut().for_each(|v| *v = f64::INFINITY);
         return report(
             problem,
             theta,
@@ -110,8 +113,14 @@ pub fn minimize(
             mu *= 4.0;
         }
         if !accepted {
-            // No damping makes progress: θ is a (bounded) stationary point to working accuracy.
-            return report(problem, theta, r, it, FitStatus::Converged, lower, upper);
+            // No damping lowers the cost. That is convergence if even the Gauss–Newton step
+            // predicts no real decrease (a bounded stationary point to working accuracy), and a
+            // stall otherwise (steps that only lead where the model cannot be simulated).
+            let status = match predicted_decrease(&jac, &r, &theta, lower, upper) {
+                Some(p) if p <= 1e-8 * sse.max(f64::MIN_POSITIVE) => FitStatus::Converged,
+                _ => FitStatus::NoProgress,
+            };
+            return report(problem, theta, r, it, status, lower, upper);
         }
     }
     report(
@@ -143,6 +152,21 @@ fn report(
         iterations,
         status,
     }
+}
+
+/// ‖r‖² − ‖r + J δ‖² for the (almost undamped) bounded Gauss–Newton step δ.
+fn predicted_decrease(
+    jac: &Mat<f64>,
+    r: &[f64],
+    theta: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+) -> Option<f64> {
+    let step = damped_step(jac, r, theta, 1e-12, lower, upper)?;
+    let after: f64 = (0..r.len())
+        .map(|i| (r[i] + (0..step.len()).map(|j| jac[(i, j)] * step[j]).sum::<f64>()).powi(2))
+        .sum();
+    Some(sum_sq(r) - after)
 }
 
 fn sum_sq(r: &[f64]) -> f64 {

@@ -56,7 +56,12 @@ use serde::{Deserialize, Serialize};
 pub enum FitStatus {
     Converged,
     IterationLimit,
-    Failed { reason: String },
+    /// No step lowers the cost, yet the linearised model says one should: the optimiser is
+    /// stuck against the region where the model cannot be simulated.
+    NoProgress,
+    Failed {
+        reason: String,
+    },
 }
 
 impl FitStatus {
@@ -64,6 +69,7 @@ impl FitStatus {
         match self {
             FitStatus::Converged => "converged",
             FitStatus::IterationLimit => "iteration_limit",
+            FitStatus::NoProgress => "no_progress",
             FitStatus::Failed { .. } => "failed",
         }
     }
@@ -159,6 +165,9 @@ impl IdentifyError {
     }
 }
 
+/// The longest fixed delay accepted: far beyond any radio link, short of absurd allocations.
+pub const MAX_DELAY_S: f64 = 10.0;
+
 /// How the delay is treated: fitted, absent, or fixed at a number of seconds.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum DelayOption {
@@ -206,10 +215,8 @@ impl Serialize for DelayOption {
 impl<'de> Deserialize<'de> for DelayOption {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         match serde_json::Value::deserialize(d)? {
-            serde_json::Value::Number(n) => n
-                .as_f64()
-                .map(Self::Fixed)
-                .ok_or_else(|| serde::de::Error::custom("bad number")),
+            // The same check as the string form: a number is a delay in seconds >= 0.
+            serde_json::Value::Number(n) => n.to_string().parse().map_err(serde::de::Error::custom),
             serde_json::Value::String(s) => s.parse().map_err(serde::de::Error::custom),
             serde_json::Value::Null => Ok(Self::Estimate),
             other => Err(serde::de::Error::custom(format!(

@@ -131,6 +131,29 @@ impl FrequencyTable {
                 needed: 3,
             });
         }
+        // Rows count from 2 (the header is row 1), as in the CSV a table comes from.
+        for (i, p) in self.points.iter().enumerate() {
+            for (v, column) in [(p.w, "w"), (p.ref_amp, "ref_amp"), (p.meas_amp, "meas_amp")] {
+                if !(v.is_finite() && v > 0.0) {
+                    let message = format!("must be finite and > 0, got {v}");
+                    return Err(IdentifyError::Table {
+                        file: self.name.clone(),
+                        row: i + 2,
+                        column: column.into(),
+                        message,
+                    });
+                }
+            }
+            if p.phase.is_some_and(|ph| !ph.is_finite()) {
+                let message = "must be finite".to_string();
+                return Err(IdentifyError::Table {
+                    file: self.name.clone(),
+                    row: i + 2,
+                    column: "phase".into(),
+                    message,
+                });
+            }
+        }
         Ok(())
     }
 
@@ -370,6 +393,14 @@ fn fit_points(
         upper.push(1.0);
     } else {
         theta0.truncate(4);
+    }
+    // Intervals need spare data: more residuals than parameters.
+    if problem.len() <= theta0.len() {
+        return Err(IdentifyError::TooFewSamples {
+            file: table.name.clone(),
+            found: table.points.len(),
+            needed: theta0.len() / if complex { 2 } else { 1 } + 1,
+        });
     }
     let settings = LmSettings {
         max_iterations: max_iter,

@@ -154,10 +154,14 @@ pub fn estimate(
     };
     let theta0 = initial_estimate(&problem);
     let (lower, upper) = bounds(&problem);
-    let lm = lm::minimize(&problem, &theta0, &lower, &upper, settings);
-    let model = problem
-        .model(&lm.theta)
-        .unwrap_or_else(|| TransferFunction::gain(0.0).expect("static gain is valid"));
+    let mut lm = lm::minimize(&problem, &theta0, &lower, &upper, settings);
+    // The optimiser only accepts θ it can simulate, so this is a failed start, never a result.
+    let model = problem.model(&lm.theta).unwrap_or_else(|| {
+        lm.status = FitStatus::Failed {
+            reason: "no stable model was found".into(),
+        };
+        TransferFunction::gain(0.0).expect("static gain is valid")
+    });
     let predictions: Vec<Vec<f64>> = (0..exps.len())
         .map(|e| {
             problem

@@ -28,6 +28,10 @@ const THETA13: f64 = 5.371920351148152;
 pub fn expm(a: &Mat<f64>) -> Mat<f64> {
     let n = a.nrows();
     let norm = a.norm_l1();
+    if !norm.is_finite() {
+        // An infinite or NaN entry has no exponential; squaring 2^31 times would not find one.
+        return Mat::from_fn(n, n, |_, _| f64::NAN);
+    }
     let s = if norm > THETA13 {
         (norm / THETA13).log2().ceil() as i32
     } else {

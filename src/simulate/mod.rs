@@ -223,7 +223,8 @@ fn simulate_uniform(
     // A delay within 1e-9 of a whole number of samples is that number (rounding of τ/dt).
     let whole = (shift + 1e-9).floor();
     let frac = (shift - whole).max(0.0);
-    let whole = whole as usize;
+    // A delay longer than the record leaves the output at rest: no need for a longer buffer.
+    let whole = (whole.min(u.len() as f64)) as usize;
     let (ad, g_full) = expm::zoh(&ss.a, &ss.b, dt);
     let (_, g2) = expm::zoh(&ss.a, &ss.b, (1.0 - frac) * dt);
     // E·Γ(f·dt) = Γ(dt) − Γ((1−f)dt): the part of the full-step input integral before f·dt.
@@ -349,8 +350,9 @@ impl<'a> DiscreteCache<'a> {
     /// x ← Ad(h) x + Bd(h) u.
     fn step(&mut self, x: &mut [f64], h: f64, u: f64) {
         let n = x.len();
-        // Steps equal to 1e-12 relative share one discretisation (jitter below that is rounding).
-        let key = (h * 1e12).round() as i64;
+        // Steps equal to ~1e-12 relative share one discretisation (jitter below that is
+        // rounding): the key drops the 12 lowest of the 52 mantissa bits.
+        let key = (h.to_bits() >> 12) as i64;
         let (a, b) = (self.a, self.b);
         let (ad, bd) = self.steps.entry(key).or_insert_with(|| {
             let (ad, bd) = expm::zoh(a, b, h);
