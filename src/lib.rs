@@ -21,3 +21,4 @@ pub mod model;
 pub mod simulate;
 #[cfg(feature = "server")]
 pub mod store;
+pub mod synth;
