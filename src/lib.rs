@@ -7,6 +7,8 @@
 //! - [`model`]: transfer functions, state space, root locus, the quadrotor physics of the
 //!   report's section 2, the height loops and the pitch model.
 //! - [`simulate`]: time responses with exact zero-order hold and delays, Padé, step metrics.
+//! - [`plot`]: line and marker plots as SVG text (nice ticks, log axes, legends), for the
+//!   dashboard's figures.
 //!
 //! The shell (feature `server`, on by default) adds the HTTP service and its SQLite storage:
 //! - [`http`]: axum routes, one module per resource, the JSON error shape, auth, `quadid serve`.
@@ -18,6 +20,7 @@ pub mod http;
 pub mod identify;
 pub mod log;
 pub mod model;
+pub mod plot;
 pub mod simulate;
 #[cfg(feature = "server")]
 pub mod store;
