@@ -479,6 +479,122 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "415": { $ref: "#/components/responses/UnsupportedMediaType" }
 
+  # The dashboard: HTML pages for browsers, over the same store. Reads are open; the pages'
+  # forms write through the API above with the token the user types.
+  /:
+    get:
+      operationId: dashboard_index
+      summary: "Dashboard: the stored models (filtered) and logs, with the upload, fit and compare forms."
+      parameters:
+        - { name: kind, in: query, schema: { type: string }, description: "only models of this kind (blank: any)" }
+        - { name: log, in: query, schema: { type: integer }, description: "only models fitted on this log (blank: any)" }
+        - { name: drone, in: query, schema: { type: string }, description: "only models of this drone (blank: any)" }
+      responses:
+        "200": &html_page
+          description: An HTML page.
+          content:
+            text/html:
+              schema: { type: string }
+        "400": { $ref: "#/components/responses/BadRequest" }
+
+  /models/{id}:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    get:
+      operationId: dashboard_model
+      summary: "Dashboard: one model's parameters with 95 % intervals, its figures (measured and simulated, Bode, pole-zero map, root locus) and the theory beside it."
+      responses:
+        "200": *html_page
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /models/{id}/download.json:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    get:
+      operationId: download_model_json
+      summary: The model as GET /api/models/{id} gives it, as a file.
+      responses:
+        "200":
+          description: A JSON file (Content-Disposition attachment).
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Model" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /models/{id}/download.m:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    get:
+      operationId: download_model_matlab
+      summary: "A MATLAB script: G = tf(num, den, 'InputDelay', T), with the model's provenance as comments."
+      responses:
+        "200": &script_file
+          description: A text file (Content-Disposition attachment).
+          content:
+            text/plain:
+              schema: { type: string }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /models/{id}/download.py:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    get:
+      operationId: download_model_python
+      summary: "A python-control script: G = ct.tf(num, den), a delay as a 5th-order ct.pade in series."
+      responses:
+        "200": *script_file
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /compare:
+    get:
+      operationId: dashboard_compare
+      summary: "Dashboard: several models simulated on one log's input on one plot, each with its fit %."
+      description: |
+        The columns and window default to those the first model was fitted on when it came
+        from this log, then to the log's column mapping, then to h_ref/h or theta_ref/theta.
+      parameters:
+        - { name: log, in: query, required: true, schema: { type: integer } }
+        - name: models
+          in: query
+          required: true
+          description: "model ids, comma-separated (models=1,2) or repeated (models=1&models=2)"
+          schema: { type: string }
+        - { name: input, in: query, schema: { type: string } }
+        - { name: output, in: query, schema: { type: string } }
+        - { name: window, in: query, schema: { type: string }, description: "START,END in seconds" }
+      responses:
+        "200": *html_page
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /assets/dashboard.js:
+    get:
+      operationId: dashboard_script
+      summary: The dashboard's script (embedded in the binary).
+      security: []
+      responses:
+        "200":
+          description: JavaScript.
+          content:
+            text/javascript:
+              schema: { type: string }
+
+  /assets/dashboard.css:
+    get:
+      operationId: dashboard_style
+      summary: The dashboard's style sheet (embedded in the binary).
+      security: []
+      responses:
+        "200":
+          description: CSS.
+          content:
+            text/css:
+              schema: { type: string }
+
 components:
   securitySchemes:
     bearer:

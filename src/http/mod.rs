@@ -6,6 +6,7 @@
 //! (parsing large logs, fits, long simulations) runs on the blocking pool behind a semaphore.
 
 mod analysis;
+mod dashboard;
 pub mod error;
 pub mod extract;
 mod fits;

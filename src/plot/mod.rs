@@ -12,7 +12,9 @@ pub mod ticks;
 pub use svg::{escape, Svg};
 
 /// Colours that stay apart for colour-blind readers (Okabe and Ito), on white.
-pub const PALETTE: [&str; 7] = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#7F7F7F"];
+pub const PALETTE: [&str; 7] = [
+    "#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#7F7F7F",
+];
 /// Measured data is drawn in near-black, so the models' colours stand out over it.
 pub const MEASURED: &str = "#222222";
 
@@ -35,10 +37,20 @@ pub struct Axis {
 
 impl Axis {
     pub fn linear(label: &str) -> Self {
-        Self { label: label.into(), scale: Scale::Linear, limits: None, include_zero: false }
+        Self {
+            label: label.into(),
+            scale: Scale::Linear,
+            limits: None,
+            include_zero: false,
+        }
     }
     pub fn log(label: &str) -> Self {
-        Self { label: label.into(), scale: Scale::Log, limits: None, include_zero: false }
+        Self {
+            label: label.into(),
+            scale: Scale::Log,
+            limits: None,
+            include_zero: false,
+        }
     }
     pub fn with_zero(mut self) -> Self {
         self.include_zero = true;
@@ -52,10 +64,13 @@ impl Axis {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Marker {
+    /// ○ filled white, so a measured point shows over a line.
     Circle,
     /// ×, the pole of a pole-zero map.
     Cross,
+    /// A hollow square, larger than a cross, so it frames one at the same place.
     Square,
+    /// A hollow diamond, larger than a circle, likewise.
     Diamond,
 }
 
@@ -81,7 +96,14 @@ pub struct Series {
 
 impl Series {
     pub fn new(name: &str, x: Vec<f64>, y: Vec<f64>, style: Style) -> Self {
-        Self { name: name.into(), x, y, style, color: None, in_legend: true }
+        Self {
+            name: name.into(),
+            x,
+            y,
+            style,
+            color: None,
+            in_legend: true,
+        }
     }
     pub fn line(name: &str, x: Vec<f64>, y: Vec<f64>) -> Self {
         Self::new(name, x, y, Style::Line)
@@ -128,15 +150,37 @@ pub struct Plot {
 
 impl Plot {
     pub fn new(id: &str, title: &str, x: Axis, y: Axis) -> Self {
-        let id = id.chars().map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_lowercase() } else { '-' }).collect();
-        Self { id, title: title.into(), x, y, series: Vec::new(), bands: Vec::new(), origin_lines: false, width: 640.0, height: 360.0 }
+        let id = id
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() {
+                    c.to_ascii_lowercase()
+                } else {
+                    '-'
+                }
+            })
+            .collect();
+        Self {
+            id,
+            title: title.into(),
+            x,
+            y,
+            series: Vec::new(),
+            bands: Vec::new(),
+            origin_lines: false,
+            width: 640.0,
+            height: 360.0,
+        }
     }
     pub fn with(mut self, series: Series) -> Self {
         self.series.push(series);
         self
     }
     pub fn band(mut self, x: [f64; 2], name: &str) -> Self {
-        self.bands.push(Band { x, name: name.into() });
+        self.bands.push(Band {
+            x,
+            name: name.into(),
+        });
         self
     }
     pub fn size(mut self, width: f64, height: f64) -> Self {

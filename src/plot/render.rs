@@ -46,7 +46,13 @@ impl Map {
 fn data_range(plot: &Plot, along_x: bool) -> Option<(f64, f64)> {
     let axis = if along_x { &plot.x } else { &plot.y };
     let usable = |v: &f64| v.is_finite() && (axis.scale == Scale::Linear || *v > 0.0);
-    let mut values: Vec<f64> = plot.series.iter().flat_map(|s| if along_x { &s.x } else { &s.y }).copied().filter(usable).collect();
+    let mut values: Vec<f64> = plot
+        .series
+        .iter()
+        .flat_map(|s| if along_x { &s.x } else { &s.y })
+        .copied()
+        .filter(usable)
+        .collect();
     if along_x {
         values.extend(plot.bands.iter().flat_map(|b| b.x).filter(usable));
     }
@@ -61,17 +67,27 @@ fn data_range(plot: &Plot, along_x: bool) -> Option<(f64, f64)> {
 /// Ticks of an axis: its fixed limits, or the data padded by 3 % and rounded out.
 fn axis_ticks(axis: &Axis, range: Option<(f64, f64)>, target: usize) -> Ticks {
     if let Some([lo, hi]) = axis.limits {
-        let mut t = if axis.scale == Scale::Log { ticks::log(lo, hi) } else { ticks::linear(lo, hi, target) };
+        let mut t = if axis.scale == Scale::Log {
+            ticks::log(lo, hi)
+        } else {
+            ticks::linear(lo, hi, target)
+        };
         let inside = |v: &f64| *v >= lo.min(hi) * (1.0 - 1e-9) && *v <= lo.max(hi) * (1.0 + 1e-9);
         let keep: Vec<bool> = t.major.iter().map(inside).collect();
-        t.labels = t.labels.into_iter().zip(&keep).filter(|(_, k)| **k).map(|(l, _)| l).collect();
+        t.labels = t
+            .labels
+            .into_iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(l, _)| l)
+            .collect();
         t.major.retain(inside);
         t.minor.retain(inside);
         (t.lo, t.hi) = (lo.min(hi), lo.max(hi));
         return t;
     }
     match (axis.scale, range) {
-        (Scale::Log, Some((lo, hi))) => ticks::log(lo, hi),
+        (Scale::Log, Some((lo, hi))) => ticks::log_within(lo / 1.1, hi * 1.1),
         (Scale::Log, None) => ticks::log(0.1, 10.0),
         (Scale::Linear, Some((lo, hi))) => {
             let pad = 0.04 * (hi - lo);
@@ -89,18 +105,33 @@ struct Entry {
 }
 
 fn series_color(plot: &Plot, index: usize) -> &'static str {
-    plot.series[index].color.unwrap_or(PALETTE[index % PALETTE.len()])
+    plot.series[index]
+        .color
+        .unwrap_or(PALETTE[index % PALETTE.len()])
 }
 
 fn legend_entries(plot: &Plot) -> Vec<Entry> {
     let mut out: Vec<Entry> = Vec::new();
     for band in &plot.bands {
         if !out.iter().any(|e| e.style.is_none() && e.name == band.name) {
-            out.push(Entry { name: band.name.clone(), style: None, color: BAND_FILL });
+            out.push(Entry {
+                name: band.name.clone(),
+                style: None,
+                color: BAND_FILL,
+            });
         }
     }
-    for (i, s) in plot.series.iter().enumerate().filter(|(_, s)| s.in_legend && !s.name.is_empty()) {
-        out.push(Entry { name: s.name.clone(), style: Some(s.style), color: series_color(plot, i) });
+    for (i, s) in plot
+        .series
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.in_legend && !s.name.is_empty())
+    {
+        out.push(Entry {
+            name: s.name.clone(),
+            style: Some(s.style),
+            color: series_color(plot, i),
+        });
     }
     out
 }
@@ -128,17 +159,46 @@ struct Frame {
 }
 
 pub fn render(plot: &Plot) -> Svg {
-    let xt = axis_ticks(&plot.x, data_range(plot, true), ((plot.width - 120.0) / 85.0).round().max(2.0) as usize);
-    let yt = axis_ticks(&plot.y, data_range(plot, false), ((plot.height - 110.0) / 45.0).round().max(2.0) as usize);
-    let widest = yt.labels.iter().map(|l| text_width(l, TICK_SIZE)).fold(0.0, f64::max);
+    let xt = axis_ticks(
+        &plot.x,
+        data_range(plot, true),
+        ((plot.width - 120.0) / 85.0).round().max(2.0) as usize,
+    );
+    let yt = axis_ticks(
+        &plot.y,
+        data_range(plot, false),
+        ((plot.height - 110.0) / 45.0).round().max(2.0) as usize,
+    );
+    let widest = yt
+        .labels
+        .iter()
+        .map(|l| text_width(l, TICK_SIZE))
+        .fold(0.0, f64::max);
     let left = 10.0 + LABEL_SIZE + 10.0 + widest + 8.0;
     let entries = legend_entries(plot);
     let (legend_at, rows) = legend_layout(&entries, left, plot.width - 12.0);
     let legend_top = 12.0 + TITLE_SIZE + 8.0;
     let top = legend_top + rows as f64 * LEGEND_ROW + 8.0;
-    let frame = Frame { left, top, right: plot.width - 18.0, bottom: plot.height - (14.0 + LABEL_SIZE + TICK_SIZE + 12.0) };
-    let xm = Map { scale: plot.x.scale, lo: xt.lo, hi: xt.hi, a: frame.left, b: frame.right };
-    let ym = Map { scale: plot.y.scale, lo: yt.lo, hi: yt.hi, a: frame.bottom, b: frame.top };
+    let frame = Frame {
+        left,
+        top,
+        right: plot.width - 18.0,
+        bottom: plot.height - (14.0 + LABEL_SIZE + TICK_SIZE + 12.0),
+    };
+    let xm = Map {
+        scale: plot.x.scale,
+        lo: xt.lo,
+        hi: xt.hi,
+        a: frame.left,
+        b: frame.right,
+    };
+    let ym = Map {
+        scale: plot.y.scale,
+        lo: yt.lo,
+        hi: yt.hi,
+        a: frame.bottom,
+        b: frame.top,
+    };
     let mut w = Writer::new(plot.width, plot.height, &plot.id, &plot.title);
     w.rect(0.0, 0.0, plot.width, plot.height, "#ffffff", "none");
     draw_bands(&mut w, plot, &xm, &frame);
@@ -148,16 +208,31 @@ pub fn render(plot: &Plot) -> Svg {
     }
     draw_series(&mut w, plot, &xm, &ym, &frame);
     draw_axes(&mut w, plot, &xt, &yt, &xm, &ym, &frame);
-    w.text([plot.width / 2.0, 12.0 + TITLE_SIZE * 0.8], &plot.title, TITLE_SIZE, "middle", None);
+    w.text(
+        [plot.width / 2.0, 12.0 + TITLE_SIZE * 0.8],
+        &plot.title,
+        TITLE_SIZE,
+        "middle",
+        None,
+    );
     draw_legend(&mut w, &entries, &legend_at, legend_top);
     w.finish()
 }
 
 fn draw_bands(w: &mut Writer, plot: &Plot, xm: &Map, f: &Frame) {
     for band in &plot.bands {
-        let (Some(a), Some(b)) = (xm.at(band.x[0]), xm.at(band.x[1])) else { continue };
+        let (Some(a), Some(b)) = (xm.at(band.x[0]), xm.at(band.x[1])) else {
+            continue;
+        };
         let (a, b) = (a.clamp(f.left, f.right), b.clamp(f.left, f.right));
-        w.rect(a.min(b), f.top, (b - a).abs(), f.bottom - f.top, BAND_FILL, "none");
+        w.rect(
+            a.min(b),
+            f.top,
+            (b - a).abs(),
+            f.bottom - f.top,
+            BAND_FILL,
+            "none",
+        );
     }
 }
 
@@ -195,12 +270,17 @@ fn draw_series(w: &mut Writer, plot: &Plot, xm: &Map, ym: &Map, f: &Frame) {
         px(f.bottom - f.top),
         escape(&clip)
     ));
-    let order = (0..plot.series.len()).filter(|&i| !matches!(plot.series[i].style, Style::Markers(_)));
-    let markers = (0..plot.series.len()).filter(|&i| matches!(plot.series[i].style, Style::Markers(_)));
+    let order =
+        (0..plot.series.len()).filter(|&i| !matches!(plot.series[i].style, Style::Markers(_)));
+    let markers =
+        (0..plot.series.len()).filter(|&i| matches!(plot.series[i].style, Style::Markers(_)));
     for i in order.chain(markers) {
         let s = &plot.series[i];
         let points: Vec<Option<[f64; 2]>> =
-            s.x.iter().zip(&s.y).map(|(&x, &y)| Some([xm.at(x)?, ym.at(y)?])).collect();
+            s.x.iter()
+                .zip(&s.y)
+                .map(|(&x, &y)| Some([xm.at(x)?, ym.at(y)?]))
+                .collect();
         let color = series_color(plot, i);
         match s.style {
             Style::Line | Style::Dashed => {
@@ -211,7 +291,10 @@ fn draw_series(w: &mut Writer, plot: &Plot, xm: &Map, ym: &Map, f: &Frame) {
                     w.polyline(&decimate(pts, f.right - f.left), color, width, dash);
                 }
             }
-            Style::Markers(m) => points.iter().flatten().for_each(|&p| marker(w, p, m, color)),
+            Style::Markers(m) => points
+                .iter()
+                .flatten()
+                .for_each(|&p| marker(w, p, m, color)),
         }
     }
     w.raw("</g>");
@@ -225,8 +308,14 @@ fn decimate(points: Vec<[f64; 2]>, width_px: f64) -> Vec<[f64; 2]> {
     }
     let mut out = Vec::new();
     for column in points.chunk_by(|a, b| a[0].floor() == b[0].floor()) {
-        let lowest = column.iter().copied().fold(column[0], |m, p| if p[1] < m[1] { p } else { m });
-        let highest = column.iter().copied().fold(column[0], |m, p| if p[1] > m[1] { p } else { m });
+        let lowest = column
+            .iter()
+            .copied()
+            .fold(column[0], |m, p| if p[1] < m[1] { p } else { m });
+        let highest = column
+            .iter()
+            .copied()
+            .fold(column[0], |m, p| if p[1] > m[1] { p } else { m });
         let (first, last) = (column[0], column[column.len() - 1]);
         let mut kept = vec![first, lowest, highest, last];
         kept[1..3].sort_by(|a, b| a[0].total_cmp(&b[0]));
@@ -245,28 +334,47 @@ fn marker(w: &mut Writer, [x, y]: [f64; 2], m: Marker, color: &str) {
             px(x - r), px(y - r), px(x + r), px(y + r), px(x - r), px(y + r), px(x + r), px(y - r)
         ),
         Marker::Square => format!(
-            "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"#ffffff\" stroke=\"{color}\" stroke-width=\"1.8\"/>",
-            px(x - r * 0.85), px(y - r * 0.85), px(r * 1.7), px(r * 1.7)
+            "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"1.6\"/>",
+            px(x - r * 1.3), px(y - r * 1.3), px(r * 2.6), px(r * 2.6)
         ),
         Marker::Diamond => format!(
-            "<path d=\"M{} {}L{} {}L{} {}L{} {}Z\" fill=\"{color}\" stroke=\"none\"/>",
-            px(x), px(y - r), px(x + r), px(y), px(x), px(y + r), px(x - r), px(y)
+            "<path d=\"M{} {}L{} {}L{} {}L{} {}Z\" fill=\"none\" stroke=\"{color}\" stroke-width=\"1.6\"/>",
+            px(x), px(y - r * 1.5), px(x + r * 1.5), px(y), px(x), px(y + r * 1.5), px(x - r * 1.5), px(y)
         ),
     };
     w.raw(&shape);
 }
 
 fn draw_axes(w: &mut Writer, plot: &Plot, xt: &Ticks, yt: &Ticks, xm: &Map, ym: &Map, f: &Frame) {
-    w.rect(f.left, f.top, f.right - f.left, f.bottom - f.top, "none", "#444444");
+    w.rect(
+        f.left,
+        f.top,
+        f.right - f.left,
+        f.bottom - f.top,
+        "none",
+        "#444444",
+    );
     for (v, label) in xt.major.iter().zip(&xt.labels) {
         let Some(x) = xm.at(*v) else { continue };
         w.line([x, f.bottom], [x, f.bottom + 5.0], "#444444", 1.0, None);
-        w.text([x, f.bottom + 7.0 + TICK_SIZE], label, TICK_SIZE, "middle", None);
+        w.text(
+            [x, f.bottom + 7.0 + TICK_SIZE],
+            label,
+            TICK_SIZE,
+            "middle",
+            None,
+        );
     }
     for (v, label) in yt.major.iter().zip(&yt.labels) {
         let Some(y) = ym.at(*v) else { continue };
         w.line([f.left - 5.0, y], [f.left, y], "#444444", 1.0, None);
-        w.text([f.left - 8.0, y + TICK_SIZE * 0.35], label, TICK_SIZE, "end", None);
+        w.text(
+            [f.left - 8.0, y + TICK_SIZE * 0.35],
+            label,
+            TICK_SIZE,
+            "end",
+            None,
+        );
     }
     let x_label_at = [(f.left + f.right) / 2.0, plot.height - 12.0];
     w.text(x_label_at, &plot.x.label, LABEL_SIZE, "middle", None);
@@ -283,7 +391,13 @@ fn draw_legend(w: &mut Writer, entries: &[Entry], at: &[[f64; 2]], top: f64) {
             Some(Style::Dashed) => w.line([x, y], [x + SWATCH, y], e.color, 2.0, Some(DASH)),
             Some(Style::Markers(m)) => marker(w, [x + SWATCH / 2.0, y], m, e.color),
         }
-        w.text([x + SWATCH + 6.0, y + LEGEND_SIZE * 0.35], &e.name, LEGEND_SIZE, "start", None);
+        w.text(
+            [x + SWATCH + 6.0, y + LEGEND_SIZE * 0.35],
+            &e.name,
+            LEGEND_SIZE,
+            "start",
+            None,
+        );
     }
 }
 
@@ -294,10 +408,18 @@ mod tests {
 
     fn step_plot() -> Plot {
         let t: Vec<f64> = (0..=10).map(|k| k as f64).collect();
-        let y: Vec<f64> = t.iter().map(|&x| if x >= 2.0 { 1.0 } else { 0.0 }).collect();
-        Plot::new("step", "Step response", Axis::linear("time (s)"), Axis::linear("height (m)"))
-            .with(Series::line("measured <h>", t.clone(), y.clone()).color(MEASURED))
-            .with(Series::markers("samples", t, y, Marker::Circle))
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&x| if x >= 2.0 { 1.0 } else { 0.0 })
+            .collect();
+        Plot::new(
+            "step",
+            "Step response",
+            Axis::linear("time (s)"),
+            Axis::linear("height (m)"),
+        )
+        .with(Series::line("measured <h>", t.clone(), y.clone()).color(MEASURED))
+        .with(Series::markers("samples", t, y, Marker::Circle))
     }
 
     #[test]
@@ -305,21 +427,50 @@ mod tests {
         let svg = step_plot().to_svg();
         let s = svg.as_str();
         assert!(s.starts_with("<svg") && s.ends_with("</svg>"));
-        for text in [">Step response</text>", ">time (s)</text>", ">height (m)</text>", ">0.0</text>", ">1.0</text>", ">10</text>"] {
+        for text in [
+            ">Step response</text>",
+            ">time (s)</text>",
+            ">height (m)</text>",
+            ">0.0</text>",
+            ">1.0</text>",
+            ">10</text>",
+        ] {
             assert!(s.contains(text), "missing {text} in {s}");
         }
-        assert!(s.contains(">measured &lt;h&gt;</text>"), "series names are escaped");
-        assert_eq!(s.matches("<polyline").count(), 1, "one line; its legend swatch is a <line>");
-        assert_eq!(s.matches("<circle").count(), 11 + 1, "eleven samples and the legend's swatch");
+        assert!(
+            s.contains(">measured &lt;h&gt;</text>"),
+            "series names are escaped"
+        );
+        assert_eq!(
+            s.matches("<polyline").count(),
+            1,
+            "one line; its legend swatch is a <line>"
+        );
+        assert_eq!(
+            s.matches("<circle").count(),
+            11 + 1,
+            "eleven samples and the legend's swatch"
+        );
     }
 
     #[test]
     fn the_line_runs_through_the_mapped_points() {
-        let plot = Plot::new("l", "t", Axis::linear("x").limits(0.0, 1.0), Axis::linear("y").limits(0.0, 1.0))
-            .with(Series::line("", vec![0.0, 1.0], vec![0.0, 1.0]));
+        let plot = Plot::new(
+            "l",
+            "t",
+            Axis::linear("x").limits(0.0, 1.0),
+            Axis::linear("y").limits(0.0, 1.0),
+        )
+        .with(Series::line("", vec![0.0, 1.0], vec![0.0, 1.0]));
         let s = plot.to_svg().into_string();
         let start = s.find("<polyline points=\"").expect("a polyline") + 18;
-        let coords: Vec<f64> = s[start..].split('"').next().unwrap().split([' ', ',']).map(|v| v.parse().unwrap()).collect();
+        let coords: Vec<f64> = s[start..]
+            .split('"')
+            .next()
+            .unwrap()
+            .split([' ', ','])
+            .map(|v| v.parse().unwrap())
+            .collect();
         // (0, 0) is the frame's bottom-left corner and (1, 1) its top-right.
         assert_eq!(coords.len(), 4);
         assert!(coords[0] < coords[2] && coords[1] > coords[3]);
@@ -328,20 +479,42 @@ mod tests {
 
     #[test]
     fn log_axes_skip_non_positive_values_and_label_decades() {
-        let plot = Plot::new("b", "Bode", Axis::log("frequency (rad/s)"), Axis::linear("magnitude (dB)"))
-            .with(Series::line("G", vec![0.0, 0.01, 1.0, 100.0], vec![5.0, 0.0, -3.0, -40.0]));
+        let plot = Plot::new(
+            "b",
+            "Bode",
+            Axis::log("frequency (rad/s)"),
+            Axis::linear("magnitude (dB)"),
+        )
+        .with(Series::line(
+            "G",
+            vec![0.0, 0.01, 1.0, 100.0],
+            vec![5.0, 0.0, -3.0, -40.0],
+        ));
         let s = plot.to_svg().into_string();
         for label in [">0.01</text>", ">1</text>", ">100</text>"] {
             assert!(s.contains(label), "missing {label}");
         }
-        let line = s.split("<polyline points=\"").nth(1).expect("line").split('"').next().unwrap();
-        assert_eq!(line.split(' ').count(), 3, "the ω = 0 point is left out: {line}");
+        let line = s
+            .split("<polyline points=\"")
+            .nth(1)
+            .expect("line")
+            .split('"')
+            .next()
+            .unwrap();
+        assert_eq!(
+            line.split(' ').count(),
+            3,
+            "the ω = 0 point is left out: {line}"
+        );
     }
 
     #[test]
     fn gaps_in_the_data_break_the_line() {
-        let plot = Plot::new("g", "g", Axis::linear("x"), Axis::linear("y"))
-            .with(Series::line("y", vec![0.0, 1.0, 2.0, 3.0, 4.0], vec![0.0, 1.0, f64::NAN, 1.0, 0.0]));
+        let plot = Plot::new("g", "g", Axis::linear("x"), Axis::linear("y")).with(Series::line(
+            "y",
+            vec![0.0, 1.0, 2.0, 3.0, 4.0],
+            vec![0.0, 1.0, f64::NAN, 1.0, 0.0],
+        ));
         assert_eq!(plot.to_svg().as_str().matches("<polyline").count(), 2);
     }
 
@@ -349,21 +522,37 @@ mod tests {
     fn long_lines_are_thinned_to_the_pixels() {
         let x: Vec<f64> = (0..100_000).map(|k| k as f64 * 1e-3).collect();
         let y: Vec<f64> = x.iter().map(|t| (t * 7.0).sin()).collect();
-        let s = Plot::new("d", "d", Axis::linear("x"), Axis::linear("y")).with(Series::line("y", x, y)).to_svg().into_string();
+        let s = Plot::new("d", "d", Axis::linear("x"), Axis::linear("y"))
+            .with(Series::line("y", x, y))
+            .to_svg()
+            .into_string();
         assert!(s.len() < 60_000, "{} bytes", s.len());
     }
 
     #[test]
     fn many_entries_wrap_the_legend_and_push_the_frame_down() {
         let mut plot = Plot::new("w", "w", Axis::linear("x"), Axis::linear("y"));
-        let one_row = plot.clone().with(Series::line("a", vec![0.0, 1.0], vec![0.0, 1.0]));
+        let one_row = plot
+            .clone()
+            .with(Series::line("a", vec![0.0, 1.0], vec![0.0, 1.0]));
         for k in 0..12 {
-            plot = plot.with(Series::line(&format!("a rather long model name {k}"), vec![0.0, 1.0], vec![0.0, k as f64]));
+            plot = plot.with(Series::line(
+                &format!("a rather long model name {k}"),
+                vec![0.0, 1.0],
+                vec![0.0, k as f64],
+            ));
         }
         let frame_top = |p: &Plot| {
             let s = p.to_svg().into_string();
             let clip = s.split("<clipPath").nth(1).unwrap().to_string();
-            clip.split("y=\"").nth(1).unwrap().split('"').next().unwrap().parse::<f64>().unwrap()
+            clip.split("y=\"")
+                .nth(1)
+                .unwrap()
+                .split('"')
+                .next()
+                .unwrap()
+                .parse::<f64>()
+                .unwrap()
         };
         assert!(frame_top(&plot) > frame_top(&one_row) + 3.0 * LEGEND_ROW);
     }

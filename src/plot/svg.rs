@@ -72,7 +72,9 @@ impl Writer {
     }
 
     pub fn line(&mut self, a: [f64; 2], b: [f64; 2], stroke: &str, width: f64, dash: Option<&str>) {
-        let dash = dash.map(|d| format!(" stroke-dasharray=\"{d}\"")).unwrap_or_default();
+        let dash = dash
+            .map(|d| format!(" stroke-dasharray=\"{d}\""))
+            .unwrap_or_default();
         let _ = write!(
             self.out,
             "<line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"{stroke}\" stroke-width=\"{}\"{dash}/>",
@@ -97,8 +99,16 @@ impl Writer {
 
     /// Text at a point; `anchor` is start, middle or end; `rotate` turns it about the point.
     pub fn text(&mut self, at: [f64; 2], text: &str, size: f64, anchor: &str, rotate: Option<f64>) {
-        let transform =
-            rotate.map(|deg| format!(" transform=\"rotate({} {} {})\"", px(deg), px(at[0]), px(at[1]))).unwrap_or_default();
+        let transform = rotate
+            .map(|deg| {
+                format!(
+                    " transform=\"rotate({} {} {})\"",
+                    px(deg),
+                    px(at[0]),
+                    px(at[1])
+                )
+            })
+            .unwrap_or_default();
         let _ = write!(
             self.out,
             "<text x=\"{}\" y=\"{}\" font-size=\"{}\" text-anchor=\"{anchor}\" fill=\"#222\"{transform}>{}</text>",
@@ -111,8 +121,13 @@ impl Writer {
 
     /// A polyline through pixel points.
     pub fn polyline(&mut self, points: &[[f64; 2]], stroke: &str, width: f64, dash: Option<&str>) {
-        let coords: Vec<String> = points.iter().map(|p| format!("{},{}", px(p[0]), px(p[1]))).collect();
-        let dash = dash.map(|d| format!(" stroke-dasharray=\"{d}\"")).unwrap_or_default();
+        let coords: Vec<String> = points
+            .iter()
+            .map(|p| format!("{},{}", px(p[0]), px(p[1])))
+            .collect();
+        let dash = dash
+            .map(|d| format!(" stroke-dasharray=\"{d}\""))
+            .unwrap_or_default();
         let _ = write!(
             self.out,
             "<polyline points=\"{}\" fill=\"none\" stroke=\"{stroke}\" stroke-width=\"{}\" \
@@ -134,7 +149,10 @@ mod tests {
 
     #[test]
     fn escaping_covers_markup_quotes_and_control_characters() {
-        assert_eq!(escape("<script>alert(1)</script>"), "&lt;script&gt;alert(1)&lt;/script&gt;");
+        assert_eq!(
+            escape("<script>alert(1)</script>"),
+            "&lt;script&gt;alert(1)&lt;/script&gt;"
+        );
         assert_eq!(escape("a\"b'c&d"), "a&quot;b&#39;c&amp;d");
         assert_eq!(escape("x\u{0}y"), "x\u{FFFD}y");
         assert_eq!(escape("θ [rad] ≤ 1"), "θ [rad] ≤ 1");

@@ -38,9 +38,17 @@ pub fn linear(lo: f64, hi: f64, target: usize) -> Ticks {
     let (lo, hi) = widen(lo, hi);
     let step = nice_step(hi - lo, target);
     let (first, last) = ((lo / step).floor() as i64, (hi / step).ceil() as i64);
-    let major: Vec<f64> = (first..=last).map(|k| clean(k as f64 * step, step)).collect();
+    let major: Vec<f64> = (first..=last)
+        .map(|k| clean(k as f64 * step, step))
+        .collect();
     let labels = major.iter().map(|&v| format_tick(v, step)).collect();
-    Ticks { lo: first as f64 * step, hi: last as f64 * step, major, minor: Vec::new(), labels }
+    Ticks {
+        lo: first as f64 * step,
+        hi: last as f64 * step,
+        major,
+        minor: Vec::new(),
+        labels,
+    }
 }
 
 /// Ticks inside `[lo, hi]`, which stays the axis range (data padded by the caller, as
@@ -55,14 +63,26 @@ pub fn linear_within(lo: f64, hi: f64, target: usize) -> Ticks {
         step = nice_step(hi - lo, target);
     }
     let (first, last) = ((lo / step).ceil() as i64, (hi / step).floor() as i64);
-    let major: Vec<f64> = (first..=last).map(|k| clean(k as f64 * step, step)).collect();
+    let major: Vec<f64> = (first..=last)
+        .map(|k| clean(k as f64 * step, step))
+        .collect();
     let labels = major.iter().map(|&v| format_tick(v, step)).collect();
-    Ticks { lo, hi, major, minor: Vec::new(), labels }
+    Ticks {
+        lo,
+        hi,
+        major,
+        minor: Vec::new(),
+        labels,
+    }
 }
 
 /// A degenerate or inverted range made into one that can be drawn.
 fn widen(lo: f64, hi: f64) -> (f64, f64) {
-    let (lo, hi) = if lo.is_finite() && hi.is_finite() { (lo.min(hi), lo.max(hi)) } else { (0.0, 1.0) };
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() {
+        (lo.min(hi), lo.max(hi))
+    } else {
+        (0.0, 1.0)
+    };
     if hi - lo > 1e-12 * lo.abs().max(hi.abs()).max(1e-300) {
         return (lo, hi);
     }
@@ -82,14 +102,73 @@ fn clean(v: f64, step: f64) -> f64 {
 /// Decades enclosing `[lo, hi]` (both > 0); every decade is labelled unless there are more
 /// than ten, then every other one.
 pub fn log(lo: f64, hi: f64) -> Ticks {
-    let (lo, hi) = if lo > 0.0 && hi > 0.0 && lo.is_finite() && hi.is_finite() { (lo.min(hi), lo.max(hi)) } else { (0.1, 10.0) };
+    let (lo, hi) = if lo > 0.0 && hi > 0.0 && lo.is_finite() && hi.is_finite() {
+        (lo.min(hi), lo.max(hi))
+    } else {
+        (0.1, 10.0)
+    };
     let first = lo.log10().floor() as i32;
     let last = (hi.log10().ceil() as i32).max(first + 1);
     let every = if last - first > 10 { 2 } else { 1 };
-    let major: Vec<f64> = (first..=last).filter(|k| (k - first) % every == 0).map(|k| 10f64.powi(k)).collect();
-    let minor = (first..last).flat_map(|k| (2..10).map(move |m| m as f64 * 10f64.powi(k))).collect();
+    let major: Vec<f64> = (first..=last)
+        .filter(|k| (k - first) % every == 0)
+        .map(|k| 10f64.powi(k))
+        .collect();
+    let minor = (first..last)
+        .flat_map(|k| (2..10).map(move |m| m as f64 * 10f64.powi(k)))
+        .collect();
     let labels = major.iter().map(|&v| format_decade(v)).collect();
-    Ticks { lo: 10f64.powi(first), hi: 10f64.powi(last), major, minor, labels }
+    Ticks {
+        lo: 10f64.powi(first),
+        hi: 10f64.powi(last),
+        major,
+        minor,
+        labels,
+    }
+}
+
+/// Log ticks inside `[lo, hi]`, which stays the axis range: the decades in it, and 2 and 5
+/// times each decade as well when fewer than three decades fit.
+pub fn log_within(lo: f64, hi: f64) -> Ticks {
+    let (lo, hi) = if lo > 0.0 && hi > lo && hi.is_finite() {
+        (lo, hi)
+    } else {
+        return log(lo, hi);
+    };
+    let (first, last) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+    let inside = |v: &f64| *v >= lo * (1.0 - 1e-12) && *v <= hi * (1.0 + 1e-12);
+    let decade = |m: f64| (first..=last).map(move |k| m * 10f64.powi(k));
+    let mut major: Vec<f64> = decade(1.0).filter(inside).collect();
+    if major.len() < 3 {
+        major = decade(1.0)
+            .chain(decade(2.0))
+            .chain(decade(5.0))
+            .filter(inside)
+            .collect();
+        major.sort_by(f64::total_cmp);
+    }
+    let minor = (2..10)
+        .flat_map(|m| decade(m as f64))
+        .filter(|v| inside(v) && !major.contains(v))
+        .collect();
+    let labels = major.iter().map(|&v| format_log_tick(v)).collect();
+    Ticks {
+        lo,
+        hi,
+        major,
+        minor,
+        labels,
+    }
+}
+
+/// 0.2, 5, 20, 1e5: a log tick with as many decimals as its decade needs.
+fn format_log_tick(v: f64) -> String {
+    let k = v.log10().floor() as i32;
+    if (-3..=4).contains(&k) {
+        format!("{:.*}", (-k).max(0) as usize, v)
+    } else {
+        format!("{}e{k}", (v / 10f64.powi(k)).round())
+    }
 }
 
 /// A tick value with the decimals its step needs; very large or small values in e-notation.
@@ -144,7 +223,10 @@ mod tests {
         assert_eq!(t.labels, ["0", "5", "10", "15", "20", "25"]);
         assert_eq!((t.lo, t.hi), (-0.78, 26.78));
         let t = linear_within(0.31, 0.39, 5);
-        assert!(t.major.len() >= 2 && t.major.iter().all(|v| (0.31..=0.39).contains(v)), "{t:?}");
+        assert!(
+            t.major.len() >= 2 && t.major.iter().all(|v| (0.31..=0.39).contains(v)),
+            "{t:?}"
+        );
     }
 
     #[test]
@@ -174,6 +256,16 @@ mod tests {
         assert_eq!((t.lo, t.hi), (0.01, 100.0));
         assert_eq!(log(2.0, 3.0).labels, ["1", "10"]);
         assert_eq!(log(1e-7, 1e6).labels.len(), 7);
+    }
+
+    #[test]
+    fn log_ticks_within_keep_the_range_and_add_twos_and_fives_when_short() {
+        let t = log_within(0.58, 17.0);
+        assert_eq!(t.labels, ["1", "2", "5", "10"]);
+        assert_eq!((t.lo, t.hi), (0.58, 17.0));
+        let t = log_within(0.012, 250.0);
+        assert_eq!(t.labels, ["0.1", "1", "10", "100"]);
+        assert!(t.minor.iter().all(|v| (0.012..=250.0).contains(v)));
     }
 
     #[test]

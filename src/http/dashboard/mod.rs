@@ -1,0 +1,217 @@
+//! The dashboard: HTML pages over the same store as the API, served by the binary itself.
+//!
+//! Pages are rendered on the server, plots included (SVG from [`crate::plot`]), so nothing is
+//! fetched from elsewhere and nothing is built at run time; a small script embedded in the
+//! binary sends the forms to the JSON API with the bearer token the user typed (kept in the
+//! browser's localStorage). Reads are open and writes go through the API, so the page follows
+//! the API's token rule by construction. Every page is sent with a Content-Security-Policy that
+//! allows only this server's own script and style, as a second line behind the escaping.
+
+mod compare;
+mod downloads;
+mod figures;
+mod html;
+mod index;
+mod model_page;
+mod plots;
+mod query;
+mod signals;
+mod summary;
+
+use super::extract::Path;
+use super::logs::load_flight_log;
+use super::models::{load_model, ModelView};
+use super::{AppResult, AppState};
+use crate::log::FlightLog;
+use crate::store::{self, ModelFilter, StoredModel};
+use axum::extract::{RawQuery, State};
+use axum::http::{header, HeaderValue};
+use axum::response::{IntoResponse, Response};
+use query::PageQuery;
+
+const SCRIPT: &str = include_str!("assets/dashboard.js");
+const STYLE: &str = include_str!("assets/dashboard.css");
+const CSP: &str = "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' data:; connect-src 'self'; \
+                   form-action 'self'; base-uri 'none'; frame-ancestors 'none'";
+
+/// A response with a body, its content type and the headers every dashboard answer has.
+fn respond(body: String, content_type: &'static str) -> Response {
+    let mut response = body.into_response();
+    let headers = response.headers_mut();
+    headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
+    headers.insert(
+        header::CONTENT_SECURITY_POLICY,
+        HeaderValue::from_static(CSP),
+    );
+    headers.insert(
+        header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    );
+    headers.insert(
+        header::REFERRER_POLICY,
+        HeaderValue::from_static("no-referrer"),
+    );
+    headers.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    response
+}
+
+fn page_response(html: String) -> Response {
+    respond(html, "text/html; charset=utf-8")
+}
+
+/// A download: `attachment` with a file name made of the model's id only.
+fn download(body: String, content_type: &'static str, id: i64, ext: &str) -> Response {
+    let mut response = respond(body, content_type);
+    let disposition = format!("attachment; filename=\"quadid-model-{id}.{ext}\"");
+    if let Ok(v) = HeaderValue::from_str(&disposition) {
+        response
+            .headers_mut()
+            .insert(header::CONTENT_DISPOSITION, v);
+    }
+    response
+}
+
+/// `GET /`.
+pub async fn index(State(state): State<AppState>, RawQuery(raw): RawQuery) -> AppResult<Response> {
+    let q = PageQuery::parse(raw.as_deref());
+    let filter = ModelFilter {
+        kind: q.get("kind").map(str::to_string),
+        log: q.int("log")?,
+        drone: q.get("drone").map(str::to_string),
+    };
+    let all = store::models::list(&state.db, &ModelFilter::default()).await?;
+    let mut kinds: Vec<String> = all.iter().map(|m| m.kind.clone()).collect();
+    kinds.sort();
+    kinds.dedup();
+    let mut models = store::models::list(&state.db, &filter).await?;
+    models.reverse();
+    let mut logs = store::logs::list(&state.db, None).await?;
+    logs.reverse();
+    let data = index::IndexData {
+        models,
+        kinds,
+        logs,
+        filter,
+        token_required: state.config.token.is_some(),
+    };
+    Ok(page_response(
+        state.compute(move || index::render(&data)).await?,
+    ))
+}
+
+/// The model's source logs that still exist, parsed; one that fails to load is left out (the
+/// page says so) rather than failing the page.
+async fn source_logs(state: &AppState, model: &StoredModel) -> Vec<FlightLog> {
+    let mut out = Vec::new();
+    for id in model.sources.iter().filter_map(|s| s.log_id) {
+        match load_flight_log(state, id).await {
+            Ok((_, log)) => out.push(log),
+            Err(e) => {
+                tracing::warn!(model = model.id, log = id, error = %e, "source log not loaded for the model page")
+            }
+        }
+    }
+    out
+}
+
+/// `GET /models/{id}`.
+pub async fn model_page(State(state): State<AppState>, Path(id): Path<i64>) -> AppResult<Response> {
+    let model = load_model(&state, id).await?;
+    let logs = source_logs(&state, &model).await;
+    let mut all_models = store::models::list(&state.db, &ModelFilter::default()).await?;
+    all_models.reverse();
+    let mut all_logs = store::logs::list(&state.db, None).await?;
+    all_logs.reverse();
+    let data = model_page::PageData {
+        model,
+        logs,
+        all_models,
+        all_logs,
+        token_required: state.config.token.is_some(),
+    };
+    Ok(page_response(
+        state.compute(move || model_page::render(&data)).await?,
+    ))
+}
+
+/// `GET /compare?log=ID&models=1,2`.
+pub async fn compare_page(
+    State(state): State<AppState>,
+    RawQuery(raw): RawQuery,
+) -> AppResult<Response> {
+    let q = PageQuery::parse(raw.as_deref());
+    let log_id = q.int("log")?.ok_or_else(|| {
+        super::AppError::invalid("missing_log", "name the log: /compare?log=ID&models=1,2")
+    })?;
+    let ids = q.ints("models")?;
+    if ids.is_empty() {
+        return Err(super::AppError::invalid(
+            "no_models",
+            "tick at least one model: /compare?log=ID&models=1,2",
+        ));
+    }
+    let (stored, flight) = load_flight_log(&state, log_id).await?;
+    let mut models = Vec::with_capacity(ids.len());
+    for id in ids {
+        models.push(load_model(&state, id).await?);
+    }
+    let cols = compare::columns(
+        &stored,
+        &models,
+        q.get("input"),
+        q.get("output"),
+        q.get("window"),
+    )?;
+    let token = state.config.token.is_some();
+    let html = state
+        .compute(move || compare::render(&stored, &flight, models, &cols, token))
+        .await??;
+    Ok(page_response(html))
+}
+
+/// `GET /models/{id}/download.json`: the model as `GET /api/models/{id}` gives it.
+pub async fn download_json(
+    State(state): State<AppState>,
+    Path(id): Path<i64>,
+) -> AppResult<Response> {
+    let view = ModelView::from(load_model(&state, id).await?);
+    let body = serde_json::to_string_pretty(&view)
+        .map_err(|e| super::AppError::Internal(e.to_string()))?;
+    Ok(download(body, "application/json", id, "json"))
+}
+
+/// `GET /models/{id}/download.m`.
+pub async fn download_matlab(
+    State(state): State<AppState>,
+    Path(id): Path<i64>,
+) -> AppResult<Response> {
+    let model = load_model(&state, id).await?;
+    Ok(download(
+        downloads::matlab(&model),
+        "text/plain; charset=utf-8",
+        id,
+        "m",
+    ))
+}
+
+/// `GET /models/{id}/download.py`.
+pub async fn download_python(
+    State(state): State<AppState>,
+    Path(id): Path<i64>,
+) -> AppResult<Response> {
+    let model = load_model(&state, id).await?;
+    Ok(download(
+        downloads::python(&model),
+        "text/plain; charset=utf-8",
+        id,
+        "py",
+    ))
+}
+
+pub async fn script() -> Response {
+    respond(SCRIPT.to_string(), "text/javascript; charset=utf-8")
+}
+
+pub async fn style() -> Response {
+    respond(STYLE.to_string(), "text/css; charset=utf-8")
+}

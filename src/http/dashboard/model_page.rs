@@ -1,0 +1,355 @@
+//! `GET /models/{id}`: one model's page: what it is and where it came from, its parameters with
+//! their 95 % intervals, the lab's figures, the theoretical model beside it, and the forms to
+//! rename, delete, download and compare it.
+
+use super::html::{page, percent, sig, Html};
+use super::plots;
+use super::summary::{self, Theory};
+use crate::log::FlightLog;
+use crate::model::TransferFunction;
+use crate::store::{StoredLog, StoredModel};
+
+/// Everything the page shows, loaded before rendering (which is pure and CPU-bound).
+pub struct PageData {
+    pub model: StoredModel,
+    /// The model's source logs that still exist, parsed.
+    pub logs: Vec<FlightLog>,
+    /// All stored models and logs, for the compare form.
+    pub all_models: Vec<StoredModel>,
+    pub all_logs: Vec<StoredLog>,
+    pub token_required: bool,
+}
+
+pub fn render(d: &PageData) -> String {
+    let m = &d.model;
+    let theory = summary::theory(m);
+    let mut body = Html::new();
+    header(&mut body, m);
+    actions(&mut body, m);
+    parameters(&mut body, m);
+    body.append(plots::section(m, &d.logs, theory.as_ref()));
+    theory_section(&mut body, m, theory.as_ref());
+    compare_form(&mut body, d);
+    page(
+        &format!("model {}: {}", m.id, m.name),
+        d.token_required,
+        body,
+    )
+}
+
+/// A CSS class for a fit status the page knows; anything else gets the neutral one.
+fn status_class(status: &str) -> &'static str {
+    match status {
+        "converged" => "status converged",
+        "iteration_limit" => "status iteration-limit",
+        "failed" => "status failed",
+        _ => "status",
+    }
+}
+
+fn header(h: &mut Html, m: &StoredModel) {
+    h.raw("<h1>Model ")
+        .int(m.id)
+        .raw(": <span id=\"model-name\">")
+        .text(&m.name)
+        .raw("</span></h1>");
+    h.raw("<dl class=\"facts\"><dt>kind</dt><dd id=\"model-kind\">")
+        .text(&m.kind)
+        .raw("</dd>");
+    let status = m.status.as_deref().unwrap_or("none (theoretical)");
+    h.raw("<dt>status</dt><dd><span id=\"model-status\" class=\"")
+        .raw(status_class(status))
+        .raw("\">")
+        .text(status)
+        .raw("</span></dd>");
+    h.raw("<dt>fit</dt><dd><span id=\"fit-percent\" data-value=\"");
+    if let Some(f) = m.fit_percent {
+        h.exact(f);
+    }
+    h.raw("\">")
+        .text(&percent(m.fit_percent))
+        .raw("</span></dd>");
+    h.raw("<dt>source logs</dt><dd>");
+    source_links(h, m);
+    h.raw("</dd><dt>method</dt><dd>")
+        .text(&m.method)
+        .raw("</dd>");
+    if let Some(drone) = &m.drone {
+        h.raw("<dt>drone</dt><dd>").text(drone).raw("</dd>");
+    }
+    h.raw("<dt>notes</dt><dd id=\"model-notes\">")
+        .text(m.notes.as_deref().unwrap_or("—"))
+        .raw("</dd>");
+    h.raw("<dt>system</dt><dd><code id=\"model-matlab\">")
+        .text(&m.tf.to_matlab())
+        .raw("</code></dd>");
+    h.raw("<dt>created</dt><dd>")
+        .text(&m.created_at)
+        .raw(" (quadid ")
+        .text(&m.quadid_version)
+        .raw(")</dd></dl>");
+}
+
+fn source_links(h: &mut Html, m: &StoredModel) {
+    if m.sources.is_empty() {
+        h.raw("none (built from parameters)");
+    }
+    for (i, s) in m.sources.iter().enumerate() {
+        if i > 0 {
+            h.raw(", ");
+        }
+        match s.log_id {
+            Some(id) => h
+                .raw("<a href=\"/?log=")
+                .int(id)
+                .raw("\">")
+                .text(&s.name)
+                .raw("</a>"),
+            None => h.text(&s.name).raw(" (deleted)"),
+        };
+    }
+}
+
+fn actions(h: &mut Html, m: &StoredModel) {
+    h.raw("<section class=\"actions\"><h2>Rename, download, delete</h2>");
+    h.raw("<form id=\"rename-form\" class=\"inline\" data-model=\"")
+        .int(m.id)
+        .raw("\">");
+    h.raw("<label>name <input name=\"name\" required value=\"")
+        .text(&m.name)
+        .raw("\"></label>");
+    h.raw("<label>notes <input name=\"notes\" value=\"")
+        .text(m.notes.as_deref().unwrap_or(""))
+        .raw("\"></label>");
+    h.raw("<button type=\"submit\">Save</button></form><p class=\"downloads\">Download: ");
+    for (ext, what) in [
+        ("json", "JSON"),
+        ("m", "MATLAB tf(...)"),
+        ("py", "python-control"),
+    ] {
+        h.raw("<a download href=\"/models/")
+            .int(m.id)
+            .raw("/download.")
+            .text(ext)
+            .raw("\">")
+            .text(what)
+            .raw("</a> ");
+    }
+    h.raw("</p><button type=\"button\" class=\"danger\" id=\"delete-model\" data-model=\"")
+        .int(m.id)
+        .raw("\">Delete this model</button></section>");
+}
+
+fn parameters(h: &mut Html, m: &StoredModel) {
+    h.raw("<section><h2>Parameters</h2>");
+    let params = summary::params(m);
+    if params.is_empty() {
+        h.raw("<p>A model built from parameters: nothing was estimated, so there are no intervals.</p>");
+        quantity_table(h, &summary::key_params(m));
+        h.raw("</section>");
+        return;
+    }
+    h.raw("<table id=\"params\"><thead><tr><th>parameter</th><th>value</th><th>unit</th><th>95 % interval</th>")
+        .raw("<th>std. error</th></tr></thead><tbody>");
+    for p in &params {
+        let (label, unit) = summary::describe(&p.name);
+        h.raw("<tr data-param=\"")
+            .text(&p.name)
+            .raw("\"><td>")
+            .text(&label)
+            .raw("</td><td class=\"num\" data-value=\"");
+        h.exact(p.value)
+            .raw("\">")
+            .num(p.value)
+            .raw("</td><td>")
+            .text(unit)
+            .raw("</td><td class=\"num\">[");
+        h.num(p.ci95[0])
+            .raw(", ")
+            .num(p.ci95[1])
+            .raw("]</td><td class=\"num\">")
+            .num(p.std_error)
+            .raw("</td></tr>");
+    }
+    h.raw("</tbody></table>");
+    derived(h, m, &params);
+    h.raw("</section>");
+}
+
+/// Quantities the result derives from the parameters (ωn, ζ, kp/m, kd/m), without intervals.
+fn derived(h: &mut Html, m: &StoredModel, params: &[crate::identify::Param]) {
+    let keys = ["wn", "zeta", "kp_over_m", "kd_over_m", "residual_rms"];
+    let rows: Vec<summary::Quantity> = keys
+        .iter()
+        .filter(|k| !params.iter().any(|p| p.name == **k))
+        .filter_map(|k| {
+            Some(summary::Quantity {
+                key: k.to_string(),
+                label: summary::describe(k).0,
+                value: m.result.get(*k)?.as_f64()?,
+                unit: summary::describe(k).1,
+            })
+        })
+        .collect();
+    if !rows.is_empty() {
+        h.raw("<h3>Derived</h3>");
+        quantity_table(h, &rows);
+    }
+}
+
+fn quantity_table(h: &mut Html, rows: &[summary::Quantity]) {
+    h.raw("<table class=\"quantities\"><tbody>");
+    for q in rows {
+        h.raw("<tr data-param=\"")
+            .text(&q.key)
+            .raw("\"><td>")
+            .text(&q.label)
+            .raw("</td><td class=\"num\" data-value=\"");
+        h.exact(q.value)
+            .raw("\">")
+            .num(q.value)
+            .raw("</td><td>")
+            .text(q.unit)
+            .raw("</td></tr>");
+    }
+    h.raw("</tbody></table>");
+}
+
+/// Poles as `−1.519 ± 0.1647i, −3.2`.
+pub fn roots_text(roots: &[faer::c64]) -> String {
+    let shown: Vec<String> = roots
+        .iter()
+        .filter(|z| z.im >= 0.0)
+        .map(|z| {
+            if z.im > 0.0 {
+                format!("{} ± {}i", sig(z.re), sig(z.im))
+            } else {
+                sig(z.re)
+            }
+        })
+        .collect();
+    if shown.is_empty() {
+        "none".into()
+    } else {
+        shown.join(", ")
+    }
+}
+
+fn theory_section(h: &mut Html, m: &StoredModel, theory: Option<&Theory>) {
+    h.raw("<section id=\"theory\"><h2>Theoretical model beside the identified one</h2>");
+    let Some(t) = theory else {
+        let why = if m.kind.starts_with("theory") {
+            "This model is itself a theoretical one."
+        } else {
+            "A free transfer-function fit has no physical model to set beside it."
+        };
+        h.raw("<p>").text(why).raw("</p></section>");
+        return;
+    };
+    h.raw("<p>")
+        .text(&t.description)
+        .raw("</p><table><thead><tr><th></th><th>identified</th><th>")
+        .text(&t.name)
+        .raw("</th></tr></thead><tbody>");
+    for q in &t.params {
+        let fitted = summary::identified(m, &q.key);
+        h.raw("<tr><td>")
+            .text(&q.label)
+            .raw(if q.unit.is_empty() { "" } else { " (" })
+            .text(q.unit)
+            .raw(if q.unit.is_empty() { "" } else { ")" });
+        h.raw("</td><td class=\"num\">")
+            .text(&fitted.map_or("—".into(), sig))
+            .raw("</td><td class=\"num\">")
+            .num(q.value)
+            .raw("</td></tr>");
+    }
+    let rational = summary::rational_part(m);
+    let in_loop = m.result.get("delay_placement").and_then(|v| v.as_str()) == Some("in_loop");
+    system_rows(h, &rational, summary::delay(m), in_loop, &t.tf);
+    h.raw("</tbody></table></section>");
+}
+
+fn system_rows(
+    h: &mut Html,
+    identified: &TransferFunction,
+    delay: f64,
+    in_loop: bool,
+    theory: &TransferFunction,
+) {
+    let rows: [(&str, String, String); 4] = [
+        (
+            "poles",
+            roots_text(&identified.poles()),
+            roots_text(&theory.poles()),
+        ),
+        (
+            "zeros",
+            roots_text(&identified.zeros()),
+            roots_text(&theory.zeros()),
+        ),
+        ("DC gain", sig(identified.dc_gain()), sig(theory.dc_gain())),
+        ("delay (s)", sig(delay), sig(theory.delay())),
+    ];
+    for (name, a, b) in rows {
+        h.raw("<tr><td>")
+            .text(name)
+            .raw("</td><td class=\"num\">")
+            .text(&a)
+            .raw("</td><td class=\"num\">")
+            .text(&b)
+            .raw("</td></tr>");
+    }
+    // A delay inside the loop is not an input delay of the closed loop: say so instead.
+    let shown = if in_loop {
+        identified.clone()
+    } else {
+        identified
+            .delayed(delay)
+            .unwrap_or_else(|_| identified.clone())
+    };
+    h.raw("<tr><td>system</td><td><code>")
+        .text(&shown.to_matlab())
+        .raw("</code>");
+    if in_loop && delay > 0.0 {
+        h.raw(" with the delay of ")
+            .num(delay)
+            .raw(" s inside the loop");
+    }
+    h.raw("</td><td><code>")
+        .text(&theory.to_matlab())
+        .raw("</code></td></tr>");
+}
+
+fn compare_form(h: &mut Html, d: &PageData) {
+    let own = d.model.sources.iter().find_map(|s| s.log_id);
+    h.raw("<section><h2>Compare with other models on a log</h2><form action=\"/compare\" method=\"get\" id=\"compare-form\">");
+    h.raw("<label>log <select name=\"log\">");
+    for log in &d.all_logs {
+        h.raw("<option value=\"")
+            .int(log.id)
+            .raw(if Some(log.id) == own {
+                "\" selected>"
+            } else {
+                "\">"
+            });
+        h.int(log.id).raw(": ").text(&log.name).raw("</option>");
+    }
+    h.raw("</select></label><fieldset><legend>models</legend>");
+    for other in &d.all_models {
+        h.raw("<label class=\"check\"><input type=\"checkbox\" name=\"models\" value=\"")
+            .int(other.id);
+        h.raw(if other.id == d.model.id {
+            "\" checked> "
+        } else {
+            "\"> "
+        });
+        h.int(other.id)
+            .raw(": ")
+            .text(&other.name)
+            .raw(" (")
+            .text(&other.kind)
+            .raw(")</label>");
+    }
+    h.raw("</fieldset><button type=\"submit\">Compare</button></form></section>");
+}

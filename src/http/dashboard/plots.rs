@@ -1,0 +1,154 @@
+//! The figures of a model's page: which of the lab's figures the model has, drawn, each with a
+//! caption that says what it shows and where a number comes from.
+
+use super::figures::{self, FreqPoint};
+use super::html::{sig, Html};
+use super::signals;
+use super::summary::{self, Theory};
+use crate::log::FlightLog;
+use crate::model::TransferFunction;
+use crate::plot::Svg;
+use crate::store::StoredModel;
+use serde_json::Value;
+
+pub fn section(m: &StoredModel, logs: &[FlightLog], theory: Option<&Theory>) -> Html {
+    let mut h = Html::new();
+    h.raw("<section id=\"figures\"><h2>Figures</h2><div class=\"figures\">");
+    let named = theory.map(|t| (t.name.as_str(), &t.tf));
+    time_figures(&mut h, m, logs, theory);
+    bode_figure(&mut h, m, named);
+    let rational = summary::rational_part(m);
+    let delay = summary::delay(m);
+    let caption = if delay > 0.0 {
+        format!("Report figure 9. Poles (×) and zeros (○) of the rational part; the delay e^(−sT), T = {} s, is not drawn.", sig(delay))
+    } else {
+        "Report figure 9. Poles (×) and zeros (○).".to_string()
+    };
+    figure(
+        &mut h,
+        &[figures::pole_zero("pole-zero", &rational, named)],
+        &caption,
+    );
+    root_locus_figure(&mut h, m);
+    h.raw("</div></section>");
+    h
+}
+
+fn figure(h: &mut Html, svgs: &[Svg], caption: &str) {
+    figure_in(h, "<figure class=\"fig\">", svgs, caption);
+}
+
+/// A figure with its own opening tag (`fig wide` spans the grid's row).
+fn figure_in(h: &mut Html, open: &'static str, svgs: &[Svg], caption: &str) {
+    h.raw(open);
+    svgs.iter().for_each(|s| {
+        h.svg(s);
+    });
+    h.raw("<figcaption>")
+        .text(caption)
+        .raw("</figcaption></figure>");
+}
+
+fn note(h: &mut Html, text: &str) {
+    h.raw("<p class=\"note\">").text(text).raw("</p>");
+}
+
+/// Figure 8 for each source log, or the step response when the model has no data.
+fn time_figures(h: &mut Html, m: &StoredModel, logs: &[FlightLog], theory: Option<&Theory>) {
+    let traces = signals::traces(m, logs, theory.map(|t| &t.tf));
+    for (k, trace) in traces.iter().enumerate() {
+        match trace {
+            Ok(t) => {
+                let how = if t.from_fit {
+                    "The simulation and fit % are the fit's own (samples the log repeats are left out of the fit %)."
+                } else {
+                    "Simulated here from rest on the log's input; the fit % is over the plotted samples."
+                };
+                let caption = format!(
+                    "Report figure 8: the measured {} of {} and the model's response to {}. {how}",
+                    t.output_name, t.log_name, t.input_name
+                );
+                let svg = figures::time_response(
+                    &format!("time-response-{k}"),
+                    t,
+                    theory.map(|t| t.name.as_str()),
+                );
+                figure_in(h, "<figure class=\"fig wide\">", &[svg], &caption);
+            }
+            Err(e) => note(h, &format!("No measured response to show: {e}")),
+        }
+    }
+    if traces.is_empty() {
+        let named = theory.map(|t| (t.name.as_str(), &t.tf));
+        if let Some(svg) = figures::step("step", &m.tf, named) {
+            let why = if m.sources.is_empty() {
+                "The model has no source log"
+            } else {
+                "The model's source logs are gone or hold no time response"
+            };
+            figure(
+                h,
+                &[svg],
+                &format!("{why}, so this is its unit step response."),
+            );
+        }
+    }
+}
+
+/// The measured frequency points a pitch fit kept: ω, |G| in dB, phase in radians.
+fn measured_points(m: &StoredModel) -> Vec<FreqPoint> {
+    let Some(Value::Array(points)) = m.result.get("points") else {
+        return Vec::new();
+    };
+    points
+        .iter()
+        .filter_map(|p| {
+            let w = p.get("w")?.as_f64()?;
+            let db = p
+                .get("magnitude_db")?
+                .as_f64()
+                .or_else(|| Some(20.0 * p.get("magnitude")?.as_f64()?.log10()))?;
+            Some(FreqPoint {
+                w,
+                magnitude_db: db,
+                phase: p.get("phase").and_then(Value::as_f64),
+            })
+        })
+        .collect()
+}
+
+fn bode_figure(h: &mut Html, m: &StoredModel, theory: Option<(&str, &TransferFunction)>) {
+    let points = measured_points(m);
+    let omega = figures::frequency_grid(&summary::rational_part(m), &points);
+    let svgs = figures::bode("bode", &m.tf, &omega, &points, theory);
+    let mut caption = String::from(if points.is_empty() {
+        "Bode plot of the model."
+    } else {
+        "Report figures 10 and 13: the model's Bode plot over the measured frequency points (○)."
+    });
+    if m.result.get("delay_placement").and_then(Value::as_str) == Some("in_loop") {
+        caption.push_str(
+            " The delay inside the height loop is a [3/3] Padé approximant in the stored system.",
+        );
+    }
+    figure(h, &svgs, &caption);
+}
+
+/// Figure 3 for height models: the locus over kp for the model's m and kd, and its poles.
+fn root_locus_figure(h: &mut Html, m: &StoredModel) {
+    let Some(lp) = summary::height_loop(m) else {
+        return;
+    };
+    let identified: Vec<[f64; 2]> = match m.result.get("poles") {
+        Some(p) => serde_json::from_value(p.clone()).unwrap_or_default(),
+        None => summary::rational_part(m)
+            .poles()
+            .iter()
+            .map(|z| [z.re, z.im])
+            .collect(),
+    };
+    match figures::root_locus("root-locus", lp, &identified) {
+        Some(svg) => figure(h, &[svg], "Report figure 3: the closed-loop poles of s² + (kd/m)s + kp/m as kp grows, for the model's m and kd, with the poles it identified (◆); the branches meet at −kd/(2m)."),
+        None => note(h, "No root locus: the model's mass and kd are not both positive."),
+    }
+}
