@@ -91,25 +91,31 @@ pub struct FreqPoint {
     pub phase: Option<f64>,
 }
 
-/// Frequencies that show a system's corners: from a fifth of its slowest pole or zero (or
-/// measured point) to five times its fastest; wider, a delay's phase would swamp the plot.
-pub fn frequency_grid(rational: &TransferFunction, points: &[FreqPoint]) -> Vec<f64> {
+/// Frequencies that show a system's corners: a decade below its slowest pole, zero or
+/// measured point to a decade above its fastest, but with a delay `delay` (s) not much past
+/// 2π/delay, where its phase alone is a full turn and would swamp the phase plot.
+pub fn frequency_grid(rational: &TransferFunction, points: &[FreqPoint], delay: f64) -> Vec<f64> {
     let roots = rational
         .poles()
         .into_iter()
         .chain(rational.zeros())
         .map(|z| z.norm())
         .filter(|w| *w > 1e-6 && w.is_finite());
-    let all: Vec<f64> = roots
-        .chain(points.iter().map(|p| p.w).filter(|w| *w > 0.0))
-        .collect();
+    let measured: Vec<f64> = points.iter().map(|p| p.w).filter(|w| *w > 0.0).collect();
+    let all: Vec<f64> = roots.chain(measured.iter().copied()).collect();
     let lo = all.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let (lo, hi) = if lo <= hi {
-        ((lo / 5.0).max(1e-4), (hi * 5.0).min(1e5))
+    let (lo, mut hi) = if lo <= hi {
+        ((lo / 10.0).max(1e-4), (hi * 10.0).min(1e5))
     } else {
         (0.01, 100.0)
     };
+    if delay > 0.0 {
+        let last_point = measured.iter().copied().fold(0.0, f64::max) * 2.0;
+        hi = hi
+            .min((2.0 * std::f64::consts::PI / delay).max(last_point))
+            .max(lo * 100.0);
+    }
     let (a, b) = (lo.log10(), hi.log10());
     (0..=300)
         .map(|k| 10f64.powf(a + (b - a) * k as f64 / 300.0))

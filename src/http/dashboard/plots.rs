@@ -119,7 +119,7 @@ fn measured_points(m: &StoredModel) -> Vec<FreqPoint> {
 
 fn bode_figure(h: &mut Html, m: &StoredModel, theory: Option<(&str, &TransferFunction)>) {
     let points = measured_points(m);
-    let omega = figures::frequency_grid(&summary::rational_part(m), &points);
+    let omega = figures::frequency_grid(&summary::rational_part(m), &points, summary::delay(m));
     let svgs = figures::bode("bode", &m.tf, &omega, &points, theory);
     let mut caption = String::from(if points.is_empty() {
         "Bode plot of the model."
