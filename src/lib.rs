@@ -11,7 +11,8 @@
 //!   dashboard's figures.
 //!
 //! The shell (feature `server`, on by default) adds the HTTP service and its SQLite storage:
-//! - [`http`]: axum routes, one module per resource, the JSON error shape, auth, `quadid serve`.
+//! - [`http`]: axum routes, one module per resource, the JSON error shape, auth, `quadid serve`,
+//!   and the dashboard: HTML pages with the lab's figures, rendered by the server.
 //! - [`store`]: the SQL, one module per table, over the migrations in `migrations/`.
 
 pub mod cli;
@@ -22,6 +23,6 @@ pub mod log;
 pub mod model;
 pub mod plot;
 pub mod simulate;
+pub mod synth;
 #[cfg(feature = "server")]
 pub mod store;
-pub mod synth;

@@ -8,7 +8,11 @@ use clap::{Parser, Subcommand};
 use std::fmt::Display;
 
 #[derive(Debug, Parser)]
-#[command(name = "quadid", version, about = "Identified models of a quadrotor from its flight logs")]
+#[command(
+    name = "quadid",
+    version,
+    about = "Identified models of a quadrotor from its flight logs"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -24,9 +28,6 @@ pub enum Command {
     PlanHeightStep(physics::PlanArgs),
     /// Thrust, roll and pitch that produce a commanded acceleration at a yaw (eqs 17-19).
     Trim(physics::TrimArgs),
-    /// The HTTP service: logs, fits and models over HTTP, kept in SQLite.
-    #[cfg(feature = "server")]
-    Serve(ServeArgs),
     /// Write the sample logs of data/ and their ground truth (deterministic).
     MakeData {
         /// Output folder.
@@ -36,6 +37,9 @@ pub enum Command {
     /// Identify a model from flight logs.
     #[command(subcommand)]
     Fit(fit::FitCommand),
+    /// The HTTP service: logs, fits and models over HTTP, kept in SQLite.
+    #[cfg(feature = "server")]
+    Serve(ServeArgs),
 }
 
 /// Where `quadid serve` listens and stores. Writes need `Authorization: Bearer $QUADID_TOKEN`
@@ -61,10 +65,10 @@ pub fn run(cli: Cli) -> CliResult {
         Command::HeightLoop(a) => physics::height_loop(a),
         Command::PlanHeightStep(a) => physics::plan_height_step(a),
         Command::Trim(a) => physics::trim(a),
-        #[cfg(feature = "server")]
-        Command::Serve(a) => crate::http::run(a.addr, a.db),
         Command::Fit(c) => fit::run(c),
         Command::MakeData { out } => make_data(&out),
+        #[cfg(feature = "server")]
+        Command::Serve(a) => crate::http::run(a.addr, a.db),
     }
 }
 
@@ -84,7 +88,11 @@ pub(crate) fn print_rows(rows: &[(&str, String)]) {
 
 /// Formats a list of numbers compactly.
 pub(crate) fn list<T: Display>(values: &[T]) -> String {
-    values.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(", ")
+    values
+        .iter()
+        .map(|v| format!("{v:.6}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Writes each sample log as CSV with its ground truth beside it as JSON.

@@ -1,7 +1,7 @@
 //! axum's extractors with their rejections turned into [`AppError`], so a malformed body,
 //! query or path gets the same JSON error shape as everything else.
 
-use super::error::AppError;
+use super::error::{AppError, AppResult};
 use super::AppState;
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
@@ -19,15 +19,28 @@ pub struct Path<T>(pub T);
 
 /// The request's content type, or "none".
 pub fn content_type(headers: &HeaderMap) -> String {
-    headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).unwrap_or("none").to_string()
+    headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("none")
+        .to_string()
 }
 
 /// Maps an axum rejection by its status: 413 and 415 keep theirs, the rest is a 400 with
 /// axum's own description (which names the line and column of bad JSON, or the bad field).
-fn rejection(status: StatusCode, text: String, code: &'static str, found: String, limit: usize) -> AppError {
+fn rejection(
+    status: StatusCode,
+    text: String,
+    code: &'static str,
+    found: String,
+    limit: usize,
+) -> AppError {
     match status {
         StatusCode::PAYLOAD_TOO_LARGE => AppError::PayloadTooLarge { limit },
-        StatusCode::UNSUPPORTED_MEDIA_TYPE => AppError::UnsupportedMediaType { found, expected: "application/json" },
+        StatusCode::UNSUPPORTED_MEDIA_TYPE => AppError::UnsupportedMediaType {
+            found,
+            expected: "application/json",
+        },
         _ => AppError::invalid(code, text),
     }
 }
@@ -39,7 +52,13 @@ impl<T: DeserializeOwned> FromRequest<AppState> for Json<T> {
         let found = content_type(req.headers());
         match axum::Json::<T>::from_request(req, state).await {
             Ok(axum::Json(value)) => Ok(Self(value)),
-            Err(e) => Err(rejection(e.status(), e.body_text(), "invalid_json", found, state.config.body_limit)),
+            Err(e) => Err(rejection(
+                e.status(),
+                e.body_text(),
+                "invalid_json",
+                found,
+                state.config.body_limit,
+            )),
         }
     }
 }
@@ -69,4 +88,19 @@ impl<T: DeserializeOwned + Send> FromRequestParts<AppState> for Path<T> {
 /// Maps a body-reading failure (raw uploads, multipart) the same way as a JSON one.
 pub fn body_rejection(status: StatusCode, text: String, found: String, limit: usize) -> AppError {
     rejection(status, text, "invalid_body", found, limit)
+}
+
+/// Takes an optional string field out of a JSON object.
+pub fn take_text(
+    body: &mut serde_json::Map<String, serde_json::Value>,
+    key: &str,
+) -> AppResult<Option<String>> {
+    match body.remove(key) {
+        None | Some(serde_json::Value::Null) => Ok(None),
+        Some(serde_json::Value::String(s)) => Ok(Some(s).filter(|s| !s.trim().is_empty())),
+        Some(other) => Err(AppError::invalid(
+            "invalid_body",
+            format!("{key} must be a string, got {other}"),
+        )),
+    }
 }
