@@ -5,8 +5,11 @@
 //! the tests can read them; nothing runs in the browser. Every string that reaches the SVG
 //! (titles, labels, series names, which may be users' log names) is escaped.
 
+mod layout;
 mod render;
 mod svg;
+#[cfg(test)]
+mod tests;
 pub mod ticks;
 
 pub use svg::{escape, Svg};
