@@ -5,7 +5,7 @@
 //! the first model was fitted on when it came from this log, else the log's column mapping,
 //! else the lab's usual names (h_ref/h, theta_ref/theta).
 
-use super::figures::unit_of;
+use super::figures::labelled;
 use super::html::{page, percent, Html};
 use super::signals::{data_refs, from_rest, input_signal};
 use crate::http::logs::parse_window;
@@ -23,74 +23,97 @@ pub struct Columns {
     pub window: Option<[f64; 2]>,
 }
 
+/// The columns and span the model was fitted on in this log, if it was.
+fn fitted_on(log: &StoredLog, model: &StoredModel) -> Option<Columns> {
+    let refs: Vec<_> = data_refs(model)
+        .into_iter()
+        .filter(|r| r.name == log.name)
+        .collect();
+    let start = refs
+        .iter()
+        .map(|r| r.window[0])
+        .fold(f64::INFINITY, f64::min);
+    let end = refs
+        .iter()
+        .map(|r| r.window[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let first = refs.first()?;
+    Some(Columns {
+        input: first.input.clone(),
+        output: first.output.clone(),
+        window: (start < end).then_some([start, end]),
+    })
+}
+
 /// Picks the columns and window by the rule in the module docs; 400 when none fits the log.
 pub fn columns(
     log: &StoredLog,
     models: &[StoredModel],
-    input: Option<&str>,
-    output: Option<&str>,
-    window: Option<&str>,
+    given: [Option<&str>; 3],
 ) -> Result<Columns, AppError> {
-    let fitted = models.first().and_then(|m| {
-        let refs: Vec<_> = data_refs(m)
-            .into_iter()
-            .filter(|r| r.name == log.name)
-            .collect();
-        let span = [
-            refs.iter()
-                .map(|r| r.window[0])
-                .fold(f64::INFINITY, f64::min),
-            refs.iter()
-                .map(|r| r.window[1])
-                .fold(f64::NEG_INFINITY, f64::max),
-        ];
-        refs.first()
-            .map(|r| (r.input.clone(), r.output.clone(), span))
-    });
+    let [input, output, window] = given;
+    let fitted = models.first().and_then(|m| fitted_on(log, m));
     let has = |c: &str| log.columns.iter().any(|n| n == c);
     let usual = [("h_ref", "h"), ("theta_ref", "theta")]
         .into_iter()
         .find(|(i, o)| has(i) && has(o));
-    let pick = |given: Option<&str>,
-                role: &str,
-                from_fit: Option<String>,
-                usual: Option<&str>|
-     -> Option<String> {
+    let pick = |given: Option<&str>, role: &str, fitted: Option<&String>, usual: Option<&str>| {
+        let mapped = log.meta.mapping.get(role);
         given
             .map(str::to_string)
-            .or(from_fit)
-            .or_else(|| log.meta.mapping.get(role).cloned())
+            .or(fitted.cloned())
+            .or(mapped.cloned())
             .or(usual.map(str::to_string))
     };
     let input = pick(
         input,
         "input",
-        fitted.as_ref().map(|f| f.0.clone()),
+        fitted.as_ref().map(|f| &f.input),
         usual.map(|u| u.0),
     );
     let output = pick(
         output,
         "output",
-        fitted.as_ref().map(|f| f.1.clone()),
+        fitted.as_ref().map(|f| &f.output),
         usual.map(|u| u.1),
     );
     let (Some(input), Some(output)) = (input, output) else {
-        return Err(AppError::invalid(
-            "missing_columns",
-            format!(
-                "log {}: name the columns with input=COLUMN&output=COLUMN",
-                log.id
-            ),
-        ));
+        let message = format!(
+            "log {}: name the columns with input=COLUMN&output=COLUMN",
+            log.id
+        );
+        return Err(AppError::invalid("missing_columns", message));
     };
     let window = match window {
         Some(w) => Some(parse_window(w)?),
-        None => fitted.map(|f| f.2).filter(|w| w[0] < w[1]),
+        None => fitted.and_then(|f| f.window),
     };
     Ok(Columns {
         input,
         output,
         window,
+    })
+}
+
+/// The log's signals over the comparison's window.
+struct Signals {
+    time: Vec<f64>,
+    input: Vec<f64>,
+    measured: Vec<f64>,
+}
+
+fn signals(flight: &FlightLog, cols: &Columns) -> Result<Signals, AppError> {
+    let part = match cols.window {
+        Some([a, b]) => flight.window(a, b)?,
+        None => flight.clone(),
+    };
+    let input =
+        input_signal(&part, &cols.input).map_err(|e| AppError::invalid("unknown_column", e))?;
+    let measured = part.column(&cols.output)?.to_vec();
+    Ok(Signals {
+        time: part.time().to_vec(),
+        input,
+        measured,
     })
 }
 
@@ -109,51 +132,19 @@ pub fn render(
     cols: &Columns,
     token_required: bool,
 ) -> Result<String, AppError> {
-    let part = match cols.window {
-        Some([a, b]) => flight.window(a, b)?,
-        None => flight.clone(),
-    };
-    let bad = |e: String| AppError::invalid("unknown_column", e);
-    let input = input_signal(&part, &cols.input).map_err(bad)?;
-    let measured = part.column(&cols.output)?.to_vec();
-    let time = part.time().to_vec();
+    let s = signals(flight, cols)?;
     let responses: Vec<Response> = models
         .into_iter()
         .map(|model| {
-            let output = from_rest(&model.tf, &time, &input, &measured);
+            let output = from_rest(&model.tf, &s.time, &s.input, &s.measured);
             let fit = output
                 .as_ref()
                 .ok()
-                .map(|y| fit_percent(&measured, y, None));
+                .map(|y| fit_percent(&s.measured, y, None));
             Response { model, output, fit }
         })
         .collect();
     let title = format!("Models on {}", log.name);
-    let y_label = match unit_of(&cols.output) {
-        Some(u) => format!("{} ({u})", cols.output),
-        None => cols.output.clone(),
-    };
-    let mut plot = Plot::new(
-        "compare",
-        &title,
-        Axis::linear("time (s)"),
-        Axis::linear(&y_label),
-    )
-    .size(900.0, 420.0);
-    plot = plot.with(
-        Series::line(&format!("input {}", cols.input), time.clone(), input)
-            .color(PALETTE[6])
-            .style(Style::Dashed),
-    );
-    plot = plot.with(
-        Series::line(&format!("measured {}", cols.output), time.clone(), measured).color(MEASURED),
-    );
-    for (k, r) in responses.iter().enumerate() {
-        if let Ok(y) = &r.output {
-            let name = format!("{}: {} ({})", r.model.id, r.model.name, percent(r.fit));
-            plot = plot.with(Series::line(&name, time.clone(), y.clone()).color(PALETTE[k % 6]));
-        }
-    }
     let mut body = Html::new();
     body.raw("<h1>Compare models on log ")
         .int(log.id)
@@ -164,31 +155,61 @@ pub fn render(
         .text(&cols.input);
     body.raw(", against the measured ").text(&cols.output);
     if let Some([a, b]) = cols.window {
-        body.raw(" over ").num(a).raw(" s to ").num(b).raw(" s");
+        body.raw(" from ").num(a).raw(" s to ").num(b).raw(" s");
     }
     body.raw(
         ". Fit % as MATLAB's compare, over every plotted sample.</p><figure class=\"fig wide\">",
-    )
-    .svg(&plot.to_svg());
-    body.raw("</figure>");
+    );
+    body.svg(&plot(&title, cols, &s, &responses).to_svg())
+        .raw("</figure>");
     table(&mut body, &responses);
     Ok(page(&title, token_required, body))
 }
 
+fn plot(title: &str, cols: &Columns, s: &Signals, responses: &[Response]) -> Plot {
+    let axes = (
+        Axis::linear("time (s)"),
+        Axis::linear(&labelled(&cols.output)),
+    );
+    let input = Series::line(
+        &format!("input {}", cols.input),
+        s.time.clone(),
+        s.input.clone(),
+    );
+    let measured = Series::line(
+        &format!("measured {}", cols.output),
+        s.time.clone(),
+        s.measured.clone(),
+    );
+    let mut plot = Plot::new("compare", title, axes.0, axes.1)
+        .size(1100.0, 440.0)
+        .with(input.color(PALETTE[6]).style(Style::Dashed))
+        .with(measured.color(MEASURED));
+    for (k, r) in responses.iter().enumerate() {
+        if let Ok(y) = &r.output {
+            let name = format!("{}: {} ({})", r.model.id, r.model.name, percent(r.fit));
+            plot = plot.with(Series::line(&name, s.time.clone(), y.clone()).color(PALETTE[k % 6]));
+        }
+    }
+    plot
+}
+
 fn table(h: &mut Html, responses: &[Response]) {
-    h.raw("<table id=\"comparison\"><thead><tr><th>id</th><th>name</th><th>kind</th><th>fit here</th><th>fit of the model</th></tr></thead><tbody>");
+    h.raw("<table id=\"comparison\"><thead><tr><th>id</th><th>name</th><th>kind</th>");
+    h.raw("<th>fit here</th><th>fit of the model</th></tr></thead><tbody>");
     for r in responses {
+        let id = r.model.id;
         h.raw("<tr data-model=\"")
-            .int(r.model.id)
+            .int(id)
             .raw("\"><td>")
-            .int(r.model.id)
-            .raw("</td><td><a href=\"/models/")
-            .int(r.model.id)
-            .raw("\">");
-        h.text(&r.model.name)
-            .raw("</a></td><td>")
-            .text(&r.model.kind)
-            .raw("</td><td class=\"num\">");
+            .int(id)
+            .raw("</td>");
+        h.raw("<td><a href=\"/models/")
+            .int(id)
+            .raw("\">")
+            .text(&r.model.name)
+            .raw("</a></td><td>");
+        h.text(&r.model.kind).raw("</td><td class=\"num\">");
         match &r.output {
             Ok(_) => h.text(&percent(r.fit)),
             Err(e) => h.raw("could not simulate: ").text(e),

@@ -155,13 +155,8 @@ pub async fn compare_page(
     for id in ids {
         models.push(load_model(&state, id).await?);
     }
-    let cols = compare::columns(
-        &stored,
-        &models,
-        q.get("input"),
-        q.get("output"),
-        q.get("window"),
-    )?;
+    let given = [q.get("input"), q.get("output"), q.get("window")];
+    let cols = compare::columns(&stored, &models, given)?;
     let token = state.config.token.is_some();
     let html = state
         .compute(move || compare::render(&stored, &flight, models, &cols, token))

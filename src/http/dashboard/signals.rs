@@ -58,6 +58,21 @@ pub fn traces(
         .collect()
 }
 
+/// The span a trace plots: from the first window's start (or, for a sine experiment, which is
+/// one run from rest whose windows skip each segment's transient, from the log's start) to the
+/// last window's end.
+fn span(model: &StoredModel, log: &FlightLog, windows: &[[f64; 2]]) -> [f64; 2] {
+    let end = windows
+        .iter()
+        .map(|w| w[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let start = match log.time().first() {
+        Some(&t0) if model.kind == "pitch-sine" => t0,
+        _ => windows.iter().map(|w| w[0]).fold(f64::INFINITY, f64::min),
+    };
+    [start, end]
+}
+
 fn trace(
     model: &StoredModel,
     log: &FlightLog,
@@ -66,17 +81,7 @@ fn trace(
 ) -> Result<Trace, String> {
     let first = refs[0].1;
     let windows: Vec<[f64; 2]> = refs.iter().map(|(_, r)| r.window).collect();
-    let end = windows
-        .iter()
-        .map(|w| w[1])
-        .fold(f64::NEG_INFINITY, f64::max);
-    // A sine experiment is one run from rest whose windows skip each segment's transient, so
-    // it is simulated from the log's start; other fits start each window at rest.
-    let start = if model.kind == "pitch-sine" {
-        log.time()[0]
-    } else {
-        windows.iter().map(|w| w[0]).fold(f64::INFINITY, f64::min)
-    };
+    let [start, end] = span(model, log, &windows);
     let part = log.window(start, end).map_err(|e| e.to_string())?;
     let time = part.time().to_vec();
     let input = input_signal(&part, &first.input)?;
@@ -84,24 +89,30 @@ fn trace(
         .column(&first.output)
         .map_err(|e| e.to_string())?
         .to_vec();
+    // The fit's own simulation when it kept one for exactly these samples.
     let stored = match refs {
         [(index, _)] => stored_simulation(model, *index).filter(|s| s.len() == time.len()),
         _ => None,
     };
-    let from_fit = stored.is_some();
+    let from_fit = stored.is_some() && model.fit_percent.is_some();
     let simulated = match stored {
-        Some(s) => s,
-        None => from_rest(&model.tf, &time, &input, &measured)?,
+        Some(s) if from_fit => s,
+        _ => from_rest(&model.tf, &time, &input, &measured)?,
     };
-    let fit = match (from_fit, model.fit_percent) {
-        (true, Some(f)) => f,
+    let fit_percent = match model.fit_percent {
+        Some(f) if from_fit => f,
         _ => fit_percent(&measured, &simulated, None),
     };
     let theory = theory.and_then(|tf| from_rest(tf, &time, &input, &measured).ok());
+    let (log_name, input_name, output_name) = (
+        log.name().to_string(),
+        first.input.clone(),
+        first.output.clone(),
+    );
     Ok(Trace {
-        log_name: log.name().to_string(),
-        input_name: first.input.clone(),
-        output_name: first.output.clone(),
+        log_name,
+        input_name,
+        output_name,
         time,
         input,
         measured,
@@ -109,7 +120,7 @@ fn trace(
         theory,
         windows,
         from_fit,
-        fit_percent: fit,
+        fit_percent,
     })
 }
 
