@@ -40,12 +40,13 @@ pub fn time_response(id: &str, trace: &Trace, theory_name: Option<&str>) -> Svg 
             t,
             &trace.measured,
             MEASURED,
-        ))
-        .with(solid("identified model", t, &trace.simulated, MODEL));
+        ));
+    // The theory goes under the identified model, which is the figure's subject.
     if let (Some(y), Some(name)) = (&trace.theory, theory_name) {
         plot = plot.with(dashed(name, t, y, THEORY));
     }
-    plot.to_svg()
+    plot.with(solid("identified model", t, &trace.simulated, MODEL))
+        .to_svg()
 }
 
 /// Seven time constants of the slowest pole past the delay, within [1 s, 600 s].
