@@ -27,7 +27,8 @@ const HOSTILE_NOTES: &str = "\"><img src=x onerror=\"window.__xss=1\">";
 /// Fails the scenario with a message instead of panicking, so the browser is always closed.
 macro_rules! ensure {
     ($cond:expr, $($msg:tt)+) => {
-        if !$cond {
+        let holds: bool = $cond;
+        if !holds {
             return Err(format!($($msg)+));
         }
     };
@@ -88,9 +89,61 @@ async fn scenario(app: &TestApp, s: &Session) -> Result<(), String> {
     check_the_model_page(app, s, model_id).await?;
     s.screenshot_page(&artifacts().join("dashboard.png"))
         .await?;
-    check_hostile_names_stay_text(app, s).await?;
+    rename_from_the_page(app, s, model_id).await?;
+    let hostile = check_hostile_names_stay_text(app, s).await?;
     s.screenshot_page(&artifacts().join("dashboard-index.png"))
         .await?;
+    delete_from_the_page(app, s, hostile).await
+}
+
+/// The model page's rename form writes through the API; the new name shows as text.
+async fn rename_from_the_page(app: &TestApp, s: &Session, id: i64) -> Result<(), String> {
+    let renamed = "kp 1.0 <b>step</b>";
+    let field = s.wait_for("#rename-form input[name='name']", WAIT).await?;
+    s.clear(&field).await?;
+    s.send_keys(&field, renamed).await?;
+    s.click(&s.wait_for("#rename-form button", WAIT).await?)
+        .await?;
+    let script =
+        format!("return document.querySelector('#model-name').textContent === {renamed:?};");
+    s.wait_until(&script, WAIT).await?;
+    let bold = s.find_all("#model-name b").await?;
+    ensure!(bold.is_empty(), "the new name's markup became an element");
+    let api: Value = app
+        .get(&format!("/api/models/{id}"))
+        .await
+        .json()
+        .await
+        .map_err(|e| e.to_string())?;
+    ensure!(
+        api["name"] == renamed,
+        "the API has the new name: {}",
+        api["name"]
+    );
+    Ok(())
+}
+
+/// A log's delete button asks first, then deletes through the API and the row goes.
+async fn delete_from_the_page(app: &TestApp, s: &Session, log: i64) -> Result<(), String> {
+    s.click(
+        &s.wait_for(&format!("button[data-delete-log='{log}']"), WAIT)
+            .await?,
+    )
+    .await?;
+    let asked = s.wait_for_alert(WAIT).await?;
+    ensure!(
+        asked == format!("Delete log {log}?"),
+        "the page should ask before deleting, it asked {asked:?}"
+    );
+    s.accept_alert().await?;
+    let gone = format!("return document.body.dataset.ready === 'true' && !document.querySelector('tr[data-log=\"{log}\"]');");
+    s.wait_until(&gone, WAIT).await?;
+    let r = app.get(&format!("/api/logs/{log}")).await;
+    ensure!(
+        r.status() == 404,
+        "the log is gone from the API: {}",
+        r.status()
+    );
     Ok(())
 }
 
@@ -284,7 +337,7 @@ async fn check_the_plots(s: &Session) -> Result<(), String> {
 }
 
 /// A log named like a script and notes like an attribute break-out show as text and run nothing.
-async fn check_hostile_names_stay_text(app: &TestApp, s: &Session) -> Result<(), String> {
+async fn check_hostile_names_stay_text(app: &TestApp, s: &Session) -> Result<i64, String> {
     let form = reqwest::multipart::Form::new()
         .part(
             "file",
@@ -322,5 +375,14 @@ async fn check_hostile_names_stay_text(app: &TestApp, s: &Session) -> Result<(),
             .is_some_and(|n| n.iter().any(|t| t == HOSTILE_NAME)),
         "the hostile name shows as text: {names}"
     );
-    Ok(())
+    let log: Value = r_json(app, "/api/logs").await?;
+    let id = log
+        .as_array()
+        .and_then(|l| l.iter().find(|l| l["name"] == HOSTILE_NAME))
+        .and_then(|l| l["id"].as_i64());
+    id.ok_or_else(|| format!("the hostile log is listed by the API: {log}"))
+}
+
+async fn r_json(app: &TestApp, path: &str) -> Result<Value, String> {
+    app.get(path).await.json().await.map_err(|e| e.to_string())
 }

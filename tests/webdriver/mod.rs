@@ -307,6 +307,26 @@ impl Session {
             .map(|v| v.as_str().unwrap_or_default().to_string())
     }
 
+    /// The text of the alert that opens within `timeout`.
+    pub async fn wait_for_alert(&self, timeout: Duration) -> Result<String, String> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(text) = self.alert_text().await {
+                return Ok(text);
+            }
+            if Instant::now() > deadline {
+                return Err(format!("no alert within {timeout:?}"));
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+
+    pub async fn accept_alert(&self) -> Result<(), String> {
+        self.cmd(reqwest::Method::POST, "/alert/accept", None)
+            .await
+            .map(drop)
+    }
+
     pub async fn set_window_size(&self, width: u32, height: u32) -> Result<(), String> {
         self.cmd(
             reqwest::Method::POST,
