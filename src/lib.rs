@@ -7,9 +7,12 @@
 //! - [`model`]: transfer functions, state space, root locus, the quadrotor physics of the
 //!   report's section 2, the height loops and the pitch model.
 //! - [`simulate`]: time responses with exact zero-order hold and delays, Padé, step metrics.
+//! - [`plot`]: line and marker plots as SVG text (nice ticks, log axes, legends), for the
+//!   dashboard's figures.
 //!
 //! The shell (feature `server`, on by default) adds the HTTP service and its SQLite storage:
-//! - [`http`]: axum routes, one module per resource, the JSON error shape, auth, `quadid serve`.
+//! - [`http`]: axum routes, one module per resource, the JSON error shape, auth, `quadid serve`,
+//!   and the dashboard: HTML pages with the lab's figures, rendered by the server.
 //! - [`store`]: the SQL, one module per table, over the migrations in `migrations/`.
 
 pub mod cli;
@@ -18,6 +21,7 @@ pub mod http;
 pub mod identify;
 pub mod log;
 pub mod model;
+pub mod plot;
 pub mod simulate;
 #[cfg(feature = "server")]
 pub mod store;

@@ -7,6 +7,7 @@
 
 mod analysis;
 mod compare;
+mod dashboard;
 pub mod error;
 pub mod extract;
 mod fits;

@@ -1,0 +1,222 @@
+//! `GET /compare?log=ID&models=1,2`: several models' responses to one log's input on one plot,
+//! each with its fit % on the log's output.
+//!
+//! The columns and window are the query's (`input`, `output`, `window=START,END`), else those
+//! the first model was fitted on when it came from this log, else the log's column mapping,
+//! else the lab's usual names (h_ref/h, theta_ref/theta).
+
+use super::figures::labelled;
+use super::html::{page, percent, Html};
+use super::signals::{data_refs, from_rest, input_signal};
+use crate::http::logs::parse_window;
+use crate::http::AppError;
+use crate::identify::stats::fit_percent;
+use crate::log::FlightLog;
+use crate::plot::{Axis, Plot, Series, Style, MEASURED, PALETTE};
+use crate::store::{StoredLog, StoredModel};
+
+/// What the comparison runs on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Columns {
+    pub input: String,
+    pub output: String,
+    pub window: Option<[f64; 2]>,
+}
+
+/// The columns and span the model was fitted on in this log, if it was.
+fn fitted_on(log: &StoredLog, model: &StoredModel) -> Option<Columns> {
+    let refs: Vec<_> = data_refs(model)
+        .into_iter()
+        .filter(|r| r.name == log.name)
+        .collect();
+    let start = refs
+        .iter()
+        .map(|r| r.window[0])
+        .fold(f64::INFINITY, f64::min);
+    let end = refs
+        .iter()
+        .map(|r| r.window[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let first = refs.first()?;
+    Some(Columns {
+        input: first.input.clone(),
+        output: first.output.clone(),
+        window: (start < end).then_some([start, end]),
+    })
+}
+
+/// Picks the columns and window by the rule in the module docs; 400 when none fits the log.
+pub fn columns(
+    log: &StoredLog,
+    models: &[StoredModel],
+    given: [Option<&str>; 3],
+) -> Result<Columns, AppError> {
+    let [input, output, window] = given;
+    let fitted = models.first().and_then(|m| fitted_on(log, m));
+    let has = |c: &str| log.columns.iter().any(|n| n == c);
+    let usual = [("h_ref", "h"), ("theta_ref", "theta")]
+        .into_iter()
+        .find(|(i, o)| has(i) && has(o));
+    let pick = |given: Option<&str>, role: &str, fitted: Option<&String>, usual: Option<&str>| {
+        let mapped = log.meta.mapping.get(role);
+        given
+            .map(str::to_string)
+            .or(fitted.cloned())
+            .or(mapped.cloned())
+            .or(usual.map(str::to_string))
+    };
+    let input = pick(
+        input,
+        "input",
+        fitted.as_ref().map(|f| &f.input),
+        usual.map(|u| u.0),
+    );
+    let output = pick(
+        output,
+        "output",
+        fitted.as_ref().map(|f| &f.output),
+        usual.map(|u| u.1),
+    );
+    let (Some(input), Some(output)) = (input, output) else {
+        let message = format!(
+            "log {}: name the columns with input=COLUMN&output=COLUMN",
+            log.id
+        );
+        return Err(AppError::invalid("missing_columns", message));
+    };
+    let window = match window {
+        Some(w) => Some(parse_window(w)?),
+        None => fitted.and_then(|f| f.window),
+    };
+    Ok(Columns {
+        input,
+        output,
+        window,
+    })
+}
+
+/// The log's signals over the comparison's window.
+struct Signals {
+    time: Vec<f64>,
+    input: Vec<f64>,
+    measured: Vec<f64>,
+}
+
+fn signals(flight: &FlightLog, cols: &Columns) -> Result<Signals, AppError> {
+    let part = match cols.window {
+        Some([a, b]) => flight.window(a, b)?,
+        None => flight.clone(),
+    };
+    let input =
+        input_signal(&part, &cols.input).map_err(|e| AppError::invalid("unknown_column", e))?;
+    let measured = part.column(&cols.output)?.to_vec();
+    Ok(Signals {
+        time: part.time().to_vec(),
+        input,
+        measured,
+    })
+}
+
+/// One model's response on the log and how well it fits.
+struct Response {
+    model: StoredModel,
+    output: Result<Vec<f64>, String>,
+    fit: Option<f64>,
+}
+
+/// Simulates every model from rest on the log's input and renders the page.
+pub fn render(
+    log: &StoredLog,
+    flight: &FlightLog,
+    models: Vec<StoredModel>,
+    cols: &Columns,
+    token_required: bool,
+) -> Result<String, AppError> {
+    let s = signals(flight, cols)?;
+    let responses: Vec<Response> = models
+        .into_iter()
+        .map(|model| {
+            let output = from_rest(&model.tf, &s.time, &s.input, &s.measured);
+            let fit = output
+                .as_ref()
+                .ok()
+                .map(|y| fit_percent(&s.measured, y, None));
+            Response { model, output, fit }
+        })
+        .collect();
+    let title = format!("Models on {}", log.name);
+    let mut body = Html::new();
+    body.raw("<h1>Compare models on log ")
+        .int(log.id)
+        .raw(": ")
+        .text(&log.name)
+        .raw("</h1>");
+    body.raw("<p>Each model simulated from rest at the first sample's levels on ")
+        .text(&cols.input);
+    body.raw(", against the measured ").text(&cols.output);
+    if let Some([a, b]) = cols.window {
+        body.raw(" from ").num(a).raw(" s to ").num(b).raw(" s");
+    }
+    body.raw(
+        ". Fit % as MATLAB's compare, over every plotted sample.</p><figure class=\"fig wide\">",
+    );
+    body.svg(&plot(&title, cols, &s, &responses).to_svg())
+        .raw("</figure>");
+    table(&mut body, &responses);
+    Ok(page(&title, token_required, body))
+}
+
+fn plot(title: &str, cols: &Columns, s: &Signals, responses: &[Response]) -> Plot {
+    let axes = (
+        Axis::linear("time (s)"),
+        Axis::linear(&labelled(&cols.output)),
+    );
+    let input = Series::line(
+        &format!("input {}", cols.input),
+        s.time.clone(),
+        s.input.clone(),
+    );
+    let measured = Series::line(
+        &format!("measured {}", cols.output),
+        s.time.clone(),
+        s.measured.clone(),
+    );
+    let mut plot = Plot::new("compare", title, axes.0, axes.1)
+        .size(1100.0, 440.0)
+        .with(input.color(PALETTE[6]).style(Style::Dashed))
+        .with(measured.color(MEASURED));
+    for (k, r) in responses.iter().enumerate() {
+        if let Ok(y) = &r.output {
+            let name = format!("{}: {} ({})", r.model.id, r.model.name, percent(r.fit));
+            plot = plot.with(Series::line(&name, s.time.clone(), y.clone()).color(PALETTE[k % 6]));
+        }
+    }
+    plot
+}
+
+fn table(h: &mut Html, responses: &[Response]) {
+    h.raw("<table id=\"comparison\"><thead><tr><th>id</th><th>name</th><th>kind</th>");
+    h.raw("<th>fit here</th><th>fit of the model</th></tr></thead><tbody>");
+    for r in responses {
+        let id = r.model.id;
+        h.raw("<tr data-model=\"")
+            .int(id)
+            .raw("\"><td>")
+            .int(id)
+            .raw("</td>");
+        h.raw("<td><a href=\"/models/")
+            .int(id)
+            .raw("\">")
+            .text(&r.model.name)
+            .raw("</a></td><td>");
+        h.text(&r.model.kind).raw("</td><td class=\"num\">");
+        match &r.output {
+            Ok(_) => h.text(&percent(r.fit)),
+            Err(e) => h.raw("could not simulate: ").text(e),
+        };
+        h.raw("</td><td class=\"num\">")
+            .text(&percent(r.model.fit_percent))
+            .raw("</td></tr>");
+    }
+    h.raw("</tbody></table>");
+}
