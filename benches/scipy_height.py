@@ -8,7 +8,9 @@ scipy.signal.lsim (zero-order hold), then runs that benchmark and prints the spe
 
     pip install numpy scipy && python3 benches/scipy_height.py
 """
+import json
 import os
+import statistics
 import re
 import subprocess
 import sys
@@ -56,15 +58,30 @@ def quadid_median_ms():
     return float(value) * {"ns": 1e-6, "µs": 1e-3, "us": 1e-3, "ms": 1.0, "s": 1e3}[unit]
 
 
+def quadid_model():
+    out = subprocess.run(
+        ["cargo", "run", "--release", "--quiet", "--", "fit", "height", DATA, "--kp", "1.0",
+         "--structure", "free", "--delay", "none", "--window", f"{WINDOW[0]},{WINDOW[1]}", "--json"],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    ).stdout
+    fit = json.loads(out.splitlines()[0])
+    return fit["num"][0], fit["den"][1], fit["den"][2]
+
+
 def main():
     t, r, h, used = load()
     sol = fit(t, r, h, used)
     b0, a1, a0, _ = sol.x
     n = 20
-    secs = min(timeit.repeat(lambda: fit(t, r, h, used), number=1, repeat=n))
-    print(f"scipy: {b0:.4f}/(s^2 + {a1:.4f}s + {a0:.4f}) on {used.sum()} samples, best of {n}: {secs * 1e3:.2f} ms")
+    secs = statistics.median(timeit.repeat(lambda: fit(t, r, h, used), number=1, repeat=n))
+    print(f"scipy: {b0:.4f}/(s^2 + {a1:.4f}s + {a0:.4f}) on {used.sum()} samples, median of {n}: {secs * 1e3:.2f} ms")
     if "--no-cargo" in sys.argv:
         return
+    q_model = quadid_model()
+    print("quadid: {:.4f}/(s^2 + {:.4f}s + {:.4f})".format(*q_model))
+    # Both minimise the same output error on the same samples: the optima must agree.
+    if any(abs(a - b) > 1e-3 * abs(b) for a, b in zip(q_model, (b0, a1, a0))):
+        sys.exit("the two fits disagree by more than 0.1 %")
     q = quadid_median_ms()
     print(f"quadid (cargo bench, median): {q:.3f} ms")
     print(f"speed ratio scipy/quadid: {secs * 1e3 / q:.1f}x")
