@@ -205,7 +205,9 @@ fn the_real_mat_logs_fit_from_the_command_line() {
         reference: Some("0@0,1@5,1.25@15".into()),
         ..Default::default()
     };
-    let lib = quadid::identify::fit_height(&[log], &opts).expect("fits").remove(0);
+    let lib = quadid::identify::fit_height(&[log], &opts)
+        .expect("fits")
+        .remove(0);
     assert_eq!(f["fit_percent"].as_f64().expect("fit"), lib.fit_percent);
     assert_eq!(f["mass_kg"].as_f64().expect("mass"), lib.mass_kg);
 }

@@ -1,7 +1,9 @@
 //! The one table of routes. The router is built from it and a test compares it with
 //! api/openapi.yaml both ways, so the contract and the code cannot drift apart.
 
-use super::{analysis, compare, dashboard, fits, health, logs, models, openapi, simulate, AppState};
+use super::{
+    analysis, compare, dashboard, fits, health, logs, models, openapi, simulate, AppState,
+};
 use axum::handler::Handler;
 use axum::http::Method;
 use axum::routing::{on, MethodFilter, MethodRouter};
@@ -61,9 +63,21 @@ pub fn table() -> Vec<(Route, MethodRouter<AppState>)> {
         // The dashboard: HTML pages and the files they use, over the same store.
         route(M::GET, "/", dashboard::index),
         route(M::GET, "/models/{id}", dashboard::model_page),
-        route(M::GET, "/models/{id}/download.json", dashboard::download_json),
-        route(M::GET, "/models/{id}/download.m", dashboard::download_matlab),
-        route(M::GET, "/models/{id}/download.py", dashboard::download_python),
+        route(
+            M::GET,
+            "/models/{id}/download.json",
+            dashboard::download_json,
+        ),
+        route(
+            M::GET,
+            "/models/{id}/download.m",
+            dashboard::download_matlab,
+        ),
+        route(
+            M::GET,
+            "/models/{id}/download.py",
+            dashboard::download_python,
+        ),
         route(M::GET, "/compare", dashboard::compare_page),
         route(M::GET, "/assets/dashboard.js", dashboard::script),
         route(M::GET, "/assets/dashboard.css", dashboard::style),

@@ -297,5 +297,5 @@ pub(super) fn respond_from_rest(
 
 /// MATLAB's `compare` fit %, the measure the fits report, over every sample.
 pub(super) fn fit_percent(y: &[f64], yhat: &[f64]) -> f64 {
-    crate::identify::stats::fit_percent(y, yhat, None)
+    crate::identify::stats::fit_percent_measured(y, yhat)
 }

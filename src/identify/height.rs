@@ -550,13 +550,3 @@ fn fit_loop(
         "in_loop",
     ))
 }
-
-/// H/Href with the in-loop delay as a Padé approximant (re-exported for tests and the shell).
-pub fn loop_closed_loop(
-    mass: f64,
-    kd: f64,
-    kp: f64,
-    delay: f64,
-) -> Result<TransferFunction, crate::model::ModelError> {
-    loop_sim::padé_closed_loop(mass, kd, kp, delay)
-}

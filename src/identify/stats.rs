@@ -20,6 +20,15 @@ pub fn fit_percent(y: &[f64], yhat: &[f64], weight: Option<&[f64]>) -> f64 {
     100.0 * (1.0 - (err / dev).sqrt())
 }
 
+/// Fit % of a simulation against a measured log signal, leaving out the samples that repeat
+/// the previous value exactly (held, not measured), as the fits do.
+pub fn fit_percent_measured(y: &[f64], yhat: &[f64]) -> f64 {
+    let w: Vec<f64> = (0..y.len())
+        .map(|k| if k > 0 && y[k] == y[k - 1] { 0.0 } else { 1.0 })
+        .collect();
+    fit_percent(y, yhat, Some(&w))
+}
+
 /// The 0.975 quantile of Student's t with `dof` degrees of freedom: tabulated values up to 10
 /// degrees of freedom, beyond that the Cornish–Fisher expansion of Abramowitz & Stegun 26.7.5
 /// around the normal quantile, whose error there is below 1e-5.

@@ -306,7 +306,6 @@ fn cell(r: &mut Reader, dims: Vec<usize>, depth: usize) -> Result<Value, Bad> {
     Ok(Value::Cell { dims, items })
 }
 
-/// Text up to the first NUL (names are ASCII; anything else is kept lossily).
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -10,7 +10,7 @@ use super::html::{page, percent, Html};
 use super::signals::{data_refs, from_rest, input_signal};
 use crate::http::logs::parse_window;
 use crate::http::AppError;
-use crate::identify::stats::fit_percent;
+use crate::identify::stats::fit_percent_measured;
 use crate::log::FlightLog;
 use crate::plot::{Axis, Plot, Series, Style, MEASURED, PALETTE};
 use crate::store::{StoredLog, StoredModel};
@@ -140,7 +140,7 @@ pub fn render(
             let fit = output
                 .as_ref()
                 .ok()
-                .map(|y| fit_percent(&s.measured, y, None));
+                .map(|y| fit_percent_measured(&s.measured, y));
             Response { model, output, fit }
         })
         .collect();

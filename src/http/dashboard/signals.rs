@@ -2,7 +2,7 @@
 //! measured output there, and the model's response to that input (the report's figure 8).
 
 use crate::identify::experiment::DataRef;
-use crate::identify::stats::fit_percent;
+use crate::identify::stats::fit_percent_measured;
 use crate::log::{FlightLog, ReferenceSchedule};
 use crate::model::TransferFunction;
 use crate::simulate::forced_response;
@@ -101,7 +101,7 @@ fn trace(
     };
     let fit_percent = match model.fit_percent {
         Some(f) if from_fit => f,
-        _ => fit_percent(&measured, &simulated, None),
+        _ => fit_percent_measured(&measured, &simulated),
     };
     let theory = theory.and_then(|tf| from_rest(tf, &time, &input, &measured).ok());
     let (log_name, input_name, output_name) = (
