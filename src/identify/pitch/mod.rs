@@ -1,0 +1,341 @@
+//! Pitch identification (the report's section 4): G(s) = k(s + a)/(s² + 2ζωn s + ωn²), with
+//! an optional dead time, from sinusoidal tests, from a table of amplitudes, or from time
+//! responses.
+//!
+//! Frequency fits, on points (ωᵢ, Hᵢ) with Hᵢ = (meas/ref)·e^(jφᵢ):
+//! - first estimate by bounded linear least squares (Clarabel). Magnitudes only:
+//!   Mᵢ²|D(jωᵢ)|² = |N(jωᵢ)|² is linear in c1 = 4ζ²ωn² − 2ωn², c0 = ωn⁴, p1 = k², p0 = k²a²:
+//!   minimise Σ (Mᵢ²ωᵢ⁴ + c1 Mᵢ²ωᵢ² + c0 Mᵢ² − p1 ωᵢ² − p0)² with c0, p1, p0 ≥ 0.
+//!   With phase (Levy's method): N(jω) − H·D(jω) = 0 is linear in (k, k·a, 2ζωn, ωn²), with
+//!   2ζωn, ωn² ≥ 0, on H·e^(jωT) over a grid of delays T.
+//! - refinement by bounded Levenberg–Marquardt on |G(jωᵢ)| − Mᵢ (as the report's nlinfit on its
+//!   eq 49) or on the real and imaginary parts of G(jωᵢ)e^(−jωᵢT) − Hᵢ.
+//!
+//! Magnitudes cannot tell a zero at −a from one at +a (eq 49 holds a²): a magnitude-only fit
+//! reports a ≥ 0 and says the sign is ambiguous. With phase, the sign is fitted. A complex fit
+//! that ignores a dead time pushes the zero into the right half-plane to imitate the delay's
+//! phase lag, so with phase the delay is estimated by default.
+//!
+//! Sine points are read against the held reference (its fundamental lags the samples by ω·dt/2
+//! and is scaled by sinc(ω·dt/2)). What remains is the aliasing of the held reference's
+//! harmonics at 2π/dt ± ω back onto ω in the sampled response: a bias of about 1 % at
+//! 10 rad/s and 3 % at 20 rad/s for dt = 0.03 s, small beside the report's reading errors; a
+//! fit of the exact discrete-time (ZOH) frequency response would remove it.
+
+use super::experiment::DataRef;
+use super::lm::{self, LmReport, LmSettings, Residuals};
+use super::sine::{estimate_frequency, fit_sine, moving_segments};
+use super::tf_fit::{self, status_text, TfFit, TfOptions};
+use super::{qp, DelayOption, IdentifyError, Param};
+use crate::log::FlightLog;
+use crate::model::pitch::PitchModel;
+use crate::model::tf::{pairs, TransferFunction};
+use faer::{c64, Mat};
+use serde::{Deserialize, Serialize};
+mod sine_points;
+mod start;
+mod table;
+mod time;
+
+pub use sine_points::fit_pitch_sine;
+use start::{levy_start, magnitude_start};
+pub use table::{FreqPoint, FrequencyTable};
+pub use time::{fit_pitch_time, PitchTimeOptions};
+
+/// What to fit to the frequency points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FreqFitKind {
+    /// Complex where every point has a phase, magnitude otherwise.
+    #[default]
+    Auto,
+    Magnitude,
+    Complex,
+}
+
+/// Options of `quadid fit pitch-table`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PitchTableOptions {
+    pub fit: FreqFitKind,
+    /// The sample time of the tests (s); points at or above its Nyquist limit π/dt are refused.
+    pub sample_time: Option<f64>,
+    /// `estimate` (default where there is phase), `none`, or seconds.
+    pub delay: Option<DelayOption>,
+    pub max_iterations: usize,
+}
+
+impl Default for PitchTableOptions {
+    fn default() -> Self {
+        Self {
+            fit: FreqFitKind::Auto,
+            sample_time: None,
+            delay: None,
+            max_iterations: LmSettings::default().max_iterations,
+        }
+    }
+}
+
+/// Options of `quadid fit pitch-sine`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PitchSineOptions {
+    pub time: String,
+    pub input: String,
+    pub output: String,
+    pub fit: FreqFitKind,
+    pub delay: Option<DelayOption>,
+    /// Seconds of each segment skipped as transient (default: 40 % of it, at least two
+    /// periods and 1 s).
+    pub settle: Option<f64>,
+    pub max_iterations: usize,
+}
+
+impl Default for PitchSineOptions {
+    fn default() -> Self {
+        Self {
+            time: "t".into(),
+            input: "theta_ref".into(),
+            output: "theta".into(),
+            fit: FreqFitKind::Auto,
+            delay: None,
+            settle: None,
+            max_iterations: LmSettings::default().max_iterations,
+        }
+    }
+}
+
+/// A pitch model fitted to a frequency response.
+#[derive(Debug, Clone, Serialize)]
+pub struct PitchFit {
+    pub kind: &'static str,
+    pub k: f64,
+    pub a: f64,
+    pub wn: f64,
+    pub zeta: f64,
+    pub delay_s: f64,
+    pub num: Vec<f64>,
+    pub den: Vec<f64>,
+    pub poles: Vec<[f64; 2]>,
+    pub zeros: Vec<[f64; 2]>,
+    /// Sum of squared errors of the amplitude ratio meas/ref.
+    pub sse: f64,
+    /// Sum of squared errors of the fitted residuals (amplitude, or complex response).
+    pub sse_fitted: f64,
+    pub fit: FreqFitKind,
+    /// How the sign of the zero was decided.
+    pub zero_sign: &'static str,
+    pub params: Vec<Param>,
+    pub points: Vec<PointOut>,
+    pub status: String,
+    pub iterations: usize,
+    pub method: String,
+    pub data: Vec<DataRef>,
+}
+
+/// A measured point as reported: ω, the amplitude ratio, its dB, and the phase.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PointOut {
+    pub w: f64,
+    pub magnitude: f64,
+    pub magnitude_db: f64,
+    pub phase: Option<f64>,
+}
+
+impl PitchFit {
+    pub fn model(&self) -> TransferFunction {
+        PitchModel {
+            k: self.k,
+            a: self.a,
+            wn: self.wn,
+            zeta: self.zeta,
+            delay: self.delay_s,
+        }
+        .transfer_function()
+        .unwrap_or_else(|_| TransferFunction::gain(0.0).expect("static gain is valid"))
+    }
+    pub fn kind(&self) -> &'static str {
+        self.kind
+    }
+}
+
+/// The residuals of a frequency fit: θ = [k, a, ωn, ζ, T?].
+struct FreqProblem<'a> {
+    points: &'a [FreqPoint],
+    complex: bool,
+    delay: DelayOption,
+}
+
+impl FreqProblem<'_> {
+    fn model(&self, th: &[f64]) -> PitchModel {
+        let delay = match self.delay {
+            DelayOption::Estimate => th[4],
+            DelayOption::None => 0.0,
+            DelayOption::Fixed(t) => t,
+        };
+        PitchModel {
+            k: th[0],
+            a: th[1],
+            wn: th[2],
+            zeta: th[3],
+            delay,
+        }
+    }
+}
+
+impl Residuals for FreqProblem<'_> {
+    fn len(&self) -> usize {
+        self.points.len() * if self.complex { 2 } else { 1 }
+    }
+    fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
+        let m = self.model(th);
+        for (i, p) in self.points.iter().enumerate() {
+            if self.complex {
+                let Ok(g) = m.transfer_function() else {
+                    return false;
+                };
+                let h = c64::from_polar(p.ratio(), p.phase.unwrap_or(0.0));
+                let d = g.eval(c64::new(0.0, p.w)) - h;
+                out[2 * i] = d.re;
+                out[2 * i + 1] = d.im;
+            } else {
+                out[i] = m.magnitude(p.w) - p.ratio();
+            }
+        }
+        out.iter().all(|v| v.is_finite())
+    }
+}
+
+/// Fits eq 48 to a frequency response.
+pub fn fit_pitch_table(
+    table: &FrequencyTable,
+    opts: &PitchTableOptions,
+) -> Result<PitchFit, IdentifyError> {
+    if let Some(dt) = opts.sample_time {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(IdentifyError::InvalidOption {
+                name: "sample_time",
+                message: format!("must be > 0 s, got {dt}"),
+            });
+        }
+        let nyquist = std::f64::consts::PI / dt;
+        if let Some(p) = table.points.iter().find(|p| p.w >= nyquist) {
+            return Err(IdentifyError::AboveNyquist {
+                file: table.name.clone(),
+                omega: p.w,
+                nyquist,
+            });
+        }
+    }
+    fit_points(table, opts.fit, opts.delay, opts.max_iterations, vec![])
+}
+
+fn fit_points(
+    table: &FrequencyTable,
+    fit: FreqFitKind,
+    delay: Option<DelayOption>,
+    max_iter: usize,
+    data: Vec<DataRef>,
+) -> Result<PitchFit, IdentifyError> {
+    table.validate()?;
+    let complex = match fit {
+        FreqFitKind::Auto => table.has_phase(),
+        FreqFitKind::Magnitude => false,
+        FreqFitKind::Complex if table.has_phase() => true,
+        FreqFitKind::Complex => {
+            return Err(IdentifyError::InvalidOption {
+                name: "fit",
+                message: "a complex fit needs a phase at every point".into(),
+            });
+        }
+    };
+    let delay = delay.unwrap_or(if complex {
+        DelayOption::Estimate
+    } else {
+        DelayOption::None
+    });
+    let problem = FreqProblem {
+        points: &table.points,
+        complex,
+        delay,
+    };
+    let theta0 = if complex {
+        levy_start(&table.points, delay)
+    } else {
+        magnitude_start(&table.points)
+    };
+    let inf = f64::INFINITY;
+    let mut lower = vec![-inf, if complex { -inf } else { 0.0 }, 1e-6, 1e-4];
+    let mut upper = vec![inf, inf, inf, 10.0];
+    let mut theta0 = theta0;
+    if delay == DelayOption::Estimate {
+        lower.push(0.0);
+        upper.push(1.0);
+    } else {
+        theta0.truncate(4);
+    }
+    // Intervals need spare data: more residuals than parameters.
+    if problem.len() <= theta0.len() {
+        return Err(IdentifyError::TooFewSamples {
+            file: table.name.clone(),
+            found: table.points.len(),
+            needed: theta0.len() / if complex { 2 } else { 1 } + 1,
+        });
+    }
+    let settings = LmSettings {
+        max_iterations: max_iter,
+        ..LmSettings::default()
+    };
+    let lm = lm::minimize(&problem, &theta0, &lower, &upper, &settings);
+    Ok(report(table, &problem, &lm, fit, data))
+}
+
+fn report(
+    table: &FrequencyTable,
+    problem: &FreqProblem,
+    lm: &LmReport,
+    fit: FreqFitKind,
+    data: Vec<DataRef>,
+) -> PitchFit {
+    let m = problem.model(&lm.theta);
+    let g = m
+        .transfer_function()
+        .unwrap_or_else(|_| TransferFunction::gain(0.0).expect("valid"));
+    let sse = table
+        .points
+        .iter()
+        .map(|p| (m.magnitude(p.w) - p.ratio()).powi(2))
+        .sum();
+    let mut names = vec!["k", "a", "wn", "zeta"];
+    if problem.delay == DelayOption::Estimate {
+        names.push("delay_s");
+    }
+    let names: Vec<String> = names.into_iter().map(String::from).collect();
+    PitchFit {
+        kind: if data.is_empty() { "pitch-table" } else { "pitch-sine" },
+        k: m.k,
+        a: m.a,
+        wn: m.wn,
+        zeta: m.zeta,
+        delay_s: m.delay,
+        num: g.num().to_vec(),
+        den: g.den().to_vec(),
+        poles: pairs(&g.poles()),
+        zeros: pairs(&g.zeros()),
+        sse,
+        sse_fitted: lm.sse,
+        fit: if problem.complex { FreqFitKind::Complex } else { FreqFitKind::Magnitude },
+        zero_sign: if problem.complex { "fitted from the phase" } else { "ambiguous: magnitudes cannot tell a zero at -a from one at +a; a >= 0 reported" },
+        params: tf_fit::theta_params(&names, lm),
+        points: table.points.iter().map(|p| PointOut { w: p.w, magnitude: p.ratio(), magnitude_db: 20.0 * p.ratio().log10(), phase: p.phase }).collect(),
+        status: status_text(&lm.status),
+        iterations: lm.iterations,
+        method: format!(
+            "{} fit of k(s+a)/(s^2+2 zeta wn s+wn^2), delay {}: bounded linear least squares start (Clarabel), bounded Levenberg-Marquardt; requested {:?}",
+            if problem.complex { "complex" } else { "magnitude" },
+            problem.delay,
+            fit
+        ),
+        data,
+    }
+}
