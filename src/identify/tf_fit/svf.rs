@@ -1,0 +1,128 @@
+//! The first estimate: equation error on state-variable-filtered signals, a bounded linear
+//! least-squares problem in Clarabel, over a grid of filter bandwidths and delays.
+
+use super::*;
+
+/// The best of the state-variable-filter least-squares estimates over a grid of filter
+/// bandwidths and (when estimated) delays, judged by the output error they give.
+pub(super) fn initial_estimate(p: &OutputError) -> Vec<f64> {
+    let dt = p.exps[0].sample_time();
+    let nyquist = std::f64::consts::PI / dt;
+    let delays: Vec<f64> = match p.structure.delay {
+        DelayOption::Estimate => (0..=10)
+            .map(|k| k as f64 * max_delay(p.exps).min(0.5) / 10.0)
+            .collect(),
+        DelayOption::None => vec![0.0],
+        DelayOption::Fixed(t) => vec![t],
+    };
+    let mut r = vec![0.0; p.len()];
+    let mut score = |theta: Option<Vec<f64>>| -> Option<(f64, Vec<f64>)> {
+        let theta = theta?;
+        p.eval(&theta, &mut r)
+            .then(|| (r.iter().map(|v| v * v).sum(), theta))
+    };
+    let better = |a: Option<(f64, Vec<f64>)>, b: Option<(f64, Vec<f64>)>| match (a, b) {
+        (Some(a), Some(b)) => Some(if b.0 < a.0 { b } else { a }),
+        (a, b) => a.or(b),
+    };
+    // The filter bandwidth first (at the first delay of the grid), then the delay with it:
+    // 4 + 11 least-squares problems rather than 4 × 11.
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    let mut best_lambda = 0.05;
+    for &lambda in &[0.02, 0.05, 0.1, 0.2] {
+        let cand = score(svf_estimate(p, lambda * nyquist, delays[0]));
+        if cand
+            .as_ref()
+            .is_some_and(|c| best.as_ref().is_none_or(|b| c.0 < b.0))
+        {
+            best_lambda = lambda;
+        }
+        best = better(best, cand);
+    }
+    for &delay in &delays[1..] {
+        best = better(best, score(svf_estimate(p, best_lambda * nyquist, delay)));
+    }
+    best.map(|(_, t)| t).unwrap_or_else(|| fallback_theta(p))
+}
+
+/// A stable, harmless start when no least-squares estimate simulates: poles at −1.
+pub(super) fn fallback_theta(p: &OutputError) -> Vec<f64> {
+    let l = p.layout;
+    let den = poly::from_roots(&vec![faer::c64::new(-1.0, 0.0); l.na]);
+    let mut th = vec![0.0; l.len()];
+    if l.nb > 0 {
+        th[l.nb - 1] = den[l.na];
+    }
+    th[l.nb..l.nb + l.na].copy_from_slice(&den[1..]);
+    for (e, exp) in p.exps.iter().enumerate() {
+        th[l.offsets + e] = exp.output[0];
+    }
+    th
+}
+
+/// Equation-error estimate on signals filtered by λⁿ/(s + λ)ⁿ, the input delayed by `delay`.
+pub(super) fn svf_estimate(p: &OutputError, lambda: f64, delay: f64) -> Option<Vec<f64>> {
+    let l = p.layout;
+    let n = l.na;
+    let (mut rows, mut target, mut weights) = (Vec::new(), Vec::new(), Vec::new());
+    for exp in p.exps {
+        let y0 = exp.output[0];
+        let u0 = exp.input[0];
+        let dy: Vec<f64> = exp.output.iter().map(|y| y - y0).collect();
+        let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
+        let yf: Vec<Vec<f64>> = (0..=n)
+            .map(|i| filtered(&exp.time, &dy, i, n, lambda, 0.0))
+            .collect::<Option<_>>()?;
+        let uf: Vec<Vec<f64>> = (0..=l.nb.max(1) - 1)
+            .map(|j| filtered(&exp.time, &du, j, n, lambda, delay))
+            .collect::<Option<_>>()?;
+        for k in 0..exp.time.len() {
+            // sⁿy = −Σ aᵢ sⁿ⁻ⁱ y + Σ bⱼ s^(m−j) u, with unit-DC models putting a_n on (u − y).
+            let mut row = Vec::with_capacity(l.nb + n);
+            for j in 0..l.nb {
+                row.push(uf[l.nb - 1 - j][k]);
+            }
+            for i in 1..=n {
+                let mut v = -yf[n - i][k];
+                if p.structure.unit_dc_gain && i == n {
+                    v += uf[0][k];
+                }
+                row.push(v);
+            }
+            rows.push(row);
+            target.push(yf[n][k]);
+            weights.push(exp.weight[k]);
+        }
+    }
+    let a = Mat::from_fn(rows.len(), l.nb + n, |i, j| rows[i][j] * weights[i]);
+    let b: Vec<f64> = target.iter().zip(&weights).map(|(t, w)| t * w).collect();
+    let inf = f64::INFINITY;
+    let mut lower = vec![-inf; l.nb + n];
+    let upper = vec![inf; l.nb + n];
+    for v in &mut lower[l.nb..] {
+        *v = 1e-6;
+    }
+    let x = qp::bounded_least_squares(&a, &b, &lower, &upper, &[]).ok()?;
+    let mut theta = x;
+    if l.delay.is_some() {
+        theta.push(delay);
+    }
+    theta.extend(p.exps.iter().map(|e| e.output[0]));
+    Some(theta)
+}
+
+/// sⁱ λⁿ/(s + λ)ⁿ applied to a signal (with a delay), by exact simulation.
+pub(super) fn filtered(
+    time: &[f64],
+    x: &[f64],
+    i: usize,
+    n: usize,
+    lambda: f64,
+    delay: f64,
+) -> Option<Vec<f64>> {
+    let den = poly::from_roots(&vec![faer::c64::new(-lambda, 0.0); n]);
+    let mut num = vec![lambda.powi(n as i32)];
+    num.extend(std::iter::repeat_n(0.0, i));
+    let f = TransferFunction::with_delay(num, den, delay).ok()?;
+    forced_response(&f, time, x, None).ok().map(|r| r.output)
+}
