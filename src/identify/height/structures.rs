@@ -1,0 +1,235 @@
+//! Fitting each height structure: the rational ones through the general engine with their
+//! physical reading derived, the loop through its own simulator; and the report they share.
+
+use super::*;
+
+fn aic(sse: f64, n: usize, p: usize) -> f64 {
+    let n = n.max(1) as f64;
+    n * (sse / n).max(1e-300).ln() + 2.0 * p as f64
+}
+
+pub(super) fn fit_structure(
+    group: &[Prepared],
+    s: HeightStructure,
+    opts: &HeightOptions,
+    settings: &LmSettings,
+) -> Result<HeightFit, IdentifyError> {
+    match s {
+        HeightStructure::Loop => fit_loop(group, opts, settings),
+        _ => fit_rational(group, s, opts, settings),
+    }
+}
+
+/// `free` and `theory`, through the general engine; the physical quantities are derived.
+fn fit_rational(
+    group: &[Prepared],
+    s: HeightStructure,
+    opts: &HeightOptions,
+    settings: &LmSettings,
+) -> Result<HeightFit, IdentifyError> {
+    let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
+    let structure = Structure {
+        poles: 2,
+        zeros: 0,
+        delay: opts.delay,
+        unit_dc_gain: s == HeightStructure::Theory,
+    };
+    let est = tf_fit::estimate(&exps, &structure, settings)?;
+    let th = &est.lm.theta;
+    let kp = group[0].kp;
+    // θ = [b0, a1, a0, ...] (free) or [a1, a0, ...] (theory).
+    let (ib0, ia1, ia0) = if s == HeightStructure::Free {
+        (Some(0), 1, 2)
+    } else {
+        (None, 0, 1)
+    };
+    let b0 = ib0.map_or(th[ia0], |i| th[i]);
+    let a1 = th[ia1];
+    let mass = kp / b0;
+    let cov = stats::covariance(&est.lm.jacobian, est.lm.sse);
+    let dof = est.lm.residuals.len().saturating_sub(th.len());
+    let mut grad_m = vec![0.0; th.len()];
+    grad_m[ib0.unwrap_or(ia0)] = -kp / (b0 * b0);
+    let mut grad_kd = vec![0.0; th.len()];
+    grad_kd[ia1] = kp / b0;
+    grad_kd[ib0.unwrap_or(ia0)] += -a1 * kp / (b0 * b0);
+    let mut params = tf_fit::theta_params(&names(s, opts.delay, exps.len()), &est.lm);
+    let t = t_quantile_975(dof);
+    params.push(Param::new(
+        "mass_kg",
+        mass,
+        derived_std_error(cov.as_ref(), &grad_m),
+        t,
+    ));
+    params.push(Param::new(
+        "kd",
+        a1 * mass,
+        derived_std_error(cov.as_ref(), &grad_kd),
+        t,
+    ));
+    // kp/m is read from the numerator, as the report computes the mass; the denominator is
+    // the fitted one (for `free` its constant term need not equal the numerator).
+    let phys = Physical {
+        kp_over_m: b0,
+        kd_over_m: a1,
+        mass,
+        kd: a1 * mass,
+        delay: est.model.delay(),
+    };
+    Ok(assemble(
+        group,
+        s,
+        opts,
+        &est.lm,
+        est.fit_percent,
+        (est.model.num().to_vec(), est.model.den().to_vec()),
+        phys,
+        params,
+        est.predictions,
+        "output",
+    ))
+}
+
+fn names(s: HeightStructure, delay: DelayOption, experiments: usize) -> Vec<String> {
+    let mut n: Vec<String> = match s {
+        // The reported kp/m of the free model is its numerator b0 (as the report reads it).
+        HeightStructure::Free => vec!["kp_over_m".into(), "kd_over_m".into(), "a0".into()],
+        _ => vec!["kd_over_m".into(), "kp_over_m".into()],
+    };
+    if delay == DelayOption::Estimate {
+        n.push("delay_s".into());
+    }
+    n.extend((0..experiments).map(|e| format!("h0[{e}]")));
+    n
+}
+
+/// The physical reading of a fitted model.
+struct Physical {
+    kp_over_m: f64,
+    kd_over_m: f64,
+    mass: f64,
+    kd: f64,
+    delay: f64,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn assemble(
+    group: &[Prepared],
+    s: HeightStructure,
+    opts: &HeightOptions,
+    lm: &LmReport,
+    fit_percent: f64,
+    (num, den): (Vec<f64>, Vec<f64>),
+    phys: Physical,
+    params: Vec<Param>,
+    simulation: Vec<Vec<f64>>,
+    placement: &'static str,
+) -> HeightFit {
+    let g = TransferFunction::new(num.clone(), den.clone()).ok();
+    // ωn and ζ of the fitted characteristic polynomial s² + d1 s + d0.
+    let wn = den[2].sqrt();
+    let zeta = den[1] / (2.0 * wn);
+    let n = lm.residuals.len();
+    HeightFit {
+        kind: "height",
+        structure: s,
+        kp: group.iter().map(|p| p.kp).collect(),
+        num,
+        den,
+        delay_s: phys.delay,
+        delay_placement: placement,
+        kp_over_m: phys.kp_over_m,
+        kd_over_m: phys.kd_over_m,
+        mass_kg: phys.mass,
+        kd: phys.kd,
+        wn,
+        zeta,
+        poles: g.map(|g| pairs(&g.poles())).unwrap_or_default(),
+        fit_percent,
+        residual_rms: (lm.sse / n.max(1) as f64).sqrt(),
+        aic: aic(lm.sse, n, lm.theta.len()),
+        ci95: params.iter().map(|p| (p.name.clone(), p.ci95)).collect(),
+        params,
+        window: group.iter().map(|p| p.data.window).collect(),
+        saturated: group.iter().any(|p| p.saturation.saturated),
+        saturation: group.iter().map(|p| p.saturation.clone()).collect(),
+        sample_time_s: group[0].exp.sample_time(),
+        status: status_text(&lm.status),
+        iterations: lm.iterations,
+        alternatives: Vec::new(),
+        method: method_text(s, opts.delay),
+        settings: opts.clone(),
+        data: group.iter().map(|p| p.data.clone()).collect(),
+        simulation,
+    }
+}
+
+fn method_text(s: HeightStructure, delay: DelayOption) -> String {
+    let what = match s {
+        HeightStructure::Free => "free 2-pole model b0/(s^2+a1 s+a0), delay on the output",
+        HeightStructure::Theory => "theory model (kp/m)/(s^2+(kd/m)s+kp/m), delay on the output",
+        _ => "physical loop m s^2 H = e^(-sT)(kp(Href-H) - kd s H), controller at the log's sample times",
+    };
+    format!("{what}; delay {delay}; output error by bounded Levenberg-Marquardt (Clarabel QP steps) from an SVF least-squares start")
+}
+
+/// The loop structure: θ = [m, kd, T?, h0 per experiment].
+fn fit_loop(
+    group: &[Prepared],
+    opts: &HeightOptions,
+    settings: &LmSettings,
+) -> Result<HeightFit, IdentifyError> {
+    // Start from the theory structure of the first log (its kd/m, kp/m give m and kd, and a
+    // single log has a single kp); the delay from a grid.
+    let theory = fit_rational(
+        &group[..1],
+        HeightStructure::Theory,
+        &HeightOptions {
+            delay: DelayOption::None,
+            ..opts.clone()
+        },
+        settings,
+    )?;
+    let problem =
+        loop_sim::LoopProblem::new(group.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay);
+    let theta0 = problem.initial(
+        theory.mass_kg,
+        theory.kd,
+        group.iter().map(|p| p.exp.output[0]).collect(),
+    );
+    let (lower, upper) = problem.bounds();
+    let lm = lm::minimize(&problem, &theta0, &lower, &upper, settings);
+    let (mass, kd, delay) = problem.physical(&lm.theta);
+    let simulation = problem.simulate_all(&lm.theta);
+    let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
+    let fit_percent = tf_fit::joint_fit_percent(&exps, &simulation);
+    let se = stats::standard_errors(&lm.jacobian, lm.sse);
+    let t = t_quantile_975(lm.residuals.len().saturating_sub(lm.theta.len()));
+    let params: Vec<Param> = problem
+        .names()
+        .iter()
+        .zip(&lm.theta)
+        .zip(&se)
+        .map(|((n, v), s)| Param::new(n, *v, *s, t))
+        .collect();
+    let kp = group[0].kp;
+    let phys = Physical {
+        kp_over_m: kp / mass,
+        kd_over_m: kd / mass,
+        mass,
+        kd,
+        delay,
+    };
+    Ok(assemble(
+        group,
+        HeightStructure::Loop,
+        opts,
+        &lm,
+        fit_percent,
+        (vec![kp / mass], vec![1.0, kd / mass, kp / mass]),
+        phys,
+        params,
+        simulation,
+        "in_loop",
+    ))
+}
