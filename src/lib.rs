@@ -7,6 +7,10 @@
 //! - [`model`]: transfer functions, state space, root locus, the quadrotor physics of the
 //!   report's section 2, the height loops and the pitch model.
 //! - [`simulate`]: time responses with exact zero-order hold and delays, Padé, step metrics.
+//! - [`identify`]: the fits (height, pitch, any transfer function): constrained least squares
+//!   in Clarabel, Levenberg–Marquardt with bounded QP steps, fit %, 95 % intervals, status.
+//! - [`synth`]: the simulator behind the sample logs of `data/`, with their ground truth.
+//! - [`cli`]: the `quadid` command line (the binary's `main` only parses and calls it).
 //! - [`plot`]: line and marker plots as SVG text (nice ticks, log axes, legends), for the
 //!   dashboard's figures.
 //!
