@@ -19,8 +19,9 @@ use miniz_oxide::inflate::decompress_to_vec_zlib_with_limit;
 const HEADER_LEN: usize = 128;
 /// Deeper nesting than Simulink ever writes is taken as corrupt (and bounds the recursion).
 const MAX_DEPTH: usize = 32;
-/// A compressed element inflating beyond this is refused (a zlib bomb, not a flight log).
-const MAX_INFLATED: usize = 256 << 20;
+/// Compressed elements inflating beyond this in all are refused (a zlib bomb, not a flight log:
+/// the kit's logs inflate to tens of kilobytes; decoded to f64 this bounds a file at 512 MiB).
+const MAX_INFLATED: usize = 64 << 20;
 
 const MX_CELL: u32 = 1;
 const MX_STRUCT: u32 = 2;
@@ -78,10 +79,13 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Vec<Variable>, LogError> {
     let order = header(bytes).map_err(|b| b.at_file(file))?;
     let mut top = Reader::new(bytes, HEADER_LEN, bytes.len(), order);
     let mut vars = Vec::new();
+    // One inflation budget for the whole file, so many small compressed elements cannot add up
+    // to more memory than one large one may take.
+    let mut budget = MAX_INFLATED;
     while let Some(el) = top.next_element().map_err(|b| b.at_file(file))? {
         match el.ty {
             MI_MATRIX => vars.push(variable(bytes, &el, order).map_err(|b| b.at_file(file))?),
-            MI_COMPRESSED => vars.extend(compressed(file, &el, order)?),
+            MI_COMPRESSED => vars.extend(compressed(file, &el, order, &mut budget)?),
             // Zero bytes between elements: padding some writers leave after compressed data.
             0 if el.data.is_empty() => {}
             ty => {
@@ -136,14 +140,20 @@ fn header(bytes: &[u8]) -> Result<Order, Bad> {
 }
 
 /// The variables of a miCOMPRESSED element (errors located inside the inflated data).
-fn compressed(file: &str, el: &Element, order: Order) -> Result<Vec<Variable>, LogError> {
-    let inflated = decompress_to_vec_zlib_with_limit(el.data, MAX_INFLATED).map_err(|e| {
+fn compressed(
+    file: &str,
+    el: &Element,
+    order: Order,
+    budget: &mut usize,
+) -> Result<Vec<Variable>, LogError> {
+    let inflated = decompress_to_vec_zlib_with_limit(el.data, *budget).map_err(|e| {
         let msg = format!(
             "compressed element of {} bytes does not inflate: {e}",
             el.data.len()
         );
         Bad::new(el.at, msg).at_file(file)
     })?;
+    *budget -= inflated.len();
     let mut r = Reader::new(&inflated, 0, inflated.len(), order);
     let mut vars = Vec::new();
     while let Some(inner) = r.next_element().map_err(|b| b.inside(file, el.at))? {

@@ -403,3 +403,23 @@ fn two_structures_with_different_times_are_refused() {
     let b = with_time(&[0.0, 2.0], double(2, 1, &[1.0, 2.0]));
     assert!(content_error(&WRITERS[0].file(&[("a", a), ("b", b)])).contains("b.time differs"));
 }
+
+#[test]
+fn many_compressed_elements_share_one_inflation_budget() {
+    // Three variables of 3 M zeros each inflate to 24 MB apiece: each alone is fine, together
+    // they pass the file's 64 MiB budget and the file is refused, not decoded.
+    let zeros = vec![0.0; 3_000_000];
+    let w = Writer {
+        big: false,
+        compress: true,
+    };
+    let one = w.file(&[("a", double(3_000_000, 1, &zeros))]);
+    assert!(super::mat::parse("one.mat", &one).is_ok());
+    let three = w.file(&[
+        ("a", double(3_000_000, 1, &zeros)),
+        ("b", double(3_000_000, 1, &zeros)),
+        ("c", double(3_000_000, 1, &zeros)),
+    ]);
+    let err = super::mat::parse("three.mat", &three).expect_err("over budget");
+    assert!(err.to_string().contains("does not inflate"), "{err}");
+}
