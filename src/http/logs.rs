@@ -51,9 +51,10 @@ async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<NewLog> {
         .clone()
         .unwrap_or_else(|| DEFAULT_TIME_COLUMN.into());
     let bytes = upload.bytes;
-    // Parsing a long log and hashing it are CPU work: off the async threads.
+    // Parsing a long log and hashing it are CPU work: off the async threads, and behind the
+    // same bounded pool as the fits, so a burst of large uploads cannot exhaust memory.
     let (log, sha256, bytes) = state
-        .blocking(move || {
+        .compute(move || {
             let log = FlightLog::from_bytes(&name, &bytes, &time);
             (log, hex(&Sha256::digest(&bytes)), bytes)
         })
