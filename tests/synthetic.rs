@@ -308,8 +308,19 @@ fn bad_tables_are_refused_with_row_and_column() {
 #[test]
 fn pitch_time_fit_of_the_pulse_finds_the_delay_and_fits_well() {
     let (log, truth) = sample("pitch_pulse.csv");
-    let fit = identify::fit_pitch_time(&[log], &Default::default()).expect("fits");
+    let fit = identify::fit_pitch_time(&[log.clone()], &Default::default()).expect("fits");
     assert!(fit.fit_percent > 90.0, "{}", fit.fit_percent);
+    // The pulse of eq 50 (20 s to 23 s) is found: 2 s before it to 6 s after it.
+    let w = fit.data[0].window;
+    assert!(
+        (w[0] - 18.0).abs() < 0.031 && (w[1] - 29.0).abs() < 0.031,
+        "{w:?}"
+    );
+    // With the sinusoid log beside it: two experiments, one model, the same delay.
+    let (sines, _) = sample("pitch_sines.csv");
+    let both = identify::fit_pitch_time(&[sines, log], &Default::default()).expect("fits");
+    assert_eq!(both.data.len(), 2);
+    assert!((both.delay_s - truth["model"]["delay"].as_f64().expect("T")).abs() < 0.01);
     assert!((fit.delay_s - truth["model"]["delay"].as_f64().expect("T")).abs() < 0.01);
     let wn = fit.den[2].sqrt();
     assert!(rel(wn, 3.4057) < 0.05, "wn {wn}");

@@ -199,3 +199,58 @@ pub fn saturation(
         intervals,
     }
 }
+
+/// Rectangular pulses of a reference: a change to a level held for at least 0.3 s, then back
+/// to the level before it, with at least 1 s without change before the rise and after the
+/// fall (so a sampled sinusoid, which changes every sample, has none). (rise, fall) times.
+pub fn pulses(time: &[f64], reference: &[f64]) -> Vec<(f64, f64)> {
+    let changes: Vec<usize> = (1..reference.len())
+        .filter(|&k| reference[k] != reference[k - 1])
+        .collect();
+    let quiet = |a: f64, b: f64| b - a >= 1.0;
+    let mut out = Vec::new();
+    for (i, w) in changes.windows(2).enumerate() {
+        let (k1, k2) = (w[0], w[1]);
+        let before = if i == 0 {
+            time[0]
+        } else {
+            time[changes[i - 1]]
+        };
+        let after = changes
+            .get(i + 2)
+            .map_or(time[time.len() - 1], |&k| time[k]);
+        let back = reference[k2] == reference[k1 - 1];
+        if back && time[k2] - time[k1] >= 0.3 && quiet(before, time[k1]) && quiet(time[k2], after) {
+            out.push((time[k1], time[k2]));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_pulse_is_found_and_a_sinusoid_is_not() {
+        let t: Vec<f64> = (0..2000).map(|k| k as f64 * 0.03).collect();
+        let pulse: Vec<f64> = t
+            .iter()
+            .map(|&t| if (20.0..23.0).contains(&t) { 0.2 } else { 0.0 })
+            .collect();
+        let p = pulses(&t, &pulse);
+        assert_eq!(p.len(), 1);
+        assert!(
+            (p[0].0 - 20.0).abs() < 0.031 && (p[0].1 - 23.0).abs() < 0.031,
+            "{p:?}"
+        );
+        let sine: Vec<f64> = t.iter().map(|&t| 0.2 * (3.0 * t).sin()).collect();
+        assert!(pulses(&t, &sine).is_empty());
+        // A step that never comes back is not a pulse.
+        let step: Vec<f64> = t
+            .iter()
+            .map(|&t| if t > 20.0 { 0.2 } else { 0.0 })
+            .collect();
+        assert!(pulses(&t, &step).is_empty());
+    }
+}
