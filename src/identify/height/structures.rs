@@ -33,6 +33,8 @@ fn fit_rational(
         zeros: 0,
         delay: opts.delay,
         unit_dc_gain: s == HeightStructure::Theory,
+        // b0 = kp/m: a negative value would be a negative mass.
+        nonnegative_gain: true,
     };
     let est = tf_fit::estimate(&exps, &structure, settings)?;
     let th = &est.lm.theta;

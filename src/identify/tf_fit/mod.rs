@@ -16,14 +16,16 @@ use serde::{Deserialize, Serialize};
 mod svf;
 use svf::initial_estimate;
 
-/// The model structure: numbers of poles and zeros, the delay, and whether the numerator is
-/// tied to the denominator's constant term (unit DC gain: the report's "theory" height model).
+/// The model structure: numbers of poles and zeros, the delay, whether the numerator is tied
+/// to the denominator's constant term (unit DC gain: the report's "theory" height model), and
+/// whether the numerator's constant term must be ≥ 0 (a physical gain, such as kp/m).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Structure {
     pub poles: usize,
     pub zeros: usize,
     pub delay: DelayOption,
     pub unit_dc_gain: bool,
+    pub nonnegative_gain: bool,
 }
 
 /// Where each parameter sits in θ = [b…, a…, T?, y0 per experiment].
@@ -202,6 +204,9 @@ fn bounds(p: &OutputError) -> (Vec<f64>, Vec<f64>) {
     for v in &mut lower[l.nb..l.nb + l.na] {
         *v = 0.0;
     }
+    if p.structure.nonnegative_gain && l.nb > 0 {
+        lower[l.nb - 1] = 0.0;
+    }
     if let Some(d) = l.delay {
         lower[d] = 0.0;
         upper[d] = max_delay(p.exps);
@@ -362,6 +367,7 @@ pub fn fit_tf(logs: &[FlightLog], opts: &TfOptions) -> Result<Vec<TfFit>, Identi
         zeros: opts.zeros,
         delay: opts.delay,
         unit_dc_gain: false,
+        nonnegative_gain: false,
     };
     let settings = LmSettings {
         max_iterations: opts.max_iterations,
@@ -418,6 +424,7 @@ mod tests {
             zeros: 0,
             delay: DelayOption::None,
             unit_dc_gain: false,
+            nonnegative_gain: false,
         };
         let problem = OutputError {
             exps: std::slice::from_ref(&exp),
