@@ -226,7 +226,12 @@ fn simulate_uniform(
     // A delay longer than the record leaves the output at rest: no need for a longer buffer.
     let whole = (whole.min(u.len() as f64)) as usize;
     let (ad, g_full) = expm::zoh(&ss.a, &ss.b, dt);
-    let (_, g2) = expm::zoh(&ss.a, &ss.b, (1.0 - frac) * dt);
+    // Without a fractional part the whole step has one input: Γ((1−0)·dt) is Γ(dt).
+    let g2 = if frac > 0.0 {
+        expm::zoh(&ss.a, &ss.b, (1.0 - frac) * dt).1
+    } else {
+        g_full.clone()
+    };
     // E·Γ(f·dt) = Γ(dt) − Γ((1−f)dt): the part of the full-step input integral before f·dt.
     let g1: Vec<f64> = (0..n).map(|i| g_full[(i, 0)] - g2[(i, 0)]).collect();
     let g2: Vec<f64> = (0..n).map(|i| g2[(i, 0)]).collect();

@@ -64,7 +64,9 @@ pub(super) fn fallback_theta(p: &OutputError) -> Vec<f64> {
 pub(super) fn svf_estimate(p: &OutputError, lambda: f64, delay: f64) -> Option<Vec<f64>> {
     let l = p.layout;
     let n = l.na;
-    let (mut rows, mut target, mut weights) = (Vec::new(), Vec::new(), Vec::new());
+    let width = l.nb + n;
+    // Regressor rows, weighted, flat (one allocation for all samples), and the targets.
+    let (mut rows, mut target) = (Vec::new(), Vec::new());
     for exp in p.exps {
         let y0 = exp.output[0];
         let u0 = exp.input[0];
@@ -77,25 +79,23 @@ pub(super) fn svf_estimate(p: &OutputError, lambda: f64, delay: f64) -> Option<V
             .map(|j| filtered(&exp.time, &du, j, n, lambda, delay))
             .collect::<Option<_>>()?;
         for k in 0..exp.time.len() {
+            let w = exp.weight[k];
             // sⁿy = −Σ aᵢ sⁿ⁻ⁱ y + Σ bⱼ s^(m−j) u, with unit-DC models putting a_n on (u − y).
-            let mut row = Vec::with_capacity(l.nb + n);
             for j in 0..l.nb {
-                row.push(uf[l.nb - 1 - j][k]);
+                rows.push(w * uf[l.nb - 1 - j][k]);
             }
             for i in 1..=n {
                 let mut v = -yf[n - i][k];
                 if p.structure.unit_dc_gain && i == n {
                     v += uf[0][k];
                 }
-                row.push(v);
+                rows.push(w * v);
             }
-            rows.push(row);
-            target.push(yf[n][k]);
-            weights.push(exp.weight[k]);
+            target.push(w * yf[n][k]);
         }
     }
-    let a = Mat::from_fn(rows.len(), l.nb + n, |i, j| rows[i][j] * weights[i]);
-    let b: Vec<f64> = target.iter().zip(&weights).map(|(t, w)| t * w).collect();
+    let a = Mat::from_fn(target.len(), width, |i, j| rows[i * width + j]);
+    let b = target;
     let inf = f64::INFINITY;
     let mut lower = vec![-inf; l.nb + n];
     let upper = vec![inf; l.nb + n];
