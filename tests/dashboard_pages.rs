@@ -171,12 +171,7 @@ async fn user_text_shows_as_text_on_every_page() {
 async fn downloads_rebuild_the_model_in_json_matlab_and_python() {
     let app = spawn_app().await;
     let id = theory_model(&app, "loop").await;
-    let api: Value = app
-        .get(&format!("/api/models/{id}"))
-        .await
-        .json()
-        .await
-        .expect("json");
+    let api: Value = app.get_json(&format!("/api/models/{id}")).await;
     let r = app.get(&format!("/models/{id}/download.json")).await;
     assert_eq!(
         r.headers()["content-disposition"],

@@ -35,8 +35,8 @@ async fn a_restart_on_the_same_file_keeps_everything() {
         &json!({"kind": "pitch", "k": 1.8838, "a": 2.8285, "wn": 3.4057, "zeta": 0.4872}),
     )
     .await;
-    let logs: Value = app.get("/api/logs").await.json().await.expect("json");
-    let models: Value = app.get("/api/models").await.json().await.expect("json");
+    let logs: Value = app.get_json("/api/logs").await;
+    let models: Value = app.get_json("/api/models").await;
     let data = app
         .get(&format!("/api/logs/{log_id}/data"))
         .await

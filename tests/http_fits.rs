@@ -148,11 +148,8 @@ async fn a_pitch_time_fit_recovers_the_report_model_from_a_step() {
         model["result"]
     );
     let poles: Value = app
-        .get(&format!("/api/models/{}/poles", model["id"]))
-        .await
-        .json()
-        .await
-        .expect("json");
+        .get_json(&format!("/api/models/{}/poles", model["id"]))
+        .await;
     for p in poles["poles"].as_array().expect("poles") {
         assert!((p[0].as_f64().expect("re") + 1.66).abs() < 0.02, "{p}");
     }

@@ -84,19 +84,9 @@ async fn a_raw_csv_body_is_a_log_with_metadata_from_the_query() {
         ),
         (Some("raw.csv"), Some("d1"), Some(2.0))
     );
-    let listed: Value = app
-        .get("/api/logs?drone=d1")
-        .await
-        .json()
-        .await
-        .expect("json");
+    let listed: Value = app.get_json("/api/logs?drone=d1").await;
     assert_eq!(listed.as_array().expect("list").len(), 1);
-    let none: Value = app
-        .get("/api/logs?drone=other")
-        .await
-        .json()
-        .await
-        .expect("json");
+    let none: Value = app.get_json("/api/logs?drone=other").await;
     assert_eq!(none, json!([]));
 }
 
@@ -121,11 +111,8 @@ async fn a_mat_file_uploads_with_variable_index_columns() {
     assert_eq!(log["columns"], json!(["states:1", "states:2"]));
     assert_eq!(log["samples"], 50);
     let data: Value = app
-        .get(&format!("/api/logs/{}/data?columns=states:2", log["id"]))
-        .await
-        .json()
-        .await
-        .expect("json");
+        .get_json(&format!("/api/logs/{}/data?columns=states:2", log["id"]))
+        .await;
     assert_eq!(data["columns"]["states:2"][0], states[50]);
     // The same bytes as a multipart upload are the same log.
     let part = reqwest::multipart::Part::bytes(bytes).file_name("again.mat");
@@ -147,11 +134,8 @@ async fn log_data_comes_as_json_or_csv() {
     let csv = height_log_csv(4);
     let id = app.upload_ok("d.csv", &csv, &[]).await;
     let data: Value = app
-        .get(&format!("/api/logs/{id}/data?columns=h"))
-        .await
-        .json()
-        .await
-        .expect("json");
+        .get_json(&format!("/api/logs/{id}/data?columns=h"))
+        .await;
     let rows = csv.lines().count() - 1;
     assert_eq!(data["time"].as_array().expect("time").len(), rows);
     assert_eq!(data["columns"]["h"].as_array().expect("h").len(), rows);
@@ -170,11 +154,8 @@ async fn log_data_comes_as_json_or_csv() {
     // Shortest round-trip floats: the CSV served is the CSV uploaded.
     assert_eq!(r.text().await.expect("text"), csv);
     let windowed: Value = app
-        .get(&format!("/api/logs/{id}/data?columns=h&window=1,2"))
-        .await
-        .json()
-        .await
-        .expect("json");
+        .get_json(&format!("/api/logs/{id}/data?columns=h&window=1,2"))
+        .await;
     assert!(windowed["time"]
         .as_array()
         .expect("time")
@@ -200,31 +181,18 @@ async fn a_theory_model_is_stored_and_simulated() {
     let den = m["tf"]["den"].as_array().expect("den");
     assert!((den[2].as_f64().expect("a0") - 1.3 / 0.42).abs() < 1e-12);
 
-    let step: Value = app
-        .get(&format!("/api/models/{id}/step"))
-        .await
-        .json()
-        .await
-        .expect("json");
+    let step: Value = app.get_json(&format!("/api/models/{id}/step")).await;
     let y = step["output"].as_array().expect("output");
     assert!((y.last().and_then(Value::as_f64).expect("y_end") - 1.0).abs() < 1e-3);
     assert!(step["info"]["overshoot_percent"].as_f64().is_some());
 
-    let poles: Value = app
-        .get(&format!("/api/models/{id}/poles"))
-        .await
-        .json()
-        .await
-        .expect("json");
+    let poles: Value = app.get_json(&format!("/api/models/{id}/poles")).await;
     assert_eq!(poles["poles"].as_array().expect("poles").len(), 2);
     assert_eq!(poles["stable"], true);
 
     let bode: Value = app
-        .get(&format!("/api/models/{id}/bode?w=0,1,10"))
-        .await
-        .json()
-        .await
-        .expect("json");
+        .get_json(&format!("/api/models/{id}/bode?w=0,1,10"))
+        .await;
     assert!((bode["magnitude"][0].as_f64().expect("dc") - 1.0).abs() < 1e-12);
     assert_eq!(bode["phase_deg"].as_array().expect("phase").len(), 3);
 }
@@ -310,18 +278,10 @@ async fn the_whole_workflow_runs_over_http() {
     assert_eq!(model["settings"]["kp"], json!([1.0]));
 
     let listed: Value = app
-        .get(&format!("/api/models?kind=height&log={log_id}&drone=d7"))
-        .await
-        .json()
-        .await
-        .expect("json");
+        .get_json(&format!("/api/models?kind=height&log={log_id}&drone=d7"))
+        .await;
     assert_eq!(listed.as_array().expect("list").len(), 1);
-    let none: Value = app
-        .get("/api/models?kind=tf")
-        .await
-        .json()
-        .await
-        .expect("json");
+    let none: Value = app.get_json("/api/models?kind=tf").await;
     assert_eq!(none, json!([]));
 
     let patched: Value = app
@@ -390,12 +350,7 @@ async fn the_whole_workflow_runs_over_http() {
             .status(),
         204
     );
-    let kept: Value = app
-        .get(&format!("/api/models/{model_id}"))
-        .await
-        .json()
-        .await
-        .expect("json");
+    let kept: Value = app.get_json(&format!("/api/models/{model_id}")).await;
     assert_eq!(
         kept["sources"][0]["log_id"],
         Value::Null,
@@ -421,12 +376,7 @@ async fn the_whole_workflow_runs_over_http() {
 #[tokio::test]
 async fn the_contract_is_served_as_json() {
     let app = spawn_app().await;
-    let spec: Value = app
-        .get("/api/openapi.json")
-        .await
-        .json()
-        .await
-        .expect("json");
+    let spec: Value = app.get_json("/api/openapi.json").await;
     assert!(spec["openapi"].as_str().expect("version").starts_with("3."));
     assert!(spec["paths"]["/api/logs"].is_object());
 }
