@@ -46,6 +46,8 @@ pub struct HeightTruth {
     pub step_time_s: f64,
     pub step_m: f64,
     pub noise_std_m: f64,
+    /// Noise of the measured vertical speed (the `vz` column), m/s.
+    pub speed_noise_std_m_s: f64,
     pub held_fraction: f64,
     pub seed: u64,
     pub saturates: bool,
@@ -75,7 +77,7 @@ impl Table {
 }
 
 /// A height-step flight: hover at 1 m from t = 0, a step of `step_m` at `step_time_s`, 20 s
-/// after it. Columns t, h_ref, h (measured), vz_ref, vz (true vertical speed).
+/// after it. Columns t, h_ref, h (measured), vz_ref (sent), vz (measured vertical speed).
 pub fn height_log(truth: &HeightTruth) -> Table {
     let params = QuadrotorParams {
         mass: truth.mass_kg,
@@ -103,7 +105,8 @@ pub fn height_log(truth: &HeightTruth) -> Table {
         if k == 0 || rng.uniform() >= truth.held_fraction {
             last_meas = h + truth.noise_std_m * rng.normal();
         }
-        for (c, v) in cols.iter_mut().zip([t, href, last_meas, vz_ref, vz]) {
+        let vz_meas = vz + truth.speed_noise_std_m_s * rng.normal();
+        for (c, v) in cols.iter_mut().zip([t, href, last_meas, vz_ref, vz_meas]) {
             c.push(v);
         }
         x = advance(&params, x, &forces, k, truth.dt, truth.delay_s);
@@ -234,6 +237,7 @@ pub fn sample_data() -> Vec<(String, String, String)> {
         step_time_s: 5.0,
         step_m: 0.5,
         noise_std_m: 0.005,
+        speed_noise_std_m_s: 0.02,
         held_fraction: 0.15,
         seed: 1,
         saturates: false,

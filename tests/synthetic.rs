@@ -116,7 +116,16 @@ fn the_default_structure_is_chosen_by_the_data_and_names_the_alternatives() {
         .iter()
         .map(|a| a.aic)
         .fold(f64::INFINITY, f64::min);
-    assert_eq!(fit.aic, best);
+    // The chosen one is within 2 AIC units of the best, and no more physical structure is.
+    assert!(fit.aic <= best + 2.0);
+    if fit.structure != HeightStructure::Loop {
+        let looped = fit
+            .alternatives
+            .iter()
+            .find(|a| a.structure == HeightStructure::Loop)
+            .expect("tried");
+        assert!(looped.aic > best + 2.0);
+    }
     assert!(
         fit.window[0][0] > 4.7 && fit.window[0][0] < 4.9,
         "window {:?}",
@@ -377,4 +386,44 @@ fn a_fit_stopped_by_its_iteration_limit_is_a_result_with_that_status() {
         .remove(0);
     assert_eq!(fit.status, "iteration_limit");
     assert!(fit.mass_kg.is_finite() && fit.fit_percent.is_finite());
+}
+
+#[test]
+fn a_measured_vertical_speed_is_fitted_beside_the_height_by_the_loop() {
+    let (log, truth) = sample("height_kp1.0.csv");
+    let m = truth["mass_kg"].as_f64().expect("m");
+    let opts = HeightOptions {
+        kp: vec![1.0],
+        structure: HeightStructure::Loop,
+        ..Default::default()
+    };
+    let with = identify::fit_height(&[log.clone()], &opts)
+        .expect("fits")
+        .remove(0);
+    assert!(
+        with.method.contains("measured vertical speed"),
+        "{}",
+        with.method
+    );
+    assert!(rel(with.mass_kg, m) < 0.03, "mass {}", with.mass_kg);
+    // Without the column the loop fits the heights alone, and says nothing of a speed.
+    let t = log.time().to_vec();
+    let cols = ["h_ref", "h"]
+        .iter()
+        .map(|c| (c.to_string(), log.column(c).expect("column").to_vec()))
+        .collect();
+    let bare = FlightLog::new("bare.csv", t, cols).expect("valid");
+    let alone = identify::fit_height(&[bare], &opts)
+        .expect("fits")
+        .remove(0);
+    assert!(!alone.method.contains("vertical speed"));
+    assert!(rel(alone.mass_kg, m) < 0.04, "mass {}", alone.mass_kg);
+    // The speed narrows the mass interval: it carries information about kd and m.
+    let width = |f: &quadid::identify::HeightFit| f.ci95["mass_kg"][1] - f.ci95["mass_kg"][0];
+    assert!(
+        width(&with) < width(&alone),
+        "{} vs {}",
+        width(&with),
+        width(&alone)
+    );
 }

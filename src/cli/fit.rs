@@ -62,6 +62,12 @@ pub struct HeightArgs {
     /// Vertical-speed reference limit, m/s.
     #[arg(long, default_value_t = 1.0)]
     vz_max: f64,
+    /// Measured vertical-speed column fitted beside the height (default: `vz` if present).
+    #[arg(long)]
+    vz: Option<String>,
+    /// Logged vertical-speed reference column for the saturation check (default: `vz_ref`).
+    #[arg(long)]
+    vz_ref: Option<String>,
     #[command(flatten)]
     cols: Columns,
 }
@@ -175,6 +181,8 @@ fn height(a: HeightArgs) -> CliResult {
         delay: a.delay,
         joint: a.joint,
         vz_max: a.vz_max,
+        vz: a.vz,
+        vz_ref: a.vz_ref,
         ..d
     };
     for fit in identify::fit_height(&logs, &opts)? {

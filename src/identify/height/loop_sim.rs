@@ -15,8 +15,21 @@ use crate::simulate::pade;
 /// Heights at `time` of the loop with mass `m`, gain `kd`, outer gain `kp` and delay `delay`,
 /// for a reference `r` (deviations from rest).
 pub fn simulate_loop(time: &[f64], r: &[f64], m: f64, kd: f64, kp: f64, delay: f64) -> Vec<f64> {
+    simulate_loop_states(time, r, m, kd, kp, delay).0
+}
+
+/// Heights and vertical speeds at `time` of the loop (see [`simulate_loop`]).
+pub fn simulate_loop_states(
+    time: &[f64],
+    r: &[f64],
+    m: f64,
+    kd: f64,
+    kp: f64,
+    delay: f64,
+) -> (Vec<f64>, Vec<f64>) {
     let n = time.len();
     let mut out = Vec::with_capacity(n);
+    let mut speeds = Vec::with_capacity(n);
     let (mut h, mut v, mut tc) = (0.0, 0.0, time[0]);
     let mut force = vec![0.0; n];
     let mut accel = 0.0;
@@ -40,6 +53,7 @@ pub fn simulate_loop(time: &[f64], r: &[f64], m: f64, kd: f64, kp: f64, delay: f
         tc = te;
         if ts <= tw {
             out.push(h);
+            speeds.push(v);
             force[k] = kp * (r[k] - h) - kd * v;
             k += 1;
         } else {
@@ -47,7 +61,7 @@ pub fn simulate_loop(time: &[f64], r: &[f64], m: f64, kd: f64, kp: f64, delay: f
             j += 1;
         }
     }
-    out
+    (out, speeds)
 }
 
 /// H/Href of the loop with e^(−sT) replaced by its [3/3] Padé approximant P = Pn/Pd:
@@ -68,11 +82,50 @@ pub fn padé_closed_loop(
 pub struct LoopProblem<'a> {
     exps: Vec<(&'a Experiment, f64)>,
     delay: DelayOption,
+    /// Measured vertical speeds per experiment (on its samples) and the weight of their
+    /// residuals beside the heights'; a weight of 0 fits the heights alone.
+    speeds: Vec<Option<&'a [f64]>>,
+    speed_weight: f64,
 }
 
 impl<'a> LoopProblem<'a> {
     pub fn new(exps: Vec<(&'a Experiment, f64)>, delay: DelayOption) -> Self {
-        Self { exps, delay }
+        let speeds = vec![None; exps.len()];
+        Self {
+            exps,
+            delay,
+            speeds,
+            speed_weight: 0.0,
+        }
+    }
+
+    /// The same problem with measured speeds fitted beside the heights, weighted by `weight`
+    /// (σ_h/σ_v, so both kinds of residual count by their noise).
+    pub fn with_speeds(mut self, speeds: Vec<Option<&'a [f64]>>, weight: f64) -> Self {
+        self.speeds = speeds;
+        self.speed_weight = weight;
+        self
+    }
+
+    /// RMS of simulated minus measured speed over the experiments that have speeds.
+    pub fn speed_rms(&self, th: &[f64], speeds: &[Option<&[f64]>]) -> Option<f64> {
+        let (mut ss, mut n) = (0.0, 0usize);
+        for ((_, sim_v), meas) in self.simulate_states(th).into_iter().zip(speeds) {
+            if let Some(v) = meas {
+                ss += sim_v
+                    .iter()
+                    .zip(*v)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f64>();
+                n += v.len();
+            }
+        }
+        (n > 0).then(|| (ss / n as f64).sqrt())
+    }
+
+    /// How the delay is treated.
+    pub fn delay(&self) -> DelayOption {
+        self.delay
     }
 
     fn estimates_delay(&self) -> bool {
@@ -152,6 +205,14 @@ impl<'a> LoopProblem<'a> {
 
     /// The simulated heights (offset included) of every experiment.
     pub fn simulate_all(&self, th: &[f64]) -> Vec<Vec<f64>> {
+        self.simulate_states(th)
+            .into_iter()
+            .map(|(h, _)| h)
+            .collect()
+    }
+
+    /// Simulated heights (offset included) and vertical speeds of every experiment.
+    fn simulate_states(&self, th: &[f64]) -> Vec<(Vec<f64>, Vec<f64>)> {
         let (m, kd, t) = self.physical(th);
         self.exps
             .iter()
@@ -160,10 +221,8 @@ impl<'a> LoopProblem<'a> {
                 let r0 = exp.input[0];
                 let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
                 let h0 = th[self.offset_index() + e];
-                simulate_loop(&exp.time, &r, m, kd, *kp, t)
-                    .into_iter()
-                    .map(|h| h + h0)
-                    .collect()
+                let (h, v) = simulate_loop_states(&exp.time, &r, m, kd, *kp, t);
+                (h.into_iter().map(|h| h + h0).collect(), v)
             })
             .collect()
     }
@@ -171,14 +230,29 @@ impl<'a> LoopProblem<'a> {
 
 impl Residuals for LoopProblem<'_> {
     fn len(&self) -> usize {
-        self.exps.iter().map(|(e, _)| e.used()).sum()
+        let heights: usize = self.exps.iter().map(|(e, _)| e.used()).sum();
+        let speeds: usize = if self.speed_weight > 0.0 {
+            self.speeds.iter().flatten().map(|v| v.len()).sum()
+        } else {
+            0
+        };
+        heights + speeds
     }
     fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
         let mut i = 0;
-        for ((exp, _), sim) in self.exps.iter().zip(self.simulate_all(th)) {
+        let sims = self.simulate_states(th);
+        for ((exp, _), (sim, _)) in self.exps.iter().zip(&sims) {
             for k in 0..exp.time.len() {
                 if exp.weight[k] > 0.0 {
                     out[i] = exp.weight[k] * (sim[k] - exp.output[k]);
+                    i += 1;
+                }
+            }
+        }
+        if self.speed_weight > 0.0 {
+            for ((_, v), meas) in sims.iter().zip(&self.speeds) {
+                for (a, b) in v.iter().zip(meas.iter().flat_map(|m| m.iter())) {
+                    out[i] = self.speed_weight * (a - b);
                     i += 1;
                 }
             }

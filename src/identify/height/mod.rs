@@ -10,7 +10,8 @@
 //! With a delay, `free` and `theory` put it on the output (e^(−sT)·G), which a loop delay is not:
 //! a 2-pole model with an output dead time then fits well but puts the mass low. Only `loop`
 //! gives the mass as physics means it. The default (`best`) fits all three and keeps the one
-//! with the lowest AIC, N·ln(SSE/N) + 2p, and says so.
+//! with the lowest AIC, N·ln(SSE/N) + 2p (fits within 2 of it count as equally supported, and
+//! then the loop is preferred), and says so.
 
 use super::experiment::{self, DataRef, Saturation};
 use super::lm::{self, LmReport, LmSettings};
@@ -67,6 +68,9 @@ pub struct HeightOptions {
     pub joint: bool,
     /// The vertical-speed reference limit, m/s.
     pub vz_max: f64,
+    /// A measured vertical-speed column (m/s, up positive) that the loop structure fits beside
+    /// the height (default: `vz` when the log has one that moves).
+    pub vz: Option<String>,
     /// A logged vertical-speed reference column for the saturation check (default: `vz_ref`
     /// when the log has one, else kp·(h_ref − h)).
     pub vz_ref: Option<String>,
@@ -86,6 +90,7 @@ impl Default for HeightOptions {
             delay: DelayOption::Estimate,
             joint: false,
             vz_max: 1.0,
+            vz: None,
             vz_ref: None,
             max_iterations: LmSettings::default().max_iterations,
         }
@@ -195,6 +200,8 @@ struct Prepared {
     data: DataRef,
     kp: f64,
     saturation: Saturation,
+    /// A measured vertical speed on the experiment's samples, when the log has one that moves.
+    speed: Option<Vec<f64>>,
 }
 
 fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {
@@ -243,27 +250,72 @@ fn prepare(log: &FlightLog, opts: &HeightOptions, kp: f64) -> Result<Prepared, I
             .contains(&"vz_ref")
             .then(|| "vz_ref".to_string())
     });
-    let vz = match &vz_col {
-        Some(c) => {
-            let col = log.column(c)?;
-            let t = log.time();
-            Some(
-                (0..t.len())
-                    .filter(|&k| t[k] >= exp.time[0] && t[k] <= exp.time[exp.time.len() - 1])
-                    .map(|k| col[k])
-                    .collect::<Vec<_>>(),
-            )
-        }
-        None => None,
-    };
+    let vz = vz_col
+        .as_deref()
+        .map(|c| window_column(log, c, &exp))
+        .transpose()?;
     let logged = vz_col.as_deref().zip(vz.as_deref());
     let saturation = experiment::saturation(&exp, kp, opts.vz_max, logged);
+    // The measured vertical speed, fitted beside the height by the loop structure. A column
+    // that never moves (the kit's h_dot is all zeros) carries no information and is left out.
+    let speed_col = opts
+        .vz
+        .clone()
+        .or_else(|| log.column_names().contains(&"vz").then(|| "vz".to_string()));
+    let speed = speed_col
+        .as_deref()
+        .map(|c| window_column(log, c, &exp))
+        .transpose()?;
+    let speed = speed.filter(|v| v.iter().any(|x| *x != v[0]));
     Ok(Prepared {
         exp,
         data,
         kp,
         saturation,
+        speed,
     })
+}
+
+/// A log column on the samples of an experiment's window.
+fn window_column(
+    log: &FlightLog,
+    column: &str,
+    exp: &Experiment,
+) -> Result<Vec<f64>, IdentifyError> {
+    let (col, t) = (log.column(column)?, log.time());
+    let (t0, t1) = (exp.time[0], exp.time[exp.time.len() - 1]);
+    Ok((0..t.len())
+        .filter(|&k| t[k] >= t0 && t[k] <= t1)
+        .map(|k| col[k])
+        .collect())
+}
+
+/// The structure the data support best: the lowest AIC among the fits that did not fail, except
+/// that fits within 2 AIC units of it are not told apart by the data (Burnham & Anderson,
+/// *Model Selection and Multimodel Inference*, 2002, §2.6), and among those the physical loop is
+/// preferred, then theory, then free.
+fn choose(fits: &[HeightFit]) -> usize {
+    let ok: Vec<usize> = (0..fits.len())
+        .filter(|&i| !fits[i].status.starts_with("failed"))
+        .collect();
+    let pool = if ok.is_empty() {
+        (0..fits.len()).collect()
+    } else {
+        ok
+    };
+    let min = pool
+        .iter()
+        .map(|&i| fits[i].aic)
+        .fold(f64::INFINITY, f64::min);
+    let rank = |s: HeightStructure| match s {
+        HeightStructure::Loop => 0,
+        HeightStructure::Theory => 1,
+        _ => 2,
+    };
+    pool.into_iter()
+        .filter(|&i| fits[i].aic <= min + 2.0)
+        .min_by_key(|&i| rank(fits[i].structure))
+        .unwrap_or(0)
 }
 
 /// Fits one group of experiments (one, or several jointly) with the chosen structure.
@@ -296,15 +348,7 @@ fn fit_group(group: Vec<Prepared>, opts: &HeightOptions) -> Result<HeightFit, Id
         }
         fits.push(fit_structure(&group, s, opts, &settings)?);
     }
-    // A failed fit never wins; among the rest the lowest AIC does.
-    let failed = |f: &HeightFit| f.status.starts_with("failed");
-    let best = (0..fits.len())
-        .min_by(|&a, &b| {
-            (failed(&fits[a]), fits[a].aic)
-                .partial_cmp(&(failed(&fits[b]), fits[b].aic))
-                .unwrap_or(std::cmp::Ordering::Equal)
-        })
-        .unwrap_or(0);
+    let best = choose(&fits);
     let alternatives: Vec<Alternative> = fits
         .iter()
         .map(|f| Alternative {

@@ -2,6 +2,7 @@
 //! physical reading derived, the loop through its own simulator; and the report they share.
 
 use super::*;
+use crate::identify::lm::Residuals;
 
 fn aic(sse: f64, n: usize, p: usize) -> f64 {
     let n = n.max(1) as f64;
@@ -200,7 +201,8 @@ fn fit_loop(
         group.iter().map(|p| p.exp.output[0]).collect(),
     );
     let (lower, upper) = problem.bounds();
-    let lm = lm::minimize(&problem, &theta0, &lower, &upper, settings);
+    let heights_only = lm::minimize(&problem, &theta0, &lower, &upper, settings);
+    let (lm, speed_weight) = refit_with_speeds(&problem, group, heights_only, settings);
     let (mass, kd, delay) = problem.physical(&lm.theta);
     let simulation = problem.simulate_all(&lm.theta);
     let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
@@ -222,16 +224,58 @@ fn fit_loop(
         kd,
         delay,
     };
-    Ok(assemble(
+    // Fit %, RMS and AIC are of the heights alone, comparable with the other structures.
+    let mut heights = lm.clone();
+    heights.residuals = vec![0.0; problem.len()];
+    problem.eval(&lm.theta, &mut heights.residuals);
+    heights.sse = heights.residuals.iter().map(|r| r * r).sum();
+    let mut fit = assemble(
         group,
         HeightStructure::Loop,
         opts,
-        &lm,
+        &heights,
         fit_percent,
         (vec![kp / mass], vec![1.0, kd / mass, kp / mass]),
         phys,
         params,
         simulation,
         "in_loop",
-    ))
+    );
+    if let Some(w) = speed_weight {
+        fit.method.push_str(&format!(
+            "; the measured vertical speed fitted beside the height, weighted sigma_h/sigma_v = {w:.4}"
+        ));
+    }
+    Ok(fit)
+}
+
+/// When the logs hold a measured vertical speed, fits again with it beside the height: the
+/// speed residuals weighted by σ_h/σ_v, both read off the heights-only fit, so each kind of
+/// measurement counts by its own noise (two-stage weighted least squares).
+fn refit_with_speeds(
+    problem: &loop_sim::LoopProblem,
+    group: &[Prepared],
+    first: LmReport,
+    settings: &LmSettings,
+) -> (LmReport, Option<f64>) {
+    let speeds: Vec<Option<&[f64]>> = group.iter().map(|p| p.speed.as_deref()).collect();
+    if speeds.iter().all(Option::is_none) || first.status.as_str() == "failed" {
+        return (first, None);
+    }
+    let sigma_h = (first.sse / first.residuals.len().max(1) as f64).sqrt();
+    let Some(sigma_v) = problem.speed_rms(&first.theta, &speeds) else {
+        return (first, None);
+    };
+    // A speed that the model reproduces to rounding must not swamp the heights: floor σ_v.
+    let weight = sigma_h / sigma_v.max(1e-6 * sigma_h.max(1e-12)).max(1e-9);
+    let with = loop_sim::LoopProblem::new(
+        group.iter().map(|p| (&p.exp, p.kp)).collect(),
+        problem.delay(),
+    )
+    .with_speeds(speeds, weight);
+    let (lower, upper) = with.bounds();
+    (
+        lm::minimize(&with, &first.theta, &lower, &upper, settings),
+        Some(weight),
+    )
 }
