@@ -743,8 +743,7 @@ components:
       description: |
         The CLI's options under the same names (kp, window, structure, delay, joint, input,
         output, time, reference, vz, vz_ref, vz_max, poles, zeros, fit, settle, max_iterations,
-        ...), plus the data
-        and the stored model's name and notes. Options left out come from the logs' metadata
+        ...), plus the data and the stored model's name and notes. Options left out come from the logs' metadata
         (column mapping, reference, kp), then from the fit's defaults.
       properties:
         log_id: { type: integer }
