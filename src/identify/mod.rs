@@ -29,7 +29,7 @@
 //! Fit % = 100·(1 − ‖y − ŷ‖/‖y − mean(y)‖) on the simulated output (MATLAB's `compare`); the
 //! residual RMS; for each parameter a 95 % interval θ ± t₀.₉₇₅(N − p)·se, se from
 //! s²(JᵀJ)⁻¹ at the optimum (MATLAB's `nlparci`); derived quantities (mass, kd, ωn, ζ) by the
-//! delta method; the status (`converged`, `iteration_limit`, `failed`); and the method,
+//! delta method; the status (`converged`, `iteration_limit`, `no_progress`, `failed`); and the method,
 //! settings, windows and data names needed to replay it.
 
 pub mod experiment;

@@ -5,7 +5,9 @@
 //! - `theory`: a0/(s² + a1 s + a0), the numerator tied to the constant term (eq 41).
 //! - `loop`: m·s²·H = e^(−sT)·(kp·(Href − H) − kd·s·H), the delay inside the loop where the
 //!   radio link puts it, the controller evaluated at the log's sample times and its output held
-//!   (as it runs); m, kd and T are fitted directly (see [`loop_sim`]).
+//!   (as it runs); m, kd and T are fitted directly (see [`loop_sim`]). Where the log holds a
+//!   measured vertical speed v, a second stage minimises Σ(h − ĥ)² + w²·Σ(v − v̂)² with
+//!   w = σ_h/σ_v read off the heights-only fit (two-stage weighted least squares).
 //!
 //! With a delay, `free` and `theory` put it on the output (e^(−sT)·G), which a loop delay is not:
 //! a 2-pole model with an output dead time then fits well but puts the mass low. Only `loop`
