@@ -372,3 +372,27 @@ async fn writes_need_the_token_when_one_is_set_and_reads_stay_open() {
         .expect("post");
     assert_eq!(right.status(), 201);
 }
+
+#[tokio::test]
+async fn a_fit_asking_for_another_time_column_than_the_log_has_is_a_400_and_stores_nothing() {
+    let app = spawn_app().await;
+    let id = app.upload_ok("k.csv", &height_log_csv(1), &[]).await;
+    let body = json!({"log_id": id, "kp": 1.0, "time": "clock"});
+    let (status, code, message) = error_of(app.post_json("/api/fits/height", &body).await).await;
+    assert_eq!(
+        (status, code.as_str()),
+        (400, "invalid_option"),
+        "{message}"
+    );
+    assert!(
+        message.contains("time") && message.contains("\"t\""),
+        "{message}"
+    );
+    assert_eq!(app.count("models").await, 0);
+    // Naming the log's own time column is fine, and the settings record it.
+    let ok = json!({"log_id": id, "kp": 1.0, "time": "t", "structure": "theory"});
+    let r = app.post_json("/api/fits/height", &ok).await;
+    assert_eq!(r.status(), 201);
+    let created: serde_json::Value = r.json().await.expect("json");
+    assert_eq!(created["models"][0]["settings"]["time"], "t");
+}

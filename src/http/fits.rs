@@ -94,6 +94,30 @@ fn parse_request(body: Value) -> AppResult<FitRequest> {
 
 /// Fills options the client left out from the first log's metadata, for the fields this fit
 /// has; a scalar `kp` becomes the one-element list the height fit takes.
+/// A stored log's time column was chosen when it was uploaded, so the settings record that one;
+/// asking for another is an error rather than an option silently ignored.
+fn set_time_column(options: &mut Map<String, Value>, logs: &[StoredLog]) -> AppResult<()> {
+    let Some(first) = logs.first() else {
+        return Ok(());
+    };
+    if let Some(asked) = options.get("time") {
+        if let Some(log) = logs
+            .iter()
+            .find(|l| asked.as_str() != Some(l.time_column.as_str()))
+        {
+            return Err(AppError::invalid(
+                "invalid_option",
+                format!(
+                    "time: log {} was uploaded with time column {:?}, not {asked}; upload it again with `time` to use another",
+                    log.id, log.time_column
+                ),
+            ));
+        }
+    }
+    options.insert("time".into(), Value::from(first.time_column.as_str()));
+    Ok(())
+}
+
 fn fill_from_logs(options: &mut Map<String, Value>, fields: &[&str], logs: &[StoredLog]) {
     let Some(first) = logs.first() else { return };
     for &field in fields {
@@ -228,6 +252,7 @@ where
     let mut req = parse_request(body)?;
     let (stored, logs) = load_logs(state, &req.log_ids).await?;
     fill_from_logs(&mut req.options, fields, &stored);
+    set_time_column(&mut req.options, &stored)?;
     let opts: O = options(std::mem::take(&mut req.options))?;
     let settings = serde_json::to_value(&opts).unwrap_or(Value::Null);
     let fits = state.compute(move || fit(&logs, &opts)).await??;
