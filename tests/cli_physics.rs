@@ -125,3 +125,28 @@ fn bad_arguments_get_a_message_and_a_non_zero_exit() {
         );
     }
 }
+
+#[test]
+fn root_locus_prints_one_locus_per_kd_meeting_at_minus_kd_over_2m() {
+    let (code, out, err) = quadid(&[
+        "root-locus",
+        "--mass",
+        "0.42",
+        "--kd",
+        "0.42,0.84,1.47",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let loci: Vec<Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("JSON"))
+        .collect();
+    assert_eq!(loci.len(), 3);
+    for (l, kd_over_m) in loci.iter().zip([1.0, 2.0, 3.5]) {
+        let s = l["breakaway"][0]["s"].as_f64().expect("breakaway");
+        // The report's figure 3: the branches meet at −kd/(2m).
+        assert!((s + kd_over_m / 2.0).abs() < 1e-9, "{s}");
+        assert_eq!(l["branches"].as_array().expect("branches").len(), 2);
+        assert_eq!(l["gains"].as_array().expect("gains").len(), 101);
+    }
+}

@@ -28,6 +28,8 @@ pub enum Command {
     PlanHeightStep(physics::PlanArgs),
     /// Thrust, roll and pitch that produce a commanded acceleration at a yaw (eqs 17-19).
     Trim(physics::TrimArgs),
+    /// Closed-loop height poles over kp for one or more kd (the report's figure 3).
+    RootLocus(physics::RootLocusArgs),
     /// Write the sample logs of data/ and their ground truth (deterministic).
     MakeData {
         /// Output folder.
@@ -65,6 +67,7 @@ pub fn run(cli: Cli) -> CliResult {
         Command::HeightLoop(a) => physics::height_loop(a),
         Command::PlanHeightStep(a) => physics::plan_height_step(a),
         Command::Trim(a) => physics::trim(a),
+        Command::RootLocus(a) => physics::root_locus(a),
         Command::Fit(c) => fit::run(c),
         Command::MakeData { out } => make_data(&out),
         #[cfg(feature = "server")]

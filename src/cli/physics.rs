@@ -209,3 +209,70 @@ pub fn trim(args: TrimArgs) -> CliResult {
     ]);
     Ok(())
 }
+
+#[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
+pub struct RootLocusArgs {
+    /// Mass in kg.
+    #[arg(long)]
+    mass: f64,
+    /// Inner (vertical speed) gain kd; several, separated by commas, give one locus each.
+    #[arg(long, value_delimiter = ',', required = true)]
+    kd: Vec<f64>,
+    /// The largest kp of the locus.
+    #[arg(long, default_value_t = 5.0)]
+    kp_max: f64,
+    /// Number of gains from 0 to kp_max.
+    #[arg(long, default_value_t = 101)]
+    points: usize,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The report's figure 3: closed-loop height poles over kp for each kd.
+pub fn root_locus(args: RootLocusArgs) -> CliResult {
+    if !(args.kp_max.is_finite() && args.kp_max > 0.0) || !(2..=100_000).contains(&args.points) {
+        return Err(format!(
+            "need kp_max > 0 and 2 <= points <= 100000, got {} and {}",
+            args.kp_max, args.points
+        )
+        .into());
+    }
+    let kps: Vec<f64> = (0..args.points)
+        .map(|i| args.kp_max * i as f64 / (args.points - 1) as f64)
+        .collect();
+    for kd in &args.kd {
+        let rl = height::kp_root_locus(args.mass, *kd, &kps)?;
+        if args.json {
+            print_json(
+                &json!({ "mass": args.mass, "kd": kd, "kd_over_m": kd / args.mass, "gains": rl.gains, "branches": rl.branches, "breakaway": rl.breakaway }),
+            )?;
+            continue;
+        }
+        let meet = rl
+            .breakaway
+            .iter()
+            .map(|b| format!("s = {:.4} at kp = {:.4}", b.s, b.gain))
+            .collect::<Vec<_>>()
+            .join(", ");
+        print_rows(&[
+            ("kd, kd/m", format!("{kd:.4}, {:.4}", kd / args.mass)),
+            ("open-loop poles", format!("0, {:.4}", -kd / args.mass)),
+            ("branches meet", meet),
+            (
+                "poles at kp_max",
+                rl.branches
+                    .iter()
+                    .map(|b| {
+                        b.last()
+                            .map_or(String::new(), |p| format!("{:.4}{:+.4}j", p[0], p[1]))
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            ),
+        ]);
+        println!();
+    }
+    Ok(())
+}
