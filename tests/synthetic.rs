@@ -21,6 +21,15 @@ fn sample(name: &str) -> (FlightLog, Value) {
     )
 }
 
+/// The log with only its reference and height, as a log without speed columns would be.
+fn heights_only(log: &FlightLog) -> FlightLog {
+    let cols = ["h_ref", "h"]
+        .iter()
+        .map(|c| (c.to_string(), log.column(c).expect("column").to_vec()))
+        .collect();
+    FlightLog::new("bare.csv", log.time().to_vec(), cols).expect("valid")
+}
+
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
@@ -157,12 +166,7 @@ fn a_saturating_step_is_flagged_with_its_interval() {
         s.intervals
     );
     // Without that column, kp·(h_ref − h) tells the same story and peaks at kp·Δh = 2 m/s.
-    let t = log.time().to_vec();
-    let cols = ["h_ref", "h"]
-        .iter()
-        .map(|c| (c.to_string(), log.column(c).expect("column").to_vec()))
-        .collect();
-    let bare = FlightLog::new("bare.csv", t, cols).expect("valid");
+    let bare = heights_only(&log);
     let fit = identify::fit_height(&[bare], &opts)
         .expect("fits")
         .remove(0);
@@ -407,12 +411,7 @@ fn a_measured_vertical_speed_is_fitted_beside_the_height_by_the_loop() {
     );
     assert!(rel(with.mass_kg, m) < 0.03, "mass {}", with.mass_kg);
     // Without the column the loop fits the heights alone, and says nothing of a speed.
-    let t = log.time().to_vec();
-    let cols = ["h_ref", "h"]
-        .iter()
-        .map(|c| (c.to_string(), log.column(c).expect("column").to_vec()))
-        .collect();
-    let bare = FlightLog::new("bare.csv", t, cols).expect("valid");
+    let bare = heights_only(&log);
     let alone = identify::fit_height(&[bare], &opts)
         .expect("fits")
         .remove(0);
