@@ -310,3 +310,144 @@ pub fn report_pitch_truth() -> PitchTruth {
 fn json(v: &impl Serialize) -> String {
     serde_json::to_string_pretty(v).unwrap_or_default() + "\n"
 }
+
+/// A whole height flight as the lab flies it, with the noise inside the loop: on the ground,
+/// take-off, hover, one or more reference steps, landing with the reference back to 0 and the
+/// motors cut near the ground.
+///
+/// The vertical dynamics are integrated exactly (m·ḧ = F under a piecewise-constant force, a
+/// ground that holds the drone up). The controller runs at the sample time on the *measured*
+/// height and vertical speed (altimeter and speed-sensor noise, so the noise circulates in the
+/// loop and the output error is coloured); the log then repeats (holds) a fraction of the
+/// height samples, as the kit's logger does. Its speed reference
+/// kp·(h_ref − h_meas) saturated at ±vz_max, and its force reaches the vehicle `delay_s` later.
+/// A gust force (an Ornstein–Uhlenbeck process) can act on the vehicle as well.
+#[derive(Debug, Clone, Serialize)]
+pub struct FlightTruth {
+    pub mass_kg: f64,
+    pub kd: f64,
+    pub kp: f64,
+    pub delay_s: f64,
+    pub vz_max: f64,
+    pub dt: f64,
+    /// The reference schedule (time s, level m), starting on the ground at 0; a level of 0
+    /// after a flight is a landing.
+    pub schedule: Vec<(f64, f64)>,
+    /// Below this height during a landing the motors are cut.
+    pub cut_height_m: f64,
+    pub duration_s: f64,
+    /// Height at which the recording starts (0: on the ground).
+    pub start_height_m: f64,
+    pub noise_std_m: f64,
+    pub speed_noise_std_m_s: f64,
+    pub held_fraction: f64,
+    /// Standard deviation (N) and correlation time (s) of the gust force.
+    pub gust_std_n: f64,
+    pub gust_tau_s: f64,
+    pub seed: u64,
+}
+
+impl FlightTruth {
+    /// The lab's flight: on the ground, take-off to 1 m at 2 s, a step of `step_m` at 20 s,
+    /// landing at 20 s + `hold_s`, 8 s more on the ground.
+    pub fn lab(kp: f64, step_m: f64, seed: u64) -> Self {
+        let hold = 20.0;
+        Self {
+            mass_kg: 0.42,
+            kd: 1.3,
+            kp,
+            delay_s: 0.1,
+            vz_max: 1.0,
+            dt: 0.065,
+            schedule: vec![(2.0, 1.0), (20.0, 1.0 + step_m), (20.0 + hold, 0.0)],
+            cut_height_m: 0.15,
+            duration_s: 20.0 + hold + 8.0,
+            start_height_m: 0.0,
+            noise_std_m: 0.005,
+            speed_noise_std_m_s: 0.02,
+            held_fraction: 0.15,
+            gust_std_n: 0.0,
+            gust_tau_s: 1.0,
+            seed,
+        }
+    }
+
+    /// The reference at time t.
+    pub fn reference(&self, t: f64) -> f64 {
+        self.schedule
+            .iter()
+            .take_while(|(ts, _)| *ts <= t)
+            .last()
+            .map_or(if self.start_height_m > 0.0 { self.start_height_m } else { 0.0 }, |s| s.1)
+    }
+}
+
+/// A whole flight (see [`FlightTruth`]). Columns t, h_ref, h (measured), vz_ref (sent), vz
+/// (measured vertical speed).
+pub fn flight_log(truth: &FlightTruth) -> Table {
+    let mut rng = Rng::new(truth.seed);
+    let n = (truth.duration_s / truth.dt).round() as usize;
+    let mut cols: Vec<Vec<f64>> = vec![Vec::with_capacity(n); 5];
+    // Forces computed at each sample; the one of sample j acts on [t_j + T, t_{j+1} + T).
+    let mut forces = vec![0.0; n];
+    let mut cut = vec![false; n];
+    let (mut h, mut v) = (truth.start_height_m, 0.0);
+    let mut last_meas = h;
+    let mut gust = 0.0;
+    let mut landing = false;
+    let shift = truth.delay_s / truth.dt;
+    let whole = shift.floor() as usize;
+    let frac = shift - whole as f64;
+    for k in 0..n {
+        let t = k as f64 * truth.dt;
+        let href = truth.reference(t);
+        let h_meas = h + truth.noise_std_m * rng.normal();
+        if k == 0 || rng.uniform() >= truth.held_fraction {
+            last_meas = h_meas;
+        }
+        let vz_meas = v + truth.speed_noise_std_m_s * rng.normal();
+        // A reference of 0 after the flight is the landing: the loop descends until the cut.
+        if href == 0.0 && t > truth.schedule.first().map_or(0.0, |s| s.0) {
+            landing = true;
+        }
+        let motors_off = (landing && h < truth.cut_height_m) || (href == 0.0 && h <= 0.0);
+        let vz_ref = (truth.kp * (href - h_meas)).clamp(-truth.vz_max, truth.vz_max);
+        forces[k] = vz_ref - truth.kd * vz_meas;
+        cut[k] = motors_off;
+        for (c, val) in cols.iter_mut().zip([t, href, last_meas, vz_ref, vz_meas]) {
+            c.push(val);
+        }
+        // The gust: exact OU update over dt.
+        let phi = (-truth.dt / truth.gust_tau_s).exp();
+        gust = phi * gust + truth.gust_std_n * (1.0 - phi * phi).sqrt() * rng.normal();
+        let force_at = |j: isize| -> Option<f64> {
+            (j >= 0).then(|| forces[j as usize]).filter(|_| j < 0 || !cut[j as usize])
+        };
+        let g = 9.81;
+        let parts = [
+            (frac * truth.dt, k as isize - whole as isize - 1),
+            ((1.0 - frac) * truth.dt, k as isize - whole as isize),
+        ];
+        for (span, j) in parts {
+            if span <= 1e-12 {
+                continue;
+            }
+            // With the motors cut the drone falls; before any command it rests (hover trim).
+            let accel = match (j >= 0 && cut[j as usize], force_at(j)) {
+                (true, _) => -g,
+                (false, Some(f)) => (f + gust) / truth.mass_kg,
+                (false, None) => if h > 0.0 { gust / truth.mass_kg } else { 0.0 },
+            };
+            let (h1, v1) = (h + v * span + 0.5 * accel * span * span, v + accel * span);
+            if h1 <= 0.0 {
+                (h, v) = (0.0, 0.0); // the ground
+            } else {
+                (h, v) = (h1, v1);
+            }
+        }
+    }
+    Table {
+        names: vec!["t", "h_ref", "h", "vz_ref", "vz"],
+        columns: cols,
+    }
+}

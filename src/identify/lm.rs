@@ -21,6 +21,11 @@ use faer::Mat;
 pub trait Residuals {
     fn len(&self) -> usize;
     fn eval(&self, theta: &[f64], out: &mut [f64]) -> bool;
+    /// Lengths of the runs of consecutive samples in the residual vector (one experiment's
+    /// output, one measured signal), for a noise model that must not run across them.
+    fn blocks(&self) -> Vec<usize> {
+        vec![self.len()]
+    }
 }
 
 /// Tuning of the loop, as argmin keeps solver settings apart from the problem.

@@ -35,6 +35,7 @@
 pub mod experiment;
 pub mod height;
 pub mod lm;
+pub mod noise;
 pub mod pitch;
 pub mod qp;
 pub mod sine;
@@ -71,6 +72,29 @@ impl FitStatus {
             FitStatus::IterationLimit => "iteration_limit",
             FitStatus::NoProgress => "no_progress",
             FitStatus::Failed { .. } => "failed",
+        }
+    }
+}
+
+/// The noise model of a time-domain fit (see [`noise`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseKind {
+    /// An autoregressive noise model, its order by BIC (0, plain output error, when the
+    /// residuals are white): intervals that hold on coloured residuals.
+    #[default]
+    Ar,
+    /// White noise: plain output error with `nlparci`'s intervals.
+    White,
+}
+
+impl std::str::FromStr for NoiseKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "ar" => Ok(Self::Ar),
+            "white" => Ok(Self::White),
+            _ => Err(format!("expected ar or white, got {s:?}")),
         }
     }
 }
@@ -163,6 +187,21 @@ impl IdentifyError {
             IdentifyError::Table { .. } => "bad_table",
         }
     }
+}
+
+/// The warnings of a fit that explains nothing: its fit % at or below 0 (no better than the
+/// mean of the output), or a zero gain.
+pub fn explains_nothing(fit_percent: f64, has_gain: bool) -> Vec<String> {
+    let mut w = Vec::new();
+    if !has_gain {
+        w.push("the fitted gain is zero: the model does not respond to the input; check the input and output columns, the window, and the initial state (a step at the very first sample needs --initial zero or estimate)".to_string());
+    }
+    if !(fit_percent > 0.0) {
+        w.push(format!(
+            "fit {fit_percent:.1} %: the model explains no more than the mean of the output; the window, the columns or the initial state are likely wrong"
+        ));
+    }
+    w
 }
 
 /// The longest fixed delay accepted: far beyond any radio link, short of absurd allocations.

@@ -238,6 +238,13 @@ impl Residuals for LoopProblem<'_> {
         };
         heights + speeds
     }
+    fn blocks(&self) -> Vec<usize> {
+        let mut b: Vec<usize> = self.exps.iter().map(|(e, _)| e.used()).collect();
+        if self.speed_weight > 0.0 {
+            b.extend(self.speeds.iter().flatten().map(|v| v.len()));
+        }
+        b
+    }
     fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
         let mut i = 0;
         let sims = self.simulate_states(th);

@@ -16,17 +16,20 @@
 //! then the loop is preferred), and says so.
 
 use super::experiment::{self, DataRef, Saturation};
-use super::lm::{self, LmReport, LmSettings};
+use super::lm::{LmReport, LmSettings};
 use super::stats::{self, derived_std_error, t_quantile_975};
 use super::tf_fit::{self, status_text, Structure};
-use super::{DelayOption, Experiment, IdentifyError, Param};
+use super::noise::{self, NoiseModel, PemReport};
+use super::{DelayOption, Experiment, IdentifyError, NoiseKind, Param};
 use crate::log::FlightLog;
 use crate::model::tf::{pairs, TransferFunction};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 pub mod loop_sim;
+pub mod segments;
 mod structures;
+pub use segments::{Segment, SegmentChoice};
 use structures::fit_structure;
 
 /// Which height model to fit.
@@ -64,10 +67,16 @@ pub struct HeightOptions {
     pub output: String,
     /// A schedule `value@time,...` when the reference is not logged.
     pub reference: Option<String>,
+    /// START,END in seconds; without it the steps of the log are found (see [`segments`]).
     pub window: Option<[f64; 2]>,
+    /// Which clean steps to fit when no window is given.
+    pub segments: SegmentChoice,
     pub structure: HeightStructure,
     pub delay: DelayOption,
     pub joint: bool,
+    /// The noise model behind the intervals and the structure choice: `ar` (default) or
+    /// `white` (plain output error, `nlparci`'s intervals).
+    pub noise: NoiseKind,
     /// The vertical-speed reference limit, m/s.
     pub vz_max: f64,
     /// A measured vertical-speed column (m/s, up positive) that the loop structure fits beside
@@ -88,9 +97,11 @@ impl Default for HeightOptions {
             output: "h".into(),
             reference: None,
             window: None,
+            segments: SegmentChoice::Longest,
             structure: HeightStructure::Best,
             delay: DelayOption::Estimate,
             joint: false,
+            noise: NoiseKind::Ar,
             vz_max: 1.0,
             vz: None,
             vz_ref: None,
@@ -120,10 +131,17 @@ pub struct HeightFit {
     pub poles: Vec<[f64; 2]>,
     pub fit_percent: f64,
     pub residual_rms: f64,
+    /// AIC of the prediction errors: N·ln(SSE_w/N) + 2·(parameters + noise parameters).
     pub aic: f64,
+    /// The noise model behind the intervals and the AIC.
+    pub noise_model: String,
     pub ci95: BTreeMap<String, [f64; 2]>,
     pub params: Vec<Param>,
     pub window: Vec<[f64; 2]>,
+    /// Every candidate step of every log, kept or rejected and why (empty with `window`).
+    pub segments: Vec<Segment>,
+    /// What the user should know before trusting the numbers.
+    pub warnings: Vec<String>,
     pub saturated: bool,
     pub saturation: Vec<Saturation>,
     /// Median sample time of the (first) window, s.
@@ -177,23 +195,42 @@ pub fn fit_height(
     opts: &HeightOptions,
 ) -> Result<Vec<HeightFit>, IdentifyError> {
     let kps = gains(opts, logs.len())?;
-    let mut prepared = Vec::new();
+    let mut per_log = Vec::new();
     for (log, &kp) in logs.iter().zip(&kps) {
-        prepared.push(prepare(log, opts, kp)?);
+        per_log.push(prepare(log, opts, kp)?);
     }
     if opts.joint {
+        let mut segments = Vec::new();
+        let mut prepared = Vec::new();
+        for (p, s) in per_log {
+            prepared.extend(p);
+            segments.extend(s);
+        }
         if opts.structure == HeightStructure::Free {
             return Err(IdentifyError::InvalidOption {
                 name: "structure",
                 message: "the free structure shares no physical parameter across logs; use theory, loop or best with --joint".into(),
             });
         }
-        return Ok(vec![fit_group(prepared, opts)?]);
+        return Ok(vec![finish(fit_group(prepared, opts)?, segments)]);
     }
-    prepared
+    per_log
         .into_iter()
-        .map(|p| fit_group(vec![p], opts))
+        .map(|(p, s)| Ok(finish(fit_group(p, opts)?, s)))
         .collect()
+}
+
+/// Attaches the segments and the warnings every height result carries.
+fn finish(mut fit: HeightFit, segments: Vec<Segment>) -> HeightFit {
+    let used: Vec<&Segment> = segments.iter().filter(|s| s.used).collect();
+    if !used.is_empty() && used.iter().all(|s| s.saturated) {
+        fit.warnings.push(
+            "only saturated steps were found: the speed reference passes its limit, so the linear loop is not the whole story and the mass may be off; fly a smaller step (kp*|dh| under the limit)".into(),
+        );
+    }
+    fit.segments = segments;
+    fit.warnings.extend(super::explains_nothing(fit.fit_percent, fit.mass_kg.is_finite() && fit.kp_over_m > 0.0));
+    fit
 }
 
 /// One experiment with its gain and saturation check.
@@ -230,14 +267,68 @@ fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {
     }
 }
 
-fn prepare(log: &FlightLog, opts: &HeightOptions, kp: f64) -> Result<Prepared, IdentifyError> {
-    let window = match opts.window {
-        Some(w) => w,
+fn prepare(
+    log: &FlightLog,
+    opts: &HeightOptions,
+    kp: f64,
+) -> Result<(Vec<Prepared>, Vec<Segment>), IdentifyError> {
+    let vz_col = opts.vz_ref.clone().or_else(|| {
+        log.column_names()
+            .contains(&"vz_ref")
+            .then(|| "vz_ref".to_string())
+    });
+    let (windows, segments) = match opts.window {
+        Some(w) => (vec![w], Vec::new()),
         None => {
             let (r, _) = experiment::reference(log, &opts.input, opts.reference.as_deref())?;
-            experiment::height_step_window(log.name(), log.time(), &r, log.column(&opts.output)?)?
+            let held = log.held_mask(&opts.output)?;
+            let fresh: Vec<bool> = held.iter().map(|h| !h).collect();
+            let vz_ref = vz_col.as_deref().map(|c| log.column(c)).transpose()?;
+            let segs = segments::find_segments(
+                &segments::StepData {
+                    log: log.name(),
+                    time: log.time(),
+                    reference: &r,
+                    height: log.column(&opts.output)?,
+                    fresh: &fresh,
+                    kp,
+                    vz_max: opts.vz_max,
+                    vz_ref,
+                },
+                opts.segments,
+            );
+            let used: Vec<[f64; 2]> = segs.iter().filter(|s| s.used).map(|s| s.window).collect();
+            if used.is_empty() {
+                let why: Vec<String> = segs
+                    .iter()
+                    .map(|s| format!("step at {:.2} s: {}", s.step_time_s, s.reason))
+                    .collect();
+                return Err(IdentifyError::NoExperiment {
+                    file: log.name().into(),
+                    message: if segs.is_empty() {
+                        "no step in the height reference (give --reference or --window)".into()
+                    } else {
+                        format!("no usable height step ({})", why.join("; "))
+                    },
+                });
+            }
+            (used, segs)
         }
     };
+    let mut out = Vec::new();
+    for window in windows {
+        out.push(prepare_window(log, opts, kp, window, vz_col.as_deref())?);
+    }
+    Ok((out, segments))
+}
+
+fn prepare_window(
+    log: &FlightLog,
+    opts: &HeightOptions,
+    kp: f64,
+    window: [f64; 2],
+    vz_col: Option<&str>,
+) -> Result<Prepared, IdentifyError> {
     let (exp, data) = experiment::select(
         log,
         &opts.input,
@@ -247,16 +338,8 @@ fn prepare(log: &FlightLog, opts: &HeightOptions, kp: f64) -> Result<Prepared, I
     )?;
     // A logged vertical-speed reference is the better saturation check: it is what the drone
     // was actually sent. It is used when named, or when the log has a `vz_ref` column.
-    let vz_col = opts.vz_ref.clone().or_else(|| {
-        log.column_names()
-            .contains(&"vz_ref")
-            .then(|| "vz_ref".to_string())
-    });
-    let vz = vz_col
-        .as_deref()
-        .map(|c| window_column(log, c, &exp))
-        .transpose()?;
-    let logged = vz_col.as_deref().zip(vz.as_deref());
+    let vz = vz_col.map(|c| window_column(log, c, &exp)).transpose()?;
+    let logged = vz_col.zip(vz.as_deref());
     let saturation = experiment::saturation(&exp, kp, opts.vz_max, logged);
     // The measured vertical speed, fitted beside the height by the loop structure. A column
     // that never moves (the kit's h_dot is all zeros) carries no information and is left out.

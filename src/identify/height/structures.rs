@@ -4,6 +4,15 @@
 use super::*;
 use crate::identify::lm::Residuals;
 
+/// The fit's error terms: the output errors' SSE (for the RMS), the prediction errors' SSE
+/// and the number of noise parameters (for the AIC).
+struct Errors {
+    raw_sse: f64,
+    sse: f64,
+    n: usize,
+    noise: NoiseModel,
+}
+
 fn aic(sse: f64, n: usize, p: usize) -> f64 {
     let n = n.max(1) as f64;
     n * (sse / n).max(1e-300).ln() + 2.0 * p as f64
@@ -36,6 +45,7 @@ fn fit_rational(
         unit_dc_gain: s == HeightStructure::Theory,
         // b0 = kp/m: a negative value would be a negative mass.
         nonnegative_gain: true,
+        noise: opts.noise,
     };
     let est = tf_fit::estimate(&exps, &structure, settings)?;
     let th = &est.lm.theta;
@@ -79,11 +89,18 @@ fn fit_rational(
         kd: a1 * mass,
         delay: est.model.delay(),
     };
+    let errors = Errors {
+        raw_sse: est.raw_sse,
+        sse: est.lm.sse,
+        n: est.lm.residuals.len(),
+        noise: est.noise.clone(),
+    };
     Ok(assemble(
         group,
         s,
         opts,
         &est.lm,
+        &errors,
         est.fit_percent,
         (est.model.num().to_vec(), est.model.den().to_vec()),
         phys,
@@ -121,6 +138,7 @@ fn assemble(
     s: HeightStructure,
     opts: &HeightOptions,
     lm: &LmReport,
+    errors: &Errors,
     fit_percent: f64,
     (num, den): (Vec<f64>, Vec<f64>),
     phys: Physical,
@@ -132,7 +150,7 @@ fn assemble(
     // ωn and ζ of the fitted characteristic polynomial s² + d1 s + d0.
     let wn = den[2].sqrt();
     let zeta = den[1] / (2.0 * wn);
-    let n = lm.residuals.len();
+    let n = errors.n;
     HeightFit {
         kind: "height",
         structure: s,
@@ -149,11 +167,14 @@ fn assemble(
         zeta,
         poles: g.map(|g| pairs(&g.poles())).unwrap_or_default(),
         fit_percent,
-        residual_rms: (lm.sse / n.max(1) as f64).sqrt(),
-        aic: aic(lm.sse, n, lm.theta.len()),
+        residual_rms: (errors.raw_sse / n.max(1) as f64).sqrt(),
+        aic: aic(errors.sse, n, lm.theta.len() + errors.noise.parameters()),
+        noise_model: errors.noise.describe(),
         ci95: params.iter().map(|p| (p.name.clone(), p.ci95)).collect(),
         params,
         window: group.iter().map(|p| p.data.window).collect(),
+        segments: Vec::new(),
+        warnings: Vec::new(),
         saturated: group.iter().any(|p| p.saturation.saturated),
         saturation: group.iter().map(|p| p.saturation.clone()).collect(),
         sample_time_s: group[0].exp.sample_time(),
@@ -201,8 +222,10 @@ fn fit_loop(
         group.iter().map(|p| p.exp.output[0]).collect(),
     );
     let (lower, upper) = problem.bounds();
-    let heights_only = lm::minimize(&problem, &theta0, &lower, &upper, settings);
-    let (lm, speed_weight) = refit_with_speeds(&problem, group, heights_only, settings);
+    let white = opts.noise == NoiseKind::White;
+    let heights_only = noise::minimize(&problem, &theta0, &lower, &upper, settings, white);
+    let (pem, speed_weight) = refit_with_speeds(&problem, group, heights_only, settings, white);
+    let lm = &pem.lm;
     let (mass, kd, delay) = problem.physical(&lm.theta);
     let simulation = problem.simulate_all(&lm.theta);
     let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
@@ -224,16 +247,29 @@ fn fit_loop(
         kd,
         delay,
     };
-    // Fit %, RMS and AIC are of the heights alone, comparable with the other structures.
-    let mut heights = lm.clone();
-    heights.residuals = vec![0.0; problem.len()];
-    problem.eval(&lm.theta, &mut heights.residuals);
-    heights.sse = heights.residuals.iter().map(|r| r * r).sum();
+    // Fit %, RMS and AIC are of the heights alone, comparable with the other structures: the
+    // heights' blocks come first in the residuals, with their own noise models.
+    let mut raw = vec![0.0; problem.len()];
+    problem.eval(&lm.theta, &mut raw);
+    let heights_blocks = problem.blocks();
+    let noise_h = NoiseModel {
+        ar: pem.noise.ar[..heights_blocks.len()].to_vec(),
+        blocks: heights_blocks,
+    };
+    let raw_sse: f64 = raw.iter().map(|r| r * r).sum();
+    noise_h.whiten(&mut raw);
+    let errors = Errors {
+        raw_sse,
+        sse: raw.iter().map(|r| r * r).sum(),
+        n: problem.len(),
+        noise: noise_h,
+    };
     let mut fit = assemble(
         group,
         HeightStructure::Loop,
         opts,
-        &heights,
+        lm,
+        &errors,
         fit_percent,
         (vec![kp / mass], vec![1.0, kd / mass, kp / mass]),
         phys,
@@ -241,6 +277,7 @@ fn fit_loop(
         simulation,
         "in_loop",
     );
+    fit.noise_model = pem.noise.describe();
     if let Some(w) = speed_weight {
         fit.method.push_str(&format!(
             "; the measured vertical speed fitted beside the height, weighted sigma_h/sigma_v = {w:.4}"
@@ -255,15 +292,16 @@ fn fit_loop(
 fn refit_with_speeds(
     problem: &loop_sim::LoopProblem,
     group: &[Prepared],
-    first: LmReport,
+    first: PemReport,
     settings: &LmSettings,
-) -> (LmReport, Option<f64>) {
+    white: bool,
+) -> (PemReport, Option<f64>) {
     let speeds: Vec<Option<&[f64]>> = group.iter().map(|p| p.speed.as_deref()).collect();
-    if speeds.iter().all(Option::is_none) || first.status.as_str() == "failed" {
+    if speeds.iter().all(Option::is_none) || first.lm.status.as_str() == "failed" {
         return (first, None);
     }
-    let sigma_h = (first.sse / first.residuals.len().max(1) as f64).sqrt();
-    let Some(sigma_v) = problem.speed_rms(&first.theta, &speeds) else {
+    let sigma_h = (first.raw_sse / first.raw_residuals.len().max(1) as f64).sqrt();
+    let Some(sigma_v) = problem.speed_rms(&first.lm.theta, &speeds) else {
         return (first, None);
     };
     // A speed that the model reproduces to rounding must not swamp the heights: floor σ_v.
@@ -275,7 +313,7 @@ fn refit_with_speeds(
     .with_speeds(speeds, weight);
     let (lower, upper) = with.bounds();
     (
-        lm::minimize(&with, &first.theta, &lower, &upper, settings),
+        noise::minimize(&with, &first.lm.theta, &lower, &upper, settings, white),
         Some(weight),
     )
 }

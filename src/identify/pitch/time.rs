@@ -1,7 +1,7 @@
 //! The pitch model from time responses (2 poles, 1 zero, a dead time).
 
 use super::*;
-use crate::identify::experiment;
+use crate::identify::{experiment, NoiseKind};
 
 /// Options of `quadid fit pitch-time`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -12,6 +12,7 @@ pub struct PitchTimeOptions {
     pub output: String,
     pub window: Option<[f64; 2]>,
     pub delay: DelayOption,
+    pub noise: NoiseKind,
     pub max_iterations: usize,
 }
 
@@ -23,6 +24,7 @@ impl Default for PitchTimeOptions {
             output: "theta".into(),
             window: None,
             delay: DelayOption::Estimate,
+            noise: NoiseKind::Ar,
             max_iterations: 100,
         }
     }
@@ -44,6 +46,7 @@ pub fn fit_pitch_time(logs: &[FlightLog], opts: &PitchTimeOptions) -> Result<TfF
         window: opts.window,
         reference: None,
         joint: true,
+        noise: opts.noise,
         max_iterations: opts.max_iterations,
     };
     let experiments = match opts.window {

@@ -3,9 +3,10 @@
 //! [`crate::identify`] write out the two problems it solves).
 
 use super::experiment::{self, DataRef};
-use super::lm::{self, LmReport, LmSettings, Residuals};
+use super::lm::{LmReport, LmSettings, Residuals};
 use super::stats::{self, t_quantile_975};
-use super::{qp, DelayOption, Experiment, FitStatus, IdentifyError, Param};
+use super::noise::{self, NoiseModel};
+use super::{qp, DelayOption, Experiment, FitStatus, IdentifyError, NoiseKind, Param};
 use crate::log::FlightLog;
 use crate::model::tf::{pairs, TransferFunction};
 use crate::model::{poly, StateSpace};
@@ -26,6 +27,7 @@ pub struct Structure {
     pub delay: DelayOption,
     pub unit_dc_gain: bool,
     pub nonnegative_gain: bool,
+    pub noise: NoiseKind,
 }
 
 /// Where each parameter sits in θ = [b…, a…, T?, y0 per experiment].
@@ -61,7 +63,12 @@ impl Layout {
 pub struct Estimate {
     pub model: TransferFunction,
     pub offsets: Vec<f64>,
+    /// The final fit on the prediction errors (the output errors when the noise is white):
+    /// its Jacobian and SSE give the intervals.
     pub lm: LmReport,
+    /// Sum of squares of the output errors (simulated minus measured).
+    pub raw_sse: f64,
+    pub noise: NoiseModel,
     pub fit_percent: f64,
     /// Simulated outputs, one per experiment, on its time grid.
     pub predictions: Vec<Vec<f64>>,
@@ -105,6 +112,9 @@ impl OutputError<'_> {
 impl Residuals for OutputError<'_> {
     fn len(&self) -> usize {
         self.exps.iter().map(Experiment::used).sum()
+    }
+    fn blocks(&self) -> Vec<usize> {
+        self.exps.iter().map(Experiment::used).collect()
     }
     fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
         let Some(g) = self.model(th) else {
@@ -159,7 +169,8 @@ pub fn estimate(
     };
     let theta0 = initial_estimate(&problem);
     let (lower, upper) = bounds(&problem);
-    let mut lm = lm::minimize(&problem, &theta0, &lower, &upper, settings);
+    let pem = noise::minimize(&problem, &theta0, &lower, &upper, settings, s.noise == NoiseKind::White);
+    let mut lm = pem.lm;
     // The optimiser only accepts θ it can simulate, so this is a failed start, never a result.
     let model = problem.model(&lm.theta).unwrap_or_else(|| {
         lm.status = FitStatus::Failed {
@@ -180,6 +191,8 @@ pub fn estimate(
         model,
         offsets,
         lm,
+        raw_sse: pem.raw_sse,
+        noise: pem.noise,
         fit_percent,
         predictions,
     })
@@ -261,6 +274,8 @@ pub struct TfOptions {
     pub window: Option<[f64; 2]>,
     pub reference: Option<String>,
     pub joint: bool,
+    /// The noise model behind the intervals: `ar` (default) or `white`.
+    pub noise: NoiseKind,
     pub max_iterations: usize,
 }
 
@@ -276,6 +291,7 @@ impl Default for TfOptions {
             window: None,
             reference: None,
             joint: false,
+            noise: NoiseKind::Ar,
             max_iterations: LmSettings::default().max_iterations,
         }
     }
@@ -294,6 +310,8 @@ pub struct TfFit {
     pub fit_percent: f64,
     pub residual_rms: f64,
     pub sse: f64,
+    /// The noise model behind the intervals (see [`crate::identify::noise`]).
+    pub noise_model: String,
     pub status: String,
     pub iterations: usize,
     pub method: String,
@@ -329,8 +347,9 @@ impl TfFit {
             zeros: pairs(&est.model.zeros()),
             params: theta_params(&names, &est.lm),
             fit_percent: est.fit_percent,
-            residual_rms: (est.lm.sse / n as f64).sqrt(),
-            sse: est.lm.sse,
+            residual_rms: (est.raw_sse / n as f64).sqrt(),
+            sse: est.raw_sse,
+            noise_model: est.noise.describe(),
             status: status_text(&est.lm.status),
             iterations: est.lm.iterations,
             method: format!(
@@ -368,6 +387,7 @@ pub fn fit_tf(logs: &[FlightLog], opts: &TfOptions) -> Result<Vec<TfFit>, Identi
         delay: opts.delay,
         unit_dc_gain: false,
         nonnegative_gain: false,
+        noise: opts.noise,
     };
     let settings = LmSettings {
         max_iterations: opts.max_iterations,
@@ -425,6 +445,7 @@ mod tests {
             delay: DelayOption::None,
             unit_dc_gain: false,
             nonnegative_gain: false,
+            noise: NoiseKind::White,
         };
         let problem = OutputError {
             exps: std::slice::from_ref(&exp),

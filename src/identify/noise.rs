@@ -1,0 +1,267 @@
+//! The noise model of the time-domain fits: output error with an autoregressive noise model,
+//! a prediction-error fit (Ljung, *System Identification*, 2nd ed., 1999, §7.2 and §9.2).
+//!
+//! On the drone the noise is inside the loop: the controller acts on the measured height and
+//! speed, so what the simulated model cannot explain, e = y − ŷ(θ), is coloured (the altimeter
+//! noise shaped by the loop's sensitivity, plus what the loop does with the noise of the speed
+//! measurement). Plain output error stays unbiased on such data, but it is not efficient, and
+//! s²(JᵀJ)⁻¹ (what `nlparci` reports) then claims about twice the certainty the estimates have.
+//!
+//! The model here is y = G(θ)·u + e, A(q)·e = w with w white and A(q) = 1 + a₁q⁻¹ + … + a_p q⁻ᵖ:
+//! a Box–Jenkins structure with an all-pole noise model, fitted in turn:
+//! 1. output error gives θ₀ and its residuals e;
+//! 2. A is fitted to e by least squares in each block of consecutive samples (an experiment's
+//!    heights, its speeds), its order 0..=10 chosen by BIC, so white residuals give p = 0 and
+//!    the fit stays plain output error;
+//! 3. θ is refitted on the whitened residuals A(q)·(y − ŷ(θ)) (the one-step prediction errors),
+//!    and steps 2–3 are repeated once.
+//!
+//! The intervals then come from the whitened problem, s_w²(J_wᵀJ_w)⁻¹ with J_w the Jacobian of
+//! the prediction errors: the asymptotic covariance of the prediction-error estimate, which with
+//! the right noise model is the Cramér–Rao bound. Samples the log repeats (held) are left out
+//! and the rest are treated as consecutive, an approximation (15–28 % are held on the kit).
+
+use super::lm::{self, LmReport, LmSettings, Residuals};
+use faer::linalg::solvers::Solve;
+use faer::Mat;
+use serde::{Deserialize, Serialize};
+
+/// The largest AR order tried.
+pub const MAX_ORDER: usize = 10;
+
+/// An all-pole noise model per block of residuals.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct NoiseModel {
+    /// Lengths of the blocks, in the order of the residual vector.
+    pub blocks: Vec<usize>,
+    /// a₁..a_p of each block (empty: white).
+    pub ar: Vec<Vec<f64>>,
+}
+
+impl NoiseModel {
+    /// White noise over the blocks.
+    pub fn white(blocks: Vec<usize>) -> Self {
+        let ar = vec![Vec::new(); blocks.len()];
+        Self { blocks, ar }
+    }
+
+    pub fn is_white(&self) -> bool {
+        self.ar.iter().all(Vec::is_empty)
+    }
+
+    /// Number of noise parameters.
+    pub fn parameters(&self) -> usize {
+        self.ar.iter().map(Vec::len).sum()
+    }
+
+    /// A(q)·e in place, block by block (zero before each block's first sample).
+    pub fn whiten(&self, e: &mut [f64]) {
+        let mut start = 0;
+        for (len, a) in self.blocks.iter().zip(&self.ar) {
+            let block = &mut e[start..start + len];
+            // Backwards, so every e[k − i] read is still the unfiltered value.
+            for k in (0..block.len()).rev() {
+                let mut v = block[k];
+                for (i, ai) in a.iter().enumerate() {
+                    if k > i {
+                        v += ai * block[k - i - 1];
+                    }
+                }
+                block[k] = v;
+            }
+            start += len;
+        }
+    }
+
+    /// Fits A to residuals block by block, the order chosen by BIC.
+    pub fn fit(residuals: &[f64], blocks: &[usize]) -> Self {
+        let mut start = 0;
+        let mut ar = Vec::new();
+        for &len in blocks {
+            ar.push(fit_ar(&residuals[start..start + len]));
+            start += len;
+        }
+        Self {
+            blocks: blocks.to_vec(),
+            ar,
+        }
+    }
+
+    /// A one-line description for the result.
+    pub fn describe(&self) -> String {
+        if self.is_white() {
+            return "white (no noise model needed: the residuals show no correlation the AR orders up to 10 explain)".into();
+        }
+        let orders: Vec<String> = self.ar.iter().map(|a| a.len().to_string()).collect();
+        format!(
+            "autoregressive, orders {} (by BIC), fitted to the output-error residuals: the intervals are those of the prediction errors",
+            orders.join(", ")
+        )
+    }
+}
+
+/// The least-squares AR fit of one residual sequence, order 0..=MAX_ORDER by BIC.
+fn fit_ar(e: &[f64]) -> Vec<f64> {
+    let n = e.len();
+    let max = MAX_ORDER.min(n / 10);
+    // Every order is compared over the same samples (from MAX_ORDER on).
+    let k0 = max;
+    let m = n.saturating_sub(k0);
+    if m < 20 {
+        return Vec::new();
+    }
+    let sse0: f64 = e[k0..].iter().map(|v| v * v).sum();
+    let bic = |sse: f64, p: usize| m as f64 * (sse / m as f64).max(1e-300).ln() + p as f64 * (m as f64).ln();
+    let mut best = (bic(sse0, 0), Vec::new());
+    for p in 1..=max {
+        // e_k = −Σ a_i e_{k−i} + w_k.
+        let x = Mat::from_fn(m, p, |r, c| -e[k0 + r - c - 1]);
+        let y = Mat::from_fn(m, 1, |r, _| e[k0 + r]);
+        let xtx = x.transpose() * &x;
+        let xty = x.transpose() * &y;
+        let Ok(llt) = xtx.llt(faer::Side::Lower) else {
+            break;
+        };
+        let a = llt.solve(&xty);
+        let fitted = &x * &a;
+        let sse: f64 = (0..m).map(|r| (y[(r, 0)] - fitted[(r, 0)]).powi(2)).sum();
+        let c = bic(sse, p);
+        if c < best.0 {
+            best = (c, (0..p).map(|i| a[(i, 0)]).collect());
+        }
+    }
+    best.1
+}
+
+/// A problem's residuals seen through a noise model: the prediction errors.
+pub struct Whitened<'a, P: Residuals> {
+    pub inner: &'a P,
+    pub noise: &'a NoiseModel,
+}
+
+impl<P: Residuals> Residuals for Whitened<'_, P> {
+    fn len(&self) -> usize {
+        self.inner.len()
+    }
+    fn blocks(&self) -> Vec<usize> {
+        self.inner.blocks()
+    }
+    fn eval(&self, theta: &[f64], out: &mut [f64]) -> bool {
+        if !self.inner.eval(theta, out) {
+            return false;
+        }
+        self.noise.whiten(out);
+        true
+    }
+}
+
+/// The outcome of a prediction-error fit.
+#[derive(Debug, Clone)]
+pub struct PemReport {
+    /// The final fit on the prediction errors (its Jacobian and SSE give the intervals).
+    pub lm: LmReport,
+    /// The output-error residuals at the final θ and their sum of squares.
+    pub raw_residuals: Vec<f64>,
+    pub raw_sse: f64,
+    pub noise: NoiseModel,
+}
+
+/// Output error, then the noise model and the prediction-error refit (module docs). With
+/// `white`, the output-error fit alone (its noise model white).
+pub fn minimize(
+    problem: &impl Residuals,
+    theta0: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    settings: &LmSettings,
+    white: bool,
+) -> PemReport {
+    let oe = lm::minimize(problem, theta0, lower, upper, settings);
+    refine(problem, oe, lower, upper, settings, white)
+}
+
+/// The noise model and the prediction-error refit from an output-error fit.
+pub fn refine(
+    problem: &impl Residuals,
+    oe: LmReport,
+    lower: &[f64],
+    upper: &[f64],
+    settings: &LmSettings,
+    white: bool,
+) -> PemReport {
+    let blocks = problem.blocks();
+    let failed = matches!(oe.status, super::FitStatus::Failed { .. });
+    let mut noise = NoiseModel::white(blocks.clone());
+    let mut lm = oe;
+    if !white && !failed {
+        for _ in 0..2 {
+            let mut raw = vec![0.0; problem.len()];
+            if !problem.eval(&lm.theta, &mut raw) {
+                break;
+            }
+            let next = NoiseModel::fit(&raw, &blocks);
+            if next.is_white() && noise.is_white() {
+                break;
+            }
+            noise = next;
+            let w = Whitened {
+                inner: problem,
+                noise: &noise,
+            };
+            let refit = lm::minimize(&w, &lm.theta, lower, upper, settings);
+            if matches!(refit.status, super::FitStatus::Failed { .. }) {
+                break;
+            }
+            lm = refit;
+        }
+    }
+    let mut raw = vec![0.0; problem.len()];
+    if !problem.eval(&lm.theta, &mut raw) {
+        raw.iter_mut().for_each(|v| *v = f64::INFINITY);
+    }
+    let raw_sse = raw.iter().map(|v| v * v).sum();
+    PemReport {
+        lm,
+        raw_residuals: raw,
+        raw_sse,
+        noise,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::Rng;
+
+    #[test]
+    fn an_ar2_process_is_recovered_and_white_noise_gets_no_model() {
+        let mut rng = Rng::new(11);
+        let (a1, a2) = (-1.2, 0.5);
+        let mut e = vec![0.0; 4000];
+        for k in 2..e.len() {
+            e[k] = -a1 * e[k - 1] - a2 * e[k - 2] + rng.normal();
+        }
+        let m = NoiseModel::fit(&e, &[e.len()]);
+        assert_eq!(m.ar[0].len(), 2, "{:?}", m.ar);
+        // 4000 samples: the LS estimates' standard errors are about 1/sqrt(4000) ≈ 0.016.
+        assert!((m.ar[0][0] - a1).abs() < 0.06 && (m.ar[0][1] - a2).abs() < 0.06);
+        // Whitening gives back the driving noise (to the estimation error of A).
+        let mut w = e.clone();
+        m.whiten(&mut w);
+        let var: f64 = w[2..].iter().map(|v| v * v).sum::<f64>() / (w.len() - 2) as f64;
+        assert!((var - 1.0).abs() < 0.08, "{var}");
+        let white: Vec<f64> = (0..2000).map(|_| rng.normal()).collect();
+        assert!(NoiseModel::fit(&white, &[2000]).is_white());
+    }
+
+    #[test]
+    fn whitening_stays_inside_each_block() {
+        let m = NoiseModel {
+            blocks: vec![3, 2],
+            ar: vec![vec![0.5], vec![-1.0]],
+        };
+        let mut e = vec![1.0, 2.0, 3.0, 10.0, 20.0];
+        m.whiten(&mut e);
+        assert_eq!(e, vec![1.0, 2.5, 4.0, 10.0, 10.0]);
+    }
+}
