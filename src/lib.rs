@@ -10,6 +10,8 @@
 //! - [`identify`]: the fits (height, pitch, any transfer function): constrained least squares
 //!   in Clarabel, Levenberg–Marquardt with bounded QP steps, fit %, 95 % intervals, status.
 //! - [`synth`]: the simulator behind the sample logs of `data/`, with their ground truth.
+//! - [`montecarlo`]: coverage of the height fits' intervals over many simulated flights, and the
+//!   Cramér–Rao bound they are held against.
 //! - [`cli`]: the `quadid` command line (the binary's `main` only parses and calls it).
 //! - [`plot`]: line and marker plots as SVG text (nice ticks, log axes, legends), for the
 //!   dashboard's figures.
@@ -30,3 +32,4 @@ pub mod simulate;
 #[cfg(feature = "server")]
 pub mod store;
 pub mod synth;
+pub mod montecarlo;

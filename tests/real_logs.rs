@@ -88,12 +88,23 @@ fn height_fits_of_the_real_flights_beat_the_published_models_on_the_same_samples
     let Some(dir) = data_dir() else { return };
     for (file, kp, step, b0, a1, a0, _published_fit) in FLIGHTS {
         let log = FlightLog::from_path(&dir.join(file), "t").expect("real log reads");
+        // Like for like: tfest's models are output-error fits, so quadid's is too here
+        // (`noise: white`); the default prediction-error fit trades some simulation fit for
+        // efficient estimates and honest intervals, and is printed beside it.
         let opts = HeightOptions {
             kp: vec![kp],
             output: "states:9".into(),
             reference: Some(format!("0@0,1@5,{}@15", 1.0 + step)),
+            noise: quadid::identify::NoiseKind::White,
             ..HeightOptions::default()
         };
+        let pem = fit_height(&[log.clone()], &HeightOptions { noise: Default::default(), ..opts.clone() })
+            .expect("fits")
+            .remove(0);
+        eprintln!(
+            "{file}: default (AR noise model) {:?} {:.2} % (mass {:.3} kg [{:.3}, {:.3}], kd {:.3}, delay {:.3} s); {}",
+            pem.structure, pem.fit_percent, pem.mass_kg, pem.ci95["mass_kg"][0], pem.ci95["mass_kg"][1], pem.kd, pem.delay_s, pem.structure_choice
+        );
         let fit = fit_height(&[log.clone()], &opts).expect("fits").remove(0);
         assert_eq!(fit.status, "converged", "{file}");
         let (exp, _) = quadid::identify::experiment::select(

@@ -76,6 +76,48 @@ impl FitStatus {
     }
 }
 
+/// The state of the system at the first sample of a time-domain fit, as MATLAB's
+/// `InitialCondition`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialCondition {
+    /// At rest at the first sample's input: ŷ = y₀ + G·(u − u₀), y₀ fitted per experiment.
+    Rest,
+    /// At 0 before the log: ŷ = G·u, so a step at the first sample is a step.
+    Zero,
+    /// The initial state x₀ fitted (n values per experiment): ŷ = C·e^(At)·x₀ + G·u, for
+    /// records that start mid-run.
+    Estimate,
+    /// Each of the three, the one with the lowest AIC kept (rest, then zero, preferred within 2),
+    /// and the result says which.
+    #[default]
+    Auto,
+}
+
+impl InitialCondition {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Rest => "rest",
+            Self::Zero => "zero",
+            Self::Estimate => "estimate",
+            Self::Auto => "auto",
+        }
+    }
+}
+
+impl std::str::FromStr for InitialCondition {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "rest" => Ok(Self::Rest),
+            "zero" => Ok(Self::Zero),
+            "estimate" => Ok(Self::Estimate),
+            "auto" => Ok(Self::Auto),
+            _ => Err(format!("expected rest, zero, estimate or auto, got {s:?}")),
+        }
+    }
+}
+
 /// The noise model of a time-domain fit (see [`noise`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]

@@ -11,9 +11,10 @@
 //!
 //! With a delay, `free` and `theory` put it on the output (e^(−sT)·G), which a loop delay is not:
 //! a 2-pole model with an output dead time then fits well but puts the mass low. Only `loop`
-//! gives the mass as physics means it. The default (`best`) fits all three and keeps the one
-//! with the lowest AIC, N·ln(SSE/N) + 2p (fits within 2 of it count as equally supported, and
-//! then the loop is preferred), and says so.
+//! gives the mass as physics means it. The default (`best`) fits all three, compares the AIC of
+//! their prediction errors (each with its noise model, so coloured residuals do not inflate the
+//! differences), keeps the loop unless another structure beats it by more than 10, and says
+//! why, with each alternative's ΔAIC.
 
 use super::experiment::{self, DataRef, Saturation};
 use super::lm::{LmReport, LmSettings};
@@ -149,6 +150,8 @@ pub struct HeightFit {
     pub status: String,
     pub iterations: usize,
     pub alternatives: Vec<Alternative>,
+    /// Why this structure was reported.
+    pub structure_choice: String,
     pub method: String,
     pub settings: HeightOptions,
     pub data: Vec<DataRef>,
@@ -162,6 +165,8 @@ pub struct Alternative {
     pub structure: HeightStructure,
     pub fit_percent: f64,
     pub aic: f64,
+    /// AIC of this structure minus that of the one chosen.
+    pub delta_aic: f64,
     pub mass_kg: f64,
     pub delay_s: f64,
 }
@@ -375,11 +380,19 @@ fn window_column(
         .collect())
 }
 
-/// The structure the data support best: the lowest AIC among the fits that did not fail, except
-/// that fits within 2 AIC units of it are not told apart by the data (Burnham & Anderson,
-/// *Model Selection and Multimodel Inference*, 2002, §2.6), and among those the physical loop is
-/// preferred, then theory, then free.
-fn choose(fits: &[HeightFit]) -> usize {
+/// How far (in AIC units) another structure must beat the physical loop before the loop is
+/// given up: Burnham & Anderson (*Model Selection and Multimodel Inference*, 2002, §2.6) read
+/// Δ < 2 as substantial support, 4–7 as considerably less and > 10 as essentially none. The
+/// loop is the lab's own physics (the report's eq 41 with the radio delay where it acts), so it
+/// is kept unless the data essentially rule it out.
+pub const LOOP_MARGIN_AIC: f64 = 10.0;
+/// Between the two rational structures, the tied numerator (theory) is kept within this margin.
+pub const THEORY_MARGIN_AIC: f64 = 2.0;
+
+/// The structure to report, and why. The AIC compared is that of the prediction errors (each
+/// structure with its own noise model, see [`crate::identify::noise`]), so coloured residuals
+/// do not over-count the differences as a white-noise AIC does. Failed fits never win.
+fn choose(fits: &[HeightFit]) -> (usize, String) {
     let ok: Vec<usize> = (0..fits.len())
         .filter(|&i| !fits[i].status.starts_with("failed"))
         .collect();
@@ -392,15 +405,52 @@ fn choose(fits: &[HeightFit]) -> usize {
         .iter()
         .map(|&i| fits[i].aic)
         .fold(f64::INFINITY, f64::min);
-    let rank = |s: HeightStructure| match s {
-        HeightStructure::Loop => 0,
-        HeightStructure::Theory => 1,
-        _ => 2,
-    };
-    pool.into_iter()
-        .filter(|&i| fits[i].aic <= min + 2.0)
-        .min_by_key(|&i| rank(fits[i].structure))
-        .unwrap_or(0)
+    let find = |s: HeightStructure| pool.iter().copied().find(|&i| fits[i].structure == s);
+    let lowest = pool
+        .iter()
+        .copied()
+        .min_by(|&a, &b| fits[a].aic.total_cmp(&fits[b].aic))
+        .unwrap_or(0);
+    if let Some(l) = find(HeightStructure::Loop) {
+        if fits[l].aic <= min + LOOP_MARGIN_AIC {
+            let why = if l == lowest {
+                "the physical loop has the lowest AIC".to_string()
+            } else {
+                format!(
+                    "the physical loop is within {LOOP_MARGIN_AIC} AIC of the lowest ({:.1} above {}), so the data do not rule it out and its physics is kept",
+                    fits[l].aic - min,
+                    name(fits[lowest].structure)
+                )
+            };
+            return (l, why);
+        }
+    }
+    if let (Some(t), Some(f)) = (find(HeightStructure::Theory), find(HeightStructure::Free)) {
+        if fits[t].aic <= fits[f].aic + THEORY_MARGIN_AIC && fits[t].aic <= min + THEORY_MARGIN_AIC {
+            return (t, format!("theory is within {THEORY_MARGIN_AIC} AIC of the lowest and ties the numerator as eq 41 does; the loop is more than {LOOP_MARGIN_AIC} above it"));
+        }
+    }
+    (
+        lowest,
+        format!(
+            "{} has the lowest AIC{}",
+            name(fits[lowest].structure),
+            if find(HeightStructure::Loop).is_some() {
+                format!(" and the loop is more than {LOOP_MARGIN_AIC} above it: the data rule the report's loop out; read the mass with care")
+            } else {
+                String::new()
+            }
+        ),
+    )
+}
+
+fn name(s: HeightStructure) -> &'static str {
+    match s {
+        HeightStructure::Free => "free",
+        HeightStructure::Theory => "theory",
+        HeightStructure::Loop => "loop",
+        HeightStructure::Best => "best",
+    }
 }
 
 /// Fits one group of experiments (one, or several jointly) with the chosen structure.
@@ -433,13 +483,14 @@ fn fit_group(group: Vec<Prepared>, opts: &HeightOptions) -> Result<HeightFit, Id
         }
         fits.push(fit_structure(&group, s, opts, &settings)?);
     }
-    let best = choose(&fits);
+    let (best, why) = choose(&fits);
     let alternatives: Vec<Alternative> = fits
         .iter()
         .map(|f| Alternative {
             structure: f.structure,
             fit_percent: f.fit_percent,
             aic: f.aic,
+            delta_aic: f.aic - fits[best].aic,
             mass_kg: f.mass_kg,
             delay_s: f.delay_s,
         })
@@ -447,6 +498,9 @@ fn fit_group(group: Vec<Prepared>, opts: &HeightOptions) -> Result<HeightFit, Id
     let mut chosen = fits.swap_remove(best);
     if opts.structure == HeightStructure::Best {
         chosen.alternatives = alternatives;
+        chosen.structure_choice = why;
+    } else {
+        chosen.structure_choice = format!("{} as asked", name(chosen.structure));
     }
     Ok(chosen)
 }

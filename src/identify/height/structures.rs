@@ -46,6 +46,8 @@ fn fit_rational(
         // b0 = kp/m: a negative value would be a negative mass.
         nonnegative_gain: true,
         noise: opts.noise,
+        // Every segment starts in the rest before its step (see `segments`).
+        initial: crate::identify::InitialCondition::Rest,
     };
     let est = tf_fit::estimate(&exps, &structure, settings)?;
     let th = &est.lm.theta;
@@ -181,6 +183,7 @@ fn assemble(
         status: status_text(&lm.status),
         iterations: lm.iterations,
         alternatives: Vec::new(),
+        structure_choice: String::new(),
         method: method_text(s, opts.delay),
         settings: opts.clone(),
         data: group.iter().map(|p| p.data.clone()).collect(),

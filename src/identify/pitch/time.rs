@@ -1,7 +1,7 @@
 //! The pitch model from time responses (2 poles, 1 zero, a dead time).
 
 use super::*;
-use crate::identify::{experiment, NoiseKind};
+use crate::identify::{experiment, InitialCondition, NoiseKind};
 
 /// Options of `quadid fit pitch-time`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -13,6 +13,7 @@ pub struct PitchTimeOptions {
     pub window: Option<[f64; 2]>,
     pub delay: DelayOption,
     pub noise: NoiseKind,
+    pub initial: InitialCondition,
     pub max_iterations: usize,
 }
 
@@ -25,6 +26,7 @@ impl Default for PitchTimeOptions {
             window: None,
             delay: DelayOption::Estimate,
             noise: NoiseKind::Ar,
+            initial: InitialCondition::Auto,
             max_iterations: 100,
         }
     }
@@ -47,6 +49,7 @@ pub fn fit_pitch_time(logs: &[FlightLog], opts: &PitchTimeOptions) -> Result<TfF
         reference: None,
         joint: true,
         noise: opts.noise,
+        initial: opts.initial,
         max_iterations: opts.max_iterations,
     };
     let experiments = match opts.window {

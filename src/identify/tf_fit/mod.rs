@@ -6,7 +6,7 @@ use super::experiment::{self, DataRef};
 use super::lm::{LmReport, LmSettings, Residuals};
 use super::stats::{self, t_quantile_975};
 use super::noise::{self, NoiseModel};
-use super::{qp, DelayOption, Experiment, FitStatus, IdentifyError, NoiseKind, Param};
+use super::{qp, DelayOption, Experiment, FitStatus, IdentifyError, InitialCondition, NoiseKind, Param};
 use crate::log::FlightLog;
 use crate::model::tf::{pairs, TransferFunction};
 use crate::model::{poly, StateSpace};
@@ -28,9 +28,11 @@ pub struct Structure {
     pub unit_dc_gain: bool,
     pub nonnegative_gain: bool,
     pub noise: NoiseKind,
+    pub initial: InitialCondition,
 }
 
-/// Where each parameter sits in θ = [b…, a…, T?, y0 per experiment].
+/// Where each parameter sits in θ = [b…, a…, T?, then per experiment y0 (rest), nothing
+/// (zero) or x0 (estimate)].
 #[derive(Debug, Clone, Copy)]
 struct Layout {
     nb: usize,
@@ -38,6 +40,8 @@ struct Layout {
     delay: Option<usize>,
     offsets: usize,
     experiments: usize,
+    /// Initial-condition parameters per experiment.
+    per_exp: usize,
 }
 
 impl Layout {
@@ -45,16 +49,22 @@ impl Layout {
         let nb = if s.unit_dc_gain { 0 } else { s.zeros + 1 };
         let delay = matches!(s.delay, DelayOption::Estimate).then_some(nb + s.poles);
         let offsets = nb + s.poles + usize::from(delay.is_some());
+        let per_exp = match s.initial {
+            InitialCondition::Zero => 0,
+            InitialCondition::Estimate => s.poles,
+            _ => 1,
+        };
         Self {
             nb,
             na: s.poles,
             delay,
             offsets,
             experiments,
+            per_exp,
         }
     }
     fn len(&self) -> usize {
-        self.offsets + self.experiments
+        self.offsets + self.per_exp * self.experiments
     }
 }
 
@@ -69,6 +79,11 @@ pub struct Estimate {
     /// Sum of squares of the output errors (simulated minus measured).
     pub raw_sse: f64,
     pub noise: NoiseModel,
+    /// The initial condition used (never `auto`), and why.
+    pub initial: InitialCondition,
+    pub initial_choice: String,
+    /// AIC of the prediction errors, the noise parameters counted.
+    pub aic: f64,
     pub fit_percent: f64,
     /// Simulated outputs, one per experiment, on its time grid.
     pub predictions: Vec<Vec<f64>>,
@@ -101,11 +116,56 @@ impl OutputError<'_> {
 
     fn simulate(&self, th: &[f64], e: usize, g: &TransferFunction) -> Option<Vec<f64>> {
         let exp = &self.exps[e];
-        let u0 = exp.input[0];
-        let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
-        let y = simulate_ss(&StateSpace::from_tf(g), &exp.time, &du, g.delay(), None).ok()?;
-        let y0 = th[self.layout.offsets + e];
-        Some(y.into_iter().map(|v| v + y0).collect())
+        let l = self.layout;
+        let ss = StateSpace::from_tf(g);
+        match self.structure.initial {
+            InitialCondition::Zero => simulate_ss(&ss, &exp.time, &exp.input, g.delay(), None).ok(),
+            InitialCondition::Estimate => {
+                let x0 = &th[l.offsets + e * l.per_exp..l.offsets + (e + 1) * l.per_exp];
+                simulate_ss(&ss, &exp.time, &exp.input, g.delay(), Some(x0)).ok()
+            }
+            _ => {
+                let u0 = exp.input[0];
+                let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
+                let y = simulate_ss(&ss, &exp.time, &du, g.delay(), None).ok()?;
+                let y0 = th[l.offsets + e];
+                Some(y.into_iter().map(|v| v + y0).collect())
+            }
+        }
+    }
+
+    /// The initial states of θ by linear least squares, the rest of θ held: the output is
+    /// linear in x0 (the free responses from each unit state).
+    fn fit_initial_states(&self, th: &mut [f64]) {
+        let l = self.layout;
+        if self.structure.initial != InitialCondition::Estimate {
+            return;
+        }
+        let Some(g) = self.model(th) else { return };
+        let ss = StateSpace::from_tf(&g);
+        for (e, exp) in self.exps.iter().enumerate() {
+            let Ok(forced) = simulate_ss(&ss, &exp.time, &exp.input, g.delay(), None) else {
+                return;
+            };
+            let zeros = vec![0.0; exp.time.len()];
+            let mut basis = Vec::new();
+            for i in 0..l.na {
+                let mut x0 = vec![0.0; l.na];
+                x0[i] = 1.0;
+                match simulate_ss(&ss, &exp.time, &zeros, 0.0, Some(&x0)) {
+                    Ok(b) => basis.push(b),
+                    Err(_) => return,
+                }
+            }
+            let rows: Vec<usize> = (0..exp.time.len()).filter(|&k| exp.weight[k] > 0.0).collect();
+            let a = Mat::from_fn(rows.len(), l.na, |r, c| basis[c][rows[r]]);
+            let b: Vec<f64> = rows.iter().map(|&k| exp.output[k] - forced[k]).collect();
+            let inf = vec![f64::INFINITY; l.na];
+            let ninf = vec![f64::NEG_INFINITY; l.na];
+            if let Ok(x) = qp::bounded_least_squares(&a, &b, &ninf, &inf, &[]) {
+                th[l.offsets + e * l.na..l.offsets + (e + 1) * l.na].copy_from_slice(&x);
+            }
+        }
     }
 }
 
@@ -146,11 +206,80 @@ pub fn stable(g: &TransferFunction) -> bool {
     }
 }
 
-/// Fits the structure to the experiments: first estimate, then output-error refinement.
+/// Fits the structure to the experiments: first estimate, then output-error refinement and the
+/// noise model. With `initial: auto`, each initial condition is fitted and the one with the
+/// lowest AIC of the prediction errors kept (rest, then zero, preferred within 2 units: the
+/// simpler account of the start when the data cannot tell them apart).
 pub fn estimate(
     exps: &[Experiment],
     s: &Structure,
     settings: &LmSettings,
+) -> Result<Estimate, IdentifyError> {
+    if s.initial != InitialCondition::Auto {
+        let mut e = estimate_nested(exps, s, settings)?;
+        e.initial_choice = format!("{} as asked", s.initial.as_str());
+        return Ok(e);
+    }
+    let mut fits = Vec::new();
+    for initial in [InitialCondition::Rest, InitialCondition::Zero, InitialCondition::Estimate] {
+        let si = Structure { initial, ..*s };
+        match estimate_nested(exps, &si, settings) {
+            Ok(e) => fits.push(e),
+            Err(err) if fits.is_empty() && initial == InitialCondition::Estimate => return Err(err),
+            Err(_) => {}
+        }
+    }
+    let ok = |e: &Estimate| !matches!(e.lm.status, FitStatus::Failed { .. });
+    let min = fits.iter().filter(|e| ok(e)).map(|e| e.aic).fold(f64::INFINITY, f64::min);
+    let pick = fits
+        .iter()
+        .position(|e| ok(e) && e.aic <= min + 2.0)
+        .unwrap_or(0);
+    let summary: Vec<String> = fits
+        .iter()
+        .map(|e| format!("{} AIC {:.1} fit {:.1} %", e.initial.as_str(), e.aic, e.fit_percent))
+        .collect();
+    let mut chosen = fits.swap_remove(pick);
+    chosen.initial_choice = format!(
+        "auto: {} ({}; the first within 2 AIC of the lowest, in the order rest, zero, estimate)",
+        chosen.initial.as_str(),
+        summary.join(", ")
+    );
+    Ok(chosen)
+}
+
+/// One initial condition. A model with zeros is also started from the fit of the model with one
+/// zero fewer (its numerator's leading coefficient 0), so it never fits worse than the smaller
+/// model it contains.
+fn estimate_nested(
+    exps: &[Experiment],
+    s: &Structure,
+    settings: &LmSettings,
+) -> Result<Estimate, IdentifyError> {
+    let own = estimate_from(exps, s, settings, None)?;
+    if s.zeros == 0 || s.unit_dc_gain {
+        return Ok(own);
+    }
+    let smaller = Structure { zeros: s.zeros - 1, ..*s };
+    let Ok(nested) = estimate_nested(exps, &smaller, settings) else {
+        return Ok(own);
+    };
+    let mut start = vec![0.0];
+    start.extend_from_slice(&nested.lm.theta);
+    let from_nested = estimate_from(exps, s, settings, Some(start))?;
+    let failed = |e: &Estimate| matches!(e.lm.status, FitStatus::Failed { .. });
+    Ok(if !failed(&from_nested) && (failed(&own) || from_nested.raw_sse < own.raw_sse) {
+        from_nested
+    } else {
+        own
+    })
+}
+
+fn estimate_from(
+    exps: &[Experiment],
+    s: &Structure,
+    settings: &LmSettings,
+    start: Option<Vec<f64>>,
 ) -> Result<Estimate, IdentifyError> {
     let layout = Layout::new(s, exps.len());
     let needed = layout.len() + 2;
@@ -167,7 +296,9 @@ pub fn estimate(
         structure: *s,
         layout,
     };
-    let theta0 = initial_estimate(&problem);
+    let theta0 = start
+        .filter(|t| t.len() == layout.len())
+        .unwrap_or_else(|| initial_estimate(&problem));
     let (lower, upper) = bounds(&problem);
     let pem = noise::minimize(&problem, &theta0, &lower, &upper, settings, s.noise == NoiseKind::White);
     let mut lm = pem.lm;
@@ -187,12 +318,17 @@ pub fn estimate(
         .collect();
     let fit_percent = joint_fit_percent(exps, &predictions);
     let offsets = lm.theta[layout.offsets..].to_vec();
+    let n = lm.residuals.len().max(1) as f64;
+    let aic = n * (lm.sse / n).max(1e-300).ln() + 2.0 * (lm.theta.len() + pem.noise.parameters()) as f64;
     Ok(Estimate {
         model,
         offsets,
         lm,
         raw_sse: pem.raw_sse,
         noise: pem.noise,
+        initial: s.initial,
+        initial_choice: String::new(),
+        aic,
         fit_percent,
         predictions,
     })
@@ -257,7 +393,15 @@ fn theta_names(s: &Structure, experiments: usize) -> Vec<String> {
     if l.delay.is_some() {
         names.push("delay_s".into());
     }
-    names.extend((0..experiments).map(|e| format!("y0[{e}]")));
+    match s.initial {
+        InitialCondition::Zero => {}
+        InitialCondition::Estimate => {
+            for e in 0..experiments {
+                names.extend((0..l.na).map(|i| format!("x0[{e}][{i}]")));
+            }
+        }
+        _ => names.extend((0..experiments).map(|e| format!("y0[{e}]"))),
+    }
     names
 }
 
@@ -276,6 +420,8 @@ pub struct TfOptions {
     pub joint: bool,
     /// The noise model behind the intervals: `ar` (default) or `white`.
     pub noise: NoiseKind,
+    /// The state at the first sample: rest, zero, estimate or auto (default).
+    pub initial: InitialCondition,
     pub max_iterations: usize,
 }
 
@@ -292,6 +438,7 @@ impl Default for TfOptions {
             reference: None,
             joint: false,
             noise: NoiseKind::Ar,
+            initial: InitialCondition::Auto,
             max_iterations: LmSettings::default().max_iterations,
         }
     }
@@ -312,6 +459,11 @@ pub struct TfFit {
     pub sse: f64,
     /// The noise model behind the intervals (see [`crate::identify::noise`]).
     pub noise_model: String,
+    /// The initial condition used, and why.
+    pub initial: InitialCondition,
+    pub initial_choice: String,
+    /// What the user should know before trusting the numbers.
+    pub warnings: Vec<String>,
     pub status: String,
     pub iterations: usize,
     pub method: String,
@@ -336,7 +488,11 @@ impl TfFit {
         settings: TfOptions,
         data: Vec<DataRef>,
     ) -> Self {
-        let names = theta_names(s, data.len().max(est.offsets.len()));
+        let s = &Structure {
+            initial: est.initial,
+            ..*s
+        };
+        let names = theta_names(s, data.len());
         let n = est.lm.residuals.len().max(1);
         TfFit {
             kind,
@@ -350,6 +506,12 @@ impl TfFit {
             residual_rms: (est.raw_sse / n as f64).sqrt(),
             sse: est.raw_sse,
             noise_model: est.noise.describe(),
+            initial: est.initial,
+            initial_choice: est.initial_choice.clone(),
+            warnings: super::explains_nothing(
+                est.fit_percent,
+                est.model.num().iter().any(|b| b.abs() > 1e-12 * est.model.den()[0].abs().max(1e-300)),
+            ),
             status: status_text(&est.lm.status),
             iterations: est.lm.iterations,
             method: format!(
@@ -388,6 +550,7 @@ pub fn fit_tf(logs: &[FlightLog], opts: &TfOptions) -> Result<Vec<TfFit>, Identi
         unit_dc_gain: false,
         nonnegative_gain: false,
         noise: opts.noise,
+        initial: opts.initial,
     };
     let settings = LmSettings {
         max_iterations: opts.max_iterations,
@@ -446,6 +609,7 @@ mod tests {
             unit_dc_gain: false,
             nonnegative_gain: false,
             noise: NoiseKind::White,
+            initial: InitialCondition::Rest,
         };
         let problem = OutputError {
             exps: std::slice::from_ref(&exp),

@@ -54,9 +54,8 @@ pub(super) fn fallback_theta(p: &OutputError) -> Vec<f64> {
         th[l.nb - 1] = den[l.na];
     }
     th[l.nb..l.nb + l.na].copy_from_slice(&den[1..]);
-    for (e, exp) in p.exps.iter().enumerate() {
-        th[l.offsets + e] = exp.output[0];
-    }
+    th.truncate(l.offsets);
+    push_initial(p, &mut th);
     th
 }
 
@@ -67,9 +66,14 @@ pub(super) fn svf_estimate(p: &OutputError, lambda: f64, delay: f64) -> Option<V
     let width = l.nb + n;
     // Regressor rows, weighted, flat (one allocation for all samples), and the targets.
     let (mut rows, mut target) = (Vec::new(), Vec::new());
+    // At rest: deviations from the first sample; otherwise the signals as they are (the
+    // filters start at zero, so a start away from rest is a transient that decays).
+    let rest = !matches!(
+        p.structure.initial,
+        InitialCondition::Zero | InitialCondition::Estimate
+    );
     for exp in p.exps {
-        let y0 = exp.output[0];
-        let u0 = exp.input[0];
+        let (y0, u0) = if rest { (exp.output[0], exp.input[0]) } else { (0.0, 0.0) };
         let dy: Vec<f64> = exp.output.iter().map(|y| y - y0).collect();
         let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
         let yf: Vec<Vec<f64>> = (0..=n)
@@ -107,8 +111,21 @@ pub(super) fn svf_estimate(p: &OutputError, lambda: f64, delay: f64) -> Option<V
     if l.delay.is_some() {
         theta.push(delay);
     }
-    theta.extend(p.exps.iter().map(|e| e.output[0]));
+    push_initial(p, &mut theta);
     Some(theta)
+}
+
+/// The initial-condition entries of θ: each experiment's first output (rest), nothing (zero),
+/// or the least-squares initial states (estimate).
+pub(super) fn push_initial(p: &OutputError, theta: &mut Vec<f64>) {
+    match p.structure.initial {
+        InitialCondition::Zero => {}
+        InitialCondition::Estimate => {
+            theta.extend(std::iter::repeat_n(0.0, p.layout.na * p.exps.len()));
+            p.fit_initial_states(theta);
+        }
+        _ => theta.extend(p.exps.iter().map(|e| e.output[0])),
+    }
 }
 
 /// sⁱ λⁿ/(s + λ)ⁿ applied to a signal (with a delay), by exact simulation.

@@ -1,0 +1,204 @@
+//! Monte Carlo checks of the height fits over many simulated whole flights: how often the 95 %
+//! intervals cover the truth, the estimates' bias and RMSE, and the Cramér–Rao bound they are
+//! held against. The reduced form runs in the tests; `cargo run --release --example coverage`
+//! runs the full one (its figures are in the README).
+//!
+//! The Cramér–Rao bound is that of the loop's parameters when the noise spectrum is known
+//! (a Box–Jenkins bound: the noise model parametrised apart from the plant), I = Jᵀ Σ⁻¹ J at
+//! the true parameters, J the sensitivity of the simulated heights and speeds and Σ the
+//! covariance of the output errors at the truth. Σ is read off the same flights: the
+//! auto- and cross-covariances of the height and speed errors by lag, pooled over the flights
+//! and over the whole sampling grid (the logs are simulated again without held samples, which
+//! leaves every random draw as it was), then evaluated at the lags between the samples the fit
+//! uses.
+
+use crate::identify::height::loop_sim::{simulate_loop_states, LoopProblem};
+use crate::identify::height::HeightStructure;
+use crate::identify::lm::{jacobian, Residuals};
+use crate::identify::{self, DelayOption, Experiment, HeightOptions, NoiseKind};
+use crate::log::FlightLog;
+use crate::synth::{flight_log, FlightTruth, Table};
+use faer::linalg::solvers::Solve;
+use faer::Mat;
+use serde::Serialize;
+
+/// One parameter's figures at one kp.
+#[derive(Debug, Clone, Serialize)]
+pub struct CoverageRow {
+    pub kp: f64,
+    pub flights: usize,
+    pub parameter: String,
+    pub truth: f64,
+    /// Fraction of the flights whose 95 % interval holds the truth.
+    pub coverage: f64,
+    pub bias: f64,
+    pub rmse: f64,
+    /// Mean of the reported standard errors.
+    pub mean_std_error: f64,
+    /// The Cramér–Rao bound on the standard deviation (module docs).
+    pub crb: f64,
+}
+
+/// The step flown at each kp: the largest under the 1 m/s speed limit with a 20 % margin,
+/// at most 0.5 m.
+pub fn step_for(kp: f64) -> f64 {
+    (0.8 / kp).min(0.5)
+}
+
+fn log_of(t: &Table, name: &str) -> FlightLog {
+    let csv = t.to_csv();
+    FlightLog::from_csv(name, csv.as_bytes(), "t").expect("simulated logs are valid")
+}
+
+/// Fits the loop structure (default settings otherwise) to `flights` flights at each kp, with
+/// the given noise model, and gathers the figures for m, kd and the delay.
+pub fn height_coverage(kps: &[f64], flights: usize, noise: NoiseKind, seed0: u64) -> Vec<CoverageRow> {
+    let mut rows = Vec::new();
+    for (ik, &kp) in kps.iter().enumerate() {
+        let names = ["mass_kg", "kd", "delay_s"];
+        let mut est: Vec<Vec<(f64, [f64; 2], f64)>> = vec![Vec::new(); 3];
+        let mut crb_flights = Vec::new();
+        let mut truth0 = None;
+        for f in 0..flights {
+            let seed = seed0 + 1000 * ik as u64 + f as u64;
+            let truth = FlightTruth::lab(kp, step_for(kp), seed);
+            let log = log_of(&flight_log(&truth), "flight.csv");
+            let opts = HeightOptions {
+                kp: vec![kp],
+                structure: HeightStructure::Loop,
+                noise,
+                ..Default::default()
+            };
+            let Ok(mut fits) = identify::fit_height(std::slice::from_ref(&log), &opts) else {
+                continue;
+            };
+            let fit = fits.remove(0);
+            for (i, n) in names.iter().enumerate() {
+                if let Some(p) = fit.params.iter().find(|p| p.name == *n) {
+                    est[i].push((p.value, p.ci95, p.std_error));
+                }
+            }
+            crb_flights.push((truth.clone(), fit.window[0]));
+            truth0.get_or_insert(truth);
+        }
+        let Some(truth) = truth0 else { continue };
+        let crb = cramer_rao(&crb_flights);
+        let values = [truth.mass_kg, truth.kd, truth.delay_s];
+        for i in 0..3 {
+            let e = &est[i];
+            let n = e.len().max(1) as f64;
+            rows.push(CoverageRow {
+                kp,
+                flights: e.len(),
+                parameter: names[i].into(),
+                truth: values[i],
+                coverage: e.iter().filter(|(_, ci, _)| ci[0] <= values[i] && values[i] <= ci[1]).count() as f64 / n,
+                bias: e.iter().map(|(v, _, _)| v - values[i]).sum::<f64>() / n,
+                rmse: (e.iter().map(|(v, _, _)| (v - values[i]).powi(2)).sum::<f64>() / n).sqrt(),
+                mean_std_error: e.iter().map(|(_, _, s)| s).sum::<f64>() / n,
+                crb: crb.as_ref().map_or(f64::NAN, |c| c[i]),
+            });
+        }
+    }
+    rows
+}
+
+/// The experiment and measured speeds of a flight's window, as the fit selects them.
+fn window_of(table: &Table, window: [f64; 2]) -> (Experiment, Vec<f64>) {
+    let t = &table.columns[0];
+    let idx: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= window[0] && t[k] <= window[1]).collect();
+    let h = &table.columns[2];
+    let exp = Experiment {
+        time: idx.iter().map(|&k| t[k]).collect(),
+        input: idx.iter().map(|&k| table.columns[1][k]).collect(),
+        output: idx.iter().map(|&k| h[k]).collect(),
+        weight: idx
+            .iter()
+            .enumerate()
+            .map(|(i, &k)| if i > 0 && h[k] == h[k - 1] { 0.0 } else { 1.0 })
+            .collect(),
+    };
+    (exp, idx.iter().map(|&k| table.columns[4][k]).collect())
+}
+
+/// Standard deviations of m, kd and T at the bound (module docs), from the flights and the
+/// windows their fits used.
+fn cramer_rao(flights: &[(FlightTruth, [f64; 2])]) -> Option<[f64; 3]> {
+    const LAGS: usize = 60;
+    // Pooled auto- and cross-covariances of the height and speed errors at the truth.
+    let mut acc = vec![[0.0f64; 4]; LAGS + 1];
+    let mut count = vec![0.0f64; LAGS + 1];
+    let mut per_flight = Vec::new();
+    for (truth, window) in flights {
+        let held = flight_log(truth);
+        let clean = flight_log(&FlightTruth {
+            held_fraction: 0.0,
+            ..truth.clone()
+        });
+        let (exp_all, v_all) = window_of(&clean, *window);
+        let r0 = exp_all.input[0];
+        let r: Vec<f64> = exp_all.input.iter().map(|v| v - r0).collect();
+        let (hs, vs) = simulate_loop_states(&exp_all.time, &r, truth.mass_kg, truth.kd, truth.kp, truth.delay_s);
+        // The rest level is the hover height the flight rests at before the step.
+        let h0 = exp_all.input[0];
+        let eh: Vec<f64> = (0..hs.len()).map(|k| exp_all.output[k] - (hs[k] + h0)).collect();
+        let ev: Vec<f64> = (0..vs.len()).map(|k| v_all[k] - vs[k]).collect();
+        for lag in 0..=LAGS.min(eh.len().saturating_sub(1)) {
+            for k in lag..eh.len() {
+                acc[lag][0] += eh[k] * eh[k - lag];
+                acc[lag][1] += eh[k] * ev[k - lag]; // h now, v before
+                acc[lag][2] += ev[k] * eh[k - lag]; // v now, h before
+                acc[lag][3] += ev[k] * ev[k - lag];
+                count[lag] += 1.0;
+            }
+        }
+        per_flight.push((truth.clone(), window_of(&held, *window)));
+    }
+    let gamma: Vec<[f64; 4]> = acc
+        .iter()
+        .zip(&count)
+        .enumerate()
+        // A Bartlett taper keeps the truncated covariance positive definite.
+        .map(|(lag, (a, c))| a.map(|v| v / c.max(1.0) * (1.0 - lag as f64 / (LAGS + 1) as f64)))
+        .collect();
+    // The information of each flight, summed and averaged: the bound of one flight.
+    let mut info = Mat::<f64>::zeros(4, 4);
+    let mut n = 0.0f64;
+    for (truth, (exp, v)) in &per_flight {
+        let used: Vec<usize> = (0..exp.time.len()).filter(|&k| exp.weight[k] > 0.0).collect();
+        let p = LoopProblem::new(vec![(exp, truth.kp)], DelayOption::Estimate)
+            .with_speeds(vec![Some(v.as_slice())], 1.0);
+        let theta = [truth.mass_kg, truth.kd, truth.delay_s, exp.input[0]];
+        let mut r = vec![0.0; p.len()];
+        p.eval(&theta, &mut r);
+        let inf = f64::INFINITY;
+        let j = jacobian(&p, &theta, &r, &[1e-3, 0.0, 0.0, -inf], &[1e3, 1e4, 1.0, inf]);
+        // Rows: the used heights, then every speed.
+        let nh = used.len();
+        let nv = v.len();
+        let idx = |row: usize| if row < nh { (0usize, used[row]) } else { (1usize, row - nh) };
+        let m = nh + nv;
+        let sigma = Mat::<f64>::from_fn(m, m, |a, b| {
+            let ((sa, ka), (sb, kb)) = (idx(a), idx(b));
+            let (later, lag, first_is_later) = if ka >= kb { (sa, ka - kb, true) } else { (sb, kb - ka, false) };
+            if lag > LAGS {
+                return 0.0;
+            }
+            let earlier = if first_is_later { sb } else { sa };
+            let g = gamma[lag];
+            match (later, earlier) {
+                (0, 0) => g[0],
+                (0, 1) => g[1],
+                (1, 0) => g[2],
+                _ => g[3],
+            }
+        });
+        let llt = sigma.llt(faer::Side::Lower).ok()?;
+        let sj = llt.solve(&j);
+        info = info + j.transpose() * &sj;
+        n += 1.0;
+    }
+    let info = Mat::<f64>::from_fn(4, 4, |a, b| info[(a, b)] / n.max(1.0));
+    let inv = info.llt(faer::Side::Lower).ok()?.solve(Mat::<f64>::identity(4, 4));
+    Some([inv[(0, 0)].sqrt(), inv[(1, 1)].sqrt(), inv[(2, 2)].sqrt()])
+}

@@ -1,0 +1,132 @@
+//! Records that do not start at rest: a step at the very first sample, and a record cut from
+//! the middle of a run. The default initial condition (`auto`) must find the account of the
+//! start the data support, and a fit that explains nothing must say so.
+//!
+//! Tolerances: the true model's own fit % on the noisy samples is the ceiling a fit is held to
+//! (within 1 point); the noise-free truth is known, so the fitted models are also held to it by
+//! their simulated fit to the noise-free response (≥ 97 %), and the mid-run fit's poles and delay
+//! to the truth (1 % output noise over 1 667 samples: a few % on the coefficients).
+
+use quadid::identify::{self, DelayOption, InitialCondition, TfOptions};
+use quadid::log::FlightLog;
+use quadid::model::pitch::PitchModel;
+use quadid::model::TransferFunction;
+use quadid::simulate::forced_response;
+use quadid::synth::Rng;
+
+fn log(name: &str, t: &[f64], u: &[f64], y: &[f64]) -> FlightLog {
+    FlightLog::new(
+        name,
+        t.to_vec(),
+        vec![("u".to_string(), u.to_vec()), ("y".to_string(), y.to_vec())],
+    )
+    .expect("valid log")
+}
+
+fn noisy(y: &[f64], std: f64, seed: u64) -> Vec<f64> {
+    let mut rng = Rng::new(seed);
+    y.iter().map(|v| v + std * rng.normal()).collect()
+}
+
+/// The closed-loop pitch of the report with a 60 ms delay: a 5° reference from the very first
+/// sample, the stand at rest at 0 before it.
+fn step_at_first_sample() -> (FlightLog, Vec<f64>) {
+    let g = PitchModel { delay: 0.06, ..PitchModel::REPORT }.transfer_function().expect("valid");
+    let t: Vec<f64> = (0..400).map(|k| k as f64 * 0.03).collect();
+    let u = vec![5f64.to_radians(); t.len()];
+    let y = forced_response(&g, &t, &u, None).expect("simulates").output;
+    (log("pitch_step.csv", &t, &u, &noisy(&y, 0.002, 5)), y)
+}
+
+fn opts(initial: InitialCondition) -> TfOptions {
+    TfOptions {
+        poles: 2,
+        zeros: 1,
+        delay: DelayOption::Estimate,
+        initial,
+        ..Default::default()
+    }
+}
+
+fn fit_to_truth(fit: &identify::TfFit, log: &FlightLog, truth: &[f64]) -> f64 {
+    // The fitted model from the same initial condition, against the noise-free response.
+    let g = fit.model();
+    let u = log.column("u").expect("u");
+    let y = match fit.initial {
+        InitialCondition::Zero => forced_response(&g, log.time(), u, None).expect("sim").output,
+        _ => return f64::NAN,
+    };
+    identify::stats::fit_percent(truth, &y, None)
+}
+
+#[test]
+fn a_step_at_the_first_sample_is_fitted_from_zero_and_rest_is_flagged() {
+    let (log, truth) = step_at_first_sample();
+    let fit = identify::fit_tf(std::slice::from_ref(&log), &opts(InitialCondition::Auto))
+        .expect("fits")
+        .remove(0);
+    assert_ne!(fit.initial, InitialCondition::Rest, "{}", fit.initial_choice);
+    // The true model's own fit % on these noisy samples is the ceiling (the noise floor).
+    let ceiling = identify::stats::fit_percent(log.column("y").expect("y"), &truth, None);
+    assert!(
+        fit.fit_percent > ceiling - 1.0,
+        "{} against the true model's {ceiling} ({})",
+        fit.fit_percent,
+        fit.initial_choice
+    );
+    assert!(fit.warnings.is_empty(), "{:?}", fit.warnings);
+    if fit.initial == InitialCondition::Zero {
+        let f = fit_to_truth(&fit, &log, &truth);
+        assert!(f > 97.0, "against the noise-free response: {f}");
+    }
+    // At rest at the first input, the step is invisible: nothing to explain, and it says so.
+    let rest = identify::fit_tf(std::slice::from_ref(&log), &opts(InitialCondition::Rest))
+        .expect("fits")
+        .remove(0);
+    assert!(rest.fit_percent < 20.0, "{}", rest.fit_percent);
+    assert!(!rest.warnings.is_empty(), "a fit that explains nothing must warn");
+}
+
+/// A 2-pole, 1-zero system under a random binary input, the record cut 10 s into the run.
+#[test]
+fn a_record_cut_mid_run_is_fitted_with_its_initial_state_and_beats_the_smaller_model() {
+    let g = TransferFunction::with_delay(vec![1.5, 3.0], vec![1.0, 1.2, 4.0], 0.09).expect("valid");
+    let dt = 0.03;
+    let t_all: Vec<f64> = (0..2000).map(|k| k as f64 * dt).collect();
+    let mut rng = Rng::new(17);
+    let mut level = 1.0;
+    let u_all: Vec<f64> = (0..t_all.len())
+        .map(|k| {
+            if k % 25 == 0 && rng.uniform() < 0.5 {
+                level = -level;
+            }
+            level
+        })
+        .collect();
+    let y_all = forced_response(&g, &t_all, &u_all, None).expect("sim").output;
+    let cut = 333;
+    let t: Vec<f64> = t_all[cut..].iter().map(|v| v - t_all[cut]).collect();
+    let (u, y) = (&u_all[cut..], &y_all[cut..]);
+    let scale = y.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    let log = log("midrun.csv", &t, u, &noisy(y, 0.01 * scale, 3));
+    let full = identify::fit_tf(std::slice::from_ref(&log), &opts(InitialCondition::Auto))
+        .expect("fits")
+        .remove(0);
+    let smaller = identify::fit_tf(
+        std::slice::from_ref(&log),
+        &TfOptions { zeros: 0, ..opts(InitialCondition::Auto) },
+    )
+    .expect("fits")
+    .remove(0);
+    assert!(
+        full.fit_percent >= smaller.fit_percent - 1e-6,
+        "the 2-pole 1-zero model contains the 2-pole one: {} < {}",
+        full.fit_percent,
+        smaller.fit_percent
+    );
+    // 1 % noise: a right model fits the record to about 100·(1 − 0.01·scale/rms(y − ȳ)) ≈ 97 %.
+    assert!(full.fit_percent > 90.0, "{} ({})", full.fit_percent, full.initial_choice);
+    let den = &full.den;
+    assert!((den[2] / den[0] - 4.0).abs() < 0.2 && (den[1] / den[0] - 1.2).abs() < 0.1, "{den:?}");
+    assert!((full.delay_s - 0.09).abs() < 0.01, "{}", full.delay_s);
+}
