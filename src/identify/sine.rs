@@ -4,9 +4,17 @@
 //! For a known ω, y(t) ≈ A sin(ωt + φ) + c is linear in (A cos φ, A sin φ, c), so the fit is a
 //! small least-squares problem (faer QR) and needs no peak reading: it works as well at
 //! 10–20 rad/s with a 0.03 s sample time as at 1 rad/s.
+//!
+//! A sampled sinusoid u[k] = A sin(ω t_k + φ), held between samples, drives the loop; the
+//! response read at the samples is, once the transient has died out, exactly the sinusoid
+//! H(e^(jω·dt))·u[k] of the zero-order-hold discretisation of the loop, its delay included
+//! ([`HeldResponse`]). Comparing the sampled ratio against H(e^(jω·dt)) rather than against
+//! G(jω) leaves no bias from the held signal's harmonics (at 2π/dt ± ω) folding back onto ω.
 
+use crate::model::{StateSpace, TransferFunction};
+use crate::simulate::expm;
 use faer::linalg::solvers::SolveLstsq;
-use faer::Mat;
+use faer::{c64, Mat};
 use serde::{Deserialize, Serialize};
 
 /// A fitted A·sin(ωt + φ) + c.
@@ -105,9 +113,166 @@ pub fn moving_segments(time: &[f64], reference: &[f64], min_gap: f64) -> Vec<(us
     segs
 }
 
+/// The exact discrete-time frequency response of a continuous system with a delay, driven by
+/// a held input sampled every `dt` and read at the same samples.
+///
+/// With the delay τ = (d + f)·dt (d whole samples, 0 ≤ f < 1), over [t_k, t_k+1) the input
+/// u[k−d−1] acts for f·dt, then u[k−d] (as `simulate::simulate_ss` propagates it), so
+/// x[k+1] = Ad x[k] + Γ1 u[k−d−1] + Γ2 u[k−d] with Γ2 = Γ((1−f)dt), Γ1 = Γ(dt) − Γ2, and
+/// H(z) = C (zI − Ad)⁻¹ (Γ1 z^(−d−1) + Γ2 z^(−d)) + D z^(−d−[f>0]): the fractional delay
+/// is exact, not a phase e^(−jωτ) laid over the held response.
+#[derive(Debug, Clone)]
+pub struct HeldResponse {
+    n: usize,
+    ad: Vec<f64>,
+    g1: Vec<f64>,
+    g2: Vec<f64>,
+    c: Vec<f64>,
+    d: f64,
+    whole: f64,
+    frac: bool,
+    dt: f64,
+}
+
+impl HeldResponse {
+    pub fn new(sys: &TransferFunction, dt: f64) -> Self {
+        let ss = StateSpace::from_tf(&sys.rational());
+        let n = ss.states();
+        let shift = sys.delay() / dt;
+        // A delay within 1e-9 of a whole number of samples is that number, as in simulate_ss.
+        let whole = (shift + 1e-9).floor();
+        let frac = (shift - whole).max(0.0);
+        let (ad, g_full) = expm::zoh(&ss.a, &ss.b, dt);
+        let g2 = if frac > 0.0 {
+            expm::zoh(&ss.a, &ss.b, (1.0 - frac) * dt).1
+        } else {
+            g_full.clone()
+        };
+        Self {
+            n,
+            ad: (0..n * n).map(|k| ad[(k / n, k % n)]).collect(),
+            g1: (0..n).map(|i| g_full[(i, 0)] - g2[(i, 0)]).collect(),
+            g2: (0..n).map(|i| g2[(i, 0)]).collect(),
+            c: (0..n).map(|j| ss.c[(0, j)]).collect(),
+            d: ss.d[(0, 0)],
+            whole,
+            frac: frac > 0.0,
+            dt,
+        }
+    }
+
+    /// H(e^(jω·dt)): the sampled response over the sampled input, at ω rad/s.
+    pub fn eval(&self, omega: f64) -> c64 {
+        let n = self.n;
+        let z = c64::from_polar(1.0, omega * self.dt);
+        let zd = c64::from_polar(1.0, -omega * self.dt * self.whole);
+        let zd1 = zd / z;
+        let direct = self.d * if self.frac { zd1 } else { zd };
+        if n == 0 {
+            return direct;
+        }
+        let mut m: Vec<c64> = (0..n * n)
+            .map(|k| {
+                let eye = if k / n == k % n {
+                    z
+                } else {
+                    c64::new(0.0, 0.0)
+                };
+                eye - self.ad[k]
+            })
+            .collect();
+        let mut x: Vec<c64> = (0..n).map(|i| zd1 * self.g1[i] + zd * self.g2[i]).collect();
+        if !solve_complex(&mut m, &mut x, n) {
+            return c64::new(f64::NAN, f64::NAN);
+        }
+        (0..n).map(|j| x[j] * self.c[j]).sum::<c64>() + direct
+    }
+}
+
+/// Solves M x = b in place (Gaussian elimination with partial pivoting); false if singular.
+fn solve_complex(m: &mut [c64], b: &mut [c64], n: usize) -> bool {
+    for col in 0..n {
+        let Some(p) =
+            (col..n).max_by(|&i, &j| m[i * n + col].norm().total_cmp(&m[j * n + col].norm()))
+        else {
+            return false;
+        };
+        if m[p * n + col].norm() == 0.0 {
+            return false;
+        }
+        if p != col {
+            for j in 0..n {
+                m.swap(p * n + j, col * n + j);
+            }
+            b.swap(p, col);
+        }
+        for i in col + 1..n {
+            let f = m[i * n + col] / m[col * n + col];
+            for j in col..n {
+                let v = m[col * n + j];
+                m[i * n + j] -= f * v;
+            }
+            let v = b[col];
+            b[i] -= f * v;
+        }
+    }
+    for i in (0..n).rev() {
+        let s: c64 = (i + 1..n).map(|j| m[i * n + j] * b[j]).sum();
+        b[i] = (b[i] - s) / m[i * n + i];
+    }
+    b.iter().all(|v| v.re.is_finite() && v.im.is_finite())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::pitch::PitchModel;
+
+    #[test]
+    fn the_held_response_is_what_a_simulated_sampled_test_gives() {
+        // The report's pitch loop with a 0.1 s delay (3⅓ samples of 0.03 s), at 20 rad/s:
+        // simulate the held sinusoid exactly, fit the last 20 s, compare with H(e^(jω·dt)).
+        // Noise-free, only the residual transient (e^(−1.66·20) after 20 s) and rounding remain.
+        let (dt, w) = (0.03, 20.0);
+        let g = PitchModel {
+            delay: 0.1,
+            ..PitchModel::REPORT
+        }
+        .transfer_function()
+        .expect("valid");
+        let t: Vec<f64> = (0..1334).map(|k| k as f64 * dt).collect();
+        let u: Vec<f64> = t.iter().map(|t| 0.5 * (w * t).sin()).collect();
+        let y = crate::simulate::forced_response(&g, &t, &u, None)
+            .expect("sim")
+            .output;
+        let k0 = 667;
+        let (fu, fy) = (
+            fit_sine(&t[k0..], &u[k0..], w).expect("fits"),
+            fit_sine(&t[k0..], &y[k0..], w).expect("fits"),
+        );
+        let measured = c64::from_polar(fy.amplitude / fu.amplitude, fy.phase - fu.phase);
+        let h = HeldResponse::new(&g, dt).eval(w);
+        assert!((measured - h).norm() < 1e-9 * h.norm(), "{measured} vs {h}");
+        // The continuous response is off by the held signal's aliasing: about 3 % here.
+        let gc = g.eval(c64::new(0.0, w)) * c64::from_polar(1.0, -0.5 * w * dt);
+        assert!((gc.norm() / h.norm() - 1.0).abs() > 0.01);
+    }
+
+    #[test]
+    fn the_held_response_tends_to_the_continuous_one_as_dt_shrinks() {
+        let g = PitchModel {
+            delay: 0.1,
+            ..PitchModel::REPORT
+        }
+        .transfer_function()
+        .expect("valid");
+        for w in [1.0, 5.0, 20.0] {
+            let h = HeldResponse::new(&g, 1e-4).eval(w);
+            // The hold's half-sample lag e^(−jω·dt/2), and O((ω·dt)²) beyond it.
+            let gc = g.eval(c64::new(0.0, w)) * c64::from_polar(1.0, -0.5 * w * 1e-4);
+            assert!((h - gc).norm() < 1e-5 * gc.norm(), "w {w}: {h} vs {gc}");
+        }
+    }
 
     #[test]
     fn a_fast_sine_sampled_coarsely_is_fitted_exactly() {
