@@ -7,7 +7,8 @@
 //!   the vehicle T seconds late; the altimeter adds Gaussian noise and repeats (holds) a
 //!   fraction of its samples, as the real kit's does.
 //! - Pitch: G(s) = k(s + a)/(s² + 2ζωn s + ωn²)·e^(−sT) (eq 48 with a dead time) driven by the
-//!   sinusoids of the report's Table 3, and by the pulse of eq 50, with noise.
+//!   sinusoids of the report's Table 3, and by the pulse of eq 50, with noise; and the
+//!   sinusoid tests as the lab records them, one file per frequency ([`pitch_sine_files`]).
 
 use crate::model::pitch::PitchModel;
 use crate::model::quadrotor::{self, QuadrotorParams};
@@ -305,6 +306,73 @@ pub fn report_pitch_truth() -> PitchTruth {
             (20.0, 0.5),
         ],
     }
+}
+
+/// The ground truth of pitch sinusoid tests recorded one file per frequency.
+#[derive(Debug, Clone, Serialize)]
+pub struct PitchFilesTruth {
+    pub model: PitchModel,
+    pub dt: f64,
+    /// The length of each file, s.
+    pub duration_s: f64,
+    pub noise_std_rad: f64,
+    pub seed: u64,
+    /// (ω rad/s, reference amplitude rad), one file each.
+    pub sines: Vec<(f64, f64)>,
+    /// How long the sinusoid had run, from rest, when the file starts: 0 for a file that
+    /// starts at rest with the sinusoid at t = 0; more for one that starts mid-sinusoid with
+    /// the loop still in its transient.
+    pub lead_s: f64,
+}
+
+/// The report's pitch model with a 0.1 s delay outside the attitude loop, 20 s files at
+/// 30 ms sampling with 5 mrad noise, at Table 3's frequencies and amplitudes (0.2–0.5 rad).
+pub fn pitch_files_truth() -> PitchFilesTruth {
+    PitchFilesTruth {
+        model: PitchModel {
+            delay: 0.1,
+            ..PitchModel::REPORT
+        },
+        dt: 0.03,
+        duration_s: 20.0,
+        noise_std_rad: 0.005,
+        seed: 11,
+        sines: report_pitch_truth().sines,
+        lead_s: 0.0,
+    }
+}
+
+/// One log per sinusoid, named `pitch_w<ω>.csv`, each with columns t (from 0), theta_ref and
+/// theta: A·sin(ω(t + lead)) held between samples through the delayed loop, simulated from
+/// rest `lead_s` before the file starts, with its own noise (seeded by `seed` and the file's
+/// place in `sines`).
+pub fn pitch_sine_files(truth: &PitchFilesTruth) -> Vec<(String, Table)> {
+    let g = truth
+        .model
+        .transfer_function()
+        .expect("ground-truth pitch model is valid");
+    let lead = (truth.lead_s / truth.dt).round() as usize;
+    let n = (truth.duration_s / truth.dt).round() as usize;
+    let sim_t: Vec<f64> = (0..lead + n).map(|k| k as f64 * truth.dt).collect();
+    let mut out = Vec::new();
+    for (i, &(w, amp)) in truth.sines.iter().enumerate() {
+        let r: Vec<f64> = sim_t.iter().map(|&t| amp * (w * t).sin()).collect();
+        let y = forced_response(&g, &sim_t, &r, None)
+            .expect("the time grid is uniform and finite")
+            .output;
+        let mut rng = Rng::new(truth.seed.wrapping_mul(1000).wrapping_add(i as u64));
+        let theta = y[lead..]
+            .iter()
+            .map(|v| v + truth.noise_std_rad * rng.normal())
+            .collect();
+        let time = (0..n).map(|k| k as f64 * truth.dt).collect();
+        let table = Table {
+            names: vec!["t", "theta_ref", "theta"],
+            columns: vec![time, r[lead..].to_vec(), theta],
+        };
+        out.push((format!("pitch_w{w}.csv"), table));
+    }
+    out
 }
 
 fn json(v: &impl Serialize) -> String {

@@ -2,7 +2,7 @@
 //! frequencies, and the amplitude and phase of a response by least-squares sine fitting.
 //!
 //! For a known ω, y(t) ≈ A sin(ωt + φ) + c is linear in (A cos φ, A sin φ, c), so the fit is a
-//! small least-squares problem (faer QR) and needs no peak reading: it works as well at
+//! small least-squares problem and needs no peak reading: it works as well at
 //! 10–20 rad/s with a 0.03 s sample time as at 1 rad/s.
 //!
 //! A sampled sinusoid u[k] = A sin(ω t_k + φ), held between samples, drives the loop; the
@@ -13,8 +13,7 @@
 
 use crate::model::{StateSpace, TransferFunction};
 use crate::simulate::expm;
-use faer::linalg::solvers::SolveLstsq;
-use faer::{c64, Mat};
+use faer::c64;
 use serde::{Deserialize, Serialize};
 
 /// A fitted A·sin(ωt + φ) + c.
@@ -27,23 +26,38 @@ pub struct Sine {
     pub rms_residual: f64,
 }
 
-/// Least-squares sine of known frequency over (time, y).
+/// Least-squares sine of known frequency over (time, y): the 3×3 normal equations of
+/// [sin ωt, cos ωt, 1], well conditioned over any window of a period or more, and cheap
+/// enough for the frequency search to call a hundred times per segment.
 pub fn fit_sine(time: &[f64], y: &[f64], omega: f64) -> Option<Sine> {
     let n = time.len();
     if n < 4 {
         return None;
     }
-    let a = Mat::from_fn(n, 3, |i, j| match j {
-        0 => (omega * time[i]).sin(),
-        1 => (omega * time[i]).cos(),
-        _ => 1.0,
-    });
-    let b = Mat::from_fn(n, 1, |i, _| y[i]);
-    let x = a.qr().solve_lstsq(&b);
-    let (s, c, off) = (x[(0, 0)], x[(1, 0)], x[(2, 0)]);
+    let mut m = [[0.0; 3]; 3];
+    let mut b = [0.0; 3];
+    let basis = |t: f64| {
+        let (s, c) = (omega * t).sin_cos();
+        [s, c, 1.0]
+    };
+    for (t, v) in time.iter().zip(y) {
+        let a = basis(*t);
+        for i in 0..3 {
+            b[i] += a[i] * v;
+            for j in 0..3 {
+                m[i][j] += a[i] * a[j];
+            }
+        }
+    }
+    let [s, c, off] = solve3(m, b)?;
     // s sin + c cos = A sin(ωt + φ) with A cos φ = s, A sin φ = c.
-    let rss: f64 = (0..n)
-        .map(|i| (y[i] - (s * a[(i, 0)] + c * a[(i, 1)] + off)).powi(2))
+    let rss: f64 = time
+        .iter()
+        .zip(y)
+        .map(|(t, v)| {
+            let a = basis(*t);
+            (v - (s * a[0] + c * a[1] + off)).powi(2)
+        })
         .sum();
     let sine = Sine {
         omega,
@@ -55,8 +69,36 @@ pub fn fit_sine(time: &[f64], y: &[f64], omega: f64) -> Option<Sine> {
     sine.amplitude.is_finite().then_some(sine)
 }
 
-/// The frequency of a sinusoid: a first guess from the mean spacing of its zero crossings,
-/// refined by golden-section search on the sine fit's residual within ±15 %.
+/// M x = b for a symmetric positive definite 3×3 M (Gaussian elimination with pivoting).
+fn solve3(mut m: [[f64; 3]; 3], mut b: [f64; 3]) -> Option<[f64; 3]> {
+    for col in 0..3 {
+        let p = (col..3).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
+        if m[p][col].abs() <= 1e-300 {
+            return None;
+        }
+        m.swap(p, col);
+        b.swap(p, col);
+        for i in col + 1..3 {
+            let f = m[i][col] / m[col][col];
+            for j in col..3 {
+                m[i][j] -= f * m[col][j];
+            }
+            b[i] -= f * b[col];
+        }
+    }
+    let mut x = [0.0; 3];
+    for i in (0..3).rev() {
+        let s: f64 = (i + 1..3).map(|j| m[i][j] * x[j]).sum();
+        x[i] = (b[i] - s) / m[i][i];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// The frequency of a sinusoid: a first guess from its zero crossings (the least-squares
+/// slope of crossing time against crossing number is half a period), refined by golden-section
+/// search on the sine fit's residual within ±π/T of it, T the record's length. The residual's
+/// dip around the true ω is about 2π/T wide, so a wider bracket on a record of many periods
+/// (20 s at 10 rad/s is 32) would hold side lobes for the search to settle in.
 pub fn estimate_frequency(time: &[f64], x: &[f64]) -> Option<f64> {
     let mean = x.iter().sum::<f64>() / x.len() as f64;
     let crossings: Vec<f64> = (1..x.len())
@@ -69,10 +111,24 @@ pub fn estimate_frequency(time: &[f64], x: &[f64]) -> Option<f64> {
     if crossings.len() < 3 {
         return None;
     }
-    let span = crossings[crossings.len() - 1] - crossings[0];
-    let guess = std::f64::consts::PI * (crossings.len() - 1) as f64 / span;
+    let m = crossings.len() as f64;
+    let i_mean = 0.5 * (m - 1.0);
+    let c_mean = crossings.iter().sum::<f64>() / m;
+    let (num, den) = crossings
+        .iter()
+        .enumerate()
+        .fold((0.0, 0.0), |(n, d), (i, c)| {
+            let di = i as f64 - i_mean;
+            (n + di * (c - c_mean), d + di * di)
+        });
+    let guess = std::f64::consts::PI * den / num;
+    if !(guess.is_finite() && guess > 0.0) {
+        return None;
+    }
+    let span = time[time.len() - 1] - time[0];
+    let half = (std::f64::consts::PI / span).min(0.5 * guess);
     let cost = |w: f64| fit_sine(time, x, w).map_or(f64::INFINITY, |s| s.rms_residual);
-    let (mut lo, mut hi) = (0.85 * guess, 1.15 * guess);
+    let (mut lo, mut hi) = (guess - half, guess + half);
     let g = 0.5 * (5f64.sqrt() - 1.0);
     for _ in 0..60 {
         let (a, b) = (hi - g * (hi - lo), lo + g * (hi - lo));
@@ -296,8 +352,23 @@ mod tests {
         let t: Vec<f64> = (0..1000).map(|k| k as f64 * 0.03).collect();
         let y: Vec<f64> = t.iter().map(|t| 0.5 * (3.0 * t + 0.3).sin()).collect();
         let w = estimate_frequency(&t, &y).expect("crossings");
-        // Golden section over ±15 % for 60 steps: bracket 0.9·0.618^60 ≈ 1e-12 relative.
+        // Golden section for 60 steps: the bracket shrinks by 0.618^60 ≈ 3e-13.
         assert!((w - 3.0).abs() < 1e-6, "{w}");
+    }
+
+    #[test]
+    fn a_long_record_of_many_periods_gives_its_frequency() {
+        // 20 s at 10 rad/s and 20 rad/s, 0.03 s: 32 and 64 periods, a residual dip 0.3 rad/s
+        // wide; values rounded to 6 decimals as a CSV keeps them.
+        let t: Vec<f64> = (0..667).map(|k| k as f64 * 0.03).collect();
+        for w0 in [1.0, 10.0, 15.0, 20.0] {
+            let y: Vec<f64> = t
+                .iter()
+                .map(|t| (0.5 * (w0 * t).sin() * 1e6).round() / 1e6)
+                .collect();
+            let w = estimate_frequency(&t, &y).expect("crossings");
+            assert!((w - w0).abs() < 1e-5 * w0, "{w0}: {w}");
+        }
     }
 
     #[test]

@@ -16,15 +16,18 @@
 //! that ignores a dead time pushes the zero into the right half-plane to imitate the delay's
 //! phase lag, so with phase the delay is estimated by default.
 //!
-//! Sine points are read against the held reference (its fundamental lags the samples by ω·dt/2
-//! and is scaled by sinc(ω·dt/2)). What remains is the aliasing of the held reference's
-//! harmonics at 2π/dt ± ω back onto ω in the sampled response: a bias of about 1 % at
-//! 10 rad/s and 3 % at 20 rad/s for dt = 0.03 s, small beside the report's reading errors; a
-//! fit of the exact discrete-time (ZOH) frequency response would remove it.
+//! Sine points (`sine_points`) are the sampled response's sine fit over the sampled
+//! reference's, and are compared with the exact discrete-time response of the held input,
+//! H(e^(jω·dt)) of the zero-order-hold discretisation with its fractional delay
+//! (`sine::HeldResponse`), not with G(jω): nothing of the held reference's harmonics (at
+//! 2π/dt ± ω, which fold back onto ω in the samples: about 1 % at 10 rad/s and 3 % at 20 rad/s
+//! for dt = 0.03 s against G(jω) with a sinc correction) is left as bias. Tables are compared
+//! with G(jω) unless they say they were sampled (`sampled` with `sample_time`). Sine points are
+//! weighted by 1/σ of their ratio; table points equally.
 
 use super::experiment::DataRef;
 use super::lm::{self, LmReport, LmSettings, Residuals};
-use super::sine::{estimate_frequency, fit_sine, moving_segments};
+use super::sine::{estimate_frequency, fit_sine, moving_segments, HeldResponse};
 use super::tf_fit::{self, status_text, TfFit, TfOptions};
 use super::{qp, DelayOption, IdentifyError, Param};
 use crate::log::FlightLog;
@@ -37,7 +40,7 @@ mod start;
 mod table;
 mod time;
 
-pub use sine_points::fit_pitch_sine;
+pub use sine_points::{fit_pitch_sine, SineReading, Skipped};
 use start::{levy_start, magnitude_start};
 pub use table::{FreqPoint, FrequencyTable};
 pub use time::{fit_pitch_time, PitchTimeOptions};
@@ -62,6 +65,10 @@ pub struct PitchTableOptions {
     pub sample_time: Option<f64>,
     /// `estimate` (default where there is phase), `none`, or seconds.
     pub delay: Option<DelayOption>,
+    /// The points were read off samples against the sampled reference (as pitch-sine reads
+    /// them): compare them with the held input's exact discrete-time response at
+    /// e^(jω·sample_time) rather than with G(jω).
+    pub sampled: bool,
     pub max_iterations: usize,
 }
 
@@ -70,6 +77,7 @@ impl Default for PitchTableOptions {
         Self {
             fit: FreqFitKind::Auto,
             sample_time: None,
+            sampled: false,
             delay: None,
             max_iterations: LmSettings::default().max_iterations,
         }
@@ -85,8 +93,8 @@ pub struct PitchSineOptions {
     pub output: String,
     pub fit: FreqFitKind,
     pub delay: Option<DelayOption>,
-    /// Seconds of each segment skipped as transient (default: 40 % of it, at least two
-    /// periods and 1 s).
+    /// Seconds of each segment skipped as transient (default: from the loop itself, its
+    /// delay and 7 time constants of its slowest pole, refined fit by fit; see `sine_points`).
     pub settle: Option<f64>,
     pub max_iterations: usize,
 }
@@ -127,6 +135,17 @@ pub struct PitchFit {
     pub zero_sign: &'static str,
     pub params: Vec<Param>,
     pub points: Vec<PointOut>,
+    /// What the points were compared with: G(jω), or the sampled test's exact response.
+    pub response: &'static str,
+    /// How the points were weighted.
+    pub weighting: &'static str,
+    /// Sine fits: how each point was read (window, settling time skipped, residual), in the
+    /// order of `points`.
+    pub readings: Vec<SineReading>,
+    /// Sine fits: the files and segments that gave no point, and why.
+    pub skipped: Vec<Skipped>,
+    /// Sine fits: how the settling time was chosen.
+    pub settle: Option<String>,
     pub status: String,
     pub iterations: usize,
     pub method: String,
@@ -159,9 +178,11 @@ impl PitchFit {
     }
 }
 
-/// The residuals of a frequency fit: θ = [k, a, ωn, ζ, T?].
+/// The residuals of a frequency fit: θ = [k, a, ωn, ζ, T?], each point's weighted by
+/// `weights` (1/σ of its ratio where that is known, else 1).
 struct FreqProblem<'a> {
     points: &'a [FreqPoint],
+    weights: Vec<f64>,
     complex: bool,
     delay: DelayOption,
 }
@@ -188,21 +209,52 @@ impl Residuals for FreqProblem<'_> {
         self.points.len() * if self.complex { 2 } else { 1 }
     }
     fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
-        let m = self.model(th);
+        let Some(g) = ModelResponse::new(&self.model(th), self.points) else {
+            return false;
+        };
         for (i, p) in self.points.iter().enumerate() {
+            let (model, wt) = (g.at(p), self.weights[i]);
             if self.complex {
-                let Ok(g) = m.transfer_function() else {
-                    return false;
-                };
                 let h = c64::from_polar(p.ratio(), p.phase.unwrap_or(0.0));
-                let d = g.eval(c64::new(0.0, p.w)) - h;
+                let d = (model - h) * wt;
                 out[2 * i] = d.re;
                 out[2 * i + 1] = d.im;
             } else {
-                out[i] = m.magnitude(p.w) - p.ratio();
+                out[i] = (model.norm() - p.ratio()) * wt;
             }
         }
         out.iter().all(|v| v.is_finite())
+    }
+}
+
+/// A model's response at the points: G(jω) where a point has no sample time, the exact
+/// discrete-time response of the held input at e^(jω·dt) where it has one (one
+/// discretisation per distinct sample time).
+struct ModelResponse {
+    continuous: TransferFunction,
+    held: Vec<(f64, HeldResponse)>,
+}
+
+impl ModelResponse {
+    fn new(m: &PitchModel, points: &[FreqPoint]) -> Option<Self> {
+        let continuous = m.transfer_function().ok()?;
+        let mut held: Vec<(f64, HeldResponse)> = Vec::new();
+        for dt in points.iter().filter_map(|p| p.sample_time) {
+            if !held.iter().any(|(d, _)| *d == dt) {
+                held.push((dt, HeldResponse::new(&continuous, dt)));
+            }
+        }
+        Some(Self { continuous, held })
+    }
+
+    fn at(&self, p: &FreqPoint) -> c64 {
+        match p
+            .sample_time
+            .and_then(|dt| self.held.iter().find(|(d, _)| *d == dt))
+        {
+            Some((_, h)) => h.eval(p.w),
+            None => self.continuous.eval(c64::new(0.0, p.w)),
+        }
     }
 }
 
@@ -227,28 +279,39 @@ pub fn fit_pitch_table(
             });
         }
     }
-    fit_points(table, opts.fit, opts.delay, opts.max_iterations, vec![])
+    let mut table = table.clone();
+    if opts.sampled {
+        let Some(dt) = opts.sample_time else {
+            return Err(IdentifyError::InvalidOption {
+                name: "sampled",
+                message: "needs sample_time, the period the points were sampled at".into(),
+            });
+        };
+        for p in &mut table.points {
+            p.sample_time = Some(dt);
+        }
+    }
+    let weights = vec![1.0; table.points.len()];
+    fit_points(
+        &table,
+        weights,
+        opts.fit,
+        opts.delay,
+        opts.max_iterations,
+        vec![],
+    )
 }
 
 fn fit_points(
     table: &FrequencyTable,
+    weights: Vec<f64>,
     fit: FreqFitKind,
     delay: Option<DelayOption>,
     max_iter: usize,
     data: Vec<DataRef>,
 ) -> Result<PitchFit, IdentifyError> {
     table.validate()?;
-    let complex = match fit {
-        FreqFitKind::Auto => table.has_phase(),
-        FreqFitKind::Magnitude => false,
-        FreqFitKind::Complex if table.has_phase() => true,
-        FreqFitKind::Complex => {
-            return Err(IdentifyError::InvalidOption {
-                name: "fit",
-                message: "a complex fit needs a phase at every point".into(),
-            });
-        }
-    };
+    let complex = complex_fit(table, fit)?;
     let delay = delay.unwrap_or(if complex {
         DelayOption::Estimate
     } else {
@@ -256,11 +319,12 @@ fn fit_points(
     });
     let problem = FreqProblem {
         points: &table.points,
+        weights,
         complex,
         delay,
     };
     let theta0 = if complex {
-        levy_start(&table.points, delay)
+        levy_start(&table.points, &problem.weights, delay)
     } else {
         magnitude_start(&table.points)
     };
@@ -279,7 +343,7 @@ fn fit_points(
         return Err(IdentifyError::TooFewSamples {
             file: table.name.clone(),
             found: table.points.len(),
-            needed: theta0.len() / if complex { 2 } else { 1 } + 1,
+            needed: points_needed(complex, delay),
         });
     }
     let settings = LmSettings {
@@ -288,6 +352,26 @@ fn fit_points(
     };
     let lm = lm::minimize(&problem, &theta0, &lower, &upper, &settings);
     Ok(report(table, &problem, &lm, fit, data))
+}
+
+/// Whether the fit is complex (on the phase too) or on magnitudes only.
+fn complex_fit(table: &FrequencyTable, fit: FreqFitKind) -> Result<bool, IdentifyError> {
+    match fit {
+        FreqFitKind::Auto => Ok(table.has_phase()),
+        FreqFitKind::Magnitude => Ok(false),
+        FreqFitKind::Complex if table.has_phase() => Ok(true),
+        FreqFitKind::Complex => Err(IdentifyError::InvalidOption {
+            name: "fit",
+            message: "a complex fit needs a phase at every point".into(),
+        }),
+    }
+}
+
+/// The fewest points that leave more residuals than parameters (and at least 3).
+fn points_needed(complex: bool, delay: DelayOption) -> usize {
+    let params = 4 + usize::from(delay == DelayOption::Estimate);
+    let per_point = if complex { 2 } else { 1 };
+    (params / per_point + 1).max(3)
 }
 
 fn report(
@@ -301,11 +385,20 @@ fn report(
     let g = m
         .transfer_function()
         .unwrap_or_else(|_| TransferFunction::gain(0.0).expect("valid"));
+    let response = ModelResponse::new(&m, &table.points);
     let sse = table
         .points
         .iter()
-        .map(|p| (m.magnitude(p.w) - p.ratio()).powi(2))
+        .map(|p| {
+            let model = response.as_ref().map_or(f64::NAN, |r| r.at(p).norm());
+            (model - p.ratio()).powi(2)
+        })
         .sum();
+    let sampled = table
+        .points
+        .iter()
+        .filter(|p| p.sample_time.is_some())
+        .count();
     let mut names = vec!["k", "a", "wn", "zeta"];
     if problem.delay == DelayOption::Estimate {
         names.push("delay_s");
@@ -328,6 +421,19 @@ fn report(
         zero_sign: if problem.complex { "fitted from the phase" } else { "ambiguous: magnitudes cannot tell a zero at -a from one at +a; a >= 0 reported" },
         params: tf_fit::theta_params(&names, lm),
         points: table.points.iter().map(|p| PointOut { w: p.w, magnitude: p.ratio(), magnitude_db: 20.0 * p.ratio().log10(), phase: p.phase }).collect(),
+        response: match sampled {
+            0 => "continuous G(jw)",
+            n if n == table.points.len() => "exact discrete-time response of the held input at e^(jw dt) (ZOH, fractional delay exact)",
+            _ => "G(jw) at the table's points, the held input's discrete-time response at the sampled ones",
+        },
+        weighting: if problem.weights.iter().all(|w| *w == 1.0) {
+            "none"
+        } else {
+            "each point by 1/sigma of its ratio (the sine fit's residual, its samples and its reference amplitude)"
+        },
+        readings: Vec::new(),
+        skipped: Vec::new(),
+        settle: None,
         status: status_text(&lm.status),
         iterations: lm.iterations,
         method: format!(

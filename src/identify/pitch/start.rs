@@ -25,7 +25,7 @@ pub(super) fn magnitude_start(points: &[FreqPoint]) -> Vec<f64> {
 }
 
 /// Levy's linear start on H·e^(jωT), the best over a grid of delays: [k, a, ωn, ζ, T].
-pub(super) fn levy_start(points: &[FreqPoint], delay: DelayOption) -> Vec<f64> {
+pub(super) fn levy_start(points: &[FreqPoint], weights: &[f64], delay: DelayOption) -> Vec<f64> {
     let grid: Vec<f64> = match delay {
         DelayOption::Estimate => (0..=40).map(|i| i as f64 * 0.005).collect(),
         DelayOption::None => vec![0.0],
@@ -42,12 +42,13 @@ pub(super) fn levy_start(points: &[FreqPoint], delay: DelayOption) -> Vec<f64> {
         let a = Mat::from_fn(rows, 4, |r, j| {
             let (i, im) = (r / 2, r % 2 == 1);
             let (w, hi) = (points[i].w, h[i]);
-            let v = [
-                c64::new(0.0, w),
-                c64::new(1.0, 0.0),
-                -hi * c64::new(0.0, w),
-                -hi,
-            ][j];
+            let v = weights[i]
+                * [
+                    c64::new(0.0, w),
+                    c64::new(1.0, 0.0),
+                    -hi * c64::new(0.0, w),
+                    -hi,
+                ][j];
             if im {
                 v.im
             } else {
@@ -56,7 +57,7 @@ pub(super) fn levy_start(points: &[FreqPoint], delay: DelayOption) -> Vec<f64> {
         });
         let b: Vec<f64> = (0..rows)
             .map(|r| {
-                let v = -h[r / 2] * points[r / 2].w.powi(2);
+                let v = -h[r / 2] * points[r / 2].w.powi(2) * weights[r / 2];
                 if r % 2 == 1 {
                     v.im
                 } else {
@@ -79,6 +80,7 @@ pub(super) fn levy_start(points: &[FreqPoint], delay: DelayOption) -> Vec<f64> {
         ];
         let problem = FreqProblem {
             points,
+            weights: weights.to_vec(),
             complex: true,
             delay: DelayOption::Estimate,
         };

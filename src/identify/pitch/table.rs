@@ -11,6 +11,11 @@ pub struct FreqPoint {
     pub meas_amp: f64,
     /// rad, response relative to reference; absent for amplitude-only tables
     pub phase: Option<f64>,
+    /// The sample time (s) of a point read off samples against the sampled reference: its
+    /// model is then the held input's exact discrete-time response at e^(jω·dt); absent, the
+    /// continuous G(jω).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sample_time: Option<f64>,
 }
 
 impl FreqPoint {
@@ -28,7 +33,9 @@ pub struct FrequencyTable {
 }
 
 impl FrequencyTable {
-    /// Reads a CSV with columns `w`, `ref_amp`, `meas_amp` and optionally `phase`.
+    /// Reads a CSV of a measured frequency response: the frequency as `w` (rad/s) or `f_hz`
+    /// (Hz); the magnitude as `ref_amp` and `meas_amp`, or as `magnitude_db` (of meas/ref, as
+    /// analysers export it); optionally the phase as `phase` (rad) or `phase_deg`.
     pub fn from_csv(name: &str, bytes: &[u8]) -> Result<Self, IdentifyError> {
         let bad = |row: usize, column: &str, message: String| IdentifyError::Table {
             file: name.into(),
@@ -45,20 +52,12 @@ impl FrequencyTable {
             .iter()
             .map(str::to_string)
             .collect();
-        let col = |n: &str| header.iter().position(|h| h == n);
-        let (Some(iw), Some(ir), Some(im)) = (col("w"), col("ref_amp"), col("meas_amp")) else {
-            return Err(bad(
-                1,
-                "w, ref_amp, meas_amp",
-                format!("missing column(s); the header has {header:?}"),
-            ));
-        };
-        let ip = col("phase");
+        let cols = Columns::find(&header).map_err(|(c, m)| bad(1, &c, m))?;
         let mut points = Vec::new();
         for (i, rec) in rdr.records().enumerate() {
             let row = i + 2;
             let rec = rec.map_err(|e| bad(row, "-", e.to_string()))?;
-            let num = |j: usize, n: &str| -> Result<f64, IdentifyError> {
+            let num = |(j, n): (usize, &str)| -> Result<f64, IdentifyError> {
                 let s = rec
                     .get(j)
                     .ok_or_else(|| bad(row, n, "missing value".into()))?;
@@ -71,18 +70,29 @@ impl FrequencyTable {
                     Err(bad(row, n, format!("not finite: {s}")))
                 }
             };
-            let p = FreqPoint {
-                w: num(iw, "w")?,
-                ref_amp: num(ir, "ref_amp")?,
-                meas_amp: num(im, "meas_amp")?,
-                phase: ip.map(|j| num(j, "phase")).transpose()?,
-            };
-            for (v, n) in [(p.w, "w"), (p.ref_amp, "ref_amp"), (p.meas_amp, "meas_amp")] {
+            let positive = |c: (usize, &str)| -> Result<f64, IdentifyError> {
+                let v = num(c)?;
                 if v <= 0.0 {
-                    return Err(bad(row, n, format!("must be > 0, got {v}")));
+                    return Err(bad(row, c.1, format!("must be > 0, got {v}")));
                 }
-            }
-            points.push(p);
+                Ok(v)
+            };
+            let w = positive(cols.frequency)? * cols.rad_per_unit;
+            let (ref_amp, meas_amp) = match cols.magnitude {
+                Magnitude::Amplitudes(r, m) => (positive(r)?, positive(m)?),
+                Magnitude::Decibels(c) => (1.0, 10f64.powf(num(c)? / 20.0)),
+            };
+            let phase = cols
+                .phase
+                .map(|(c, scale)| num(c).map(|v| v * scale))
+                .transpose()?;
+            points.push(FreqPoint {
+                w,
+                ref_amp,
+                meas_amp,
+                phase,
+                sample_time: None,
+            });
         }
         let t = FrequencyTable {
             name: name.into(),
@@ -131,4 +141,74 @@ impl FrequencyTable {
     pub fn has_phase(&self) -> bool {
         self.points.iter().all(|p| p.phase.is_some())
     }
+}
+
+/// How a table's magnitude is given.
+enum Magnitude<'h> {
+    Amplitudes((usize, &'h str), (usize, &'h str)),
+    Decibels((usize, &'h str)),
+}
+
+/// Where a table's columns are, by name, with their units' factors to rad/s and rad.
+struct Columns<'h> {
+    frequency: (usize, &'h str),
+    rad_per_unit: f64,
+    magnitude: Magnitude<'h>,
+    phase: Option<((usize, &'h str), f64)>,
+}
+
+impl<'h> Columns<'h> {
+    /// The columns of a header, or (columns, message) naming what is missing or doubled.
+    fn find(header: &'h [String]) -> Result<Self, (String, String)> {
+        let col = |n: &'h str| header.iter().position(|h| h == n).map(|j| (j, n));
+        let one_of = |a: &'h str, b: &'h str, needed: bool| match (col(a), col(b)) {
+            (Some(_), Some(_)) => Err((
+                format!("{a}, {b}"),
+                format!("both given; keep one (the header has {header:?})"),
+            )),
+            (None, None) if needed => Err((format!("{a} or {b}"), missing(header))),
+            (x, y) => Ok((x, y)),
+        };
+        let frequency = match one_of("w", "f_hz", true)? {
+            (Some(c), _) => (c, 1.0),
+            (_, Some(c)) => (c, 2.0 * std::f64::consts::PI),
+            _ => unreachable!("one_of with needed returns a column"),
+        };
+        let amplitudes = match (col("ref_amp"), col("meas_amp")) {
+            (Some(r), Some(m)) => Some(Magnitude::Amplitudes(r, m)),
+            _ => None,
+        };
+        let magnitude = match (amplitudes, col("magnitude_db")) {
+            (Some(_), Some(_)) => {
+                return Err((
+                    "ref_amp, meas_amp, magnitude_db".into(),
+                    format!(
+                        "amplitudes and decibels both given; keep one (the header has {header:?})"
+                    ),
+                ))
+            }
+            (Some(m), None) => m,
+            (None, Some(c)) => Magnitude::Decibels(c),
+            (None, None) => {
+                return Err(("ref_amp, meas_amp or magnitude_db".into(), missing(header)))
+            }
+        };
+        let phase = match one_of("phase", "phase_deg", false)? {
+            (Some(c), _) => Some((c, 1.0)),
+            (_, Some(c)) => Some((c, std::f64::consts::PI / 180.0)),
+            _ => None,
+        };
+        Ok(Self {
+            frequency: frequency.0,
+            rad_per_unit: frequency.1,
+            magnitude,
+            phase,
+        })
+    }
+}
+
+fn missing(header: &[String]) -> String {
+    format!(
+        "missing column(s): a table needs w, ref_amp, meas_amp[, phase] (or f_hz for w, magnitude_db for the amplitudes, phase_deg for phase); the header has {header:?}"
+    )
 }
