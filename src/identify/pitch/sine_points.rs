@@ -273,13 +273,23 @@ fn find_segments<'a>(
     }
     let mut out = Vec::new();
     for (i, &(s, e)) in ranges.iter().enumerate() {
+        // A segment that stops before the log does closes on the first sample of the rest
+        // after it (the last change): that sample is not on the sinusoid either.
+        let e = if e < r.len() && e - s > 2 && r[e - 1] == r[e] {
+            e - 1
+        } else {
+            e
+        };
         let skip = |w: Option<f64>, reason: String| Skipped {
             file: log.name().into(),
             segment: Some(i + 1),
             w,
             reason,
         };
-        let Some(w) = estimate_frequency(&t[s..e], &r[s..e]) else {
+        // The segment opens on the last sample at rest (where the transient starts), which
+        // is not on the sinusoid unless it falls on a zero of it: ω is read after it.
+        let m = (s + 1).min(e - 1);
+        let Some(w) = estimate_frequency(&t[m..e], &r[m..e]) else {
             let reason = format!(
                 "the reference crosses its mean fewer than 3 times in {:.2} s: not a sinusoid, or less than a period",
                 t[e - 1] - t[s]
@@ -292,7 +302,7 @@ fn find_segments<'a>(
             skipped.push(skip(Some(w), reason));
             continue;
         }
-        match fit_sine(&t[s..e], &r[s..e], w) {
+        match fit_sine(&t[m..e], &r[m..e], w) {
             Some(f) if f.rms_residual <= 0.05 * f.amplitude => out.push(Segment {
                 log,
                 index: i + 1,
