@@ -314,3 +314,81 @@ fn the_exact_discrete_time_fit_leaves_no_aliasing_bias() {
         last.magnitude
     );
 }
+
+#[test]
+fn the_command_line_fits_one_file_per_frequency_and_names_what_it_skipped() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut paths = Vec::new();
+    let short = PitchFilesTruth {
+        duration_s: 2.0,
+        sines: vec![(1.0, 0.2)],
+        ..pitch_files_truth()
+    };
+    let short = pitch_sine_files(&short)
+        .into_iter()
+        .map(|(_, t)| ("short.csv".to_string(), t));
+    for (name, table) in pitch_sine_files(&pitch_files_truth())
+        .into_iter()
+        .chain(short)
+    {
+        let path = dir.path().join(&name);
+        std::fs::write(&path, table.to_csv()).expect("write");
+        paths.push(path.display().to_string());
+    }
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_quadid"))
+        .args(["fit", "pitch-sine", "--json"])
+        .args(&paths)
+        .output()
+        .expect("binary runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["points"].as_array().map(Vec::len), Some(7));
+    assert_eq!(v["readings"].as_array().map(Vec::len), Some(7));
+    assert_eq!(v["skipped"][0]["file"], "short.csv");
+    assert!(v["settle"]
+        .as_str()
+        .is_some_and(|s| s.contains("slowest pole")));
+    let truth = pitch_files_truth().model;
+    assert!(
+        rel(v["k"].as_f64().expect("k"), truth.k) < 0.01,
+        "{}",
+        v["k"]
+    );
+}
+
+#[test]
+fn a_table_of_sampled_points_is_fitted_against_the_held_response_when_it_says_so() {
+    // The noise-free files' points, exported as a table and read back: with `sampled` they give
+    // the model back; taken as G(jω) they carry the held reference's bias.
+    let truth = PitchFilesTruth {
+        noise_std_rad: 0.0,
+        ..pitch_files_truth()
+    };
+    let f = fit(&logs(&truth));
+    let mut csv = String::from("w,ref_amp,meas_amp,phase\n");
+    for p in &f.points {
+        let phase = p.phase.expect("phase");
+        csv.push_str(&format!("{},1,{},{phase}\n", p.w, p.magnitude));
+    }
+    let table = FrequencyTable::from_csv("sampled.csv", csv.as_bytes()).expect("valid");
+    let sampled = PitchTableOptions {
+        sample_time: Some(truth.dt),
+        sampled: true,
+        ..Default::default()
+    };
+    let exact = identify::fit_pitch_table(&table, &sampled).expect("fits");
+    check(&exact, &truth.model, 1e-3, 1e-3, "sampled table");
+    let continuous = identify::fit_pitch_table(&table, &Default::default()).expect("fits");
+    let (worst, _) = errors(&continuous, &truth.model);
+    assert!(worst > 2e-3, "G(jω) on sampled points: {worst}");
+    let no_dt = PitchTableOptions {
+        sampled: true,
+        ..Default::default()
+    };
+    let e = identify::fit_pitch_table(&table, &no_dt).expect_err("needs sample_time");
+    assert_eq!(e.code(), "invalid_option");
+}

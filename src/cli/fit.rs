@@ -12,7 +12,8 @@ pub enum FitCommand {
     Height(HeightArgs),
     /// Pitch model from sinusoidal tests (section 4.1-4.2).
     PitchSine(PitchSineArgs),
-    /// Pitch model from a table of amplitudes (w, ref_amp, meas_amp[, phase]).
+    /// Pitch model from a frequency table (w or f_hz; ref_amp, meas_amp or magnitude_db;
+    /// optionally phase or phase_deg).
     PitchTable(PitchTableArgs),
     /// Pitch model (2 poles, 1 zero) from time responses (section 4.4).
     PitchTime(PitchTimeArgs),
@@ -80,6 +81,10 @@ pub struct PitchSineArgs {
     fit: String,
     #[arg(long)]
     delay: Option<DelayOption>,
+    /// Seconds skipped at the start of each sinusoid (default: the loop's own settling time,
+    /// from its delay and slowest pole).
+    #[arg(long)]
+    settle: Option<f64>,
     #[command(flatten)]
     cols: Columns,
 }
@@ -90,6 +95,10 @@ pub struct PitchTableArgs {
     /// Sample time of the tests, s: points above its Nyquist limit are refused.
     #[arg(long)]
     sample_time: Option<f64>,
+    /// The points were read off samples against the sampled reference: fit the held input's
+    /// exact discrete-time response at --sample-time.
+    #[arg(long)]
+    sampled: bool,
     /// auto, magnitude or complex.
     #[arg(long, default_value = "auto")]
     fit: String,
@@ -236,6 +245,7 @@ fn pitch_sine(a: PitchSineArgs) -> CliResult {
         output: a.cols.output.unwrap_or(d.output),
         fit: freq_kind(&a.fit)?,
         delay: a.delay,
+        settle: a.settle,
         ..d
     };
     print_pitch(&identify::fit_pitch_sine(&logs, &opts)?, a.cols.json)
@@ -247,6 +257,7 @@ fn pitch_table(a: PitchTableArgs) -> CliResult {
     let opts = identify::PitchTableOptions {
         fit: freq_kind(&a.fit)?,
         sample_time: a.sample_time,
+        sampled: a.sampled,
         delay: a.delay,
         ..Default::default()
     };
@@ -257,7 +268,7 @@ fn print_pitch(fit: &identify::PitchFit, json: bool) -> CliResult {
     if json {
         return print_json(fit);
     }
-    print_rows(&[
+    let mut rows = vec![
         (
             "G(s)",
             format!(
@@ -275,7 +286,16 @@ fn print_pitch(fit: &identify::PitchFit, json: bool) -> CliResult {
         ("SSE (meas/ref)", format!("{:.6}", fit.sse)),
         ("points", fit.points.len().to_string()),
         ("status", fit.status.clone()),
-    ]);
+    ];
+    if let Some(settle) = &fit.settle {
+        rows.push(("settling", settle.clone()));
+    }
+    for s in &fit.skipped {
+        let w = s.w.map_or(String::new(), |w| format!(" ({w:.3} rad/s)"));
+        let seg = s.segment.map_or(String::new(), |i| format!(" segment {i}"));
+        rows.push(("skipped", format!("{}{seg}{w}: {}", s.file, s.reason)));
+    }
+    print_rows(&rows);
     Ok(())
 }
 
