@@ -2,16 +2,16 @@
 //! 30 ms sampling, 5 mrad noise, the report's model behind a 0.1 s delay), held to the
 //! simulator's ground truth; and frequency tables as analysers export them.
 //!
-//! Tolerances. At 5 mrad over the ~520 samples left once settled, a point's ratio is known to
-//! σ·√(2/N)/A_ref ≈ 0.3 mrad/A_ref, about 0.15 % of the 1 rad/s point's ratio and 0.7 % of the
+//! Tolerances. At 5 mrad over the ~560 samples left once settled, a point's ratio is known to
+//! σ·√(2/N)/A_ref ≈ 0.3 mrad/A_ref, about 0.3 % of the 1 rad/s point's ratio and 0.65 % of the
 //! 20 rad/s one's. Through the fit that puts k, ωn and ζ at ±0.3–0.45 % (their 95 % intervals)
 //! and the delay at ±0.5 ms: they are held to 1 % and 5 ms (over ten seeds the largest errors
-//! were 0.62 %, 0.50 %, 0.26 % and 0.41 ms). The zero a is the least determined parameter: its
-//! own 95 % interval is ±1.3 % at this noise (and a time-domain fit of every sample does no
-//! better), so over ten seeds its error reached 1.9 %; it is held to 2 % and to its interval at
-//! 5 mrad, and to 1 % with the others at 2 mrad (the noise of data/), where the data allow it.
-//! Noise-free, what is left is rounding and the residual transient (below 0.1 % by
-//! construction), so those tests hold 0.1 %.
+//! were 0.62 %, 0.40 %, 0.29 % and 0.41 ms). The zero a is the least determined parameter: its
+//! own 95 % interval is ±1.3 % at this noise (a time-domain fit of every sample does little
+//! better), and over ten seeds its error passed 1 % three times, reaching 1.65 %. So at 5 mrad
+//! it is held to 2 % and to its own interval, and at 2 mrad (the noise of data/), where the
+//! data allow it, to 1 % with the others. Noise-free, what is left is rounding and the residual
+//! transient (the model comes back to 0.01 %), so those tests hold 0.1 %.
 
 use quadid::identify::{self, FrequencyTable, PitchFit, PitchSineOptions, PitchTableOptions};
 use quadid::log::FlightLog;
@@ -87,10 +87,10 @@ fn seven_files_of_twenty_seconds_give_the_model_over_several_seeds() {
             "{a:?}"
         );
         // The 1 rad/s file (3.2 periods) gives its point, read after the loop's own settling
-        // time: the delay and 7 time constants of 1/(ζωn) = 0.60 s, about 4.3 s.
+        // time: the delay and 5 time constants of 1/(ζωn) = 0.60 s, about 3.1 s.
         let r = &f.readings[0];
         assert!((r.w - 1.0).abs() < 1e-3 && r.periods > 2.0, "{r:?}");
-        assert!((r.settle_s - 4.32).abs() < 0.1, "{r:?}");
+        assert!((r.settle_s - 3.11).abs() < 0.1, "{r:?}");
         assert!(f
             .settle
             .as_deref()

@@ -94,7 +94,7 @@ pub struct PitchSineOptions {
     pub fit: FreqFitKind,
     pub delay: Option<DelayOption>,
     /// Seconds of each segment skipped as transient (default: from the loop itself, its
-    /// delay and 7 time constants of its slowest pole, refined fit by fit; see `sine_points`).
+    /// delay and 5 time constants of its slowest pole, refined fit by fit; see `sine_points`).
     pub settle: Option<f64>,
     pub max_iterations: usize,
 }

@@ -7,8 +7,10 @@
 //! with σ the slowest pole's decay rate (ζωn for the report's complex pair). So:
 //!
 //! 1. a first pass skips 40 % of each sinusoid (at least 1 s) and fits the model;
-//! 2. each later pass skips T + 7/σ from that model (e^(−7) < 0.1 % of the transient left)
-//!    and fits again, until the settling time moves by less than a sample.
+//! 2. each later pass skips T + 5/σ from that model and fits again, until the settling time
+//!    moves by less than a sample. e^(−5) leaves 0.7 % of the transient where the window
+//!    opens, and it decays on through the window, so little of it projects onto the test's
+//!    sinusoid: on noise-free tests of the report's loop the model comes back to 0.01 %.
 //!
 //! A segment that cannot give a point (no sinusoid, above Nyquist, less than one period left
 //! once settled) is skipped with its reason; the fit fails only when too few points remain.
@@ -18,7 +20,7 @@
 use super::*;
 
 /// Time constants of the slowest pole skipped after the delay.
-const SETTLE_TIME_CONSTANTS: f64 = 7.0;
+const SETTLE_TIME_CONSTANTS: f64 = 5.0;
 /// Fits after the first, at most.
 const MAX_REFINEMENTS: usize = 4;
 
@@ -127,7 +129,7 @@ pub fn fit_pitch_sine(
     Ok(fit)
 }
 
-/// T + 7/σ of a fitted model, and how it came about; None for a loop that does not decay.
+/// T + 5/σ of a fitted model, and how it came about; None for a loop that does not decay.
 fn loop_settling(fit: &PitchFit) -> Option<(f64, String)> {
     let sigma = fit
         .poles
