@@ -78,10 +78,11 @@ fn solve3(mut m: [[f64; 3]; 3], mut b: [f64; 3]) -> Option<[f64; 3]> {
         }
         m.swap(p, col);
         b.swap(p, col);
+        let pivot = m[col];
         for i in col + 1..3 {
-            let f = m[i][col] / m[col][col];
-            for j in col..3 {
-                m[i][j] -= f * m[col][j];
+            let f = m[i][col] / pivot[col];
+            for (v, p) in m[i].iter_mut().zip(pivot).skip(col) {
+                *v -= f * p;
             }
             b[i] -= f * b[col];
         }
