@@ -128,7 +128,8 @@ pub struct PitchFit {
     pub zeros: Vec<[f64; 2]>,
     /// Sum of squared errors of the amplitude ratio meas/ref.
     pub sse: f64,
-    /// Sum of squared errors of the fitted residuals (amplitude, or complex response).
+    /// Sum of squared errors of the fitted residuals (amplitude, or complex response), as
+    /// weighted (`weighting`).
     pub sse_fitted: f64,
     pub fit: FreqFitKind,
     /// How the sign of the zero was decided.
