@@ -42,7 +42,7 @@ mod time;
 
 pub use sine_points::{fit_pitch_sine, SineReading, Skipped};
 use start::{levy_start, magnitude_start};
-pub use table::{FreqPoint, FrequencyTable};
+pub use table::{fit_pitch_table, FreqPoint, FrequencyTable};
 pub use time::{fit_pitch_time, PitchTimeOptions};
 
 /// What to fit to the frequency points.
@@ -259,51 +259,7 @@ impl ModelResponse {
     }
 }
 
-/// Fits eq 48 to a frequency response.
-pub fn fit_pitch_table(
-    table: &FrequencyTable,
-    opts: &PitchTableOptions,
-) -> Result<PitchFit, IdentifyError> {
-    if let Some(dt) = opts.sample_time {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(IdentifyError::InvalidOption {
-                name: "sample_time",
-                message: format!("must be > 0 s, got {dt}"),
-            });
-        }
-        let nyquist = std::f64::consts::PI / dt;
-        if let Some(p) = table.points.iter().find(|p| p.w >= nyquist) {
-            return Err(IdentifyError::AboveNyquist {
-                file: table.name.clone(),
-                omega: p.w,
-                nyquist,
-            });
-        }
-    }
-    let mut table = table.clone();
-    if opts.sampled {
-        let Some(dt) = opts.sample_time else {
-            return Err(IdentifyError::InvalidOption {
-                name: "sampled",
-                message: "needs sample_time, the period the points were sampled at".into(),
-            });
-        };
-        for p in &mut table.points {
-            p.sample_time = Some(dt);
-        }
-    }
-    let weights = vec![1.0; table.points.len()];
-    fit_points(
-        &table,
-        weights,
-        opts.fit,
-        opts.delay,
-        opts.max_iterations,
-        vec![],
-    )
-}
-
-fn fit_points(
+pub(super) fn fit_points(
     table: &FrequencyTable,
     weights: Vec<f64>,
     fit: FreqFitKind,

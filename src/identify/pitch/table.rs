@@ -1,4 +1,5 @@
-//! Measured frequency responses: points and tables, read from CSV and validated.
+//! Measured frequency responses: points and tables, read from CSV and validated, and the
+//! pitch fit of a table.
 
 use super::*;
 
@@ -141,6 +142,50 @@ impl FrequencyTable {
     pub fn has_phase(&self) -> bool {
         self.points.iter().all(|p| p.phase.is_some())
     }
+}
+
+/// Fits eq 48 to a frequency response.
+pub fn fit_pitch_table(
+    table: &FrequencyTable,
+    opts: &PitchTableOptions,
+) -> Result<PitchFit, IdentifyError> {
+    if let Some(dt) = opts.sample_time {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(IdentifyError::InvalidOption {
+                name: "sample_time",
+                message: format!("must be > 0 s, got {dt}"),
+            });
+        }
+        let nyquist = std::f64::consts::PI / dt;
+        if let Some(p) = table.points.iter().find(|p| p.w >= nyquist) {
+            return Err(IdentifyError::AboveNyquist {
+                file: table.name.clone(),
+                omega: p.w,
+                nyquist,
+            });
+        }
+    }
+    let mut table = table.clone();
+    if opts.sampled {
+        let Some(dt) = opts.sample_time else {
+            return Err(IdentifyError::InvalidOption {
+                name: "sampled",
+                message: "needs sample_time, the period the points were sampled at".into(),
+            });
+        };
+        for p in &mut table.points {
+            p.sample_time = Some(dt);
+        }
+    }
+    let weights = vec![1.0; table.points.len()];
+    fit_points(
+        &table,
+        weights,
+        opts.fit,
+        opts.delay,
+        opts.max_iterations,
+        vec![],
+    )
 }
 
 /// How a table's magnitude is given.
