@@ -20,8 +20,9 @@
 //! reference's, and are compared with the exact discrete-time response of the held input,
 //! H(e^(jω·dt)) of the zero-order-hold discretisation with its fractional delay
 //! (`sine::HeldResponse`), not with G(jω): nothing of the held reference's harmonics (at
-//! 2π/dt ± ω, which fold back onto ω in the samples: about 1 % at 10 rad/s and 3 % at 20 rad/s
-//! for dt = 0.03 s against G(jω) with a sinc correction) is left as bias. Tables are compared
+//! 2π/dt ± ω, which fold back onto ω in the samples; against G(jω) with the hold's sinc
+//! correction they bias the report's loop with a 0.1 s delay, at dt = 0.03 s, by 0.2 % at
+//! 10 rad/s and 1 % at 20 rad/s) is left as bias: noise-free, a point and H agree to 2e-4. Tables are compared
 //! with G(jω) unless they say they were sampled (`sampled` with `sample_time`). Sine points are
 //! weighted by 1/σ of their ratio; table points equally.
 
