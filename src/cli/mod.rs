@@ -52,9 +52,11 @@ pub struct ServeArgs {
     /// Address to listen on.
     #[arg(long, default_value = "127.0.0.1:8080")]
     pub addr: std::net::SocketAddr,
-    /// SQLite database file (created, and migrated, at start).
-    #[arg(long, default_value = "quadid.db")]
-    pub db: std::path::PathBuf,
+    /// The database: a SQLite file path or `sqlite://PATH` (created if missing), or a
+    /// `postgres://user:password@host:port/db` URL; default `DATABASE_URL`, else `quadid.db`.
+    /// Migrated at start.
+    #[arg(long)]
+    pub db: Option<String>,
 }
 
 /// What a subcommand failed on, printed as `error: ...` with exit status 1.
@@ -71,7 +73,7 @@ pub fn run(cli: Cli) -> CliResult {
         Command::Fit(c) => fit::run(c),
         Command::MakeData { out } => make_data(&out),
         #[cfg(feature = "server")]
-        Command::Serve(a) => crate::http::run(a.addr, a.db),
+        Command::Serve(a) => crate::http::run(a.addr, crate::http::database_url(a.db)),
     }
 }
 

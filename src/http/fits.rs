@@ -237,13 +237,13 @@ fn to_models<F: FitOutput>(
         .collect()
 }
 
-/// Loads the logs, fills the options, runs `fit` on the compute pool and stores the results.
+/// Loads the logs, fills the options, runs `fit` on the compute pool: the models to store.
 async fn run_log_fit<O, F, R>(
     state: &AppState,
     body: Value,
     fields: &[&str],
     fit: F,
-) -> AppResult<Response>
+) -> AppResult<Vec<NewModel>>
 where
     O: DeserializeOwned + Serialize + Send + 'static,
     R: FitOutput + Send + 'static,
@@ -256,52 +256,176 @@ where
     let opts: O = options(std::mem::take(&mut req.options))?;
     let settings = serde_json::to_value(&opts).unwrap_or(Value::Null);
     let fits = state.compute(move || fit(&logs, &opts)).await??;
-    store_models(state, to_models(&fits, &req, &stored, &settings)).await
+    Ok(to_models(&fits, &req, &stored, &settings))
+}
+
+/// Which fit a request, or a job, runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FitKind {
+    Height,
+    PitchSine,
+    PitchTable,
+    PitchTime,
+    Tf,
+}
+
+impl FitKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Height => "height",
+            Self::PitchSine => "pitch-sine",
+            Self::PitchTable => "pitch-table",
+            Self::PitchTime => "pitch-time",
+            Self::Tf => "tf",
+        }
+    }
+
+    pub fn parse(text: &str) -> Option<Self> {
+        [
+            Self::Height,
+            Self::PitchSine,
+            Self::PitchTable,
+            Self::PitchTime,
+            Self::Tf,
+        ]
+        .into_iter()
+        .find(|k| k.as_str() == text)
+    }
+}
+
+/// Removes a boolean flag (`async`, `each`) from a body, false when absent.
+fn take_flag(body: &mut Value, flag: &str) -> AppResult<bool> {
+    let Some(map) = body.as_object_mut() else {
+        return Ok(false);
+    };
+    match map.remove(flag) {
+        None | Some(Value::Null) => Ok(false),
+        Some(Value::Bool(b)) => Ok(b),
+        Some(_) => Err(AppError::invalid(
+            "invalid_body",
+            format!("{flag} must be true or false"),
+        )),
+    }
+}
+
+/// A fit route: with `"async": true` the request is queued as a job (202), otherwise the fit
+/// runs now and its models are stored (201).
+async fn fit_route(state: &AppState, kind: FitKind, mut body: Value) -> AppResult<Response> {
+    if take_flag(&mut body, "async")? {
+        return super::jobs::enqueue(state, kind, body).await;
+    }
+    let models = fit_models(state, kind, body).await?;
+    store_models(state, models).await
+}
+
+/// The models a fit request gives, not yet stored: what the synchronous routes store and what
+/// a job stores when it finishes. With `"each": true` every log of `log_ids` is fitted alone.
+pub async fn fit_models(state: &AppState, kind: FitKind, mut body: Value) -> AppResult<Vec<NewModel>> {
+    if !take_flag(&mut body, "each")? {
+        return fit_once(state, kind, body).await;
+    }
+    let mut models = Vec::new();
+    for one in each_log(kind, body)? {
+        models.extend(fit_once(state, kind, one).await?);
+    }
+    Ok(models)
+}
+
+/// One body per log of `log_ids`; a `kp` list as long as the logs gives each log its own kp.
+fn each_log(kind: FitKind, body: Value) -> AppResult<Vec<Value>> {
+    let ids = body
+        .get("log_ids")
+        .and_then(Value::as_array)
+        .filter(|ids| !ids.is_empty() && kind != FitKind::PitchTable)
+        .cloned()
+        .ok_or_else(|| {
+            AppError::invalid(
+                "invalid_body",
+                "each: give the logs to fit one by one as log_ids (not for pitch-table)",
+            )
+        })?;
+    let kps = body.get("kp").and_then(Value::as_array).cloned();
+    Ok(ids
+        .iter()
+        .enumerate()
+        .map(|(i, id)| {
+            let mut one = body.clone();
+            let map = one.as_object_mut().expect("log_ids came from an object");
+            map.remove("log_ids");
+            map.insert("log_id".into(), id.clone());
+            if let Some(kp) = kps.as_ref().filter(|k| k.len() == ids.len()) {
+                map.insert("kp".into(), kp[i].clone());
+            }
+            one
+        })
+        .collect())
+}
+
+async fn fit_once(state: &AppState, kind: FitKind, body: Value) -> AppResult<Vec<NewModel>> {
+    match kind {
+        FitKind::Height => {
+            let fields = ["input", "output", "reference", "kp"];
+            run_log_fit(state, body, &fields, |logs, o: &identify::HeightOptions| {
+                identify::fit_height(logs, o)
+            })
+            .await
+        }
+        FitKind::Tf => {
+            let fields = ["input", "output", "reference"];
+            run_log_fit(state, body, &fields, |logs, o: &identify::TfOptions| {
+                identify::fit_tf(logs, o)
+            })
+            .await
+        }
+        FitKind::PitchSine => {
+            let fit = |logs: &[FlightLog], o: &identify::PitchSineOptions| {
+                identify::fit_pitch_sine(logs, o).map(|f| vec![f])
+            };
+            run_log_fit(state, body, &["input", "output"], fit).await
+        }
+        FitKind::PitchTime => {
+            let fit = |logs: &[FlightLog], o: &identify::PitchTimeOptions| {
+                identify::fit_pitch_time(logs, o).map(|f| vec![f])
+            };
+            run_log_fit(state, body, &["input", "output"], fit).await
+        }
+        FitKind::PitchTable => pitch_table_models(state, body).await,
+    }
 }
 
 pub async fn create_height_fit(
     State(state): State<AppState>,
     Json(body): Json<Value>,
 ) -> AppResult<Response> {
-    let fields = ["input", "output", "reference", "kp"];
-    run_log_fit(
-        &state,
-        body,
-        &fields,
-        |logs, o: &identify::HeightOptions| identify::fit_height(logs, o),
-    )
-    .await
+    fit_route(&state, FitKind::Height, body).await
 }
 
 pub async fn create_tf_fit(
     State(state): State<AppState>,
     Json(body): Json<Value>,
 ) -> AppResult<Response> {
-    let fields = ["input", "output", "reference"];
-    run_log_fit(&state, body, &fields, |logs, o: &identify::TfOptions| {
-        identify::fit_tf(logs, o)
-    })
-    .await
+    fit_route(&state, FitKind::Tf, body).await
 }
 
 pub async fn create_pitch_sine_fit(
     State(state): State<AppState>,
     Json(body): Json<Value>,
 ) -> AppResult<Response> {
-    let fit = |logs: &[FlightLog], o: &identify::PitchSineOptions| {
-        identify::fit_pitch_sine(logs, o).map(|f| vec![f])
-    };
-    run_log_fit(&state, body, &["input", "output"], fit).await
+    fit_route(&state, FitKind::PitchSine, body).await
 }
 
 pub async fn create_pitch_time_fit(
     State(state): State<AppState>,
     Json(body): Json<Value>,
 ) -> AppResult<Response> {
-    let fit = |logs: &[FlightLog], o: &identify::PitchTimeOptions| {
-        identify::fit_pitch_time(logs, o).map(|f| vec![f])
-    };
-    run_log_fit(&state, body, &["input", "output"], fit).await
+    fit_route(&state, FitKind::PitchTime, body).await
+}
+
+pub async fn create_pitch_table_fit(
+    State(state): State<AppState>,
+    Json(body): Json<Value>,
+) -> AppResult<Response> {
+    fit_route(&state, FitKind::PitchTable, body).await
 }
 
 /// The frequency table of a pitch-table request: inline JSON points, inline CSV, or a stored
@@ -344,16 +468,13 @@ async fn table_of(
     }
 }
 
-pub async fn create_pitch_table_fit(
-    State(state): State<AppState>,
-    Json(body): Json<Value>,
-) -> AppResult<Response> {
+async fn pitch_table_models(state: &AppState, body: Value) -> AppResult<Vec<NewModel>> {
     let mut req = parse_request(body)?;
-    let (table, logs) = table_of(&state, &req).await?;
+    let (table, logs) = table_of(state, &req).await?;
     let opts: identify::PitchTableOptions = options(std::mem::take(&mut req.options))?;
     let settings = serde_json::to_value(&opts).unwrap_or(Value::Null);
     let fit = state
         .compute(move || identify::fit_pitch_table(&table, &opts))
         .await??;
-    store_models(&state, vec![to_model(&fit, &req, &logs, &settings)]).await
+    Ok(vec![to_model(&fit, &req, &logs, &settings)])
 }

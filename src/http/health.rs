@@ -6,7 +6,7 @@ use axum::Json;
 use serde_json::{json, Value};
 
 pub async fn healthz(State(state): State<AppState>) -> AppResult<Json<Value>> {
-    sqlx::query("SELECT 1").execute(&state.db).await?;
+    state.db.ping().await?;
     Ok(Json(
         json!({ "status": "ok", "version": env!("CARGO_PKG_VERSION") }),
     ))

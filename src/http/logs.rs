@@ -2,6 +2,7 @@
 
 use super::error::AppError;
 use super::extract::{Path, Query};
+use super::page::{listing, PageRequest};
 use super::respond::{created, negotiate, Table};
 use super::upload::{parse_meta, read_upload, Upload};
 use super::{AppResult, AppState};
@@ -27,9 +28,7 @@ impl From<LogError> for AppError {
 pub async fn create_log(State(state): State<AppState>, req: Request) -> AppResult<Response> {
     let upload = read_upload(&state, req).await?;
     let new = parse_upload(&state, upload).await?;
-    let mut tx = store::begin_write(&state.db).await?;
-    let (log, is_new) = store::logs::insert(&mut tx, &new).await?;
-    tx.commit().await?;
+    let (log, is_new) = store::logs::insert(&state.db, &new).await?;
     if is_new {
         Ok(created(&format!("/api/logs/{}", log.id), &log))
     } else {
@@ -88,15 +87,19 @@ fn hex(bytes: &[u8]) -> String {
 #[serde(deny_unknown_fields)]
 pub struct ListQuery {
     drone: Option<String>,
+    limit: Option<String>,
+    cursor: Option<String>,
 }
 
+/// `GET /api/logs`: one page, `{"logs": [...], "next": cursor or null}`.
 pub async fn list_logs(
     State(state): State<AppState>,
     Query(q): Query<ListQuery>,
-) -> AppResult<axum::Json<Vec<StoredLog>>> {
-    Ok(axum::Json(
-        store::logs::list(&state.db, q.drone.as_deref()).await?,
-    ))
+) -> AppResult<axum::Json<serde_json::Value>> {
+    let page = PageRequest::parse(q.limit.as_deref(), q.cursor.as_deref())?;
+    let rows = store::logs::list(&state.db, q.drone.as_deref(), page.fetch()).await?;
+    let (rows, next) = page.finish(rows, |l| l.id);
+    Ok(listing("logs", &rows, next))
 }
 
 /// The log with this id, or a 404 naming it.
@@ -139,14 +142,12 @@ pub async fn delete_log(
     State(state): State<AppState>,
     Path(id): Path<i64>,
 ) -> AppResult<StatusCode> {
-    let mut tx = store::begin_write(&state.db).await?;
-    if !store::logs::delete(&mut tx, id).await? {
+    if !store::logs::delete(&state.db, id).await? {
         return Err(AppError::NotFound {
             resource: "log",
             id,
         });
     }
-    tx.commit().await?;
     Ok(StatusCode::NO_CONTENT)
 }
 

@@ -1,9 +1,11 @@
-//! The HTTP service: axum on tokio over the SQLite store.
+//! The HTTP service: axum on tokio over the store (SQLite or PostgreSQL).
 //!
 //! [`app`] builds the router from the one route table in [`routes`], so tests can drive it
 //! with `oneshot` or serve it on 127.0.0.1:0 with [`serve`]; [`run`] is `quadid serve`.
 //! Handlers parse, call the core, persist in one transaction, and respond; CPU-bound work
 //! (parsing large logs, fits, long simulations) runs on the blocking pool behind a semaphore.
+//! An instance keeps nothing another needs: logs, models, jobs and their leases are all in the
+//! database, so several instances may serve one PostgreSQL database behind any load balancer.
 
 mod analysis;
 mod compare;
@@ -12,10 +14,12 @@ pub mod error;
 pub mod extract;
 mod fits;
 mod health;
+mod jobs;
 mod logs;
 mod middleware;
 mod models;
 pub mod openapi;
+mod page;
 pub mod respond;
 pub mod routes;
 mod simulate;
@@ -25,13 +29,13 @@ pub use error::{AppError, AppResult};
 
 use axum::extract::DefaultBodyLimit;
 use axum::Router;
-use sqlx::SqlitePool;
+use crate::store::Db;
 use std::future::Future;
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::time::Duration;
 use std::sync::Arc;
 use tokio::net::TcpListener;
-use tokio::sync::Semaphore;
+use tokio::sync::{watch, Notify, Semaphore};
 use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::trace::{DefaultMakeSpan, DefaultOnResponse, TraceLayer};
 use tracing::Level;
@@ -48,6 +52,16 @@ pub struct Config {
     pub body_limit: usize,
     /// How many fits and other heavy computations run at once.
     pub workers: usize,
+    /// How many job workers this instance runs (0: it only accepts jobs).
+    pub job_workers: usize,
+    /// How long a claimed job stays an instance's without its renewing the lease; a job whose
+    /// instance died is taken up by another after this.
+    pub job_lease: Duration,
+    /// How often idle job workers look for work queued by other instances.
+    pub job_poll: Duration,
+    /// Test-only: how long a worker holds a claimed job before running its fit
+    /// (`QUADID_JOB_HOLD_MS`), so tests can kill an instance mid-job. Zero in service.
+    pub job_hold: Duration,
 }
 
 impl Default for Config {
@@ -59,13 +73,19 @@ impl Default for Config {
             token: None,
             body_limit: DEFAULT_BODY_LIMIT,
             workers: cpus,
+            job_workers: 2,
+            job_lease: Duration::from_secs(30),
+            job_poll: Duration::from_secs(1),
+            job_hold: Duration::ZERO,
         }
     }
 }
 
 impl Config {
     /// The defaults, overridden by `QUADID_TOKEN` (empty means none), `QUADID_BODY_LIMIT`
-    /// (bytes) and `QUADID_WORKERS`; a value that does not parse is an error, not ignored.
+    /// (bytes), `QUADID_WORKERS`, `QUADID_JOB_WORKERS`, `QUADID_JOB_LEASE_MS`,
+    /// `QUADID_JOB_POLL_MS` and the test-only `QUADID_JOB_HOLD_MS`; a value that does not
+    /// parse is an error, not ignored.
     pub fn from_env() -> Result<Self, String> {
         let var = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
         let number = |name: &str, default: usize| match var(name) {
@@ -78,10 +98,24 @@ impl Config {
                 .ok_or(format!("{name}={v:?} is not a positive integer")),
         };
         let defaults = Self::default();
+        let ms = |name: &str, default: Duration| {
+            number(name, default.as_millis() as usize).map(|n| Duration::from_millis(n as u64))
+        };
+        let job_workers = match var("QUADID_JOB_WORKERS").as_deref().map(str::trim) {
+            Some("0") => 0,
+            _ => number("QUADID_JOB_WORKERS", defaults.job_workers)?,
+        };
         Ok(Self {
             token: var("QUADID_TOKEN"),
             body_limit: number("QUADID_BODY_LIMIT", defaults.body_limit)?,
             workers: number("QUADID_WORKERS", defaults.workers)?,
+            job_workers,
+            job_lease: ms("QUADID_JOB_LEASE_MS", defaults.job_lease)?,
+            job_poll: ms("QUADID_JOB_POLL_MS", defaults.job_poll)?,
+            job_hold: match var("QUADID_JOB_HOLD_MS") {
+                None => Duration::ZERO,
+                Some(_) => ms("QUADID_JOB_HOLD_MS", Duration::ZERO)?,
+            },
         })
     }
 }
@@ -89,18 +123,21 @@ impl Config {
 /// What every handler can reach.
 #[derive(Clone)]
 pub struct AppState {
-    pub db: SqlitePool,
+    pub db: Db,
     pub config: Arc<Config>,
     compute: Arc<Semaphore>,
+    /// Wakes this instance's idle job workers when a job is queued here.
+    jobs_wake: Arc<Notify>,
 }
 
 impl AppState {
-    pub fn new(db: SqlitePool, config: Config) -> Self {
+    pub fn new(db: impl Into<Db>, config: Config) -> Self {
         let compute = Arc::new(Semaphore::new(config.workers.max(1)));
         Self {
-            db,
+            db: db.into(),
             config: Arc::new(config),
             compute,
+            jobs_wake: Arc::new(Notify::new()),
         }
     }
 
@@ -163,37 +200,63 @@ pub fn app(state: AppState) -> Router {
         .with_state(state)
 }
 
-/// Serves `app(state)` on `listener` until `shutdown` resolves, lets the requests in flight
-/// finish, then closes the database (which checkpoints the WAL).
+/// Serves `app(state)` on `listener` and runs the job workers until `shutdown` resolves, lets
+/// the requests in flight finish, gives back the jobs in hand, then closes the database (which
+/// checkpoints SQLite's WAL).
 pub async fn serve<F>(listener: TcpListener, state: AppState, shutdown: F) -> std::io::Result<()>
 where
     F: Future<Output = ()> + Send + 'static,
 {
     let db = state.db.clone();
-    axum::serve(listener, app(state))
-        .with_graceful_shutdown(shutdown)
-        .await?;
+    let (stop, stopped) = watch::channel(false);
+    let workers = jobs::start_workers(&state, stopped);
+    let served = axum::serve(listener, app(state))
+        .with_graceful_shutdown(async move {
+            shutdown.await;
+            let _ = stop.send(true);
+        })
+        .await;
+    for worker in workers {
+        let _ = worker.await;
+    }
     db.close().await;
-    Ok(())
+    served
+}
+
+/// The database `quadid serve` uses: `--db`, else `DATABASE_URL`, else `quadid.db`.
+pub fn database_url(arg: Option<String>) -> String {
+    arg.or_else(|| std::env::var("DATABASE_URL").ok().filter(|v| !v.trim().is_empty()))
+        .unwrap_or_else(|| "quadid.db".into())
 }
 
 /// `quadid serve`: logs to stderr, opens (and migrates) the database, serves until SIGINT or
 /// SIGTERM.
-pub fn run(addr: SocketAddr, db: PathBuf) -> Result<(), Box<dyn std::error::Error>> {
+pub fn run(addr: SocketAddr, db: String) -> Result<(), Box<dyn std::error::Error>> {
     init_tracing();
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
     runtime.block_on(async move {
         let config = Config::from_env()?;
-        let pool = crate::store::open(&db, 8).await?;
+        let pool = Db::connect(&db, 8).await?;
         let listener = TcpListener::bind(addr).await?;
         let local = listener.local_addr()?;
-        tracing::info!(db = %db.display(), auth = config.token.is_some(), "listening on http://{local}");
+        tracing::info!(db = %redacted(&db), engine = pool.engine(), auth = config.token.is_some(), "listening on http://{local}");
         serve(listener, AppState::new(pool, config), shutdown_signal()).await?;
         tracing::info!("stopped");
         Ok(())
     })
+}
+
+/// A database URL without its password, for the log.
+fn redacted(url: &str) -> String {
+    match (url.find("://"), url.rfind('@')) {
+        (Some(scheme), Some(at)) if at > scheme => {
+            let user_end = url[scheme + 3..at].find(':').map(|i| scheme + 3 + i).unwrap_or(at);
+            format!("{}:***{}", &url[..user_end], &url[at..])
+        }
+        _ => url.to_string(),
+    }
 }
 
 fn init_tracing() {

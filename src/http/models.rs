@@ -2,6 +2,7 @@
 //! built from physical parameters with the model core.
 
 use super::extract::{take_text, Json, Path, Query};
+use super::page::{listing, PageRequest};
 use super::respond::created;
 use super::{AppError, AppResult, AppState};
 use crate::model::height::{HeightLoop, HeightScheme};
@@ -53,11 +54,10 @@ fn insert_error(e: sqlx::Error) -> AppError {
 
 /// Stores a model in one transaction and answers 201 with it.
 pub async fn store_model(state: &AppState, model: NewModel) -> AppResult<Response> {
-    let mut tx = store::begin_write(&state.db).await?;
-    let stored = store::models::insert(&mut tx, &model)
+    let stored = store::models::insert_all(&state.db, std::slice::from_ref(&model))
         .await
-        .map_err(insert_error)?;
-    tx.commit().await?;
+        .map_err(insert_error)?
+        .remove(0);
     Ok(created(
         &format!("/api/models/{}", stored.id),
         &ModelView::from(stored),
@@ -72,16 +72,12 @@ pub struct ModelList {
 
 /// Stores several models in one transaction (all or none) and answers 201 with them.
 pub async fn store_models(state: &AppState, models: Vec<NewModel>) -> AppResult<Response> {
-    let mut tx = store::begin_write(&state.db).await?;
-    let mut stored = Vec::with_capacity(models.len());
-    for model in &models {
-        stored.push(ModelView::from(
-            store::models::insert(&mut tx, model)
-                .await
-                .map_err(insert_error)?,
-        ));
-    }
-    tx.commit().await?;
+    let stored: Vec<ModelView> = store::models::insert_all(&state.db, &models)
+        .await
+        .map_err(insert_error)?
+        .into_iter()
+        .map(ModelView::from)
+        .collect();
     let location = stored
         .first()
         .map(|m| format!("/api/models/{}", m.model.id))
@@ -89,13 +85,31 @@ pub async fn store_models(state: &AppState, models: Vec<NewModel>) -> AppResult<
     Ok(created(&location, &ModelList { models: stored }))
 }
 
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ListQuery {
+    kind: Option<String>,
+    log: Option<i64>,
+    drone: Option<String>,
+    limit: Option<String>,
+    cursor: Option<String>,
+}
+
+/// `GET /api/models`: one page, `{"models": [...], "next": cursor or null}`.
 pub async fn list_models(
     State(state): State<AppState>,
-    Query(filter): Query<ModelFilter>,
+    Query(q): Query<ListQuery>,
 ) -> AppResult<Response> {
-    let models = store::models::list(&state.db, &filter).await?;
+    let page = PageRequest::parse(q.limit.as_deref(), q.cursor.as_deref())?;
+    let filter = ModelFilter {
+        kind: q.kind,
+        log: q.log,
+        drone: q.drone,
+    };
+    let models = store::models::list(&state.db, &filter, page.fetch()).await?;
+    let (models, next) = page.finish(models, |m| m.id);
     let views: Vec<ModelView> = models.into_iter().map(ModelView::from).collect();
-    Ok(axum::Json(views).into_response())
+    Ok(listing("models", &views, next).into_response())
 }
 
 pub async fn get_model(State(state): State<AppState>, Path(id): Path<i64>) -> AppResult<Response> {
@@ -113,14 +127,12 @@ pub async fn update_model(
             "a model's name cannot be blank",
         ));
     }
-    let mut tx = store::begin_write(&state.db).await?;
-    let model = store::models::patch(&mut tx, id, &patch)
+    let model = store::models::patch(&state.db, id, &patch)
         .await?
         .ok_or(AppError::NotFound {
             resource: "model",
             id,
         })?;
-    tx.commit().await?;
     Ok(axum::Json(ModelView::from(model)).into_response())
 }
 
@@ -128,14 +140,12 @@ pub async fn delete_model(
     State(state): State<AppState>,
     Path(id): Path<i64>,
 ) -> AppResult<StatusCode> {
-    let mut tx = store::begin_write(&state.db).await?;
-    if !store::models::delete(&mut tx, id).await? {
+    if !store::models::delete(&state.db, id).await? {
         return Err(AppError::NotFound {
             resource: "model",
             id,
         });
     }
-    tx.commit().await?;
     Ok(StatusCode::NO_CONTENT)
 }
 

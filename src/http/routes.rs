@@ -2,7 +2,7 @@
 //! api/openapi.yaml both ways, so the contract and the code cannot drift apart.
 
 use super::{
-    analysis, compare, dashboard, fits, health, logs, models, openapi, simulate, AppState,
+    analysis, compare, dashboard, fits, health, jobs, logs, models, openapi, simulate, AppState,
 };
 use axum::handler::Handler;
 use axum::http::Method;
@@ -46,6 +46,8 @@ pub fn table() -> Vec<(Route, MethodRouter<AppState>)> {
         ),
         route(M::POST, "/api/fits/pitch-time", fits::create_pitch_time_fit),
         route(M::POST, "/api/fits/tf", fits::create_tf_fit),
+        route(M::GET, "/api/jobs", jobs::list_jobs),
+        route(M::GET, "/api/jobs/{id}", jobs::get_job),
         route(M::GET, "/api/models", models::list_models),
         route(M::POST, "/api/models/theory", models::create_theory_model),
         route(M::GET, "/api/models/{id}", models::get_model),

@@ -1,8 +1,8 @@
 //! The `logs` table: uploaded flight logs, their raw bytes and what parsing them found.
 
-use super::{from_json, to_json};
+use super::{from_json, on_db, on_tx, retrying, to_json, Db, Page, Tx};
 use serde::{Deserialize, Serialize};
-use sqlx::{FromRow, SqliteConnection, SqlitePool};
+use sqlx::FromRow;
 use std::collections::BTreeMap;
 
 /// What the uploader says about a flight, beside the data itself.
@@ -111,102 +111,107 @@ macro_rules! log_columns {
 }
 
 /// Stores `log` unless a log with the same bytes exists; either way returns the stored log and
-/// whether it is new. The uniqueness of sha256 settles two identical uploads racing.
-pub async fn insert(
-    conn: &mut SqliteConnection,
-    log: &NewLog,
-) -> Result<(StoredLog, bool), sqlx::Error> {
-    let mapping = (!log.meta.mapping.is_empty()).then(|| to_json(&log.meta.mapping));
-    let inserted: Option<(i64,)> = sqlx::query_as(
-        "INSERT INTO logs (name, sha256, format, size, bytes, time_column, columns, samples, \
-         sample_time, duration, drone, kp, notes, mapping, reference) \
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) \
-         ON CONFLICT (sha256) DO NOTHING RETURNING id",
-    )
-    .bind(&log.name)
-    .bind(&log.sha256)
-    .bind(log.format)
-    .bind(log.bytes.len() as i64)
-    .bind(&log.bytes)
-    .bind(&log.time_column)
-    .bind(to_json(&log.columns))
-    .bind(log.samples as i64)
-    .bind(log.sample_time)
-    .bind(log.duration)
-    .bind(&log.meta.drone)
-    .bind(log.meta.kp)
-    .bind(&log.meta.notes)
-    .bind(mapping)
-    .bind(&log.meta.reference)
-    .fetch_optional(&mut *conn)
-    .await?;
-    let stored = find_by_sha256(&mut *conn, &log.sha256)
-        .await?
-        .ok_or(sqlx::Error::RowNotFound)?;
-    Ok((stored, inserted.is_some()))
+/// whether it is new. The uniqueness of sha256 settles two identical uploads racing, on one
+/// instance or several: the second insert waits for the first and then does nothing.
+pub async fn insert(db: &Db, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
+    retrying!(async {
+        let mut tx = db.begin_write().await?;
+        let stored = insert_in(&mut tx, log).await?;
+        tx.commit().await?;
+        Ok(stored)
+    })
 }
 
-async fn find_by_sha256(
-    conn: &mut SqliteConnection,
-    sha256: &str,
-) -> Result<Option<StoredLog>, sqlx::Error> {
-    let row: Option<LogRow> = sqlx::query_as(concat!(
-        "SELECT ",
-        log_columns!(),
-        " FROM logs WHERE sha256 = ?"
-    ))
-    .bind(sha256)
-    .fetch_optional(conn)
-    .await?;
-    row.map(LogRow::into_log).transpose()
+async fn insert_in(tx: &mut Tx, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
+    let mapping = (!log.meta.mapping.is_empty()).then(|| to_json(&log.meta.mapping));
+    on_tx!(tx, conn => {
+        let inserted: Option<(i64,)> = sqlx::query_as(
+            "INSERT INTO logs (name, sha256, format, size, bytes, time_column, columns, samples, \
+             sample_time, duration, drone, kp, notes, mapping, reference) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15) \
+             ON CONFLICT (sha256) DO NOTHING RETURNING id",
+        )
+        .bind(&log.name)
+        .bind(&log.sha256)
+        .bind(log.format)
+        .bind(log.bytes.len() as i64)
+        .bind(&log.bytes)
+        .bind(&log.time_column)
+        .bind(to_json(&log.columns))
+        .bind(log.samples as i64)
+        .bind(log.sample_time)
+        .bind(log.duration)
+        .bind(&log.meta.drone)
+        .bind(log.meta.kp)
+        .bind(&log.meta.notes)
+        .bind(mapping)
+        .bind(&log.meta.reference)
+        .fetch_optional(&mut *conn)
+        .await?;
+        let row: LogRow = sqlx::query_as(concat!(
+            "SELECT ",
+            log_columns!(),
+            " FROM logs WHERE sha256 = $1"
+        ))
+        .bind(&log.sha256)
+        .fetch_one(&mut *conn)
+        .await?;
+        Ok((row.into_log()?, inserted.is_some()))
+    })
 }
 
 /// The log with this id, if any.
-pub async fn get(pool: &SqlitePool, id: i64) -> Result<Option<StoredLog>, sqlx::Error> {
-    let row: Option<LogRow> = sqlx::query_as(concat!(
+pub async fn get(db: &Db, id: i64) -> Result<Option<StoredLog>, sqlx::Error> {
+    let row: Option<LogRow> = on_db!(db, p => sqlx::query_as(concat!(
         "SELECT ",
         log_columns!(),
-        " FROM logs WHERE id = ?"
+        " FROM logs WHERE id = $1"
     ))
     .bind(id)
-    .fetch_optional(pool)
-    .await?;
+    .fetch_optional(p)
+    .await)?;
     row.map(LogRow::into_log).transpose()
 }
 
 /// The log and its raw bytes, exactly as uploaded.
 pub async fn get_with_bytes(
-    pool: &SqlitePool,
+    db: &Db,
     id: i64,
 ) -> Result<Option<(StoredLog, Vec<u8>)>, sqlx::Error> {
-    let Some(log) = get(pool, id).await? else {
+    let Some(log) = get(db, id).await? else {
         return Ok(None);
     };
-    let bytes: Option<(Vec<u8>,)> = sqlx::query_as("SELECT bytes FROM logs WHERE id = ?")
+    let bytes: Option<(Vec<u8>,)> = on_db!(db, p => sqlx::query_as("SELECT bytes FROM logs WHERE id = $1")
         .bind(id)
-        .fetch_optional(pool)
-        .await?;
+        .fetch_optional(p)
+        .await)?;
     Ok(bytes.map(|(b,)| (log, b)))
 }
 
-/// All logs, oldest first, optionally those of one drone only.
-pub async fn list(pool: &SqlitePool, drone: Option<&str>) -> Result<Vec<StoredLog>, sqlx::Error> {
-    let rows: Vec<LogRow> = sqlx::query_as(concat!(
+/// One page of the logs in id order (oldest first), optionally those of one drone only.
+pub async fn list(db: &Db, drone: Option<&str>, page: Page) -> Result<Vec<StoredLog>, sqlx::Error> {
+    let rows: Vec<LogRow> = on_db!(db, p => sqlx::query_as(concat!(
         "SELECT ",
         log_columns!(),
-        " FROM logs WHERE ?1 IS NULL OR drone = ?1 ORDER BY id"
+        " FROM logs WHERE ($1 IS NULL OR drone = $1) AND id > $2 ORDER BY id LIMIT $3"
     ))
     .bind(drone)
-    .fetch_all(pool)
-    .await?;
+    .bind(page.after)
+    .bind(page.limit)
+    .fetch_all(p)
+    .await)?;
     rows.into_iter().map(LogRow::into_log).collect()
 }
 
 /// Deletes a log; false when there was none. Models fitted on it keep its name and sha256.
-pub async fn delete(conn: &mut SqliteConnection, id: i64) -> Result<bool, sqlx::Error> {
-    let done = sqlx::query("DELETE FROM logs WHERE id = ?")
-        .bind(id)
-        .execute(conn)
-        .await?;
-    Ok(done.rows_affected() > 0)
+pub async fn delete(db: &Db, id: i64) -> Result<bool, sqlx::Error> {
+    retrying!(async {
+        let mut tx = db.begin_write().await?;
+        let done = on_tx!(&mut tx, conn => sqlx::query("DELETE FROM logs WHERE id = $1")
+            .bind(id)
+            .execute(conn)
+            .await?.rows_affected());
+        tx.commit().await?;
+        Ok::<_, sqlx::Error>(done > 0)
+    })
 }

@@ -1,28 +1,219 @@
-//! SQLite storage: opening the database, migrations, and one module per table.
+//! Storage on SQLite or PostgreSQL: opening the database, migrations, and one module per table.
 //!
-//! Every function takes the pool (or an open transaction) and returns domain types; the row
-//! structs that sqlx fills stay private to their module. All SQL is static text with `?`
-//! parameters: sqlx 0.9 refuses non-`'static` query strings, so no request data can reach the
-//! SQL text itself.
+//! # One code path for two engines
+//! [`Db`] is an enum over sqlx's two native pools, and [`Tx`] over their transactions. Each
+//! store function is written once: the `on_db!`/`on_tx!` macros expand the same body in both
+//! arms, so the SQL text, the row structs (`#[derive(FromRow)]` is generic over the row type)
+//! and the mapping to domain types are shared, and each arm is compiled against its own
+//! driver's types. The SQL uses `$1` parameters, which both drivers take, and only the few
+//! statements that must differ are written twice (the clock, the job claim's `SKIP LOCKED`).
+//! sqlx's `Any` driver was the alternative; it was not taken because it erases column types
+//! to a handful (no native BYTEA/BLOB distinctions in decoding errors, integers widened),
+//! needs drivers installed at run time, and the engine-specific statements would still need
+//! a runtime switch on the backend name.
+//!
+//! What both engines store alike: ids are 64-bit integers, timestamps are UTC text
+//! `YYYY-MM-DDTHH:MM:SS.sssZ` written by the database, JSON is TEXT (never JSONB, which would
+//! reformat numbers), floats are 8-byte doubles, log bytes are BLOB / BYTEA.
+//!
+//! Every write runs in one transaction and is retried, a bounded number of times, when the
+//! database reports a transient conflict (PostgreSQL serialisation failure, deadlock or lock
+//! timeout; SQLite busy or locked), so those never reach a client. All SQL is static text:
+//! sqlx 0.9 refuses non-`'static` query strings, so no request data can reach the SQL itself.
 
+pub mod jobs;
 pub mod logs;
 pub mod models;
 
+use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
-use sqlx::{Sqlite, SqlitePool, Transaction};
+use sqlx::{PgPool, Postgres, Sqlite, SqlitePool, Transaction};
 use std::path::Path;
+use std::str::FromStr;
 use std::time::Duration;
 
+pub use jobs::{Job, JobStatus, NewJob};
 pub use logs::{LogMeta, NewLog, StoredLog};
 pub use models::{ModelFilter, ModelPatch, ModelSource, NewModel, StoredModel};
 
-/// The migrations of migrations/, embedded at compile time (build.rs reruns on a change).
-pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations");
+/// The SQLite migrations, embedded at compile time (build.rs reruns on a change).
+pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/sqlite");
+/// The PostgreSQL migrations; sqlx's migrator holds an advisory lock while it runs them, so
+/// instances starting together migrate one after the other.
+pub static PG_MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/postgres");
 
 /// How long a connection waits for another writer before giving up with "database is locked".
 const BUSY_TIMEOUT: Duration = Duration::from_secs(5);
+/// How many times a write is tried when the database says to try again.
+const WRITE_ATTEMPTS: u32 = 8;
 
-/// Opens (creating if needed) the database at `path` and applies the pending migrations.
+/// An open database: a pool of either engine.
+#[derive(Debug, Clone)]
+pub enum Db {
+    Sqlite(SqlitePool),
+    Postgres(PgPool),
+}
+
+impl From<SqlitePool> for Db {
+    fn from(pool: SqlitePool) -> Self {
+        Db::Sqlite(pool)
+    }
+}
+
+impl From<PgPool> for Db {
+    fn from(pool: PgPool) -> Self {
+        Db::Postgres(pool)
+    }
+}
+
+/// A write transaction on either engine.
+pub enum Tx {
+    Sqlite(Transaction<'static, Sqlite>),
+    Postgres(Transaction<'static, Postgres>),
+}
+
+/// Expands `$body` once per engine with `$pool` bound to that engine's pool.
+macro_rules! on_db {
+    ($db:expr, $pool:ident => $body:expr) => {
+        match $db {
+            $crate::store::Db::Sqlite($pool) => $body,
+            $crate::store::Db::Postgres($pool) => $body,
+        }
+    };
+}
+
+/// Expands `$body` once per engine with `$conn` bound to the transaction's connection.
+macro_rules! on_tx {
+    ($tx:expr, $conn:ident => $body:expr) => {
+        match $tx {
+            $crate::store::Tx::Sqlite(t) => {
+                let $conn = &mut **t;
+                $body
+            }
+            $crate::store::Tx::Postgres(t) => {
+                let $conn = &mut **t;
+                $body
+            }
+        }
+    };
+}
+
+/// Runs `$attempt` (an expression making a fresh future) until it succeeds, fails for good, or
+/// has been tried [`WRITE_ATTEMPTS`] times, with a short growing pause between tries.
+macro_rules! retrying {
+    ($attempt:expr) => {{
+        let mut tries = 0u32;
+        loop {
+            tries += 1;
+            match $attempt.await {
+                Err(e) if tries < $crate::store::write_attempts() && $crate::store::is_transient(&e) => {
+                    tracing::debug!(error = %e, tries, "transient database conflict: retrying");
+                    $crate::store::pause(tries).await;
+                }
+                other => break other,
+            }
+        }
+    }};
+}
+
+pub(crate) use {on_db, on_tx, retrying};
+
+pub(crate) fn write_attempts() -> u32 {
+    WRITE_ATTEMPTS
+}
+
+/// The pause before try `tries + 1`: 5, 10, 20, ... ms, at most 200 ms, staggered a little by
+/// the clock so two instances that collided do not collide again in step.
+pub(crate) async fn pause(tries: u32) {
+    let base = (5u64 << tries.min(6)).min(200);
+    let jitter = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.subsec_nanos() as u64 % (base + 1))
+        .unwrap_or(0);
+    tokio::time::sleep(Duration::from_millis(base + jitter)).await;
+}
+
+/// Whether the database asks for the transaction to be tried again.
+pub fn is_transient(err: &sqlx::Error) -> bool {
+    let Some(db) = err.as_database_error() else {
+        return false;
+    };
+    match db.code().as_deref() {
+        // PostgreSQL: serialization_failure, deadlock_detected, lock_not_available.
+        Some("40001" | "40P01" | "55P03") => true,
+        // SQLite (extended codes): BUSY, BUSY_RECOVERY, BUSY_SNAPSHOT, BUSY_TIMEOUT, LOCKED.
+        Some("5" | "261" | "517" | "773" | "6" | "262") => true,
+        _ => false,
+    }
+}
+
+impl Db {
+    /// Opens the database `url` names: `postgres://` or `postgresql://` for PostgreSQL, a
+    /// path or `sqlite://path` for SQLite (created if missing). Migrates it either way.
+    pub async fn connect(url: &str, max_connections: u32) -> Result<Db, sqlx::Error> {
+        if url.starts_with("postgres://") || url.starts_with("postgresql://") {
+            return open_postgres(url, max_connections).await.map(Db::Postgres);
+        }
+        let path = url
+            .strip_prefix("sqlite://")
+            .or_else(|| url.strip_prefix("sqlite:"))
+            .unwrap_or(url);
+        open(Path::new(path), max_connections).await.map(Db::Sqlite)
+    }
+
+    /// Which engine this is, for logs and messages.
+    pub fn engine(&self) -> &'static str {
+        match self {
+            Db::Sqlite(_) => "sqlite",
+            Db::Postgres(_) => "postgres",
+        }
+    }
+
+    /// Starts a write transaction; on SQLite it takes the write lock at once.
+    ///
+    /// A deferred SQLite transaction that reads first and writes later can fail with
+    /// SQLITE_BUSY at the upgrade without waiting; `BEGIN IMMEDIATE` waits for the lock under
+    /// `busy_timeout` instead, so concurrent writers queue rather than fail. PostgreSQL runs
+    /// at READ COMMITTED, where the statements used here wait on row locks, not fail.
+    pub async fn begin_write(&self) -> Result<Tx, sqlx::Error> {
+        Ok(match self {
+            Db::Sqlite(p) => Tx::Sqlite(p.begin_with("BEGIN IMMEDIATE").await?),
+            Db::Postgres(p) => Tx::Postgres(p.begin().await?),
+        })
+    }
+
+    /// Answers one trivial query: the database is reachable.
+    pub async fn ping(&self) -> Result<(), sqlx::Error> {
+        on_db!(self, p => sqlx::query("SELECT 1").execute(p).await.map(|_| ()))
+    }
+
+    /// Rows in one of the tables, for tests and diagnostics.
+    pub async fn count(&self, table: &str) -> Result<i64, sqlx::Error> {
+        let sql = match table {
+            "logs" => "SELECT COUNT(*) FROM logs",
+            "models" => "SELECT COUNT(*) FROM models",
+            "model_logs" => "SELECT COUNT(*) FROM model_logs",
+            "jobs" => "SELECT COUNT(*) FROM jobs",
+            _ => return Err(sqlx::Error::RowNotFound),
+        };
+        on_db!(self, p => sqlx::query_scalar(sql).fetch_one(p).await)
+    }
+
+    pub async fn close(&self) {
+        on_db!(self, p => p.close().await)
+    }
+}
+
+impl Tx {
+    pub async fn commit(self) -> Result<(), sqlx::Error> {
+        match self {
+            Tx::Sqlite(t) => t.commit().await,
+            Tx::Postgres(t) => t.commit().await,
+        }
+    }
+}
+
+/// Opens (creating if needed) the SQLite database at `path` and applies the pending migrations.
 ///
 /// WAL lets readers run while one writer commits; `synchronous=NORMAL` is durable against a
 /// killed process in WAL mode (only a power cut can lose the last commits, never corrupt).
@@ -43,20 +234,38 @@ pub async fn open(path: &Path, max_connections: u32) -> Result<SqlitePool, sqlx:
     Ok(pool)
 }
 
-/// Starts a write transaction that takes SQLite's write lock at once.
-///
-/// A deferred transaction that reads first and writes later can fail with SQLITE_BUSY at the
-/// upgrade without waiting (in WAL mode another writer may have moved the snapshot on);
-/// `BEGIN IMMEDIATE` waits for the lock under `busy_timeout` instead, so concurrent writers
-/// queue rather than fail.
-pub async fn begin_write(pool: &SqlitePool) -> Result<Transaction<'static, Sqlite>, sqlx::Error> {
-    pool.begin_with("BEGIN IMMEDIATE").await
+/// Connects to PostgreSQL at `url` and applies the pending migrations under sqlx's advisory
+/// lock, so several instances may start at once.
+pub async fn open_postgres(url: &str, max_connections: u32) -> Result<PgPool, sqlx::Error> {
+    let options = PgConnectOptions::from_str(url)?.application_name("quadid");
+    let pool = PgPoolOptions::new()
+        .max_connections(max_connections.max(1))
+        .acquire_timeout(Duration::from_secs(30))
+        .connect_with(options)
+        .await?;
+    PG_MIGRATOR.run(&pool).await?;
+    Ok(pool)
 }
 
 /// Whether an error is a violated foreign key (a referenced row vanished meanwhile).
 pub fn is_foreign_key_violation(err: &sqlx::Error) -> bool {
     err.as_database_error()
         .is_some_and(|e| matches!(e.kind(), sqlx::error::ErrorKind::ForeignKeyViolation))
+}
+
+/// One page of a list: at most `limit` rows with ids above `after`, in id order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Page {
+    pub after: i64,
+    pub limit: i64,
+}
+
+impl Page {
+    /// Everything: the dashboard's view.
+    pub const ALL: Page = Page {
+        after: 0,
+        limit: i64::MAX,
+    };
 }
 
 /// JSON text of a value for a TEXT column.

@@ -79,13 +79,13 @@ pub async fn index(State(state): State<AppState>, RawQuery(raw): RawQuery) -> Ap
         log: q.int("log")?,
         drone: q.get("drone").map(str::to_string),
     };
-    let all = store::models::list(&state.db, &ModelFilter::default()).await?;
+    let all = store::models::list(&state.db, &ModelFilter::default(), store::Page::ALL).await?;
     let mut kinds: Vec<String> = all.iter().map(|m| m.kind.clone()).collect();
     kinds.sort();
     kinds.dedup();
-    let mut models = store::models::list(&state.db, &filter).await?;
+    let mut models = store::models::list(&state.db, &filter, store::Page::ALL).await?;
     models.reverse();
-    let mut logs = store::logs::list(&state.db, None).await?;
+    let mut logs = store::logs::list(&state.db, None, store::Page::ALL).await?;
     logs.reverse();
     let data = index::IndexData {
         models,
@@ -118,9 +118,9 @@ async fn source_logs(state: &AppState, model: &StoredModel) -> Vec<FlightLog> {
 pub async fn model_page(State(state): State<AppState>, Path(id): Path<i64>) -> AppResult<Response> {
     let model = load_model(&state, id).await?;
     let logs = source_logs(&state, &model).await;
-    let mut all_models = store::models::list(&state.db, &ModelFilter::default()).await?;
+    let mut all_models = store::models::list(&state.db, &ModelFilter::default(), store::Page::ALL).await?;
     all_models.reverse();
-    let mut all_logs = store::logs::list(&state.db, None).await?;
+    let mut all_logs = store::logs::list(&state.db, None, store::Page::ALL).await?;
     all_logs.reverse();
     let data = model_page::PageData {
         model,
