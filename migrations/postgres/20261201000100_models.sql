@@ -13,7 +13,7 @@ CREATE TABLE models (
     status         TEXT,
     result         TEXT NOT NULL,  -- JSON: the full fit report or the theory parameters
     settings       TEXT NOT NULL,  -- JSON: the options the model was built with
-    window         TEXT,           -- JSON [t0, t1] when the data was windowed
+    "window"       TEXT,           -- JSON [t0, t1] when the data was windowed (quoted: a keyword)
     quadid_version TEXT NOT NULL,
     created_at     TEXT NOT NULL
         DEFAULT to_char(clock_timestamp() AT TIME ZONE 'UTC', 'YYYY-MM-DD"T"HH24:MI:SS.MS"Z"')

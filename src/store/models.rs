@@ -118,7 +118,7 @@ struct SourceRow {
 
 macro_rules! model_columns {
     () => {
-        "id, kind, name, notes, method, drone, tf, fit_percent, status, result, settings, window, \
+        "id, kind, name, notes, method, drone, tf, fit_percent, status, result, settings, \"window\", \
          quadid_version, created_at"
     };
 }
@@ -142,7 +142,7 @@ pub async fn insert(tx: &mut Tx, model: &NewModel) -> Result<StoredModel, sqlx::
     on_tx!(tx, conn => {
         let (id, created_at): (i64, String) = sqlx::query_as(
             "INSERT INTO models (kind, name, notes, method, drone, tf, fit_percent, status, result, \
-             settings, window, quadid_version) \
+             settings, \"window\", quadid_version) \
              VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12) RETURNING id, created_at",
         )
         .bind(&model.kind)
