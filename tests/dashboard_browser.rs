@@ -196,7 +196,7 @@ async fn upload_through_the_form(app: &TestApp, s: &Session) -> Result<i64, Stri
         .await
         .map_err(|e| e.to_string())?;
     ensure!(
-        logs.as_array().map(Vec::len) == Some(1),
+        logs["logs"].as_array().map(Vec::len) == Some(1),
         "the API should list the one uploaded log: {logs}"
     );
     ensure!(
@@ -376,7 +376,7 @@ async fn check_hostile_names_stay_text(app: &TestApp, s: &Session) -> Result<i64
         "the hostile name shows as text: {names}"
     );
     let log: Value = r_json(app, "/api/logs").await?;
-    let id = log
+    let id = log["logs"]
         .as_array()
         .and_then(|l| l.iter().find(|l| l["name"] == HOSTILE_NAME))
         .and_then(|l| l["id"].as_i64());

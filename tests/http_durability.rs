@@ -1,5 +1,5 @@
-//! What outlives the process: a restart on the same file keeps everything, and a process
-//! killed in the middle of uploads leaves a consistent database with no partial log.
+//! What outlives the process: a restart on the same database keeps everything, and a process
+//! killed in the middle of uploads leaves a consistent SQLite file with no partial log.
 #![cfg(feature = "server")]
 
 mod common;
@@ -201,7 +201,7 @@ fn a_process_killed_mid_upload_leaves_the_database_consistent() {
 
     let (mut child, url) = start_binary(&db);
     let listed = raw_http::Client::new(&url).get_json("/api/logs");
-    let names: Vec<&str> = listed
+    let names: Vec<&str> = listed["logs"]
         .as_array()
         .expect("list")
         .iter()

@@ -85,9 +85,9 @@ async fn a_raw_csv_body_is_a_log_with_metadata_from_the_query() {
         (Some("raw.csv"), Some("d1"), Some(2.0))
     );
     let listed: Value = app.get_json("/api/logs?drone=d1").await;
-    assert_eq!(listed.as_array().expect("list").len(), 1);
+    assert_eq!(listed["logs"].as_array().expect("list").len(), 1);
     let none: Value = app.get_json("/api/logs?drone=other").await;
-    assert_eq!(none, json!([]));
+    assert_eq!(none, json!({"logs": [], "next": null}));
 }
 
 #[tokio::test]
@@ -280,9 +280,9 @@ async fn the_whole_workflow_runs_over_http() {
     let listed: Value = app
         .get_json(&format!("/api/models?kind=height&log={log_id}&drone=d7"))
         .await;
-    assert_eq!(listed.as_array().expect("list").len(), 1);
+    assert_eq!(listed["models"].as_array().expect("list").len(), 1);
     let none: Value = app.get_json("/api/models?kind=tf").await;
-    assert_eq!(none, json!([]));
+    assert_eq!(none, json!({"models": [], "next": null}));
 
     let patched: Value = app
         .client

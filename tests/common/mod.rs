@@ -1,22 +1,111 @@
-//! The HTTP test harness: the real server on 127.0.0.1:0 with its own SQLite file, a client,
-//! and synthetic flight logs made with quadid's own simulator.
+//! The HTTP test harness: the real server on 127.0.0.1:0 with a fresh database of its own, a
+//! client, and synthetic flight logs made with quadid's own simulator.
+//!
+//! The engine: SQLite (a file in a temporary folder) by default; with
+//! `QUADID_TEST_ENGINE=postgres` every test gets a fresh database created on the PostgreSQL
+//! server that `QUADID_TEST_POSTGRES` names (an admin URL such as
+//! `postgres://postgres@127.0.0.1:5432/postgres`; `.ci/run` starts one and runs the HTTP tests
+//! both ways). Tests that compare the engines use [`spawn_on`], which says the PostgreSQL half
+//! is skipped when `QUADID_TEST_POSTGRES` is not set.
 #![allow(dead_code)]
 
 use quadid::http::{serve, AppState, Config};
 use quadid::model::TransferFunction;
 use quadid::simulate::{forced_response, time_grid};
+use quadid::store::Db;
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
 use tempfile::TempDir;
 use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
+
+/// The database engines the service runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    Sqlite,
+    Postgres,
+}
+
+/// The engine of this test run: `QUADID_TEST_ENGINE=postgres`, else SQLite.
+pub fn suite_engine() -> Engine {
+    match std::env::var("QUADID_TEST_ENGINE").as_deref() {
+        Ok("postgres") | Ok("postgresql") => Engine::Postgres,
+        _ => Engine::Sqlite,
+    }
+}
+
+/// The PostgreSQL admin URL the tests create their databases with, if any.
+pub fn postgres_admin_url() -> Option<String> {
+    std::env::var("QUADID_TEST_POSTGRES")
+        .ok()
+        .filter(|u| !u.trim().is_empty())
+}
+
+/// A database a server can be started on (again): its URL and the folder it lives in.
+pub struct TestDb {
+    pub url: String,
+    pub dir: TempDir,
+}
+
+/// A fresh, empty database on `engine`; `None` for PostgreSQL when no server is configured.
+pub async fn fresh_db(engine: Engine) -> Option<TestDb> {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let url = match engine {
+        Engine::Sqlite => dir.path().join("quadid.db").display().to_string(),
+        Engine::Postgres => create_postgres_database(&postgres_admin_url()?).await,
+    };
+    Some(TestDb { url, dir })
+}
+
+/// Creates a database with a unique name on the admin URL's server; returns its URL.
+pub async fn create_postgres_database(admin: &str) -> String {
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .expect("clock")
+        .subsec_nanos();
+    let name = format!(
+        "quadid_test_{}_{}_{nanos}",
+        std::process::id(),
+        NEXT.fetch_add(1, Ordering::Relaxed)
+    );
+    let admin_pool = sqlx::postgres::PgPoolOptions::new()
+        .max_connections(1)
+        .connect(admin)
+        .await
+        .expect("connect to QUADID_TEST_POSTGRES");
+    // The name is made here of letters, digits and underscores only: safe to splice.
+    let sql: &'static str = Box::leak(format!("CREATE DATABASE {name}").into_boxed_str());
+    sqlx::query(sql)
+        .execute(&admin_pool)
+        .await
+        .expect("create test database");
+    admin_pool.close().await;
+    with_database(admin, &name)
+}
+
+/// The admin URL with its database name replaced by `name`.
+fn with_database(admin: &str, name: &str) -> String {
+    let (url, query) = admin.split_once('?').unwrap_or((admin, ""));
+    let after_scheme = url.find("://").map(|i| i + 3).unwrap_or(0);
+    let base = match url[after_scheme..].find('/') {
+        Some(slash) => &url[..after_scheme + slash],
+        None => url,
+    };
+    match query {
+        "" => format!("{base}/{name}"),
+        q => format!("{base}/{name}?{q}"),
+    }
+}
 
 /// A running server and what a test needs to talk to it and inspect its database.
 pub struct TestApp {
     pub addr: SocketAddr,
     pub client: reqwest::Client,
-    pub db_path: PathBuf,
-    pub dir: TempDir,
+    pub engine: Engine,
+    /// The database behind the server, opened a second time for the test's own checks.
+    pub db: Db,
+    pub test_db: TestDb,
     stop: Option<oneshot::Sender<()>>,
     task: Option<JoinHandle<std::io::Result<()>>>,
 }
@@ -26,18 +115,37 @@ pub async fn spawn_app() -> TestApp {
     spawn_app_with(Config::default()).await
 }
 
-/// A server with `config` and a fresh database.
+/// A server with `config` and a fresh database on the run's engine.
 pub async fn spawn_app_with(config: Config) -> TestApp {
-    let dir = tempfile::tempdir().expect("temp dir");
-    spawn_in(dir, config).await
+    let engine = suite_engine();
+    let db = fresh_db(engine)
+        .await
+        .expect("QUADID_TEST_ENGINE=postgres needs QUADID_TEST_POSTGRES, an admin URL");
+    spawn_in(db, config).await
 }
 
-/// A server on the database in `dir` (fresh or left by an earlier server).
-pub async fn spawn_in(dir: TempDir, config: Config) -> TestApp {
-    let db_path = dir.path().join("quadid.db");
-    let pool = quadid::store::open(&db_path, 8)
+/// A server on a fresh database of `engine`; `None` (saying so) when the engine is PostgreSQL
+/// and no server is configured.
+pub async fn spawn_on(engine: Engine, config: Config) -> Option<TestApp> {
+    match fresh_db(engine).await {
+        Some(db) => Some(spawn_in(db, config).await),
+        None => {
+            println!("skipped on PostgreSQL: set QUADID_TEST_POSTGRES to an admin URL to run it");
+            None
+        }
+    }
+}
+
+/// A server on `db` (fresh or left by an earlier server).
+pub async fn spawn_in(test_db: TestDb, config: Config) -> TestApp {
+    let engine = match test_db.url.starts_with("postgres") {
+        true => Engine::Postgres,
+        false => Engine::Sqlite,
+    };
+    let pool = Db::connect(&test_db.url, 8)
         .await
         .expect("open database");
+    let db = Db::connect(&test_db.url, 2).await.expect("open database");
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
         .await
         .expect("bind loopback");
@@ -51,8 +159,9 @@ pub async fn spawn_in(dir: TempDir, config: Config) -> TestApp {
     TestApp {
         addr,
         client,
-        db_path,
-        dir,
+        engine,
+        db,
+        test_db,
         stop: Some(tx),
         task: Some(task),
     }
@@ -63,8 +172,8 @@ impl TestApp {
         format!("http://{}{}", self.addr, path)
     }
 
-    /// Shuts the server down gracefully and hands back its directory, database included.
-    pub async fn stop(mut self) -> TempDir {
+    /// Shuts the server down gracefully and hands back its database, to start on again.
+    pub async fn stop(mut self) -> TestDb {
         if let Some(tx) = self.stop.take() {
             let _ = tx.send(());
         }
@@ -73,7 +182,8 @@ impl TestApp {
                 .expect("server task")
                 .expect("server stopped cleanly");
         }
-        self.dir
+        self.db.close().await;
+        self.test_db
     }
 
     pub async fn get(&self, path: &str) -> reqwest::Response {
@@ -124,27 +234,29 @@ impl TestApp {
         body["id"].as_i64().expect("id")
     }
 
-    /// Rows in a table, read straight from the SQLite file.
+    /// Rows in a table, read straight from the database.
     pub async fn count(&self, table: &str) -> i64 {
-        count_rows(&self.db_path, table).await
+        self.db.count(table).await.expect("count")
     }
-}
 
-/// Rows in a table of the database at `path`.
-pub async fn count_rows(path: &std::path::Path, table: &str) -> i64 {
-    let pool = quadid::store::open(path, 1).await.expect("open database");
-    let sql = match table {
-        "logs" => "SELECT COUNT(*) FROM logs",
-        "models" => "SELECT COUNT(*) FROM models",
-        "model_logs" => "SELECT COUNT(*) FROM model_logs",
-        other => panic!("no table {other}"),
-    };
-    let n: i64 = sqlx::query_scalar(sql)
-        .fetch_one(&pool)
-        .await
-        .expect("count");
-    pool.close().await;
-    n
+    /// GET a list route and follow its `next` cursors to the end: every row, in order.
+    pub async fn get_all(&self, path: &str, key: &str) -> Vec<serde_json::Value> {
+        let mut rows = Vec::new();
+        let mut cursor: Option<String> = None;
+        let sep = if path.contains('?') { '&' } else { '?' };
+        loop {
+            let url = match &cursor {
+                None => path.to_string(),
+                Some(c) => format!("{path}{sep}cursor={c}"),
+            };
+            let page = self.get_json(&url).await;
+            rows.extend(page[key].as_array().expect("a list").iter().cloned());
+            match page["next"].as_str() {
+                Some(next) => cursor = Some(next.to_string()),
+                None => return rows,
+            }
+        }
+    }
 }
 
 /// The error code and message of a JSON error body, checking its shape.
