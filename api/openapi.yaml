@@ -3,8 +3,9 @@ info:
   title: quadid
   version: 0.1.0
   description: |
-    Parrot AR.Drone flight logs in, identified models out. Every log and model is kept in
-    SQLite. Reads are open; when the server has QUADID_TOKEN set, every write (POST, PATCH,
+    Parrot AR.Drone flight logs in, identified models out. Every log, model and job is kept in
+    the database (SQLite, or PostgreSQL shared by several instances). Lists come a page at a
+    time: `limit` (default 100, at most 1000) and `cursor`, the `next` of the previous page. Reads are open; when the server has QUADID_TOKEN set, every write (POST, PATCH,
     DELETE) needs `Authorization: Bearer TOKEN`. Every error has the body
     `{"error": {"code": "...", "message": "..."}}`; a request that fails stores nothing.
     Tables of numbers (log data, simulations, Bode data, step responses, comparisons) come as
@@ -102,19 +103,26 @@ paths:
         "415": { $ref: "#/components/responses/UnsupportedMediaType" }
     get:
       operationId: list_logs
-      summary: Every stored log, oldest first.
+      summary: The stored logs, oldest first, a page at a time.
       parameters:
         - name: drone
           in: query
           schema: { type: string }
+        - { $ref: "#/components/parameters/Limit" }
+        - { $ref: "#/components/parameters/Cursor" }
       responses:
         "200":
-          description: The logs (without their bytes).
+          description: One page of logs (without their bytes).
           content:
             application/json:
               schema:
-                type: array
-                items: { $ref: "#/components/schemas/Log" }
+                type: object
+                required: [logs, next]
+                properties:
+                  logs:
+                    type: array
+                    items: { $ref: "#/components/schemas/Log" }
+                  next: { $ref: "#/components/schemas/Next" }
         "400": { $ref: "#/components/responses/BadRequest" }
 
   /api/logs/{id}:
@@ -192,6 +200,19 @@ paths:
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "202":
+          description: |
+            With `"async": true`: the fit is queued as a job, run by a worker of any instance;
+            `Location` is the job, to poll.
+          headers:
+            Location: { schema: { type: string }, description: "/api/jobs/{id}" }
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [job]
+                properties:
+                  job: { $ref: "#/components/schemas/Job" }
         "409": { $ref: "#/components/responses/Conflict" }
         "413": { $ref: "#/components/responses/TooLarge" }
         "415": { $ref: "#/components/responses/UnsupportedMediaType" }
@@ -228,22 +249,67 @@ paths:
       requestBody: { $ref: "#/components/requestBodies/Fit" }
       responses: *fit_responses
 
+  /api/jobs:
+    get:
+      operationId: list_jobs
+      summary: Fit jobs, oldest first, a page at a time.
+      parameters:
+        - { name: status, in: query, schema: { type: string, enum: [queued, running, done, failed] } }
+        - { $ref: "#/components/parameters/Limit" }
+        - { $ref: "#/components/parameters/Cursor" }
+      responses:
+        "200":
+          description: One page of jobs.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [jobs, next]
+                properties:
+                  jobs:
+                    type: array
+                    items: { $ref: "#/components/schemas/Job" }
+                  next: { $ref: "#/components/schemas/Next" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+
+  /api/jobs/{id}:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    get:
+      operationId: get_job
+      summary: A fit job and where it stands; model_ids when done, the error when failed.
+      responses:
+        "200":
+          description: The job.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
   /api/models:
     get:
       operationId: list_models
-      summary: Stored models, oldest first.
+      summary: Stored models, oldest first, a page at a time.
       parameters:
         - { name: kind, in: query, schema: { type: string }, description: "height, tf, theory-height, ..." }
         - { name: log, in: query, schema: { type: integer }, description: "fitted on this log" }
         - { name: drone, in: query, schema: { type: string } }
+        - { $ref: "#/components/parameters/Limit" }
+        - { $ref: "#/components/parameters/Cursor" }
       responses:
         "200":
-          description: The models.
+          description: One page of models.
           content:
             application/json:
               schema:
-                type: array
-                items: { $ref: "#/components/schemas/Model" }
+                type: object
+                required: [models, next]
+                properties:
+                  models:
+                    type: array
+                    items: { $ref: "#/components/schemas/Model" }
+                  next: { $ref: "#/components/schemas/Next" }
         "400": { $ref: "#/components/responses/BadRequest" }
 
   /api/models/theory:
@@ -607,6 +673,8 @@ components:
       in: path
       required: true
       schema: { type: integer }
+    Limit: { name: limit, in: query, schema: { type: integer, minimum: 1, maximum: 1000, default: 100 }, description: "rows in a page" }
+    Cursor: { name: cursor, in: query, schema: { type: string }, description: "the next of the previous page" }
     UploadName: { name: name, in: query, schema: { type: string }, description: "raw bodies: the log's name" }
     UploadDrone: { name: drone, in: query, schema: { type: string } }
     UploadKp: { name: kp, in: query, schema: { type: number }, description: "the height gain flown" }
@@ -665,6 +733,29 @@ components:
           schema: { $ref: "#/components/schemas/Error" }
 
   schemas:
+    Next:
+      description: The cursor of the next page, or null on the last.
+      oneOf: [{ type: string }, { type: "null" }]
+
+    Job:
+      type: object
+      required: [id, kind, status, attempts, created_at, updated_at]
+      properties:
+        id: { type: integer }
+        kind: { type: string, enum: [height, pitch-sine, pitch-table, pitch-time, tf] }
+        status: { type: string, enum: [queued, running, done, failed] }
+        attempts: { type: integer, description: "times a worker started it (at most 3)" }
+        model_ids: { type: array, items: { type: integer }, description: "when done" }
+        error:
+          description: "when failed: what the synchronous route would have answered"
+          type: object
+          required: [code, message]
+          properties:
+            code: { type: string }
+            message: { type: string }
+        created_at: { type: string }
+        updated_at: { type: string }
+
     Error:
       type: object
       required: [error]
@@ -752,6 +843,8 @@ components:
         table_csv: { type: string, description: "pitch-table: CSV with w, ref_amp, meas_amp[, phase]" }
         name: { type: string }
         notes: { type: string }
+        async: { type: boolean, default: false, description: "queue the fit as a job: 202 and its Location" }
+        each: { type: boolean, default: false, description: "fit every log of log_ids on its own (a kp list gives each its kp); not pitch-table" }
         kp: { oneOf: [{ type: number }, { type: array, items: { type: number } }] }
         delay: { oneOf: [{ type: string, enum: [estimate, none] }, { type: number }] }
       additionalProperties: true
