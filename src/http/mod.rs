@@ -209,13 +209,17 @@ where
 {
     let db = state.db.clone();
     let (stop, stopped) = watch::channel(false);
+    let stop = Arc::new(stop);
     let workers = jobs::start_workers(&state, stopped);
+    let on_signal = stop.clone();
     let served = axum::serve(listener, app(state))
         .with_graceful_shutdown(async move {
             shutdown.await;
-            let _ = stop.send(true);
+            let _ = on_signal.send(true);
         })
         .await;
+    // Also when serving failed: the workers stop either way.
+    let _ = stop.send(true);
     for worker in workers {
         let _ = worker.await;
     }
@@ -294,5 +298,20 @@ pub async fn shutdown_signal() {
     tokio::select! {
         _ = ctrl_c => tracing::info!("SIGINT: shutting down"),
         _ = term => tracing::info!("SIGTERM: shutting down"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::redacted;
+
+    #[test]
+    fn a_logged_database_url_hides_its_password() {
+        assert_eq!(
+            redacted("postgres://quadid:s3cret@db:5432/quadid"),
+            "postgres://quadid:***@db:5432/quadid"
+        );
+        assert_eq!(redacted("postgres://db/quadid"), "postgres://db/quadid");
+        assert_eq!(redacted("quadid.db"), "quadid.db");
     }
 }
