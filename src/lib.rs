@@ -14,10 +14,11 @@
 //! - [`plot`]: line and marker plots as SVG text (nice ticks, log axes, legends), for the
 //!   dashboard's figures.
 //!
-//! The shell (feature `server`, on by default) adds the HTTP service and its SQLite storage:
+//! The shell (feature `server`, on by default) adds the HTTP service and its storage:
 //! - [`http`]: axum routes, one module per resource, the JSON error shape, auth, `quadid serve`,
 //!   and the dashboard: HTML pages with the lab's figures, rendered by the server.
-//! - [`store`]: the SQL, one module per table, over the migrations in `migrations/`.
+//! - [`store`]: the SQL on SQLite or PostgreSQL, one module per table (logs, models, jobs), over
+//!   the migrations in `migrations/sqlite` and `migrations/postgres`.
 
 pub mod cli;
 #[cfg(feature = "server")]

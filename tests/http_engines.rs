@@ -68,7 +68,9 @@ async fn fill(app: &TestApp, logs: usize, models: usize) {
         let (client, url) = (client.clone(), url.clone());
         let kind = if k % 3 == 0 { "pitch" } else { "height" };
         let body = match kind {
-            "pitch" => json!({"kind": "pitch", "k": 1.0 + k as f64, "a": 2.8, "wn": 3.4, "zeta": 0.5}),
+            "pitch" => {
+                json!({"kind": "pitch", "k": 1.0 + k as f64, "a": 2.8, "wn": 3.4, "zeta": 0.5})
+            }
             _ => json!({"kind": "height", "mass": 0.42, "kp": 1.0 + k as f64, "kd": 1.3}),
         };
         async move {
@@ -95,7 +97,10 @@ async fn cursors_page_through_every_row_once_in_order_on_both_engines() {
         let logs = app.get_all("/api/logs?limit=37", "logs").await;
         let log_ids = ids(&logs);
         assert_eq!(log_ids.len(), 230, "{engine:?}");
-        assert!(log_ids.windows(2).all(|w| w[0] < w[1]), "{engine:?}: in order, once");
+        assert!(
+            log_ids.windows(2).all(|w| w[0] < w[1]),
+            "{engine:?}: in order, once"
+        );
 
         let models = app.get_all("/api/models?limit=50", "models").await;
         let model_ids = ids(&models);
@@ -121,10 +126,17 @@ async fn cursors_page_through_every_row_once_in_order_on_both_engines() {
         let last = app.get_json("/api/logs?limit=1000").await;
         assert_eq!(last["next"], Value::Null);
 
-        for bad in ["/api/logs?limit=0", "/api/logs?limit=1001", "/api/models?cursor=x"] {
+        for bad in [
+            "/api/logs?limit=0",
+            "/api/logs?limit=1001",
+            "/api/models?cursor=x",
+        ] {
             let (status, code, _) = common::error_of(app.get(bad).await).await;
             assert_eq!(status, 400, "{bad}");
-            assert!(code == "invalid_limit" || code == "invalid_cursor", "{code}");
+            assert!(
+                code == "invalid_limit" || code == "invalid_cursor",
+                "{code}"
+            );
         }
         app.stop().await;
     }
@@ -159,8 +171,16 @@ async fn floats_and_timestamps_come_back_exactly_on_both_engines() {
                 .await;
             let log = app.get_json(&format!("/api/logs/{id}")).await;
             let back = log["kp"].as_f64().expect("kp");
-            assert_eq!(back.to_bits(), v.to_bits(), "{engine:?}: kp {v:e} came back {back:e}");
-            assert!(stamp(&log["created_at"]), "{engine:?}: {}", log["created_at"]);
+            assert_eq!(
+                back.to_bits(),
+                v.to_bits(),
+                "{engine:?}: kp {v:e} came back {back:e}"
+            );
+            assert!(
+                stamp(&log["created_at"]),
+                "{engine:?}: {}",
+                log["created_at"]
+            );
 
             // Inside the JSON text of a model's settings and result.
             if !(1e-6..1e6).contains(&v.abs()) {
@@ -213,7 +233,10 @@ async fn an_async_fit_is_a_job_that_ends_with_its_models_on_both_engines() {
                           "delay": "none", "async": true});
         let r = app.post_json("/api/fits/height", &body).await;
         assert_eq!(r.status(), 202, "{engine:?}");
-        let location = r.headers()["location"].to_str().expect("location").to_string();
+        let location = r.headers()["location"]
+            .to_str()
+            .expect("location")
+            .to_string();
         let accepted: Value = r.json().await.expect("json");
         assert_eq!(accepted["job"]["status"], "queued");
         assert_eq!(location, format!("/api/jobs/{}", accepted["job"]["id"]));
@@ -231,7 +254,10 @@ async fn an_async_fit_is_a_job_that_ends_with_its_models_on_both_engines() {
                           "delay": "none", "each": true, "async": true});
         let r = app.post_json("/api/fits/height", &body).await;
         assert_eq!(r.status(), 202);
-        let location = r.headers()["location"].to_str().expect("location").to_string();
+        let location = r.headers()["location"]
+            .to_str()
+            .expect("location")
+            .to_string();
         let job = wait_for_job(&app, &location).await;
         assert_eq!(job["status"], "done", "{engine:?}: {job}");
         let each = job["model_ids"].as_array().expect("model_ids").clone();
@@ -246,11 +272,17 @@ async fn an_async_fit_is_a_job_that_ends_with_its_models_on_both_engines() {
         let r = app
             .post_json("/api/fits/height", &json!({"log_id": 999, "async": true}))
             .await;
-        let location = r.headers()["location"].to_str().expect("location").to_string();
+        let location = r.headers()["location"]
+            .to_str()
+            .expect("location")
+            .to_string();
         let job = wait_for_job(&app, &location).await;
         assert_eq!(job["status"], "failed");
         assert_eq!(job["error"]["code"], "not_found");
-        assert!(job["error"]["message"].as_str().expect("message").contains("999"));
+        assert!(job["error"]["message"]
+            .as_str()
+            .expect("message")
+            .contains("999"));
         assert_eq!(job.get("model_ids"), None);
 
         let listed = app.get_json("/api/jobs").await;
@@ -267,8 +299,12 @@ async fn a_synchronous_each_fit_answers_one_model_per_log() {
     let Some(app) = spawn_on(common::suite_engine(), Config::default()).await else {
         return;
     };
-    let a = app.upload_ok("a.csv", &height_log_csv(3), &[("kp", "1.0")]).await;
-    let b = app.upload_ok("b.csv", &height_log_csv(4), &[("kp", "1.0")]).await;
+    let a = app
+        .upload_ok("a.csv", &height_log_csv(3), &[("kp", "1.0")])
+        .await;
+    let b = app
+        .upload_ok("b.csv", &height_log_csv(4), &[("kp", "1.0")])
+        .await;
     let r = app
         .post_json(
             "/api/fits/height",

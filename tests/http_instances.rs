@@ -50,7 +50,11 @@ impl Instance {
                 for line in BufReader::new(stderr).lines().map_while(Result::ok) {
                     if !sent {
                         if let Some(at) = line.find("http://") {
-                            let url = line[at..].split_whitespace().next().unwrap_or("").to_string();
+                            let url = line[at..]
+                                .split_whitespace()
+                                .next()
+                                .unwrap_or("")
+                                .to_string();
                             let _ = tx.send(url);
                             sent = true;
                         }
@@ -87,7 +91,9 @@ async fn setup() -> Option<(String, Db)> {
 
 #[tokio::test]
 async fn two_instances_store_the_same_bytes_once_and_fit_concurrently_without_errors() {
-    let Some((url, db)) = setup().await else { return };
+    let Some((url, db)) = setup().await else {
+        return;
+    };
     // Both start (and migrate the empty database) at the same moment.
     let instances = Instance::start_all(&url, &[&[], &[]]);
     let client = reqwest::Client::new();
@@ -95,7 +101,8 @@ async fn two_instances_store_the_same_bytes_once_and_fit_concurrently_without_er
 
     let mut uploads = tokio::task::JoinSet::new();
     for k in 0..16 {
-        let target = instances[k % 2].url("/api/logs?name=same.csv&kp=1.0&columns=input=h_ref,output=h");
+        let target =
+            instances[k % 2].url("/api/logs?name=same.csv&kp=1.0&columns=input=h_ref,output=h");
         let (client, csv) = (client.clone(), csv.clone());
         uploads.spawn(async move {
             let r = client
@@ -156,19 +163,38 @@ async fn two_instances_store_the_same_bytes_once_and_fit_concurrently_without_er
     assert_eq!(db.count("models").await.expect("count"), 8);
     // Each instance sees what the other stored.
     for i in &instances {
-        let logs: Value = client.get(i.url("/api/logs")).send().await.expect("list").json().await.expect("json");
+        let logs: Value = client
+            .get(i.url("/api/logs"))
+            .send()
+            .await
+            .expect("list")
+            .json()
+            .await
+            .expect("json");
         assert_eq!(logs["logs"].as_array().map(Vec::len), Some(9));
     }
 }
 
 async fn job(client: &reqwest::Client, url: &str) -> Value {
-    client.get(url).send().await.expect("job").json().await.expect("json")
+    client
+        .get(url)
+        .send()
+        .await
+        .expect("job")
+        .json()
+        .await
+        .expect("json")
 }
 
 #[tokio::test]
 async fn a_job_whose_instance_is_killed_is_finished_once_by_another() {
-    let Some((url, db)) = setup().await else { return };
-    let lease = [("QUADID_JOB_LEASE_MS", "1500"), ("QUADID_JOB_POLL_MS", "100")];
+    let Some((url, db)) = setup().await else {
+        return;
+    };
+    let lease = [
+        ("QUADID_JOB_LEASE_MS", "1500"),
+        ("QUADID_JOB_POLL_MS", "100"),
+    ];
     // A holds every job it claims far longer than the test runs (the test-only knob).
     let mut a_env = lease.to_vec();
     a_env.push(("QUADID_JOB_HOLD_MS", "600000"));
@@ -183,7 +209,9 @@ async fn a_job_whose_instance_is_killed_is_finished_once_by_another() {
         .await
         .expect("upload");
     assert_eq!(r.status(), 201);
-    let log_id = r.json::<Value>().await.expect("json")["id"].as_i64().expect("id");
+    let log_id = r.json::<Value>().await.expect("json")["id"]
+        .as_i64()
+        .expect("id");
     let r = client
         .post(a.url("/api/fits/height"))
         .json(&json!({"log_id": log_id, "structure": "free", "delay": "none", "async": true}))
@@ -191,7 +219,10 @@ async fn a_job_whose_instance_is_killed_is_finished_once_by_another() {
         .await
         .expect("fit");
     assert_eq!(r.status(), 202);
-    let location = r.headers()["location"].to_str().expect("location").to_string();
+    let location = r.headers()["location"]
+        .to_str()
+        .expect("location")
+        .to_string();
 
     // Wait until A has claimed it, then kill A without warning.
     let mut claimed = false;
@@ -205,7 +236,9 @@ async fn a_job_whose_instance_is_killed_is_finished_once_by_another() {
     assert!(claimed, "instance A claimed the job");
     drop(a); // SIGKILL
 
-    let b = Instance::start_all(&url, &[&lease]).pop().expect("instance B");
+    let b = Instance::start_all(&url, &[&lease])
+        .pop()
+        .expect("instance B");
     let mut finished = Value::Null;
     for _ in 0..1200 {
         let j = job(&client, &b.url(&location)).await;
@@ -216,7 +249,10 @@ async fn a_job_whose_instance_is_killed_is_finished_once_by_another() {
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     assert_eq!(finished["status"], "done", "{finished}");
-    assert_eq!(finished["attempts"], 2, "claimed by A, then by B: {finished}");
+    assert_eq!(
+        finished["attempts"], 2,
+        "claimed by A, then by B: {finished}"
+    );
     assert_eq!(finished["model_ids"].as_array().map(Vec::len), Some(1));
     assert_eq!(db.count("models").await.expect("count"), 1, "stored once");
     // Still once a lease period later: nobody else runs it again.

@@ -320,7 +320,11 @@ async fn fit_route(state: &AppState, kind: FitKind, mut body: Value) -> AppResul
 
 /// The models a fit request gives, not yet stored: what the synchronous routes store and what
 /// a job stores when it finishes. With `"each": true` every log of `log_ids` is fitted alone.
-pub async fn fit_models(state: &AppState, kind: FitKind, mut body: Value) -> AppResult<Vec<NewModel>> {
+pub async fn fit_models(
+    state: &AppState,
+    kind: FitKind,
+    mut body: Value,
+) -> AppResult<Vec<NewModel>> {
     if !take_flag(&mut body, "each")? {
         return fit_once(state, kind, body).await;
     }

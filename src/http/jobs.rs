@@ -56,7 +56,10 @@ pub async fn enqueue(state: &AppState, kind: FitKind, body: Value) -> AppResult<
 pub async fn get_job(State(state): State<AppState>, Path(id): Path<i64>) -> AppResult<Response> {
     let job = store::jobs::get(&state.db, id)
         .await?
-        .ok_or(AppError::NotFound { resource: "job", id })?;
+        .ok_or(AppError::NotFound {
+            resource: "job",
+            id,
+        })?;
     Ok(axum::Json(job).into_response())
 }
 
@@ -206,7 +209,10 @@ async fn under_lease(
 async fn finish(state: &AppState, owner: &str, job: &Job, outcome: &Outcome<'_>) {
     match store::jobs::finish(&state.db, job.id, owner, outcome).await {
         Ok(Some(ids)) => tracing::info!(job = job.id, models = ?ids, "job finished"),
-        Ok(None) => tracing::warn!(job = job.id, "job lease lost before finishing: nothing stored"),
+        Ok(None) => tracing::warn!(
+            job = job.id,
+            "job lease lost before finishing: nothing stored"
+        ),
         Err(e) if store::is_foreign_key_violation(&e) => {
             let gone = JobError {
                 code: "log_deleted".into(),

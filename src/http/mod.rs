@@ -27,13 +27,13 @@ mod upload;
 
 pub use error::{AppError, AppResult};
 
+use crate::store::Db;
 use axum::extract::DefaultBodyLimit;
 use axum::Router;
-use crate::store::Db;
 use std::future::Future;
 use std::net::SocketAddr;
-use std::time::Duration;
 use std::sync::Arc;
+use std::time::Duration;
 use tokio::net::TcpListener;
 use tokio::sync::{watch, Notify, Semaphore};
 use tower_http::catch_panic::CatchPanicLayer;
@@ -229,8 +229,12 @@ where
 
 /// The database `quadid serve` uses: `--db`, else `DATABASE_URL`, else `quadid.db`.
 pub fn database_url(arg: Option<String>) -> String {
-    arg.or_else(|| std::env::var("DATABASE_URL").ok().filter(|v| !v.trim().is_empty()))
-        .unwrap_or_else(|| "quadid.db".into())
+    arg.or_else(|| {
+        std::env::var("DATABASE_URL")
+            .ok()
+            .filter(|v| !v.trim().is_empty())
+    })
+    .unwrap_or_else(|| "quadid.db".into())
 }
 
 /// `quadid serve`: logs to stderr, opens (and migrates) the database, serves until SIGINT or
@@ -256,7 +260,10 @@ pub fn run(addr: SocketAddr, db: String) -> Result<(), Box<dyn std::error::Error
 fn redacted(url: &str) -> String {
     match (url.find("://"), url.rfind('@')) {
         (Some(scheme), Some(at)) if at > scheme => {
-            let user_end = url[scheme + 3..at].find(':').map(|i| scheme + 3 + i).unwrap_or(at);
+            let user_end = url[scheme + 3..at]
+                .find(':')
+                .map(|i| scheme + 3 + i)
+                .unwrap_or(at);
             format!("{}:***{}", &url[..user_end], &url[at..])
         }
         _ => url.to_string(),

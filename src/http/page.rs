@@ -35,12 +35,16 @@ impl PageRequest {
         };
         let after = match cursor.map(str::trim).filter(|c| !c.is_empty()) {
             None => 0,
-            Some(text) => text.parse::<i64>().ok().filter(|n| *n >= 0).ok_or_else(|| {
-                AppError::invalid(
-                    "invalid_cursor",
-                    format!("cursor {text:?} is not one this service gave as `next`"),
-                )
-            })?,
+            Some(text) => text
+                .parse::<i64>()
+                .ok()
+                .filter(|n| *n >= 0)
+                .ok_or_else(|| {
+                    AppError::invalid(
+                        "invalid_cursor",
+                        format!("cursor {text:?} is not one this service gave as `next`"),
+                    )
+                })?,
         };
         Ok(Self { after, limit })
     }
@@ -57,13 +61,19 @@ impl PageRequest {
     pub fn finish<T>(&self, mut rows: Vec<T>, id: impl Fn(&T) -> i64) -> (Vec<T>, Option<String>) {
         let more = rows.len() as i64 > self.limit;
         rows.truncate(self.limit as usize);
-        let next = more.then(|| rows.last().map(|r| id(r).to_string())).flatten();
+        let next = more
+            .then(|| rows.last().map(|r| id(r).to_string()))
+            .flatten();
         (rows, next)
     }
 }
 
 /// The answer of a list route: `{"<name>": [...], "next": cursor or null}`.
-pub fn listing<T: serde::Serialize>(name: &str, rows: &[T], next: Option<String>) -> axum::Json<serde_json::Value> {
+pub fn listing<T: serde::Serialize>(
+    name: &str,
+    rows: &[T],
+    next: Option<String>,
+) -> axum::Json<serde_json::Value> {
     let mut body = serde_json::Map::new();
     body.insert(name.into(), serde_json::to_value(rows).unwrap_or_default());
     body.insert("next".into(), next.into());

@@ -169,7 +169,7 @@ pub async fn list(db: &Db, status: Option<JobStatus>, page: Page) -> Result<Vec<
         "SELECT ", job_columns!(),
         " FROM jobs WHERE ($1 IS NULL OR status = $1) AND id > $2 ORDER BY id LIMIT $3"
     ))
-    .bind(&status)
+    .bind(status)
     .bind(page.after)
     .bind(page.limit)
     .fetch_all(p)
@@ -188,12 +188,18 @@ pub async fn claim(db: &Db, owner: &str, lease_ms: i64) -> Result<Option<Job>, s
         match db {
             Db::Sqlite(p) => {
                 sqlx::query_as(concat!(
-                    "UPDATE jobs SET status = 'running', attempts = attempts + 1, lease_owner = $1, \
-                     lease_until = ", sqlite_ms!(), " + $2, updated_at = ", sqlite_now!(),
-                    " WHERE id = (SELECT id FROM jobs WHERE status = 'queued' \
-                     OR (status = 'running' AND lease_until < ", sqlite_ms!(), ") ORDER BY id LIMIT 1) \
-                     RETURNING ", job_columns!()
-                ))
+                "UPDATE jobs SET status = 'running', attempts = attempts + 1, lease_owner = $1, \
+                     lease_until = ",
+                sqlite_ms!(),
+                " + $2, updated_at = ",
+                sqlite_now!(),
+                " WHERE id = (SELECT id FROM jobs WHERE status = 'queued' \
+                     OR (status = 'running' AND lease_until < ",
+                sqlite_ms!(),
+                ") ORDER BY id LIMIT 1) \
+                     RETURNING ",
+                job_columns!()
+            ))
                 .bind(owner)
                 .bind(lease_ms)
                 .fetch_optional(p)
@@ -201,12 +207,18 @@ pub async fn claim(db: &Db, owner: &str, lease_ms: i64) -> Result<Option<Job>, s
             }
             Db::Postgres(p) => {
                 sqlx::query_as(concat!(
-                    "UPDATE jobs SET status = 'running', attempts = attempts + 1, lease_owner = $1, \
-                     lease_until = ", pg_ms!(), " + $2, updated_at = ", pg_now!(),
-                    " WHERE id = (SELECT id FROM jobs WHERE status = 'queued' \
-                     OR (status = 'running' AND lease_until < ", pg_ms!(), ") ORDER BY id LIMIT 1 \
-                     FOR UPDATE SKIP LOCKED) RETURNING ", job_columns!()
-                ))
+                "UPDATE jobs SET status = 'running', attempts = attempts + 1, lease_owner = $1, \
+                     lease_until = ",
+                pg_ms!(),
+                " + $2, updated_at = ",
+                pg_now!(),
+                " WHERE id = (SELECT id FROM jobs WHERE status = 'queued' \
+                     OR (status = 'running' AND lease_until < ",
+                pg_ms!(),
+                ") ORDER BY id LIMIT 1 \
+                     FOR UPDATE SKIP LOCKED) RETURNING ",
+                job_columns!()
+            ))
                 .bind(owner)
                 .bind(lease_ms)
                 .fetch_optional(p)
@@ -222,7 +234,9 @@ pub async fn renew(db: &Db, id: i64, owner: &str, lease_ms: i64) -> Result<bool,
     let done = retrying!(async {
         match db {
             Db::Sqlite(p) => sqlx::query(concat!(
-                "UPDATE jobs SET lease_until = ", sqlite_ms!(), " + $1 \
+                "UPDATE jobs SET lease_until = ",
+                sqlite_ms!(),
+                " + $1 \
                  WHERE id = $2 AND lease_owner = $3 AND status = 'running'"
             ))
             .bind(lease_ms)
@@ -232,7 +246,9 @@ pub async fn renew(db: &Db, id: i64, owner: &str, lease_ms: i64) -> Result<bool,
             .await
             .map(|r| r.rows_affected()),
             Db::Postgres(p) => sqlx::query(concat!(
-                "UPDATE jobs SET lease_until = ", pg_ms!(), " + $1 \
+                "UPDATE jobs SET lease_until = ",
+                pg_ms!(),
+                " + $1 \
                  WHERE id = $2 AND lease_owner = $3 AND status = 'running'"
             ))
             .bind(lease_ms)
@@ -283,18 +299,32 @@ pub async fn finish(
         let updated = match &mut tx {
             super::Tx::Sqlite(t) => sqlx::query(concat!(
                 "UPDATE jobs SET status = $1, model_ids = $2, error = $3, lease_owner = NULL, \
-                 lease_until = NULL, updated_at = ", sqlite_now!(),
+                 lease_until = NULL, updated_at = ",
+                sqlite_now!(),
                 " WHERE id = $4 AND lease_owner = $5 AND status = 'running'"
             ))
-            .bind(status).bind(&model_ids).bind(&error).bind(id).bind(owner)
-            .execute(&mut **t).await?.rows_affected(),
+            .bind(status)
+            .bind(&model_ids)
+            .bind(&error)
+            .bind(id)
+            .bind(owner)
+            .execute(&mut **t)
+            .await?
+            .rows_affected(),
             super::Tx::Postgres(t) => sqlx::query(concat!(
                 "UPDATE jobs SET status = $1, model_ids = $2, error = $3, lease_owner = NULL, \
-                 lease_until = NULL, updated_at = ", pg_now!(),
+                 lease_until = NULL, updated_at = ",
+                pg_now!(),
                 " WHERE id = $4 AND lease_owner = $5 AND status = 'running'"
             ))
-            .bind(status).bind(&model_ids).bind(&error).bind(id).bind(owner)
-            .execute(&mut **t).await?.rows_affected(),
+            .bind(status)
+            .bind(&model_ids)
+            .bind(&error)
+            .bind(id)
+            .bind(owner)
+            .execute(&mut **t)
+            .await?
+            .rows_affected(),
         };
         if updated == 0 {
             return Ok(None); // dropping tx rolls the models back

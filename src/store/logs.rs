@@ -174,10 +174,7 @@ pub async fn get(db: &Db, id: i64) -> Result<Option<StoredLog>, sqlx::Error> {
 }
 
 /// The log and its raw bytes, exactly as uploaded.
-pub async fn get_with_bytes(
-    db: &Db,
-    id: i64,
-) -> Result<Option<(StoredLog, Vec<u8>)>, sqlx::Error> {
+pub async fn get_with_bytes(db: &Db, id: i64) -> Result<Option<(StoredLog, Vec<u8>)>, sqlx::Error> {
     let Some(log) = get(db, id).await? else {
         return Ok(None);
     };

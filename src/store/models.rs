@@ -288,7 +288,11 @@ pub async fn list(
 }
 
 /// Changes the name and/or notes; `None` when there is no such model.
-pub async fn patch(db: &Db, id: i64, patch: &ModelPatch) -> Result<Option<StoredModel>, sqlx::Error> {
+pub async fn patch(
+    db: &Db,
+    id: i64,
+    patch: &ModelPatch,
+) -> Result<Option<StoredModel>, sqlx::Error> {
     let changed = retrying!(async {
         let mut tx = db.begin_write().await?;
         let done = on_tx!(&mut tx, conn => sqlx::query(

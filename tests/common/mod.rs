@@ -142,9 +142,7 @@ pub async fn spawn_in(test_db: TestDb, config: Config) -> TestApp {
         true => Engine::Postgres,
         false => Engine::Sqlite,
     };
-    let pool = Db::connect(&test_db.url, 8)
-        .await
-        .expect("open database");
+    let pool = Db::connect(&test_db.url, 8).await.expect("open database");
     let db = Db::connect(&test_db.url, 2).await.expect("open database");
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
         .await

@@ -118,7 +118,8 @@ async fn source_logs(state: &AppState, model: &StoredModel) -> Vec<FlightLog> {
 pub async fn model_page(State(state): State<AppState>, Path(id): Path<i64>) -> AppResult<Response> {
     let model = load_model(&state, id).await?;
     let logs = source_logs(&state, &model).await;
-    let mut all_models = store::models::list(&state.db, &ModelFilter::default(), store::Page::ALL).await?;
+    let mut all_models =
+        store::models::list(&state.db, &ModelFilter::default(), store::Page::ALL).await?;
     all_models.reverse();
     let mut all_logs = store::logs::list(&state.db, None, store::Page::ALL).await?;
     all_logs.reverse();
