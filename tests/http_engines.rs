@@ -316,3 +316,21 @@ async fn a_synchronous_each_fit_answers_one_model_per_log() {
     let body: Value = r.json().await.expect("json");
     assert_eq!(body["models"].as_array().map(Vec::len), Some(2));
 }
+
+#[tokio::test]
+async fn a_sqlite_url_and_a_plain_path_open_the_same_database() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("q.db");
+    let by_path = quadid::store::Db::connect(path.to_str().expect("utf-8"), 1)
+        .await
+        .expect("open by path");
+    assert_eq!(by_path.engine(), "sqlite");
+    by_path.close().await;
+    let url = format!("sqlite://{}", path.display());
+    let by_url = quadid::store::Db::connect(&url, 1)
+        .await
+        .expect("open by URL");
+    assert_eq!(by_url.count("logs").await.expect("migrated"), 0);
+    assert!(path.exists());
+    assert_eq!(quadid::http::database_url(Some("x.db".into())), "x.db");
+}

@@ -79,3 +79,34 @@ pub fn listing<T: serde::Serialize>(
     body.insert("next".into(), next.into());
     axum::Json(body.into())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_page_defaults_to_100_rows_and_refuses_limits_out_of_range() {
+        let page = PageRequest::parse(None, None).unwrap();
+        assert_eq!(
+            page.fetch(),
+            Page {
+                after: 0,
+                limit: 101
+            }
+        );
+        assert!(PageRequest::parse(Some("1000"), Some("42")).is_ok());
+        for bad in ["0", "1001", "-3", "ten"] {
+            assert!(PageRequest::parse(Some(bad), None).is_err(), "{bad}");
+        }
+        assert!(PageRequest::parse(None, Some("x")).is_err());
+    }
+
+    #[test]
+    fn the_next_cursor_is_given_only_when_more_rows_follow() {
+        let page = PageRequest::parse(Some("2"), None).unwrap();
+        let (rows, next) = page.finish(vec![5, 7, 9], |r| *r);
+        assert_eq!((rows, next), (vec![5, 7], Some("7".to_string())));
+        let (rows, next) = page.finish(vec![5, 7], |r| *r);
+        assert_eq!((rows, next), (vec![5, 7], None));
+    }
+}
