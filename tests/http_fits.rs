@@ -172,3 +172,47 @@ async fn a_pitch_sine_fit_reads_the_frequency_response_off_sinusoid_segments() {
     );
     assert_report_pitch(&model, 0.05);
 }
+
+/// A model fitted on a log uploaded without a column mapping is simulated and compared on that
+/// log with the columns, reference and window its own fit used, and gives the fit's own fit %.
+#[tokio::test]
+async fn a_model_is_simulated_and_compared_on_its_own_log_with_its_own_settings() {
+    let app = spawn_app().await;
+    let csv = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/height_kp1.0.csv"))
+        .expect("sample data");
+    // Columns named only in the fit request, not at upload: the log has no mapping.
+    let renamed = csv.replacen("t,h_ref,h,", "t,target,alt,", 1);
+    let log_id = app.upload_ok("plain.csv", &renamed, &[]).await;
+    let model = fit(
+        &app,
+        "/api/fits/height",
+        json!({"log_id": log_id, "kp": 1.0, "input": "target", "output": "alt", "structure": "free"}),
+    )
+    .await;
+    let id = model["id"].as_i64().expect("id");
+    let own = model["fit_percent"].as_f64().expect("fit %");
+    let sim = app
+        .post_json(
+            &format!("/api/models/{id}/simulate"),
+            &json!({"input": {"type": "log", "log_id": log_id}}),
+        )
+        .await;
+    assert_eq!(sim.status(), 200);
+    let sim: Value = sim.json().await.expect("json");
+    assert_eq!(sim["log"]["input"], "target");
+    assert_eq!(sim["log"]["output"], "alt");
+    let window = model["result"]["data"][0]["window"].clone();
+    let got = sim["log"]["fit_percent"].as_f64().expect("fit %");
+    // The same model on the same samples from the same rest: the fit's own figure (to rounding
+    // of the stored coefficients).
+    assert!((got - own).abs() < 0.05, "simulated {got} vs fitted {own}");
+    let t0 = sim["time"][0].as_f64().expect("t0");
+    assert!((t0 - window[0].as_f64().expect("w0")).abs() < 1e-9, "{t0} vs {window}");
+    let cmp = app
+        .post_json("/api/compare", &json!({"log_id": log_id, "model_ids": [id]}))
+        .await;
+    assert_eq!(cmp.status(), 200);
+    let cmp: Value = cmp.json().await.expect("json");
+    let got = cmp["models"][0]["fit_percent"].as_f64().expect("fit %");
+    assert!((got - own).abs() < 0.05, "compared {got} vs fitted {own}");
+}

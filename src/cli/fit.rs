@@ -1,7 +1,10 @@
 //! `quadid fit ...`: the identification subcommands, one JSON object per fit with `--json`.
 
 use super::{print_json, print_rows, CliResult};
-use crate::identify::{self, height::HeightStructure, pitch::FreqFitKind, DelayOption};
+use crate::identify::{
+    self, height::HeightStructure, height::SegmentChoice, pitch::FreqFitKind, DelayOption,
+    InitialCondition, NoiseKind,
+};
 use crate::log::FlightLog;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
@@ -69,8 +72,24 @@ pub struct HeightArgs {
     /// Logged vertical-speed reference column for the saturation check (default: `vz_ref`).
     #[arg(long)]
     vz_ref: Option<String>,
+    /// Without --window: fit the longest clean step, or all clean steps jointly.
+    #[arg(long, default_value = "longest")]
+    segments: SegmentChoice,
+    #[command(flatten)]
+    model: ModelArgs,
     #[command(flatten)]
     cols: Columns,
+}
+
+/// The noise model and initial condition of the time-domain fits.
+#[derive(Debug, Args)]
+pub struct ModelArgs {
+    /// Noise model behind the intervals: ar (default, prediction errors) or white (output error).
+    #[arg(long, default_value = "ar")]
+    noise: NoiseKind,
+    /// State at the first sample: rest, zero, estimate or auto (default).
+    #[arg(long, default_value = "auto")]
+    initial: InitialCondition,
 }
 
 #[derive(Debug, Args)]
@@ -117,6 +136,8 @@ pub struct PitchTimeArgs {
     #[arg(long, default_value = "estimate")]
     delay: DelayOption,
     #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
     cols: Columns,
 }
 
@@ -135,6 +156,8 @@ pub struct TfArgs {
     reference: Option<String>,
     #[arg(long)]
     joint: bool,
+    #[command(flatten)]
+    model: ModelArgs,
     #[command(flatten)]
     cols: Columns,
 }
@@ -192,6 +215,9 @@ fn height(a: HeightArgs) -> CliResult {
         vz_max: a.vz_max,
         vz: a.vz,
         vz_ref: a.vz_ref,
+        segments: a.segments,
+        noise: a.model.noise,
+        initial: a.model.initial,
         ..d
     };
     for fit in identify::fit_height(&logs, &opts)? {
@@ -222,7 +248,32 @@ fn height(a: HeightArgs) -> CliResult {
                 ("window (s)", format!("{:?}", fit.window)),
                 ("saturated", fit.saturated.to_string()),
                 ("status", fit.status.clone()),
+                ("structure choice", fit.structure_choice.clone()),
+                ("noise model", fit.noise_model.clone()),
             ]);
+            for a in &fit.alternatives {
+                println!(
+                    "  alternative {:<7} AIC {:+.1} against the chosen, fit {:.2} %, mass {:.4} kg",
+                    format!("{:?}", a.structure).to_lowercase(),
+                    a.delta_aic,
+                    a.fit_percent,
+                    a.mass_kg
+                );
+            }
+            for s in &fit.segments {
+                println!(
+                    "  segment {} step at {:.2} s ({:.3} -> {:.3} m): {} {}",
+                    s.log,
+                    s.step_time_s,
+                    s.from_m,
+                    s.to_m,
+                    if s.kept { "kept" } else { "rejected" },
+                    s.reason
+                );
+            }
+            for w in &fit.warnings {
+                println!("  warning: {w}");
+            }
             println!();
         }
     }
@@ -308,6 +359,8 @@ fn pitch_time(a: PitchTimeArgs) -> CliResult {
         output: a.cols.output.unwrap_or(d.output),
         window: window(&a.window)?,
         delay: a.delay,
+        noise: a.model.noise,
+        initial: a.model.initial,
         ..d
     };
     print_tf(&identify::fit_pitch_time(&logs, &opts)?, a.cols.json)
@@ -325,6 +378,8 @@ fn tf(a: TfArgs) -> CliResult {
         window: window(&a.window)?,
         reference: a.reference,
         joint: a.joint,
+        noise: a.model.noise,
+        initial: a.model.initial,
         ..Default::default()
     };
     for fit in identify::fit_tf(&logs, &opts)? {
@@ -351,7 +406,12 @@ fn print_tf(fit: &identify::TfFit, json: bool) -> CliResult {
         ("delay (s)", format!("{:.4}", fit.delay_s)),
         ("fit %", format!("{:.2}", fit.fit_percent)),
         ("status", fit.status.clone()),
+        ("initial", fit.initial_choice.clone()),
+        ("noise model", fit.noise_model.clone()),
     ]);
+    for w in &fit.warnings {
+        println!("  warning: {w}");
+    }
     println!();
     Ok(())
 }

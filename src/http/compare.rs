@@ -6,7 +6,9 @@ use super::extract::Json;
 use super::logs::load_flight_log;
 use super::models::load_model;
 use super::respond::{negotiate, Table};
-use super::simulate::{fit_percent, log_signals, respond_from_rest, LogSignals};
+use super::simulate::{
+    fit_percent, log_signals, own_selection, respond_from, LogSignals, OwnSelection,
+};
 use super::{AppResult, AppState};
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
@@ -53,8 +55,15 @@ pub async fn compare_models(
         return Err(AppError::invalid("no_models", message));
     }
     let (stored, log) = load_flight_log(&state, req.log_id).await?;
-    let (input, output) = (req.input.as_deref(), req.output.as_deref());
-    let sig = log_signals(&stored, &log, input, output, req.window)?;
+    // What the request leaves out comes from the first model's own fit on this log.
+    let own = match req.model_ids.first() {
+        Some(&id) => own_selection(&load_model(&state, id).await?, req.log_id),
+        None => OwnSelection::default(),
+    };
+    let input = req.input.as_deref().or(own.input.as_deref());
+    let output = req.output.as_deref().or(own.output.as_deref());
+    let schedule = own.schedule.as_deref().filter(|_| req.input.is_none());
+    let sig = log_signals(&stored, &log, input, output, req.window.or(own.window), schedule)?;
     let (Some(measured), Some(output)) = (sig.measured.clone(), sig.output_name.clone()) else {
         let message = format!(
             "log {}: name the output column (`output`) to compare with",
@@ -62,7 +71,7 @@ pub async fn compare_models(
         );
         return Err(AppError::invalid("missing_output", message));
     };
-    let models = simulate_models(&state, &req.model_ids, &sig, &measured).await?;
+    let models = simulate_models(&state, &req.model_ids, &sig, &measured, req.log_id, req.window).await?;
     let cmp = Comparison {
         log_id: req.log_id,
         input: sig.input_name,
@@ -80,13 +89,19 @@ async fn simulate_models(
     ids: &[i64],
     sig: &LogSignals,
     measured: &[f64],
+    log_id: i64,
+    window: Option<[f64; 2]>,
 ) -> AppResult<Vec<ModelOutput>> {
     let mut models = Vec::with_capacity(ids.len());
     for &id in ids {
         let model = load_model(state, id).await?;
+        // A model on its own window rests at its own fitted level.
+        let own = own_selection(&model, log_id);
+        let same_window = sig.time.first().zip(own.window).is_some_and(|(t0, w)| (t0 - w[0]).abs() < 1e-9 || window == Some(w));
+        let offset = own.offset.filter(|_| same_window);
         let (tf, s, y) = (model.tf, sig.clone(), measured.to_vec());
         let yhat = state
-            .compute(move || respond_from_rest(&tf, &s.time, &s.input, Some(&y)))
+            .compute(move || respond_from(&tf, &s.time, &s.input, Some(&y), offset))
             .await??;
         models.push(ModelOutput {
             model_id: id,

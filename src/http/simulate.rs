@@ -1,6 +1,7 @@
 //! Simulation on request: a stored model's response to a step, pulse, sinusoid, an input series
 //! or a stored log's input (then compared with the log's output).
 
+use crate::store::StoredModel;
 use super::error::AppError;
 use super::extract::{Json, Path};
 use super::logs::load_flight_log;
@@ -158,7 +159,7 @@ pub async fn simulate_model(
 ) -> AppResult<Response> {
     let model = load_model(&state, id).await?;
     let sim = match &req.input {
-        Input::Log(spec) => simulate_on_log(&state, id, model.tf, spec).await?,
+        Input::Log(spec) => simulate_on_log(&state, id, &model, spec).await?,
         other => {
             let (time, input) = generated(other, req.t_end, req.dt)?;
             let tf = model.tf;
@@ -193,20 +194,26 @@ fn simulation_table(sim: &Simulation) -> Table {
 async fn simulate_on_log(
     state: &AppState,
     id: i64,
-    tf: TransferFunction,
+    model: &StoredModel,
     spec: &LogInput,
 ) -> AppResult<Simulation> {
+    let tf = model.tf.clone();
     let (stored, log) = load_flight_log(state, spec.log_id).await?;
+    // What the request leaves out comes from the model's own fit on this log, when it has one.
+    let own = own_selection(model, spec.log_id);
     let signals = log_signals(
         &stored,
         &log,
-        spec.input.as_deref(),
-        spec.output.as_deref(),
-        spec.window,
+        spec.input.as_deref().or(own.input.as_deref()),
+        spec.output.as_deref().or(own.output.as_deref()),
+        spec.window.or(own.window),
+        own.schedule.as_deref().filter(|_| spec.input.is_none()),
     )?;
     let sig = signals.clone();
+    // On the model's own window, its own fitted rest level; otherwise the log's first level.
+    let offset = own.offset.filter(|_| spec.window.is_none() || spec.window == own.window);
     let output = state
-        .compute(move || respond_from_rest(&tf, &sig.time, &sig.input, sig.measured.as_deref()))
+        .compute(move || respond_from(&tf, &sig.time, &sig.input, sig.measured.as_deref(), offset))
         .await??;
     let fit = signals.measured.as_ref().map(|y| fit_percent(y, &output));
     let log = LogComparison {
@@ -235,12 +242,70 @@ pub(super) struct LogSignals {
     pub output_name: Option<String>,
 }
 
+/// What a model's fit selected on one of its source logs: the input column (or the schedule it
+/// used as reference), the output, the window. Empty for a log the model was not fitted on.
+#[derive(Debug, Clone, Default)]
+pub(super) struct OwnSelection {
+    pub input: Option<String>,
+    pub schedule: Option<String>,
+    pub output: Option<String>,
+    pub window: Option<[f64; 2]>,
+    /// The output level the fit rested the experiment at (its fitted offset).
+    pub offset: Option<f64>,
+}
+
+pub(super) fn own_selection(model: &StoredModel, log_id: i64) -> OwnSelection {
+    #[derive(Deserialize)]
+    struct Result {
+        #[serde(default)]
+        data: Vec<crate::identify::experiment::DataRef>,
+        #[serde(default)]
+        params: Vec<crate::identify::Param>,
+    }
+    #[derive(Deserialize)]
+    struct Settings {
+        #[serde(default)]
+        reference: Option<String>,
+    }
+    let Some(i) = model.sources.iter().position(|s| s.log_id == Some(log_id)) else {
+        return OwnSelection::default();
+    };
+    let Ok(result) = serde_json::from_value::<Result>(model.result.clone()) else {
+        return OwnSelection::default();
+    };
+    let name = &model.sources[i].name;
+    let data = &result.data;
+    let Some(e) = (data.get(i).filter(|d| &d.name == name).map(|_| i))
+        .or_else(|| data.iter().position(|d| &d.name == name))
+    else {
+        return OwnSelection::default();
+    };
+    let d = &data[e];
+    let offset = result
+        .params
+        .iter()
+        .find(|p| p.name == format!("h0[{e}]") || p.name == format!("y0[{e}]"))
+        .map(|p| p.value);
+    let schedule = serde_json::from_value::<Settings>(model.settings.clone())
+        .ok()
+        .and_then(|s| s.reference)
+        .filter(|_| d.input.starts_with("schedule "));
+    OwnSelection {
+        input: (!d.input.starts_with("schedule ")).then(|| d.input.clone()),
+        schedule,
+        output: Some(d.output.clone()),
+        window: Some(d.window),
+        offset,
+    }
+}
+
 pub(super) fn log_signals(
     stored: &StoredLog,
     log: &FlightLog,
     input: Option<&str>,
     output: Option<&str>,
     window: Option<[f64; 2]>,
+    schedule: Option<&str>,
 ) -> AppResult<LogSignals> {
     let log = match window {
         Some([t0, t1]) => log.window(t0, t1)?,
@@ -248,7 +313,8 @@ pub(super) fn log_signals(
     };
     let mapped = |role: &str| stored.meta.mapping.get(role).cloned();
     let input_name = input.map(str::to_string).or_else(|| mapped("input"));
-    let (input, input_name) = match (input_name, &stored.meta.reference) {
+    let reference = schedule.map(str::to_string).or_else(|| stored.meta.reference.clone());
+    let (input, input_name) = match (input_name, &reference) {
         (Some(name), _) => (log.column(&name)?.to_vec(), name),
         (None, Some(schedule)) => {
             let s = crate::log::ReferenceSchedule::parse(schedule).map_err(|e| AppError::Internal(e.to_string()))?;
@@ -277,16 +343,18 @@ pub(super) fn log_signals(
 
 /// ŷ = y₀ + G·(u − u₀): the system at rest at the first sample's levels, as the fits model an
 /// experiment. Without a measured output, the plain response from zero.
-pub(super) fn respond_from_rest(
+/// With `offset` (a fit's own rest level), resting there rather than at the first sample.
+pub(super) fn respond_from(
     tf: &TransferFunction,
     time: &[f64],
     u: &[f64],
     y: Option<&[f64]>,
+    offset: Option<f64>,
 ) -> AppResult<Vec<f64>> {
     let Some(y) = y else {
         return Ok(forced_response(tf, time, u, None)?.output);
     };
-    let (u0, y0) = (u[0], y[0]);
+    let (u0, y0) = (u[0], offset.unwrap_or(y[0]));
     let du: Vec<f64> = u.iter().map(|v| v - u0).collect();
     Ok(forced_response(tf, time, &du, None)?
         .output

@@ -21,7 +21,7 @@ use super::lm::{LmReport, LmSettings};
 use super::stats::{self, derived_std_error, t_quantile_975};
 use super::tf_fit::{self, status_text, Structure};
 use super::noise::{self, NoiseModel, PemReport};
-use super::{DelayOption, Experiment, IdentifyError, NoiseKind, Param};
+use super::{DelayOption, Experiment, IdentifyError, InitialCondition, NoiseKind, Param};
 use crate::log::FlightLog;
 use crate::model::tf::{pairs, TransferFunction};
 use serde::{Deserialize, Serialize};
@@ -78,6 +78,9 @@ pub struct HeightOptions {
     /// The noise model behind the intervals and the structure choice: `ar` (default) or
     /// `white` (plain output error, `nlparci`'s intervals).
     pub noise: NoiseKind,
+    /// The state at the first sample: `rest` or `auto` (which is rest here: every window the
+    /// segment finder gives starts in at least 1 s of rest before its step).
+    pub initial: InitialCondition,
     /// The vertical-speed reference limit, m/s.
     pub vz_max: f64,
     /// A measured vertical-speed column (m/s, up positive) that the loop structure fits beside
@@ -103,6 +106,7 @@ impl Default for HeightOptions {
             delay: DelayOption::Estimate,
             joint: false,
             noise: NoiseKind::Ar,
+            initial: InitialCondition::Auto,
             vz_max: 1.0,
             vz: None,
             vz_ref: None,
@@ -249,6 +253,15 @@ struct Prepared {
 }
 
 fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {
+    if matches!(opts.initial, InitialCondition::Zero | InitialCondition::Estimate) {
+        return Err(IdentifyError::InvalidOption {
+            name: "initial",
+            message: format!(
+                "height fits start in the rest before a step (the segment finder keeps only steps with 1 s of rest before them): use rest or auto, not {}",
+                opts.initial.as_str()
+            ),
+        });
+    }
     if !(opts.vz_max.is_finite() && opts.vz_max > 0.0) {
         return Err(IdentifyError::InvalidOption {
             name: "vz_max",
