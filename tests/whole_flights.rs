@@ -1,34 +1,138 @@
 //! Whole simulated flights, shaped unlike data/: on the ground, take-off, a step, landing with
-//! the reference back to 0 and the motors cut, the noise inside the loop. The default height
-//! fit must find the step, reject the rest with its reasons, and give the physics back.
+//! the reference back to 0 and the motors cut, the noise inside the loop (the controller acts on
+//! the measured height and speed). The default height fit must find the step, reject the rest
+//! with its reasons, choose the physical loop, and give the physics back with intervals that
+//! cover it.
 
-use quadid::identify::{self, height::HeightStructure, HeightOptions, NoiseKind};
+use quadid::identify::{self, height::HeightStructure, HeightOptions, NoiseKind, SegmentChoice};
 use quadid::log::FlightLog;
+use quadid::montecarlo::{height_coverage, step_for};
 use quadid::synth::{flight_log, FlightTruth};
 
-fn log_of(truth: &FlightTruth, name: &str) -> FlightLog {
+fn log_of(truth: &FlightTruth) -> FlightLog {
     let csv = flight_log(truth).to_csv();
-    FlightLog::from_csv(name, csv.as_bytes(), "t").expect("valid CSV")
+    FlightLog::from_csv("flight.csv", csv.as_bytes(), "t").expect("valid CSV")
+}
+
+fn default_fit(truth: &FlightTruth) -> identify::HeightFit {
+    let opts = HeightOptions {
+        kp: vec![truth.kp],
+        ..Default::default()
+    };
+    identify::fit_height(&[log_of(truth)], &opts).expect("fits").remove(0)
 }
 
 #[test]
-fn diag_whole_flights() {
-    for kp in [0.5, 2.0] {
-        for noise in [NoiseKind::White, NoiseKind::Ar] {
-        let mut cover = 0; let mut errs = Vec::new(); let mut ses = Vec::new();
-        for seed in 1..13 {
-            let truth = FlightTruth::lab(kp, 0.3, seed);
-            let log = log_of(&truth, "flight.csv");
-            let fit = identify::fit_height(&[log], &HeightOptions { kp: vec![kp], structure: HeightStructure::Loop, noise, ..Default::default() })
-                .expect("fits")
-                .remove(0);
-            let [lo, hi] = fit.ci95["mass_kg"];
-            if lo <= 0.42 && 0.42 <= hi { cover += 1; }
-            errs.push(fit.mass_kg - 0.42); ses.push((hi - lo) / 3.92);
+fn the_default_fit_of_whole_flights_uses_the_mid_flight_step_and_the_loop() {
+    // Four flights at kp 0.5, 1, 2 and 3 (the seeds fixed): take-off at 2 s, the step at 20 s,
+    // landing at 40 s with the motors cut near the ground.
+    for kp in [0.5, 1.0, 2.0, 3.0] {
+        let truth = FlightTruth::lab(kp, step_for(kp), 41);
+        let fit = default_fit(&truth);
+        let segs = &fit.segments;
+        assert_eq!(segs.len(), 3, "kp {kp}: {segs:?}");
+        assert!(!segs[0].kept && segs[0].reason.contains("from the ground"), "{:?}", segs[0]);
+        assert!(segs[1].used && (segs[1].step_time_s - 20.0).abs() < 0.07, "{:?}", segs[1]);
+        assert!(!segs[2].kept && segs[2].reason.contains("to the ground"), "{:?}", segs[2]);
+        assert_eq!(fit.structure, HeightStructure::Loop, "kp {kp}: {}", fit.structure_choice);
+        assert_eq!(fit.status, "converged");
+        // The mass is held to its own 95 % interval widened by half (a single flight: the
+        // Monte Carlo below checks the coverage itself) and to 15 % (kp 0.5's interval is ±10 %).
+        let [lo, hi] = fit.ci95["mass_kg"];
+        let half = 0.75 * (hi - lo);
+        assert!((fit.mass_kg - 0.42).abs() < half, "kp {kp}: {} [{lo}, {hi}]", fit.mass_kg);
+        assert!((fit.mass_kg - 0.42).abs() < 0.15 * 0.42, "kp {kp}: {}", fit.mass_kg);
+        assert!(fit.warnings.is_empty(), "{:?}", fit.warnings);
+    }
+}
+
+#[test]
+fn steps_cut_short_too_small_or_saturated_are_rejected_with_their_reason() {
+    // A flight with four steps after take-off: a good one, one too small against the noise,
+    // a saturating one (kp·Δh = 2 m/s), and one cut short by the landing 2 s after it.
+    let truth = FlightTruth {
+        schedule: vec![(2.0, 1.0), (12.0, 1.3), (24.0, 1.302), (34.0, 0.302), (46.0, 1.0), (48.0, 0.0)],
+        duration_s: 56.0,
+        ..FlightTruth::lab(2.0, 0.3, 7)
+    };
+    let fit = default_fit(&truth);
+    let reasons: Vec<(f64, bool, &str)> =
+        fit.segments.iter().map(|s| (s.step_time_s, s.used, s.reason.as_str())).collect();
+    let find = |t: f64| {
+        fit.segments
+            .iter()
+            .find(|s| (s.step_time_s - t).abs() < 0.07)
+            .unwrap_or_else(|| panic!("no segment at {t}: {reasons:?}"))
+    };
+    assert!(find(12.0).used, "{reasons:?}");
+    assert!(find(24.0).reason.contains("noise"), "{reasons:?}");
+    assert!(find(34.0).reason.contains("saturates"), "{reasons:?}");
+    assert!(find(46.0).reason.contains("cut short"), "{reasons:?}");
+    assert!(find(48.0).reason.contains("ground"), "{reasons:?}");
+    assert!(!fit.saturated);
+}
+
+#[test]
+fn only_a_saturated_step_gives_a_fit_with_a_warning() {
+    let truth = FlightTruth::lab(2.0, 1.0, 9);
+    let fit = default_fit(&truth);
+    assert!(fit.segments.iter().any(|s| s.used && s.saturated));
+    assert!(fit.warnings.iter().any(|w| w.contains("saturated")), "{:?}", fit.warnings);
+}
+
+#[test]
+fn all_clean_steps_can_be_fitted_jointly() {
+    let truth = FlightTruth {
+        schedule: vec![(2.0, 1.0), (12.0, 1.3), (26.0, 1.0), (40.0, 0.0)],
+        duration_s: 48.0,
+        ..FlightTruth::lab(1.0, 0.3, 12)
+    };
+    let opts = HeightOptions {
+        kp: vec![1.0],
+        segments: SegmentChoice::All,
+        structure: HeightStructure::Loop,
+        ..Default::default()
+    };
+    let fit = identify::fit_height(&[log_of(&truth)], &opts).expect("fits").remove(0);
+    assert_eq!(fit.window.len(), 2, "{:?}", fit.segments);
+    assert!((fit.mass_kg - 0.42).abs() < 0.1 * 0.42, "{}", fit.mass_kg);
+}
+
+#[test]
+fn a_given_window_still_overrides_the_segments() {
+    let truth = FlightTruth::lab(1.0, 0.5, 3);
+    let opts = HeightOptions {
+        kp: vec![1.0],
+        window: Some([19.8, 39.0]),
+        ..Default::default()
+    };
+    let fit = identify::fit_height(&[log_of(&truth)], &opts).expect("fits").remove(0);
+    assert!(fit.segments.is_empty());
+    assert!((fit.window[0][0] - 19.8).abs() < 0.07);
+}
+
+/// The reduced Monte Carlo (the full one, 100 flights at each of four kp, is
+/// `cargo run --release --example coverage`, its figures in the README). Over 24 flights at
+/// each of two kp the 95 % intervals must cover the truth in at least 20 (83 %): with a true
+/// coverage of 95 % that fails with probability under 1 % (binomial), while the white-noise
+/// intervals (coverage 46–62 % on such data) fail it; and the mass RMSE is held to 2× its
+/// Cramér–Rao bound. kd is printed, not held: its intervals still cover less than they claim
+/// at kp 1 (about two thirds of the flights; see the README's table).
+#[test]
+fn intervals_cover_the_truth_over_many_flights_and_the_mass_is_efficient() {
+    let rows = height_coverage(&[1.0, 3.0], 24, NoiseKind::Ar, 500);
+    for r in &rows {
+        eprintln!(
+            "kp {} {}: coverage {:.2}, bias {:+.4}, rmse {:.4}, mean se {:.4}, crb {:.4}",
+            r.kp, r.parameter, r.coverage, r.bias, r.rmse, r.mean_std_error, r.crb
+        );
+        assert!(r.flights >= 23, "{r:?}");
+        if r.parameter == "kd" {
+            continue;
         }
-        let rmse = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
-        let mse = ses.iter().sum::<f64>() / ses.len() as f64;
-        println!("kp {kp} {noise:?}: cover {cover}/12 rmse {rmse:.4} mean se {mse:.4} bias {:.4}", errs.iter().sum::<f64>() / 12.0);
+        assert!(r.coverage >= 20.0 / 24.0, "{r:?}");
+        if r.parameter == "mass_kg" {
+            assert!(r.rmse <= 2.0 * r.crb, "{r:?}");
         }
     }
 }

@@ -42,7 +42,7 @@ pub mod sine;
 pub mod stats;
 pub mod tf_fit;
 
-pub use height::{fit_height, HeightFit, HeightOptions};
+pub use height::{fit_height, HeightFit, HeightOptions, SegmentChoice};
 pub use pitch::{
     fit_pitch_sine, fit_pitch_table, fit_pitch_time, FrequencyTable, PitchFit, PitchSineOptions,
     PitchTableOptions, PitchTimeOptions,

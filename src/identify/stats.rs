@@ -182,3 +182,52 @@ mod tests {
         assert!(standard_errors(&jac, 1.0).iter().all(|s| s.is_infinite()));
     }
 }
+
+/// The heteroscedasticity- and autocorrelation-consistent (sandwich) covariance of a
+/// least-squares estimate, (JᵀJ)⁻¹·S·(JᵀJ)⁻¹ with S = Σ_l w_l Σ_k (g_k g_{k−l}ᵀ + g_{k−l} g_kᵀ)
+/// over the scores g_k = J_k·r_k within each block, Bartlett weights w_l = 1 − l/(L + 1) and
+/// L = ⌊4 (N/100)^(2/9)⌋ (Newey & West 1987, 1994), scaled by N/(N − p). It guards the
+/// prediction-error intervals against what the noise model leaves in the residuals (the noise
+/// inside a closed loop, the nonstationary transient of a step). None where JᵀJ is singular.
+pub fn sandwich_covariance(jacobian: &Mat<f64>, residuals: &[f64], blocks: &[usize]) -> Option<Mat<f64>> {
+    let (n, p) = (jacobian.nrows(), jacobian.ncols());
+    if n <= p || residuals.len() != n {
+        return None;
+    }
+    let jtj = jacobian.transpose() * jacobian;
+    let eig = jtj.self_adjoint_eigen(Side::Lower).ok()?;
+    let (u, s) = (eig.U(), eig.S().column_vector());
+    let largest = (0..p).map(|k| s[k].abs()).fold(0.0, f64::max);
+    if (0..p).any(|k| s[k] <= 1e-12 * largest) {
+        return None;
+    }
+    let inv = Mat::from_fn(p, p, |i, j| (0..p).map(|k| u[(i, k)] * u[(j, k)] / s[k]).sum::<f64>());
+    let lags = (4.0 * (n as f64 / 100.0).powf(2.0 / 9.0)).floor() as usize;
+    let g = Mat::from_fn(n, p, |k, j| jacobian[(k, j)] * residuals[k]);
+    let mut meat = Mat::<f64>::zeros(p, p);
+    let mut start = 0;
+    for &len in blocks {
+        for l in 0..=lags.min(len.saturating_sub(1)) {
+            let w = if l == 0 { 1.0 } else { 1.0 - l as f64 / (lags + 1) as f64 };
+            for k in start + l..start + len {
+                for a in 0..p {
+                    for b in 0..p {
+                        let v = g[(k, a)] * g[(k - l, b)];
+                        meat[(a, b)] += if l == 0 { w * v } else { w * (v + g[(k - l, a)] * g[(k, b)]) };
+                    }
+                }
+            }
+        }
+        start += len;
+    }
+    let scale = n as f64 / (n - p) as f64;
+    Some(&inv * &meat * &inv * faer::Scale(scale))
+}
+
+/// Standard errors from a covariance (infinite where it is missing).
+pub fn std_errors_of(cov: Option<&Mat<f64>>, p: usize) -> Vec<f64> {
+    match cov {
+        Some(c) => (0..p).map(|i| c[(i, i)].max(0.0).sqrt()).collect(),
+        None => vec![f64::INFINITY; p],
+    }
+}

@@ -233,7 +233,7 @@ fn fit_loop(
     let simulation = problem.simulate_all(&lm.theta);
     let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
     let fit_percent = tf_fit::joint_fit_percent(&exps, &simulation);
-    let se = stats::standard_errors(&lm.jacobian, lm.sse);
+    let se = interval_errors(lm, &pem.noise, opts.noise);
     let t = t_quantile_975(lm.residuals.len().saturating_sub(lm.theta.len()));
     let params: Vec<Param> = problem
         .names()
@@ -319,4 +319,17 @@ fn refit_with_speeds(
         noise::minimize(&with, &first.lm.theta, &lower, &upper, settings, white),
         Some(weight),
     )
+}
+
+/// Standard errors of θ: with the noise model, the larger of the prediction errors' classical
+/// and sandwich (HAC) errors, so what the noise model leaves in the residuals cannot narrow
+/// the intervals; with white noise, `nlparci`'s s²(JᵀJ)⁻¹.
+pub(super) fn interval_errors(lm: &LmReport, noise: &NoiseModel, kind: NoiseKind) -> Vec<f64> {
+    let classical = stats::standard_errors(&lm.jacobian, lm.sse);
+    if kind == NoiseKind::White {
+        return classical;
+    }
+    let hac = stats::sandwich_covariance(&lm.jacobian, &lm.residuals, &noise.blocks);
+    let robust = stats::std_errors_of(hac.as_ref(), lm.theta.len());
+    classical.iter().zip(&robust).map(|(a, b)| a.max(*b)).collect()
 }
