@@ -3,9 +3,9 @@
 
 use super::error::AppError;
 use super::extract::{Path, Query};
+use super::limits::{check_points, grid_points, over_limit, MAX_POINTS};
 use super::models::load_model;
 use super::respond::{negotiate, Table};
-use super::simulate::MAX_POINTS;
 use super::{AppResult, AppState};
 use crate::model::tf::{pairs, PoleDamping};
 use crate::model::{FrequencyResponse, TransferFunction};
@@ -33,24 +33,27 @@ struct Bode {
     phase_deg: Vec<f64>,
 }
 
-/// The frequency grid of a Bode request.
+/// The frequency grid of a Bode request, its size checked before anything is allocated.
 fn omega(q: &BodeQuery) -> AppResult<Vec<f64>> {
     let bad = |m: String| AppError::invalid("invalid_frequency", m);
     let w: Vec<f64> = match &q.w {
-        Some(list) => list
-            .split(',')
-            .map(|x| {
-                x.trim()
-                    .parse::<f64>()
-                    .map_err(|_| bad(format!("w: {x:?} is not a number")))
-            })
-            .collect::<AppResult<_>>()?,
+        Some(list) => {
+            check_points("w", list.split(',').count())?;
+            list.split(',')
+                .map(|x| {
+                    x.trim()
+                        .parse::<f64>()
+                        .map_err(|_| bad(format!("w: {x:?} is not a number")))
+                })
+                .collect::<AppResult<_>>()?
+        }
         None => {
             let (lo, hi, n) = (
                 q.w_min.unwrap_or(0.01),
                 q.w_max.unwrap_or(100.0),
                 q.n.unwrap_or(200),
             );
+            check_points("n", n)?;
             if !(lo > 0.0 && hi > lo && hi.is_finite()) || n < 2 {
                 return Err(bad(format!(
                     "need 0 < w_min < w_max and n >= 2, got {lo}, {hi}, {n}"
@@ -60,9 +63,6 @@ fn omega(q: &BodeQuery) -> AppResult<Vec<f64>> {
             (0..n).map(|k| lo * (step * k as f64).exp()).collect()
         }
     };
-    if w.len() > MAX_POINTS {
-        return Err(bad(format!("more than {MAX_POINTS} frequencies")));
-    }
     if let Some(x) = w.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
         return Err(bad(format!(
             "frequencies must be finite and >= 0 rad/s, got {x}"
@@ -168,13 +168,15 @@ pub async fn get_step(
     let tf = load_model(&state, id).await?.tf;
     let t_end = q.t_end.unwrap_or_else(|| default_horizon(&tf));
     let dt = q.dt.unwrap_or(t_end / 1000.0);
-    if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0)
-        || t_end / dt > MAX_POINTS as f64
-    {
+    if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0) {
         return Err(AppError::invalid(
             "invalid_grid",
-            format!("need t_end, dt > 0 and t_end/dt <= {MAX_POINTS}"),
+            format!("t_end and dt must be finite and > 0 s, got {t_end} and {dt}"),
         ));
+    }
+    if grid_points(t_end, dt) > MAX_POINTS as f64 {
+        let found = format!("{} points", grid_points(t_end, dt));
+        return Err(over_limit("t_end/dt", found, MAX_POINTS));
     }
     let steady = Some(tf.dc_gain()).filter(|g| g.is_finite());
     let response = state

@@ -3,6 +3,7 @@
 
 use super::error::AppError;
 use super::extract::Json;
+use super::limits::check_ids;
 use super::logs::load_flight_log;
 use super::models::load_model;
 use super::respond::{negotiate, Table};
@@ -52,6 +53,7 @@ pub async fn compare_models(
         let message = "model_ids must name at least one model";
         return Err(AppError::invalid("no_models", message));
     }
+    check_ids("model_ids", &req.model_ids)?;
     let (stored, log) = load_flight_log(&state, req.log_id).await?;
     let (input, output) = (req.input.as_deref(), req.output.as_deref());
     let sig = log_signals(&stored, &log, input, output, req.window)?;

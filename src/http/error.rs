@@ -41,6 +41,18 @@ pub enum AppError {
     PayloadTooLarge { limit: usize },
     #[error("{message}")]
     Conflict { code: &'static str, message: String },
+    /// Refused whoever asks: a write from another origin, a Host the server does not serve.
+    #[error("{message}")]
+    Forbidden { code: &'static str, message: String },
+    /// The body did not arrive within the body timeout.
+    #[error(
+        "the request body did not arrive within the server's body timeout (QUADID_BODY_TIMEOUT)"
+    )]
+    RequestTimeout,
+    /// The server is at a limit (compute deadline, queue, connections); try again later.
+    /// Its message is shown: it names the limit, not the server's internals.
+    #[error("{message}")]
+    Unavailable { code: &'static str, message: String },
     #[error("database error: {0}")]
     Database(#[from] sqlx::Error),
     #[error("internal error: {0}")]
@@ -65,6 +77,9 @@ impl AppError {
             Self::UnsupportedMediaType { .. } => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             Self::PayloadTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
             Self::Conflict { .. } => StatusCode::CONFLICT,
+            Self::Forbidden { .. } => StatusCode::FORBIDDEN,
+            Self::RequestTimeout => StatusCode::REQUEST_TIMEOUT,
+            Self::Unavailable { .. } => StatusCode::SERVICE_UNAVAILABLE,
             Self::Database(_) | Self::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -74,7 +89,10 @@ impl AppError {
         match self {
             Self::Invalid { code, .. }
             | Self::Unprocessable { code, .. }
-            | Self::Conflict { code, .. } => code,
+            | Self::Conflict { code, .. }
+            | Self::Forbidden { code, .. }
+            | Self::Unavailable { code, .. } => code,
+            Self::RequestTimeout => "request_timeout",
             Self::NotFound { .. } => "not_found",
             Self::NoRoute { .. } => "no_route",
             Self::MethodNotAllowed { .. } => "method_not_allowed",
@@ -95,6 +113,14 @@ pub fn error_response(status: StatusCode, code: &str, message: &str) -> Response
 impl IntoResponse for AppError {
     fn into_response(self) -> Response {
         let status = self.status();
+        if let Self::Unavailable { .. } = self {
+            tracing::warn!(error = %self, "request refused");
+            let mut response = error_response(status, self.code(), &self.to_string());
+            response
+                .headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from_static("5"));
+            return response;
+        }
         if status.is_server_error() {
             tracing::error!(error = %self, "request failed");
             return error_response(

@@ -35,6 +35,10 @@ fn rejection(
     found: String,
     limit: usize,
 ) -> AppError {
+    // The body deadline's error reaches here as a failure to buffer the body.
+    if text.contains("data was not received within the designated timeout") {
+        return AppError::RequestTimeout;
+    }
     match status {
         StatusCode::PAYLOAD_TOO_LARGE => AppError::PayloadTooLarge { limit },
         StatusCode::UNSUPPORTED_MEDIA_TYPE => AppError::UnsupportedMediaType {

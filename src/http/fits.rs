@@ -8,6 +8,7 @@
 
 use super::error::AppError;
 use super::extract::{take_text, Json};
+use super::limits::check_ids;
 use super::logs::{load_flight_log, load_log};
 use super::models::store_models;
 use super::{AppResult, AppState};
@@ -82,6 +83,7 @@ fn parse_request(body: Value) -> AppResult<FitRequest> {
     if let Some(v) = body.remove("log_id").filter(|v| !v.is_null()) {
         log_ids.insert(0, v.as_i64().ok_or_else(bad_ids)?);
     }
+    check_ids("log_ids", &log_ids)?;
     Ok(FitRequest {
         log_ids,
         name: take_text(&mut body, "name")?,

@@ -2,6 +2,7 @@
 
 use super::error::AppError;
 use super::extract::{Path, Query};
+use super::limits::check_points;
 use super::respond::{created, negotiate, Table};
 use super::upload::{parse_meta, read_upload, Upload};
 use super::{AppResult, AppState};
@@ -182,6 +183,7 @@ pub async fn get_log_data(
         }
         None => log,
     };
+    check_points("window", log.len())?;
     let names: Vec<String> = match q.columns.as_deref().filter(|c| !c.trim().is_empty()) {
         Some(list) => list.split(',').map(|c| c.trim().to_string()).collect(),
         None => stored.columns.clone(),

@@ -11,25 +11,30 @@ mod dashboard;
 pub mod error;
 pub mod extract;
 mod fits;
+mod guard;
 mod health;
+pub mod limits;
 mod logs;
 mod middleware;
 mod models;
 pub mod openapi;
 pub mod respond;
 pub mod routes;
+mod server;
 mod simulate;
 mod upload;
 
 pub use error::{AppError, AppResult};
 
 use axum::extract::DefaultBodyLimit;
+use axum::middleware::from_fn_with_state;
 use axum::Router;
 use sqlx::SqlitePool;
 use std::future::Future;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::time::Duration;
 use tokio::net::TcpListener;
 use tokio::sync::Semaphore;
 use tower_http::catch_panic::CatchPanicLayer;
@@ -44,10 +49,25 @@ pub const DEFAULT_BODY_LIMIT: usize = 16 * 1024 * 1024;
 pub struct Config {
     /// When set, writes need `Authorization: Bearer <token>`.
     pub token: Option<String>,
-    /// Largest request body in bytes; larger ones get 413.
+    /// Largest request body in bytes; larger ones get 413 (on their Content-Length, at once).
     pub body_limit: usize,
     /// How many fits and other heavy computations run at once.
     pub workers: usize,
+    /// The longest a computation (a fit, parsing an upload, a long simulation) may wait for a
+    /// worker and run; past it the request is answered 503 and nothing is stored.
+    pub compute_timeout: Duration,
+    /// The time a client has to send a request's headers, and the longest a kept-alive
+    /// connection may wait idle for its next request.
+    pub header_timeout: Duration,
+    /// The time a request's whole body has to arrive in.
+    pub body_timeout: Duration,
+    /// Open connections at most; one more is answered 503 and closed.
+    pub max_connections: usize,
+    /// Host names (without ports) the server answers to; `None` checks none. [`serve`] fills
+    /// in the loopback names when it is bound to loopback and this is `None`.
+    pub allowed_hosts: Option<Vec<String>>,
+    /// Origins besides the server's own whose pages may write (`http://host:port`).
+    pub allowed_origins: Vec<String>,
 }
 
 impl Default for Config {
@@ -59,13 +79,22 @@ impl Default for Config {
             token: None,
             body_limit: DEFAULT_BODY_LIMIT,
             workers: cpus,
+            compute_timeout: Duration::from_secs(30),
+            header_timeout: Duration::from_secs(10),
+            body_timeout: Duration::from_secs(60),
+            max_connections: 512,
+            allowed_hosts: None,
+            allowed_origins: Vec::new(),
         }
     }
 }
 
 impl Config {
     /// The defaults, overridden by `QUADID_TOKEN` (empty means none), `QUADID_BODY_LIMIT`
-    /// (bytes) and `QUADID_WORKERS`; a value that does not parse is an error, not ignored.
+    /// (bytes), `QUADID_WORKERS`, `QUADID_COMPUTE_TIMEOUT`, `QUADID_HEADER_TIMEOUT`,
+    /// `QUADID_BODY_TIMEOUT` (seconds), `QUADID_MAX_CONNECTIONS`, and the comma-separated
+    /// `QUADID_ALLOWED_HOSTS` and `QUADID_ALLOWED_ORIGINS`; a value that does not parse is an
+    /// error, not ignored.
     pub fn from_env() -> Result<Self, String> {
         let var = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
         let number = |name: &str, default: usize| match var(name) {
@@ -77,11 +106,35 @@ impl Config {
                 .filter(|n| *n > 0)
                 .ok_or(format!("{name}={v:?} is not a positive integer")),
         };
-        let defaults = Self::default();
+        let seconds = |name: &str, default: Duration| match var(name) {
+            None => Ok(default),
+            Some(v) => v
+                .trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|s| s.is_finite() && *s > 0.0 && *s < 1e9)
+                .map(Duration::from_secs_f64)
+                .ok_or(format!("{name}={v:?} is not a positive number of seconds")),
+        };
+        let list = |name: &str| {
+            var(name).map(|v| {
+                v.split(',')
+                    .map(|h| h.trim().to_ascii_lowercase())
+                    .filter(|h| !h.is_empty())
+                    .collect::<Vec<_>>()
+            })
+        };
+        let d = Self::default();
         Ok(Self {
             token: var("QUADID_TOKEN"),
-            body_limit: number("QUADID_BODY_LIMIT", defaults.body_limit)?,
-            workers: number("QUADID_WORKERS", defaults.workers)?,
+            body_limit: number("QUADID_BODY_LIMIT", d.body_limit)?,
+            workers: number("QUADID_WORKERS", d.workers)?,
+            compute_timeout: seconds("QUADID_COMPUTE_TIMEOUT", d.compute_timeout)?,
+            header_timeout: seconds("QUADID_HEADER_TIMEOUT", d.header_timeout)?,
+            body_timeout: seconds("QUADID_BODY_TIMEOUT", d.body_timeout)?,
+            max_connections: number("QUADID_MAX_CONNECTIONS", d.max_connections)?,
+            allowed_hosts: list("QUADID_ALLOWED_HOSTS"),
+            allowed_origins: list("QUADID_ALLOWED_ORIGINS").unwrap_or_default(),
         })
     }
 }
@@ -106,25 +159,43 @@ impl AppState {
 
     /// Runs CPU-bound work off the async runtime, at most `workers` at a time, so requests
     /// keep being answered while fits run. A panic in `work` becomes a 500, never a crash.
+    /// Waiting for a worker and running count against the compute timeout: past it the request
+    /// gets a 503 and the result, whenever the work ends, is dropped unstored. (A thread cannot
+    /// be stopped from outside; the work keeps its worker until it returns, so the pool stays
+    /// bounded and the bounds on each request's size bound how long that is.)
     pub async fn compute<T, F>(&self, work: F) -> AppResult<T>
     where
         T: Send + 'static,
         F: FnOnce() -> T + Send + 'static,
     {
-        // The permit is taken before spawning, so queued work waits here and does not occupy
-        // blocking threads.
-        let permit = self
-            .compute
-            .clone()
-            .acquire_owned()
+        let limit = self.config.compute_timeout;
+        let run = async {
+            // The permit is taken before spawning, so queued work waits here and does not
+            // occupy blocking threads.
+            let permit = self
+                .compute
+                .clone()
+                .acquire_owned()
+                .await
+                .map_err(|e| AppError::Internal(e.to_string()))?;
+            let task = tokio::task::spawn_blocking(move || {
+                let _permit = permit;
+                work()
+            });
+            task.await
+                .map_err(|e| AppError::Internal(format!("computation failed: {e}")))
+        };
+        tokio::time::timeout(limit, run)
             .await
-            .map_err(|e| AppError::Internal(e.to_string()))?;
-        let task = tokio::task::spawn_blocking(move || {
-            let _permit = permit;
-            work()
-        });
-        task.await
-            .map_err(|e| AppError::Internal(format!("computation failed: {e}")))
+            .unwrap_or_else(|_| {
+                Err(AppError::Unavailable {
+                    code: "compute_timeout",
+                    message: format!(
+                        "the computation did not finish within the server's limit of {} s (QUADID_COMPUTE_TIMEOUT); nothing was stored",
+                        limit.as_secs_f64()
+                    ),
+                })
+            })
     }
 
     /// Runs short blocking work (parsing and hashing an upload) off the async runtime without
@@ -153,10 +224,17 @@ pub fn app(state: AppState) -> Router {
     router
         .fallback(middleware::no_route)
         .layer(DefaultBodyLimit::max(state.config.body_limit))
-        .layer(axum::middleware::from_fn_with_state(
+        .layer(from_fn_with_state(state.clone(), guard::body_deadline))
+        .layer(from_fn_with_state(state.clone(), middleware::require_token))
+        .layer(from_fn_with_state(
             state.clone(),
-            middleware::require_token,
+            guard::refuse_cross_origin,
         ))
+        .layer(from_fn_with_state(
+            state.clone(),
+            guard::limit_declared_body,
+        ))
+        .layer(from_fn_with_state(state.clone(), guard::check_host))
         .layer(axum::middleware::from_fn(middleware::json_errors))
         .layer(CatchPanicLayer::custom(middleware::panic_response))
         .layer(trace)
@@ -164,15 +242,16 @@ pub fn app(state: AppState) -> Router {
 }
 
 /// Serves `app(state)` on `listener` until `shutdown` resolves, lets the requests in flight
-/// finish, then closes the database (which checkpoints the WAL).
+/// finish, then closes the database (which checkpoints the WAL). On a loopback address with no
+/// host list configured, only loopback Host names are answered.
 pub async fn serve<F>(listener: TcpListener, state: AppState, shutdown: F) -> std::io::Result<()>
 where
     F: Future<Output = ()> + Send + 'static,
 {
     let db = state.db.clone();
-    axum::serve(listener, app(state))
-        .with_graceful_shutdown(shutdown)
-        .await?;
+    let state = server::with_host_defaults(state, listener.local_addr()?);
+    let config = state.config.clone();
+    server::run(listener, app(state), &config, shutdown).await?;
     db.close().await;
     Ok(())
 }

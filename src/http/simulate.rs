@@ -3,6 +3,7 @@
 
 use super::error::AppError;
 use super::extract::{Json, Path};
+use super::limits::{check_points, grid_points, over_limit, MAX_POINTS};
 use super::logs::load_flight_log;
 use super::models::load_model;
 use super::respond::{negotiate, Table};
@@ -15,9 +16,6 @@ use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;
 use serde::{Deserialize, Serialize};
-
-/// The longest simulation served, in samples: enough for minutes at 1 kHz.
-pub const MAX_POINTS: usize = 500_000;
 
 fn one() -> f64 {
     1.0
@@ -104,11 +102,9 @@ fn grid(t_end: Option<f64>, dt: Option<f64>) -> AppResult<Vec<f64>> {
             format!("t_end and dt must be finite and > 0 s, got {t_end} and {dt}"),
         ));
     }
-    if t_end / dt > MAX_POINTS as f64 {
-        return Err(AppError::invalid(
-            "too_many_points",
-            format!("t_end/dt is over {MAX_POINTS} samples"),
-        ));
+    if grid_points(t_end, dt) > MAX_POINTS as f64 {
+        let found = format!("{} points", grid_points(t_end, dt));
+        return Err(over_limit("t_end/dt", found, MAX_POINTS));
     }
     Ok(time_grid(t_end, dt))
 }
@@ -120,12 +116,8 @@ fn generated(
     dt: Option<f64>,
 ) -> AppResult<(Vec<f64>, Vec<f64>)> {
     if let Input::Series { time, values } = input {
-        if time.len() > MAX_POINTS {
-            return Err(AppError::invalid(
-                "too_many_points",
-                format!("the series is over {MAX_POINTS} samples"),
-            ));
-        }
+        check_points("input.time", time.len())?;
+        check_points("input.values", values.len())?;
         return Ok((time.clone(), values.clone()));
     }
     let t = grid(t_end, dt)?;
@@ -246,6 +238,7 @@ pub(super) fn log_signals(
         Some([t0, t1]) => log.window(t0, t1)?,
         None => log.clone(),
     };
+    check_points("window", log.len())?;
     let mapped = |role: &str| stored.meta.mapping.get(role).cloned();
     let input_name = input.map(str::to_string).or_else(|| mapped("input"));
     let (input, input_name) = match (input_name, &stored.meta.reference) {

@@ -1,0 +1,70 @@
+//! The per-request bounds of the service, checked before anything is allocated or computed, so
+//! no single request can take more than its share of memory or CPU.
+
+use super::error::AppError;
+use super::AppResult;
+use std::collections::HashSet;
+
+/// The most samples (points) one response holds per signal: a simulation, a Bode grid, a step
+/// response, a log's data or a comparison. Minutes at 1 kHz; ask for a window for more.
+pub const MAX_POINTS: usize = 100_000;
+
+/// The most ids one request names: logs of one fit, models of one comparison.
+pub const MAX_IDS: usize = 32;
+
+/// A 400 naming the parameter and its limit.
+pub fn over_limit(param: &str, found: impl std::fmt::Display, limit: usize) -> AppError {
+    AppError::invalid(
+        "over_limit",
+        format!("{param}: {found} is over the limit of {limit}"),
+    )
+}
+
+/// `points` samples are within [`MAX_POINTS`], or a 400 naming `param`.
+pub fn check_points(param: &str, points: usize) -> AppResult<()> {
+    if points > MAX_POINTS {
+        return Err(over_limit(param, format!("{points} points"), MAX_POINTS));
+    }
+    Ok(())
+}
+
+/// The number of points `time_grid(t_end, dt)` makes (both checked finite and > 0 by the
+/// caller), computed in floating point so that a huge ratio cannot overflow.
+pub fn grid_points(t_end: f64, dt: f64) -> f64 {
+    (t_end / dt).round() + 1.0
+}
+
+/// At most [`MAX_IDS`] ids, none repeated.
+pub fn check_ids(param: &str, ids: &[i64]) -> AppResult<()> {
+    if ids.len() > MAX_IDS {
+        return Err(over_limit(param, format!("{} ids", ids.len()), MAX_IDS));
+    }
+    let mut seen = HashSet::with_capacity(ids.len());
+    if let Some(id) = ids.iter().find(|id| !seen.insert(**id)) {
+        return Err(AppError::invalid(
+            "duplicate_id",
+            format!("{param}: id {id} appears more than once"),
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_are_bounded_and_unique() {
+        assert!(check_ids("log_ids", &[1, 2, 3]).is_ok());
+        assert!(check_ids("log_ids", &[1, 2, 1]).is_err());
+        let many: Vec<i64> = (1..=MAX_IDS as i64 + 1).collect();
+        let e = check_ids("log_ids", &many).expect_err("too many");
+        assert!(e.to_string().contains("log_ids") && e.to_string().contains("32"));
+    }
+
+    #[test]
+    fn grid_points_do_not_overflow() {
+        assert_eq!(grid_points(10.0, 0.01), 1001.0);
+        assert!(grid_points(1e300, 1e-300) > MAX_POINTS as f64);
+    }
+}

@@ -1,0 +1,140 @@
+//! Requests sized to hurt: each bound is checked before anything is allocated or computed, and
+//! answered with a 400 that names the parameter and its limit, or a 503 past the compute
+//! deadline; none of them stores anything or stops the server.
+#![cfg(feature = "server")]
+
+mod common;
+
+use common::{error_of, height_log_csv, spawn_app, spawn_in, TestApp};
+use quadid::http::Config;
+use serde_json::json;
+use std::time::Duration;
+
+async fn theory_model(app: &TestApp) -> i64 {
+    let r = app
+        .post_json(
+            "/api/models/theory",
+            &json!({"kind": "height", "mass": 0.42, "kp": 1.0, "kd": 1.3}),
+        )
+        .await;
+    assert_eq!(r.status(), 201);
+    let body: serde_json::Value = r.json().await.expect("json");
+    body["id"].as_i64().expect("id")
+}
+
+async fn assert_over_limit(r: reqwest::Response, param: &str) {
+    let (status, code, message) = error_of(r).await;
+    assert_eq!((status, code.as_str()), (400, "over_limit"), "{message}");
+    assert!(
+        message.contains(param) && message.contains("100000"),
+        "{message}"
+    );
+}
+
+#[tokio::test]
+async fn a_bode_grid_of_a_trillion_points_is_a_400_and_the_server_lives() {
+    let app = spawn_app().await;
+    let id = theory_model(&app).await;
+    let r = app
+        .get(&format!("/api/models/{id}/bode?n=1000000000000"))
+        .await;
+    assert_over_limit(r, "n").await;
+    assert_eq!(app.get("/healthz").await.status(), 200);
+    assert_eq!(
+        app.get(&format!("/api/models/{id}/bode?n=1000"))
+            .await
+            .status(),
+        200
+    );
+}
+
+#[tokio::test]
+async fn step_and_simulation_grids_past_the_point_limit_are_400s() {
+    let app = spawn_app().await;
+    let id = theory_model(&app).await;
+    let r = app
+        .get(&format!("/api/models/{id}/step?t_end=1e300&dt=1e-300"))
+        .await;
+    assert_over_limit(r, "t_end/dt").await;
+    let sim = format!("/api/models/{id}/simulate");
+    let body = json!({"input": {"type": "step"}, "t_end": 1000.0, "dt": 0.001});
+    assert_over_limit(app.post_json(&sim, &body).await, "t_end/dt").await;
+    let long = vec![0.0; 100_001];
+    let body = json!({"input": {"type": "series", "time": long, "values": [0.0]}});
+    assert_over_limit(app.post_json(&sim, &body).await, "input.time").await;
+}
+
+#[tokio::test]
+async fn a_fit_over_too_many_or_repeated_logs_is_refused_before_it_runs() {
+    let app = spawn_app().await;
+    let id = app.upload_ok("k.csv", &height_log_csv(1), &[]).await;
+    let many = vec![id; 2000];
+    let r = app
+        .post_json("/api/fits/height", &json!({"log_ids": many, "kp": 1.0}))
+        .await;
+    let (status, code, message) = error_of(r).await;
+    assert_eq!((status, code.as_str()), (400, "over_limit"), "{message}");
+    assert!(
+        message.contains("log_ids") && message.contains("32"),
+        "{message}"
+    );
+    let r = app
+        .post_json(
+            "/api/fits/height",
+            &json!({"log_ids": [id, id], "kp": 1.0, "joint": true}),
+        )
+        .await;
+    let (status, code, message) = error_of(r).await;
+    assert_eq!((status, code.as_str()), (400, "duplicate_id"), "{message}");
+    assert_eq!(app.count("models").await, 0);
+}
+
+#[tokio::test]
+async fn a_comparison_of_too_many_models_is_refused() {
+    let app = spawn_app().await;
+    let log = app.upload_ok("k.csv", &height_log_csv(1), &[]).await;
+    let ids: Vec<i64> = (1..=100_000).collect();
+    let r = app
+        .post_json("/api/compare", &json!({"log_id": log, "model_ids": ids}))
+        .await;
+    let (status, code, message) = error_of(r).await;
+    assert_eq!((status, code.as_str()), (400, "over_limit"), "{message}");
+    assert!(message.contains("model_ids"), "{message}");
+    let model = theory_model(&app).await;
+    let r = app
+        .post_json(
+            "/api/compare",
+            &json!({"log_id": log, "model_ids": [model, model], "output": "h"}),
+        )
+        .await;
+    assert_eq!(error_of(r).await.1, "duplicate_id");
+}
+
+#[tokio::test]
+async fn a_fit_past_the_compute_deadline_is_a_503_and_stores_nothing() {
+    let app = spawn_app().await;
+    let id = app.upload_ok("k.csv", &height_log_csv(1), &[]).await;
+    let dir = app.stop().await;
+    let app = spawn_in(
+        dir,
+        Config {
+            compute_timeout: Duration::from_millis(1),
+            workers: 1,
+            ..Config::default()
+        },
+    )
+    .await;
+    let body = json!({"log_id": id, "input": "h_ref", "output": "h", "poles": 2, "zeros": 0});
+    let r = app.post_json("/api/fits/tf", &body).await;
+    assert_eq!(r.headers()["retry-after"], "5");
+    let (status, code, message) = error_of(r).await;
+    assert_eq!(
+        (status, code.as_str()),
+        (503, "compute_timeout"),
+        "{message}"
+    );
+    assert!(message.contains("QUADID_COMPUTE_TIMEOUT"), "{message}");
+    assert_eq!(app.count("models").await, 0);
+    // The server still answers what needs no computation.
+    assert_eq!(app.get("/healthz").await.status(), 200);
+}
