@@ -138,3 +138,25 @@ async fn a_fit_past_the_compute_deadline_is_a_503_and_stores_nothing() {
     // The server still answers what needs no computation.
     assert_eq!(app.get("/healthz").await.status(), 200);
 }
+
+#[tokio::test]
+async fn a_header_of_a_hundred_thousand_columns_is_refused_naming_the_limit() {
+    let app = spawn_app().await;
+    let names: Vec<String> = (0..100_000).map(|i| format!("c{i}")).collect();
+    let csv = format!(
+        "t,{}\n0,{}\n",
+        names.join(","),
+        vec!["0"; 100_000].join(",")
+    );
+    let (status, code, message) = error_of(app.upload("wide.csv", &csv, &[]).await).await;
+    assert_eq!(
+        (status, code.as_str()),
+        (400, "too_many_columns"),
+        "{message}"
+    );
+    assert!(
+        message.contains("100001") && message.contains("1024"),
+        "{message}"
+    );
+    assert_eq!(app.count("logs").await, 0);
+}

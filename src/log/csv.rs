@@ -8,7 +8,9 @@
 
 use super::validate::RawTable;
 use super::LogError;
+use super::MAX_COLUMNS;
 use ::csv::{ByteRecord, ReaderBuilder, Trim};
+use std::collections::HashSet;
 
 /// Parses `bytes` into a table whose time column is `time_column`; checks the shape and
 /// that every field is a finite number, leaving time order and quirks to the validator.
@@ -45,6 +47,13 @@ pub(crate) fn parse(file: &str, bytes: &[u8], time_column: &str) -> Result<RawTa
     let Some((_, header)) = next()? else {
         return Err(LogError::Empty { file: file.into() });
     };
+    if header.len() > MAX_COLUMNS {
+        return Err(LogError::TooManyColumns {
+            file: file.into(),
+            found: header.len(),
+            limit: MAX_COLUMNS,
+        });
+    }
     let names: Vec<String> = header
         .iter()
         .map(|f| String::from_utf8_lossy(f).into_owned())
@@ -127,8 +136,10 @@ fn csv_error(file: &str, e: &::csv::Error) -> LogError {
     }
 }
 
-/// Blank and repeated header names are rejected here, before the time column is looked up.
+/// Blank and repeated header names are rejected here, before the time column is looked up;
+/// one pass with a set, so a wide header costs time in proportion to its width.
 fn find_time(file: &str, names: &[String], time_column: &str) -> Result<usize, LogError> {
+    let mut seen = HashSet::with_capacity(names.len());
     for (i, name) in names.iter().enumerate() {
         if name.is_empty() {
             return Err(LogError::BlankColumnName {
@@ -136,7 +147,7 @@ fn find_time(file: &str, names: &[String], time_column: &str) -> Result<usize, L
                 column: i + 1,
             });
         }
-        if names.iter().take(i).any(|n| n == name) {
+        if !seen.insert(name.as_str()) {
             return Err(LogError::DuplicateColumn {
                 file: file.into(),
                 column: name.clone(),
@@ -330,6 +341,31 @@ mod tests {
             Err(LogError::DuplicateColumn { column, .. }) if column == "h"
         ));
         assert!(matches!(read("t\n0\n1\n"), Err(LogError::NoSignals { .. })));
+    }
+
+    #[test]
+    fn a_header_wider_than_the_limit_is_refused_naming_the_limit() {
+        let wide: Vec<String> = (0..=crate::log::MAX_COLUMNS)
+            .map(|i| format!("c{i}"))
+            .collect();
+        let text = format!("t,{}\n", wide.join(","));
+        match read(&text) {
+            Err(e @ LogError::TooManyColumns { .. }) => {
+                assert!(e.to_string().contains("1024"), "{e}");
+                assert_eq!(e.code(), "too_many_columns");
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_duplicate_at_the_end_of_a_wide_header_is_found() {
+        let mut names: Vec<String> = (0..1000).map(|i| format!("c{i}")).collect();
+        names.push("c3".into());
+        let text = format!("t,{}\n", names.join(","));
+        assert!(
+            matches!(read(&text), Err(LogError::DuplicateColumn { column, .. }) if column == "c3")
+        );
     }
 
     #[test]

@@ -75,6 +75,14 @@ pub enum LogError {
     #[error("{file}: column '{column}' appears more than once")]
     DuplicateColumn { file: String, column: String },
 
+    /// More columns (the time column included) than a log may have.
+    #[error("{file}: {found} columns, more than the limit of {limit}")]
+    TooManyColumns {
+        file: String,
+        found: usize,
+        limit: usize,
+    },
+
     /// A header field is blank; `column` is its 1-based position.
     #[error("{file}: column {column} of the header has no name")]
     BlankColumnName { file: String, column: usize },
@@ -140,6 +148,7 @@ impl LogError {
             LogError::TooFewSamples { .. } => "too_few_samples",
             LogError::DuplicateColumn { .. } => "duplicate_column",
             LogError::BlankColumnName { .. } => "blank_column_name",
+            LogError::TooManyColumns { .. } => "too_many_columns",
             LogError::LengthMismatch { .. } => "length_mismatch",
             LogError::NoSignals { .. } => "no_signals",
             LogError::Mat { .. } => "mat_format",

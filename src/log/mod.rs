@@ -67,6 +67,10 @@ pub struct FlightLog {
     dropped_duplicate_rows: usize,
 }
 
+/// The most columns a log may have, its time column included: far more than any flight logs,
+/// and a bound on the work and memory a table's width can ask for.
+pub const MAX_COLUMNS: usize = 1024;
+
 /// The 116-byte text header of a MAT v5 (and v7) file starts with this.
 const MAT_MAGIC: &[u8] = b"MATLAB 5.0 MAT-file";
 

@@ -1,6 +1,7 @@
 //! Turns a parsed table into a `FlightLog`: applies the real-log quirk rules, then enforces the invariants.
 
-use super::{FlightLog, LogError};
+use super::{FlightLog, LogError, MAX_COLUMNS};
+use std::collections::HashSet;
 
 /// A table as a reader parsed it, before any check. `rows[i]` is how errors name sample `i`
 /// (a CSV line number, or a 1-based MAT row).
@@ -81,7 +82,16 @@ fn check_names(t: &RawTable) -> Result<(), LogError> {
             file: t.file.clone(),
         });
     }
-    let mut seen: Vec<&str> = vec![t.time_name.as_str()];
+    if t.columns.len() >= MAX_COLUMNS {
+        return Err(LogError::TooManyColumns {
+            file: t.file.clone(),
+            found: t.columns.len() + 1,
+            limit: MAX_COLUMNS,
+        });
+    }
+    // A set, so that checking a wide table is linear in its width.
+    let mut seen: HashSet<&str> = HashSet::with_capacity(t.columns.len() + 1);
+    seen.insert(t.time_name.as_str());
     for (i, (name, _)) in t.columns.iter().enumerate() {
         if name.trim().is_empty() {
             return Err(LogError::BlankColumnName {
@@ -89,13 +99,12 @@ fn check_names(t: &RawTable) -> Result<(), LogError> {
                 column: i + 1,
             });
         }
-        if seen.contains(&name.as_str()) {
+        if !seen.insert(name.as_str()) {
             return Err(LogError::DuplicateColumn {
                 file: t.file.clone(),
                 column: name.clone(),
             });
         }
-        seen.push(name);
     }
     Ok(())
 }
