@@ -15,13 +15,48 @@
 use super::mat_element::*;
 use super::LogError;
 use miniz_oxide::inflate::decompress_to_vec_zlib_with_limit;
+use std::cell::Cell;
 
 const HEADER_LEN: usize = 128;
 /// Deeper nesting than Simulink ever writes is taken as corrupt (and bounds the recursion).
 const MAX_DEPTH: usize = 32;
 /// Compressed elements inflating beyond this in all are refused (a zlib bomb, not a flight log:
-/// the kit's logs inflate to tens of kilobytes; decoded to f64 this bounds a file at 512 MiB).
-const MAX_INFLATED: usize = 64 << 20;
+/// the kit's logs inflate to tens of kilobytes). An element whose tag declares more is refused
+/// before it is inflated.
+const MAX_INFLATED: usize = 32 << 20;
+/// The most numbers a file may decode to (32 MiB as `f64`), checked against each array's
+/// declared dimensions before its data is converted; every array node costs
+/// [`NODE_COST`] of it too, so a file of millions of empty cells is refused as well.
+const MAX_VALUES: usize = 4 << 20;
+const NODE_COST: usize = 8;
+
+/// What the rest of a file may still take: inflated bytes and decoded values.
+struct Budget {
+    inflated: usize,
+    values: Cell<usize>,
+}
+
+impl Budget {
+    fn new() -> Budget {
+        Budget {
+            inflated: MAX_INFLATED,
+            values: Cell::new(MAX_VALUES),
+        }
+    }
+
+    /// Takes `n` values for `what` at byte `at`, or refuses naming the limit.
+    fn take(&self, n: usize, at: usize, what: &str) -> Result<(), Bad> {
+        let left = self.values.get();
+        if n > left {
+            let msg = format!(
+                "{what}: {n} values would pass the limit of {MAX_VALUES} decoded values per file"
+            );
+            return Err(Bad::new(at, msg));
+        }
+        self.values.set(left - n);
+        Ok(())
+    }
+}
 
 const MX_CELL: u32 = 1;
 const MX_STRUCT: u32 = 2;
@@ -79,12 +114,15 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<Vec<Variable>, LogError> {
     let order = header(bytes).map_err(|b| b.at_file(file))?;
     let mut top = Reader::new(bytes, HEADER_LEN, bytes.len(), order);
     let mut vars = Vec::new();
-    // One inflation budget for the whole file, so many small compressed elements cannot add up
-    // to more memory than one large one may take.
-    let mut budget = MAX_INFLATED;
+    // One budget for the whole file, so many small elements cannot add up to more memory
+    // than one large one may take.
+    let mut budget = Budget::new();
     while let Some(el) = top.next_element().map_err(|b| b.at_file(file))? {
         match el.ty {
-            MI_MATRIX => vars.push(variable(bytes, &el, order).map_err(|b| b.at_file(file))?),
+            MI_MATRIX => {
+                let var = variable(bytes, &el, order, &budget).map_err(|b| b.at_file(file))?;
+                vars.push(var);
+            }
             MI_COMPRESSED => vars.extend(compressed(file, &el, order, &mut budget)?),
             // Zero bytes between elements: padding some writers leave after compressed data.
             0 if el.data.is_empty() => {}
@@ -144,16 +182,28 @@ fn compressed(
     file: &str,
     el: &Element,
     order: Order,
-    budget: &mut usize,
+    budget: &mut Budget,
 ) -> Result<Vec<Variable>, LogError> {
-    let inflated = decompress_to_vec_zlib_with_limit(el.data, *budget).map_err(|e| {
+    let fail = |e: String| {
         let msg = format!(
             "compressed element of {} bytes does not inflate: {e}",
             el.data.len()
         );
         Bad::new(el.at, msg).at_file(file)
-    })?;
-    *budget -= inflated.len();
+    };
+    let declared = declared_inflated_size(el.data, order).map_err(fail)?;
+    if declared > budget.inflated {
+        let msg = format!(
+            "compressed element declares {declared} bytes, more than the {} left of the limit of {MAX_INFLATED} inflated bytes per file",
+            budget.inflated
+        );
+        return Err(Bad::new(el.at, msg).at_file(file));
+    }
+    // Inflated incrementally up to the limit: a stream that inflates past what it declared
+    // stops there.
+    let inflated = decompress_to_vec_zlib_with_limit(el.data, budget.inflated)
+        .map_err(|e| fail(e.to_string()))?;
+    budget.inflated -= inflated.len();
     let mut r = Reader::new(&inflated, 0, inflated.len(), order);
     let mut vars = Vec::new();
     while let Some(inner) = r.next_element().map_err(|b| b.inside(file, el.at))? {
@@ -161,18 +211,42 @@ fn compressed(
             let msg = format!("element of type {}, expected miMATRIX (14)", inner.ty);
             return Err(Bad::new(inner.at, msg).inside(file, el.at));
         }
-        vars.push(variable(&inflated, &inner, order).map_err(|b| b.inside(file, el.at))?);
+        let var = variable(&inflated, &inner, order, budget).map_err(|b| b.inside(file, el.at))?;
+        vars.push(var);
     }
     Ok(vars)
 }
 
-fn variable(buf: &[u8], el: &Element, order: Order) -> Result<Variable, Bad> {
-    let (name, value) = matrix(buf, el, order, 0)?;
+/// The bytes the first element inside a compressed stream says it takes (its tag and data),
+/// read by inflating just its 8-byte tag.
+fn declared_inflated_size(data: &[u8], order: Order) -> Result<usize, String> {
+    let tag = match decompress_to_vec_zlib_with_limit(data, 8) {
+        Ok(all) => all,
+        Err(e) if e.status == miniz_oxide::inflate::TINFLStatus::HasMoreOutput => e.output,
+        Err(e) => return Err(e.to_string()),
+    };
+    let r = Reader::new(&tag, 0, tag.len(), order);
+    match (r.u32_at(0), r.u32_at(4)) {
+        // A small-format tag holds its data in the same 8 bytes.
+        (Some(word), Some(n)) if word >> 16 == 0 => Ok((n as usize).saturating_add(8)),
+        _ => Ok(tag.len()),
+    }
+}
+
+fn variable(buf: &[u8], el: &Element, order: Order, budget: &Budget) -> Result<Variable, Bad> {
+    let (name, value) = matrix(buf, el, order, 0, budget)?;
     Ok(Variable { name, value })
 }
 
 /// A miMATRIX element's name and value.
-fn matrix(buf: &[u8], el: &Element, order: Order, depth: usize) -> Result<(String, Value), Bad> {
+fn matrix(
+    buf: &[u8],
+    el: &Element,
+    order: Order,
+    depth: usize,
+    budget: &Budget,
+) -> Result<(String, Value), Bad> {
+    budget.take(NODE_COST, el.at, "array")?;
     if depth > MAX_DEPTH {
         return Err(Bad::new(
             el.at,
@@ -207,8 +281,8 @@ fn matrix(buf: &[u8], el: &Element, order: Order, depth: usize) -> Result<(Strin
     let name_el = r.expect(&[MI_INT8, MI_UINT8], "array name")?;
     let name = text(name_el.data);
     let value = match class {
-        MX_STRUCT => structure(&mut r, dims, depth)?,
-        MX_CELL => cell(&mut r, dims, depth)?,
+        MX_STRUCT => structure(&mut r, dims, depth, budget)?,
+        MX_CELL => cell(&mut r, dims, depth, budget)?,
         MX_CHAR => {
             r.next_element()?;
             Value::Char { dims }
@@ -219,7 +293,7 @@ fn matrix(buf: &[u8], el: &Element, order: Order, depth: usize) -> Result<(Strin
         MX_OBJECT => Value::Unsupported {
             what: "object".into(),
         },
-        _ => numeric(&mut r, dims, complex)?,
+        _ => numeric(&mut r, dims, complex, budget)?,
     };
     Ok((name, value))
 }
@@ -241,8 +315,21 @@ fn count(dims: &[usize], at: usize) -> Result<usize, Bad> {
         .ok_or_else(|| Bad::new(at, format!("dimensions {dims:?} overflow")))
 }
 
-fn numeric(r: &mut Reader, dims: Vec<usize>, complex: bool) -> Result<Value, Bad> {
+/// The bytes one value of numeric MAT type `ty` takes.
+fn value_size(ty: u32) -> usize {
+    match ty {
+        MI_INT8 | MI_UINT8 => 1,
+        MI_INT16 | MI_UINT16 => 2,
+        MI_INT32 | MI_UINT32 | MI_SINGLE => 4,
+        _ => 8,
+    }
+}
+
+/// Numeric data, its declared size checked against the data and the budget before any of it
+/// is converted.
+fn numeric(r: &mut Reader, dims: Vec<usize>, complex: bool, budget: &Budget) -> Result<Value, Bad> {
     let n = count(&dims, r.pos)?;
+    budget.take(n, r.pos, &format!("dimensions {dims:?}"))?;
     let real = r.expect(
         &[
             MI_INT8, MI_UINT8, MI_INT16, MI_UINT16, MI_INT32, MI_UINT32, MI_SINGLE, MI_DOUBLE,
@@ -250,14 +337,15 @@ fn numeric(r: &mut Reader, dims: Vec<usize>, complex: bool) -> Result<Value, Bad
         ],
         "numeric data",
     )?;
-    let data = decode(real.ty, real.data, r.order).map_err(|m| Bad::new(real.at, m))?;
-    if data.len() != n {
+    let size = value_size(real.ty);
+    if real.data.len() % size == 0 && real.data.len() / size != n {
         let msg = format!(
             "dimension mismatch: dimensions {dims:?} make {n} values, the data holds {}",
-            data.len()
+            real.data.len() / size
         );
         return Err(Bad::new(real.at, msg));
     }
+    let data = decode(real.ty, real.data, r.order).map_err(|m| Bad::new(real.at, m))?;
     if complex {
         r.next_element()?;
         return Ok(Value::Unsupported {
@@ -267,7 +355,12 @@ fn numeric(r: &mut Reader, dims: Vec<usize>, complex: bool) -> Result<Value, Bad
     Ok(Value::Numeric { dims, data })
 }
 
-fn structure(r: &mut Reader, dims: Vec<usize>, depth: usize) -> Result<Value, Bad> {
+fn structure(
+    r: &mut Reader,
+    dims: Vec<usize>,
+    depth: usize,
+    budget: &Budget,
+) -> Result<Value, Bad> {
     let len_el = r.expect(&[MI_INT32], "field name length")?;
     let len = decode(MI_INT32, len_el.data, r.order).map_err(|m| Bad::new(len_el.at, m))?;
     let len = match len.first() {
@@ -295,7 +388,7 @@ fn structure(r: &mut Reader, dims: Vec<usize>, depth: usize) -> Result<Value, Ba
         let mut values = Vec::with_capacity(fields.len());
         for f in &fields {
             let el = r.expect(&[MI_MATRIX], &format!("struct field '{f}'"))?;
-            values.push(matrix(r.buf, &el, r.order, depth + 1)?.1);
+            values.push(matrix(r.buf, &el, r.order, depth + 1, budget)?.1);
         }
         elements.push(values);
     }
@@ -306,12 +399,12 @@ fn structure(r: &mut Reader, dims: Vec<usize>, depth: usize) -> Result<Value, Ba
     })
 }
 
-fn cell(r: &mut Reader, dims: Vec<usize>, depth: usize) -> Result<Value, Bad> {
+fn cell(r: &mut Reader, dims: Vec<usize>, depth: usize, budget: &Budget) -> Result<Value, Bad> {
     let n = count(&dims, r.pos)?;
     let mut items = Vec::new();
     for _ in 0..n {
         let el = r.expect(&[MI_MATRIX], "cell item")?;
-        items.push(matrix(r.buf, &el, r.order, depth + 1)?.1);
+        items.push(matrix(r.buf, &el, r.order, depth + 1, budget)?.1);
     }
     Ok(Value::Cell { dims, items })
 }

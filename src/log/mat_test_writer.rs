@@ -407,7 +407,7 @@ fn two_structures_with_different_times_are_refused() {
 #[test]
 fn many_compressed_elements_share_one_inflation_budget() {
     // Three variables of 3 M zeros each inflate to 24 MB apiece: each alone is fine, together
-    // they pass the file's 64 MiB budget and the file is refused, not decoded.
+    // they pass the file's 32 MiB budget and the file is refused, not decoded.
     let zeros = vec![0.0; 3_000_000];
     let w = Writer {
         big: false,
@@ -421,5 +421,50 @@ fn many_compressed_elements_share_one_inflation_budget() {
         ("c", double(3_000_000, 1, &zeros)),
     ]);
     let err = super::mat::parse("three.mat", &three).expect_err("over budget");
-    assert!(err.to_string().contains("does not inflate"), "{err}");
+    assert!(
+        err.to_string().contains("limit of 33554432 inflated bytes"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_compressed_element_declaring_more_than_the_budget_is_refused_before_inflating() {
+    // The inner tag says 64 M bytes follow; only the tag and a few bytes are really there,
+    // so refusing it must come from the declaration, not from inflating it.
+    let mut inner = 14u32.to_le_bytes().to_vec();
+    inner.extend((64u32 << 20).to_le_bytes());
+    inner.extend([0u8; 64]);
+    let z = miniz_oxide::deflate::compress_to_vec_zlib(&inner, 6);
+    let w = Writer {
+        big: false,
+        compress: false,
+    };
+    let mut bytes = w.file(&[]);
+    bytes.extend(15u32.to_le_bytes());
+    bytes.extend((z.len() as u32).to_le_bytes());
+    bytes.extend(z);
+    let err = super::mat::parse("bomb.mat", &bytes).expect_err("bomb");
+    assert!(err.to_string().contains("declares 67108872 bytes"), "{err}");
+}
+
+#[test]
+fn int8_data_that_would_decode_past_the_value_budget_is_refused_before_decoding() {
+    let n = 5_000_000;
+    let arr = Arr::Num {
+        class: 8,
+        ty: 1,
+        dims: vec![n, 1],
+        data: vec![0.0; n],
+    };
+    let bytes = Writer {
+        big: false,
+        compress: true,
+    }
+    .file(&[("x", arr)]);
+    assert!(bytes.len() < 100_000, "{} compressed bytes", bytes.len());
+    let err = super::mat::parse("wide.mat", &bytes).expect_err("over budget");
+    assert!(
+        err.to_string().contains("limit of 4194304 decoded values"),
+        "{err}"
+    );
 }
