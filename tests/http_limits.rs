@@ -160,3 +160,45 @@ async fn a_header_of_a_hundred_thousand_columns_is_refused_naming_the_limit() {
     );
     assert_eq!(app.count("logs").await, 0);
 }
+
+#[tokio::test]
+async fn fit_options_that_set_the_work_are_bounded() {
+    let app = spawn_app().await;
+    let id = app.upload_ok("k.csv", &height_log_csv(1), &[]).await;
+    for (path, body, param) in [
+        (
+            "/api/fits/height",
+            json!({"log_id": id, "kp": 1.0, "max_iterations": 1_000_000_000u64}),
+            "max_iterations",
+        ),
+        (
+            "/api/fits/tf",
+            json!({"log_id": id, "input": "h_ref", "output": "h", "poles": 100}),
+            "poles",
+        ),
+    ] {
+        let (status, code, message) = error_of(app.post_json(path, &body).await).await;
+        assert_eq!((status, code.as_str()), (400, "over_limit"), "{message}");
+        assert!(message.contains(param), "{message}");
+    }
+    assert_eq!(app.count("models").await, 0);
+}
+
+#[tokio::test]
+async fn a_json_array_is_not_taken_for_an_object() {
+    let app = spawn_app().await;
+    let id = theory_model(&app).await;
+    let r = app
+        .client
+        .patch(app.url(&format!("/api/models/{id}")))
+        .json(&json!(["renamed", "notes"]))
+        .send()
+        .await
+        .expect("patch");
+    let (status, code, message) = error_of(r).await;
+    assert_eq!((status, code.as_str()), (400, "invalid_json"), "{message}");
+    let model = app.get_json(&format!("/api/models/{id}")).await;
+    assert_ne!(model["name"], "renamed");
+    let r = app.post_json("/api/compare", &json!([1, [id]])).await;
+    assert_eq!(error_of(r).await.1, "invalid_json");
+}

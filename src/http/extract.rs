@@ -3,6 +3,7 @@
 
 use super::error::{AppError, AppResult};
 use super::AppState;
+use axum::body::Bytes;
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
 use axum::http::{header, HeaderMap, StatusCode};
@@ -49,19 +50,49 @@ fn rejection(
     }
 }
 
+/// `application/json` or a `+json` type, as axum's own extractor takes.
+fn is_json(content_type: &str) -> bool {
+    let mime = content_type.split(';').next().unwrap_or("").trim();
+    let mime = mime.to_ascii_lowercase();
+    mime == "application/json" || (mime.starts_with("application/") && mime.ends_with("+json"))
+}
+
 impl<T: DeserializeOwned> FromRequest<AppState> for Json<T> {
     type Rejection = AppError;
 
+    /// Every JSON body of the API is an object: an array is refused here, since serde would
+    /// otherwise read one into a struct field by field.
     async fn from_request(req: Request, state: &AppState) -> Result<Self, AppError> {
         let found = content_type(req.headers());
-        match axum::Json::<T>::from_request(req, state).await {
+        let limit = state.config.body_limit;
+        if !is_json(&found) {
+            return Err(AppError::UnsupportedMediaType {
+                found,
+                expected: "application/json",
+            });
+        }
+        let bytes = Bytes::from_request(req, state).await.map_err(|e| {
+            rejection(
+                e.status(),
+                e.body_text(),
+                "invalid_json",
+                found.clone(),
+                limit,
+            )
+        })?;
+        let first = bytes.iter().find(|b| !b.is_ascii_whitespace());
+        if first.is_some_and(|b| *b != b'{') {
+            let message = "the body must be a JSON object";
+            return Err(AppError::invalid("invalid_json", message));
+        }
+        match axum::Json::<T>::from_bytes(&bytes) {
             Ok(axum::Json(value)) => Ok(Self(value)),
             Err(e) => Err(rejection(
                 e.status(),
                 e.body_text(),
                 "invalid_json",
                 found,
-                state.config.body_limit,
+                limit,
             )),
         }
     }

@@ -8,7 +8,7 @@
 
 use super::error::AppError;
 use super::extract::{take_text, Json};
-use super::limits::check_ids;
+use super::limits::{check_ids, over_limit, MAX_IDS, MAX_ITERATIONS, MAX_ORDER};
 use super::logs::{load_flight_log, load_log};
 use super::models::store_models;
 use super::{AppResult, AppState};
@@ -84,6 +84,7 @@ fn parse_request(body: Value) -> AppResult<FitRequest> {
         log_ids.insert(0, v.as_i64().ok_or_else(bad_ids)?);
     }
     check_ids("log_ids", &log_ids)?;
+    check_option_bounds(&body)?;
     Ok(FitRequest {
         log_ids,
         name: take_text(&mut body, "name")?,
@@ -92,6 +93,28 @@ fn parse_request(body: Value) -> AppResult<FitRequest> {
         table_csv: take_text(&mut body, "table_csv")?,
         options: body,
     })
+}
+
+/// The options that set how much work a fit does, bounded here so that no request can ask
+/// for unbounded iterations or model orders.
+fn check_option_bounds(options: &Map<String, Value>) -> AppResult<()> {
+    for (key, limit) in [
+        ("max_iterations", MAX_ITERATIONS),
+        ("poles", MAX_ORDER),
+        ("zeros", MAX_ORDER),
+    ] {
+        if let Some(n) = options.get(key).and_then(Value::as_u64) {
+            if n > limit as u64 {
+                return Err(over_limit(key, n, limit));
+            }
+        }
+    }
+    if let Some(Value::Array(kp)) = options.get("kp") {
+        if kp.len() > MAX_IDS {
+            return Err(over_limit("kp", format!("{} values", kp.len()), MAX_IDS));
+        }
+    }
+    Ok(())
 }
 
 /// Fills options the client left out from the first log's metadata, for the fields this fit

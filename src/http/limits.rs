@@ -12,6 +12,12 @@ pub const MAX_POINTS: usize = 100_000;
 /// The most ids one request names: logs of one fit, models of one comparison.
 pub const MAX_IDS: usize = 32;
 
+/// The most iterations a fit may be asked to run (its default is far below).
+pub const MAX_ITERATIONS: usize = 1000;
+
+/// The highest model order (poles, zeros) a fit may be asked for.
+pub const MAX_ORDER: usize = 8;
+
 /// A 400 naming the parameter and its limit.
 pub fn over_limit(param: &str, found: impl std::fmt::Display, limit: usize) -> AppError {
     AppError::invalid(
