@@ -32,6 +32,7 @@ paths:
                   status: { type: string, const: ok }
                   version: { type: string }
         "500": { $ref: "#/components/responses/Internal" }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /api/openapi.json:
     get:
@@ -44,6 +45,7 @@ paths:
           content:
             application/json:
               schema: { type: object }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /api/logs:
     post:
@@ -100,6 +102,9 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "413": { $ref: "#/components/responses/TooLarge" }
         "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/RequestTimeout" }
+        "503": { $ref: "#/components/responses/Unavailable" }
     get:
       operationId: list_logs
       summary: Every stored log, oldest first.
@@ -116,6 +121,7 @@ paths:
                 type: array
                 items: { $ref: "#/components/schemas/Log" }
         "400": { $ref: "#/components/responses/BadRequest" }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /api/logs/{id}:
     parameters:
@@ -131,6 +137,7 @@ paths:
               schema: { $ref: "#/components/schemas/Log" }
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
     delete:
       operationId: delete_log
       summary: Delete a log. Models fitted on it keep its name and sha256.
@@ -138,6 +145,8 @@ paths:
         "204": { description: Deleted. }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /api/logs/{id}/data:
     parameters:
@@ -172,12 +181,13 @@ paths:
               schema: { type: string }
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /api/fits/height:
     post:
       operationId: create_height_fit
       summary: Fit the closed height loop to height-step logs (quadid fit height).
-      requestBody: { $ref: "#/components/requestBodies/Fit" }
+      requestBody: { $ref: "#/components/requestBodies/HeightFit" }
       responses: &fit_responses
         "201":
           description: "The fit ran (converged or not: see each model's status) and is stored."
@@ -196,12 +206,15 @@ paths:
         "413": { $ref: "#/components/responses/TooLarge" }
         "415": { $ref: "#/components/responses/UnsupportedMediaType" }
         "422": { $ref: "#/components/responses/Unprocessable" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/RequestTimeout" }
+        "503": { $ref: "#/components/responses/Unavailable" }
 
   /api/fits/pitch-sine:
     post:
       operationId: create_pitch_sine_fit
       summary: Fit the pitch model to sinusoid experiments (quadid fit pitch-sine).
-      requestBody: { $ref: "#/components/requestBodies/Fit" }
+      requestBody: { $ref: "#/components/requestBodies/PitchSineFit" }
       responses: *fit_responses
 
   /api/fits/pitch-table:
@@ -211,21 +224,21 @@ paths:
       description: |
         The table is inline (`table: {points: [{w, ref_amp, meas_amp, phase?}]}`), inline CSV
         (`table_csv`) or a stored log holding the table's CSV (`log_id`).
-      requestBody: { $ref: "#/components/requestBodies/Fit" }
+      requestBody: { $ref: "#/components/requestBodies/PitchTableFit" }
       responses: *fit_responses
 
   /api/fits/pitch-time:
     post:
       operationId: create_pitch_time_fit
       summary: Fit 2 poles, 1 zero and a delay to pitch time responses (quadid fit pitch-time).
-      requestBody: { $ref: "#/components/requestBodies/Fit" }
+      requestBody: { $ref: "#/components/requestBodies/PitchTimeFit" }
       responses: *fit_responses
 
   /api/fits/tf:
     post:
       operationId: create_tf_fit
       summary: Fit a transfer function of given order (quadid fit tf).
-      requestBody: { $ref: "#/components/requestBodies/Fit" }
+      requestBody: { $ref: "#/components/requestBodies/TfFit" }
       responses: *fit_responses
 
   /api/models:
@@ -234,7 +247,7 @@ paths:
       summary: Stored models, oldest first.
       parameters:
         - { name: kind, in: query, schema: { type: string }, description: "height, tf, theory-height, ..." }
-        - { name: log, in: query, schema: { type: integer }, description: "fitted on this log" }
+        - { name: log, in: query, schema: { $ref: "#/components/schemas/Id" }, description: "fitted on this log" }
         - { name: drone, in: query, schema: { type: string } }
       responses:
         "200":
@@ -245,6 +258,7 @@ paths:
                 type: array
                 items: { $ref: "#/components/schemas/Model" }
         "400": { $ref: "#/components/responses/BadRequest" }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /api/models/theory:
     post:
@@ -267,6 +281,8 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "413": { $ref: "#/components/responses/TooLarge" }
         "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/RequestTimeout" }
 
   /api/models/{id}:
     parameters:
@@ -282,6 +298,7 @@ paths:
               schema: { $ref: "#/components/schemas/Model" }
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
     patch:
       operationId: update_model
       summary: Rename a model or change its notes.
@@ -305,6 +322,9 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/RequestTimeout" }
+        "413": { $ref: "#/components/responses/TooLarge" }
     delete:
       operationId: delete_model
       summary: Delete a model.
@@ -312,6 +332,8 @@ paths:
         "204": { description: Deleted. }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /api/models/{id}/simulate:
     parameters:
@@ -342,6 +364,9 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "413": { $ref: "#/components/responses/TooLarge" }
         "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/RequestTimeout" }
+        "503": { $ref: "#/components/responses/Unavailable" }
 
   /api/models/{id}/bode:
     parameters:
@@ -350,10 +375,10 @@ paths:
       operationId: get_bode
       summary: Magnitude and phase over frequency.
       parameters:
-        - { name: w, in: query, schema: { type: string }, description: "comma-separated rad/s" }
-        - { name: w_min, in: query, schema: { type: number, default: 0.01 } }
-        - { name: w_max, in: query, schema: { type: number, default: 100 } }
-        - { name: n, in: query, schema: { type: integer, default: 200 } }
+        - { name: w, in: query, schema: { type: string }, description: "comma-separated rad/s, each finite and >= 0; at most 100 000" }
+        - { name: w_min, in: query, schema: { type: number, exclusiveMinimum: 0, default: 0.01 }, description: "below w_max" }
+        - { name: w_max, in: query, schema: { type: number, exclusiveMinimum: 0, default: 100 }, description: "above w_min" }
+        - { name: n, in: query, schema: { type: integer, minimum: 2, maximum: 100000, default: 200 } }
       responses:
         "200":
           description: The frequency response.
@@ -361,6 +386,7 @@ paths:
             application/json:
               schema:
                 type: object
+                required: [model_id, omega, magnitude, magnitude_db, phase, phase_deg]
                 properties:
                   model_id: { type: integer }
                   omega: { $ref: "#/components/schemas/Numbers" }
@@ -372,6 +398,8 @@ paths:
               schema: { type: string }
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "503": { $ref: "#/components/responses/Unavailable" }
 
   /api/models/{id}/poles:
     parameters:
@@ -403,6 +431,7 @@ paths:
                   stable: { type: boolean }
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /api/models/{id}/step:
     parameters:
@@ -411,8 +440,8 @@ paths:
       operationId: get_step
       summary: The unit step response and its metrics.
       parameters:
-        - { name: t_end, in: query, schema: { type: number }, description: "default: 7 time constants of the slowest pole" }
-        - { name: dt, in: query, schema: { type: number }, description: "default t_end/1000" }
+        - { name: t_end, in: query, schema: { type: number, exclusiveMinimum: 0 }, description: "default: 7 time constants of the slowest pole; t_end/dt at most 100 000" }
+        - { name: dt, in: query, schema: { type: number, exclusiveMinimum: 0 }, description: "default t_end/1000" }
       responses:
         "200":
           description: The step response.
@@ -430,6 +459,8 @@ paths:
               schema: { type: string }
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "503": { $ref: "#/components/responses/Unavailable" }
 
   /api/compare:
     post:
@@ -444,8 +475,8 @@ paths:
               required: [log_id, model_ids]
               additionalProperties: false
               properties:
-                log_id: { type: integer }
-                model_ids: { type: array, items: { type: integer }, minItems: 1 }
+                log_id: { $ref: "#/components/schemas/Id" }
+                model_ids: { type: array, items: { $ref: "#/components/schemas/Id" }, minItems: 1, maxItems: 32, uniqueItems: true }
                 input: { type: string }
                 output: { type: string }
                 window: { type: array, items: { type: number }, minItems: 2, maxItems: 2 }
@@ -471,13 +502,17 @@ paths:
                         name: { type: string }
                         kind: { type: string }
                         output: { $ref: "#/components/schemas/Numbers" }
-                        fit_percent: { type: number }
+                        fit_percent: { type: [number, "null"], description: "null when the measurement is constant" }
             text/csv:
               schema: { type: string, description: "time,measured,model_ID,..." }
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/RequestTimeout" }
+        "413": { $ref: "#/components/responses/TooLarge" }
+        "503": { $ref: "#/components/responses/Unavailable" }
 
   # The dashboard: HTML pages for browsers, over the same store. Reads are open; the pages'
   # forms write through the API above with the token the user types.
@@ -487,7 +522,7 @@ paths:
       summary: "Dashboard: the stored models (filtered) and logs, with the upload, fit and compare forms."
       parameters:
         - { name: kind, in: query, schema: { type: string }, description: "only models of this kind (blank: any)" }
-        - { name: log, in: query, schema: { type: integer }, description: "only models fitted on this log (blank: any)" }
+        - { name: log, in: query, schema: { $ref: "#/components/schemas/Id" }, description: "only models fitted on this log (blank: any)" }
         - { name: drone, in: query, schema: { type: string }, description: "only models of this drone (blank: any)" }
       responses:
         "200": &html_page
@@ -496,6 +531,8 @@ paths:
             text/html:
               schema: { type: string }
         "400": { $ref: "#/components/responses/BadRequest" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "503": { $ref: "#/components/responses/Unavailable" }
 
   /models/{id}:
     parameters:
@@ -507,6 +544,8 @@ paths:
         "200": *html_page
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "503": { $ref: "#/components/responses/Unavailable" }
 
   /models/{id}/download.json:
     parameters:
@@ -522,6 +561,7 @@ paths:
               schema: { $ref: "#/components/schemas/Model" }
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /models/{id}/download.m:
     parameters:
@@ -537,6 +577,7 @@ paths:
               schema: { type: string }
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /models/{id}/download.py:
     parameters:
@@ -548,6 +589,7 @@ paths:
         "200": *script_file
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /compare:
     get:
@@ -557,11 +599,11 @@ paths:
         The columns and window default to those the first model was fitted on when it came
         from this log, then to the log's column mapping, then to h_ref/h or theta_ref/theta.
       parameters:
-        - { name: log, in: query, required: true, schema: { type: integer } }
+        - { name: log, in: query, required: true, schema: { $ref: "#/components/schemas/Id" } }
         - name: models
           in: query
           required: true
-          description: "model ids, comma-separated (models=1,2) or repeated (models=1&models=2)"
+          description: "model ids, comma-separated (models=1,2) or repeated (models=1&models=2); at most 32, none repeated"
           schema: { type: string }
         - { name: input, in: query, schema: { type: string } }
         - { name: output, in: query, schema: { type: string } }
@@ -570,6 +612,8 @@ paths:
         "200": *html_page
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "503": { $ref: "#/components/responses/Unavailable" }
 
   /assets/dashboard.js:
     get:
@@ -582,6 +626,7 @@ paths:
           content:
             text/javascript:
               schema: { type: string }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /assets/dashboard.css:
     get:
@@ -594,6 +639,7 @@ paths:
           content:
             text/css:
               schema: { type: string }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
 components:
   securitySchemes:
@@ -606,7 +652,7 @@ components:
       name: id
       in: path
       required: true
-      schema: { type: integer }
+      schema: { $ref: "#/components/schemas/Id" }
     UploadName: { name: name, in: query, schema: { type: string }, description: "raw bodies: the log's name" }
     UploadDrone: { name: drone, in: query, schema: { type: string } }
     UploadKp: { name: kp, in: query, schema: { type: number }, description: "the height gain flown" }
@@ -616,11 +662,31 @@ components:
     UploadReference: { name: reference, in: query, schema: { type: string }, description: "reference schedule value@time,..." }
 
   requestBodies:
-    Fit:
+    HeightFit:
       required: true
       content:
         application/json:
-          schema: { $ref: "#/components/schemas/FitRequest" }
+          schema: { $ref: "#/components/schemas/HeightFitRequest" }
+    TfFit:
+      required: true
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/TfFitRequest" }
+    PitchSineFit:
+      required: true
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/PitchSineFitRequest" }
+    PitchTimeFit:
+      required: true
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/PitchTimeFitRequest" }
+    PitchTableFit:
+      required: true
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/PitchTableFitRequest" }
 
   responses:
     BadRequest:
@@ -658,6 +724,23 @@ components:
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
+    Forbidden:
+      description: "A Host the server does not answer to (host_not_allowed; QUADID_ALLOWED_HOSTS), or a write from another origin's page (cross_origin)."
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    RequestTimeout:
+      description: The body did not arrive within the server's body timeout (QUADID_BODY_TIMEOUT).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    Unavailable:
+      description: "The computation did not finish within the server's limit (compute_timeout; QUADID_COMPUTE_TIMEOUT), or the server is at its connection limit. Nothing was stored; try again after Retry-After seconds."
+      headers:
+        Retry-After: { schema: { type: integer } }
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
     Internal:
       description: A server fault; the details are in the server log only.
       content:
@@ -676,9 +759,23 @@ components:
             code: { type: string, examples: [ragged_row, unknown_column, not_found] }
             message: { type: string }
 
+    Id:
+      type: integer
+      format: int64
+      minimum: 1
+      maximum: 9223372036854775807
+
     Numbers:
       type: array
+      description: "null where a value is not finite (an infinite gain at a pole on the imaginary axis, an unstable response)"
+      items: { type: [number, "null"] }
+
+    Window:
+      type: array
+      description: "[START, END] in seconds, START < END"
       items: { type: number }
+      minItems: 2
+      maxItems: 2
 
     ComplexList:
       type: array
@@ -738,44 +835,157 @@ components:
         quadid_version: { type: string }
         created_at: { type: string, format: date-time }
 
-    FitRequest:
+    Delay:
+      description: "estimate, none, or a fixed delay in seconds"
+      oneOf:
+        - { type: string, enum: [estimate, none] }
+        - { type: number, minimum: 0 }
+
+    HeightFitRequest:
       type: object
       description: |
-        The CLI's options under the same names (kp, window, structure, delay, joint, input,
-        output, time, reference, vz, vz_ref, vz_max, poles, zeros, fit, settle, max_iterations,
-        ...), plus the data and the stored model's name and notes. Options left out come from the logs' metadata
-        (column mapping, reference, kp), then from the fit's defaults.
+        `quadid fit height`'s options under the same names, plus the data (log_id and/or
+        log_ids) and the stored model's name and notes. Options left out come from the logs'
+        metadata (column mapping, reference, kp), then from the fit's defaults.
+      additionalProperties: false
       properties:
-        log_id: { type: integer }
-        log_ids: { type: array, items: { type: integer } }
-        table: { type: object, description: "pitch-table: {points: [{w, ref_amp, meas_amp, phase?}]}" }
-        table_csv: { type: string, description: "pitch-table: CSV with w, ref_amp, meas_amp[, phase]" }
-        name: { type: string }
+        log_id: { $ref: "#/components/schemas/Id" }
+        log_ids: { type: array, items: { $ref: "#/components/schemas/Id" }, maxItems: 32, uniqueItems: true, description: "with log_id, the ids together at most 32, none repeated" }
+        name: { type: string, description: "the stored model's name" }
         notes: { type: string }
-        kp: { oneOf: [{ type: number }, { type: array, items: { type: number } }] }
-        delay: { oneOf: [{ type: string, enum: [estimate, none] }, { type: number }] }
-      additionalProperties: true
+        max_iterations: { type: integer, minimum: 0, maximum: 1000 }
+        time: { type: string, description: "the log's own time column; another one is refused" }
+        input: { type: string }
+        output: { type: string }
+        delay: { $ref: "#/components/schemas/Delay" }
+        kp:
+          oneOf:
+            - { type: number }
+            - { type: array, items: { type: number }, minItems: 1, maxItems: 32 }
+        reference: { type: string, description: "schedule value@time,..." }
+        window: { $ref: "#/components/schemas/Window" }
+        structure: { type: string, enum: [free, theory, loop, best], default: best }
+        joint: { type: boolean, default: false }
+        vz_max: { type: number, default: 1 }
+        vz: { type: string }
+        vz_ref: { type: string }
       examples:
         - { log_id: 1, kp: 1.0, delay: estimate }
 
-    TheoryRequest:
+    TfFitRequest:
       type: object
-      required: [kind]
+      description: "`quadid fit tf`'s options, the data and the stored model's name and notes."
       additionalProperties: false
       properties:
-        kind: { type: string, enum: [height, pitch] }
+        log_id: { $ref: "#/components/schemas/Id" }
+        log_ids: { type: array, items: { $ref: "#/components/schemas/Id" }, maxItems: 32, uniqueItems: true, description: "with log_id, the ids together at most 32, none repeated" }
+        name: { type: string, description: "the stored model's name" }
+        notes: { type: string }
+        max_iterations: { type: integer, minimum: 0, maximum: 1000 }
+        time: { type: string, description: "the log's own time column; another one is refused" }
+        input: { type: string }
+        output: { type: string }
+        delay: { $ref: "#/components/schemas/Delay" }
+        poles: { type: integer, minimum: 0, maximum: 8, default: 2 }
+        zeros: { type: integer, minimum: 0, maximum: 8, default: 0 }
+        window: { $ref: "#/components/schemas/Window" }
+        reference: { type: string, description: "schedule value@time,..." }
+        joint: { type: boolean, default: false }
+      examples:
+        - { log_ids: [1], input: h_ref, output: h, poles: 2, zeros: 0 }
+
+    PitchSineFitRequest:
+      type: object
+      description: "`quadid fit pitch-sine`'s options, the data and the stored model's name and notes."
+      additionalProperties: false
+      properties:
+        log_id: { $ref: "#/components/schemas/Id" }
+        log_ids: { type: array, items: { $ref: "#/components/schemas/Id" }, maxItems: 32, uniqueItems: true, description: "with log_id, the ids together at most 32, none repeated" }
+        name: { type: string, description: "the stored model's name" }
+        notes: { type: string }
+        max_iterations: { type: integer, minimum: 0, maximum: 1000 }
+        time: { type: string, description: "the log's own time column; another one is refused" }
+        input: { type: string }
+        output: { type: string }
+        delay: { $ref: "#/components/schemas/Delay" }
+        fit: { type: string, enum: [auto, magnitude, complex], default: auto }
+        settle: { type: number, minimum: 0, description: "seconds of each segment skipped as transient" }
+
+    PitchTimeFitRequest:
+      type: object
+      description: "`quadid fit pitch-time`'s options, the data and the stored model's name and notes."
+      additionalProperties: false
+      properties:
+        log_id: { $ref: "#/components/schemas/Id" }
+        log_ids: { type: array, items: { $ref: "#/components/schemas/Id" }, maxItems: 32, uniqueItems: true, description: "with log_id, the ids together at most 32, none repeated" }
+        name: { type: string, description: "the stored model's name" }
+        notes: { type: string }
+        max_iterations: { type: integer, minimum: 0, maximum: 1000 }
+        time: { type: string, description: "the log's own time column; another one is refused" }
+        input: { type: string }
+        output: { type: string }
+        delay: { $ref: "#/components/schemas/Delay" }
+        window: { $ref: "#/components/schemas/Window" }
+
+    PitchTableFitRequest:
+      type: object
+      description: |
+        Exactly one of `table` (points), `table_csv`, or `log_id` (a stored log holding the
+        table's CSV), with `quadid fit pitch-table`'s options.
+      additionalProperties: false
+      properties:
+        log_id: { $ref: "#/components/schemas/Id" }
+        table:
+          type: object
+          required: [points]
+          properties:
+            name: { type: string }
+            points:
+              type: array
+              items:
+                type: object
+                required: [w, ref_amp, meas_amp]
+                properties:
+                  w: { type: number, description: rad/s }
+                  ref_amp: { type: number }
+                  meas_amp: { type: number }
+                  phase: { type: number, description: rad }
+        table_csv: { type: string, description: "CSV with w, ref_amp, meas_amp[, phase]" }
         name: { type: string }
         notes: { type: string }
-        drone: { type: string }
-        mass: { type: number, description: "height: kg" }
-        kp: { type: number, description: "height: outer gain" }
-        kd: { type: number, description: "height: inner gain, N/(m/s)" }
-        scheme: { type: string, enum: [inner-outer, pd], default: inner-outer }
-        k: { type: number, description: "pitch: gain of k(s + a)/(s² + 2ζωn s + ωn²)" }
-        a: { type: number }
-        wn: { type: number }
-        zeta: { type: number }
-        delay: { type: number, default: 0 }
+        max_iterations: { type: integer, minimum: 0, maximum: 1000 }
+        delay: { $ref: "#/components/schemas/Delay" }
+        fit: { type: string, enum: [auto, magnitude, complex], default: auto }
+        sample_time: { type: number, exclusiveMinimum: 0, description: "s; points at or above pi/sample_time are refused" }
+
+    TheoryRequest:
+      description: "kind height (mass and gains) or pitch (eq 48's parameters), with an optional name, notes and drone."
+      oneOf:
+        - type: object
+          required: [kind, mass, kp, kd]
+          additionalProperties: false
+          properties:
+            kind: { const: height }
+            name: { type: string }
+            notes: { type: string }
+            drone: { type: string }
+            mass: { type: number, exclusiveMinimum: 0, description: kg }
+            kp: { type: number, exclusiveMinimum: 0, description: "outer gain" }
+            kd: { type: number, exclusiveMinimum: 0, description: "inner gain, N/(m/s)" }
+            scheme: { type: string, enum: [inner-outer, pd], default: inner-outer }
+        - type: object
+          required: [kind, k, a, wn, zeta]
+          additionalProperties: false
+          properties:
+            kind: { const: pitch }
+            name: { type: string }
+            notes: { type: string }
+            drone: { type: string }
+            k: { type: number, description: "gain of k(s + a)/(s² + 2ζωn s + ωn²)" }
+            a: { type: number }
+            wn: { type: number, exclusiveMinimum: 0, description: rad/s }
+            zeta: { type: number }
+            delay: { type: number, minimum: 0, default: 0, description: s }
       examples:
         - { kind: height, mass: 0.42, kp: 1.3, kd: 0.9 }
         - { kind: pitch, k: 1.8838, a: 2.8285, wn: 3.4057, zeta: 0.4872 }
@@ -785,18 +995,20 @@ components:
       required: [input]
       additionalProperties: false
       properties:
-        t_end: { type: number, default: 10, description: "generated inputs: end of the grid, s" }
-        dt: { type: number, description: "generated inputs: step, s (default t_end/1000)" }
+        t_end: { type: number, exclusiveMinimum: 0, default: 10, description: "generated inputs: end of the grid, s; t_end/dt at most 100 000" }
+        dt: { type: number, exclusiveMinimum: 0, description: "generated inputs: step, s (default t_end/1000)" }
         input:
           oneOf:
             - type: object
               required: [type]
+              additionalProperties: false
               properties:
                 type: { const: step }
                 amplitude: { type: number, default: 1 }
                 start: { type: number, default: 0 }
             - type: object
               required: [type, width]
+              additionalProperties: false
               properties:
                 type: { const: pulse }
                 amplitude: { type: number, default: 1 }
@@ -804,6 +1016,7 @@ components:
                 width: { type: number }
             - type: object
               required: [type, omega]
+              additionalProperties: false
               properties:
                 type: { const: sine }
                 amplitude: { type: number, default: 1 }
@@ -811,15 +1024,17 @@ components:
                 phase: { type: number, default: 0 }
             - type: object
               required: [type, time, values]
+              additionalProperties: false
               properties:
                 type: { const: series }
-                time: { $ref: "#/components/schemas/Numbers" }
-                values: { $ref: "#/components/schemas/Numbers" }
+                time: { type: array, items: { type: number }, minItems: 1, maxItems: 100000, description: "finite, increasing, s" }
+                values: { type: array, items: { type: number }, minItems: 1, maxItems: 100000, description: "as many as time" }
             - type: object
               required: [type, log_id]
+              additionalProperties: false
               properties:
                 type: { const: log }
-                log_id: { type: integer }
+                log_id: { $ref: "#/components/schemas/Id" }
                 input: { type: string }
                 output: { type: string }
                 window: { type: array, items: { type: number }, minItems: 2, maxItems: 2 }

@@ -191,3 +191,34 @@ fn every_path_parameter_is_declared_in_the_spec() {
         assert_eq!(declared, path_params(&path), "{method} {path}");
     }
 }
+
+/// Ids are 64-bit and positive in the contract, as the server reads them, so a generated
+/// request within the schema is never refused for its id's size.
+#[test]
+fn ids_have_int64_bounds_and_id_lists_a_size_limit() {
+    let spec = openapi::spec();
+    let id = &spec["components"]["schemas"]["Id"];
+    assert_eq!(id["format"], "int64");
+    assert_eq!(id["minimum"], 1);
+    assert_eq!(id["maximum"], i64::MAX);
+    let compare = &spec["paths"]["/api/compare"]["post"]["requestBody"]["content"]
+        ["application/json"]["schema"]["properties"]["model_ids"];
+    assert_eq!(compare["maxItems"], quadid::http::limits::MAX_IDS);
+    let fit = &spec["components"]["schemas"]["HeightFitRequest"]["properties"]["log_ids"];
+    assert_eq!(fit["maxItems"], quadid::http::limits::MAX_IDS);
+}
+
+/// What every route can answer before its handler runs is documented on every operation.
+#[test]
+fn every_operation_documents_the_refusals_of_the_layers() {
+    let spec = openapi::spec();
+    for (method, path) in documented() {
+        let responses = &spec["paths"][&path][method.to_ascii_lowercase()]["responses"];
+        assert!(responses.get("403").is_some(), "{method} {path}: no 403");
+        if method == "POST" || method == "PATCH" {
+            for status in ["408", "413", "415"] {
+                assert!(responses.get(status).is_some(), "{method} {path}: no {status}");
+            }
+        }
+    }
+}
