@@ -161,7 +161,7 @@ paths:
           schema: { type: string }
         - name: window
           in: query
-          description: START,END in seconds.
+          description: START,END in seconds (blank for all).
           schema: { type: string }
       responses:
         "200":
@@ -247,7 +247,7 @@ paths:
       summary: Stored models, oldest first.
       parameters:
         - { name: kind, in: query, schema: { type: string }, description: "height, tf, theory-height, ..." }
-        - { name: log, in: query, schema: { $ref: "#/components/schemas/Id" }, description: "fitted on this log" }
+        - { name: log, in: query, schema: { type: integer, format: int64 }, description: "fitted on this log" }
         - { name: drone, in: query, schema: { type: string } }
       responses:
         "200":
@@ -310,8 +310,8 @@ paths:
               type: object
               additionalProperties: false
               properties:
-                name: { type: string }
-                notes: { type: string }
+                name: { type: [string, "null"], pattern: "\\S", description: "not blank; null leaves it" }
+                notes: { type: [string, "null"], description: "null leaves them" }
       responses:
         "200":
           description: The changed model.
@@ -440,8 +440,8 @@ paths:
       operationId: get_step
       summary: The unit step response and its metrics.
       parameters:
-        - { name: t_end, in: query, schema: { type: number, exclusiveMinimum: 0 }, description: "default: 7 time constants of the slowest pole; t_end/dt at most 100 000" }
-        - { name: dt, in: query, schema: { type: number, exclusiveMinimum: 0 }, description: "default t_end/1000" }
+        - { name: t_end, in: query, schema: { type: number, minimum: 1.0e-6 }, description: "s; default: 7 time constants of the slowest pole; t_end/dt at most 100 000" }
+        - { name: dt, in: query, schema: { type: number, exclusiveMinimum: 0 }, description: "s; default t_end/1000" }
       responses:
         "200":
           description: The step response.
@@ -522,7 +522,7 @@ paths:
       summary: "Dashboard: the stored models (filtered) and logs, with the upload, fit and compare forms."
       parameters:
         - { name: kind, in: query, schema: { type: string }, description: "only models of this kind (blank: any)" }
-        - { name: log, in: query, schema: { $ref: "#/components/schemas/Id" }, description: "only models fitted on this log (blank: any)" }
+        - { name: log, in: query, schema: { type: integer, format: int64 }, description: "only models fitted on this log (blank: any)" }
         - { name: drone, in: query, schema: { type: string }, description: "only models of this drone (blank: any)" }
       responses:
         "200": &html_page
@@ -851,24 +851,24 @@ components:
       properties:
         log_id: { $ref: "#/components/schemas/Id" }
         log_ids: { type: array, items: { $ref: "#/components/schemas/Id" }, maxItems: 32, uniqueItems: true, description: "with log_id, the ids together at most 32, none repeated" }
-        name: { type: string, description: "the stored model's name" }
-        notes: { type: string }
+        name: { type: [string, "null"], description: "the stored model's name (default: from the kind and the logs)" }
+        notes: { type: [string, "null"] }
         max_iterations: { type: integer, minimum: 0, maximum: 1000 }
-        time: { type: string, description: "the log's own time column; another one is refused" }
-        input: { type: string }
-        output: { type: string }
+        time: { type: string, minLength: 1, description: "the log's own time column; another one is refused" }
+        input: { type: string, minLength: 1, description: "a column of the log (default: the log's mapping, then the fit's default)" }
+        output: { type: string, minLength: 1 }
         delay: { $ref: "#/components/schemas/Delay" }
         kp:
           oneOf:
             - { type: number }
             - { type: array, items: { type: number }, minItems: 1, maxItems: 32 }
-        reference: { type: string, description: "schedule value@time,..." }
+        reference: { type: string, minLength: 1, description: "schedule value@time,..." }
         window: { $ref: "#/components/schemas/Window" }
         structure: { type: string, enum: [free, theory, loop, best], default: best }
         joint: { type: boolean, default: false }
         vz_max: { type: number, default: 1 }
-        vz: { type: string }
-        vz_ref: { type: string }
+        vz: { type: string, minLength: 1 }
+        vz_ref: { type: string, minLength: 1 }
       examples:
         - { log_id: 1, kp: 1.0, delay: estimate }
 
@@ -879,17 +879,17 @@ components:
       properties:
         log_id: { $ref: "#/components/schemas/Id" }
         log_ids: { type: array, items: { $ref: "#/components/schemas/Id" }, maxItems: 32, uniqueItems: true, description: "with log_id, the ids together at most 32, none repeated" }
-        name: { type: string, description: "the stored model's name" }
-        notes: { type: string }
+        name: { type: [string, "null"], description: "the stored model's name (default: from the kind and the logs)" }
+        notes: { type: [string, "null"] }
         max_iterations: { type: integer, minimum: 0, maximum: 1000 }
-        time: { type: string, description: "the log's own time column; another one is refused" }
-        input: { type: string }
-        output: { type: string }
+        time: { type: string, minLength: 1, description: "the log's own time column; another one is refused" }
+        input: { type: string, minLength: 1, description: "a column of the log (default: the log's mapping, then the fit's default)" }
+        output: { type: string, minLength: 1 }
         delay: { $ref: "#/components/schemas/Delay" }
         poles: { type: integer, minimum: 0, maximum: 8, default: 2 }
         zeros: { type: integer, minimum: 0, maximum: 8, default: 0 }
         window: { $ref: "#/components/schemas/Window" }
-        reference: { type: string, description: "schedule value@time,..." }
+        reference: { type: string, minLength: 1, description: "schedule value@time,..." }
         joint: { type: boolean, default: false }
       examples:
         - { log_ids: [1], input: h_ref, output: h, poles: 2, zeros: 0 }
@@ -901,12 +901,12 @@ components:
       properties:
         log_id: { $ref: "#/components/schemas/Id" }
         log_ids: { type: array, items: { $ref: "#/components/schemas/Id" }, maxItems: 32, uniqueItems: true, description: "with log_id, the ids together at most 32, none repeated" }
-        name: { type: string, description: "the stored model's name" }
-        notes: { type: string }
+        name: { type: [string, "null"], description: "the stored model's name (default: from the kind and the logs)" }
+        notes: { type: [string, "null"] }
         max_iterations: { type: integer, minimum: 0, maximum: 1000 }
-        time: { type: string, description: "the log's own time column; another one is refused" }
-        input: { type: string }
-        output: { type: string }
+        time: { type: string, minLength: 1, description: "the log's own time column; another one is refused" }
+        input: { type: string, minLength: 1, description: "a column of the log (default: the log's mapping, then the fit's default)" }
+        output: { type: string, minLength: 1 }
         delay: { $ref: "#/components/schemas/Delay" }
         fit: { type: string, enum: [auto, magnitude, complex], default: auto }
         settle: { type: number, minimum: 0, description: "seconds of each segment skipped as transient" }
@@ -918,12 +918,12 @@ components:
       properties:
         log_id: { $ref: "#/components/schemas/Id" }
         log_ids: { type: array, items: { $ref: "#/components/schemas/Id" }, maxItems: 32, uniqueItems: true, description: "with log_id, the ids together at most 32, none repeated" }
-        name: { type: string, description: "the stored model's name" }
-        notes: { type: string }
+        name: { type: [string, "null"], description: "the stored model's name (default: from the kind and the logs)" }
+        notes: { type: [string, "null"] }
         max_iterations: { type: integer, minimum: 0, maximum: 1000 }
-        time: { type: string, description: "the log's own time column; another one is refused" }
-        input: { type: string }
-        output: { type: string }
+        time: { type: string, minLength: 1, description: "the log's own time column; another one is refused" }
+        input: { type: string, minLength: 1, description: "a column of the log (default: the log's mapping, then the fit's default)" }
+        output: { type: string, minLength: 1 }
         delay: { $ref: "#/components/schemas/Delay" }
         window: { $ref: "#/components/schemas/Window" }
 
@@ -951,8 +951,8 @@ components:
                   meas_amp: { type: number }
                   phase: { type: number, description: rad }
         table_csv: { type: string, description: "CSV with w, ref_amp, meas_amp[, phase]" }
-        name: { type: string }
-        notes: { type: string }
+        name: { type: [string, "null"] }
+        notes: { type: [string, "null"] }
         max_iterations: { type: integer, minimum: 0, maximum: 1000 }
         delay: { $ref: "#/components/schemas/Delay" }
         fit: { type: string, enum: [auto, magnitude, complex], default: auto }
@@ -966,9 +966,9 @@ components:
           additionalProperties: false
           properties:
             kind: { const: height }
-            name: { type: string }
-            notes: { type: string }
-            drone: { type: string }
+            name: { type: [string, "null"] }
+            notes: { type: [string, "null"] }
+            drone: { type: [string, "null"] }
             mass: { type: number, exclusiveMinimum: 0, description: kg }
             kp: { type: number, exclusiveMinimum: 0, description: "outer gain" }
             kd: { type: number, exclusiveMinimum: 0, description: "inner gain, N/(m/s)" }
@@ -978,9 +978,9 @@ components:
           additionalProperties: false
           properties:
             kind: { const: pitch }
-            name: { type: string }
-            notes: { type: string }
-            drone: { type: string }
+            name: { type: [string, "null"] }
+            notes: { type: [string, "null"] }
+            drone: { type: [string, "null"] }
             k: { type: number, description: "gain of k(s + a)/(s² + 2ζωn s + ωn²)" }
             a: { type: number }
             wn: { type: number, exclusiveMinimum: 0, description: rad/s }
@@ -995,7 +995,7 @@ components:
       required: [input]
       additionalProperties: false
       properties:
-        t_end: { type: number, exclusiveMinimum: 0, default: 10, description: "generated inputs: end of the grid, s; t_end/dt at most 100 000" }
+        t_end: { type: number, minimum: 1.0e-6, default: 10, description: "generated inputs: end of the grid, s; t_end/dt at most 100 000" }
         dt: { type: number, exclusiveMinimum: 0, description: "generated inputs: step, s (default t_end/1000)" }
         input:
           oneOf:

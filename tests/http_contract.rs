@@ -217,7 +217,10 @@ fn every_operation_documents_the_refusals_of_the_layers() {
         assert!(responses.get("403").is_some(), "{method} {path}: no 403");
         if method == "POST" || method == "PATCH" {
             for status in ["408", "413", "415"] {
-                assert!(responses.get(status).is_some(), "{method} {path}: no {status}");
+                assert!(
+                    responses.get(status).is_some(),
+                    "{method} {path}: no {status}"
+                );
             }
         }
     }

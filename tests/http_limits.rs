@@ -202,3 +202,17 @@ async fn a_json_array_is_not_taken_for_an_object() {
     let r = app.post_json("/api/compare", &json!([1, [id]])).await;
     assert_eq!(error_of(r).await.1, "invalid_json");
 }
+
+#[tokio::test]
+async fn what_the_schema_allows_is_taken_integral_floats_as_ids_and_blank_windows() {
+    let app = spawn_app().await;
+    let log = app.upload_ok("k.csv", &height_log_csv(1), &[]).await;
+    let model = theory_model(&app).await;
+    let body =
+        json!({"log_id": log as f64, "model_ids": [model as f64], "input": "h_ref", "output": "h"});
+    assert_eq!(app.post_json("/api/compare", &body).await.status(), 200);
+    let r = app.get(&format!("/api/logs/{log}/data?window=")).await;
+    assert_eq!(r.status(), 200);
+    let r = app.get(&format!("/api/models/{model}/bode?w=&n=10")).await;
+    assert_eq!(r.status(), 200);
+}

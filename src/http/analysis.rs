@@ -36,7 +36,7 @@ struct Bode {
 /// The frequency grid of a Bode request, its size checked before anything is allocated.
 fn omega(q: &BodeQuery) -> AppResult<Vec<f64>> {
     let bad = |m: String| AppError::invalid("invalid_frequency", m);
-    let w: Vec<f64> = match &q.w {
+    let w: Vec<f64> = match q.w.as_ref().filter(|w| !w.trim().is_empty()) {
         Some(list) => {
             check_points("w", list.split(',').count())?;
             list.split(',')

@@ -87,15 +87,35 @@ impl<T: DeserializeOwned> FromRequest<AppState> for Json<T> {
         }
         match axum::Json::<T>::from_bytes(&bytes) {
             Ok(axum::Json(value)) => Ok(Self(value)),
-            Err(e) => Err(rejection(
-                e.status(),
-                e.body_text(),
-                "invalid_json",
-                found,
-                limit,
-            )),
+            Err(e) => integral_floats_as_integers(&bytes)
+                .map(Self)
+                .ok_or_else(|| rejection(e.status(), e.body_text(), "invalid_json", found, limit)),
         }
     }
+}
+
+/// JSON Schema counts `3.0` as an integer, serde does not: a body that failed to read is read
+/// again with every integral number written as an integer (floats take integers too, so
+/// nothing else changes). `None` if that does not help, and the first error stands.
+fn integral_floats_as_integers<T: DeserializeOwned>(bytes: &[u8]) -> Option<T> {
+    fn fix(v: &mut serde_json::Value) -> bool {
+        match v {
+            serde_json::Value::Number(n) if !(n.is_i64() || n.is_u64()) => {
+                let Some(x) = n.as_f64() else { return false };
+                if x.fract() == 0.0 && x.abs() < 9.0e15 {
+                    *v = serde_json::Value::from(x as i64);
+                    return true;
+                }
+                false
+            }
+            serde_json::Value::Array(items) => items.iter_mut().fold(false, |a, i| fix(i) | a),
+            serde_json::Value::Object(map) => map.values_mut().fold(false, |a, i| fix(i) | a),
+            _ => false,
+        }
+    }
+    let mut value: serde_json::Value = serde_json::from_slice(bytes).ok()?;
+    fix(&mut value).then_some(())?;
+    serde_json::from_value(value).ok()
 }
 
 impl<T: DeserializeOwned + Send> FromRequestParts<AppState> for Query<T> {

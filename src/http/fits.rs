@@ -78,10 +78,15 @@ fn parse_request(body: Value) -> AppResult<FitRequest> {
     };
     let mut log_ids: Vec<i64> = match body.remove("log_ids") {
         None | Some(Value::Null) => Vec::new(),
-        Some(v) => serde_json::from_value(v).map_err(|_| bad_ids())?,
+        Some(Value::Array(ids)) => ids
+            .iter()
+            .map(id_of)
+            .collect::<Option<_>>()
+            .ok_or_else(bad_ids)?,
+        Some(_) => return Err(bad_ids()),
     };
     if let Some(v) = body.remove("log_id").filter(|v| !v.is_null()) {
-        log_ids.insert(0, v.as_i64().ok_or_else(bad_ids)?);
+        log_ids.insert(0, id_of(&v).ok_or_else(bad_ids)?);
     }
     check_ids("log_ids", &log_ids)?;
     check_option_bounds(&body)?;
@@ -92,6 +97,15 @@ fn parse_request(body: Value) -> AppResult<FitRequest> {
         table: body.remove("table"),
         table_csv: take_text(&mut body, "table_csv")?,
         options: body,
+    })
+}
+
+/// An id as JSON writes it: an integer, or a float with no fraction (`3.0`), which JSON
+/// Schema counts as an integer too.
+fn id_of(v: &Value) -> Option<i64> {
+    v.as_i64().or_else(|| {
+        let x = v.as_f64()?;
+        (x.fract() == 0.0 && x.abs() < 9.0e15).then_some(x as i64)
     })
 }
 

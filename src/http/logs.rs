@@ -176,7 +176,7 @@ pub async fn get_log_data(
     headers: HeaderMap,
 ) -> AppResult<Response> {
     let (stored, log) = load_flight_log(&state, id).await?;
-    let log = match q.window.as_deref() {
+    let log = match q.window.as_deref().filter(|w| !w.trim().is_empty()) {
         Some(w) => {
             let [t0, t1] = parse_window(w)?;
             log.window(t0, t1)?
