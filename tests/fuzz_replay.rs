@@ -1,0 +1,164 @@
+//! The fuzz corpora and regression inputs (fuzz/corpus, fuzz/regressions), replayed on stable
+//! through the same entry points as the cargo-fuzz targets, then many deterministic mutations
+//! of them: no reader panics, and every error names the file (MAT errors an offset inside it).
+
+use quadid::identify::FrequencyTable;
+use quadid::log::{FlightLog, LogError, ReferenceSchedule};
+use std::path::{Path, PathBuf};
+
+fn inputs(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz");
+    let mut out = Vec::new();
+    for dir in ["corpus", "regressions"] {
+        let Ok(entries) = std::fs::read_dir(root.join(dir).join(target)) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            if path.is_file() {
+                let bytes = std::fs::read(&path).expect("read input");
+                out.push((path, bytes));
+            }
+        }
+    }
+    out.sort();
+    assert!(!out.is_empty(), "no inputs for {target}");
+    out
+}
+
+fn csv(bytes: &[u8]) {
+    if let Err(e) = FlightLog::from_csv("fuzz.csv", bytes, "t") {
+        assert!(e.to_string().starts_with("fuzz.csv: "), "{e}");
+    }
+}
+
+fn mat(bytes: &[u8]) {
+    match FlightLog::from_mat("fuzz.mat", bytes) {
+        Err(LogError::Mat { offset, .. }) => assert!(offset as usize <= bytes.len()),
+        Err(e) => assert!(e.to_string().starts_with("fuzz.mat: "), "{e}"),
+        Ok(log) => assert!(log.len() >= 2),
+    }
+}
+
+fn schedule(bytes: &[u8]) {
+    let Ok(text) = std::str::from_utf8(bytes) else {
+        return;
+    };
+    if let Ok(s) = ReferenceSchedule::parse(text) {
+        let again = ReferenceSchedule::parse(&s.to_string()).expect("printed schedules parse");
+        assert_eq!(again, s);
+        let _ = s.sample(&[0.0, 1.0, f64::NAN]);
+    }
+}
+
+fn frequency_table(bytes: &[u8]) {
+    if let Err(e) = FrequencyTable::from_csv("fuzz.csv", bytes) {
+        assert!(!e.to_string().is_empty());
+    }
+}
+
+/// xorshift64*: the same mutations on every run, so a failure reproduces.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+/// One to four edits of the kinds a fuzzer makes: bit flips, telling bytes, inserted,
+/// deleted, repeated or cut spans; `keep` leading bytes (a MAT header) are left alone.
+fn mutate(seed: &[u8], rng: &mut Rng, keep: usize) -> Vec<u8> {
+    const TELLING: [u8; 12] = [
+        0, 0xff, 0x7f, 0x80, b',', b';', b'\n', b'\r', b'"', b'@', b'-', b'9',
+    ];
+    let mut b = seed.to_vec();
+    for _ in 0..=rng.below(4) {
+        let len = b.len();
+        let at = keep.min(len) + rng.below(len.saturating_sub(keep) + 1);
+        match rng.below(6) {
+            0 if at < len => b[at] ^= 1 << rng.below(8),
+            1 if at < len => b[at] = TELLING[rng.below(TELLING.len())],
+            2 => {
+                let n = 1 + rng.below(8);
+                let bytes: Vec<u8> = (0..n).map(|_| rng.next() as u8).collect();
+                b.splice(at..at, bytes);
+            }
+            3 if at < len => {
+                let end = (at + 1 + rng.below(16)).min(len);
+                b.drain(at..end);
+            }
+            4 if at < len => {
+                let end = (at + 1 + rng.below(32)).min(len);
+                let span = b[at..end].to_vec();
+                b.splice(at..at, span);
+            }
+            _ => b.truncate(at),
+        }
+    }
+    b
+}
+
+fn replay_and_mutate(target: &str, run: fn(&[u8]), keep: usize, per_seed: usize) {
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    for (path, seed) in inputs(target) {
+        run(&seed);
+        for _ in 0..per_seed {
+            let input = mutate(&seed, &mut rng, keep);
+            let outcome = std::panic::catch_unwind(|| run(&input));
+            assert!(
+                outcome.is_ok(),
+                "{target}: a mutation of {} panics; input (hex): {}",
+                path.display(),
+                input.iter().map(|b| format!("{b:02x}")).collect::<String>()
+            );
+        }
+    }
+}
+
+#[test]
+fn csv_inputs_and_their_mutations_never_panic_and_errors_name_the_file() {
+    replay_and_mutate("csv", csv, 0, 250);
+}
+
+#[test]
+fn mat_inputs_and_their_mutations_never_panic_and_errors_are_located() {
+    replay_and_mutate("mat", mat, 0, 100);
+    replay_and_mutate("mat", mat, 128, 600);
+}
+
+#[test]
+fn the_lab_mat_files_and_their_mutations_never_panic_where_they_are_present() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/ardrone-ist2018");
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        println!("skipped: no {}", dir.display());
+        return;
+    };
+    let mut rng = Rng(7);
+    for path in entries.flatten().map(|e| e.path()) {
+        if path.extension().is_some_and(|x| x == "mat") {
+            let seed = std::fs::read(&path).expect("read");
+            mat(&seed);
+            for _ in 0..15 {
+                mat(&mutate(&seed, &mut rng, 128));
+            }
+        }
+    }
+}
+
+#[test]
+fn schedule_inputs_and_their_mutations_never_panic_and_print_back() {
+    replay_and_mutate("schedule", schedule, 0, 2000);
+}
+
+#[test]
+fn frequency_tables_and_their_mutations_never_panic() {
+    replay_and_mutate("frequency_table", frequency_table, 0, 1000);
+}
