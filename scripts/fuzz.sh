@@ -14,14 +14,28 @@ runs="${1:-10000000}"
 shift || true
 targets=("$@")
 [ ${#targets[@]} -gt 0 ] || targets=(csv mat schedule frequency_table)
-command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz
+# With cargo-fuzz (installed from crates.io if missing), or else the same instrumented build by
+# hand: the libFuzzer flags cargo-fuzz passes, for the host target only so that build scripts
+# stay uninstrumented.
+command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz || true
+host=x86_64-unknown-linux-gnu
+if ! command -v cargo-fuzz >/dev/null; then
+    RUSTFLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-level=4 \
+        -Cllvm-args=-sanitizer-coverage-inline-8bit-counters -Cllvm-args=-sanitizer-coverage-pc-table \
+        -Cllvm-args=-sanitizer-coverage-trace-compares --cfg fuzzing -Cdebug-assertions -Coverflow-checks" \
+        cargo +nightly build --release --bins --target "$host"
+fi
 for t in "${targets[@]}"; do
     mkdir -p "work/$t" "artifacts/$t"
     extra=()
     [ "$t" = mat ] && [ -d ../../shared/data ] && extra=(../../shared/data/ardrone-ist2018)
+    flags=(-runs="$runs" -max_len=65536 -rss_limit_mb=2048 -timeout=10
+        -artifact_prefix="artifacts/$t/" -print_final_stats=1)
     start=$(date +%s)
-    cargo +nightly fuzz run "$t" "work/$t" "corpus/$t" "regressions/$t" "${extra[@]}" -- \
-        -runs="$runs" -max_len=65536 -rss_limit_mb=2048 -timeout=10 \
-        -artifact_prefix="artifacts/$t/" -print_final_stats=1 2>&1 | tail -n 25
+    if command -v cargo-fuzz >/dev/null; then
+        cargo +nightly fuzz run "$t" "work/$t" "corpus/$t" "regressions/$t" "${extra[@]}" -- "${flags[@]}" 2>&1 | tail -n 25
+    else
+        "target/$host/release/$t" "work/$t" "corpus/$t" "regressions/$t" "${extra[@]}" "${flags[@]}" 2>&1 | tail -n 25
+    fi
     echo "$t: $runs runs in $(( $(date +%s) - start )) s"
 done
