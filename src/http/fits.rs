@@ -8,6 +8,7 @@
 
 use super::error::AppError;
 use super::extract::{take_text, Json};
+use super::limits::{check_ids, over_limit, MAX_IDS, MAX_ITERATIONS, MAX_ORDER};
 use super::logs::{load_flight_log, load_log};
 use super::models::store_models;
 use super::{AppResult, AppState};
@@ -77,11 +78,18 @@ fn parse_request(body: Value) -> AppResult<FitRequest> {
     };
     let mut log_ids: Vec<i64> = match body.remove("log_ids") {
         None | Some(Value::Null) => Vec::new(),
-        Some(v) => serde_json::from_value(v).map_err(|_| bad_ids())?,
+        Some(Value::Array(ids)) => ids
+            .iter()
+            .map(id_of)
+            .collect::<Option<_>>()
+            .ok_or_else(bad_ids)?,
+        Some(_) => return Err(bad_ids()),
     };
     if let Some(v) = body.remove("log_id").filter(|v| !v.is_null()) {
-        log_ids.insert(0, v.as_i64().ok_or_else(bad_ids)?);
+        log_ids.insert(0, id_of(&v).ok_or_else(bad_ids)?);
     }
+    check_ids("log_ids", &log_ids)?;
+    check_option_bounds(&body)?;
     Ok(FitRequest {
         log_ids,
         name: take_text(&mut body, "name")?,
@@ -90,6 +98,37 @@ fn parse_request(body: Value) -> AppResult<FitRequest> {
         table_csv: take_text(&mut body, "table_csv")?,
         options: body,
     })
+}
+
+/// An id as JSON writes it: an integer, or a float with no fraction (`3.0`), which JSON
+/// Schema counts as an integer too.
+fn id_of(v: &Value) -> Option<i64> {
+    v.as_i64().or_else(|| {
+        let x = v.as_f64()?;
+        (x.fract() == 0.0 && x.abs() < 9.0e15).then_some(x as i64)
+    })
+}
+
+/// The options that set how much work a fit does, bounded here so that no request can ask
+/// for unbounded iterations or model orders.
+fn check_option_bounds(options: &Map<String, Value>) -> AppResult<()> {
+    for (key, limit) in [
+        ("max_iterations", MAX_ITERATIONS),
+        ("poles", MAX_ORDER),
+        ("zeros", MAX_ORDER),
+    ] {
+        if let Some(n) = options.get(key).and_then(Value::as_u64) {
+            if n > limit as u64 {
+                return Err(over_limit(key, n, limit));
+            }
+        }
+    }
+    if let Some(Value::Array(kp)) = options.get("kp") {
+        if kp.len() > MAX_IDS {
+            return Err(over_limit("kp", format!("{} values", kp.len()), MAX_IDS));
+        }
+    }
+    Ok(())
 }
 
 /// Fills options the client left out from the first log's metadata, for the fields this fit

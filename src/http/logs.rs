@@ -2,6 +2,7 @@
 
 use super::error::AppError;
 use super::extract::{Path, Query};
+use super::limits::check_points;
 use super::page::{listing, PageRequest};
 use super::respond::{created, negotiate, Table};
 use super::upload::{parse_meta, read_upload, Upload};
@@ -176,13 +177,14 @@ pub async fn get_log_data(
     headers: HeaderMap,
 ) -> AppResult<Response> {
     let (stored, log) = load_flight_log(&state, id).await?;
-    let log = match q.window.as_deref() {
+    let log = match q.window.as_deref().filter(|w| !w.trim().is_empty()) {
         Some(w) => {
             let [t0, t1] = parse_window(w)?;
             log.window(t0, t1)?
         }
         None => log,
     };
+    check_points("window", log.len())?;
     let names: Vec<String> = match q.columns.as_deref().filter(|c| !c.trim().is_empty()) {
         Some(list) => list.split(',').map(|c| c.trim().to_string()).collect(),
         None => stored.columns.clone(),

@@ -13,8 +13,10 @@ mod dashboard;
 pub mod error;
 pub mod extract;
 mod fits;
+mod guard;
 mod health;
 mod jobs;
+pub mod limits;
 mod logs;
 mod middleware;
 mod models;
@@ -22,6 +24,7 @@ pub mod openapi;
 mod page;
 pub mod respond;
 pub mod routes;
+mod server;
 mod simulate;
 mod upload;
 
@@ -29,6 +32,7 @@ pub use error::{AppError, AppResult};
 
 use crate::store::Db;
 use axum::extract::DefaultBodyLimit;
+use axum::middleware::from_fn_with_state;
 use axum::Router;
 use std::future::Future;
 use std::net::SocketAddr;
@@ -48,7 +52,7 @@ pub const DEFAULT_BODY_LIMIT: usize = 16 * 1024 * 1024;
 pub struct Config {
     /// When set, writes need `Authorization: Bearer <token>`.
     pub token: Option<String>,
-    /// Largest request body in bytes; larger ones get 413.
+    /// Largest request body in bytes; larger ones get 413 (on their Content-Length, at once).
     pub body_limit: usize,
     /// How many fits and other heavy computations run at once.
     pub workers: usize,
@@ -62,6 +66,21 @@ pub struct Config {
     /// Test-only: how long a worker holds a claimed job before running its fit
     /// (`QUADID_JOB_HOLD_MS`), so tests can kill an instance mid-job. Zero in service.
     pub job_hold: Duration,
+    /// The longest a computation (a fit, parsing an upload, a long simulation) may wait for a
+    /// worker and run; past it the request is answered 503 and nothing is stored.
+    pub compute_timeout: Duration,
+    /// The time a client has to send a request's headers, and the longest a kept-alive
+    /// connection may wait idle for its next request.
+    pub header_timeout: Duration,
+    /// The time a request's whole body has to arrive in.
+    pub body_timeout: Duration,
+    /// Open connections at most; one more is answered 503 and closed.
+    pub max_connections: usize,
+    /// Host names (without ports) the server answers to; `None` checks none. [`serve`] fills
+    /// in the loopback names when it is bound to loopback and this is `None`.
+    pub allowed_hosts: Option<Vec<String>>,
+    /// Origins besides the server's own whose pages may write (`http://host:port`).
+    pub allowed_origins: Vec<String>,
 }
 
 impl Default for Config {
@@ -77,6 +96,12 @@ impl Default for Config {
             job_lease: Duration::from_secs(30),
             job_poll: Duration::from_secs(1),
             job_hold: Duration::ZERO,
+            compute_timeout: Duration::from_secs(30),
+            header_timeout: Duration::from_secs(10),
+            body_timeout: Duration::from_secs(60),
+            max_connections: 512,
+            allowed_hosts: None,
+            allowed_origins: Vec::new(),
         }
     }
 }
@@ -84,8 +109,10 @@ impl Default for Config {
 impl Config {
     /// The defaults, overridden by `QUADID_TOKEN` (empty means none), `QUADID_BODY_LIMIT`
     /// (bytes), `QUADID_WORKERS`, `QUADID_JOB_WORKERS`, `QUADID_JOB_LEASE_MS`,
-    /// `QUADID_JOB_POLL_MS` and the test-only `QUADID_JOB_HOLD_MS`; a value that does not
-    /// parse is an error, not ignored.
+    /// `QUADID_JOB_POLL_MS`, the test-only `QUADID_JOB_HOLD_MS`, `QUADID_COMPUTE_TIMEOUT`,
+    /// `QUADID_HEADER_TIMEOUT`, `QUADID_BODY_TIMEOUT` (seconds), `QUADID_MAX_CONNECTIONS`, and
+    /// the comma-separated `QUADID_ALLOWED_HOSTS` and `QUADID_ALLOWED_ORIGINS`; a value that does
+    /// not parse is an error, not ignored.
     pub fn from_env() -> Result<Self, String> {
         let var = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
         let number = |name: &str, default: usize| match var(name) {
@@ -96,6 +123,24 @@ impl Config {
                 .ok()
                 .filter(|n| *n > 0)
                 .ok_or(format!("{name}={v:?} is not a positive integer")),
+        };
+        let seconds = |name: &str, default: Duration| match var(name) {
+            None => Ok(default),
+            Some(v) => v
+                .trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|s| s.is_finite() && *s > 0.0 && *s < 1e9)
+                .map(Duration::from_secs_f64)
+                .ok_or(format!("{name}={v:?} is not a positive number of seconds")),
+        };
+        let list = |name: &str| {
+            var(name).map(|v| {
+                v.split(',')
+                    .map(|h| h.trim().to_ascii_lowercase())
+                    .filter(|h| !h.is_empty())
+                    .collect::<Vec<_>>()
+            })
         };
         let defaults = Self::default();
         let ms = |name: &str, default: Duration| {
@@ -116,6 +161,12 @@ impl Config {
                 None => Duration::ZERO,
                 Some(_) => ms("QUADID_JOB_HOLD_MS", Duration::ZERO)?,
             },
+            compute_timeout: seconds("QUADID_COMPUTE_TIMEOUT", defaults.compute_timeout)?,
+            header_timeout: seconds("QUADID_HEADER_TIMEOUT", defaults.header_timeout)?,
+            body_timeout: seconds("QUADID_BODY_TIMEOUT", defaults.body_timeout)?,
+            max_connections: number("QUADID_MAX_CONNECTIONS", defaults.max_connections)?,
+            allowed_hosts: list("QUADID_ALLOWED_HOSTS"),
+            allowed_origins: list("QUADID_ALLOWED_ORIGINS").unwrap_or_default(),
         })
     }
 }
@@ -143,25 +194,43 @@ impl AppState {
 
     /// Runs CPU-bound work off the async runtime, at most `workers` at a time, so requests
     /// keep being answered while fits run. A panic in `work` becomes a 500, never a crash.
+    /// Waiting for a worker and running count against the compute timeout: past it the request
+    /// gets a 503 and the result, whenever the work ends, is dropped unstored. (A thread cannot
+    /// be stopped from outside; the work keeps its worker until it returns, so the pool stays
+    /// bounded and the bounds on each request's size bound how long that is.)
     pub async fn compute<T, F>(&self, work: F) -> AppResult<T>
     where
         T: Send + 'static,
         F: FnOnce() -> T + Send + 'static,
     {
-        // The permit is taken before spawning, so queued work waits here and does not occupy
-        // blocking threads.
-        let permit = self
-            .compute
-            .clone()
-            .acquire_owned()
+        let limit = self.config.compute_timeout;
+        let run = async {
+            // The permit is taken before spawning, so queued work waits here and does not
+            // occupy blocking threads.
+            let permit = self
+                .compute
+                .clone()
+                .acquire_owned()
+                .await
+                .map_err(|e| AppError::Internal(e.to_string()))?;
+            let task = tokio::task::spawn_blocking(move || {
+                let _permit = permit;
+                work()
+            });
+            task.await
+                .map_err(|e| AppError::Internal(format!("computation failed: {e}")))
+        };
+        tokio::time::timeout(limit, run)
             .await
-            .map_err(|e| AppError::Internal(e.to_string()))?;
-        let task = tokio::task::spawn_blocking(move || {
-            let _permit = permit;
-            work()
-        });
-        task.await
-            .map_err(|e| AppError::Internal(format!("computation failed: {e}")))
+            .unwrap_or_else(|_| {
+                Err(AppError::Unavailable {
+                    code: "compute_timeout",
+                    message: format!(
+                        "the computation did not finish within the server's limit of {} s (QUADID_COMPUTE_TIMEOUT); nothing was stored",
+                        limit.as_secs_f64()
+                    ),
+                })
+            })
     }
 
     /// Runs short blocking work (parsing and hashing an upload) off the async runtime without
@@ -190,10 +259,17 @@ pub fn app(state: AppState) -> Router {
     router
         .fallback(middleware::no_route)
         .layer(DefaultBodyLimit::max(state.config.body_limit))
-        .layer(axum::middleware::from_fn_with_state(
+        .layer(from_fn_with_state(state.clone(), guard::body_deadline))
+        .layer(from_fn_with_state(state.clone(), middleware::require_token))
+        .layer(from_fn_with_state(
             state.clone(),
-            middleware::require_token,
+            guard::refuse_cross_origin,
         ))
+        .layer(from_fn_with_state(
+            state.clone(),
+            guard::limit_declared_body,
+        ))
+        .layer(from_fn_with_state(state.clone(), guard::check_host))
         .layer(axum::middleware::from_fn(middleware::json_errors))
         .layer(CatchPanicLayer::custom(middleware::panic_response))
         .layer(trace)
@@ -202,22 +278,24 @@ pub fn app(state: AppState) -> Router {
 
 /// Serves `app(state)` on `listener` and runs the job workers until `shutdown` resolves, lets
 /// the requests in flight finish, gives back the jobs in hand, then closes the database (which
-/// checkpoints SQLite's WAL).
+/// checkpoints SQLite's WAL). On a loopback address with no host list configured, only loopback
+/// Host names are answered.
 pub async fn serve<F>(listener: TcpListener, state: AppState, shutdown: F) -> std::io::Result<()>
 where
     F: Future<Output = ()> + Send + 'static,
 {
     let db = state.db.clone();
+    let state = server::with_host_defaults(state, listener.local_addr()?);
+    let config = state.config.clone();
     let (stop, stopped) = watch::channel(false);
     let stop = Arc::new(stop);
     let workers = jobs::start_workers(&state, stopped);
     let on_signal = stop.clone();
-    let served = axum::serve(listener, app(state))
-        .with_graceful_shutdown(async move {
-            shutdown.await;
-            let _ = on_signal.send(true);
-        })
-        .await;
+    let served = server::run(listener, app(state), &config, async move {
+        shutdown.await;
+        let _ = on_signal.send(true);
+    })
+    .await;
     // Also when serving failed: the workers stop either way.
     let _ = stop.send(true);
     for worker in workers {
