@@ -284,6 +284,7 @@ paths:
                     items: { $ref: "#/components/schemas/Job" }
                   next: { $ref: "#/components/schemas/Next" }
         "400": { $ref: "#/components/responses/BadRequest" }
+        "403": { $ref: "#/components/responses/Forbidden" }
 
   /api/jobs/{id}:
     parameters:
@@ -298,6 +299,7 @@ paths:
             application/json:
               schema: { $ref: "#/components/schemas/Job" }
         "400": { $ref: "#/components/responses/BadRequest" }
+        "403": { $ref: "#/components/responses/Forbidden" }
         "404": { $ref: "#/components/responses/NotFound" }
 
   /api/models:

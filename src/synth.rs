@@ -469,7 +469,9 @@ pub fn flight_log(truth: &FlightTruth) -> Table {
     for k in 0..n {
         let t = k as f64 * truth.dt;
         let href = truth.reference(t);
-        let h_meas = h + truth.noise_std_m * rng.normal();
+        // On the ground the altimeter is below its range and reads 0.
+        let noise = truth.noise_std_m * rng.normal();
+        let h_meas = if h <= 0.0 { 0.0 } else { h + noise };
         if k == 0 || rng.uniform() >= truth.held_fraction {
             last_meas = h_meas;
         }

@@ -88,8 +88,8 @@ pub enum InitialCondition {
     /// The initial state x₀ fitted (n values per experiment): ŷ = C·e^(At)·x₀ + G·u, for
     /// records that start mid-run.
     Estimate,
-    /// Each of the three, the one with the lowest AIC kept (rest, then zero, preferred within 2),
-    /// and the result says which.
+    /// Each of the three, the one with the lowest AIC of the simulated output kept (rest, then
+    /// zero, preferred within 2), and the result says which.
     #[default]
     Auto,
 }

@@ -26,6 +26,7 @@ pub fn render(d: &PageData) -> String {
     let mut body = Html::new();
     header(&mut body, m);
     actions(&mut body, m);
+    choices(&mut body, m);
     parameters(&mut body, m);
     body.append(plots::section(m, &d.logs, theory.as_ref()));
     theory_section(&mut body, m, theory.as_ref());
@@ -88,6 +89,66 @@ fn header(h: &mut Html, m: &StoredModel) {
         .raw(" (quadid ")
         .text(&m.quadid_version)
         .raw(")</dd></dl>");
+}
+
+/// What the fit chose on its own and why: its warnings, the structure, the initial condition,
+/// the noise model, and every candidate step of the logs, kept or rejected with the reason.
+fn choices(h: &mut Html, m: &StoredModel) {
+    #[derive(serde::Deserialize, Default)]
+    #[serde(default)]
+    struct Choices {
+        warnings: Vec<String>,
+        structure_choice: Option<String>,
+        initial_choice: Option<String>,
+        noise_model: Option<String>,
+        segments: Vec<crate::identify::height::Segment>,
+    }
+    let c: Choices = serde_json::from_value(m.result.clone()).unwrap_or_default();
+    let notes = [
+        ("structure", &c.structure_choice),
+        ("initial state", &c.initial_choice),
+        ("noise model", &c.noise_model),
+    ];
+    if c.warnings.is_empty() && c.segments.is_empty() && notes.iter().all(|(_, v)| v.is_none()) {
+        return;
+    }
+    h.raw("<section id=\"choices\"><h2>What the fit chose, and why</h2>");
+    if !c.warnings.is_empty() {
+        h.raw("<ul id=\"warnings\" class=\"warnings\">");
+        for w in &c.warnings {
+            h.raw("<li class=\"warning\">").text(w).raw("</li>");
+        }
+        h.raw("</ul>");
+    }
+    h.raw("<dl class=\"facts\">");
+    for (label, value) in notes {
+        if let Some(v) = value.as_deref().filter(|v| !v.is_empty()) {
+            h.raw("<dt>").text(label).raw("</dt><dd>").text(v).raw("</dd>");
+        }
+    }
+    h.raw("</dl>");
+    if !c.segments.is_empty() {
+        h.raw("<table id=\"segments\"><thead><tr><th>log</th><th>step at (s)</th><th>from → to (m)</th><th>window (s)</th><th></th><th>why</th></tr></thead><tbody>");
+        for s in &c.segments {
+            h.raw("<tr class=\"")
+                .raw(if s.used { "used" } else if s.kept { "kept" } else { "rejected" })
+                .raw("\"><td>")
+                .text(&s.log)
+                .raw("</td><td>")
+                .text(&format!("{:.2}", s.step_time_s))
+                .raw("</td><td>")
+                .text(&format!("{:.3} → {:.3}", s.from_m, s.to_m))
+                .raw("</td><td>")
+                .text(&format!("{:.2}–{:.2}", s.window[0], s.window[1]))
+                .raw("</td><td>")
+                .text(if s.used { "used" } else if s.kept { "kept" } else { "rejected" })
+                .raw("</td><td>")
+                .text(&s.reason)
+                .raw("</td></tr>");
+        }
+        h.raw("</tbody></table>");
+    }
+    h.raw("</section>");
 }
 
 fn source_links(h: &mut Html, m: &StoredModel) {

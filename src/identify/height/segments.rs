@@ -137,13 +137,30 @@ pub fn find_segments(d: &StepData, choice: SegmentChoice) -> Vec<Segment> {
         let reached = last_s.is_empty()
             || ((mean(&last_s) - from) / size) >= 0.8;
         seg.saturated = saturates(d, k0, end, size);
-        seg.reason = if from.abs() < GROUND_M {
+        // On the ground the altimeter reads a flat 0 (below its range): a level near 0 is the
+        // ground only where the measured height there is flat at 0 too, so a log of deviations
+        // (a step from 0 while flying) is not mistaken for a take-off.
+        // Every sample counts here: a flat 0 repeats, so the log marks it held.
+        let rest_v: Vec<f64> = (0..k0)
+            .filter(|&k| t[k] >= (ts - 3.0).max(rest_start))
+            .map(|k| h[k])
+            .collect();
+        let after_v: Vec<f64> = (k0..n)
+            .filter(|&k| t[k] <= end && t[k] >= end - 1.0)
+            .map(|k| h[k])
+            .collect();
+        let grounded = |v: &[f64]| {
+            !v.is_empty()
+                && median(v.to_vec()).is_some_and(|m| m.abs() < 2.0 * GROUND_M)
+                && spread(v) < 1e-3
+        };
+        seg.reason = if from.abs() < GROUND_M && grounded(&rest_v) {
             "a step from the ground (take-off): not a closed-loop response".into()
-        } else if to.abs() < GROUND_M {
+        } else if to.abs() < GROUND_M && grounded(&after_v) {
             "a step to the ground (landing): speed saturated, motors cut near the ground".into()
-        } else if rest_h.is_some_and(|m| m.abs() < 2.0 * GROUND_M) {
+        } else if grounded(&rest_v) {
             format!(
-                "the measured height before the step is {:.3} m: the drone is on the ground (motors off)",
+                "the measured height before the step is a flat {:.3} m: the drone is on the ground (motors off)",
                 rest_h.unwrap_or(0.0)
             )
         } else if ts - rest_start < REST_S {
@@ -235,6 +252,12 @@ fn saturates(d: &StepData, k0: usize, end: f64, size: f64) -> bool {
         Some(v) => ks.into_iter().any(|k| v[k].abs() >= d.vz_max * (1.0 - 1e-9)),
         None => false,
     }
+}
+
+/// Largest deviation from the median.
+fn spread(v: &[f64]) -> f64 {
+    let m = median(v.to_vec()).unwrap_or(0.0);
+    v.iter().fold(0.0, |a, x| a.max((x - m).abs()))
 }
 
 fn mean(v: &[f64]) -> f64 {

@@ -208,7 +208,7 @@ pub fn stable(g: &TransferFunction) -> bool {
 
 /// Fits the structure to the experiments: first estimate, then output-error refinement and the
 /// noise model. With `initial: auto`, each initial condition is fitted and the one with the
-/// lowest AIC of the prediction errors kept (rest, then zero, preferred within 2 units: the
+/// lowest AIC of the output errors kept (rest, then zero, preferred within 2 units: the
 /// simpler account of the start when the data cannot tell them apart).
 pub fn estimate(
     exps: &[Experiment],
@@ -229,15 +229,22 @@ pub fn estimate(
             Err(_) => {}
         }
     }
+    // The initial condition is part of the deterministic account of the data, so it is chosen
+    // on the simulated output (the output errors' AIC), where a noise model cannot stand in for
+    // a wrong start.
     let ok = |e: &Estimate| !matches!(e.lm.status, FitStatus::Failed { .. });
-    let min = fits.iter().filter(|e| ok(e)).map(|e| e.aic).fold(f64::INFINITY, f64::min);
+    let oe_aic = |e: &Estimate| {
+        let n = e.lm.residuals.len().max(1) as f64;
+        n * (e.raw_sse / n).max(1e-300).ln() + 2.0 * e.lm.theta.len() as f64
+    };
+    let min = fits.iter().filter(|e| ok(e)).map(oe_aic).fold(f64::INFINITY, f64::min);
     let pick = fits
         .iter()
-        .position(|e| ok(e) && e.aic <= min + 2.0)
+        .position(|e| ok(e) && oe_aic(e) <= min + 2.0)
         .unwrap_or(0);
     let summary: Vec<String> = fits
         .iter()
-        .map(|e| format!("{} AIC {:.1} fit {:.1} %", e.initial.as_str(), e.aic, e.fit_percent))
+        .map(|e| format!("{} AIC {:.1} fit {:.1} %", e.initial.as_str(), oe_aic(e), e.fit_percent))
         .collect();
     let mut chosen = fits.swap_remove(pick);
     chosen.initial_choice = format!(
