@@ -200,11 +200,11 @@ async fn upload_through_the_form(app: &TestApp, s: &Session) -> Result<i64, Stri
         "the API should list the one uploaded log: {logs}"
     );
     ensure!(
-        logs[0]["name"] == "height_kp1.0.csv" && logs[0]["kp"] == 1.0,
+        logs["logs"][0]["name"] == "height_kp1.0.csv" && logs["logs"][0]["kp"] == 1.0,
         "the log's name and kp: {}",
-        logs[0]
+        logs["logs"][0]
     );
-    logs[0]["id"]
+    logs["logs"][0]["id"]
         .as_i64()
         .ok_or_else(|| "no log id".to_string())
 }
