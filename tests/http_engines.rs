@@ -268,21 +268,32 @@ async fn an_async_fit_is_a_job_that_ends_with_its_models_on_both_engines() {
             assert_eq!(m["sources"][0]["log_id"], json!(log));
         }
 
-        // A job that cannot succeed ends failed, with the error a response would have given.
+        // What a synchronous fit refuses before computing is refused before queuing too.
         let r = app
-            .post_json("/api/fits/height", &json!({"log_id": 999, "async": true}))
+            .post_json("/api/fits/height", &json!({"log_id": 999, "kp": 1.0, "async": true}))
             .await;
+        assert_eq!(r.status(), 404);
+        // A job that fails in the fit ends failed, with the error a response would have given.
+        let mut flat = String::from("t,h_ref,h\n");
+        for k in 0..200 {
+            flat.push_str(&format!("{},1,{}\n", k as f64 * 0.065, 1.0 + 0.001 * ((k * 7) % 5) as f64));
+        }
+        let flat_id = app.upload_ok("flat.csv", &flat, &[]).await;
+        let r = app
+            .post_json("/api/fits/height", &json!({"log_id": flat_id, "kp": 1.0, "async": true}))
+            .await;
+        assert_eq!(r.status(), 202);
         let location = r.headers()["location"]
             .to_str()
             .expect("location")
             .to_string();
         let job = wait_for_job(&app, &location).await;
         assert_eq!(job["status"], "failed");
-        assert_eq!(job["error"]["code"], "not_found");
+        assert_eq!(job["error"]["code"], "no_experiment");
         assert!(job["error"]["message"]
             .as_str()
             .expect("message")
-            .contains("999"));
+            .contains("no step"), "{job}");
         assert_eq!(job.get("model_ids"), None);
 
         let listed = app.get_json("/api/jobs").await;

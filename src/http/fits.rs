@@ -351,10 +351,38 @@ fn take_flag(body: &mut Value, flag: &str) -> AppResult<bool> {
 /// runs now and its models are stored (201).
 async fn fit_route(state: &AppState, kind: FitKind, mut body: Value) -> AppResult<Response> {
     if take_flag(&mut body, "async")? {
+        check_before_queuing(state, kind, &body).await?;
         return super::jobs::enqueue(state, kind, body).await;
     }
     let models = fit_models(state, kind, body).await?;
     store_models(state, models).await
+}
+
+/// What a synchronous fit would refuse before computing (the ids, the bounds, the logs, options
+/// that do not read as the fit's), refused before a job is queued too, so a 202 is never given
+/// to a request that can only fail.
+async fn check_before_queuing(state: &AppState, kind: FitKind, body: &Value) -> AppResult<()> {
+    let mut body = body.clone();
+    take_flag(&mut body, "each")?;
+    let mut req = parse_request(body)?;
+    if kind == FitKind::PitchTable {
+        return Ok(());
+    }
+    let (stored, _) = load_logs(state, &req.log_ids).await?;
+    let fields: &[&str] = match kind {
+        FitKind::Height => &["input", "output", "reference", "kp"],
+        FitKind::Tf => &["input", "output", "reference"],
+        _ => &["input", "output"],
+    };
+    fill_from_logs(&mut req.options, fields, &stored);
+    set_time_column(&mut req.options, &stored)?;
+    let o = std::mem::take(&mut req.options);
+    match kind {
+        FitKind::Height => options::<identify::HeightOptions>(o).map(drop),
+        FitKind::Tf => options::<identify::TfOptions>(o).map(drop),
+        FitKind::PitchSine => options::<identify::PitchSineOptions>(o).map(drop),
+        _ => options::<identify::PitchTimeOptions>(o).map(drop),
+    }
 }
 
 /// The models a fit request gives, not yet stored: what the synchronous routes store and what

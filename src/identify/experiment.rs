@@ -1,5 +1,6 @@
 //! Finding the experiment in a log: choosing signals, the reference (logged or scheduled), the
-//! window, the weights of held samples, step detection and the saturation check.
+//! window, the weights of held samples, the saturation check and reference pulses (the height
+//! steps of a whole flight are found in `height::segments`).
 
 use super::{Experiment, IdentifyError};
 use crate::log::{FlightLog, ReferenceSchedule};
@@ -97,51 +98,6 @@ pub fn steps(time: &[f64], reference: &[f64]) -> Vec<(f64, f64)> {
         .filter(|&k| (reference[k] - reference[k - 1]).abs() > 1e-6 * span)
         .map(|k| (time[k], reference[k] - reference[k - 1]))
         .collect()
-}
-
-/// The window of the last height step: from just before it (0.2 s, the lab's habit) to the next
-/// change of the reference, the end of the log, or the start of the landing, whichever comes
-/// first. The landing is the drone's own manoeuvre: the first time after the response has
-/// reached half of the step that the height falls more than 60 % of the step (and 5 cm) below
-/// the final reference; the window ends 0.5 s before it.
-pub fn height_step_window(
-    log_name: &str,
-    time: &[f64],
-    reference: &[f64],
-    height: &[f64],
-) -> Result<[f64; 2], IdentifyError> {
-    let st = steps(time, reference);
-    let Some(&(ts, size)) = st.iter().rev().find(|(ts, _)| *ts > time[0] + 1.0) else {
-        return Err(IdentifyError::NoExperiment {
-            file: log_name.into(),
-            message: "no step in the height reference (give --reference or --window)".into(),
-        });
-    };
-    let next_change = st
-        .iter()
-        .map(|s| s.0)
-        .find(|&t| t > ts)
-        .unwrap_or(f64::INFINITY);
-    let k0 = time.partition_point(|&t| t < ts);
-    let target = reference[k0.min(reference.len() - 1)];
-    let start_level = target - size;
-    let reached =
-        (k0..time.len()).find(|&k| (height[k] - start_level) * size.signum() >= 0.5 * size.abs());
-    let mut end = time[time.len() - 1].min(next_change - 1e-9);
-    if let Some(kr) = reached {
-        let fall = 0.6 * size.abs() + 0.05;
-        if let Some(kl) = (kr..time.len()).find(|&k| height[k] < target - fall && time[k] < end) {
-            end = time[kl] - 0.5;
-        }
-    }
-    let start = ts - 0.2;
-    if end <= ts + 1.0 {
-        return Err(IdentifyError::NoExperiment {
-            file: log_name.into(),
-            message: format!("the step at {ts} s is followed by less than 1 s of closed-loop data"),
-        });
-    }
-    Ok([start, end])
 }
 
 /// A part of a window where the vertical-speed reference kp·(h_ref − h) passes its limit.
