@@ -8,9 +8,14 @@ use quadid::identify::NoiseKind;
 use quadid::montecarlo::height_coverage;
 
 fn main() {
-    let flights: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(100);
+    let flights: usize = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(100);
     let kps = [0.5, 1.0, 2.0, 3.0];
-    println!("| noise model | kp | parameter | coverage | bias | RMSE | mean se | CRB | RMSE/CRB |");
+    println!(
+        "| noise model | kp | parameter | coverage | bias | RMSE | mean se | CRB | RMSE/CRB |"
+    );
     println!("|---|---|---|---|---|---|---|---|---|");
     for noise in [NoiseKind::Ar, NoiseKind::White] {
         for r in height_coverage(&kps, flights, noise, 10_000) {

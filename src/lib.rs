@@ -28,9 +28,9 @@ pub mod http;
 pub mod identify;
 pub mod log;
 pub mod model;
+pub mod montecarlo;
 pub mod plot;
 pub mod simulate;
 #[cfg(feature = "server")]
 pub mod store;
 pub mod synth;
-pub mod montecarlo;

@@ -52,7 +52,12 @@ fn log_of(t: &Table, name: &str) -> FlightLog {
 
 /// Fits the loop structure (default settings otherwise) to `flights` flights at each kp, with
 /// the given noise model, and gathers the figures for m, kd and the delay.
-pub fn height_coverage(kps: &[f64], flights: usize, noise: NoiseKind, seed0: u64) -> Vec<CoverageRow> {
+pub fn height_coverage(
+    kps: &[f64],
+    flights: usize,
+    noise: NoiseKind,
+    seed0: u64,
+) -> Vec<CoverageRow> {
     let mut rows = Vec::new();
     for (ik, &kp) in kps.iter().enumerate() {
         let names = ["mass_kg", "kd", "delay_s"];
@@ -92,9 +97,18 @@ pub fn height_coverage(kps: &[f64], flights: usize, noise: NoiseKind, seed0: u64
                 flights: e.len(),
                 parameter: names[i].into(),
                 truth: values[i],
-                coverage: e.iter().filter(|(_, ci, _)| ci[0] <= values[i] && values[i] <= ci[1]).count() as f64 / n,
+                coverage: e
+                    .iter()
+                    .filter(|(_, ci, _)| ci[0] <= values[i] && values[i] <= ci[1])
+                    .count() as f64
+                    / n,
                 bias: e.iter().map(|(v, _, _)| v - values[i]).sum::<f64>() / n,
-                rmse: (e.iter().map(|(v, _, _)| (v - values[i]).powi(2)).sum::<f64>() / n).sqrt(),
+                rmse: (e
+                    .iter()
+                    .map(|(v, _, _)| (v - values[i]).powi(2))
+                    .sum::<f64>()
+                    / n)
+                    .sqrt(),
                 mean_std_error: e.iter().map(|(_, _, s)| s).sum::<f64>() / n,
                 crb: crb.as_ref().map_or(f64::NAN, |c| c[i]),
             });
@@ -106,7 +120,9 @@ pub fn height_coverage(kps: &[f64], flights: usize, noise: NoiseKind, seed0: u64
 /// The experiment and measured speeds of a flight's window, as the fit selects them.
 fn window_of(table: &Table, window: [f64; 2]) -> (Experiment, Vec<f64>) {
     let t = &table.columns[0];
-    let idx: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= window[0] && t[k] <= window[1]).collect();
+    let idx: Vec<usize> = (0..t.len())
+        .filter(|&k| t[k] >= window[0] && t[k] <= window[1])
+        .collect();
     let h = &table.columns[2];
     let exp = Experiment {
         time: idx.iter().map(|&k| t[k]).collect(),
@@ -138,10 +154,19 @@ fn cramer_rao(flights: &[(FlightTruth, [f64; 2])]) -> Option<[f64; 3]> {
         let (exp_all, v_all) = window_of(&clean, *window);
         let r0 = exp_all.input[0];
         let r: Vec<f64> = exp_all.input.iter().map(|v| v - r0).collect();
-        let (hs, vs) = simulate_loop_states(&exp_all.time, &r, truth.mass_kg, truth.kd, truth.kp, truth.delay_s);
+        let (hs, vs) = simulate_loop_states(
+            &exp_all.time,
+            &r,
+            truth.mass_kg,
+            truth.kd,
+            truth.kp,
+            truth.delay_s,
+        );
         // The rest level is the hover height the flight rests at before the step.
         let h0 = exp_all.input[0];
-        let eh: Vec<f64> = (0..hs.len()).map(|k| exp_all.output[k] - (hs[k] + h0)).collect();
+        let eh: Vec<f64> = (0..hs.len())
+            .map(|k| exp_all.output[k] - (hs[k] + h0))
+            .collect();
         let ev: Vec<f64> = (0..vs.len()).map(|k| v_all[k] - vs[k]).collect();
         for lag in 0..=LAGS.min(eh.len().saturating_sub(1)) {
             for k in lag..eh.len() {
@@ -165,22 +190,40 @@ fn cramer_rao(flights: &[(FlightTruth, [f64; 2])]) -> Option<[f64; 3]> {
     let mut info = Mat::<f64>::zeros(4, 4);
     let mut n = 0.0f64;
     for (truth, (exp, v)) in &per_flight {
-        let used: Vec<usize> = (0..exp.time.len()).filter(|&k| exp.weight[k] > 0.0).collect();
+        let used: Vec<usize> = (0..exp.time.len())
+            .filter(|&k| exp.weight[k] > 0.0)
+            .collect();
         let p = LoopProblem::new(vec![(exp, truth.kp)], DelayOption::Estimate)
             .with_speeds(vec![Some(v.as_slice())], 1.0);
         let theta = [truth.mass_kg, truth.kd, truth.delay_s, exp.input[0]];
         let mut r = vec![0.0; p.len()];
         p.eval(&theta, &mut r);
         let inf = f64::INFINITY;
-        let j = jacobian(&p, &theta, &r, &[1e-3, 0.0, 0.0, -inf], &[1e3, 1e4, 1.0, inf]);
+        let j = jacobian(
+            &p,
+            &theta,
+            &r,
+            &[1e-3, 0.0, 0.0, -inf],
+            &[1e3, 1e4, 1.0, inf],
+        );
         // Rows: the used heights, then every speed.
         let nh = used.len();
         let nv = v.len();
-        let idx = |row: usize| if row < nh { (0usize, used[row]) } else { (1usize, row - nh) };
+        let idx = |row: usize| {
+            if row < nh {
+                (0usize, used[row])
+            } else {
+                (1usize, row - nh)
+            }
+        };
         let m = nh + nv;
         let sigma = Mat::<f64>::from_fn(m, m, |a, b| {
             let ((sa, ka), (sb, kb)) = (idx(a), idx(b));
-            let (later, lag, first_is_later) = if ka >= kb { (sa, ka - kb, true) } else { (sb, kb - ka, false) };
+            let (later, lag, first_is_later) = if ka >= kb {
+                (sa, ka - kb, true)
+            } else {
+                (sb, kb - ka, false)
+            };
             if lag > LAGS {
                 return 0.0;
             }
@@ -199,6 +242,9 @@ fn cramer_rao(flights: &[(FlightTruth, [f64; 2])]) -> Option<[f64; 3]> {
         n += 1.0;
     }
     let info = Mat::<f64>::from_fn(4, 4, |a, b| info[(a, b)] / n.max(1.0));
-    let inv = info.llt(faer::Side::Lower).ok()?.solve(Mat::<f64>::identity(4, 4));
+    let inv = info
+        .llt(faer::Side::Lower)
+        .ok()?
+        .solve(Mat::<f64>::identity(4, 4));
     Some([inv[(0, 0)].sqrt(), inv[(1, 1)].sqrt(), inv[(2, 2)].sqrt()])
 }

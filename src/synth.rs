@@ -446,7 +446,14 @@ impl FlightTruth {
             .iter()
             .take_while(|(ts, _)| *ts <= t)
             .last()
-            .map_or(if self.start_height_m > 0.0 { self.start_height_m } else { 0.0 }, |s| s.1)
+            .map_or(
+                if self.start_height_m > 0.0 {
+                    self.start_height_m
+                } else {
+                    0.0
+                },
+                |s| s.1,
+            )
     }
 }
 
@@ -491,7 +498,9 @@ pub fn flight_log(truth: &FlightTruth) -> Table {
         let phi = (-truth.dt / truth.gust_tau_s).exp();
         gust = phi * gust + truth.gust_std_n * (1.0 - phi * phi).sqrt() * rng.normal();
         let force_at = |j: isize| -> Option<f64> {
-            (j >= 0).then(|| forces[j as usize]).filter(|_| j < 0 || !cut[j as usize])
+            (j >= 0)
+                .then(|| forces[j as usize])
+                .filter(|_| j < 0 || !cut[j as usize])
         };
         let g = 9.81;
         let parts = [
@@ -506,7 +515,13 @@ pub fn flight_log(truth: &FlightTruth) -> Table {
             let accel = match (j >= 0 && cut[j as usize], force_at(j)) {
                 (true, _) => -g,
                 (false, Some(f)) => (f + gust) / truth.mass_kg,
-                (false, None) => if h > 0.0 { gust / truth.mass_kg } else { 0.0 },
+                (false, None) => {
+                    if h > 0.0 {
+                        gust / truth.mass_kg
+                    } else {
+                        0.0
+                    }
+                }
             };
             let (h1, v1) = (h + v * span + 0.5 * accel * span * span, v + accel * span);
             if h1 <= 0.0 {

@@ -279,22 +279,36 @@ async fn a_model_page_shows_the_segments_and_the_choices_of_its_fit() {
     let app = spawn_app().await;
     let truth = quadid::synth::FlightTruth::lab(1.0, 0.5, 5);
     let csv = quadid::synth::flight_log(&truth).to_csv();
-    let log = app.upload_ok("whole_flight.csv", &csv, &[("kp", "1.0")]).await;
+    let log = app
+        .upload_ok("whole_flight.csv", &csv, &[("kp", "1.0")])
+        .await;
     let r = app
         .post_json("/api/fits/height", &json!({"log_id": log, "kp": 1.0}))
         .await;
     assert_eq!(r.status(), 201);
     let model: Value = r.json().await.expect("json");
     let id = model["models"][0]["id"].as_i64().expect("id");
-    let segments = model["models"][0]["result"]["segments"].as_array().expect("segments").len();
+    let segments = model["models"][0]["result"]["segments"]
+        .as_array()
+        .expect("segments")
+        .len();
     assert_eq!(segments, 3);
     let (status, html) = page(&app, &format!("/models/{id}")).await;
     assert_eq!(status, 200);
     let table = &html[html.find("id=\"segments\"").expect("a segments table")..];
     let table = &table[..table.find("</table>").expect("closed")];
     assert_eq!(table.matches("<tr class=").count(), segments);
-    assert!(table.contains("take-off") && table.contains("landing"), "{table}");
+    assert!(
+        table.contains("take-off") && table.contains("landing"),
+        "{table}"
+    );
     assert_eq!(table.matches("class=\"used\"").count(), 1);
-    assert!(html.contains("physical loop"), "the structure choice is explained");
-    assert!(html.contains("autoregressive") || html.contains("white"), "the noise model is named");
+    assert!(
+        html.contains("physical loop"),
+        "the structure choice is explained"
+    );
+    assert!(
+        html.contains("autoregressive") || html.contains("white"),
+        "the noise model is named"
+    );
 }

@@ -270,17 +270,27 @@ async fn an_async_fit_is_a_job_that_ends_with_its_models_on_both_engines() {
 
         // What a synchronous fit refuses before computing is refused before queuing too.
         let r = app
-            .post_json("/api/fits/height", &json!({"log_id": 999, "kp": 1.0, "async": true}))
+            .post_json(
+                "/api/fits/height",
+                &json!({"log_id": 999, "kp": 1.0, "async": true}),
+            )
             .await;
         assert_eq!(r.status(), 404);
         // A job that fails in the fit ends failed, with the error a response would have given.
         let mut flat = String::from("t,h_ref,h\n");
         for k in 0..200 {
-            flat.push_str(&format!("{},1,{}\n", k as f64 * 0.065, 1.0 + 0.001 * ((k * 7) % 5) as f64));
+            flat.push_str(&format!(
+                "{},1,{}\n",
+                k as f64 * 0.065,
+                1.0 + 0.001 * ((k * 7) % 5) as f64
+            ));
         }
         let flat_id = app.upload_ok("flat.csv", &flat, &[]).await;
         let r = app
-            .post_json("/api/fits/height", &json!({"log_id": flat_id, "kp": 1.0, "async": true}))
+            .post_json(
+                "/api/fits/height",
+                &json!({"log_id": flat_id, "kp": 1.0, "async": true}),
+            )
             .await;
         assert_eq!(r.status(), 202);
         let location = r.headers()["location"]
@@ -290,10 +300,13 @@ async fn an_async_fit_is_a_job_that_ends_with_its_models_on_both_engines() {
         let job = wait_for_job(&app, &location).await;
         assert_eq!(job["status"], "failed");
         assert_eq!(job["error"]["code"], "no_experiment");
-        assert!(job["error"]["message"]
-            .as_str()
-            .expect("message")
-            .contains("no step"), "{job}");
+        assert!(
+            job["error"]["message"]
+                .as_str()
+                .expect("message")
+                .contains("no step"),
+            "{job}"
+        );
         assert_eq!(job.get("model_ids"), None);
 
         let listed = app.get_json("/api/jobs").await;

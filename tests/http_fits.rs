@@ -178,8 +178,11 @@ async fn a_pitch_sine_fit_reads_the_frequency_response_off_sinusoid_segments() {
 #[tokio::test]
 async fn a_model_is_simulated_and_compared_on_its_own_log_with_its_own_settings() {
     let app = spawn_app().await;
-    let csv = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/height_kp1.0.csv"))
-        .expect("sample data");
+    let csv = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/height_kp1.0.csv"
+    ))
+    .expect("sample data");
     // Columns named only in the fit request, not at upload: the log has no mapping.
     let renamed = csv.replacen("t,h_ref,h,", "t,target,alt,", 1);
     let log_id = app.upload_ok("plain.csv", &renamed, &[]).await;
@@ -207,9 +210,15 @@ async fn a_model_is_simulated_and_compared_on_its_own_log_with_its_own_settings(
     // of the stored coefficients).
     assert!((got - own).abs() < 0.05, "simulated {got} vs fitted {own}");
     let t0 = sim["time"][0].as_f64().expect("t0");
-    assert!((t0 - window[0].as_f64().expect("w0")).abs() < 1e-9, "{t0} vs {window}");
+    assert!(
+        (t0 - window[0].as_f64().expect("w0")).abs() < 1e-9,
+        "{t0} vs {window}"
+    );
     let cmp = app
-        .post_json("/api/compare", &json!({"log_id": log_id, "model_ids": [id]}))
+        .post_json(
+            "/api/compare",
+            &json!({"log_id": log_id, "model_ids": [id]}),
+        )
         .await;
     assert_eq!(cmp.status(), 200);
     let cmp: Value = cmp.json().await.expect("json");

@@ -31,7 +31,12 @@ fn noisy(y: &[f64], std: f64, seed: u64) -> Vec<f64> {
 /// The closed-loop pitch of the report with a 60 ms delay: a 5° reference from the very first
 /// sample, the stand at rest at 0 before it.
 fn step_at_first_sample() -> (FlightLog, Vec<f64>) {
-    let g = PitchModel { delay: 0.06, ..PitchModel::REPORT }.transfer_function().expect("valid");
+    let g = PitchModel {
+        delay: 0.06,
+        ..PitchModel::REPORT
+    }
+    .transfer_function()
+    .expect("valid");
     let t: Vec<f64> = (0..400).map(|k| k as f64 * 0.03).collect();
     let u = vec![5f64.to_radians(); t.len()];
     let y = forced_response(&g, &t, &u, None).expect("simulates").output;
@@ -53,7 +58,11 @@ fn fit_to_truth(fit: &identify::TfFit, log: &FlightLog, truth: &[f64]) -> f64 {
     let g = fit.model();
     let u = log.column("u").expect("u");
     let y = match fit.initial {
-        InitialCondition::Zero => forced_response(&g, log.time(), u, None).expect("sim").output,
+        InitialCondition::Zero => {
+            forced_response(&g, log.time(), u, None)
+                .expect("sim")
+                .output
+        }
         _ => return f64::NAN,
     };
     identify::stats::fit_percent(truth, &y, None)
@@ -65,7 +74,12 @@ fn a_step_at_the_first_sample_is_fitted_from_zero_and_rest_is_flagged() {
     let fit = identify::fit_tf(std::slice::from_ref(&log), &opts(InitialCondition::Auto))
         .expect("fits")
         .remove(0);
-    assert_ne!(fit.initial, InitialCondition::Rest, "{}", fit.initial_choice);
+    assert_ne!(
+        fit.initial,
+        InitialCondition::Rest,
+        "{}",
+        fit.initial_choice
+    );
     // The true model's own fit % on these noisy samples is the ceiling (the noise floor).
     let ceiling = identify::stats::fit_percent(log.column("y").expect("y"), &truth, None);
     assert!(
@@ -84,7 +98,10 @@ fn a_step_at_the_first_sample_is_fitted_from_zero_and_rest_is_flagged() {
         .expect("fits")
         .remove(0);
     assert!(rest.fit_percent < 20.0, "{}", rest.fit_percent);
-    assert!(!rest.warnings.is_empty(), "a fit that explains nothing must warn");
+    assert!(
+        !rest.warnings.is_empty(),
+        "a fit that explains nothing must warn"
+    );
 }
 
 /// A 2-pole, 1-zero system under a random binary input, the record cut 10 s into the run.
@@ -103,7 +120,9 @@ fn a_record_cut_mid_run_is_fitted_with_its_initial_state_and_beats_the_smaller_m
             level
         })
         .collect();
-    let y_all = forced_response(&g, &t_all, &u_all, None).expect("sim").output;
+    let y_all = forced_response(&g, &t_all, &u_all, None)
+        .expect("sim")
+        .output;
     let cut = 333;
     let t: Vec<f64> = t_all[cut..].iter().map(|v| v - t_all[cut]).collect();
     let (u, y) = (&u_all[cut..], &y_all[cut..]);
@@ -114,7 +133,10 @@ fn a_record_cut_mid_run_is_fitted_with_its_initial_state_and_beats_the_smaller_m
         .remove(0);
     let smaller = identify::fit_tf(
         std::slice::from_ref(&log),
-        &TfOptions { zeros: 0, ..opts(InitialCondition::Auto) },
+        &TfOptions {
+            zeros: 0,
+            ..opts(InitialCondition::Auto)
+        },
     )
     .expect("fits")
     .remove(0);
@@ -125,8 +147,16 @@ fn a_record_cut_mid_run_is_fitted_with_its_initial_state_and_beats_the_smaller_m
         smaller.fit_percent
     );
     // 1 % noise: a right model fits the record to about 100·(1 − 0.01·scale/rms(y − ȳ)) ≈ 97 %.
-    assert!(full.fit_percent > 90.0, "{} ({})", full.fit_percent, full.initial_choice);
+    assert!(
+        full.fit_percent > 90.0,
+        "{} ({})",
+        full.fit_percent,
+        full.initial_choice
+    );
     let den = &full.den;
-    assert!((den[2] / den[0] - 4.0).abs() < 0.2 && (den[1] / den[0] - 1.2).abs() < 0.1, "{den:?}");
+    assert!(
+        (den[2] / den[0] - 4.0).abs() < 0.2 && (den[1] / den[0] - 1.2).abs() < 0.1,
+        "{den:?}"
+    );
     assert!((full.delay_s - 0.09).abs() < 0.01, "{}", full.delay_s);
 }

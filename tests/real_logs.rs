@@ -98,9 +98,15 @@ fn height_fits_of_the_real_flights_beat_the_published_models_on_the_same_samples
             noise: quadid::identify::NoiseKind::White,
             ..HeightOptions::default()
         };
-        let pem = fit_height(&[log.clone()], &HeightOptions { noise: Default::default(), ..opts.clone() })
-            .expect("fits")
-            .remove(0);
+        let pem = fit_height(
+            &[log.clone()],
+            &HeightOptions {
+                noise: Default::default(),
+                ..opts.clone()
+            },
+        )
+        .expect("fits")
+        .remove(0);
         eprintln!(
             "{file}: default (AR noise model) {:?} {:.2} % (mass {:.3} kg [{:.3}, {:.3}], kd {:.3}, delay {:.3} s); {}",
             pem.structure, pem.fit_percent, pem.mass_kg, pem.ci95["mass_kg"][0], pem.ci95["mass_kg"][1], pem.kd, pem.delay_s, pem.structure_choice

@@ -19,7 +19,9 @@ fn default_fit(truth: &FlightTruth) -> identify::HeightFit {
         kp: vec![truth.kp],
         ..Default::default()
     };
-    identify::fit_height(&[log_of(truth)], &opts).expect("fits").remove(0)
+    identify::fit_height(&[log_of(truth)], &opts)
+        .expect("fits")
+        .remove(0)
 }
 
 #[test]
@@ -31,17 +33,42 @@ fn the_default_fit_of_whole_flights_uses_the_mid_flight_step_and_the_loop() {
         let fit = default_fit(&truth);
         let segs = &fit.segments;
         assert_eq!(segs.len(), 3, "kp {kp}: {segs:?}");
-        assert!(!segs[0].kept && segs[0].reason.contains("from the ground"), "{:?}", segs[0]);
-        assert!(segs[1].used && (segs[1].step_time_s - 20.0).abs() < 0.07, "{:?}", segs[1]);
-        assert!(!segs[2].kept && segs[2].reason.contains("to the ground"), "{:?}", segs[2]);
-        assert_eq!(fit.structure, HeightStructure::Loop, "kp {kp}: {}", fit.structure_choice);
+        assert!(
+            !segs[0].kept && segs[0].reason.contains("from the ground"),
+            "{:?}",
+            segs[0]
+        );
+        assert!(
+            segs[1].used && (segs[1].step_time_s - 20.0).abs() < 0.07,
+            "{:?}",
+            segs[1]
+        );
+        assert!(
+            !segs[2].kept && segs[2].reason.contains("to the ground"),
+            "{:?}",
+            segs[2]
+        );
+        assert_eq!(
+            fit.structure,
+            HeightStructure::Loop,
+            "kp {kp}: {}",
+            fit.structure_choice
+        );
         assert_eq!(fit.status, "converged");
         // The mass is held to its own 95 % interval widened by half (a single flight: the
         // Monte Carlo below checks the coverage itself) and to 15 % (kp 0.5's interval is ±10 %).
         let [lo, hi] = fit.ci95["mass_kg"];
         let half = 0.75 * (hi - lo);
-        assert!((fit.mass_kg - 0.42).abs() < half, "kp {kp}: {} [{lo}, {hi}]", fit.mass_kg);
-        assert!((fit.mass_kg - 0.42).abs() < 0.15 * 0.42, "kp {kp}: {}", fit.mass_kg);
+        assert!(
+            (fit.mass_kg - 0.42).abs() < half,
+            "kp {kp}: {} [{lo}, {hi}]",
+            fit.mass_kg
+        );
+        assert!(
+            (fit.mass_kg - 0.42).abs() < 0.15 * 0.42,
+            "kp {kp}: {}",
+            fit.mass_kg
+        );
         assert!(fit.warnings.is_empty(), "{:?}", fit.warnings);
     }
 }
@@ -51,13 +78,23 @@ fn steps_cut_short_too_small_or_saturated_are_rejected_with_their_reason() {
     // A flight with four steps after take-off: a good one, one too small against the noise,
     // a saturating one (kp·Δh = 2 m/s), and one cut short by the landing 2 s after it.
     let truth = FlightTruth {
-        schedule: vec![(2.0, 1.0), (12.0, 1.3), (24.0, 1.302), (34.0, 0.302), (46.0, 1.0), (48.0, 0.0)],
+        schedule: vec![
+            (2.0, 1.0),
+            (12.0, 1.3),
+            (24.0, 1.302),
+            (34.0, 0.302),
+            (46.0, 1.0),
+            (48.0, 0.0),
+        ],
         duration_s: 56.0,
         ..FlightTruth::lab(2.0, 0.3, 7)
     };
     let fit = default_fit(&truth);
-    let reasons: Vec<(f64, bool, &str)> =
-        fit.segments.iter().map(|s| (s.step_time_s, s.used, s.reason.as_str())).collect();
+    let reasons: Vec<(f64, bool, &str)> = fit
+        .segments
+        .iter()
+        .map(|s| (s.step_time_s, s.used, s.reason.as_str()))
+        .collect();
     let find = |t: f64| {
         fit.segments
             .iter()
@@ -77,7 +114,11 @@ fn only_a_saturated_step_gives_a_fit_with_a_warning() {
     let truth = FlightTruth::lab(2.0, 1.0, 9);
     let fit = default_fit(&truth);
     assert!(fit.segments.iter().any(|s| s.used && s.saturated));
-    assert!(fit.warnings.iter().any(|w| w.contains("saturated")), "{:?}", fit.warnings);
+    assert!(
+        fit.warnings.iter().any(|w| w.contains("saturated")),
+        "{:?}",
+        fit.warnings
+    );
 }
 
 #[test]
@@ -93,7 +134,9 @@ fn all_clean_steps_can_be_fitted_jointly() {
         structure: HeightStructure::Loop,
         ..Default::default()
     };
-    let fit = identify::fit_height(&[log_of(&truth)], &opts).expect("fits").remove(0);
+    let fit = identify::fit_height(&[log_of(&truth)], &opts)
+        .expect("fits")
+        .remove(0);
     assert_eq!(fit.window.len(), 2, "{:?}", fit.segments);
     assert!((fit.mass_kg - 0.42).abs() < 0.1 * 0.42, "{}", fit.mass_kg);
 }
@@ -106,7 +149,9 @@ fn a_given_window_still_overrides_the_segments() {
         window: Some([19.8, 39.0]),
         ..Default::default()
     };
-    let fit = identify::fit_height(&[log_of(&truth)], &opts).expect("fits").remove(0);
+    let fit = identify::fit_height(&[log_of(&truth)], &opts)
+        .expect("fits")
+        .remove(0);
     assert!(fit.segments.is_empty());
     assert!((fit.window[0][0] - 19.8).abs() < 0.07);
 }

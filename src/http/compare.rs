@@ -65,7 +65,14 @@ pub async fn compare_models(
     let input = req.input.as_deref().or(own.input.as_deref());
     let output = req.output.as_deref().or(own.output.as_deref());
     let schedule = own.schedule.as_deref().filter(|_| req.input.is_none());
-    let sig = log_signals(&stored, &log, input, output, req.window.or(own.window), schedule)?;
+    let sig = log_signals(
+        &stored,
+        &log,
+        input,
+        output,
+        req.window.or(own.window),
+        schedule,
+    )?;
     let (Some(measured), Some(output)) = (sig.measured.clone(), sig.output_name.clone()) else {
         let message = format!(
             "log {}: name the output column (`output`) to compare with",
@@ -73,7 +80,15 @@ pub async fn compare_models(
         );
         return Err(AppError::invalid("missing_output", message));
     };
-    let models = simulate_models(&state, &req.model_ids, &sig, &measured, req.log_id, req.window).await?;
+    let models = simulate_models(
+        &state,
+        &req.model_ids,
+        &sig,
+        &measured,
+        req.log_id,
+        req.window,
+    )
+    .await?;
     let cmp = Comparison {
         log_id: req.log_id,
         input: sig.input_name,
@@ -99,7 +114,11 @@ async fn simulate_models(
         let model = load_model(state, id).await?;
         // A model on its own window rests at its own fitted level.
         let own = own_selection(&model, log_id);
-        let same_window = sig.time.first().zip(own.window).is_some_and(|(t0, w)| (t0 - w[0]).abs() < 1e-9 || window == Some(w));
+        let same_window = sig
+            .time
+            .first()
+            .zip(own.window)
+            .is_some_and(|(t0, w)| (t0 - w[0]).abs() < 1e-9 || window == Some(w));
         let offset = own.offset.filter(|_| same_window);
         let (tf, s, y) = (model.tf, sig.clone(), measured.to_vec());
         let yhat = state

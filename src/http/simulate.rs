@@ -1,7 +1,6 @@
 //! Simulation on request: a stored model's response to a step, pulse, sinusoid, an input series
 //! or a stored log's input (then compared with the log's output).
 
-use crate::store::StoredModel;
 use super::error::AppError;
 use super::extract::{Json, Path};
 use super::limits::{check_points, grid_points, over_limit, MAX_POINTS};
@@ -13,6 +12,7 @@ use crate::log::FlightLog;
 use crate::model::TransferFunction;
 use crate::simulate::{forced_response, pulse_input, sine_input, time_grid};
 use crate::store::StoredLog;
+use crate::store::StoredModel;
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;
@@ -203,7 +203,9 @@ async fn simulate_on_log(
     )?;
     let sig = signals.clone();
     // On the model's own window, its own fitted rest level; otherwise the log's first level.
-    let offset = own.offset.filter(|_| spec.window.is_none() || spec.window == own.window);
+    let offset = own
+        .offset
+        .filter(|_| spec.window.is_none() || spec.window == own.window);
     let output = state
         .compute(move || respond_from(&tf, &sig.time, &sig.input, sig.measured.as_deref(), offset))
         .await??;
@@ -306,7 +308,9 @@ pub(super) fn log_signals(
     check_points("window", log.len())?;
     let mapped = |role: &str| stored.meta.mapping.get(role).cloned();
     let input_name = input.map(str::to_string).or_else(|| mapped("input"));
-    let reference = schedule.map(str::to_string).or_else(|| stored.meta.reference.clone());
+    let reference = schedule
+        .map(str::to_string)
+        .or_else(|| stored.meta.reference.clone());
     let (input, input_name) = match (input_name, &reference) {
         (Some(name), _) => (log.column(&name)?.to_vec(), name),
         (None, Some(schedule)) => {

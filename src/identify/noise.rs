@@ -111,7 +111,9 @@ fn fit_ar(e: &[f64]) -> Vec<f64> {
         return Vec::new();
     }
     let sse0: f64 = e[k0..].iter().map(|v| v * v).sum();
-    let bic = |sse: f64, p: usize| m as f64 * (sse / m as f64).max(1e-300).ln() + p as f64 * (m as f64).ln();
+    let bic = |sse: f64, p: usize| {
+        m as f64 * (sse / m as f64).max(1e-300).ln() + p as f64 * (m as f64).ln()
+    };
     let mut best = (bic(sse0, 0), Vec::new());
     for p in 1..=max {
         // e_k = −Σ a_i e_{k−i} + w_k.

@@ -189,7 +189,11 @@ mod tests {
 /// L = ⌊4 (N/100)^(2/9)⌋ (Newey & West 1987, 1994), scaled by N/(N − p). It guards the
 /// prediction-error intervals against what the noise model leaves in the residuals (the noise
 /// inside a closed loop, the nonstationary transient of a step). None where JᵀJ is singular.
-pub fn sandwich_covariance(jacobian: &Mat<f64>, residuals: &[f64], blocks: &[usize]) -> Option<Mat<f64>> {
+pub fn sandwich_covariance(
+    jacobian: &Mat<f64>,
+    residuals: &[f64],
+    blocks: &[usize],
+) -> Option<Mat<f64>> {
     let (n, p) = (jacobian.nrows(), jacobian.ncols());
     if n <= p || residuals.len() != n {
         return None;
@@ -201,19 +205,29 @@ pub fn sandwich_covariance(jacobian: &Mat<f64>, residuals: &[f64], blocks: &[usi
     if (0..p).any(|k| s[k] <= 1e-12 * largest) {
         return None;
     }
-    let inv = Mat::from_fn(p, p, |i, j| (0..p).map(|k| u[(i, k)] * u[(j, k)] / s[k]).sum::<f64>());
+    let inv = Mat::from_fn(p, p, |i, j| {
+        (0..p).map(|k| u[(i, k)] * u[(j, k)] / s[k]).sum::<f64>()
+    });
     let lags = (4.0 * (n as f64 / 100.0).powf(2.0 / 9.0)).floor() as usize;
     let g = Mat::from_fn(n, p, |k, j| jacobian[(k, j)] * residuals[k]);
     let mut meat = Mat::<f64>::zeros(p, p);
     let mut start = 0;
     for &len in blocks {
         for l in 0..=lags.min(len.saturating_sub(1)) {
-            let w = if l == 0 { 1.0 } else { 1.0 - l as f64 / (lags + 1) as f64 };
+            let w = if l == 0 {
+                1.0
+            } else {
+                1.0 - l as f64 / (lags + 1) as f64
+            };
             for k in start + l..start + len {
                 for a in 0..p {
                     for b in 0..p {
                         let v = g[(k, a)] * g[(k - l, b)];
-                        meat[(a, b)] += if l == 0 { w * v } else { w * (v + g[(k - l, a)] * g[(k, b)]) };
+                        meat[(a, b)] += if l == 0 {
+                            w * v
+                        } else {
+                            w * (v + g[(k - l, a)] * g[(k, b)])
+                        };
                     }
                 }
             }

@@ -123,7 +123,11 @@ fn choices(h: &mut Html, m: &StoredModel) {
     h.raw("<dl class=\"facts\">");
     for (label, value) in notes {
         if let Some(v) = value.as_deref().filter(|v| !v.is_empty()) {
-            h.raw("<dt>").text(label).raw("</dt><dd>").text(v).raw("</dd>");
+            h.raw("<dt>")
+                .text(label)
+                .raw("</dt><dd>")
+                .text(v)
+                .raw("</dd>");
         }
     }
     h.raw("</dl>");
@@ -131,7 +135,13 @@ fn choices(h: &mut Html, m: &StoredModel) {
         h.raw("<table id=\"segments\"><thead><tr><th>log</th><th>step at (s)</th><th>from → to (m)</th><th>window (s)</th><th></th><th>why</th></tr></thead><tbody>");
         for s in &c.segments {
             h.raw("<tr class=\"")
-                .raw(if s.used { "used" } else if s.kept { "kept" } else { "rejected" })
+                .raw(if s.used {
+                    "used"
+                } else if s.kept {
+                    "kept"
+                } else {
+                    "rejected"
+                })
                 .raw("\"><td>")
                 .text(&s.log)
                 .raw("</td><td>")
@@ -141,7 +151,13 @@ fn choices(h: &mut Html, m: &StoredModel) {
                 .raw("</td><td>")
                 .text(&format!("{:.2}–{:.2}", s.window[0], s.window[1]))
                 .raw("</td><td>")
-                .text(if s.used { "used" } else if s.kept { "kept" } else { "rejected" })
+                .text(if s.used {
+                    "used"
+                } else if s.kept {
+                    "kept"
+                } else {
+                    "rejected"
+                })
                 .raw("</td><td>")
                 .text(&s.reason)
                 .raw("</td></tr>");

@@ -18,9 +18,9 @@
 
 use super::experiment::{self, DataRef, Saturation};
 use super::lm::{LmReport, LmSettings};
+use super::noise::{self, NoiseModel, PemReport};
 use super::stats::{self, derived_std_error, t_quantile_975};
 use super::tf_fit::{self, status_text, Structure};
-use super::noise::{self, NoiseModel, PemReport};
 use super::{DelayOption, Experiment, IdentifyError, InitialCondition, NoiseKind, Param};
 use crate::log::FlightLog;
 use crate::model::tf::{pairs, TransferFunction};
@@ -238,7 +238,10 @@ fn finish(mut fit: HeightFit, segments: Vec<Segment>) -> HeightFit {
         );
     }
     fit.segments = segments;
-    fit.warnings.extend(super::explains_nothing(fit.fit_percent, fit.mass_kg.is_finite() && fit.kp_over_m > 0.0));
+    fit.warnings.extend(super::explains_nothing(
+        fit.fit_percent,
+        fit.mass_kg.is_finite() && fit.kp_over_m > 0.0,
+    ));
     fit
 }
 
@@ -253,7 +256,10 @@ struct Prepared {
 }
 
 fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {
-    if matches!(opts.initial, InitialCondition::Zero | InitialCondition::Estimate) {
+    if matches!(
+        opts.initial,
+        InitialCondition::Zero | InitialCondition::Estimate
+    ) {
         return Err(IdentifyError::InvalidOption {
             name: "initial",
             message: format!(
@@ -439,7 +445,8 @@ fn choose(fits: &[HeightFit]) -> (usize, String) {
         }
     }
     if let (Some(t), Some(f)) = (find(HeightStructure::Theory), find(HeightStructure::Free)) {
-        if fits[t].aic <= fits[f].aic + THEORY_MARGIN_AIC && fits[t].aic <= min + THEORY_MARGIN_AIC {
+        if fits[t].aic <= fits[f].aic + THEORY_MARGIN_AIC && fits[t].aic <= min + THEORY_MARGIN_AIC
+        {
             return (t, format!("theory is within {THEORY_MARGIN_AIC} AIC of the lowest and ties the numerator as eq 41 does; the loop is more than {LOOP_MARGIN_AIC} above it"));
         }
     }

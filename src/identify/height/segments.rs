@@ -134,8 +134,7 @@ pub fn find_segments(d: &StepData, choice: SegmentChoice) -> Vec<Segment> {
             .filter(|&k| t[k] <= end && t[k] >= end - 1.0 && d.fresh[k])
             .map(|k| h[k])
             .collect();
-        let reached = last_s.is_empty()
-            || ((mean(&last_s) - from) / size) >= 0.8;
+        let reached = last_s.is_empty() || ((mean(&last_s) - from) / size) >= 0.8;
         seg.saturated = saturates(d, k0, end, size);
         // On the ground the altimeter reads a flat 0 (below its range): a level near 0 is the
         // ground only where the measured height there is flat at 0 too, so a log of deviations
@@ -167,7 +166,11 @@ pub fn find_segments(d: &StepData, choice: SegmentChoice) -> Vec<Segment> {
             format!(
                 "{:.2} s after the {}: no rest before the step",
                 ts - rest_start,
-                if i == 0 { "start of the log" } else { "previous step" }
+                if i == 0 {
+                    "start of the log"
+                } else {
+                    "previous step"
+                }
             )
         } else if end - ts < MIN_AFTER_S || after < MIN_AFTER_SAMPLES {
             format!(
@@ -192,7 +195,11 @@ pub fn find_segments(d: &StepData, choice: SegmentChoice) -> Vec<Segment> {
             format!(
                 "clean step of {size:+.3} m with {:.1} s of closed-loop data{}",
                 end - ts,
-                if cut_by_landing { " (ends 0.5 s before the landing)" } else { "" }
+                if cut_by_landing {
+                    " (ends 0.5 s before the landing)"
+                } else {
+                    ""
+                }
             )
         };
         out.push(seg);
@@ -209,7 +216,10 @@ pub fn find_segments(d: &StepData, choice: SegmentChoice) -> Vec<Segment> {
         }
     }
     match choice {
-        SegmentChoice::All => out.iter_mut().filter(|s| s.kept).for_each(|s| s.used = true),
+        SegmentChoice::All => out
+            .iter_mut()
+            .filter(|s| s.kept)
+            .for_each(|s| s.used = true),
         SegmentChoice::Longest => {
             let best = (0..out.len())
                 .filter(|&i| out[i].kept)
@@ -249,7 +259,9 @@ fn saturates(d: &StepData, k0: usize, end: f64, size: f64) -> bool {
     }
     let ks = (k0..d.time.len()).take_while(|&k| d.time[k] <= end);
     match d.vz_ref {
-        Some(v) => ks.into_iter().any(|k| v[k].abs() >= d.vz_max * (1.0 - 1e-9)),
+        Some(v) => ks
+            .into_iter()
+            .any(|k| v[k].abs() >= d.vz_max * (1.0 - 1e-9)),
         None => false,
     }
 }

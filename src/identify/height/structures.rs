@@ -331,5 +331,9 @@ pub(super) fn interval_errors(lm: &LmReport, noise: &NoiseModel, kind: NoiseKind
     }
     let hac = stats::sandwich_covariance(&lm.jacobian, &lm.residuals, &noise.blocks);
     let robust = stats::std_errors_of(hac.as_ref(), lm.theta.len());
-    classical.iter().zip(&robust).map(|(a, b)| a.max(*b)).collect()
+    classical
+        .iter()
+        .zip(&robust)
+        .map(|(a, b)| a.max(*b))
+        .collect()
 }

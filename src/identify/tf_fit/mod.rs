@@ -4,9 +4,11 @@
 
 use super::experiment::{self, DataRef};
 use super::lm::{LmReport, LmSettings, Residuals};
-use super::stats::{self, t_quantile_975};
 use super::noise::{self, NoiseModel};
-use super::{qp, DelayOption, Experiment, FitStatus, IdentifyError, InitialCondition, NoiseKind, Param};
+use super::stats::{self, t_quantile_975};
+use super::{
+    qp, DelayOption, Experiment, FitStatus, IdentifyError, InitialCondition, NoiseKind, Param,
+};
 use crate::log::FlightLog;
 use crate::model::tf::{pairs, TransferFunction};
 use crate::model::{poly, StateSpace};
@@ -157,7 +159,9 @@ impl OutputError<'_> {
                     Err(_) => return,
                 }
             }
-            let rows: Vec<usize> = (0..exp.time.len()).filter(|&k| exp.weight[k] > 0.0).collect();
+            let rows: Vec<usize> = (0..exp.time.len())
+                .filter(|&k| exp.weight[k] > 0.0)
+                .collect();
             let a = Mat::from_fn(rows.len(), l.na, |r, c| basis[c][rows[r]]);
             let b: Vec<f64> = rows.iter().map(|&k| exp.output[k] - forced[k]).collect();
             let inf = vec![f64::INFINITY; l.na];
@@ -221,11 +225,17 @@ pub fn estimate(
         return Ok(e);
     }
     let mut fits = Vec::new();
-    for initial in [InitialCondition::Rest, InitialCondition::Zero, InitialCondition::Estimate] {
+    for initial in [
+        InitialCondition::Rest,
+        InitialCondition::Zero,
+        InitialCondition::Estimate,
+    ] {
         let si = Structure { initial, ..*s };
         match estimate_nested(exps, &si, settings) {
             Ok(e) => fits.push(e),
-            Err(err) if fits.is_empty() && initial == InitialCondition::Estimate => return Err(err),
+            Err(err) if fits.is_empty() && initial == InitialCondition::Estimate => {
+                return Err(err)
+            }
             Err(_) => {}
         }
     }
@@ -237,14 +247,25 @@ pub fn estimate(
         let n = e.lm.residuals.len().max(1) as f64;
         n * (e.raw_sse / n).max(1e-300).ln() + 2.0 * e.lm.theta.len() as f64
     };
-    let min = fits.iter().filter(|e| ok(e)).map(oe_aic).fold(f64::INFINITY, f64::min);
+    let min = fits
+        .iter()
+        .filter(|e| ok(e))
+        .map(oe_aic)
+        .fold(f64::INFINITY, f64::min);
     let pick = fits
         .iter()
         .position(|e| ok(e) && oe_aic(e) <= min + 2.0)
         .unwrap_or(0);
     let summary: Vec<String> = fits
         .iter()
-        .map(|e| format!("{} AIC {:.1} fit {:.1} %", e.initial.as_str(), oe_aic(e), e.fit_percent))
+        .map(|e| {
+            format!(
+                "{} AIC {:.1} fit {:.1} %",
+                e.initial.as_str(),
+                oe_aic(e),
+                e.fit_percent
+            )
+        })
         .collect();
     let mut chosen = fits.swap_remove(pick);
     chosen.initial_choice = format!(
@@ -267,7 +288,10 @@ fn estimate_nested(
     if s.zeros == 0 || s.unit_dc_gain {
         return Ok(own);
     }
-    let smaller = Structure { zeros: s.zeros - 1, ..*s };
+    let smaller = Structure {
+        zeros: s.zeros - 1,
+        ..*s
+    };
     let Ok(nested) = estimate_nested(exps, &smaller, settings) else {
         return Ok(own);
     };
@@ -275,11 +299,13 @@ fn estimate_nested(
     start.extend_from_slice(&nested.lm.theta);
     let from_nested = estimate_from(exps, s, settings, Some(start))?;
     let failed = |e: &Estimate| matches!(e.lm.status, FitStatus::Failed { .. });
-    Ok(if !failed(&from_nested) && (failed(&own) || from_nested.raw_sse < own.raw_sse) {
-        from_nested
-    } else {
-        own
-    })
+    Ok(
+        if !failed(&from_nested) && (failed(&own) || from_nested.raw_sse < own.raw_sse) {
+            from_nested
+        } else {
+            own
+        },
+    )
 }
 
 fn estimate_from(
@@ -307,7 +333,14 @@ fn estimate_from(
         .filter(|t| t.len() == layout.len())
         .unwrap_or_else(|| initial_estimate(&problem));
     let (lower, upper) = bounds(&problem);
-    let pem = noise::minimize(&problem, &theta0, &lower, &upper, settings, s.noise == NoiseKind::White);
+    let pem = noise::minimize(
+        &problem,
+        &theta0,
+        &lower,
+        &upper,
+        settings,
+        s.noise == NoiseKind::White,
+    );
     let mut lm = pem.lm;
     // The optimiser only accepts θ it can simulate, so this is a failed start, never a result.
     let model = problem.model(&lm.theta).unwrap_or_else(|| {
@@ -326,7 +359,8 @@ fn estimate_from(
     let fit_percent = joint_fit_percent(exps, &predictions);
     let offsets = lm.theta[layout.offsets..].to_vec();
     let n = lm.residuals.len().max(1) as f64;
-    let aic = n * (lm.sse / n).max(1e-300).ln() + 2.0 * (lm.theta.len() + pem.noise.parameters()) as f64;
+    let aic =
+        n * (lm.sse / n).max(1e-300).ln() + 2.0 * (lm.theta.len() + pem.noise.parameters()) as f64;
     Ok(Estimate {
         model,
         offsets,

@@ -73,7 +73,11 @@ pub(super) fn svf_estimate(p: &OutputError, lambda: f64, delay: f64) -> Option<V
         InitialCondition::Zero | InitialCondition::Estimate
     );
     for exp in p.exps {
-        let (y0, u0) = if rest { (exp.output[0], exp.input[0]) } else { (0.0, 0.0) };
+        let (y0, u0) = if rest {
+            (exp.output[0], exp.input[0])
+        } else {
+            (0.0, 0.0)
+        };
         let dy: Vec<f64> = exp.output.iter().map(|y| y - y0).collect();
         let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
         let yf: Vec<Vec<f64>> = (0..=n)
