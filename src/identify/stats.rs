@@ -99,6 +99,14 @@ pub fn covariance(jacobian: &Mat<f64>, sse: f64) -> Option<Mat<f64>> {
     if n <= p {
         return None;
     }
+    let s2 = sse / (n - p) as f64;
+    Some(jtj_inverse(jacobian)? * faer::Scale(s2))
+}
+
+/// (JᵀJ)⁻¹ from the eigen-decomposition of JᵀJ; None where an eigenvalue is below 1e-12 of
+/// the largest (a direction the data do not determine).
+fn jtj_inverse(jacobian: &Mat<f64>) -> Option<Mat<f64>> {
+    let p = jacobian.ncols();
     let jtj = jacobian.transpose() * jacobian;
     let eig = jtj.self_adjoint_eigen(Side::Lower).ok()?;
     let (u, s) = (eig.U(), eig.S().column_vector());
@@ -106,9 +114,8 @@ pub fn covariance(jacobian: &Mat<f64>, sse: f64) -> Option<Mat<f64>> {
     if (0..p).any(|k| s[k] <= 1e-12 * largest) {
         return None;
     }
-    let s2 = sse / (n - p) as f64;
     Some(Mat::from_fn(p, p, |i, j| {
-        s2 * (0..p).map(|k| u[(i, k)] * u[(j, k)] / s[k]).sum::<f64>()
+        (0..p).map(|k| u[(i, k)] * u[(j, k)] / s[k]).sum::<f64>()
     }))
 }
 
@@ -198,16 +205,7 @@ pub fn sandwich_covariance(
     if n <= p || residuals.len() != n {
         return None;
     }
-    let jtj = jacobian.transpose() * jacobian;
-    let eig = jtj.self_adjoint_eigen(Side::Lower).ok()?;
-    let (u, s) = (eig.U(), eig.S().column_vector());
-    let largest = (0..p).map(|k| s[k].abs()).fold(0.0, f64::max);
-    if (0..p).any(|k| s[k] <= 1e-12 * largest) {
-        return None;
-    }
-    let inv = Mat::from_fn(p, p, |i, j| {
-        (0..p).map(|k| u[(i, k)] * u[(j, k)] / s[k]).sum::<f64>()
-    });
+    let inv = jtj_inverse(jacobian)?;
     let lags = (4.0 * (n as f64 / 100.0).powf(2.0 / 9.0)).floor() as usize;
     let g = Mat::from_fn(n, p, |k, j| jacobian[(k, j)] * residuals[k]);
     let mut meat = Mat::<f64>::zeros(p, p);
