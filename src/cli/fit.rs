@@ -59,7 +59,7 @@ pub struct HeightArgs {
     delay: DelayOption,
     /// Piecewise-constant reference value@time,... when it is not logged.
     #[arg(long)]
-    reference: Option<String>,
+    reference: Option<crate::log::ReferenceSchedule>,
     /// One mass and kd for all files.
     #[arg(long)]
     joint: bool,
@@ -153,7 +153,7 @@ pub struct TfArgs {
     #[arg(long, value_delimiter = ',', num_args = 1)]
     window: Option<Vec<f64>>,
     #[arg(long)]
-    reference: Option<String>,
+    reference: Option<crate::log::ReferenceSchedule>,
     #[arg(long)]
     joint: bool,
     #[command(flatten)]
@@ -238,7 +238,7 @@ fn height(a: HeightArgs) -> CliResult {
                     "H/Href",
                     format!(
                         "{:.4}/(s^2 + {:.4}s + {:.4}), delay {:.3} s ({})",
-                        fit.num[0], fit.den[1], fit.den[2], fit.delay_s, fit.delay_placement
+                        fit.num[0], fit.den[1], fit.den[2], fit.delay_s, fit.delay_placement.as_str()
                     ),
                 ),
                 ("mass (kg)", interval(&fit, "mass_kg", fit.mass_kg)),
@@ -247,7 +247,7 @@ fn height(a: HeightArgs) -> CliResult {
                 ("fit %", format!("{:.2}", fit.fit_percent)),
                 ("window (s)", format!("{:?}", fit.window)),
                 ("saturated", fit.saturated.to_string()),
-                ("status", fit.status.clone()),
+                ("status", fit.status.to_string()),
                 ("structure choice", fit.structure_choice.clone()),
                 ("noise model", fit.noise_model.clone()),
             ]);
@@ -336,7 +336,7 @@ fn print_pitch(fit: &identify::PitchFit, json: bool) -> CliResult {
         ("zero sign", fit.zero_sign.to_string()),
         ("SSE (meas/ref)", format!("{:.6}", fit.sse)),
         ("points", fit.points.len().to_string()),
-        ("status", fit.status.clone()),
+        ("status", fit.status.to_string()),
     ];
     if let Some(settle) = &fit.settle {
         rows.push(("settling", settle.clone()));
@@ -405,7 +405,7 @@ fn print_tf(fit: &identify::TfFit, json: bool) -> CliResult {
         ("den", super::list(&fit.den)),
         ("delay (s)", format!("{:.4}", fit.delay_s)),
         ("fit %", format!("{:.2}", fit.fit_percent)),
-        ("status", fit.status.clone()),
+        ("status", fit.status.to_string()),
         ("initial", fit.initial_choice.clone()),
         ("noise model", fit.noise_model.clone()),
     ]);

@@ -40,7 +40,7 @@ struct Comparison {
 struct ModelOutput {
     model_id: i64,
     name: String,
-    kind: String,
+    kind: crate::identify::FitKind,
     output: Vec<f64>,
     fit_percent: f64,
 }
@@ -62,17 +62,8 @@ pub async fn compare_models(
         Some(&id) => own_selection(&load_model(&state, id).await?, req.log_id),
         None => OwnSelection::default(),
     };
-    let input = req.input.as_deref().or(own.input.as_deref());
-    let output = req.output.as_deref().or(own.output.as_deref());
-    let schedule = own.schedule.as_deref().filter(|_| req.input.is_none());
-    let sig = log_signals(
-        &stored,
-        &log,
-        input,
-        output,
-        req.window.or(own.window),
-        schedule,
-    )?;
+    let asked = (req.input.as_deref(), req.output.as_deref(), req.window);
+    let sig = log_signals(&stored, &log, asked, own.selection.as_ref())?;
     let (Some(measured), Some(output)) = (sig.measured.clone(), sig.output_name.clone()) else {
         let message = format!(
             "log {}: name the output column (`output`) to compare with",
@@ -117,17 +108,17 @@ async fn simulate_models(
         let same_window = sig
             .time
             .first()
-            .zip(own.window)
+            .zip(own.window())
             .is_some_and(|(t0, w)| (t0 - w[0]).abs() < 1e-9 || window == Some(w));
         let offset = own.offset.filter(|_| same_window);
-        let (tf, s, y) = (model.tf, sig.clone(), measured.to_vec());
+        let (tf, s, y) = (model.tf.clone(), sig.clone(), measured.to_vec());
         let yhat = state
             .compute(move || respond_from(&tf, &s.time, &s.input, Some(&y), offset))
             .await??;
         models.push(ModelOutput {
             model_id: id,
+            kind: model.kind(),
             name: model.name,
-            kind: model.kind,
             fit_percent: fit_percent(measured, &yhat),
             output: yhat,
         });

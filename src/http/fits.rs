@@ -12,14 +12,15 @@ use super::limits::{check_ids, over_limit, MAX_IDS, MAX_ITERATIONS, MAX_ORDER};
 use super::logs::{load_flight_log, load_log};
 use super::models::store_models;
 use super::{AppResult, AppState};
-use crate::identify::{self, FrequencyTable, HeightFit, IdentifyError, PitchFit, TfFit};
+pub use crate::identify::FitKind;
+use crate::identify::{
+    self, Fit, FitSettings, FrequencyTable, HeightFit, IdentifyError, PitchFit, TfFit,
+};
 use crate::log::FlightLog;
-use crate::model::TransferFunction;
 use crate::store::{self, ModelSource, NewModel, StoredLog};
 use axum::extract::State;
 use axum::response::Response;
 use serde::de::DeserializeOwned;
-use serde::Serialize;
 use serde_json::{Map, Value};
 
 impl From<IdentifyError> for AppError {
@@ -37,21 +38,34 @@ impl From<IdentifyError> for AppError {
     }
 }
 
-/// What every fit result gives the store.
-trait FitOutput: Serialize {
-    fn transfer_function(&self) -> TransferFunction;
-    fn kind_name(&self) -> &'static str;
+/// A fit result of a route, as the one fit type the store keeps.
+trait IntoFit {
+    fn into_fit(self) -> Fit;
 }
 
-macro_rules! fit_output {
-    ($($t:ty),*) => {$(
-        impl FitOutput for $t {
-            fn transfer_function(&self) -> TransferFunction { self.model() }
-            fn kind_name(&self) -> &'static str { self.kind() }
-        }
-    )*};
+impl IntoFit for HeightFit {
+    fn into_fit(self) -> Fit {
+        Fit::Height(self)
+    }
 }
-fit_output!(HeightFit, PitchFit, TfFit);
+
+impl IntoFit for PitchFit {
+    fn into_fit(self) -> Fit {
+        match self.kind {
+            FitKind::PitchTable => Fit::PitchTable(self),
+            _ => Fit::PitchSine(self),
+        }
+    }
+}
+
+impl IntoFit for TfFit {
+    fn into_fit(self) -> Fit {
+        match self.kind {
+            FitKind::PitchTime => Fit::PitchTime(self),
+            _ => Fit::Tf(self),
+        }
+    }
+}
 
 /// The request envelope around the options.
 struct FitRequest {
@@ -169,7 +183,7 @@ fn fill_from_logs(options: &mut Map<String, Value>, fields: &[&str], logs: &[Sto
                 .mapping
                 .get(field)
                 .map(|c| Value::from(c.as_str())),
-            "reference" => first.meta.reference.as_deref().map(Value::from),
+            "reference" => first.meta.reference.as_ref().map(|s| Value::from(s.to_string())),
             "kp" => logs
                 .iter()
                 .map(|l| l.meta.kp)
@@ -209,49 +223,24 @@ async fn load_logs(state: &AppState, ids: &[i64]) -> AppResult<(Vec<StoredLog>, 
 }
 
 /// A fit result as a model to store; `logs` are the logs this result came from.
-fn to_model<F: FitOutput>(
-    fit: &F,
-    req: &FitRequest,
-    logs: &[StoredLog],
-    settings: &Value,
-) -> NewModel {
-    let result = serde_json::to_value(fit).unwrap_or(Value::Null);
-    let text = |key: &str| result.get(key).and_then(Value::as_str).map(str::to_string);
+fn to_model(fit: Fit, req: &FitRequest, logs: &[StoredLog], settings: &FitSettings) -> NewModel {
     let given_name = req.name.clone().filter(|n| !n.trim().is_empty());
     NewModel {
-        kind: fit.kind_name().to_string(),
-        name: given_name.unwrap_or_else(|| default_name(fit.kind_name(), logs)),
+        name: given_name.unwrap_or_else(|| default_name(fit.kind(), logs)),
         notes: req.notes.clone(),
-        method: text("method").unwrap_or_else(|| fit.kind_name().to_string()),
         drone: logs.iter().find_map(|l| l.meta.drone.clone()),
-        tf: fit.transfer_function(),
-        fit_percent: result.get("fit_percent").and_then(Value::as_f64),
-        status: text("status"),
+        fit,
         settings: settings.clone(),
-        window: windows(&result),
         sources: logs.iter().map(source).collect(),
-        result,
     }
 }
 
-fn default_name(kind: &str, logs: &[StoredLog]) -> String {
+fn default_name(kind: FitKind, logs: &[StoredLog]) -> String {
     let names: Vec<&str> = logs.iter().map(|l| l.name.as_str()).collect();
     match names.is_empty() {
         true => format!("{kind} fit"),
         false => format!("{kind} fit of {}", names.join(", ")),
     }
-}
-
-/// The data windows a result reports: its own `window`, or those of its `data` entries.
-fn windows(result: &Value) -> Option<Value> {
-    result.get("window").cloned().or_else(|| {
-        let data = result.get("data")?.as_array()?;
-        Some(
-            data.iter()
-                .filter_map(|d| d.get("window").cloned())
-                .collect(),
-        )
-    })
 }
 
 fn source(log: &StoredLog) -> ModelSource {
@@ -263,16 +252,19 @@ fn source(log: &StoredLog) -> ModelSource {
 }
 
 /// Stores fits that each came from one log, or together from all of them.
-fn to_models<F: FitOutput>(
-    fits: &[F],
+fn to_models<F: IntoFit>(
+    fits: Vec<F>,
     req: &FitRequest,
     logs: &[StoredLog],
-    settings: &Value,
+    settings: &FitSettings,
 ) -> Vec<NewModel> {
     let per_log = fits.len() == logs.len() && fits.len() > 1;
-    fits.iter()
+    fits.into_iter()
         .enumerate()
-        .map(|(i, f)| to_model(f, req, if per_log { &logs[i..=i] } else { logs }, settings))
+        .map(|(i, f)| {
+            let from = if per_log { &logs[i..=i] } else { logs };
+            to_model(f.into_fit(), req, from, settings)
+        })
         .collect()
 }
 
@@ -281,11 +273,12 @@ async fn run_log_fit<O, F, R>(
     state: &AppState,
     body: Value,
     fields: &[&str],
+    settings: fn(O) -> FitSettings,
     fit: F,
 ) -> AppResult<Vec<NewModel>>
 where
-    O: DeserializeOwned + Serialize + Send + 'static,
-    R: FitOutput + Send + 'static,
+    O: DeserializeOwned + Clone + Send + 'static,
+    R: IntoFit + Send + 'static,
     F: FnOnce(&[FlightLog], &O) -> Result<Vec<R>, IdentifyError> + Send + 'static,
 {
     let mut req = parse_request(body)?;
@@ -293,43 +286,9 @@ where
     fill_from_logs(&mut req.options, fields, &stored);
     set_time_column(&mut req.options, &stored)?;
     let opts: O = options(std::mem::take(&mut req.options))?;
-    let settings = serde_json::to_value(&opts).unwrap_or(Value::Null);
+    let recorded = settings(opts.clone());
     let fits = state.compute(move || fit(&logs, &opts)).await??;
-    Ok(to_models(&fits, &req, &stored, &settings))
-}
-
-/// Which fit a request, or a job, runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FitKind {
-    Height,
-    PitchSine,
-    PitchTable,
-    PitchTime,
-    Tf,
-}
-
-impl FitKind {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Height => "height",
-            Self::PitchSine => "pitch-sine",
-            Self::PitchTable => "pitch-table",
-            Self::PitchTime => "pitch-time",
-            Self::Tf => "tf",
-        }
-    }
-
-    pub fn parse(text: &str) -> Option<Self> {
-        [
-            Self::Height,
-            Self::PitchSine,
-            Self::PitchTable,
-            Self::PitchTime,
-            Self::Tf,
-        ]
-        .into_iter()
-        .find(|k| k.as_str() == text)
-    }
+    Ok(to_models(fits, &req, &stored, &recorded))
 }
 
 /// Removes a boolean flag (`async`, `each`) from a body, false when absent.
@@ -436,14 +395,14 @@ async fn fit_once(state: &AppState, kind: FitKind, body: Value) -> AppResult<Vec
     match kind {
         FitKind::Height => {
             let fields = ["input", "output", "reference", "kp"];
-            run_log_fit(state, body, &fields, |logs, o: &identify::HeightOptions| {
+            run_log_fit(state, body, &fields, FitSettings::Height, |logs, o| {
                 identify::fit_height(logs, o)
             })
             .await
         }
         FitKind::Tf => {
             let fields = ["input", "output", "reference"];
-            run_log_fit(state, body, &fields, |logs, o: &identify::TfOptions| {
+            run_log_fit(state, body, &fields, FitSettings::Tf, |logs, o| {
                 identify::fit_tf(logs, o)
             })
             .await
@@ -452,15 +411,19 @@ async fn fit_once(state: &AppState, kind: FitKind, body: Value) -> AppResult<Vec
             let fit = |logs: &[FlightLog], o: &identify::PitchSineOptions| {
                 identify::fit_pitch_sine(logs, o).map(|f| vec![f])
             };
-            run_log_fit(state, body, &["input", "output"], fit).await
+            run_log_fit(state, body, &["input", "output"], FitSettings::PitchSine, fit).await
         }
         FitKind::PitchTime => {
             let fit = |logs: &[FlightLog], o: &identify::PitchTimeOptions| {
                 identify::fit_pitch_time(logs, o).map(|f| vec![f])
             };
-            run_log_fit(state, body, &["input", "output"], fit).await
+            run_log_fit(state, body, &["input", "output"], FitSettings::PitchTime, fit).await
         }
         FitKind::PitchTable => pitch_table_models(state, body).await,
+        FitKind::TheoryHeight | FitKind::TheoryPitch => Err(AppError::invalid(
+            "invalid_body",
+            format!("{kind} models are built by POST /api/models/theory, not fitted"),
+        )),
     }
 }
 
@@ -543,9 +506,9 @@ async fn pitch_table_models(state: &AppState, body: Value) -> AppResult<Vec<NewM
     let mut req = parse_request(body)?;
     let (table, logs) = table_of(state, &req).await?;
     let opts: identify::PitchTableOptions = options(std::mem::take(&mut req.options))?;
-    let settings = serde_json::to_value(&opts).unwrap_or(Value::Null);
+    let settings = FitSettings::PitchTable(opts.clone());
     let fit = state
         .compute(move || identify::fit_pitch_table(&table, &opts))
         .await??;
-    Ok(vec![to_model(&fit, &req, &logs, &settings)])
+    Ok(vec![to_model(fit.into_fit(), &req, &logs, &settings)])
 }

@@ -5,15 +5,13 @@ use super::extract::{take_text, Json, Path, Query};
 use super::page::{listing, PageRequest};
 use super::respond::created;
 use super::{AppError, AppResult, AppState};
-use crate::model::height::{HeightLoop, HeightScheme};
-use crate::model::pitch::PitchModel;
-use crate::model::TransferFunction;
+use crate::identify::{FitSettings, TheorySpec};
 use crate::store::{self, ModelFilter, ModelPatch, NewModel, StoredModel};
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
-use serde_json::{json, Value};
+use serde_json::Value;
 
 /// A stored model as the API shows it: the record plus a MATLAB expression of its system.
 #[derive(Serialize)]
@@ -149,92 +147,6 @@ pub async fn delete_model(
     Ok(StatusCode::NO_CONTENT)
 }
 
-/// The closed height loop of section 2.9 from the mass and the gains.
-#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-struct HeightTheory {
-    mass: f64,
-    kp: f64,
-    kd: f64,
-    #[serde(default)]
-    scheme: HeightScheme,
-}
-
-/// The pitch model of eq 48.
-#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-struct PitchTheory {
-    k: f64,
-    a: f64,
-    wn: f64,
-    zeta: f64,
-    #[serde(default)]
-    delay: f64,
-}
-
-/// The physical system a theoretical model describes; stored as its settings.
-#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
-enum Theory {
-    Height(HeightTheory),
-    Pitch(PitchTheory),
-}
-
-/// What a theory model is: its system, stored kind, default name and derived quantities.
-struct Built {
-    tf: TransferFunction,
-    kind: &'static str,
-    name: String,
-    result: Value,
-}
-
-impl Theory {
-    fn build(self) -> AppResult<Built> {
-        match self {
-            Theory::Height(HeightTheory {
-                mass,
-                kp,
-                kd,
-                scheme,
-            }) => {
-                let lp = HeightLoop::new(mass, kp, kd, scheme)?;
-                let (wn, zeta) = lp.wn_zeta();
-                Ok(Built {
-                    tf: lp.closed_loop()?,
-                    kind: "theory-height",
-                    name: format!("height loop m={mass} kp={kp} kd={kd}"),
-                    result: json!({ "loop": lp, "wn": wn, "zeta": zeta }),
-                })
-            }
-            Theory::Pitch(PitchTheory {
-                k,
-                a,
-                wn,
-                zeta,
-                delay,
-            }) => {
-                if !(wn.is_finite() && wn > 0.0 && zeta.is_finite()) {
-                    let message = "wn must be finite and > 0 rad/s, zeta finite";
-                    return Err(AppError::invalid("invalid_model", message));
-                }
-                let p = PitchModel {
-                    k,
-                    a,
-                    wn,
-                    zeta,
-                    delay,
-                };
-                Ok(Built {
-                    tf: p.transfer_function()?,
-                    kind: "theory-pitch",
-                    name: format!("pitch k={k} a={a} wn={wn} zeta={zeta}"),
-                    result: json!({ "pitch": p }),
-                })
-            }
-        }
-    }
-}
-
 /// `POST /api/models/theory`: `kind` (`height` or `pitch`), its parameters, and optionally
 /// `name`, `notes` and `drone`. Unknown fields are refused, so a misspelt gain is not ignored.
 pub async fn create_theory_model(
@@ -252,21 +164,15 @@ pub async fn create_theory_model(
         take_text(&mut body, "notes")?,
         take_text(&mut body, "drone")?,
     );
-    let theory: Theory = serde_json::from_value(Value::Object(body))
+    let theory: TheorySpec = serde_json::from_value(Value::Object(body))
         .map_err(|e| AppError::invalid("invalid_body", e.to_string()))?;
-    let built = theory.build()?;
+    let (fit, default_name) = theory.build()?;
     let model = NewModel {
-        kind: built.kind.to_string(),
-        name: name.unwrap_or(built.name),
+        name: name.unwrap_or(default_name),
         notes,
-        method: "theory".to_string(),
         drone,
-        tf: built.tf,
-        fit_percent: None,
-        status: None,
-        result: built.result,
-        settings: json!(theory),
-        window: None,
+        fit,
+        settings: FitSettings::Theory(theory),
         sources: Vec::new(),
     };
     store_model(&state, model).await

@@ -8,9 +8,10 @@ use super::logs::load_flight_log;
 use super::models::load_model;
 use super::respond::{negotiate, Table};
 use super::{AppResult, AppState};
+use crate::identify::experiment::{InputSignal, Selection};
 use crate::log::FlightLog;
 use crate::model::TransferFunction;
-use crate::simulate::{forced_response, pulse_input, sine_input, time_grid};
+use crate::simulate::{forced_response, from_rest, pulse_input, sine_input, time_grid};
 use crate::store::StoredLog;
 use crate::store::StoredModel;
 use axum::extract::State;
@@ -193,19 +194,13 @@ async fn simulate_on_log(
     let (stored, log) = load_flight_log(state, spec.log_id).await?;
     // What the request leaves out comes from the model's own fit on this log, when it has one.
     let own = own_selection(model, spec.log_id);
-    let signals = log_signals(
-        &stored,
-        &log,
-        spec.input.as_deref().or(own.input.as_deref()),
-        spec.output.as_deref().or(own.output.as_deref()),
-        spec.window.or(own.window),
-        own.schedule.as_deref().filter(|_| spec.input.is_none()),
-    )?;
+    let asked = (spec.input.as_deref(), spec.output.as_deref(), spec.window);
+    let signals = log_signals(&stored, &log, asked, own.selection.as_ref())?;
     let sig = signals.clone();
     // On the model's own window, its own fitted rest level; otherwise the log's first level.
     let offset = own
         .offset
-        .filter(|_| spec.window.is_none() || spec.window == own.window);
+        .filter(|_| spec.window.is_none() || spec.window == own.window());
     let output = state
         .compute(move || respond_from(&tf, &sig.time, &sig.input, sig.measured.as_deref(), offset))
         .await??;
@@ -236,111 +231,90 @@ pub(super) struct LogSignals {
     pub output_name: Option<String>,
 }
 
-/// What a model's fit selected on one of its source logs: the input column (or the schedule it
-/// used as reference), the output, the window. Empty for a log the model was not fitted on.
+/// What a model's fit selected on one of its source logs (input, output, window) and the
+/// output level it rested that experiment at. Empty for a log the model was not fitted on.
 #[derive(Debug, Clone, Default)]
 pub(super) struct OwnSelection {
-    pub input: Option<String>,
-    pub schedule: Option<String>,
-    pub output: Option<String>,
-    pub window: Option<[f64; 2]>,
+    pub selection: Option<Selection>,
     /// The output level the fit rested the experiment at (its fitted offset).
     pub offset: Option<f64>,
 }
 
+impl OwnSelection {
+    pub fn window(&self) -> Option<[f64; 2]> {
+        self.selection.as_ref().and_then(|s| s.window)
+    }
+}
+
 pub(super) fn own_selection(model: &StoredModel, log_id: i64) -> OwnSelection {
-    #[derive(Deserialize)]
-    struct Result {
-        #[serde(default)]
-        data: Vec<crate::identify::experiment::DataRef>,
-        #[serde(default)]
-        params: Vec<crate::identify::Param>,
-    }
-    #[derive(Deserialize)]
-    struct Settings {
-        #[serde(default)]
-        reference: Option<String>,
-    }
     let Some(i) = model.sources.iter().position(|s| s.log_id == Some(log_id)) else {
         return OwnSelection::default();
     };
-    let Ok(result) = serde_json::from_value::<Result>(model.result.clone()) else {
-        return OwnSelection::default();
-    };
     let name = &model.sources[i].name;
-    let data = &result.data;
+    let data = model.fit.data();
+    // The experiment of this source: the one at its position, else the first of its name.
     let Some(e) = (data.get(i).filter(|d| &d.name == name).map(|_| i))
         .or_else(|| data.iter().position(|d| &d.name == name))
     else {
         return OwnSelection::default();
     };
-    let d = &data[e];
-    let offset = result
-        .params
-        .iter()
-        .find(|p| p.name == format!("h0[{e}]") || p.name == format!("y0[{e}]"))
-        .map(|p| p.value);
-    let schedule = serde_json::from_value::<Settings>(model.settings.clone())
-        .ok()
-        .and_then(|s| s.reference)
-        .filter(|_| d.input.starts_with("schedule "));
     OwnSelection {
-        input: (!d.input.starts_with("schedule ")).then(|| d.input.clone()),
-        schedule,
-        output: Some(d.output.clone()),
-        window: Some(d.window),
-        offset,
+        selection: Some(Selection::of(&data[e])),
+        offset: model.fit.rest_level(e),
     }
 }
 
+/// The signals a simulation or a comparison runs on: the request's `input`, `output` and
+/// `window` where given, else the model's own selection on this log, else the log's column
+/// mapping (its input, or its reference schedule when it has no input column).
 pub(super) fn log_signals(
     stored: &StoredLog,
     log: &FlightLog,
-    input: Option<&str>,
-    output: Option<&str>,
-    window: Option<[f64; 2]>,
-    schedule: Option<&str>,
+    asked: (Option<&str>, Option<&str>, Option<[f64; 2]>),
+    own: Option<&Selection>,
 ) -> AppResult<LogSignals> {
-    let log = match window {
+    let (input, output, window) = asked;
+    let input = match input {
+        Some(text) => text
+            .parse::<InputSignal>()
+            .map_err(|e| AppError::invalid(e.code(), format!("input: {e}")))?,
+        None => match (own, stored.meta.column("input"), &stored.meta.reference) {
+            (Some(own), _, _) => own.input.clone(),
+            (None, Some(column), _) => InputSignal::Column(column.to_string()),
+            (None, None, Some(schedule)) => InputSignal::Schedule(schedule.clone()),
+            (None, None, None) => {
+                return Err(AppError::invalid(
+                    "missing_input",
+                    format!("log {}: name the input column (`input`), or upload it with columns=input=COLUMN or a reference", stored.id),
+                ))
+            }
+        },
+    };
+    let output = output
+        .map(str::to_string)
+        .or_else(|| own.map(|s| s.output.clone()))
+        .or_else(|| stored.meta.column("output").map(str::to_string));
+    let window = window.or(own.and_then(|s| s.window));
+    let part = match window {
         Some([t0, t1]) => log.window(t0, t1)?,
         None => log.clone(),
     };
-    check_points("window", log.len())?;
-    let mapped = |role: &str| stored.meta.mapping.get(role).cloned();
-    let input_name = input.map(str::to_string).or_else(|| mapped("input"));
-    let reference = schedule
-        .map(str::to_string)
-        .or_else(|| stored.meta.reference.clone());
-    let (input, input_name) = match (input_name, &reference) {
-        (Some(name), _) => (log.column(&name)?.to_vec(), name),
-        (None, Some(schedule)) => {
-            let s = crate::log::ReferenceSchedule::parse(schedule).map_err(|e| AppError::Internal(e.to_string()))?;
-            (s.sample(log.time()), format!("schedule {schedule}"))
-        }
-        (None, None) => {
-            return Err(AppError::invalid(
-                "missing_input",
-                format!("log {}: name the input column (`input`), or upload it with columns=input=COLUMN or a reference", stored.id),
-            ))
-        }
-    };
-    let output_name = output.map(str::to_string).or_else(|| mapped("output"));
-    let measured = output_name
+    check_points("window", part.len())?;
+    let measured = output
         .as_deref()
-        .map(|n| log.column(n).map(<[f64]>::to_vec))
+        .map(|n| part.column(n).map(<[f64]>::to_vec))
         .transpose()?;
     Ok(LogSignals {
-        time: log.time().to_vec(),
-        input,
-        input_name,
+        time: part.time().to_vec(),
+        input: input.sample(&part)?,
+        input_name: input.to_string(),
         measured,
-        output_name,
+        output_name: output,
     })
 }
 
-/// ŷ = y₀ + G·(u − u₀): the system at rest at the first sample's levels, as the fits model an
-/// experiment. Without a measured output, the plain response from zero.
-/// With `offset` (a fit's own rest level), resting there rather than at the first sample.
+/// The model's response on a log's signals: from rest at the measured first level (or at
+/// `offset`, a fit's own rest level), or from zero when there is no measured output.
 pub(super) fn respond_from(
     tf: &TransferFunction,
     time: &[f64],
@@ -348,16 +322,10 @@ pub(super) fn respond_from(
     y: Option<&[f64]>,
     offset: Option<f64>,
 ) -> AppResult<Vec<f64>> {
-    let Some(y) = y else {
-        return Ok(forced_response(tf, time, u, None)?.output);
-    };
-    let (u0, y0) = (u[0], offset.unwrap_or(y[0]));
-    let du: Vec<f64> = u.iter().map(|v| v - u0).collect();
-    Ok(forced_response(tf, time, &du, None)?
-        .output
-        .into_iter()
-        .map(|v| v + y0)
-        .collect())
+    Ok(match (offset, y.and_then(|y| y.first())) {
+        (Some(y0), _) | (None, Some(&y0)) => from_rest(tf, time, u, y0)?,
+        (None, None) => forced_response(tf, time, u, None)?.output,
+    })
 }
 
 /// MATLAB's `compare` fit %, the measure the fits report, over every sample.

@@ -149,11 +149,12 @@ fn parse_kp(text: &str) -> AppResult<f64> {
 /// Checks the metadata: kp a finite number, the schedule parseable, the mapping well formed.
 pub fn parse_meta(fields: &UploadFields) -> AppResult<LogMeta> {
     let kp = given(&fields.kp).map(parse_kp).transpose()?;
-    let reference = given(&fields.reference);
-    if let Some(text) = reference {
-        ReferenceSchedule::parse(text)
-            .map_err(|e| AppError::invalid(e.code(), format!("reference: {e}")))?;
-    }
+    let reference = given(&fields.reference)
+        .map(|text| {
+            ReferenceSchedule::parse(text)
+                .map_err(|e| AppError::invalid(e.code(), format!("reference: {e}")))
+        })
+        .transpose()?;
     let mapping = match given(&fields.columns) {
         None => BTreeMap::new(),
         Some(text) => parse_mapping(text)?,
@@ -163,7 +164,7 @@ pub fn parse_meta(fields: &UploadFields) -> AppResult<LogMeta> {
         kp,
         notes: given(&fields.notes).map(str::to_string),
         mapping,
-        reference: reference.map(str::to_string),
+        reference,
     })
 }
 

@@ -3,14 +3,170 @@
 //! steps of a whole flight are found in `height::segments`).
 
 use super::{Experiment, IdentifyError};
-use crate::log::{FlightLog, ReferenceSchedule};
+use crate::log::{FlightLog, LogError, ReferenceSchedule};
 use serde::{Deserialize, Serialize};
+
+/// The input of an experiment: a logged column, or a reference schedule sampled on the log's
+/// times. Written as the column's name or `schedule value@time,...`, as [`DataRef`] records it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum InputSignal {
+    Column(String),
+    Schedule(ReferenceSchedule),
+}
+
+impl InputSignal {
+    /// A column, or the schedule when there is one (a schedule is given when the reference
+    /// is not logged).
+    pub fn new(column: &str, schedule: Option<&ReferenceSchedule>) -> InputSignal {
+        match schedule {
+            Some(s) => InputSignal::Schedule(s.clone()),
+            None => InputSignal::Column(column.to_string()),
+        }
+    }
+
+    /// The signal on the log's time grid.
+    pub fn sample(&self, log: &FlightLog) -> Result<Vec<f64>, LogError> {
+        match self {
+            InputSignal::Column(c) => Ok(log.column(c)?.to_vec()),
+            InputSignal::Schedule(s) => Ok(s.sample(log.time())),
+        }
+    }
+
+    pub fn column(&self) -> Option<&str> {
+        match self {
+            InputSignal::Column(c) => Some(c),
+            InputSignal::Schedule(_) => None,
+        }
+    }
+}
+
+impl std::fmt::Display for InputSignal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            InputSignal::Column(c) => f.write_str(c),
+            InputSignal::Schedule(s) => write!(f, "schedule {s}"),
+        }
+    }
+}
+
+impl std::str::FromStr for InputSignal {
+    type Err = crate::log::ScheduleError;
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        match text.strip_prefix("schedule ") {
+            Some(s) => Ok(InputSignal::Schedule(ReferenceSchedule::parse(s)?)),
+            None => Ok(InputSignal::Column(text.to_string())),
+        }
+    }
+}
+
+impl Serialize for InputSignal {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for InputSignal {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
+    }
+}
+
+/// Which signals of a log make an experiment: the input, the output column, the window (the
+/// whole log when none). What the fits, the simulations on a log, the comparisons and the
+/// dashboard's plots all read a log through.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Selection {
+    pub input: InputSignal,
+    pub output: String,
+    pub window: Option<[f64; 2]>,
+}
+
+/// A log's signals over a selection's window, every sample (none weighted out).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Signals {
+    pub time: Vec<f64>,
+    pub input: Vec<f64>,
+    pub output: Vec<f64>,
+}
+
+impl Selection {
+    /// The selection a fit made on experiment `e` of its data.
+    pub fn of(data: &DataRef) -> Selection {
+        Selection {
+            input: data.input.clone(),
+            output: data.output.clone(),
+            window: Some(data.window),
+        }
+    }
+
+    /// The samples of the window, inputs and outputs as logged; a window that holds no sample
+    /// or does not lie in the log is the log's error.
+    pub fn signals(&self, log: &FlightLog) -> Result<Signals, LogError> {
+        let part = match self.window {
+            Some([t0, t1]) => log.window(t0, t1)?,
+            None => log.clone(),
+        };
+        Ok(Signals {
+            input: self.input.sample(&part)?,
+            output: part.column(&self.output)?.to_vec(),
+            time: part.time().to_vec(),
+        })
+    }
+
+    /// The experiment a fit runs on: the signals in the window, held output samples weighted
+    /// out, and the record of what was used.
+    pub fn experiment(&self, log: &FlightLog) -> Result<(Experiment, DataRef), IdentifyError> {
+        let u = self.input.sample(log)?;
+        let y = log.column(&self.output)?;
+        let held = log.held_mask(&self.output)?;
+        let t = log.time();
+        let [t0, t1] = self.window.unwrap_or([t[0], t[t.len() - 1]]);
+        if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
+            return Err(IdentifyError::InvalidOption {
+                name: "window",
+                message: format!("need START < END, got {t0},{t1}"),
+            });
+        }
+        let idx: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= t0 && t[k] <= t1).collect();
+        // The first sample of a window is a measurement even if it repeats the one before it.
+        let weight: Vec<f64> = idx
+            .iter()
+            .enumerate()
+            .map(|(i, &k)| if i > 0 && held[k] { 0.0 } else { 1.0 })
+            .collect();
+        let exp = Experiment {
+            time: idx.iter().map(|&k| t[k]).collect(),
+            input: idx.iter().map(|&k| u[k]).collect(),
+            output: idx.iter().map(|&k| y[k]).collect(),
+            weight,
+        };
+        let used = exp.used();
+        if used < 8 {
+            return Err(IdentifyError::TooFewSamples {
+                file: log.name().into(),
+                found: used,
+                needed: 8,
+            });
+        }
+        let data = DataRef {
+            name: log.name().into(),
+            input: self.input.clone(),
+            output: self.output.clone(),
+            window: [exp.time[0], exp.time[exp.time.len() - 1]],
+            samples: exp.time.len(),
+            held_samples: exp.time.len() - used,
+        };
+        Ok((exp, data))
+    }
+}
 
 /// Which data a fit used, so it can be replayed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DataRef {
     pub name: String,
-    pub input: String,
+    pub input: InputSignal,
     pub output: String,
     pub window: [f64; 2],
     pub samples: usize,
@@ -18,74 +174,21 @@ pub struct DataRef {
     pub held_samples: usize,
 }
 
-/// The reference signal on the log's time grid: a logged column or a schedule.
-pub fn reference(
-    log: &FlightLog,
-    input: &str,
-    schedule: Option<&str>,
-) -> Result<(Vec<f64>, String), IdentifyError> {
-    match schedule {
-        Some(text) => {
-            let s = ReferenceSchedule::parse(text).map_err(|e| IdentifyError::InvalidOption {
-                name: "reference",
-                message: e.to_string(),
-            })?;
-            Ok((s.sample(log.time()), format!("schedule {s}")))
-        }
-        None => Ok((log.column(input)?.to_vec(), input.to_string())),
-    }
-}
-
 /// The signals of `log` between `window` (whole log if None), with held output samples weighted
-/// out.
+/// out: [`Selection::experiment`] of the input column, or of the schedule when one is given.
 pub fn select(
     log: &FlightLog,
     input: &str,
     output: &str,
-    schedule: Option<&str>,
+    schedule: Option<&ReferenceSchedule>,
     window: Option<[f64; 2]>,
 ) -> Result<(Experiment, DataRef), IdentifyError> {
-    let (u, input_name) = reference(log, input, schedule)?;
-    let y = log.column(output)?;
-    let held = log.held_mask(output)?;
-    let t = log.time();
-    let [t0, t1] = window.unwrap_or([t[0], t[t.len() - 1]]);
-    if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
-        return Err(IdentifyError::InvalidOption {
-            name: "window",
-            message: format!("need START < END, got {t0},{t1}"),
-        });
+    Selection {
+        input: InputSignal::new(input, schedule),
+        output: output.to_string(),
+        window,
     }
-    let idx: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= t0 && t[k] <= t1).collect();
-    // The first sample of a window is a measurement even if it repeats the one before it.
-    let weight: Vec<f64> = idx
-        .iter()
-        .enumerate()
-        .map(|(i, &k)| if i > 0 && held[k] { 0.0 } else { 1.0 })
-        .collect();
-    let exp = Experiment {
-        time: idx.iter().map(|&k| t[k]).collect(),
-        input: idx.iter().map(|&k| u[k]).collect(),
-        output: idx.iter().map(|&k| y[k]).collect(),
-        weight,
-    };
-    let used = exp.used();
-    if used < 8 {
-        return Err(IdentifyError::TooFewSamples {
-            file: log.name().into(),
-            found: used,
-            needed: 8,
-        });
-    }
-    let data = DataRef {
-        name: log.name().into(),
-        input: input_name,
-        output: output.into(),
-        window: [exp.time[0], exp.time[exp.time.len() - 1]],
-        samples: exp.time.len(),
-        held_samples: exp.time.len() - used,
-    };
-    Ok((exp, data))
+    .experiment(log)
 }
 
 /// Times at which a piecewise-constant reference changes, with the size of each change.

@@ -33,6 +33,7 @@
 //! settings, windows and data names needed to replay it.
 
 pub mod experiment;
+pub mod fit;
 pub mod height;
 pub mod lm;
 pub mod noise;
@@ -42,6 +43,7 @@ pub mod sine;
 pub mod stats;
 pub mod tf_fit;
 
+pub use fit::{DelayPlacement, Fit, FitKind, FitSettings, TheorySpec};
 pub use height::{fit_height, HeightFit, HeightOptions, SegmentChoice};
 pub use pitch::{
     fit_pitch_sine, fit_pitch_table, fit_pitch_time, FrequencyTable, PitchFit, PitchSineOptions,
@@ -52,8 +54,9 @@ pub use tf_fit::{fit_tf, TfFit, TfOptions};
 use serde::{Deserialize, Serialize};
 
 /// How a fit ended. Not an error: a fit that stops at its iteration limit is still a result.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", tag = "status", content = "reason")]
+/// Written as one word (`converged`, `iteration_limit`, `no_progress`), a failure with its
+/// reason after a colon (`failed: ...`), as the results and the `status` column carry it.
+#[derive(Debug, Clone, PartialEq)]
 pub enum FitStatus {
     Converged,
     IterationLimit,
@@ -73,6 +76,55 @@ impl FitStatus {
             FitStatus::NoProgress => "no_progress",
             FitStatus::Failed { .. } => "failed",
         }
+    }
+
+    pub fn is_converged(&self) -> bool {
+        *self == FitStatus::Converged
+    }
+}
+
+impl std::fmt::Display for FitStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FitStatus::Failed { reason } => write!(f, "failed: {reason}"),
+            other => f.write_str(other.as_str()),
+        }
+    }
+}
+
+impl std::str::FromStr for FitStatus {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "converged" => Ok(Self::Converged),
+            "iteration_limit" => Ok(Self::IterationLimit),
+            "no_progress" => Ok(Self::NoProgress),
+            "failed" => Ok(Self::Failed {
+                reason: String::new(),
+            }),
+            _ => match s.strip_prefix("failed: ") {
+                Some(reason) => Ok(Self::Failed {
+                    reason: reason.to_string(),
+                }),
+                None => Err(format!(
+                    "expected converged, iteration_limit, no_progress or failed: REASON, got {s:?}"
+                )),
+            },
+        }
+    }
+}
+
+impl Serialize for FitStatus {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for FitStatus {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
     }
 }
 

@@ -41,6 +41,7 @@ mod error;
 pub mod mat;
 mod mat_element;
 mod mat_layout;
+mod meta;
 mod ops;
 pub mod schedule;
 mod validate;
@@ -51,6 +52,7 @@ mod mat_test_writer;
 mod real_logs_tests;
 
 pub use error::LogError;
+pub use meta::LogMeta;
 pub use schedule::{ReferenceSchedule, ScheduleError, Step};
 
 use std::path::Path;

@@ -1,8 +1,9 @@
-//! Linear models (transfer functions, state space, root locus) and the quadrotor physics of
-//! the report's section 2.
+//! Linear models (transfer functions, state space, root locus, the Padé approximant of a delay)
+//! and the quadrotor physics of the report's section 2.
 
 pub mod height;
 pub mod linear;
+pub mod pade;
 pub mod pitch;
 pub mod poly;
 pub mod quadrotor;
@@ -10,6 +11,7 @@ pub mod rlocus;
 pub mod ss;
 pub mod tf;
 
+pub use pade::pade;
 pub use ss::StateSpace;
 pub use tf::{FrequencyResponse, TransferFunction};
 

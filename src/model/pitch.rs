@@ -33,6 +33,25 @@ impl PitchModel {
         )
     }
 
+    /// k, a, ωn, ζ of eq 48 read off a system with one zero and two complex (or real) poles
+    /// of positive ωn², and its delay; none for a system of another form or with k = 0.
+    pub fn from_transfer_function(tf: &TransferFunction) -> Option<PitchModel> {
+        let (num, den) = (tf.num(), tf.den());
+        let (&[k, ka], &[d2, d1, d0]) = (num, den) else {
+            return None;
+        };
+        // The denominator is monic as TransferFunction stores it; normalise anyway.
+        let (k, ka, two_zeta_wn, wn2) = (k / d2, ka / d2, d1 / d2, d0 / d2);
+        let wn = wn2.sqrt();
+        (k != 0.0 && wn2 > 0.0).then(|| PitchModel {
+            k,
+            a: ka / k,
+            wn,
+            zeta: two_zeta_wn / (2.0 * wn),
+            delay: tf.delay(),
+        })
+    }
+
     /// |G(jω)| of eq 49, which cannot tell `a` from `−a`.
     pub fn magnitude(&self, w: f64) -> f64 {
         let num = self.k.abs() * (w * w + self.a * self.a).sqrt();
@@ -56,6 +75,22 @@ mod tests {
             let mirrored = PitchModel { a: -m.a, ..m };
             assert!((mirrored.magnitude(*w) - m.magnitude(*w)).abs() < 1e-15);
         }
+    }
+
+    #[test]
+    fn the_parameters_read_back_off_the_transfer_function() {
+        let m = PitchModel {
+            delay: 0.07,
+            ..PitchModel::REPORT
+        };
+        let back = PitchModel::from_transfer_function(&m.transfer_function().expect("valid"))
+            .expect("eq 48's form");
+        for (a, b) in [(back.k, m.k), (back.a, m.a), (back.wn, m.wn), (back.zeta, m.zeta)] {
+            assert!((a - b).abs() < 1e-12 * b.abs(), "{a} vs {b}");
+        }
+        assert_eq!(back.delay, 0.07);
+        let first_order = TransferFunction::new(vec![1.0], vec![1.0, 1.0]).expect("valid");
+        assert_eq!(PitchModel::from_transfer_function(&first_order), None);
     }
 
     #[test]

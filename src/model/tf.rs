@@ -200,7 +200,7 @@ impl TransferFunction {
 
     /// The delay replaced by its order-`n` Padé approximant (as MATLAB's `pade(sys, n)`).
     pub fn pade(&self, n: usize) -> Result<Self, ModelError> {
-        let (pn, pd) = crate::simulate::pade(self.delay, n)?;
+        let (pn, pd) = super::pade(self.delay, n)?;
         Self::new(poly::mul(&self.num, &pn), poly::mul(&self.den, &pd))
     }
 

@@ -1,5 +1,5 @@
-//! Time responses of linear systems to sampled inputs (exact zero-order hold, exact delays) and
-//! the Padé approximant of a delay.
+//! Time responses of linear systems to sampled inputs (exact zero-order hold, exact delays),
+//! and from rest at a record's first levels.
 //!
 //! Conventions follow python-control: a response is computed on `timepts` for an input
 //! `inputs` sampled at those times and held constant between them, from an initial state `x0`
@@ -12,6 +12,8 @@ pub mod metrics;
 pub use metrics::{step_info, StepInfo};
 
 use crate::model::{ModelError, StateSpace, TransferFunction};
+#[cfg(test)]
+use crate::model::pade;
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -372,44 +374,19 @@ impl<'a> DiscreteCache<'a> {
     }
 }
 
-/// The [n/n] Padé approximant of e^(−sT), as MATLAB's `pade(T, n)` returns it: numerator and
-/// monic denominator in descending powers of s.
-///
-/// e^(−sT) ≈ Σ c_k (−sT)^k / Σ c_k (sT)^k with c_k = (2n−k)! n! / ((2n)! k! (n−k)!).
-pub fn pade(delay: f64, n: usize) -> Result<(Vec<f64>, Vec<f64>), ModelError> {
-    if !(delay.is_finite() && delay >= 0.0) {
-        return Err(ModelError::InvalidParameter {
-            name: "delay",
-            requirement: "finite and >= 0 s",
-            value: delay,
-        });
-    }
-    if n == 0 || n > 20 {
-        return Err(ModelError::InvalidParameter {
-            name: "pade order",
-            requirement: "between 1 and 20",
-            value: n as f64,
-        });
-    }
-    if delay == 0.0 {
-        return Ok((vec![1.0], vec![1.0]));
-    }
-    let mut c = vec![1.0];
-    for k in 0..n {
-        let next = c[k] * (n - k) as f64 / (((2 * n - k) * (k + 1)) as f64);
-        c.push(next);
-    }
-    // Descending powers: coefficient of s^k sits at index n − k.
-    let lead = c[n] * delay.powi(n as i32);
-    let num = (0..=n)
-        .rev()
-        .map(|k| c[k] * (-delay).powi(k as i32) / lead)
-        .collect();
-    let den = (0..=n)
-        .rev()
-        .map(|k| c[k] * delay.powi(k as i32) / lead)
-        .collect();
-    Ok((num, den))
+/// ŷ = y₀ + G·(u − u₀): the system at rest at the first sample's input u₀ and at output level
+/// y₀ (the measured first sample, or a fit's own rest level), as the fits model an experiment
+/// and as the simulations on a log, the comparisons and the dashboard's plots replay it.
+pub fn from_rest(
+    sys: &TransferFunction,
+    timepts: &[f64],
+    inputs: &[f64],
+    y0: f64,
+) -> Result<Vec<f64>, SimError> {
+    let u0 = *inputs.first().ok_or(SimError::Empty)?;
+    let du: Vec<f64> = inputs.iter().map(|v| v - u0).collect();
+    let response = forced_response(sys, timepts, &du, None)?;
+    Ok(response.output.into_iter().map(|v| v + y0).collect())
 }
 
 #[cfg(test)]

@@ -250,3 +250,20 @@ fn step_info_of_a_first_order_lag_has_the_textbook_rise_time() {
     assert!((info.settling_time.expect("settles") - 50.0_f64.ln()).abs() < 2e-3);
     assert_eq!(info.overshoot_percent, 0.0);
 }
+
+#[test]
+fn a_response_from_rest_starts_at_the_given_level_and_moves_by_the_input_change() {
+    let tf = TransferFunction::new(vec![1.0], vec![1.0, 1.0]).expect("valid");
+    let t: Vec<f64> = (0..200).map(|k| k as f64 * 0.05).collect();
+    let u: Vec<f64> = t
+        .iter()
+        .map(|&x| if x >= 1.0 { 2.0 } else { 1.0 })
+        .collect();
+    let yhat = from_rest(&tf, &t, &u, 0.5).expect("simulates");
+    assert_eq!(yhat[0], 0.5);
+    // A unit step at 1 s through 1/(s+1): 0.5 + (1 − e^(−(t−1))) at 9.95 s; exact ZOH of a
+    // step that falls on a sample, so to rounding.
+    let exact = 0.5 + 1.0 - (-(t[199] - 1.0_f64)).exp();
+    assert!((yhat[199] - exact).abs() < 1e-9, "{} vs {exact}", yhat[199]);
+    assert_eq!(from_rest(&tf, &[], &[], 0.0), Err(SimError::Empty));
+}

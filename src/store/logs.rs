@@ -1,23 +1,10 @@
 //! The `logs` table: uploaded flight logs, their raw bytes and what parsing them found.
 
 use super::{from_json, on_db, on_tx, retrying, to_json, Db, Page, Tx};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use sqlx::FromRow;
+use crate::log::{LogMeta, ReferenceSchedule};
 use std::collections::BTreeMap;
-
-/// What the uploader says about a flight, beside the data itself.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct LogMeta {
-    pub drone: Option<String>,
-    /// The height gain the flight was flown with, when it was one of the kp experiments.
-    pub kp: Option<f64>,
-    pub notes: Option<String>,
-    /// Role (`input`, `output`, ...) to column name: the defaults for fits and comparisons.
-    #[serde(default)]
-    pub mapping: BTreeMap<String, String>,
-    /// The reference schedule flown, `value@time,...`.
-    pub reference: Option<String>,
-}
 
 /// A parsed, validated upload about to be stored.
 #[derive(Debug, Clone)]
@@ -78,6 +65,16 @@ impl LogRow {
             Some(text) => from_json("mapping", &text)?,
             None => BTreeMap::new(),
         };
+        // Checked when it was uploaded, so parsing it again cannot fail but on a hand-edited row.
+        let reference = self
+            .reference
+            .map(|text| {
+                ReferenceSchedule::parse(&text).map_err(|e| sqlx::Error::ColumnDecode {
+                    index: format!("logs.reference of log {}", self.id),
+                    source: Box::new(e),
+                })
+            })
+            .transpose()?;
         Ok(StoredLog {
             id: self.id,
             columns: from_json("columns", &self.columns)?,
@@ -86,7 +83,7 @@ impl LogRow {
                 kp: self.kp,
                 notes: self.notes,
                 mapping,
-                reference: self.reference,
+                reference,
             },
             name: self.name,
             sha256: self.sha256,
@@ -145,7 +142,7 @@ async fn insert_in(tx: &mut Tx, log: &NewLog) -> Result<(StoredLog, bool), sqlx:
         .bind(log.meta.kp)
         .bind(&log.meta.notes)
         .bind(mapping)
-        .bind(&log.meta.reference)
+        .bind(log.meta.reference.as_ref().map(|s| s.to_string()))
         .fetch_optional(&mut *conn)
         .await?;
         let row: LogRow = sqlx::query_as(concat!(

@@ -33,7 +33,8 @@ use std::str::FromStr;
 use std::time::Duration;
 
 pub use jobs::{Job, JobStatus, NewJob};
-pub use logs::{LogMeta, NewLog, StoredLog};
+pub use crate::log::LogMeta;
+pub use logs::{NewLog, StoredLog};
 pub use models::{ModelFilter, ModelPatch, ModelSource, NewModel, StoredModel};
 
 /// The SQLite migrations, embedded at compile time (build.rs reruns on a change).

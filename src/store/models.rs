@@ -1,9 +1,10 @@
 //! The `models` and `model_logs` tables: stored models and the logs they came from.
 
 use super::{from_json, on_db, on_tx, retrying, to_json, Db, Page, Tx};
+use crate::identify::fit::DecodeError;
+use crate::identify::{Fit, FitKind, FitSettings, FitStatus};
 use crate::model::TransferFunction;
 use serde::{Deserialize, Serialize};
-use serde_json::Value;
 use sqlx::FromRow;
 
 /// One log a model was built from, as it was then: the sha256 pins the exact bytes, and
@@ -15,41 +16,80 @@ pub struct ModelSource {
     pub sha256: String,
 }
 
-/// A model about to be stored.
+/// A model about to be stored: its result, the settings that replay it, where it came from.
 #[derive(Debug, Clone)]
 pub struct NewModel {
-    pub kind: String,
     pub name: String,
     pub notes: Option<String>,
-    pub method: String,
     pub drone: Option<String>,
-    pub tf: TransferFunction,
-    pub fit_percent: Option<f64>,
-    pub status: Option<String>,
-    pub result: Value,
-    pub settings: Value,
-    pub window: Option<Value>,
+    pub fit: Fit,
+    pub settings: FitSettings,
     pub sources: Vec<ModelSource>,
 }
 
-/// A stored model with its provenance.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// A stored model with its provenance. `tf` is the system stored with it (the fit's
+/// [`Fit::model`] when it was made); the rest of what the API shows (kind, method, status,
+/// fit %, windows) is read off `fit`.
+#[derive(Debug, Clone, PartialEq)]
 pub struct StoredModel {
     pub id: i64,
-    pub kind: String,
     pub name: String,
     pub notes: Option<String>,
-    pub method: String,
     pub drone: Option<String>,
     pub tf: TransferFunction,
-    pub fit_percent: Option<f64>,
-    pub status: Option<String>,
-    pub result: Value,
-    pub settings: Value,
-    pub window: Option<Value>,
+    pub fit: Fit,
+    pub settings: FitSettings,
     pub sources: Vec<ModelSource>,
     pub quadid_version: String,
     pub created_at: String,
+}
+
+impl StoredModel {
+    pub fn kind(&self) -> FitKind {
+        self.fit.kind()
+    }
+}
+
+/// The JSON of a stored model, as the API has always shown it.
+impl Serialize for StoredModel {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        struct Shown<'a> {
+            id: i64,
+            kind: FitKind,
+            name: &'a str,
+            notes: &'a Option<String>,
+            method: &'a str,
+            drone: &'a Option<String>,
+            tf: &'a TransferFunction,
+            fit_percent: Option<f64>,
+            status: Option<&'a FitStatus>,
+            result: serde_json::Value,
+            settings: &'a FitSettings,
+            window: Option<Vec<[f64; 2]>>,
+            sources: &'a [ModelSource],
+            quadid_version: &'a str,
+            created_at: &'a str,
+        }
+        Shown {
+            id: self.id,
+            kind: self.fit.kind(),
+            name: &self.name,
+            notes: &self.notes,
+            method: self.fit.method(),
+            drone: &self.drone,
+            tf: &self.tf,
+            fit_percent: self.fit.fit_percent(),
+            status: self.fit.status(),
+            result: self.fit.encode().2,
+            settings: &self.settings,
+            window: self.fit.windows(),
+            sources: &self.sources,
+            quadid_version: &self.quadid_version,
+            created_at: &self.created_at,
+        }
+        .serialize(s)
+    }
 }
 
 /// Which models to list; `None` fields do not filter.
@@ -68,39 +108,41 @@ pub struct ModelPatch {
     pub notes: Option<String>,
 }
 
+/// A row as stored. `method`, `fit_percent`, `status` and `window` are written from the fit
+/// for SQL to filter and sort on, and read back from the fit itself.
 #[derive(FromRow)]
 struct ModelRow {
     id: i64,
     kind: String,
     name: String,
     notes: Option<String>,
-    method: String,
     drone: Option<String>,
     tf: String,
-    fit_percent: Option<f64>,
-    status: Option<String>,
     result: String,
+    result_version: i64,
     settings: String,
-    window: Option<String>,
     quadid_version: String,
     created_at: String,
 }
 
 impl ModelRow {
     fn into_model(self, sources: Vec<ModelSource>) -> Result<StoredModel, sqlx::Error> {
+        let undecodable = |column: &str, e: DecodeError| sqlx::Error::ColumnDecode {
+            index: format!("models.{column} of model {}", self.id),
+            source: Box::new(e),
+        };
+        let fit = Fit::decode(&self.kind, self.result_version, &self.result)
+            .map_err(|e| undecodable("result", e))?;
+        let settings =
+            FitSettings::decode(fit.kind(), &self.settings).map_err(|e| undecodable("settings", e))?;
         Ok(StoredModel {
             id: self.id,
             tf: from_json("tf", &self.tf)?,
-            result: from_json("result", &self.result)?,
-            settings: from_json("settings", &self.settings)?,
-            window: self.window.map(|w| from_json("window", &w)).transpose()?,
-            kind: self.kind,
+            fit,
+            settings,
             name: self.name,
             notes: self.notes,
-            method: self.method,
             drone: self.drone,
-            fit_percent: self.fit_percent,
-            status: self.status,
             sources,
             quadid_version: self.quadid_version,
             created_at: self.created_at,
@@ -118,8 +160,7 @@ struct SourceRow {
 
 macro_rules! model_columns {
     () => {
-        "id, kind, name, notes, method, drone, tf, fit_percent, status, result, settings, \"window\", \
-         quadid_version, created_at"
+        "id, kind, name, notes, drone, tf, result, result_version, settings, quadid_version, created_at"
     };
 }
 
@@ -139,23 +180,26 @@ pub async fn insert_all(db: &Db, models: &[NewModel]) -> Result<Vec<StoredModel>
 
 /// Stores one model and its sources inside `tx`.
 pub async fn insert(tx: &mut Tx, model: &NewModel) -> Result<StoredModel, sqlx::Error> {
+    let tf = model.fit.model();
+    let (kind, version, result) = model.fit.encode();
     on_tx!(tx, conn => {
         let (id, created_at): (i64, String) = sqlx::query_as(
             "INSERT INTO models (kind, name, notes, method, drone, tf, fit_percent, status, result, \
-             settings, \"window\", quadid_version) \
-             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12) RETURNING id, created_at",
+             result_version, settings, \"window\", quadid_version) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13) RETURNING id, created_at",
         )
-        .bind(&model.kind)
+        .bind(kind.as_str())
         .bind(&model.name)
         .bind(&model.notes)
-        .bind(&model.method)
+        .bind(model.fit.method())
         .bind(&model.drone)
-        .bind(to_json(&model.tf))
-        .bind(model.fit_percent.filter(|f| f.is_finite()))
-        .bind(&model.status)
-        .bind(to_json(&model.result))
+        .bind(to_json(&tf))
+        .bind(model.fit.fit_percent())
+        .bind(model.fit.status().map(|s| s.to_string()))
+        .bind(to_json(&result))
+        .bind(version)
         .bind(to_json(&model.settings))
-        .bind(model.window.as_ref().map(to_json))
+        .bind(model.fit.windows().as_ref().map(to_json))
         .bind(env!("CARGO_PKG_VERSION"))
         .fetch_one(&mut *conn)
         .await?;
@@ -172,26 +216,21 @@ pub async fn insert(tx: &mut Tx, model: &NewModel) -> Result<StoredModel, sqlx::
             .execute(&mut *conn)
             .await?;
         }
-        Ok(stored(model, id, created_at))
+        Ok(stored(model, tf, id, created_at))
     })
 }
 
 /// The stored form of `model`: what a later read gives back (its JSON is written as TEXT and
 /// parsed exactly, so the values are the same).
-fn stored(model: &NewModel, id: i64, created_at: String) -> StoredModel {
+fn stored(model: &NewModel, tf: TransferFunction, id: i64, created_at: String) -> StoredModel {
     StoredModel {
         id,
-        kind: model.kind.clone(),
         name: model.name.clone(),
         notes: model.notes.clone(),
-        method: model.method.clone(),
         drone: model.drone.clone(),
-        tf: model.tf.clone(),
-        fit_percent: model.fit_percent.filter(|f| f.is_finite()),
-        status: model.status.clone(),
-        result: model.result.clone(),
+        tf,
+        fit: model.fit.clone(),
         settings: model.settings.clone(),
-        window: model.window.clone(),
         sources: model.sources.clone(),
         quadid_version: env!("CARGO_PKG_VERSION").to_string(),
         created_at,

@@ -7,26 +7,21 @@
 
 use super::figures::labelled;
 use super::html::{page, percent, Html};
-use super::signals::{data_refs, from_rest, input_signal};
 use crate::http::logs::parse_window;
 use crate::http::AppError;
+use crate::identify::experiment::{InputSignal, Selection, Signals};
 use crate::identify::stats::fit_percent_measured;
+use crate::simulate::from_rest;
 use crate::log::FlightLog;
 use crate::plot::{Axis, Plot, Series, Style, MEASURED, PALETTE};
 use crate::store::{StoredLog, StoredModel};
 
-/// What the comparison runs on.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Columns {
-    pub input: String,
-    pub output: String,
-    pub window: Option<[f64; 2]>,
-}
-
 /// The columns and span the model was fitted on in this log, if it was.
-fn fitted_on(log: &StoredLog, model: &StoredModel) -> Option<Columns> {
-    let refs: Vec<_> = data_refs(model)
-        .into_iter()
+fn fitted_on(log: &StoredLog, model: &StoredModel) -> Option<Selection> {
+    let refs: Vec<_> = model
+        .fit
+        .data()
+        .iter()
         .filter(|r| r.name == log.name)
         .collect();
     let start = refs
@@ -38,45 +33,40 @@ fn fitted_on(log: &StoredLog, model: &StoredModel) -> Option<Columns> {
         .map(|r| r.window[1])
         .fold(f64::NEG_INFINITY, f64::max);
     let first = refs.first()?;
-    Some(Columns {
-        input: first.input.clone(),
-        output: first.output.clone(),
+    Some(Selection {
         window: (start < end).then_some([start, end]),
+        ..Selection::of(first)
     })
 }
 
-/// Picks the columns and window by the rule in the module docs; 400 when none fits the log.
+/// Picks the input, output and window by the rule in the module docs; 400 when none fits the
+/// log. The input may be a column or `schedule value@time,...`.
 pub fn columns(
     log: &StoredLog,
     models: &[StoredModel],
     given: [Option<&str>; 3],
-) -> Result<Columns, AppError> {
+) -> Result<Selection, AppError> {
     let [input, output, window] = given;
     let fitted = models.first().and_then(|m| fitted_on(log, m));
     let has = |c: &str| log.columns.iter().any(|n| n == c);
     let usual = [("h_ref", "h"), ("theta_ref", "theta")]
         .into_iter()
         .find(|(i, o)| has(i) && has(o));
-    let pick = |given: Option<&str>, role: &str, fitted: Option<&String>, usual: Option<&str>| {
-        let mapped = log.meta.mapping.get(role);
-        given
-            .map(str::to_string)
-            .or(fitted.cloned())
-            .or(mapped.cloned())
-            .or(usual.map(str::to_string))
+    let input = match input {
+        Some(text) => Some(
+            text.parse::<InputSignal>()
+                .map_err(|e| AppError::invalid(e.code(), format!("input: {e}")))?,
+        ),
+        None => fitted.as_ref().map(|f| f.input.clone()).or_else(|| {
+            let column = log.meta.column("input").or(usual.map(|u| u.0))?;
+            Some(InputSignal::Column(column.to_string()))
+        }),
     };
-    let input = pick(
-        input,
-        "input",
-        fitted.as_ref().map(|f| &f.input),
-        usual.map(|u| u.0),
-    );
-    let output = pick(
-        output,
-        "output",
-        fitted.as_ref().map(|f| &f.output),
-        usual.map(|u| u.1),
-    );
+    let output = output
+        .map(str::to_string)
+        .or_else(|| fitted.as_ref().map(|f| f.output.clone()))
+        .or_else(|| log.meta.column("output").map(str::to_string))
+        .or(usual.map(|u| u.1.to_string()));
     let (Some(input), Some(output)) = (input, output) else {
         let message = format!(
             "log {}: name the columns with input=COLUMN&output=COLUMN",
@@ -88,32 +78,10 @@ pub fn columns(
         Some(w) => Some(parse_window(w)?),
         None => fitted.and_then(|f| f.window),
     };
-    Ok(Columns {
+    Ok(Selection {
         input,
         output,
         window,
-    })
-}
-
-/// The log's signals over the comparison's window.
-struct Signals {
-    time: Vec<f64>,
-    input: Vec<f64>,
-    measured: Vec<f64>,
-}
-
-fn signals(flight: &FlightLog, cols: &Columns) -> Result<Signals, AppError> {
-    let part = match cols.window {
-        Some([a, b]) => flight.window(a, b)?,
-        None => flight.clone(),
-    };
-    let input =
-        input_signal(&part, &cols.input).map_err(|e| AppError::invalid("unknown_column", e))?;
-    let measured = part.column(&cols.output)?.to_vec();
-    Ok(Signals {
-        time: part.time().to_vec(),
-        input,
-        measured,
     })
 }
 
@@ -129,18 +97,21 @@ pub fn render(
     log: &StoredLog,
     flight: &FlightLog,
     models: Vec<StoredModel>,
-    cols: &Columns,
+    cols: &Selection,
     token_required: bool,
 ) -> Result<String, AppError> {
-    let s = signals(flight, cols)?;
+    let s = cols.signals(flight)?;
+    let y0 = *s.output.first().ok_or_else(|| {
+        AppError::invalid("empty_window", "the window holds no sample of the log")
+    })?;
     let responses: Vec<Response> = models
         .into_iter()
         .map(|model| {
-            let output = from_rest(&model.tf, &s.time, &s.input, &s.measured);
+            let output = from_rest(&model.tf, &s.time, &s.input, y0).map_err(|e| e.to_string());
             let fit = output
                 .as_ref()
                 .ok()
-                .map(|y| fit_percent_measured(&s.measured, y));
+                .map(|y| fit_percent_measured(&s.output, y));
             Response { model, output, fit }
         })
         .collect();
@@ -152,7 +123,7 @@ pub fn render(
         .text(&log.name)
         .raw("</h1>");
     body.raw("<p>Each model simulated from rest at the first sample's levels on ")
-        .text(&cols.input);
+        .text(&cols.input.to_string());
     body.raw(", against the measured ").text(&cols.output);
     if let Some([a, b]) = cols.window {
         body.raw(" from ").num(a).raw(" s to ").num(b).raw(" s");
@@ -166,7 +137,7 @@ pub fn render(
     Ok(page(&title, token_required, body))
 }
 
-fn plot(title: &str, cols: &Columns, s: &Signals, responses: &[Response]) -> Plot {
+fn plot(title: &str, cols: &Selection, s: &Signals, responses: &[Response]) -> Plot {
     let axes = (
         Axis::linear("time (s)"),
         Axis::linear(&labelled(&cols.output)),
@@ -179,7 +150,7 @@ fn plot(title: &str, cols: &Columns, s: &Signals, responses: &[Response]) -> Plo
     let measured = Series::line(
         &format!("measured {}", cols.output),
         s.time.clone(),
-        s.measured.clone(),
+        s.output.clone(),
     );
     let mut plot = Plot::new("compare", title, axes.0, axes.1)
         .size(1100.0, 440.0)
@@ -209,13 +180,13 @@ fn table(h: &mut Html, responses: &[Response]) {
             .raw("\">")
             .text(&r.model.name)
             .raw("</a></td><td>");
-        h.text(&r.model.kind).raw("</td><td class=\"num\">");
+        h.text(r.model.kind().as_str()).raw("</td><td class=\"num\">");
         match &r.output {
             Ok(_) => h.text(&percent(r.fit)),
             Err(e) => h.raw("could not simulate: ").text(e),
         };
         h.raw("</td><td class=\"num\">")
-            .text(&percent(r.model.fit_percent))
+            .text(&percent(r.model.fit.fit_percent()))
             .raw("</td></tr>");
     }
     h.raw("</tbody></table>");

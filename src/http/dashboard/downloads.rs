@@ -26,15 +26,16 @@ fn provenance(m: &StoredModel) -> Vec<String> {
         .map(|s| format!("{} (sha256 {})", s.name, s.sha256))
         .collect();
     let fit = m
-        .fit_percent
+        .fit
+        .fit_percent()
         .map(|f| format!("fit {f:.2} %"))
         .unwrap_or_else(|| "no fit %".into());
     let mut lines = vec![
         format!("quadid model {}: {}", m.id, comment_text(&m.name)),
         format!(
             "kind {}, {fit}, status {}",
-            comment_text(&m.kind),
-            comment_text(m.status.as_deref().unwrap_or("none"))
+            comment_text(m.kind().as_str()),
+            comment_text(&m.fit.status().map_or("none".into(), |s| s.to_string()))
         ),
         format!(
             "from {}",
@@ -50,7 +51,7 @@ fn provenance(m: &StoredModel) -> Vec<String> {
             comment_text(&m.quadid_version)
         ),
     ];
-    if m.result.get("delay_placement").and_then(|v| v.as_str()) == Some("in_loop") {
+    if m.fit.delay_in_loop() {
         lines.push(
             "the delay inside the height loop is a [3/3] Pade approximant in this system".into(),
         );
@@ -105,22 +106,28 @@ fn python_tf(tf: &TransferFunction) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use serde_json::json;
+    use crate::identify::{Fit, FitSettings};
 
+    /// A pitch-time fit as quadid 0.1 stored it (tests/fixtures), under another system.
     fn model(name: &str, tf: TransferFunction) -> StoredModel {
+        let rows: Vec<serde_json::Value> =
+            serde_json::from_str(include_str!("../../../tests/fixtures/models_0.1.json"))
+                .expect("the fixture is JSON");
+        let row = rows
+            .iter()
+            .find(|r| r["kind"] == "pitch-time")
+            .expect("the fixture has a pitch-time fit");
+        let text = |k: &str| row[k].as_str().expect("a text column").to_string();
+        let fit = Fit::decode("pitch-time", 1, &text("result")).expect("decodes");
+        let settings = FitSettings::decode(fit.kind(), &text("settings")).expect("decodes");
         StoredModel {
             id: 7,
-            kind: "pitch-sine".into(),
             name: name.into(),
             notes: None,
-            method: "test".into(),
             drone: None,
             tf,
-            fit_percent: Some(93.456),
-            status: Some("converged".into()),
-            result: json!({}),
-            settings: json!({}),
-            window: None,
+            fit,
+            settings,
             sources: Vec::new(),
             quadid_version: "0.1.0".into(),
             created_at: "2026-12-01T00:00:00Z".into(),
@@ -138,7 +145,10 @@ mod tests {
             "{py}"
         );
         assert!(py.contains("ct.pade(0.06, 5)"));
-        assert!(py.contains("# kind pitch-sine, fit 93.46 %, status converged\n"));
+        let m = model("pitch", TransferFunction::gain(1.0).expect("valid"));
+        let fit = m.fit.fit_percent().expect("a time-domain fit has a fit %");
+        let line = format!("# kind pitch-time, fit {fit:.2} %, status converged\n");
+        assert!(py.contains(&line), "{py}");
     }
 
     #[test]

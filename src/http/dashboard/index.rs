@@ -151,7 +151,7 @@ fn model_row(h: &mut Html, m: &StoredModel) {
         .raw("\">")
         .text(&m.name)
         .raw("</a></td>");
-    h.raw("<td>").text(&m.kind).raw("</td><td>");
+    h.raw("<td>").text(m.kind().as_str()).raw("</td><td>");
     for (i, s) in m.sources.iter().enumerate() {
         h.raw(if i > 0 { ", " } else { "" }).text(&s.name);
     }
@@ -166,9 +166,9 @@ fn model_row(h: &mut Html, m: &StoredModel) {
             .raw("</span> ");
     }
     h.raw("</td><td class=\"num\">")
-        .text(&percent(m.fit_percent))
+        .text(&percent(m.fit.fit_percent()))
         .raw("</td><td>")
-        .text(m.status.as_deref().unwrap_or("—"));
+        .text(&m.fit.status().map_or("—".into(), |s| s.to_string()));
     h.raw("</td><td>").text(&m.created_at).raw("</td></tr>");
 }
 

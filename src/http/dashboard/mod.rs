@@ -80,7 +80,7 @@ pub async fn index(State(state): State<AppState>, RawQuery(raw): RawQuery) -> Ap
         drone: q.get("drone").map(str::to_string),
     };
     let all = store::models::list(&state.db, &ModelFilter::default(), store::Page::ALL).await?;
-    let mut kinds: Vec<String> = all.iter().map(|m| m.kind.clone()).collect();
+    let mut kinds: Vec<String> = all.iter().map(|m| m.kind().to_string()).collect();
     kinds.sort();
     kinds.dedup();
     let mut models = store::models::list(&state.db, &filter, store::Page::ALL).await?;

@@ -7,6 +7,7 @@ use super::plots;
 use super::summary::{self, Theory};
 use crate::log::FlightLog;
 use crate::model::TransferFunction;
+use crate::identify::FitStatus;
 use crate::store::{StoredLog, StoredModel};
 
 /// Everything the page shows, loaded before rendering (which is pure and CPU-bound).
@@ -39,11 +40,11 @@ pub fn render(d: &PageData) -> String {
 }
 
 /// A CSS class for a fit status the page knows; anything else gets the neutral one.
-fn status_class(status: &str) -> &'static str {
+fn status_class(status: Option<&FitStatus>) -> &'static str {
     match status {
-        "converged" => "status converged",
-        "iteration_limit" => "status iteration-limit",
-        "failed" => "status failed",
+        Some(FitStatus::Converged) => "status converged",
+        Some(FitStatus::IterationLimit) => "status iteration-limit",
+        Some(FitStatus::Failed { .. }) => "status failed",
         _ => "status",
     }
 }
@@ -55,25 +56,25 @@ fn header(h: &mut Html, m: &StoredModel) {
         .text(&m.name)
         .raw("</span></h1>");
     h.raw("<dl class=\"facts\"><dt>kind</dt><dd id=\"model-kind\">")
-        .text(&m.kind)
+        .text(m.kind().as_str())
         .raw("</dd>");
-    let status = m.status.as_deref().unwrap_or("none (theoretical)");
+    let status = m.fit.status();
     h.raw("<dt>status</dt><dd><span id=\"model-status\" class=\"")
         .raw(status_class(status))
         .raw("\">")
-        .text(status)
+        .text(&status.map_or("none (theoretical)".into(), |s| s.to_string()))
         .raw("</span></dd>");
     h.raw("<dt>fit</dt><dd><span id=\"fit-percent\" data-value=\"");
-    if let Some(f) = m.fit_percent {
+    if let Some(f) = m.fit.fit_percent() {
         h.exact(f);
     }
     h.raw("\">")
-        .text(&percent(m.fit_percent))
+        .text(&percent(m.fit.fit_percent()))
         .raw("</span></dd>");
     h.raw("<dt>source logs</dt><dd>");
     source_links(h, m);
     h.raw("</dd><dt>method</dt><dd>")
-        .text(&m.method)
+        .text(m.fit.method())
         .raw("</dd>");
     if let Some(drone) = &m.drone {
         h.raw("<dt>drone</dt><dd>").text(drone).raw("</dd>");
@@ -94,46 +95,30 @@ fn header(h: &mut Html, m: &StoredModel) {
 /// What the fit chose on its own and why: its warnings, the structure, the initial condition,
 /// the noise model, and every candidate step of the logs, kept or rejected with the reason.
 fn choices(h: &mut Html, m: &StoredModel) {
-    #[derive(serde::Deserialize, Default)]
-    #[serde(default)]
-    struct Choices {
-        warnings: Vec<String>,
-        structure_choice: Option<String>,
-        initial_choice: Option<String>,
-        noise_model: Option<String>,
-        segments: Vec<crate::identify::height::Segment>,
-    }
-    let c: Choices = serde_json::from_value(m.result.clone()).unwrap_or_default();
-    let notes = [
-        ("structure", &c.structure_choice),
-        ("initial state", &c.initial_choice),
-        ("noise model", &c.noise_model),
-    ];
-    if c.warnings.is_empty() && c.segments.is_empty() && notes.iter().all(|(_, v)| v.is_none()) {
+    let (warnings, notes, segments) = (m.fit.warnings(), m.fit.choices(), m.fit.segments());
+    if warnings.is_empty() && segments.is_empty() && notes.is_empty() {
         return;
     }
     h.raw("<section id=\"choices\"><h2>What the fit chose, and why</h2>");
-    if !c.warnings.is_empty() {
+    if !warnings.is_empty() {
         h.raw("<ul id=\"warnings\" class=\"warnings\">");
-        for w in &c.warnings {
+        for w in warnings {
             h.raw("<li class=\"warning\">").text(w).raw("</li>");
         }
         h.raw("</ul>");
     }
     h.raw("<dl class=\"facts\">");
     for (label, value) in notes {
-        if let Some(v) = value.as_deref().filter(|v| !v.is_empty()) {
-            h.raw("<dt>")
-                .text(label)
-                .raw("</dt><dd>")
-                .text(v)
-                .raw("</dd>");
-        }
+        h.raw("<dt>")
+            .text(label)
+            .raw("</dt><dd>")
+            .text(value)
+            .raw("</dd>");
     }
     h.raw("</dl>");
-    if !c.segments.is_empty() {
+    if !segments.is_empty() {
         h.raw("<table id=\"segments\"><thead><tr><th>log</th><th>step at (s)</th><th>from → to (m)</th><th>window (s)</th><th></th><th>why</th></tr></thead><tbody>");
-        for s in &c.segments {
+        for s in segments {
             h.raw("<tr class=\"")
                 .raw(if s.used {
                     "used"
@@ -228,7 +213,7 @@ fn parameters(h: &mut Html, m: &StoredModel) {
     }
     h.raw("<table id=\"params\"><thead><tr><th>parameter</th><th>value</th><th>unit</th><th>95 % interval</th>")
         .raw("<th>std. error</th></tr></thead><tbody>");
-    for p in &params {
+    for p in params {
         let (label, unit) = summary::describe(&p.name);
         h.raw("<tr data-param=\"")
             .text(&p.name)
@@ -255,19 +240,13 @@ fn parameters(h: &mut Html, m: &StoredModel) {
 
 /// Quantities the result derives from the parameters (ωn, ζ, kp/m, kd/m), without intervals.
 fn derived(h: &mut Html, m: &StoredModel, params: &[crate::identify::Param]) {
-    let keys = ["wn", "zeta", "kp_over_m", "kd_over_m", "residual_rms"];
-    let rows: Vec<summary::Quantity> = keys
-        .iter()
-        .filter(|k| !params.iter().any(|p| p.name == **k))
-        .filter_map(|k| {
-            Some(summary::Quantity {
-                key: k.to_string(),
-                label: summary::describe(k).0,
-                value: m.result.get(*k)?.as_f64()?,
-                unit: summary::describe(k).1,
-            })
-        })
+    let values: Vec<_> = m
+        .fit
+        .derived()
+        .into_iter()
+        .filter(|(k, _)| !params.iter().any(|p| p.name == *k))
         .collect();
+    let rows = summary::named(&values);
     if !rows.is_empty() {
         h.raw("<h3>Derived</h3>");
         quantity_table(h, &rows);
@@ -315,7 +294,7 @@ pub fn roots_text(roots: &[faer::c64]) -> String {
 fn theory_section(h: &mut Html, m: &StoredModel, theory: Option<&Theory>) {
     h.raw("<section id=\"theory\"><h2>Theoretical model beside the identified one</h2>");
     let Some(t) = theory else {
-        let why = if m.kind.starts_with("theory") {
+        let why = if !m.kind().is_fitted() {
             "This model is itself a theoretical one."
         } else {
             "A free transfer-function fit has no physical model to set beside it."
@@ -329,7 +308,7 @@ fn theory_section(h: &mut Html, m: &StoredModel, theory: Option<&Theory>) {
         .text(&t.name)
         .raw("</th></tr></thead><tbody>");
     for q in &t.params {
-        let fitted = summary::identified(m, &q.key);
+        let fitted = m.fit.identified(&q.key);
         h.raw("<tr><td>")
             .text(&q.label)
             .raw(if q.unit.is_empty() { "" } else { " (" })
@@ -341,9 +320,9 @@ fn theory_section(h: &mut Html, m: &StoredModel, theory: Option<&Theory>) {
             .num(q.value)
             .raw("</td></tr>");
     }
-    let rational = summary::rational_part(m);
-    let in_loop = m.result.get("delay_placement").and_then(|v| v.as_str()) == Some("in_loop");
-    system_rows(h, &rational, summary::delay(m), in_loop, &t.tf);
+    let rational = m.fit.rational_part();
+    let in_loop = m.fit.delay_in_loop();
+    system_rows(h, &rational, m.fit.delay(), in_loop, &t.tf);
     h.raw("</tbody></table></section>");
 }
 
@@ -425,7 +404,7 @@ fn compare_form(h: &mut Html, d: &PageData) {
             .raw(": ")
             .text(&other.name)
             .raw(" (")
-            .text(&other.kind)
+            .text(other.kind().as_str())
             .raw(")</label>");
     }
     h.raw("</fieldset><button type=\"submit\">Compare</button></form></section>");

@@ -4,12 +4,11 @@
 use super::figures::{self, FreqPoint};
 use super::html::{sig, Html};
 use super::signals;
-use super::summary::{self, Theory};
+use super::summary::Theory;
 use crate::log::FlightLog;
 use crate::model::TransferFunction;
 use crate::plot::Svg;
 use crate::store::StoredModel;
-use serde_json::Value;
 
 pub fn section(m: &StoredModel, logs: &[FlightLog], theory: Option<&Theory>) -> Html {
     let mut h = Html::new();
@@ -17,8 +16,8 @@ pub fn section(m: &StoredModel, logs: &[FlightLog], theory: Option<&Theory>) -> 
     let named = theory.map(|t| (t.name.as_str(), &t.tf));
     time_figures(&mut h, m, logs, theory);
     bode_figure(&mut h, m, named);
-    let rational = summary::rational_part(m);
-    let delay = summary::delay(m);
+    let rational = m.fit.rational_part();
+    let delay = m.fit.delay();
     let caption = if delay > 0.0 {
         format!("Report figure 9. Poles (×) and zeros (○) of the rational part; the delay e^(−sT), T = {} s, is not drawn.", sig(delay))
     } else {
@@ -97,36 +96,27 @@ fn time_figures(h: &mut Html, m: &StoredModel, logs: &[FlightLog], theory: Optio
 
 /// The measured frequency points a pitch fit kept: ω, |G| in dB, phase in radians.
 fn measured_points(m: &StoredModel) -> Vec<FreqPoint> {
-    let Some(Value::Array(points)) = m.result.get("points") else {
-        return Vec::new();
-    };
-    points
+    m.fit
+        .frequency_points()
         .iter()
-        .filter_map(|p| {
-            let w = p.get("w")?.as_f64()?;
-            let db = p
-                .get("magnitude_db")?
-                .as_f64()
-                .or_else(|| Some(20.0 * p.get("magnitude")?.as_f64()?.log10()))?;
-            Some(FreqPoint {
-                w,
-                magnitude_db: db,
-                phase: p.get("phase").and_then(Value::as_f64),
-            })
+        .map(|p| FreqPoint {
+            w: p.w,
+            magnitude_db: p.magnitude_db,
+            phase: p.phase,
         })
         .collect()
 }
 
 fn bode_figure(h: &mut Html, m: &StoredModel, theory: Option<(&str, &TransferFunction)>) {
     let points = measured_points(m);
-    let omega = figures::frequency_grid(&summary::rational_part(m), &points, summary::delay(m));
+    let omega = figures::frequency_grid(&m.fit.rational_part(), &points, m.fit.delay());
     let svgs = figures::bode("bode", &m.tf, &omega, &points, theory);
     let mut caption = String::from(if points.is_empty() {
         "Bode plot of the model."
     } else {
         "Report figures 10 and 13: the model's Bode plot over the measured frequency points (○)."
     });
-    if m.result.get("delay_placement").and_then(Value::as_str) == Some("in_loop") {
+    if m.fit.delay_in_loop() {
         caption.push_str(
             " The delay inside the height loop is a [3/3] Padé approximant in the stored system.",
         );
@@ -136,17 +126,10 @@ fn bode_figure(h: &mut Html, m: &StoredModel, theory: Option<(&str, &TransferFun
 
 /// Figure 3 for height models: the locus over kp for the model's m and kd, and its poles.
 fn root_locus_figure(h: &mut Html, m: &StoredModel) {
-    let Some(lp) = summary::height_loop(m) else {
+    let Some(lp) = m.fit.height_loop() else {
         return;
     };
-    let identified: Vec<[f64; 2]> = match m.result.get("poles") {
-        Some(p) => serde_json::from_value(p.clone()).unwrap_or_default(),
-        None => summary::rational_part(m)
-            .poles()
-            .iter()
-            .map(|z| [z.re, z.im])
-            .collect(),
-    };
+    let identified = m.fit.poles();
     match figures::root_locus("root-locus", lp, &identified) {
         Some(svg) => figure(h, &[svg], "Report figure 3: the closed-loop poles of s² + (kd/m)s + kp/m as kp grows, for the model's m and kd, with the poles it identified (◆); the branches meet at −kd/(2m)."),
         None => note(h, "No root locus: the model's mass and kd are not both positive."),

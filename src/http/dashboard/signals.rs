@@ -1,11 +1,12 @@
 //! A model's data as plotted: for each source log, the span the fit used, the input and the
 //! measured output there, and the model's response to that input (the report's figure 8).
 
-use crate::identify::experiment::DataRef;
+use crate::identify::experiment::{DataRef, Selection, Signals};
 use crate::identify::stats::fit_percent_measured;
-use crate::log::{FlightLog, ReferenceSchedule};
+use crate::identify::FitKind;
+use crate::log::FlightLog;
 use crate::model::TransferFunction;
-use crate::simulate::forced_response;
+use crate::simulate::from_rest;
 use crate::store::StoredModel;
 
 /// One log's measured response with the model's over it.
@@ -27,15 +28,6 @@ pub struct Trace {
     pub fit_percent: f64,
 }
 
-/// The data a fit names (log, columns, window), from its stored result.
-pub fn data_refs(model: &StoredModel) -> Vec<DataRef> {
-    model
-        .result
-        .get("data")
-        .and_then(|d| serde_json::from_value(d.clone()).ok())
-        .unwrap_or_default()
-}
-
 /// The traces of a model on the logs given (its source logs that still exist); a log whose
 /// trace cannot be made gives the reason instead.
 pub fn traces(
@@ -43,7 +35,7 @@ pub fn traces(
     logs: &[FlightLog],
     theory: Option<&TransferFunction>,
 ) -> Vec<Result<Trace, String>> {
-    let refs = data_refs(model);
+    let refs = model.fit.data();
     logs.iter()
         .filter_map(|log| {
             let own: Vec<(usize, &DataRef)> = refs
@@ -67,7 +59,7 @@ fn span(model: &StoredModel, log: &FlightLog, windows: &[[f64; 2]]) -> [f64; 2] 
         .map(|w| w[1])
         .fold(f64::NEG_INFINITY, f64::max);
     let start = match log.time().first() {
-        Some(&t0) if model.kind == "pitch-sine" => t0,
+        Some(&t0) if model.kind() == FitKind::PitchSine => t0,
         _ => windows.iter().map(|w| w[0]).fold(f64::INFINITY, f64::min),
     };
     [start, end]
@@ -81,38 +73,35 @@ fn trace(
 ) -> Result<Trace, String> {
     let first = refs[0].1;
     let windows: Vec<[f64; 2]> = refs.iter().map(|(_, r)| r.window).collect();
-    let [start, end] = span(model, log, &windows);
-    let part = log.window(start, end).map_err(|e| e.to_string())?;
-    let time = part.time().to_vec();
-    let input = input_signal(&part, &first.input)?;
-    let measured = part
-        .column(&first.output)
-        .map_err(|e| e.to_string())?
-        .to_vec();
+    let selection = Selection {
+        window: Some(span(model, log, &windows)),
+        ..Selection::of(first)
+    };
+    let Signals {
+        time,
+        input,
+        output: measured,
+    } = selection.signals(log).map_err(|e| e.to_string())?;
+    let y0 = *measured.first().ok_or("no samples in the window")?;
     // The fit's own simulation when it kept one for exactly these samples.
+    let fit_percent = model.fit.fit_percent();
     let stored = match refs {
-        [(index, _)] => stored_simulation(model, *index).filter(|s| s.len() == time.len()),
+        [(index, _)] => model.fit.simulation(*index).filter(|s| s.len() == time.len()),
         _ => None,
     };
-    let from_fit = stored.is_some() && model.fit_percent.is_some();
-    let simulated = match stored {
-        Some(s) if from_fit => s,
-        _ => from_rest(&model.tf, &time, &input, &measured)?,
+    let (simulated, fit_percent, from_fit) = match (stored, fit_percent) {
+        (Some(s), Some(f)) => (s.to_vec(), f, true),
+        _ => {
+            let s = from_rest(&model.tf, &time, &input, y0).map_err(|e| e.to_string())?;
+            let f = fit_percent_measured(&measured, &s);
+            (s, f, false)
+        }
     };
-    let fit_percent = match model.fit_percent {
-        Some(f) if from_fit => f,
-        _ => fit_percent_measured(&measured, &simulated),
-    };
-    let theory = theory.and_then(|tf| from_rest(tf, &time, &input, &measured).ok());
-    let (log_name, input_name, output_name) = (
-        log.name().to_string(),
-        first.input.clone(),
-        first.output.clone(),
-    );
+    let theory = theory.and_then(|tf| from_rest(tf, &time, &input, y0).ok());
     Ok(Trace {
-        log_name,
-        input_name,
-        output_name,
+        log_name: log.name().to_string(),
+        input_name: first.input.to_string(),
+        output_name: first.output.clone(),
         time,
         input,
         measured,
@@ -124,60 +113,3 @@ fn trace(
     })
 }
 
-/// The fit's simulated output of window `index`, when the result kept it.
-fn stored_simulation(model: &StoredModel, index: usize) -> Option<Vec<f64>> {
-    serde_json::from_value(model.result.get("simulation")?.get(index)?.clone()).ok()
-}
-
-/// A logged column, or a reference schedule (`schedule 0@0,1@5`) sampled on the log's times.
-pub fn input_signal(log: &FlightLog, name: &str) -> Result<Vec<f64>, String> {
-    match name.strip_prefix("schedule ") {
-        Some(text) => Ok(ReferenceSchedule::parse(text)
-            .map_err(|e| e.to_string())?
-            .sample(log.time())),
-        None => log
-            .column(name)
-            .map(<[f64]>::to_vec)
-            .map_err(|e| e.to_string()),
-    }
-}
-
-/// ŷ = y₀ + G·(u − u₀): the system at rest at the first sample's levels, as the fits model an
-/// experiment and as `POST /api/compare` simulates.
-pub fn from_rest(
-    tf: &TransferFunction,
-    time: &[f64],
-    u: &[f64],
-    y: &[f64],
-) -> Result<Vec<f64>, String> {
-    let (Some(&u0), Some(&y0)) = (u.first(), y.first()) else {
-        return Err("no samples in the window".into());
-    };
-    let du: Vec<f64> = u.iter().map(|v| v - u0).collect();
-    let response = forced_response(tf, time, &du, None).map_err(|e| e.to_string())?;
-    Ok(response.output.into_iter().map(|v| v + y0).collect())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_response_from_rest_starts_at_the_measured_level() {
-        let tf = TransferFunction::new(vec![1.0], vec![1.0, 1.0]).expect("valid");
-        let t: Vec<f64> = (0..200).map(|k| k as f64 * 0.05).collect();
-        let u: Vec<f64> = t
-            .iter()
-            .map(|&x| if x >= 1.0 { 2.0 } else { 1.0 })
-            .collect();
-        let y = vec![0.5; t.len()];
-        let yhat = from_rest(&tf, &t, &u, &y).expect("simulates");
-        assert_eq!(yhat[0], 0.5);
-        assert!(
-            (yhat[199] - 1.5).abs() < 1e-3,
-            "settles one unit up: {}",
-            yhat[199]
-        );
-        assert!(from_rest(&tf, &[], &[], &[]).is_err());
-    }
-}

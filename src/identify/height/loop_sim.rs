@@ -10,7 +10,7 @@
 use super::super::lm::Residuals;
 use super::super::{DelayOption, Experiment};
 use crate::model::{poly, ModelError, TransferFunction};
-use crate::simulate::pade;
+use crate::model::pade;
 
 /// Heights at `time` of the loop with mass `m`, gain `kd`, outer gain `kp` and delay `delay`,
 /// for a reference `r` (deviations from rest).

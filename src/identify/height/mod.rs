@@ -16,13 +16,13 @@
 //! differences), keeps the loop unless another structure beats it by more than 10, and says
 //! why, with each alternative's ΔAIC.
 
-use super::experiment::{self, DataRef, Saturation};
+use super::experiment::{self, DataRef, InputSignal, Saturation};
 use super::lm::{LmReport, LmSettings};
 use super::noise::{self, NoiseModel, PemReport};
 use super::stats::{self, derived_std_error, t_quantile_975};
-use super::tf_fit::{self, status_text, Structure};
-use super::{DelayOption, Experiment, IdentifyError, InitialCondition, NoiseKind, Param};
-use crate::log::FlightLog;
+use super::tf_fit::{self, Structure};
+use super::{DelayOption, DelayPlacement, Experiment, FitKind, FitStatus, IdentifyError, InitialCondition, NoiseKind, Param};
+use crate::log::{FlightLog, ReferenceSchedule};
 use crate::model::tf::{pairs, TransferFunction};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -67,7 +67,7 @@ pub struct HeightOptions {
     pub input: String,
     pub output: String,
     /// A schedule `value@time,...` when the reference is not logged.
-    pub reference: Option<String>,
+    pub reference: Option<ReferenceSchedule>,
     /// START,END in seconds; without it the steps of the log are found (see [`segments`]).
     pub window: Option<[f64; 2]>,
     /// Which clean steps to fit when no window is given.
@@ -117,16 +117,16 @@ impl Default for HeightOptions {
 
 /// The result of a height fit: the model, its physical parameters with 95 % intervals, and its
 /// provenance.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HeightFit {
-    pub kind: &'static str,
+    pub kind: FitKind,
     pub structure: HeightStructure,
     pub kp: Vec<f64>,
     pub num: Vec<f64>,
     pub den: Vec<f64>,
     pub delay_s: f64,
     /// `output` (e^(−sT)·G) or `in_loop`.
-    pub delay_placement: &'static str,
+    pub delay_placement: DelayPlacement,
     pub kp_over_m: f64,
     pub kd_over_m: f64,
     pub mass_kg: f64,
@@ -139,32 +139,39 @@ pub struct HeightFit {
     /// AIC of the prediction errors: N·ln(SSE_w/N) + 2·(parameters + noise parameters).
     pub aic: f64,
     /// The noise model behind the intervals and the AIC.
+    #[serde(default)]
     pub noise_model: String,
     pub ci95: BTreeMap<String, [f64; 2]>,
     pub params: Vec<Param>,
     pub window: Vec<[f64; 2]>,
     /// Every candidate step of every log, kept or rejected and why (empty with `window`).
+    #[serde(default)]
     pub segments: Vec<Segment>,
     /// What the user should know before trusting the numbers.
+    #[serde(default)]
     pub warnings: Vec<String>,
     pub saturated: bool,
+    #[serde(default)]
     pub saturation: Vec<Saturation>,
     /// Median sample time of the (first) window, s.
     pub sample_time_s: f64,
-    pub status: String,
+    pub status: FitStatus,
     pub iterations: usize,
+    #[serde(default)]
     pub alternatives: Vec<Alternative>,
     /// Why this structure was reported.
+    #[serde(default)]
     pub structure_choice: String,
     pub method: String,
     pub settings: HeightOptions,
     pub data: Vec<DataRef>,
     /// The simulated output on each window's time grid, for plots beside the measurement.
+    #[serde(default)]
     pub simulation: Vec<Vec<f64>>,
 }
 
 /// Another structure tried for `best`, with how well it did.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Alternative {
     pub structure: HeightStructure,
     pub fit_percent: f64,
@@ -182,7 +189,7 @@ impl HeightFit {
     /// kp. A model that cannot be built (only after a failed fit) is a zero gain.
     pub fn model(&self) -> TransferFunction {
         let fallback = || TransferFunction::gain(0.0).expect("static gain is valid");
-        if self.delay_placement == "in_loop" {
+        if self.delay_placement == DelayPlacement::InLoop {
             // The fitted controller is sampled and its output held, which lags it by about half
             // a sample more than T: the continuous model carries T + dt/2 in the loop.
             let kp = self.kp.first().copied().unwrap_or(1.0);
@@ -192,9 +199,6 @@ impl HeightFit {
         }
         TransferFunction::with_delay(self.num.clone(), self.den.clone(), self.delay_s)
             .unwrap_or_else(|_| fallback())
-    }
-    pub fn kind(&self) -> &'static str {
-        self.kind
     }
 }
 
@@ -304,7 +308,7 @@ fn prepare(
     let (windows, segments) = match opts.window {
         Some(w) => (vec![w], Vec::new()),
         None => {
-            let (r, _) = experiment::reference(log, &opts.input, opts.reference.as_deref())?;
+            let r = InputSignal::new(&opts.input, opts.reference.as_ref()).sample(log)?;
             let held = log.held_mask(&opts.output)?;
             let fresh: Vec<bool> = held.iter().map(|h| !h).collect();
             let vz_ref = vz_col.as_deref().map(|c| log.column(c)).transpose()?;
@@ -357,7 +361,7 @@ fn prepare_window(
         log,
         &opts.input,
         &opts.output,
-        opts.reference.as_deref(),
+        opts.reference.as_ref(),
         Some(window),
     )?;
     // A logged vertical-speed reference is the better saturation check: it is what the drone
@@ -413,7 +417,7 @@ pub const THEORY_MARGIN_AIC: f64 = 2.0;
 /// do not over-count the differences as a white-noise AIC does. Failed fits never win.
 fn choose(fits: &[HeightFit]) -> (usize, String) {
     let ok: Vec<usize> = (0..fits.len())
-        .filter(|&i| !fits[i].status.starts_with("failed"))
+        .filter(|&i| !matches!(fits[i].status, FitStatus::Failed { .. }))
         .collect();
     let pool = if ok.is_empty() {
         (0..fits.len()).collect()

@@ -108,7 +108,7 @@ fn fit_rational(
         phys,
         params,
         est.predictions,
-        "output",
+        DelayPlacement::Output,
     ))
 }
 
@@ -146,7 +146,7 @@ fn assemble(
     phys: Physical,
     params: Vec<Param>,
     simulation: Vec<Vec<f64>>,
-    placement: &'static str,
+    placement: DelayPlacement,
 ) -> HeightFit {
     let g = TransferFunction::new(num.clone(), den.clone()).ok();
     // ωn and ζ of the fitted characteristic polynomial s² + d1 s + d0.
@@ -154,7 +154,7 @@ fn assemble(
     let zeta = den[1] / (2.0 * wn);
     let n = errors.n;
     HeightFit {
-        kind: "height",
+        kind: FitKind::Height,
         structure: s,
         kp: group.iter().map(|p| p.kp).collect(),
         num,
@@ -180,7 +180,7 @@ fn assemble(
         saturated: group.iter().any(|p| p.saturation.saturated),
         saturation: group.iter().map(|p| p.saturation.clone()).collect(),
         sample_time_s: group[0].exp.sample_time(),
-        status: status_text(&lm.status),
+        status: lm.status.clone(),
         iterations: lm.iterations,
         alternatives: Vec::new(),
         structure_choice: String::new(),
@@ -278,7 +278,7 @@ fn fit_loop(
         phys,
         params,
         simulation,
-        "in_loop",
+        DelayPlacement::InLoop,
     );
     fit.noise_model = pem.noise.describe();
     if let Some(w) = speed_weight {

@@ -29,8 +29,8 @@
 use super::experiment::DataRef;
 use super::lm::{self, LmReport, LmSettings, Residuals};
 use super::sine::{estimate_frequency, fit_sine, moving_segments, HeldResponse};
-use super::tf_fit::{self, status_text, TfFit, TfOptions};
-use super::{qp, DelayOption, IdentifyError, Param};
+use super::tf_fit::{self, TfFit, TfOptions};
+use super::{qp, DelayOption, FitKind, FitStatus, IdentifyError, Param};
 use crate::log::FlightLog;
 use crate::model::pitch::PitchModel;
 use crate::model::tf::{pairs, TransferFunction};
@@ -115,9 +115,9 @@ impl Default for PitchSineOptions {
 }
 
 /// A pitch model fitted to a frequency response.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PitchFit {
-    pub kind: &'static str,
+    pub kind: FitKind,
     pub k: f64,
     pub a: f64,
     pub wn: f64,
@@ -134,28 +134,34 @@ pub struct PitchFit {
     pub sse_fitted: f64,
     pub fit: FreqFitKind,
     /// How the sign of the zero was decided.
-    pub zero_sign: &'static str,
+    #[serde(default)]
+    pub zero_sign: String,
     pub params: Vec<Param>,
     pub points: Vec<PointOut>,
     /// What the points were compared with: G(jω), or the sampled test's exact response.
-    pub response: &'static str,
+    #[serde(default)]
+    pub response: String,
     /// How the points were weighted.
-    pub weighting: &'static str,
+    #[serde(default)]
+    pub weighting: String,
     /// Sine fits: how each point was read (window, settling time skipped, residual), in the
     /// order of `points`.
+    #[serde(default)]
     pub readings: Vec<SineReading>,
     /// Sine fits: the files and segments that gave no point, and why.
+    #[serde(default)]
     pub skipped: Vec<Skipped>,
     /// Sine fits: how the settling time was chosen.
+    #[serde(default)]
     pub settle: Option<String>,
-    pub status: String,
+    pub status: FitStatus,
     pub iterations: usize,
     pub method: String,
     pub data: Vec<DataRef>,
 }
 
 /// A measured point as reported: ω, the amplitude ratio, its dB, and the phase.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PointOut {
     pub w: f64,
     pub magnitude: f64,
@@ -174,9 +180,6 @@ impl PitchFit {
         }
         .transfer_function()
         .unwrap_or_else(|_| TransferFunction::gain(0.0).expect("static gain is valid"))
-    }
-    pub fn kind(&self) -> &'static str {
-        self.kind
     }
 }
 
@@ -363,7 +366,7 @@ fn report(
     }
     let names: Vec<String> = names.into_iter().map(String::from).collect();
     PitchFit {
-        kind: if data.is_empty() { "pitch-table" } else { "pitch-sine" },
+        kind: if data.is_empty() { FitKind::PitchTable } else { FitKind::PitchSine },
         k: m.k,
         a: m.a,
         wn: m.wn,
@@ -376,23 +379,25 @@ fn report(
         sse,
         sse_fitted: lm.sse,
         fit: if problem.complex { FreqFitKind::Complex } else { FreqFitKind::Magnitude },
-        zero_sign: if problem.complex { "fitted from the phase" } else { "ambiguous: magnitudes cannot tell a zero at -a from one at +a; a >= 0 reported" },
+        zero_sign: if problem.complex { "fitted from the phase" } else { "ambiguous: magnitudes cannot tell a zero at -a from one at +a; a >= 0 reported" }.into(),
         params: tf_fit::theta_params(&names, lm),
         points: table.points.iter().map(|p| PointOut { w: p.w, magnitude: p.ratio(), magnitude_db: 20.0 * p.ratio().log10(), phase: p.phase }).collect(),
         response: match sampled {
             0 => "continuous G(jw)",
             n if n == table.points.len() => "exact discrete-time response of the held input at e^(jw dt) (ZOH, fractional delay exact)",
             _ => "G(jw) at the table's points, the held input's discrete-time response at the sampled ones",
-        },
+        }
+        .into(),
         weighting: if problem.weights.iter().all(|w| *w == 1.0) {
             "none"
         } else {
             "each point by 1/sigma of its ratio (the sine fit's residual, its samples and its reference amplitude)"
-        },
+        }
+        .into(),
         readings: Vec::new(),
         skipped: Vec::new(),
         settle: None,
-        status: status_text(&lm.status),
+        status: lm.status.clone(),
         iterations: lm.iterations,
         method: format!(
             "{} fit of k(s+a)/(s^2+2 zeta wn s+wn^2), delay {}: bounded linear least squares start (Clarabel), bounded Levenberg-Marquardt; requested {:?}",

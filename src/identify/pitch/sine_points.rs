@@ -18,6 +18,7 @@
 //! with the held input's exact discrete-time response (`HeldResponse`).
 
 use super::*;
+use crate::identify::experiment::InputSignal;
 
 /// Time constants of the slowest pole skipped after the delay.
 const SETTLE_TIME_CONSTANTS: f64 = 5.0;
@@ -25,7 +26,7 @@ const SETTLE_TIME_CONSTANTS: f64 = 5.0;
 const MAX_REFINEMENTS: usize = 4;
 
 /// How one point was read off its segment.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SineReading {
     pub file: String,
     /// 1-based, in the file's order.
@@ -49,7 +50,7 @@ pub struct SineReading {
 }
 
 /// A file or segment that gave no point.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Skipped {
     pub file: String,
     pub segment: Option<usize>,
@@ -379,7 +380,7 @@ fn read_point(
     };
     let data = DataRef {
         name: seg.log.name().into(),
-        input: opts.input.clone(),
+        input: InputSignal::Column(opts.input.clone()),
         output: opts.output.clone(),
         window: [t[k0], t1],
         samples: n,

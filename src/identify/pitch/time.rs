@@ -61,7 +61,7 @@ pub fn fit_pitch_time(logs: &[FlightLog], opts: &PitchTimeOptions) -> Result<TfF
         name: "logs",
         message: "no log given".into(),
     })?;
-    fit.kind = "pitch-time";
+    fit.kind = FitKind::PitchTime;
     Ok(fit)
 }
 

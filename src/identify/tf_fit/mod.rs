@@ -7,9 +7,9 @@ use super::lm::{LmReport, LmSettings, Residuals};
 use super::noise::{self, NoiseModel};
 use super::stats::{self, t_quantile_975};
 use super::{
-    qp, DelayOption, Experiment, FitStatus, IdentifyError, InitialCondition, NoiseKind, Param,
+    qp, DelayOption, Experiment, FitKind, FitStatus, IdentifyError, InitialCondition, NoiseKind, Param,
 };
-use crate::log::FlightLog;
+use crate::log::{FlightLog, ReferenceSchedule};
 use crate::model::tf::{pairs, TransferFunction};
 use crate::model::{poly, StateSpace};
 use crate::simulate::{forced_response, simulate_ss};
@@ -457,7 +457,7 @@ pub struct TfOptions {
     pub zeros: usize,
     pub delay: DelayOption,
     pub window: Option<[f64; 2]>,
-    pub reference: Option<String>,
+    pub reference: Option<ReferenceSchedule>,
     pub joint: bool,
     /// The noise model behind the intervals: `ar` (default) or `white`.
     pub noise: NoiseKind,
@@ -486,9 +486,9 @@ impl Default for TfOptions {
 }
 
 /// A transfer function fitted to data, with everything needed to judge and replay it.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TfFit {
-    pub kind: &'static str,
+    pub kind: FitKind,
     pub num: Vec<f64>,
     pub den: Vec<f64>,
     pub delay_s: f64,
@@ -499,13 +499,17 @@ pub struct TfFit {
     pub residual_rms: f64,
     pub sse: f64,
     /// The noise model behind the intervals (see [`crate::identify::noise`]).
+    #[serde(default)]
     pub noise_model: String,
     /// The initial condition used, and why.
+    #[serde(default)]
     pub initial: InitialCondition,
+    #[serde(default)]
     pub initial_choice: String,
     /// What the user should know before trusting the numbers.
+    #[serde(default)]
     pub warnings: Vec<String>,
-    pub status: String,
+    pub status: FitStatus,
     pub iterations: usize,
     pub method: String,
     pub settings: TfOptions,
@@ -517,13 +521,10 @@ impl TfFit {
         TransferFunction::with_delay(self.num.clone(), self.den.clone(), self.delay_s)
             .unwrap_or_else(|_| TransferFunction::gain(0.0).expect("static gain is valid"))
     }
-    pub fn kind(&self) -> &'static str {
-        self.kind
-    }
 
     /// Assembles the report of an estimate.
     pub fn from_estimate(
-        kind: &'static str,
+        kind: FitKind,
         est: &Estimate,
         s: &Structure,
         settings: TfOptions,
@@ -553,7 +554,7 @@ impl TfFit {
                 est.fit_percent,
                 est.model.num().iter().any(|b| b.abs() > 1e-12 * est.model.den()[0].abs().max(1e-300)),
             ),
-            status: status_text(&est.lm.status),
+            status: est.lm.status.clone(),
             iterations: est.lm.iterations,
             method: format!(
                 "output error, {} poles {} zeros, delay {}: SVF least squares (Clarabel) then bounded Levenberg-Marquardt",
@@ -562,14 +563,6 @@ impl TfFit {
             settings,
             data,
         }
-    }
-}
-
-/// The status as one word, with the reason of a failure after a colon.
-pub fn status_text(s: &FitStatus) -> String {
-    match s {
-        FitStatus::Failed { reason } => format!("failed: {reason}"),
-        other => other.as_str().into(),
     }
 }
 
@@ -603,7 +596,7 @@ pub fn fit_tf(logs: &[FlightLog], opts: &TfOptions) -> Result<Vec<TfFit>, Identi
             log,
             &opts.input,
             &opts.output,
-            opts.reference.as_deref(),
+            opts.reference.as_ref(),
             opts.window,
         )?);
     }
@@ -617,7 +610,7 @@ pub fn fit_tf(logs: &[FlightLog], opts: &TfOptions) -> Result<Vec<TfFit>, Identi
         .map(|g| {
             let (exps, refs): (Vec<_>, Vec<_>) = g.into_iter().unzip();
             let est = estimate(&exps, &s, &settings)?;
-            Ok(TfFit::from_estimate("tf", &est, &s, opts.clone(), refs))
+            Ok(TfFit::from_estimate(FitKind::Tf, &est, &s, opts.clone(), refs))
         })
         .collect()
 }
