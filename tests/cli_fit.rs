@@ -202,7 +202,7 @@ fn the_real_mat_logs_fit_from_the_command_line() {
     let opts = quadid::identify::HeightOptions {
         kp: vec![2.4],
         output: "states:9".into(),
-        reference: Some("0@0,1@5,1.25@15".into()),
+        reference: Some("0@0,1@5,1.25@15".parse().expect("a schedule")),
         ..Default::default()
     };
     let lib = quadid::identify::fit_height(&[log], &opts)

@@ -6,7 +6,7 @@
 //! and weights quadid used (with its best constant output offset, the most favourable reading
 //! of MATLAB's estimated initial condition), and quadid must fit at least as well.
 
-use quadid::identify::{fit_height, height::HeightStructure, stats, HeightOptions};
+use quadid::identify::{fit_height, height::HeightStructure, stats, FitStatus, HeightOptions};
 use quadid::log::{FlightLog, ReferenceSchedule};
 use quadid::model::StateSpace;
 use quadid::model::TransferFunction;
@@ -94,7 +94,7 @@ fn height_fits_of_the_real_flights_beat_the_published_models_on_the_same_samples
         let opts = HeightOptions {
             kp: vec![kp],
             output: "states:9".into(),
-            reference: Some(format!("0@0,1@5,{}@15", 1.0 + step)),
+            reference: Some(format!("0@0,1@5,{}@15", 1.0 + step).parse().expect("a schedule")),
             noise: quadid::identify::NoiseKind::White,
             ..HeightOptions::default()
         };
@@ -112,12 +112,12 @@ fn height_fits_of_the_real_flights_beat_the_published_models_on_the_same_samples
             pem.structure, pem.fit_percent, pem.mass_kg, pem.ci95["mass_kg"][0], pem.ci95["mass_kg"][1], pem.kd, pem.delay_s, pem.structure_choice
         );
         let fit = fit_height(&[log.clone()], &opts).expect("fits").remove(0);
-        assert_eq!(fit.status, "converged", "{file}");
+        assert_eq!(fit.status, FitStatus::Converged, "{file}");
         let (exp, _) = quadid::identify::experiment::select(
             &log,
             "h_ref",
             "states:9",
-            opts.reference.as_deref(),
+            opts.reference.as_ref(),
             Some(fit.window[0]),
         )
         .expect("window");
@@ -168,7 +168,7 @@ fn a_joint_fit_of_the_four_flights_gives_one_mass_with_its_interval() {
         "joint: mass {:.4} kg (95 %: {lo:.4} .. {hi:.4}), kd {:.4}, delay {:.3} s, fit {:.2} %",
         f.mass_kg, f.kd, f.delay_s, f.fit_percent
     );
-    assert_eq!(f.status, "converged");
+    assert_eq!(f.status, FitStatus::Converged);
     assert_eq!(f.window.len(), 4);
     // One interval that contains the estimate and is narrower than the spread of the four
     // single-flight masses (0.42 to 0.61 kg): the point of fitting jointly.

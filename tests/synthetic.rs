@@ -6,7 +6,7 @@
 //! time is 65 ms). The pitch sinusoids carry 2 mrad noise over 7 frequencies; the frequency fit
 //! is held to 2 % on k, a, ωn, ζ and 5 ms on the delay.
 
-use quadid::identify::{self, height::HeightStructure, DelayOption, FrequencyTable, HeightOptions};
+use quadid::identify::{self, height::HeightStructure, DelayOption, FitStatus, FrequencyTable, HeightOptions};
 use quadid::log::FlightLog;
 use serde_json::Value;
 
@@ -67,7 +67,7 @@ fn loop_height_fit_recovers_mass_kd_and_delay_of_the_synthetic_flights() {
             truth["kd"].as_f64().expect("kd"),
             truth["delay_s"].as_f64().expect("T"),
         );
-        assert_eq!(fit.status, "converged");
+        assert_eq!(fit.status, FitStatus::Converged);
         assert!(rel(fit.mass_kg, m) < 0.04, "{name}: mass {}", fit.mass_kg);
         let [lo, hi] = fit.ci95["mass_kg"];
         assert!(lo <= m && m <= hi, "{name}: {m} outside [{lo}, {hi}]");
@@ -388,7 +388,7 @@ fn a_fit_stopped_by_its_iteration_limit_is_a_result_with_that_status() {
     let fit = identify::fit_height(&[log], &opts)
         .expect("a result, not an error")
         .remove(0);
-    assert_eq!(fit.status, "iteration_limit");
+    assert_eq!(fit.status, FitStatus::IterationLimit);
     assert!(fit.mass_kg.is_finite() && fit.fit_percent.is_finite());
 }
 

@@ -4,7 +4,7 @@
 //! with its reasons, choose the physical loop, and give the physics back with intervals that
 //! cover it.
 
-use quadid::identify::{self, height::HeightStructure, HeightOptions, NoiseKind, SegmentChoice};
+use quadid::identify::{self, height::HeightStructure, FitStatus, HeightOptions, NoiseKind, SegmentChoice};
 use quadid::log::FlightLog;
 use quadid::montecarlo::{height_coverage, step_for};
 use quadid::synth::{flight_log, FlightTruth};
@@ -54,7 +54,7 @@ fn the_default_fit_of_whole_flights_uses_the_mid_flight_step_and_the_loop() {
             "kp {kp}: {}",
             fit.structure_choice
         );
-        assert_eq!(fit.status, "converged");
+        assert_eq!(fit.status, FitStatus::Converged);
         // The mass is held to its own 95 % interval widened by half (a single flight: the
         // Monte Carlo below checks the coverage itself) and to 15 % (kp 0.5's interval is ±10 %).
         let [lo, hi] = fit.ci95["mass_kg"];

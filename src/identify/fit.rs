@@ -14,6 +14,7 @@ use crate::model::height::{HeightLoop, HeightScheme};
 use crate::model::pitch::PitchModel;
 use crate::model::{ModelError, TransferFunction};
 use serde::{Deserialize, Serialize};
+use super::lenient::from_json;
 use serde_json::Value;
 
 /// The version of the result JSON this build writes. Version 1 is the shape of quadid 0.1,
@@ -193,13 +194,13 @@ impl Fit {
         let err = |source| DecodeError::Json { kind, source };
         // Version 1 is today's shape; a later version that changes it maps the old rows here.
         Ok(match kind {
-            FitKind::Height => Fit::Height(serde_json::from_str(json).map_err(err)?),
-            FitKind::PitchSine => Fit::PitchSine(serde_json::from_str(json).map_err(err)?),
-            FitKind::PitchTable => Fit::PitchTable(serde_json::from_str(json).map_err(err)?),
-            FitKind::PitchTime => Fit::PitchTime(serde_json::from_str(json).map_err(err)?),
-            FitKind::Tf => Fit::Tf(serde_json::from_str(json).map_err(err)?),
-            FitKind::TheoryHeight => Fit::TheoryHeight(serde_json::from_str(json).map_err(err)?),
-            FitKind::TheoryPitch => Fit::TheoryPitch(serde_json::from_str(json).map_err(err)?),
+            FitKind::Height => Fit::Height(from_json(json).map_err(err)?),
+            FitKind::PitchSine => Fit::PitchSine(from_json(json).map_err(err)?),
+            FitKind::PitchTable => Fit::PitchTable(from_json(json).map_err(err)?),
+            FitKind::PitchTime => Fit::PitchTime(from_json(json).map_err(err)?),
+            FitKind::Tf => Fit::Tf(from_json(json).map_err(err)?),
+            FitKind::TheoryHeight => Fit::TheoryHeight(from_json(json).map_err(err)?),
+            FitKind::TheoryPitch => Fit::TheoryPitch(from_json(json).map_err(err)?),
         })
     }
 
@@ -544,15 +545,15 @@ impl FitSettings {
     pub fn decode(kind: FitKind, json: &str) -> Result<FitSettings, DecodeError> {
         let err = |source| DecodeError::Json { kind, source };
         Ok(match kind {
-            FitKind::Height => FitSettings::Height(serde_json::from_str(json).map_err(err)?),
-            FitKind::PitchSine => FitSettings::PitchSine(serde_json::from_str(json).map_err(err)?),
+            FitKind::Height => FitSettings::Height(from_json(json).map_err(err)?),
+            FitKind::PitchSine => FitSettings::PitchSine(from_json(json).map_err(err)?),
             FitKind::PitchTable => {
-                FitSettings::PitchTable(serde_json::from_str(json).map_err(err)?)
+                FitSettings::PitchTable(from_json(json).map_err(err)?)
             }
-            FitKind::PitchTime => FitSettings::PitchTime(serde_json::from_str(json).map_err(err)?),
-            FitKind::Tf => FitSettings::Tf(serde_json::from_str(json).map_err(err)?),
+            FitKind::PitchTime => FitSettings::PitchTime(from_json(json).map_err(err)?),
+            FitKind::Tf => FitSettings::Tf(from_json(json).map_err(err)?),
             FitKind::TheoryHeight | FitKind::TheoryPitch => {
-                FitSettings::Theory(serde_json::from_str(json).map_err(err)?)
+                FitSettings::Theory(from_json(json).map_err(err)?)
             }
         })
     }

@@ -35,6 +35,7 @@
 pub mod experiment;
 pub mod fit;
 pub mod height;
+mod lenient;
 pub mod lm;
 pub mod noise;
 pub mod pitch;

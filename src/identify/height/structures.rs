@@ -300,7 +300,7 @@ fn refit_with_speeds(
     white: bool,
 ) -> (PemReport, Option<f64>) {
     let speeds: Vec<Option<&[f64]>> = group.iter().map(|p| p.speed.as_deref()).collect();
-    if speeds.iter().all(Option::is_none) || first.lm.status.as_str() == "failed" {
+    if speeds.iter().all(Option::is_none) || matches!(first.lm.status, FitStatus::Failed { .. }) {
         return (first, None);
     }
     let sigma_h = (first.raw_sse / first.raw_residuals.len().max(1) as f64).sqrt();
