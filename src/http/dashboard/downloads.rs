@@ -147,7 +147,8 @@ mod tests {
         assert!(py.contains("ct.pade(0.06, 5)"));
         let m = model("pitch", TransferFunction::gain(1.0).expect("valid"));
         let fit = m.fit.fit_percent().expect("a time-domain fit has a fit %");
-        let line = format!("# kind pitch-time, fit {fit:.2} %, status converged\n");
+        let status = m.fit.status().expect("a fit has a status");
+        let line = format!("# kind pitch-time, fit {fit:.2} %, status {status}\n");
         assert!(py.contains(&line), "{py}");
     }
 
