@@ -1,27 +1,33 @@
 //! `/api/fits/*`: the identification fits on stored logs (or an inline frequency table), run on
 //! the bounded compute pool, each result stored as a model with its provenance.
 //!
-//! A request body is the CLI's options under the same names, plus `log_id` or `log_ids`, and
-//! optionally `name` and `notes` for the stored model. Options the body leaves out are taken
-//! from the logs' metadata where it has them (`input`, `output` from the column mapping,
-//! `reference`, `kp`), then from the fit's own defaults.
+//! A request body is one typed [`FitRequest`]: the data (`log_id`, `log_ids`, or a table), the
+//! stored model's `name` and `notes`, how to run (`async`, `each`), and the fit's own options,
+//! the CLI's under the same names, each refused by name when it is unknown or out of range.
+//! Options the body leaves out are taken from the logs' metadata where it has them (`input`,
+//! `output` from the column mapping, `reference`, `kp`: see [`FromLogMeta`]), then from the
+//! fit's own defaults.
 
 use super::error::AppError;
-use super::extract::{take_text, Json};
+use super::extract::Json;
 use super::limits::{check_ids, over_limit, MAX_IDS, MAX_ITERATIONS, MAX_ORDER};
 use super::logs::{load_flight_log, load_log};
 use super::models::store_models;
 use super::{AppResult, AppState};
+use crate::identify::from_meta::FromLogMeta;
 pub use crate::identify::FitKind;
 use crate::identify::{
-    self, Fit, FitSettings, FrequencyTable, HeightFit, IdentifyError, PitchFit, TfFit,
+    self, Fit, FitSettings, FrequencyTable, HeightFit, HeightOptions, IdentifyError, PitchFit,
+    PitchSineOptions, PitchTableOptions, PitchTimeOptions, TfFit, TfOptions,
 };
 use crate::log::FlightLog;
 use crate::store::{self, ModelSource, NewModel, StoredLog};
 use axum::extract::State;
 use axum::response::Response;
 use serde::de::DeserializeOwned;
+use serde::Deserialize;
 use serde_json::{Map, Value};
+use std::collections::BTreeSet;
 
 impl From<IdentifyError> for AppError {
     fn from(e: IdentifyError) -> Self {
@@ -67,142 +73,218 @@ impl IntoFit for TfFit {
     }
 }
 
-/// The request envelope around the options.
-struct FitRequest {
+/// A log id as JSON writes it: an integer, or a float with no fraction (`3.0`), which JSON
+/// Schema counts as an integer too.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LogId(i64);
+
+impl<'de> Deserialize<'de> for LogId {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = Value::deserialize(d)?;
+        v.as_i64()
+            .or_else(|| {
+                let x = v.as_f64()?;
+                (x.fract() == 0.0 && x.abs() < 9.0e15).then_some(x as i64)
+            })
+            .map(LogId)
+            .ok_or_else(|| serde::de::Error::custom(format!("expected an integer id, got {v}")))
+    }
+}
+
+/// What every fit route takes beside the fit's own options.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Envelope {
+    log_id: Option<LogId>,
+    log_ids: Option<Vec<LogId>>,
+    name: Option<String>,
+    notes: Option<String>,
+    /// Read by the route before the request is parsed (see [`fit_route`]).
+    #[serde(rename = "async")]
+    _queue: Option<bool>,
+    each: Option<bool>,
+    table: Option<InlineTable>,
+    table_csv: Option<String>,
+}
+
+/// The fields of [`Envelope`], by which a body is split from the fit's options.
+const ENVELOPE: [&str; 8] = [
+    "log_id", "log_ids", "name", "notes", "async", "each", "table", "table_csv",
+];
+
+/// A frequency table given inline, named `inline table` unless it says otherwise.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InlineTable {
+    #[serde(default = "inline_table")]
+    name: String,
+    points: Vec<identify::pitch::FreqPoint>,
+}
+
+fn inline_table() -> String {
+    "inline table".into()
+}
+
+/// A fit request: the data, the model's name and notes, how to run it, and the fit's options
+/// `O` with the names the request set itself.
+#[derive(Debug)]
+struct FitRequest<O> {
     log_ids: Vec<i64>,
     name: Option<String>,
     notes: Option<String>,
-    table: Option<Value>,
+    each: bool,
+    table: Option<InlineTable>,
     table_csv: Option<String>,
-    options: Map<String, Value>,
+    options: O,
+    given: BTreeSet<String>,
 }
 
-fn parse_request(body: Value) -> AppResult<FitRequest> {
-    let Value::Object(mut body) = body else {
-        return Err(AppError::invalid(
-            "invalid_body",
-            "the body must be a JSON object of fit options",
-        ));
-    };
-    let bad_ids = || {
-        AppError::invalid(
-            "invalid_body",
-            "log_id must be an integer and log_ids an array of integers",
-        )
-    };
-    let mut log_ids: Vec<i64> = match body.remove("log_ids") {
-        None | Some(Value::Null) => Vec::new(),
-        Some(Value::Array(ids)) => ids
-            .iter()
-            .map(id_of)
-            .collect::<Option<_>>()
-            .ok_or_else(bad_ids)?,
-        Some(_) => return Err(bad_ids()),
-    };
-    if let Some(v) = body.remove("log_id").filter(|v| !v.is_null()) {
-        log_ids.insert(0, id_of(&v).ok_or_else(bad_ids)?);
+/// The options of a fit route: bounded by the service's limits and recorded as the model's
+/// settings.
+trait RouteOptions: DeserializeOwned + Clone + Send + 'static {
+    /// The iterations and model orders asked for, checked against the limits.
+    fn check_limits(&self) -> AppResult<()>;
+    fn settings(self) -> FitSettings;
+    /// The options of log `index` of `count` fitted one by one (`each`).
+    fn for_log(&self, _index: usize, _count: usize) -> Self {
+        self.clone()
     }
-    check_ids("log_ids", &log_ids)?;
-    check_option_bounds(&body)?;
-    Ok(FitRequest {
-        log_ids,
-        name: take_text(&mut body, "name")?,
-        notes: take_text(&mut body, "notes")?,
-        table: body.remove("table"),
-        table_csv: take_text(&mut body, "table_csv")?,
-        options: body,
-    })
 }
 
-/// An id as JSON writes it: an integer, or a float with no fraction (`3.0`), which JSON
-/// Schema counts as an integer too.
-fn id_of(v: &Value) -> Option<i64> {
-    v.as_i64().or_else(|| {
-        let x = v.as_f64()?;
-        (x.fract() == 0.0 && x.abs() < 9.0e15).then_some(x as i64)
-    })
+fn check_iterations(n: usize) -> AppResult<()> {
+    match n > MAX_ITERATIONS {
+        true => Err(over_limit("max_iterations", n, MAX_ITERATIONS)),
+        false => Ok(()),
+    }
 }
 
-/// The options that set how much work a fit does, bounded here so that no request can ask
-/// for unbounded iterations or model orders.
-fn check_option_bounds(options: &Map<String, Value>) -> AppResult<()> {
-    for (key, limit) in [
-        ("max_iterations", MAX_ITERATIONS),
-        ("poles", MAX_ORDER),
-        ("zeros", MAX_ORDER),
-    ] {
-        if let Some(n) = options.get(key).and_then(Value::as_u64) {
-            if n > limit as u64 {
-                return Err(over_limit(key, n, limit));
+impl RouteOptions for HeightOptions {
+    fn check_limits(&self) -> AppResult<()> {
+        if self.kp.len() > MAX_IDS {
+            return Err(over_limit("kp", format!("{} values", self.kp.len()), MAX_IDS));
+        }
+        check_iterations(self.max_iterations)
+    }
+    fn settings(self) -> FitSettings {
+        FitSettings::Height(self)
+    }
+    /// A kp list as long as the logs gives each log its own kp.
+    fn for_log(&self, index: usize, count: usize) -> Self {
+        let mut one = self.clone();
+        if self.kp.len() == count && count > 1 {
+            one.kp = vec![self.kp[index]];
+        }
+        one
+    }
+}
+
+impl RouteOptions for TfOptions {
+    fn check_limits(&self) -> AppResult<()> {
+        for (key, n) in [("poles", self.poles), ("zeros", self.zeros)] {
+            if n > MAX_ORDER {
+                return Err(over_limit(key, n, MAX_ORDER));
             }
         }
+        check_iterations(self.max_iterations)
     }
-    if let Some(Value::Array(kp)) = options.get("kp") {
-        if kp.len() > MAX_IDS {
-            return Err(over_limit("kp", format!("{} values", kp.len()), MAX_IDS));
-        }
+    fn settings(self) -> FitSettings {
+        FitSettings::Tf(self)
     }
-    Ok(())
 }
 
-/// Fills options the client left out from the first log's metadata, for the fields this fit
-/// has; a scalar `kp` becomes the one-element list the height fit takes.
-/// A stored log's time column was chosen when it was uploaded, so the settings record that one;
-/// asking for another is an error rather than an option silently ignored.
-fn set_time_column(options: &mut Map<String, Value>, logs: &[StoredLog]) -> AppResult<()> {
-    let Some(first) = logs.first() else {
-        return Ok(());
-    };
-    if let Some(asked) = options.get("time") {
-        if let Some(log) = logs
-            .iter()
-            .find(|l| asked.as_str() != Some(l.time_column.as_str()))
-        {
-            return Err(AppError::invalid(
-                "invalid_option",
-                format!(
-                    "time: log {} was uploaded with time column {:?}, not {asked}; upload it again with `time` to use another",
-                    log.id, log.time_column
-                ),
-            ));
-        }
+impl RouteOptions for PitchSineOptions {
+    fn check_limits(&self) -> AppResult<()> {
+        check_iterations(self.max_iterations)
     }
-    options.insert("time".into(), Value::from(first.time_column.as_str()));
-    Ok(())
+    fn settings(self) -> FitSettings {
+        FitSettings::PitchSine(self)
+    }
 }
 
-fn fill_from_logs(options: &mut Map<String, Value>, fields: &[&str], logs: &[StoredLog]) {
-    let Some(first) = logs.first() else { return };
-    for &field in fields {
-        if options.contains_key(field) {
-            continue;
-        }
-        let value = match field {
-            "input" | "output" => first
-                .meta
-                .mapping
-                .get(field)
-                .map(|c| Value::from(c.as_str())),
-            "reference" => first.meta.reference.as_ref().map(|s| Value::from(s.to_string())),
-            "kp" => logs
-                .iter()
-                .map(|l| l.meta.kp)
-                .collect::<Option<Vec<f64>>>()
-                .map(Value::from),
-            _ => None,
+impl RouteOptions for PitchTimeOptions {
+    fn check_limits(&self) -> AppResult<()> {
+        check_iterations(self.max_iterations)
+    }
+    fn settings(self) -> FitSettings {
+        FitSettings::PitchTime(self)
+    }
+}
+
+impl RouteOptions for PitchTableOptions {
+    fn check_limits(&self) -> AppResult<()> {
+        check_iterations(self.max_iterations)
+    }
+    fn settings(self) -> FitSettings {
+        FitSettings::PitchTable(self)
+    }
+}
+
+fn invalid_body(message: impl Into<String>) -> AppError {
+    AppError::invalid("invalid_body", message)
+}
+
+impl<O: RouteOptions> FitRequest<O> {
+    /// Reads a body: the envelope's fields, then the rest as the fit's options (unknown ones
+    /// refused by name), then the limits.
+    fn parse(body: Value) -> AppResult<Self> {
+        let Value::Object(body) = body else {
+            return Err(invalid_body("the body must be a JSON object of fit options"));
         };
-        if let Some(v) = value {
-            options.insert(field.to_string(), v);
+        let (envelope, options): (Map<String, Value>, Map<String, Value>) = body
+            .into_iter()
+            .filter(|(_, v)| !v.is_null())
+            .partition(|(k, _)| ENVELOPE.contains(&k.as_str()));
+        let e: Envelope = serde_json::from_value(Value::Object(envelope))
+            .map_err(|e| invalid_body(e.to_string()))?;
+        let given = options.keys().cloned().collect();
+        let options: O = serde_json::from_value(Value::Object(options))
+            .map_err(|e| AppError::invalid("invalid_option", e.to_string()))?;
+        let mut log_ids: Vec<i64> = e.log_ids.unwrap_or_default().iter().map(|i| i.0).collect();
+        if let Some(id) = e.log_id {
+            log_ids.insert(0, id.0);
         }
-    }
-    if let Some(k @ Value::Number(_)) = options.get("kp").cloned() {
-        options.insert("kp".into(), Value::Array(vec![k]));
+        check_ids("log_ids", &log_ids)?;
+        options.check_limits()?;
+        let text = |t: Option<String>| t.filter(|t| !t.trim().is_empty());
+        Ok(FitRequest {
+            log_ids,
+            name: text(e.name),
+            notes: text(e.notes),
+            each: e.each.unwrap_or(false),
+            table: e.table,
+            table_csv: e.table_csv,
+            options,
+            given,
+        })
     }
 }
 
-fn options<T: DeserializeOwned>(options: Map<String, Value>) -> AppResult<T> {
-    serde_json::from_value(Value::Object(options))
-        .map_err(|e| AppError::invalid("invalid_option", e.to_string()))
+impl<O: RouteOptions + FromLogMeta> FitRequest<O> {
+    /// The options for `logs`: what the request left out filled from their metadata, and the
+    /// time column the logs were uploaded with. Asking for another time column is an error
+    /// rather than an option silently ignored.
+    fn options_for(&self, logs: &[StoredLog], options: &O) -> AppResult<O> {
+        let mut o = options.clone();
+        let metas: Vec<_> = logs.iter().map(|l| &l.meta).collect();
+        o.fill_from_meta(&|k: &str| self.given.contains(k), &metas);
+        let Some(first) = logs.first() else {
+            return Ok(o);
+        };
+        let time = o.time_column();
+        if self.given.contains("time") {
+            if let Some(log) = logs.iter().find(|l| l.time_column != *time) {
+                return Err(AppError::invalid(
+                    "invalid_option",
+                    format!(
+                        "time: log {} was uploaded with time column {:?}, not {time:?}; upload it again with `time` to use another",
+                        log.id, log.time_column
+                    ),
+                ));
+            }
+        }
+        *time = first.time_column.clone();
+        Ok(o)
+    }
 }
 
 /// The logs a request names, their records and their parsed data.
@@ -223,14 +305,16 @@ async fn load_logs(state: &AppState, ids: &[i64]) -> AppResult<(Vec<StoredLog>, 
 }
 
 /// A fit result as a model to store; `logs` are the logs this result came from.
-fn to_model(fit: Fit, req: &FitRequest, logs: &[StoredLog], settings: &FitSettings) -> NewModel {
-    let given_name = req.name.clone().filter(|n| !n.trim().is_empty());
+fn to_model<O>(fit: Fit, req: &FitRequest<O>, logs: &[StoredLog], settings: FitSettings) -> NewModel {
     NewModel {
-        name: given_name.unwrap_or_else(|| default_name(fit.kind(), logs)),
+        name: req
+            .name
+            .clone()
+            .unwrap_or_else(|| default_name(fit.kind(), logs)),
         notes: req.notes.clone(),
         drone: logs.iter().find_map(|l| l.meta.drone.clone()),
         fit,
-        settings: settings.clone(),
+        settings,
         sources: logs.iter().map(source).collect(),
     }
 }
@@ -252,9 +336,9 @@ fn source(log: &StoredLog) -> ModelSource {
 }
 
 /// Stores fits that each came from one log, or together from all of them.
-fn to_models<F: IntoFit>(
+fn to_models<O, F: IntoFit>(
     fits: Vec<F>,
-    req: &FitRequest,
+    req: &FitRequest<O>,
     logs: &[StoredLog],
     settings: &FitSettings,
 ) -> Vec<NewModel> {
@@ -263,167 +347,115 @@ fn to_models<F: IntoFit>(
         .enumerate()
         .map(|(i, f)| {
             let from = if per_log { &logs[i..=i] } else { logs };
-            to_model(f.into_fit(), req, from, settings)
+            to_model(f.into_fit(), req, from, settings.clone())
         })
         .collect()
 }
 
-/// Loads the logs, fills the options, runs `fit` on the compute pool: the models to store.
-async fn run_log_fit<O, F, R>(
+/// A fit on logs: its options type and the core function that runs it.
+type LogFit<O, R> = fn(&[FlightLog], &O) -> Result<Vec<R>, IdentifyError>;
+
+/// Loads the logs, fills the options, runs the fit on the compute pool (once on all the logs,
+/// or on each log alone with `each`): the models to store.
+async fn run_log_fit<O, R>(
     state: &AppState,
-    body: Value,
-    fields: &[&str],
-    settings: fn(O) -> FitSettings,
-    fit: F,
+    req: FitRequest<O>,
+    fit: LogFit<O, R>,
 ) -> AppResult<Vec<NewModel>>
 where
-    O: DeserializeOwned + Clone + Send + 'static,
+    O: RouteOptions + FromLogMeta,
     R: IntoFit + Send + 'static,
-    F: FnOnce(&[FlightLog], &O) -> Result<Vec<R>, IdentifyError> + Send + 'static,
 {
-    let mut req = parse_request(body)?;
     let (stored, logs) = load_logs(state, &req.log_ids).await?;
-    fill_from_logs(&mut req.options, fields, &stored);
-    set_time_column(&mut req.options, &stored)?;
-    let opts: O = options(std::mem::take(&mut req.options))?;
-    let recorded = settings(opts.clone());
-    let fits = state.compute(move || fit(&logs, &opts)).await??;
-    Ok(to_models(fits, &req, &stored, &recorded))
-}
-
-/// Removes a boolean flag (`async`, `each`) from a body, false when absent.
-fn take_flag(body: &mut Value, flag: &str) -> AppResult<bool> {
-    let Some(map) = body.as_object_mut() else {
-        return Ok(false);
+    let mut models = Vec::new();
+    let runs: Vec<(usize, usize)> = match req.each {
+        true => (0..stored.len()).map(|i| (i, i + 1)).collect(),
+        false => vec![(0, stored.len())],
     };
-    match map.remove(flag) {
-        None | Some(Value::Null) => Ok(false),
-        Some(Value::Bool(b)) => Ok(b),
-        Some(_) => Err(AppError::invalid(
-            "invalid_body",
-            format!("{flag} must be true or false"),
-        )),
+    for (from, to) in runs {
+        let part = &stored[from..to];
+        let base = match req.each {
+            true => req.options.for_log(from, stored.len()),
+            false => req.options.clone(),
+        };
+        let opts = req.options_for(part, &base)?;
+        let settings = opts.clone().settings();
+        let data = logs[from..to].to_vec();
+        let fits = state.compute(move || fit(&data, &opts)).await??;
+        models.extend(to_models(fits, &req, part, &settings));
     }
+    Ok(models)
 }
 
 /// A fit route: with `"async": true` the request is queued as a job (202), otherwise the fit
 /// runs now and its models are stored (201).
-async fn fit_route(state: &AppState, kind: FitKind, mut body: Value) -> AppResult<Response> {
-    if take_flag(&mut body, "async")? {
-        check_before_queuing(state, kind, &body).await?;
+async fn fit_route(state: &AppState, kind: FitKind, body: Value) -> AppResult<Response> {
+    /// Whether to queue the fit: the one field read before the request is parsed as its kind.
+    #[derive(Deserialize)]
+    struct Queue {
+        #[serde(rename = "async", default)]
+        queue: Option<bool>,
+    }
+    let queue = match body.is_object() {
+        true => serde_json::from_value::<Queue>(body.clone())
+            .map_err(|_| invalid_body("async must be true or false"))?
+            .queue,
+        false => None,
+    };
+    if queue == Some(true) {
+        check_before_queuing(state, kind, body.clone()).await?;
         return super::jobs::enqueue(state, kind, body).await;
     }
     let models = fit_models(state, kind, body).await?;
     store_models(state, models).await
 }
 
-/// What a synchronous fit would refuse before computing (the ids, the bounds, the logs, options
-/// that do not read as the fit's), refused before a job is queued too, so a 202 is never given
-/// to a request that can only fail.
-async fn check_before_queuing(state: &AppState, kind: FitKind, body: &Value) -> AppResult<()> {
-    let mut body = body.clone();
-    take_flag(&mut body, "each")?;
-    let mut req = parse_request(body)?;
-    if kind == FitKind::PitchTable {
-        return Ok(());
+/// What a synchronous fit would refuse before computing (the body, the ids, the bounds, the
+/// logs, the options), refused before a job is queued too, so a 202 is never given to a
+/// request that can only fail.
+async fn check_before_queuing(state: &AppState, kind: FitKind, body: Value) -> AppResult<()> {
+    async fn check<O: RouteOptions + FromLogMeta>(state: &AppState, body: Value) -> AppResult<()> {
+        let req = FitRequest::<O>::parse(body)?;
+        let (stored, _) = load_logs(state, &req.log_ids).await?;
+        req.options_for(&stored, &req.options).map(drop)
     }
-    let (stored, _) = load_logs(state, &req.log_ids).await?;
-    let fields: &[&str] = match kind {
-        FitKind::Height => &["input", "output", "reference", "kp"],
-        FitKind::Tf => &["input", "output", "reference"],
-        _ => &["input", "output"],
-    };
-    fill_from_logs(&mut req.options, fields, &stored);
-    set_time_column(&mut req.options, &stored)?;
-    let o = std::mem::take(&mut req.options);
     match kind {
-        FitKind::Height => options::<identify::HeightOptions>(o).map(drop),
-        FitKind::Tf => options::<identify::TfOptions>(o).map(drop),
-        FitKind::PitchSine => options::<identify::PitchSineOptions>(o).map(drop),
-        _ => options::<identify::PitchTimeOptions>(o).map(drop),
+        FitKind::Height => check::<HeightOptions>(state, body).await,
+        FitKind::Tf => check::<TfOptions>(state, body).await,
+        FitKind::PitchSine => check::<PitchSineOptions>(state, body).await,
+        FitKind::PitchTime => check::<PitchTimeOptions>(state, body).await,
+        FitKind::PitchTable => FitRequest::<PitchTableOptions>::parse(body).map(drop),
+        FitKind::TheoryHeight | FitKind::TheoryPitch => Err(not_fitted(kind)),
     }
+}
+
+fn not_fitted(kind: FitKind) -> AppError {
+    invalid_body(format!(
+        "{kind} models are built by POST /api/models/theory, not fitted"
+    ))
 }
 
 /// The models a fit request gives, not yet stored: what the synchronous routes store and what
 /// a job stores when it finishes. With `"each": true` every log of `log_ids` is fitted alone.
-pub async fn fit_models(
-    state: &AppState,
-    kind: FitKind,
-    mut body: Value,
-) -> AppResult<Vec<NewModel>> {
-    if !take_flag(&mut body, "each")? {
-        return fit_once(state, kind, body).await;
-    }
-    let mut models = Vec::new();
-    for one in each_log(kind, body)? {
-        models.extend(fit_once(state, kind, one).await?);
-    }
-    Ok(models)
-}
-
-/// One body per log of `log_ids`; a `kp` list as long as the logs gives each log its own kp.
-fn each_log(kind: FitKind, body: Value) -> AppResult<Vec<Value>> {
-    let ids = body
-        .get("log_ids")
-        .and_then(Value::as_array)
-        .filter(|ids| !ids.is_empty() && kind != FitKind::PitchTable)
-        .cloned()
-        .ok_or_else(|| {
-            AppError::invalid(
-                "invalid_body",
-                "each: give the logs to fit one by one as log_ids (not for pitch-table)",
-            )
-        })?;
-    let kps = body.get("kp").and_then(Value::as_array).cloned();
-    Ok(ids
-        .iter()
-        .enumerate()
-        .map(|(i, id)| {
-            let mut one = body.clone();
-            let map = one.as_object_mut().expect("log_ids came from an object");
-            map.remove("log_ids");
-            map.insert("log_id".into(), id.clone());
-            if let Some(kp) = kps.as_ref().filter(|k| k.len() == ids.len()) {
-                map.insert("kp".into(), kp[i].clone());
-            }
-            one
-        })
-        .collect())
-}
-
-async fn fit_once(state: &AppState, kind: FitKind, body: Value) -> AppResult<Vec<NewModel>> {
+pub async fn fit_models(state: &AppState, kind: FitKind, body: Value) -> AppResult<Vec<NewModel>> {
     match kind {
         FitKind::Height => {
-            let fields = ["input", "output", "reference", "kp"];
-            run_log_fit(state, body, &fields, FitSettings::Height, |logs, o| {
-                identify::fit_height(logs, o)
-            })
-            .await
+            let req = FitRequest::parse(body)?;
+            run_log_fit(state, req, identify::fit_height).await
         }
-        FitKind::Tf => {
-            let fields = ["input", "output", "reference"];
-            run_log_fit(state, body, &fields, FitSettings::Tf, |logs, o| {
-                identify::fit_tf(logs, o)
-            })
-            .await
-        }
+        FitKind::Tf => run_log_fit(state, FitRequest::parse(body)?, identify::fit_tf).await,
         FitKind::PitchSine => {
-            let fit = |logs: &[FlightLog], o: &identify::PitchSineOptions| {
-                identify::fit_pitch_sine(logs, o).map(|f| vec![f])
-            };
-            run_log_fit(state, body, &["input", "output"], FitSettings::PitchSine, fit).await
+            let fit: LogFit<PitchSineOptions, PitchFit> =
+                |logs, o| identify::fit_pitch_sine(logs, o).map(|f| vec![f]);
+            run_log_fit(state, FitRequest::parse(body)?, fit).await
         }
         FitKind::PitchTime => {
-            let fit = |logs: &[FlightLog], o: &identify::PitchTimeOptions| {
-                identify::fit_pitch_time(logs, o).map(|f| vec![f])
-            };
-            run_log_fit(state, body, &["input", "output"], FitSettings::PitchTime, fit).await
+            let fit: LogFit<PitchTimeOptions, TfFit> =
+                |logs, o| identify::fit_pitch_time(logs, o).map(|f| vec![f]);
+            run_log_fit(state, FitRequest::parse(body)?, fit).await
         }
-        FitKind::PitchTable => pitch_table_models(state, body).await,
-        FitKind::TheoryHeight | FitKind::TheoryPitch => Err(AppError::invalid(
-            "invalid_body",
-            format!("{kind} models are built by POST /api/models/theory, not fitted"),
-        )),
+        FitKind::PitchTable => pitch_table_models(state, FitRequest::parse(body)?).await,
+        FitKind::TheoryHeight | FitKind::TheoryPitch => Err(not_fitted(kind)),
     }
 }
 
@@ -466,17 +498,17 @@ pub async fn create_pitch_table_fit(
 /// log holding the table's CSV.
 async fn table_of(
     state: &AppState,
-    req: &FitRequest,
+    req: &FitRequest<PitchTableOptions>,
 ) -> AppResult<(FrequencyTable, Vec<StoredLog>)> {
+    if req.each {
+        return Err(invalid_body("each: a pitch table is fitted as one"));
+    }
     match (&req.table, &req.table_csv, req.log_ids.as_slice()) {
         (Some(t), None, []) => {
-            let mut t = t.clone();
-            if let Value::Object(m) = &mut t {
-                m.entry("name")
-                    .or_insert_with(|| Value::from("inline table"));
-            }
-            let table: FrequencyTable = serde_json::from_value(t)
-                .map_err(|e| AppError::invalid("invalid_table", format!("table: {e}")))?;
+            let table = FrequencyTable {
+                name: t.name.clone(),
+                points: t.points.clone(),
+            };
             table.validate()?;
             Ok((table, Vec::new()))
         }
@@ -502,13 +534,15 @@ async fn table_of(
     }
 }
 
-async fn pitch_table_models(state: &AppState, body: Value) -> AppResult<Vec<NewModel>> {
-    let mut req = parse_request(body)?;
+async fn pitch_table_models(
+    state: &AppState,
+    req: FitRequest<PitchTableOptions>,
+) -> AppResult<Vec<NewModel>> {
     let (table, logs) = table_of(state, &req).await?;
-    let opts: identify::PitchTableOptions = options(std::mem::take(&mut req.options))?;
-    let settings = FitSettings::PitchTable(opts.clone());
+    let opts = req.options.clone();
+    let settings = opts.clone().settings();
     let fit = state
         .compute(move || identify::fit_pitch_table(&table, &opts))
         .await??;
-    Ok(vec![to_model(fit.into_fit(), &req, &logs, &settings)])
+    Ok(vec![to_model(fit.into_fit(), &req, &logs, settings)])
 }

@@ -34,6 +34,7 @@
 
 pub mod experiment;
 pub mod fit;
+pub mod from_meta;
 pub mod height;
 mod lenient;
 pub mod lm;

@@ -61,7 +61,9 @@ impl std::str::FromStr for HeightStructure {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HeightOptions {
-    /// The outer gain of each log (one value for all, or one per log).
+    /// The outer gain of each log (one value for all, or one per log); a single number is
+    /// read as a list of one.
+    #[serde(deserialize_with = "one_or_many")]
     pub kp: Vec<f64>,
     pub time: String,
     pub input: String,
@@ -90,6 +92,23 @@ pub struct HeightOptions {
     /// when the log has one, else kp·(h_ref − h)).
     pub vz_ref: Option<String>,
     pub max_iterations: usize,
+}
+
+/// A number or a list of numbers, as a list.
+fn one_or_many<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum OneOrMany {
+        One(f64),
+        Many(Vec<f64>),
+    }
+    match OneOrMany::deserialize(d) {
+        Ok(OneOrMany::One(k)) => Ok(vec![k]),
+        Ok(OneOrMany::Many(k)) => Ok(k),
+        Err(_) => Err(serde::de::Error::custom(
+            "kp: expected a number or a list of numbers",
+        )),
+    }
 }
 
 impl Default for HeightOptions {
