@@ -24,6 +24,8 @@
 
 pub mod cli;
 #[cfg(feature = "server")]
+pub mod dashboard;
+#[cfg(feature = "server")]
 pub mod http;
 pub mod identify;
 pub mod log;

@@ -94,7 +94,11 @@ fn height_fits_of_the_real_flights_beat_the_published_models_on_the_same_samples
         let opts = HeightOptions {
             kp: vec![kp],
             output: "states:9".into(),
-            reference: Some(format!("0@0,1@5,{}@15", 1.0 + step).parse().expect("a schedule")),
+            reference: Some(
+                format!("0@0,1@5,{}@15", 1.0 + step)
+                    .parse()
+                    .expect("a schedule"),
+            ),
             noise: quadid::identify::NoiseKind::White,
             ..HeightOptions::default()
         };

@@ -63,7 +63,9 @@ async fn rows_written_by_quadid_0_1_read_back_as_typed_fits() {
         eprintln!("skipped: QUADID_TEST_POSTGRES is not set");
         return;
     };
-    let db = Db::connect(&test_db.url, 2).await.expect("opens and migrates");
+    let db = Db::connect(&test_db.url, 2)
+        .await
+        .expect("opens and migrates");
     let rows = fixture();
     for row in &rows {
         insert_old(&db, row).await;
@@ -82,12 +84,20 @@ async fn rows_written_by_quadid_0_1_read_back_as_typed_fits() {
         let result: Value = serde_json::from_str(&text(row, "result").expect("result")).unwrap();
         let settings: Value = serde_json::from_str(&text(row, "settings").unwrap()).unwrap();
         assert_eq!(shown["result"], result, "model {} ({kind}): result", m.id);
-        assert_eq!(shown["settings"], settings, "model {} ({kind}): settings", m.id);
+        assert_eq!(
+            shown["settings"], settings,
+            "model {} ({kind}): settings",
+            m.id
+        );
         assert_eq!(shown["method"].as_str(), row["method"].as_str(), "{kind}");
         assert_eq!(shown["status"].as_str(), row["status"].as_str(), "{kind}");
         assert_eq!(shown["fit_percent"].as_f64(), row["fit_percent"].as_f64());
         let window: Option<Value> = text(row, "window").map(|w| serde_json::from_str(&w).unwrap());
-        assert_eq!(shown["window"], window.unwrap_or(Value::Null), "{kind}: window");
+        assert_eq!(
+            shown["window"],
+            window.unwrap_or(Value::Null),
+            "{kind}: window"
+        );
         // The system rebuilt from the typed fit is the one stored with it: the same numbers
         // (a height loop's Padé form included), not merely close ones.
         assert_eq!(m.fit.model(), m.tf, "model {} ({kind}): system", m.id);
@@ -112,14 +122,26 @@ async fn rows_written_by_quadid_0_1_read_back_as_typed_fits() {
         // A row from a newer quadid, or of a kind this build does not know, is an error that
         // names the model rather than a guess.
         let id = models[0].id;
-        set_column(&db, "UPDATE models SET result_version = 99 WHERE id = $1", id).await;
+        set_column(
+            &db,
+            "UPDATE models SET result_version = 99 WHERE id = $1",
+            id,
+        )
+        .await;
         let err = store::models::get(&db, id).await.expect_err("too new");
         let message = format!("{err}");
         assert!(message.contains(&format!("model {id}")), "{message}");
         assert!(message.contains("99"), "{message}");
-        set_column(&db, "UPDATE models SET result_version = 1, kind = 'bode' WHERE id = $1", id)
-            .await;
-        let message = format!("{}", store::models::get(&db, id).await.expect_err("unknown"));
+        set_column(
+            &db,
+            "UPDATE models SET result_version = 1, kind = 'bode' WHERE id = $1",
+            id,
+        )
+        .await;
+        let message = format!(
+            "{}",
+            store::models::get(&db, id).await.expect_err("unknown")
+        );
         assert!(message.contains("\"bode\""), "{message}");
     }
     db.close().await;

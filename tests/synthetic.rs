@@ -6,7 +6,9 @@
 //! time is 65 ms). The pitch sinusoids carry 2 mrad noise over 7 frequencies; the frequency fit
 //! is held to 2 % on k, a, ωn, ζ and 5 ms on the delay.
 
-use quadid::identify::{self, height::HeightStructure, DelayOption, FitStatus, FrequencyTable, HeightOptions};
+use quadid::identify::{
+    self, height::HeightStructure, DelayOption, FitStatus, FrequencyTable, HeightOptions,
+};
 use quadid::log::FlightLog;
 use serde_json::Value;
 

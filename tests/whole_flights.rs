@@ -4,7 +4,9 @@
 //! with its reasons, choose the physical loop, and give the physics back with intervals that
 //! cover it.
 
-use quadid::identify::{self, height::HeightStructure, FitStatus, HeightOptions, NoiseKind, SegmentChoice};
+use quadid::identify::{
+    self, height::HeightStructure, FitStatus, HeightOptions, NoiseKind, SegmentChoice,
+};
 use quadid::log::FlightLog;
 use quadid::montecarlo::{height_coverage, step_for};
 use quadid::synth::{flight_log, FlightTruth};

@@ -238,7 +238,11 @@ fn height(a: HeightArgs) -> CliResult {
                     "H/Href",
                     format!(
                         "{:.4}/(s^2 + {:.4}s + {:.4}), delay {:.3} s ({})",
-                        fit.num[0], fit.den[1], fit.den[2], fit.delay_s, fit.delay_placement.as_str()
+                        fit.num[0],
+                        fit.den[1],
+                        fit.den[2],
+                        fit.delay_s,
+                        fit.delay_placement.as_str()
                     ),
                 ),
                 ("mass (kg)", interval(&fit, "mass_kg", fit.mass_kg)),

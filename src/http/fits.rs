@@ -109,7 +109,14 @@ struct Envelope {
 
 /// The fields of [`Envelope`], by which a body is split from the fit's options.
 const ENVELOPE: [&str; 8] = [
-    "log_id", "log_ids", "name", "notes", "async", "each", "table", "table_csv",
+    "log_id",
+    "log_ids",
+    "name",
+    "notes",
+    "async",
+    "each",
+    "table",
+    "table_csv",
 ];
 
 /// A frequency table given inline, named `inline table` unless it says otherwise.
@@ -161,7 +168,11 @@ fn check_iterations(n: usize) -> AppResult<()> {
 impl RouteOptions for HeightOptions {
     fn check_limits(&self) -> AppResult<()> {
         if self.kp.len() > MAX_IDS {
-            return Err(over_limit("kp", format!("{} values", self.kp.len()), MAX_IDS));
+            return Err(over_limit(
+                "kp",
+                format!("{} values", self.kp.len()),
+                MAX_IDS,
+            ));
         }
         check_iterations(self.max_iterations)
     }
@@ -228,7 +239,9 @@ impl<O: RouteOptions> FitRequest<O> {
     /// refused by name), then the limits.
     fn parse(body: Value) -> AppResult<Self> {
         let Value::Object(body) = body else {
-            return Err(invalid_body("the body must be a JSON object of fit options"));
+            return Err(invalid_body(
+                "the body must be a JSON object of fit options",
+            ));
         };
         let (envelope, options): (Map<String, Value>, Map<String, Value>) = body
             .into_iter()
@@ -305,7 +318,12 @@ async fn load_logs(state: &AppState, ids: &[i64]) -> AppResult<(Vec<StoredLog>, 
 }
 
 /// A fit result as a model to store; `logs` are the logs this result came from.
-fn to_model<O>(fit: Fit, req: &FitRequest<O>, logs: &[StoredLog], settings: FitSettings) -> NewModel {
+fn to_model<O>(
+    fit: Fit,
+    req: &FitRequest<O>,
+    logs: &[StoredLog],
+    settings: FitSettings,
+) -> NewModel {
     NewModel {
         name: req
             .name
@@ -397,9 +415,11 @@ async fn fit_route(state: &AppState, kind: FitKind, body: Value) -> AppResult<Re
         queue: Option<bool>,
     }
     let queue = match body.is_object() {
-        true => serde_json::from_value::<Queue>(body.clone())
-            .map_err(|_| invalid_body("async must be true or false"))?
-            .queue,
+        true => {
+            serde_json::from_value::<Queue>(body.clone())
+                .map_err(|_| invalid_body("async must be true or false"))?
+                .queue
+        }
         false => None,
     };
     if queue == Some(true) {

@@ -7,6 +7,7 @@
 
 use super::experiment::DataRef;
 use super::height::{HeightFit, Segment};
+use super::lenient::from_json;
 use super::pitch::{PitchFit, PitchSineOptions, PitchTableOptions, PitchTimeOptions, PointOut};
 use super::tf_fit::{TfFit, TfOptions};
 use super::{FitStatus, HeightOptions, Param};
@@ -14,7 +15,6 @@ use crate::model::height::{HeightLoop, HeightScheme};
 use crate::model::pitch::PitchModel;
 use crate::model::{ModelError, TransferFunction};
 use serde::{Deserialize, Serialize};
-use super::lenient::from_json;
 use serde_json::Value;
 
 /// The version of the result JSON this build writes. Version 1 is the shape of quadid 0.1,
@@ -182,7 +182,11 @@ impl Fit {
             Fit::TheoryPitch(t) => serde_json::to_value(t),
         };
         // Every field is a number, string, list or map with string keys: this cannot fail.
-        (self.kind(), FIT_SCHEMA_VERSION, value.unwrap_or(Value::Null))
+        (
+            self.kind(),
+            FIT_SCHEMA_VERSION,
+            value.unwrap_or(Value::Null),
+        )
     }
 
     /// Reads a stored result back: its kind, the version it was written with, its JSON.
@@ -435,10 +439,12 @@ impl Fit {
     pub fn key_parameters(&self) -> Vec<Named> {
         match self {
             Fit::Height(f) => vec![("mass_kg", f.mass_kg), ("kd", f.kd), ("delay_s", f.delay_s)],
-            Fit::PitchSine(_) | Fit::PitchTable(_) | Fit::PitchTime(_) => match self.pitch_model() {
-                Some(p) => pitch_quantities(&p, true),
-                None => dominant(&self.model()),
-            },
+            Fit::PitchSine(_) | Fit::PitchTable(_) | Fit::PitchTime(_) => {
+                match self.pitch_model() {
+                    Some(p) => pitch_quantities(&p, true),
+                    None => dominant(&self.model()),
+                }
+            }
             Fit::TheoryHeight(t) => {
                 let lp = &t.height_loop;
                 vec![("mass", lp.mass), ("kp", lp.kp), ("kd", lp.kd)]
@@ -547,9 +553,7 @@ impl FitSettings {
         Ok(match kind {
             FitKind::Height => FitSettings::Height(from_json(json).map_err(err)?),
             FitKind::PitchSine => FitSettings::PitchSine(from_json(json).map_err(err)?),
-            FitKind::PitchTable => {
-                FitSettings::PitchTable(from_json(json).map_err(err)?)
-            }
+            FitKind::PitchTable => FitSettings::PitchTable(from_json(json).map_err(err)?),
             FitKind::PitchTime => FitSettings::PitchTime(from_json(json).map_err(err)?),
             FitKind::Tf => FitSettings::Tf(from_json(json).map_err(err)?),
             FitKind::TheoryHeight | FitKind::TheoryPitch => {

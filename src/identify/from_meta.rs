@@ -107,7 +107,10 @@ mod tests {
         o.fill_from_meta(&|k: &str| k == "input", &[&a, &b]);
         assert_eq!((o.input.as_str(), o.output.as_str()), ("h_ref", "alt"));
         assert_eq!(o.kp, vec![1.0, 2.4]);
-        assert_eq!(o.reference.map(|s| s.to_string()).as_deref(), Some("0@0,1@5"));
+        assert_eq!(
+            o.reference.map(|s| s.to_string()).as_deref(),
+            Some("0@0,1@5")
+        );
 
         let mut given = HeightOptions {
             kp: vec![3.0],
@@ -115,7 +118,10 @@ mod tests {
             ..HeightOptions::default()
         };
         given.fill_from_meta(&|k: &str| ["kp", "output", "reference"].contains(&k), &[&a]);
-        assert_eq!((given.kp, given.output, given.reference), (vec![3.0], "h".into(), None));
+        assert_eq!(
+            (given.kp, given.output, given.reference),
+            (vec![3.0], "h".into(), None)
+        );
 
         // A kp on only some of the logs is no kp list: the fit then asks for one.
         let mut partial = HeightOptions::default();

@@ -93,7 +93,10 @@ impl<'de, 'a> de::SeqAccess<'de> for Seq<'a> {
         &mut self,
         seed: T,
     ) -> Result<Option<T::Value>, Error> {
-        self.0.next().map(|v| seed.deserialize(Lenient(v))).transpose()
+        self.0
+            .next()
+            .map(|v| seed.deserialize(Lenient(v)))
+            .transpose()
     }
 }
 
@@ -167,7 +170,10 @@ mod tests {
             nested: vec![Inner { y: f64::NAN }, Inner { y: -2.5 }],
         };
         let text = serde_json::to_string(&row).expect("serialises");
-        assert!(serde_json::from_str::<Row>(&text).is_err(), "plain serde refuses null");
+        assert!(
+            serde_json::from_str::<Row>(&text).is_err(),
+            "plain serde refuses null"
+        );
         let back: Row = from_json(&text).expect("reads");
         assert!(back.x.is_nan() && back.pair[0].is_nan() && back.list[1].is_nan());
         assert_eq!(back.pair[1], 0.1 + 0.2);
@@ -175,6 +181,9 @@ mod tests {
         assert_eq!((back.maybe, back.n, back.mode), (None, 7, Mode::Exact));
         assert_eq!(back.name, "h0[0]");
         assert!(back.nested[0].y.is_nan() && back.nested[1].y == -2.5);
-        assert!(from_json::<Row>("{\"x\": 1}").is_err(), "missing fields are still errors");
+        assert!(
+            from_json::<Row>("{\"x\": 1}").is_err(),
+            "missing fields are still errors"
+        );
     }
 }

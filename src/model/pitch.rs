@@ -85,7 +85,12 @@ mod tests {
         };
         let back = PitchModel::from_transfer_function(&m.transfer_function().expect("valid"))
             .expect("eq 48's form");
-        for (a, b) in [(back.k, m.k), (back.a, m.a), (back.wn, m.wn), (back.zeta, m.zeta)] {
+        for (a, b) in [
+            (back.k, m.k),
+            (back.a, m.a),
+            (back.wn, m.wn),
+            (back.zeta, m.zeta),
+        ] {
             assert!((a - b).abs() < 1e-12 * b.abs(), "{a} vs {b}");
         }
         assert_eq!(back.delay, 0.07);

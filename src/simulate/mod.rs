@@ -11,9 +11,9 @@ pub mod metrics;
 
 pub use metrics::{step_info, StepInfo};
 
-use crate::model::{ModelError, StateSpace, TransferFunction};
 #[cfg(test)]
 use crate::model::pade;
+use crate::model::{ModelError, StateSpace, TransferFunction};
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;

@@ -1,9 +1,9 @@
 //! The `logs` table: uploaded flight logs, their raw bytes and what parsing them found.
 
 use super::{from_json, on_db, on_tx, retrying, to_json, Db, Page, Tx};
+use crate::log::{LogMeta, ReferenceSchedule};
 use serde::Serialize;
 use sqlx::FromRow;
-use crate::log::{LogMeta, ReferenceSchedule};
 use std::collections::BTreeMap;
 
 /// A parsed, validated upload about to be stored.

@@ -32,8 +32,8 @@ use std::path::Path;
 use std::str::FromStr;
 use std::time::Duration;
 
-pub use jobs::{Job, JobStatus, NewJob};
 pub use crate::log::LogMeta;
+pub use jobs::{Job, JobStatus, NewJob};
 pub use logs::{NewLog, StoredLog};
 pub use models::{ModelFilter, ModelPatch, ModelSource, NewModel, StoredModel};
 

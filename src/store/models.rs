@@ -133,8 +133,8 @@ impl ModelRow {
         };
         let fit = Fit::decode(&self.kind, self.result_version, &self.result)
             .map_err(|e| undecodable("result", e))?;
-        let settings =
-            FitSettings::decode(fit.kind(), &self.settings).map_err(|e| undecodable("settings", e))?;
+        let settings = FitSettings::decode(fit.kind(), &self.settings)
+            .map_err(|e| undecodable("settings", e))?;
         Ok(StoredModel {
             id: self.id,
             tf: from_json("tf", &self.tf)?,

@@ -1,4 +1,5 @@
-//! The dashboard: HTML pages over the same store as the API, served by the binary itself.
+//! The dashboard's routes: each loads what its page shows from the store and renders it with
+//! [`crate::dashboard`], the pages themselves, functions of the stored models and logs.
 //!
 //! Pages are rendered on the server, plots included (SVG from [`crate::plot`]), so nothing is
 //! fetched from elsewhere and nothing is built at run time; a small script embedded in the
@@ -7,21 +8,14 @@
 //! the API's token rule by construction. Every page is sent with a Content-Security-Policy that
 //! allows only this server's own script and style, as a second line behind the escaping.
 
-mod compare;
-mod downloads;
-mod figures;
-mod html;
-mod index;
-mod model_page;
-mod plots;
 mod query;
-mod signals;
-mod summary;
+mod selection;
 
 use super::extract::Path;
 use super::logs::load_flight_log;
 use super::models::{load_model, ModelView};
 use super::{AppResult, AppState};
+use crate::dashboard::{compare, downloads, index, model_page};
 use crate::log::FlightLog;
 use crate::store::{self, ModelFilter, StoredModel};
 use axum::extract::{RawQuery, State};
@@ -158,7 +152,7 @@ pub async fn compare_page(
         models.push(load_model(&state, id).await?);
     }
     let given = [q.get("input"), q.get("output"), q.get("window")];
-    let cols = compare::columns(&stored, &models, given)?;
+    let cols = selection::choose(&stored, &models, given)?;
     let token = state.config.token.is_some();
     let html = state
         .compute(move || compare::render(&stored, &flight, models, &cols, token))

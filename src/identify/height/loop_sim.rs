@@ -9,8 +9,8 @@
 
 use super::super::lm::Residuals;
 use super::super::{DelayOption, Experiment};
-use crate::model::{poly, ModelError, TransferFunction};
 use crate::model::pade;
+use crate::model::{poly, ModelError, TransferFunction};
 
 /// Heights at `time` of the loop with mass `m`, gain `kd`, outer gain `kp` and delay `delay`,
 /// for a reference `r` (deviations from rest).

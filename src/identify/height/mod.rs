@@ -21,7 +21,10 @@ use super::lm::{LmReport, LmSettings};
 use super::noise::{self, NoiseModel, PemReport};
 use super::stats::{self, derived_std_error, t_quantile_975};
 use super::tf_fit::{self, Structure};
-use super::{DelayOption, DelayPlacement, Experiment, FitKind, FitStatus, IdentifyError, InitialCondition, NoiseKind, Param};
+use super::{
+    DelayOption, DelayPlacement, Experiment, FitKind, FitStatus, IdentifyError, InitialCondition,
+    NoiseKind, Param,
+};
 use crate::log::{FlightLog, ReferenceSchedule};
 use crate::model::tf::{pairs, TransferFunction};
 use serde::{Deserialize, Serialize};

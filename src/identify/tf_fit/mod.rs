@@ -7,7 +7,8 @@ use super::lm::{LmReport, LmSettings, Residuals};
 use super::noise::{self, NoiseModel};
 use super::stats::{self, t_quantile_975};
 use super::{
-    qp, DelayOption, Experiment, FitKind, FitStatus, IdentifyError, InitialCondition, NoiseKind, Param,
+    qp, DelayOption, Experiment, FitKind, FitStatus, IdentifyError, InitialCondition, NoiseKind,
+    Param,
 };
 use crate::log::{FlightLog, ReferenceSchedule};
 use crate::model::tf::{pairs, TransferFunction};
@@ -610,7 +611,13 @@ pub fn fit_tf(logs: &[FlightLog], opts: &TfOptions) -> Result<Vec<TfFit>, Identi
         .map(|g| {
             let (exps, refs): (Vec<_>, Vec<_>) = g.into_iter().unzip();
             let est = estimate(&exps, &s, &settings)?;
-            Ok(TfFit::from_estimate(FitKind::Tf, &est, &s, opts.clone(), refs))
+            Ok(TfFit::from_estimate(
+                FitKind::Tf,
+                &est,
+                &s,
+                opts.clone(),
+                refs,
+            ))
         })
         .collect()
 }

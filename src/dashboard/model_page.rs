@@ -5,9 +5,9 @@
 use super::html::{page, percent, sig, Html};
 use super::plots;
 use super::summary::{self, Theory};
+use crate::identify::FitStatus;
 use crate::log::FlightLog;
 use crate::model::TransferFunction;
-use crate::identify::FitStatus;
 use crate::store::{StoredLog, StoredModel};
 
 /// Everything the page shows, loaded before rendering (which is pure and CPU-bound).

@@ -2,7 +2,7 @@
 //! (figure 8), and the unit step response of a model without data.
 
 use super::{dashed, labelled, solid, INPUT, MODEL, THEORY};
-use crate::http::dashboard::signals::Trace;
+use crate::dashboard::signals::Trace;
 use crate::model::TransferFunction;
 use crate::plot::{Axis, Plot, Svg, MEASURED};
 use crate::simulate::{step_response, time_grid};

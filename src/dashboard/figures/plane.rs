@@ -2,7 +2,7 @@
 //! height loop over kp (figure 3).
 
 use super::{solid, MODEL, THEORY};
-use crate::http::dashboard::html::sig;
+use crate::dashboard::html::sig;
 use crate::model::height::kp_root_locus;
 use crate::model::TransferFunction;
 use crate::plot::{Axis, Marker, Plot, Series, Svg, PALETTE};

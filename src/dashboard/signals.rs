@@ -86,7 +86,10 @@ fn trace(
     // The fit's own simulation when it kept one for exactly these samples.
     let fit_percent = model.fit.fit_percent();
     let stored = match refs {
-        [(index, _)] => model.fit.simulation(*index).filter(|s| s.len() == time.len()),
+        [(index, _)] => model
+            .fit
+            .simulation(*index)
+            .filter(|s| s.len() == time.len()),
         _ => None,
     };
     let (simulated, fit_percent, from_fit) = match (stored, fit_percent) {
@@ -112,4 +115,3 @@ fn trace(
         fit_percent,
     })
 }
-

@@ -1,89 +1,14 @@
-//! `GET /compare?log=ID&models=1,2`: several models' responses to one log's input on one plot,
-//! each with its fit % on the log's output.
-//!
-//! The columns and window are the query's (`input`, `output`, `window=START,END`), else those
-//! the first model was fitted on when it came from this log, else the log's column mapping,
-//! else the lab's usual names (h_ref/h, theta_ref/theta).
+//! The comparison page: several models' responses to one log's input on one plot, each with
+//! its fit % on the log's output (the selection is the handler's, see `http::dashboard`).
 
 use super::figures::labelled;
 use super::html::{page, percent, Html};
-use crate::http::logs::parse_window;
-use crate::http::AppError;
-use crate::identify::experiment::{InputSignal, Selection, Signals};
+use crate::identify::experiment::{Selection, Signals};
 use crate::identify::stats::fit_percent_measured;
-use crate::simulate::from_rest;
-use crate::log::FlightLog;
+use crate::log::{FlightLog, LogError};
 use crate::plot::{Axis, Plot, Series, Style, MEASURED, PALETTE};
+use crate::simulate::from_rest;
 use crate::store::{StoredLog, StoredModel};
-
-/// The columns and span the model was fitted on in this log, if it was.
-fn fitted_on(log: &StoredLog, model: &StoredModel) -> Option<Selection> {
-    let refs: Vec<_> = model
-        .fit
-        .data()
-        .iter()
-        .filter(|r| r.name == log.name)
-        .collect();
-    let start = refs
-        .iter()
-        .map(|r| r.window[0])
-        .fold(f64::INFINITY, f64::min);
-    let end = refs
-        .iter()
-        .map(|r| r.window[1])
-        .fold(f64::NEG_INFINITY, f64::max);
-    let first = refs.first()?;
-    Some(Selection {
-        window: (start < end).then_some([start, end]),
-        ..Selection::of(first)
-    })
-}
-
-/// Picks the input, output and window by the rule in the module docs; 400 when none fits the
-/// log. The input may be a column or `schedule value@time,...`.
-pub fn columns(
-    log: &StoredLog,
-    models: &[StoredModel],
-    given: [Option<&str>; 3],
-) -> Result<Selection, AppError> {
-    let [input, output, window] = given;
-    let fitted = models.first().and_then(|m| fitted_on(log, m));
-    let has = |c: &str| log.columns.iter().any(|n| n == c);
-    let usual = [("h_ref", "h"), ("theta_ref", "theta")]
-        .into_iter()
-        .find(|(i, o)| has(i) && has(o));
-    let input = match input {
-        Some(text) => Some(
-            text.parse::<InputSignal>()
-                .map_err(|e| AppError::invalid(e.code(), format!("input: {e}")))?,
-        ),
-        None => fitted.as_ref().map(|f| f.input.clone()).or_else(|| {
-            let column = log.meta.column("input").or(usual.map(|u| u.0))?;
-            Some(InputSignal::Column(column.to_string()))
-        }),
-    };
-    let output = output
-        .map(str::to_string)
-        .or_else(|| fitted.as_ref().map(|f| f.output.clone()))
-        .or_else(|| log.meta.column("output").map(str::to_string))
-        .or(usual.map(|u| u.1.to_string()));
-    let (Some(input), Some(output)) = (input, output) else {
-        let message = format!(
-            "log {}: name the columns with input=COLUMN&output=COLUMN",
-            log.id
-        );
-        return Err(AppError::invalid("missing_columns", message));
-    };
-    let window = match window {
-        Some(w) => Some(parse_window(w)?),
-        None => fitted.and_then(|f| f.window),
-    };
-    Ok(Selection {
-        input,
-        output,
-        window,
-    })
-}
 
 /// One model's response on the log and how well it fits.
 struct Response {
@@ -99,11 +24,10 @@ pub fn render(
     models: Vec<StoredModel>,
     cols: &Selection,
     token_required: bool,
-) -> Result<String, AppError> {
+) -> Result<String, LogError> {
     let s = cols.signals(flight)?;
-    let y0 = *s.output.first().ok_or_else(|| {
-        AppError::invalid("empty_window", "the window holds no sample of the log")
-    })?;
+    // An empty window leaves every model unsimulated, each row saying why.
+    let y0 = s.output.first().copied().unwrap_or(0.0);
     let responses: Vec<Response> = models
         .into_iter()
         .map(|model| {
@@ -180,7 +104,8 @@ fn table(h: &mut Html, responses: &[Response]) {
             .raw("\">")
             .text(&r.model.name)
             .raw("</a></td><td>");
-        h.text(r.model.kind().as_str()).raw("</td><td class=\"num\">");
+        h.text(r.model.kind().as_str())
+            .raw("</td><td class=\"num\">");
         match &r.output {
             Ok(_) => h.text(&percent(r.fit)),
             Err(e) => h.raw("could not simulate: ").text(e),

@@ -1,0 +1,13 @@
+//! The dashboard's pages: HTML (plots included, as SVG from [`crate::plot`]) rendered from the
+//! stored models and logs, their typed fits read through [`crate::identify::Fit`]'s methods.
+//! The pages know nothing of HTTP; `http::dashboard` loads what they show and serves them.
+
+pub mod compare;
+pub mod downloads;
+mod figures;
+mod html;
+pub mod index;
+pub mod model_page;
+mod plots;
+mod signals;
+mod summary;
