@@ -144,18 +144,3 @@ impl<T: DeserializeOwned + Send> FromRequestParts<AppState> for Path<T> {
 pub fn body_rejection(status: StatusCode, text: String, found: String, limit: usize) -> AppError {
     rejection(status, text, "invalid_body", found, limit)
 }
-
-/// Takes an optional string field out of a JSON object.
-pub fn take_text(
-    body: &mut serde_json::Map<String, serde_json::Value>,
-    key: &str,
-) -> AppResult<Option<String>> {
-    match body.remove(key) {
-        None | Some(serde_json::Value::Null) => Ok(None),
-        Some(serde_json::Value::String(s)) => Ok(Some(s).filter(|s| !s.trim().is_empty())),
-        Some(other) => Err(AppError::invalid(
-            "invalid_body",
-            format!("{key} must be a string, got {other}"),
-        )),
-    }
-}

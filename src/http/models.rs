@@ -1,7 +1,7 @@
 //! `/api/models`: stored models (listing, reading, renaming, deleting) and theoretical models
 //! built from physical parameters with the model core.
 
-use super::extract::{take_text, Json, Path, Query};
+use super::extract::{Json, Path, Query};
 use super::page::{listing, PageRequest};
 use super::respond::created;
 use super::{AppError, AppResult, AppState};
@@ -11,7 +11,7 @@ use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
-use serde_json::Value;
+use serde_json::{Map, Value};
 
 /// A stored model as the API shows it: the record plus a MATLAB expression of its system.
 #[derive(Serialize)]
@@ -153,19 +153,27 @@ pub async fn create_theory_model(
     State(state): State<AppState>,
     Json(body): Json<Value>,
 ) -> AppResult<Response> {
-    let Value::Object(mut body) = body else {
+    /// What the request says of the model beside the system it describes.
+    #[derive(Deserialize)]
+    struct About {
+        name: Option<String>,
+        notes: Option<String>,
+        drone: Option<String>,
+    }
+    let Value::Object(body) = body else {
         return Err(AppError::invalid(
             "invalid_body",
             "the body must be a JSON object",
         ));
     };
-    let (name, notes, drone) = (
-        take_text(&mut body, "name")?,
-        take_text(&mut body, "notes")?,
-        take_text(&mut body, "drone")?,
-    );
-    let theory: TheorySpec = serde_json::from_value(Value::Object(body))
-        .map_err(|e| AppError::invalid("invalid_body", e.to_string()))?;
+    let (about, system): (Map<String, Value>, Map<String, Value>) = body
+        .into_iter()
+        .partition(|(k, _)| ["name", "notes", "drone"].contains(&k.as_str()));
+    let invalid = |e: serde_json::Error| AppError::invalid("invalid_body", e.to_string());
+    let about: About = serde_json::from_value(Value::Object(about)).map_err(invalid)?;
+    let text = |t: Option<String>| t.filter(|t| !t.trim().is_empty());
+    let (name, notes, drone) = (text(about.name), text(about.notes), text(about.drone));
+    let theory: TheorySpec = serde_json::from_value(Value::Object(system)).map_err(invalid)?;
     let (fit, default_name) = theory.build()?;
     let model = NewModel {
         name: name.unwrap_or(default_name),
