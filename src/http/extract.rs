@@ -1,7 +1,7 @@
 //! axum's extractors with their rejections turned into [`AppError`], so a malformed body,
 //! query or path gets the same JSON error shape as everything else.
 
-use super::error::{AppError, AppResult};
+use super::error::AppError;
 use super::AppState;
 use axum::body::Bytes;
 use axum::extract::{FromRequest, FromRequestParts, Request};
