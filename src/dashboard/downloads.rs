@@ -111,7 +111,7 @@ mod tests {
     /// A pitch-time fit as quadid 0.1 stored it (tests/fixtures), under another system.
     fn model(name: &str, tf: TransferFunction) -> StoredModel {
         let rows: Vec<serde_json::Value> =
-            serde_json::from_str(include_str!("../../../tests/fixtures/models_0.1.json"))
+            serde_json::from_str(include_str!("../../tests/fixtures/models_0.1.json"))
                 .expect("the fixture is JSON");
         let row = rows
             .iter()

@@ -65,7 +65,7 @@ pub fn minimize(
     upper: &[f64],
     settings: &LmSettings,
 ) -> LmReport {
-    let mut theta: Vec<f64> = theta0
+    let theta: Vec<f64> = theta0
         .iter()
         .zip(lower.iter().zip(upper))
         .map(|(t, (l, u))| t.clamp(*l, *u))
@@ -86,57 +86,97 @@ pub fn minimize(
             upper,
         );
     }
-    let mut sse = sum_sq(&r);
+    let mut at = Point {
+        sse: sum_sq(&r),
+        theta,
+        r,
+    };
     let mut mu = settings.initial_damping;
-    let mut trial = vec![0.0; r.len()];
+    let mut trial = vec![0.0; at.r.len()];
     for it in 1..=settings.max_iterations {
-        let jac = jacobian(problem, &theta, &r, lower, upper);
-        let mut accepted = false;
-        for _ in 0..12 {
-            let Some(step) = damped_step(&jac, &r, &theta, mu, lower, upper) else {
-                mu *= 10.0;
-                continue;
-            };
-            let cand: Vec<f64> = theta.iter().zip(&step).map(|(t, d)| t + d).collect();
-            if problem.eval(&cand, &mut trial) && sum_sq(&trial) < sse {
-                let new_sse = sum_sq(&trial);
-                let small_step = step
-                    .iter()
-                    .zip(&theta)
-                    .all(|(d, t)| d.abs() <= settings.tolerance.sqrt() * (t.abs() + 1e-8));
-                let small_gain = (sse - new_sse) <= settings.tolerance * sse;
-                theta = cand;
-                std::mem::swap(&mut r, &mut trial);
-                sse = new_sse;
-                mu = (mu / 3.0).max(1e-12);
-                accepted = true;
-                if small_step || small_gain {
-                    return report(problem, theta, r, it, FitStatus::Converged, lower, upper);
-                }
-                break;
+        let jac = jacobian(problem, &at.theta, &at.r, lower, upper);
+        let bounds = (lower, upper);
+        match damped_search(
+            problem, &jac, &mut at, &mut mu, &mut trial, settings, bounds,
+        ) {
+            Some(false) => {}
+            Some(true) => {
+                return report(
+                    problem,
+                    at.theta,
+                    at.r,
+                    it,
+                    FitStatus::Converged,
+                    lower,
+                    upper,
+                )
             }
-            mu *= 4.0;
-        }
-        if !accepted {
-            // No damping lowers the cost. That is convergence if even the Gauss–Newton step
-            // predicts no real decrease (a bounded stationary point to working accuracy), and a
-            // stall otherwise (steps that only lead where the model cannot be simulated).
-            let status = match predicted_decrease(&jac, &r, &theta, lower, upper) {
-                Some(p) if p <= 1e-8 * sse.max(f64::MIN_POSITIVE) => FitStatus::Converged,
-                _ => FitStatus::NoProgress,
-            };
-            return report(problem, theta, r, it, status, lower, upper);
+            None => {
+                // No damping lowers the cost. That is convergence if even the Gauss–Newton
+                // step predicts no real decrease (a bounded stationary point to working
+                // accuracy), and a stall otherwise (steps that only lead where the model
+                // cannot be simulated).
+                let status = match predicted_decrease(&jac, &at.r, &at.theta, lower, upper) {
+                    Some(p) if p <= 1e-8 * at.sse.max(f64::MIN_POSITIVE) => FitStatus::Converged,
+                    _ => FitStatus::NoProgress,
+                };
+                return report(problem, at.theta, at.r, it, status, lower, upper);
+            }
         }
     }
     report(
         problem,
-        theta,
-        r,
+        at.theta,
+        at.r,
         settings.max_iterations,
         FitStatus::IterationLimit,
         lower,
         upper,
     )
+}
+
+/// Where the loop stands: the parameters, their residuals and cost.
+struct Point {
+    theta: Vec<f64>,
+    r: Vec<f64>,
+    sse: f64,
+}
+
+/// One iteration's search over the damping μ (raised ×10 when the QP has no step, ×4 when the
+/// step does not lower the cost, lowered ÷3 when it does): the first step that lowers the cost
+/// is taken. `Some(converged)` once a step is taken (converged when the step or the gain was
+/// within the tolerance), `None` when no damping in 12 tries lowers the cost.
+fn damped_search(
+    problem: &impl Residuals,
+    jac: &Mat<f64>,
+    at: &mut Point,
+    mu: &mut f64,
+    trial: &mut Vec<f64>,
+    settings: &LmSettings,
+    (lower, upper): (&[f64], &[f64]),
+) -> Option<bool> {
+    for _ in 0..12 {
+        let Some(step) = damped_step(jac, &at.r, &at.theta, *mu, lower, upper) else {
+            *mu *= 10.0;
+            continue;
+        };
+        let cand: Vec<f64> = at.theta.iter().zip(&step).map(|(t, d)| t + d).collect();
+        if problem.eval(&cand, trial) && sum_sq(trial) < at.sse {
+            let new_sse = sum_sq(trial);
+            let small_step = step
+                .iter()
+                .zip(&at.theta)
+                .all(|(d, t)| d.abs() <= settings.tolerance.sqrt() * (t.abs() + 1e-8));
+            let small_gain = (at.sse - new_sse) <= settings.tolerance * at.sse;
+            at.theta = cand;
+            std::mem::swap(&mut at.r, trial);
+            at.sse = new_sse;
+            *mu = (*mu / 3.0).max(1e-12);
+            return Some(small_step || small_gain);
+        }
+        *mu *= 4.0;
+    }
+    None
 }
 
 fn report(

@@ -87,134 +87,178 @@ const MIN_SNR: f64 = 10.0;
 /// Every change of the reference as a candidate, with kept/rejected and why, and the chosen
 /// ones marked `used`.
 pub fn find_segments(d: &StepData, choice: SegmentChoice) -> Vec<Segment> {
+    let changes: Vec<usize> = (1..d.time.len())
+        .filter(|&k| d.reference[k] != d.reference[k - 1])
+        .collect();
+    let mut out: Vec<Segment> = (0..changes.len())
+        .map(|i| judge(&look_at(d, &changes, i)))
+        .collect();
+    prefer_unsaturated(d, &mut out);
+    mark_used(&mut out, choice);
+    out
+}
+
+/// What the log shows around one reference step: the step, where its data ends, and the
+/// measured height before and after it.
+struct StepFacts {
+    segment: Segment,
+    /// The step's number in the log (0 for the first) and whether another follows.
+    index: usize,
+    has_next: bool,
+    rest_start: f64,
+    cut_by_landing: bool,
+    /// Median and noise of the fresh height samples in the rest before the step.
+    rest_h: Option<f64>,
+    sigma: Option<f64>,
+    /// Samples from the step to the end of its data.
+    after: usize,
+    /// Whether the last second reaches 80 % of the step.
+    reached: bool,
+    /// Every height sample (held ones too) of the rest before and of the last second.
+    rest_all: Vec<f64>,
+    last_all: Vec<f64>,
+}
+
+/// Where step `k0`'s data ends: before the next step, or 0.5 s before a landing the reference
+/// does not show (the height falls well below the new level after reaching half the step).
+fn step_end(d: &StepData, k0: usize, next: f64) -> (f64, bool) {
+    let (t, r, h) = (d.time, d.reference, d.height);
+    let (from, to) = (r[k0 - 1], r[k0]);
+    let size = to - from;
+    let half_way = (k0..t.len()).find(|&k| (h[k] - from) * size.signum() >= 0.5 * size.abs());
+    if let Some(kr) = half_way {
+        let fall = 0.6 * size.abs() + 0.05;
+        if let Some(kl) = (kr..t.len()).find(|&k| h[k] < to - fall && t[k] < next) {
+            return (t[kl] - 0.5, true);
+        }
+    }
+    (next, false)
+}
+
+/// The facts of step `i` of `changes` (the sample indices where the reference changes).
+fn look_at(d: &StepData, changes: &[usize], i: usize) -> StepFacts {
     let (t, r, h) = (d.time, d.reference, d.height);
     let n = t.len();
-    let changes: Vec<usize> = (1..n).filter(|&k| r[k] != r[k - 1]).collect();
-    let mut out = Vec::new();
-    for (i, &k0) in changes.iter().enumerate() {
-        let ts = t[k0];
-        let (from, to) = (r[k0 - 1], r[k0]);
-        let size = to - from;
-        let rest_start = if i == 0 { t[0] } else { t[changes[i - 1]] };
-        let next = changes.get(i + 1).map_or(t[n - 1], |&k| t[k] - 1e-9);
-        let mut end = next;
-        let mut cut_by_landing = false;
-        // A landing the reference does not show: the height falls well below the new level
-        // after having reached half of the step.
-        let start_level = from;
-        if let Some(kr) =
-            (k0..n).find(|&k| (h[k] - start_level) * size.signum() >= 0.5 * size.abs())
-        {
-            let fall = 0.6 * size.abs() + 0.05;
-            if let Some(kl) = (kr..n).find(|&k| h[k] < to - fall && t[k] < end) {
-                end = t[kl] - 0.5;
-                cut_by_landing = true;
-            }
-        }
-        let window = [ts - LEAD_S, end];
-        let mut seg = Segment {
+    let k0 = changes[i];
+    let ts = t[k0];
+    let (from, to) = (r[k0 - 1], r[k0]);
+    let rest_start = if i == 0 { t[0] } else { t[changes[i - 1]] };
+    let next = changes.get(i + 1).map_or(t[n - 1], |&k| t[k] - 1e-9);
+    let (end, cut_by_landing) = step_end(d, k0, next);
+    let in_rest = |k: usize| t[k] >= (ts - 3.0).max(rest_start);
+    let in_last = |k: usize| t[k] <= end && t[k] >= end - 1.0;
+    let rest: Vec<f64> = (0..k0)
+        .filter(|&k| in_rest(k) && d.fresh[k])
+        .map(|k| h[k])
+        .collect();
+    let last: Vec<f64> = (k0..n)
+        .filter(|&k| in_last(k) && d.fresh[k])
+        .map(|k| h[k])
+        .collect();
+    StepFacts {
+        segment: Segment {
             log: d.log.into(),
             step_time_s: ts,
             from_m: from,
             to_m: to,
-            window,
-            saturated: false,
+            window: [ts - LEAD_S, end],
+            saturated: saturates(d, k0, end, to - from),
             kept: false,
             used: false,
             reason: String::new(),
-        };
-        // The measured height in the rest before the step.
-        let rest: Vec<usize> = (0..k0)
-            .filter(|&k| t[k] >= (ts - 3.0).max(rest_start) && d.fresh[k])
-            .collect();
-        let rest_h = median(rest.iter().map(|&k| h[k]).collect());
-        let sigma = noise_sigma(&rest.iter().map(|&k| h[k]).collect::<Vec<_>>());
-        let after: usize = (k0..n).filter(|&k| t[k] <= end).count();
-        let last_s: Vec<f64> = (k0..n)
-            .filter(|&k| t[k] <= end && t[k] >= end - 1.0 && d.fresh[k])
-            .map(|k| h[k])
-            .collect();
-        let reached = last_s.is_empty() || ((mean(&last_s) - from) / size) >= 0.8;
-        seg.saturated = saturates(d, k0, end, size);
-        // On the ground the altimeter reads a flat 0 (below its range): a level near 0 is the
-        // ground only where the measured height there is flat at 0 too, so a log of deviations
-        // (a step from 0 while flying) is not mistaken for a take-off.
-        // Every sample counts here: a flat 0 repeats, so the log marks it held.
-        let rest_v: Vec<f64> = (0..k0)
-            .filter(|&k| t[k] >= (ts - 3.0).max(rest_start))
-            .map(|k| h[k])
-            .collect();
-        let after_v: Vec<f64> = (k0..n)
-            .filter(|&k| t[k] <= end && t[k] >= end - 1.0)
-            .map(|k| h[k])
-            .collect();
-        let grounded = |v: &[f64]| {
-            !v.is_empty()
-                && median(v.to_vec()).is_some_and(|m| m.abs() < 2.0 * GROUND_M)
-                && spread(v) < 1e-3
-        };
-        seg.reason = if from.abs() < GROUND_M && grounded(&rest_v) {
-            "a step from the ground (take-off): not a closed-loop response".into()
-        } else if to.abs() < GROUND_M && grounded(&after_v) {
-            "a step to the ground (landing): speed saturated, motors cut near the ground".into()
-        } else if grounded(&rest_v) {
-            format!(
-                "the measured height before the step is a flat {:.3} m: the drone is on the ground (motors off)",
-                rest_h.unwrap_or(0.0)
-            )
-        } else if ts - rest_start < REST_S {
-            format!(
-                "{:.2} s after the {}: no rest before the step",
-                ts - rest_start,
-                if i == 0 {
-                    "start of the log"
-                } else {
-                    "previous step"
-                }
-            )
-        } else if end - ts < MIN_AFTER_S || after < MIN_AFTER_SAMPLES {
-            format!(
-                "cut short by {}: {:.2} s ({after} samples) after the step, {MIN_AFTER_S} s and {MIN_AFTER_SAMPLES} samples needed",
-                cut_what(cut_by_landing, i + 1 < changes.len()),
-                end - ts
-            )
-        } else if !reached {
-            format!(
-                "cut short by {}: the response has not reached 80 % of the step by {:.2} s",
-                cut_what(cut_by_landing, i + 1 < changes.len()),
-                end
-            )
-        } else if sigma.is_some_and(|s| size.abs() < MIN_SNR * s) {
-            format!(
-                "a step of {:.4} m is under {MIN_SNR} times the altimeter noise (sigma {:.4} m)",
-                size.abs(),
-                sigma.unwrap_or(0.0)
-            )
-        } else {
-            seg.kept = true;
-            format!(
-                "clean step of {size:+.3} m with {:.1} s of closed-loop data{}",
-                end - ts,
-                if cut_by_landing {
-                    " (ends 0.5 s before the landing)"
-                } else {
-                    ""
-                }
-            )
-        };
-        out.push(seg);
+        },
+        index: i,
+        has_next: i + 1 < changes.len(),
+        rest_start,
+        cut_by_landing,
+        rest_h: median(rest.clone()),
+        sigma: noise_sigma(&rest),
+        after: (k0..n).filter(|&k| t[k] <= end).count(),
+        reached: last.is_empty() || ((mean(&last) - from) / (to - from)) >= 0.8,
+        // Every sample counts for the ground test: a flat 0 repeats, so the log marks it held.
+        rest_all: (0..k0).filter(|&k| in_rest(k)).map(|k| h[k]).collect(),
+        last_all: (k0..n).filter(|&k| in_last(k)).map(|k| h[k]).collect(),
     }
-    // Saturated steps give way to unsaturated ones.
-    if out.iter().any(|s| s.kept && !s.saturated) {
-        for s in out.iter_mut().filter(|s| s.kept && s.saturated) {
-            s.kept = false;
-            s.reason = format!(
-                "the speed reference saturates (kp*|dh| = {:.2} m/s against {} m/s) and an unsaturated step exists",
-                d.kp * (s.to_m - s.from_m).abs(),
-                d.vz_max
-            );
-        }
+}
+
+/// Keeps the step or rejects it, with the reason, by the rules of the module docs.
+fn judge(f: &StepFacts) -> Segment {
+    let mut seg = f.segment.clone();
+    let (ts, end) = (seg.step_time_s, seg.window[1]);
+    let (from, to) = (seg.from_m, seg.to_m);
+    let size = to - from;
+    // On the ground the altimeter reads a flat 0 (below its range): a level near 0 is the
+    // ground only where the measured height there is flat at 0 too, so a log of deviations
+    // (a step from 0 while flying) is not mistaken for a take-off.
+    let grounded = |v: &[f64]| {
+        !v.is_empty()
+            && median(v.to_vec()).is_some_and(|m| m.abs() < 2.0 * GROUND_M)
+            && spread(v) < 1e-3
+    };
+    let cut = cut_what(f.cut_by_landing, f.has_next);
+    seg.reason = if from.abs() < GROUND_M && grounded(&f.rest_all) {
+        "a step from the ground (take-off): not a closed-loop response".into()
+    } else if to.abs() < GROUND_M && grounded(&f.last_all) {
+        "a step to the ground (landing): speed saturated, motors cut near the ground".into()
+    } else if grounded(&f.rest_all) {
+        format!(
+            "the measured height before the step is a flat {:.3} m: the drone is on the ground (motors off)",
+            f.rest_h.unwrap_or(0.0)
+        )
+    } else if ts - f.rest_start < REST_S {
+        let before = match f.index {
+            0 => "start of the log",
+            _ => "previous step",
+        };
+        format!(
+            "{:.2} s after the {before}: no rest before the step",
+            ts - f.rest_start
+        )
+    } else if end - ts < MIN_AFTER_S || f.after < MIN_AFTER_SAMPLES {
+        format!(
+            "cut short by {cut}: {:.2} s ({} samples) after the step, {MIN_AFTER_S} s and {MIN_AFTER_SAMPLES} samples needed",
+            end - ts,
+            f.after
+        )
+    } else if !f.reached {
+        format!("cut short by {cut}: the response has not reached 80 % of the step by {end:.2} s")
+    } else if f.sigma.is_some_and(|s| size.abs() < MIN_SNR * s) {
+        format!(
+            "a step of {:.4} m is under {MIN_SNR} times the altimeter noise (sigma {:.4} m)",
+            size.abs(),
+            f.sigma.unwrap_or(0.0)
+        )
+    } else {
+        seg.kept = true;
+        let landing = match f.cut_by_landing {
+            true => " (ends 0.5 s before the landing)",
+            false => "",
+        };
+        format!(
+            "clean step of {size:+.3} m with {:.1} s of closed-loop data{landing}",
+            end - ts
+        )
+    };
+    seg
+}
+
+/// Saturated steps give way to unsaturated ones.
+fn prefer_unsaturated(d: &StepData, out: &mut [Segment]) {
+    if !out.iter().any(|s| s.kept && !s.saturated) {
+        return;
     }
+    for s in out.iter_mut().filter(|s| s.kept && s.saturated) {
+        s.kept = false;
+        s.reason = format!(
+            "the speed reference saturates (kp*|dh| = {:.2} m/s against {} m/s) and an unsaturated step exists",
+            d.kp * (s.to_m - s.from_m).abs(),
+            d.vz_max
+        );
+    }
+}
+
+/// Marks the kept steps the fit uses: all of them, or the longest.
+fn mark_used(out: &mut [Segment], choice: SegmentChoice) {
     match choice {
         SegmentChoice::All => out
             .iter_mut()
@@ -236,7 +280,6 @@ pub fn find_segments(d: &StepData, choice: SegmentChoice) -> Vec<Segment> {
             s.reason.push_str("; not used: a longer clean step exists");
         }
     }
-    out
 }
 
 fn duration(s: &Segment) -> f64 {

@@ -38,7 +38,33 @@ fn fit_rational(
     settings: &LmSettings,
 ) -> Result<HeightFit, IdentifyError> {
     let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
-    let structure = Structure {
+    let est = tf_fit::estimate(&exps, &rational_structure(s, opts), settings)?;
+    let (phys, params) = mass_and_kd(&est, s, group[0].kp, &names(s, opts.delay, exps.len()));
+    let errors = Errors {
+        raw_sse: est.raw_sse,
+        sse: est.lm.sse,
+        n: est.lm.residuals.len(),
+        noise: est.noise.clone(),
+    };
+    Ok(assemble(
+        group,
+        s,
+        opts,
+        &est.lm,
+        &errors,
+        est.fit_percent,
+        (est.model.num().to_vec(), est.model.den().to_vec()),
+        phys,
+        params,
+        est.predictions,
+        DelayPlacement::Output,
+    ))
+}
+
+/// The free or theory structure as a transfer-function fit: two poles, no zero, the delay on
+/// the output.
+fn rational_structure(s: HeightStructure, opts: &HeightOptions) -> Structure {
+    Structure {
         poles: 2,
         zeros: 0,
         delay: opts.delay,
@@ -48,10 +74,18 @@ fn fit_rational(
         noise: opts.noise,
         // Every segment starts in the rest before its step (see `segments`).
         initial: crate::identify::InitialCondition::Rest,
-    };
-    let est = tf_fit::estimate(&exps, &structure, settings)?;
+    }
+}
+
+/// m = kp/b0 and kd = a1·m from the fitted coefficients, with their intervals by the delta
+/// method, after the fitted parameters' own.
+fn mass_and_kd(
+    est: &tf_fit::Estimate,
+    s: HeightStructure,
+    kp: f64,
+    names: &[String],
+) -> (Physical, Vec<Param>) {
     let th = &est.lm.theta;
-    let kp = group[0].kp;
     // θ = [b0, a1, a0, ...] (free) or [a1, a0, ...] (theory).
     let (ib0, ia1, ia0) = if s == HeightStructure::Free {
         (Some(0), 1, 2)
@@ -68,7 +102,7 @@ fn fit_rational(
     let mut grad_kd = vec![0.0; th.len()];
     grad_kd[ia1] = kp / b0;
     grad_kd[ib0.unwrap_or(ia0)] += -a1 * kp / (b0 * b0);
-    let mut params = tf_fit::theta_params(&names(s, opts.delay, exps.len()), &est.lm);
+    let mut params = tf_fit::theta_params(names, &est.lm);
     let t = t_quantile_975(dof);
     params.push(Param::new(
         "mass_kg",
@@ -91,25 +125,7 @@ fn fit_rational(
         kd: a1 * mass,
         delay: est.model.delay(),
     };
-    let errors = Errors {
-        raw_sse: est.raw_sse,
-        sse: est.lm.sse,
-        n: est.lm.residuals.len(),
-        noise: est.noise.clone(),
-    };
-    Ok(assemble(
-        group,
-        s,
-        opts,
-        &est.lm,
-        &errors,
-        est.fit_percent,
-        (est.model.num().to_vec(), est.model.den().to_vec()),
-        phys,
-        params,
-        est.predictions,
-        DelayPlacement::Output,
-    ))
+    (phys, params)
 }
 
 fn names(s: HeightStructure, delay: DelayOption, experiments: usize) -> Vec<String> {
@@ -206,24 +222,9 @@ fn fit_loop(
     opts: &HeightOptions,
     settings: &LmSettings,
 ) -> Result<HeightFit, IdentifyError> {
-    // Start from the theory structure of the first log (its kd/m, kp/m give m and kd, and a
-    // single log has a single kp); the delay from a grid.
-    let theory = fit_rational(
-        &group[..1],
-        HeightStructure::Theory,
-        &HeightOptions {
-            delay: DelayOption::None,
-            ..opts.clone()
-        },
-        settings,
-    )?;
     let problem =
         loop_sim::LoopProblem::new(group.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay);
-    let theta0 = problem.initial(
-        theory.mass_kg,
-        theory.kd,
-        group.iter().map(|p| p.exp.output[0]).collect(),
-    );
+    let theta0 = loop_start(&problem, group, opts, settings)?;
     let (lower, upper) = problem.bounds();
     let white = opts.noise == NoiseKind::White;
     let heights_only = noise::minimize(&problem, &theta0, &lower, &upper, settings, white);
@@ -250,23 +251,7 @@ fn fit_loop(
         kd,
         delay,
     };
-    // Fit %, RMS and AIC are of the heights alone, comparable with the other structures: the
-    // heights' blocks come first in the residuals, with their own noise models.
-    let mut raw = vec![0.0; problem.len()];
-    problem.eval(&lm.theta, &mut raw);
-    let heights_blocks = problem.blocks();
-    let noise_h = NoiseModel {
-        ar: pem.noise.ar[..heights_blocks.len()].to_vec(),
-        blocks: heights_blocks,
-    };
-    let raw_sse: f64 = raw.iter().map(|r| r * r).sum();
-    noise_h.whiten(&mut raw);
-    let errors = Errors {
-        raw_sse,
-        sse: raw.iter().map(|r| r * r).sum(),
-        n: problem.len(),
-        noise: noise_h,
-    };
+    let errors = height_errors(&problem, &pem, &lm.theta);
     let mut fit = assemble(
         group,
         HeightStructure::Loop,
@@ -287,6 +272,44 @@ fn fit_loop(
         ));
     }
     Ok(fit)
+}
+
+/// The loop's start: m and kd of the theory structure fitted to the first log without delay
+/// (its kd/m, kp/m give m and kd, and a single log has a single kp), the delay from a grid,
+/// each experiment's rest height at its first sample.
+fn loop_start(
+    problem: &loop_sim::LoopProblem,
+    group: &[Prepared],
+    opts: &HeightOptions,
+    settings: &LmSettings,
+) -> Result<Vec<f64>, IdentifyError> {
+    let no_delay = HeightOptions {
+        delay: DelayOption::None,
+        ..opts.clone()
+    };
+    let theory = fit_rational(&group[..1], HeightStructure::Theory, &no_delay, settings)?;
+    let rest = group.iter().map(|p| p.exp.output[0]).collect();
+    Ok(problem.initial(theory.mass_kg, theory.kd, rest))
+}
+
+/// Fit %, RMS and AIC of the heights alone, comparable with the other structures: the
+/// heights' blocks come first in the residuals, with their own noise models.
+fn height_errors(problem: &loop_sim::LoopProblem, pem: &PemReport, theta: &[f64]) -> Errors {
+    let mut raw = vec![0.0; problem.len()];
+    problem.eval(theta, &mut raw);
+    let heights_blocks = problem.blocks();
+    let noise_h = NoiseModel {
+        ar: pem.noise.ar[..heights_blocks.len()].to_vec(),
+        blocks: heights_blocks,
+    };
+    let raw_sse: f64 = raw.iter().map(|r| r * r).sum();
+    noise_h.whiten(&mut raw);
+    Errors {
+        raw_sse,
+        sse: raw.iter().map(|r| r * r).sum(),
+        n: problem.len(),
+        noise: noise_h,
+    }
 }
 
 /// When the logs hold a measured vertical speed, fits again with it beside the height: the
