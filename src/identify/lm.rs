@@ -74,17 +74,10 @@ pub fn minimize(
     if !problem.eval(&theta, &mut r) {
         // Nothing was evaluated: infinite residuals keep this from ever looking like a good fit.
         r.iter_mut().for_each(|v| *v = f64::INFINITY);
-        return report(
-            problem,
-            theta,
-            r,
-            0,
-            FitStatus::Failed {
-                reason: "the initial estimate cannot be simulated".into(),
-            },
-            lower,
-            upper,
-        );
+        let failed = FitStatus::Failed {
+            reason: "the initial estimate cannot be simulated".into(),
+        };
+        return report(problem, theta, r, 0, failed, lower, upper);
     }
     let mut at = Point {
         sse: sum_sq(&r),
@@ -124,11 +117,12 @@ pub fn minimize(
             }
         }
     }
+    let limit = settings.max_iterations;
     report(
         problem,
         at.theta,
         at.r,
-        settings.max_iterations,
+        limit,
         FitStatus::IterationLimit,
         lower,
         upper,

@@ -169,6 +169,17 @@ pub struct PointOut {
     pub phase: Option<f64>,
 }
 
+impl PointOut {
+    fn of(p: &FreqPoint) -> PointOut {
+        PointOut {
+            w: p.w,
+            magnitude: p.ratio(),
+            magnitude_db: 20.0 * p.ratio().log10(),
+            phase: p.phase,
+        }
+    }
+}
+
 impl PitchFit {
     pub fn model(&self) -> TransferFunction {
         PitchModel {
@@ -335,6 +346,61 @@ fn points_needed(complex: bool, delay: DelayOption) -> usize {
     (params / per_point + 1).max(3)
 }
 
+/// Sum of squared errors of the amplitude ratio meas/ref against the model's.
+fn amplitude_sse(m: &PitchModel, points: &[FreqPoint]) -> f64 {
+    let response = ModelResponse::new(m, points);
+    points
+        .iter()
+        .map(|p| {
+            let model = response.as_ref().map_or(f64::NAN, |r| r.at(p).norm());
+            (model - p.ratio()).powi(2)
+        })
+        .sum()
+}
+
+/// The fitted parameters' names: eq 48's, and the delay when it is estimated.
+fn param_names(delay: DelayOption) -> Vec<String> {
+    let mut names = vec!["k", "a", "wn", "zeta"];
+    if delay == DelayOption::Estimate {
+        names.push("delay_s");
+    }
+    names.into_iter().map(String::from).collect()
+}
+
+/// How the sign of the zero was decided.
+fn zero_sign_text(complex: bool) -> &'static str {
+    match complex {
+        true => "fitted from the phase",
+        false => "ambiguous: magnitudes cannot tell a zero at -a from one at +a; a >= 0 reported",
+    }
+}
+
+/// What the points were compared with, for `sampled` of `points` read off samples.
+fn response_text(sampled: usize, points: usize) -> &'static str {
+    match sampled {
+        0 => "continuous G(jw)",
+        n if n == points => "exact discrete-time response of the held input at e^(jw dt) (ZOH, fractional delay exact)",
+        _ => "G(jw) at the table's points, the held input's discrete-time response at the sampled ones",
+    }
+}
+
+/// How the points were weighted.
+fn weighting_text(weights: &[f64]) -> &'static str {
+    match weights.iter().all(|w| *w == 1.0) {
+        true => "none",
+        false => "each point by 1/sigma of its ratio (the sine fit's residual, its samples and its reference amplitude)",
+    }
+}
+
+fn method_text(problem: &FreqProblem, fit: FreqFitKind) -> String {
+    format!(
+        "{} fit of k(s+a)/(s^2+2 zeta wn s+wn^2), delay {}: bounded linear least squares start (Clarabel), bounded Levenberg-Marquardt; requested {:?}",
+        if problem.complex { "complex" } else { "magnitude" },
+        problem.delay,
+        fit
+    )
+}
+
 fn report(
     table: &FrequencyTable,
     problem: &FreqProblem,
@@ -346,27 +412,17 @@ fn report(
     let g = m
         .transfer_function()
         .unwrap_or_else(|_| TransferFunction::gain(0.0).expect("valid"));
-    let response = ModelResponse::new(&m, &table.points);
-    let sse = table
-        .points
-        .iter()
-        .map(|p| {
-            let model = response.as_ref().map_or(f64::NAN, |r| r.at(p).norm());
-            (model - p.ratio()).powi(2)
-        })
-        .sum();
     let sampled = table
         .points
         .iter()
         .filter(|p| p.sample_time.is_some())
         .count();
-    let mut names = vec!["k", "a", "wn", "zeta"];
-    if problem.delay == DelayOption::Estimate {
-        names.push("delay_s");
-    }
-    let names: Vec<String> = names.into_iter().map(String::from).collect();
     PitchFit {
-        kind: if data.is_empty() { FitKind::PitchTable } else { FitKind::PitchSine },
+        kind: if data.is_empty() {
+            FitKind::PitchTable
+        } else {
+            FitKind::PitchSine
+        },
         k: m.k,
         a: m.a,
         wn: m.wn,
@@ -376,35 +432,24 @@ fn report(
         den: g.den().to_vec(),
         poles: pairs(&g.poles()),
         zeros: pairs(&g.zeros()),
-        sse,
+        sse: amplitude_sse(&m, &table.points),
         sse_fitted: lm.sse,
-        fit: if problem.complex { FreqFitKind::Complex } else { FreqFitKind::Magnitude },
-        zero_sign: if problem.complex { "fitted from the phase" } else { "ambiguous: magnitudes cannot tell a zero at -a from one at +a; a >= 0 reported" }.into(),
-        params: tf_fit::theta_params(&names, lm),
-        points: table.points.iter().map(|p| PointOut { w: p.w, magnitude: p.ratio(), magnitude_db: 20.0 * p.ratio().log10(), phase: p.phase }).collect(),
-        response: match sampled {
-            0 => "continuous G(jw)",
-            n if n == table.points.len() => "exact discrete-time response of the held input at e^(jw dt) (ZOH, fractional delay exact)",
-            _ => "G(jw) at the table's points, the held input's discrete-time response at the sampled ones",
-        }
-        .into(),
-        weighting: if problem.weights.iter().all(|w| *w == 1.0) {
-            "none"
+        fit: if problem.complex {
+            FreqFitKind::Complex
         } else {
-            "each point by 1/sigma of its ratio (the sine fit's residual, its samples and its reference amplitude)"
-        }
-        .into(),
+            FreqFitKind::Magnitude
+        },
+        zero_sign: zero_sign_text(problem.complex).into(),
+        params: tf_fit::theta_params(&param_names(problem.delay), lm),
+        points: table.points.iter().map(PointOut::of).collect(),
+        response: response_text(sampled, table.points.len()).into(),
+        weighting: weighting_text(&problem.weights).into(),
         readings: Vec::new(),
         skipped: Vec::new(),
         settle: None,
         status: lm.status.clone(),
         iterations: lm.iterations,
-        method: format!(
-            "{} fit of k(s+a)/(s^2+2 zeta wn s+wn^2), delay {}: bounded linear least squares start (Clarabel), bounded Levenberg-Marquardt; requested {:?}",
-            if problem.complex { "complex" } else { "magnitude" },
-            problem.delay,
-            fit
-        ),
+        method: method_text(problem, fit),
         data,
     }
 }

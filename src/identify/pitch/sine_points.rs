@@ -275,53 +275,82 @@ fn find_segments<'a>(
         });
     }
     let mut out = Vec::new();
-    for (i, &(s, e)) in ranges.iter().enumerate() {
-        // A segment that stops before the log does closes on the first sample of the rest
-        // after it (the last change): that sample is not on the sinusoid either.
-        let e = if e < r.len() && e - s > 2 && r[e - 1] == r[e] {
-            e - 1
-        } else {
-            e
-        };
-        let skip = |w: Option<f64>, reason: String| Skipped {
-            file: log.name().into(),
-            segment: Some(i + 1),
-            w,
-            reason,
-        };
-        // The segment opens on the last sample at rest (where the transient starts), which
-        // is not on the sinusoid unless it falls on a zero of it: ω is read after it.
-        let m = (s + 1).min(e - 1);
-        let Some(w) = estimate_frequency(&t[m..e], &r[m..e]) else {
-            let reason = format!(
-                "the reference crosses its mean fewer than 3 times in {:.2} s: not a sinusoid, or less than a period",
-                t[e - 1] - t[s]
-            );
-            skipped.push(skip(None, reason));
-            continue;
-        };
-        if w >= nyquist {
-            let reason = format!("above the Nyquist limit {nyquist:.3} rad/s of the sample time");
-            skipped.push(skip(Some(w), reason));
-            continue;
-        }
-        match fit_sine(&t[m..e], &r[m..e], w) {
-            Some(f) if f.rms_residual <= 0.05 * f.amplitude => out.push(Segment {
+    for (i, &range) in ranges.iter().enumerate() {
+        match sinusoid((t, r), range, nyquist) {
+            Ok((range, w)) => out.push(Segment {
                 log,
                 index: i + 1,
-                range: (s, e),
+                range,
                 w,
                 reference: r,
                 response: y,
             }),
-            f => {
-                let pct = f.map_or(f64::NAN, |f| 100.0 * f.rms_residual / f.amplitude);
-                let reason = format!("the reference is not a sinusoid (a sine fit leaves {pct:.1} % of its amplitude)");
-                skipped.push(skip(Some(w), reason));
-            }
+            Err((w, reason)) => skipped.push(Skipped {
+                file: log.name().into(),
+                segment: Some(i + 1),
+                w,
+                reason,
+            }),
         }
     }
     Ok(out)
+}
+
+/// A moving segment of the reference as a sinusoid: its sample range and ω, or the ω (when
+/// read) and the reason it is none.
+fn sinusoid(
+    (t, r): (&[f64], &[f64]),
+    (s, e): (usize, usize),
+    nyquist: f64,
+) -> Result<((usize, usize), f64), (Option<f64>, String)> {
+    // A segment that stops before the log does closes on the first sample of the rest
+    // after it (the last change): that sample is not on the sinusoid either.
+    let e = if e < r.len() && e - s > 2 && r[e - 1] == r[e] {
+        e - 1
+    } else {
+        e
+    };
+    // The segment opens on the last sample at rest (where the transient starts), which
+    // is not on the sinusoid unless it falls on a zero of it: ω is read after it.
+    let m = (s + 1).min(e - 1);
+    let Some(w) = estimate_frequency(&t[m..e], &r[m..e]) else {
+        let reason = format!(
+            "the reference crosses its mean fewer than 3 times in {:.2} s: not a sinusoid, or less than a period",
+            t[e - 1] - t[s]
+        );
+        return Err((None, reason));
+    };
+    if w >= nyquist {
+        let reason = format!("above the Nyquist limit {nyquist:.3} rad/s of the sample time");
+        return Err((Some(w), reason));
+    }
+    match fit_sine(&t[m..e], &r[m..e], w) {
+        Some(f) if f.rms_residual <= 0.05 * f.amplitude => Ok(((s, e), w)),
+        f => {
+            let pct = f.map_or(f64::NAN, |f| 100.0 * f.rms_residual / f.amplitude);
+            let reason = format!(
+                "the reference is not a sinusoid (a sine fit leaves {pct:.1} % of its amplitude)"
+            );
+            Err((Some(w), reason))
+        }
+    }
+}
+
+/// The first sample `settle` seconds into the segment, when at least one period and 8 samples
+/// are left after it; Err is the reason they are not.
+fn settled(seg: &Segment, settle: f64, period: f64) -> Result<usize, String> {
+    let t = seg.log.time();
+    let (s, e) = seg.range;
+    let [t0, t1] = seg.span();
+    let k0 = s + t[s..e].partition_point(|&x| x < t0 + settle);
+    let left = if k0 < e { t1 - t[k0] } else { 0.0 };
+    if left < period || e - k0.min(e) < 8 {
+        return Err(format!(
+            "settling {settle:.2} s leaves {left:.2} s of the {:.2} s sinusoid, less than one period ({period:.2} s)",
+            t1 - t0
+        ));
+    }
+    Ok(k0)
 }
 
 /// The point of one segment, `settle` seconds after its start; Err is the reason it has none.
@@ -331,17 +360,11 @@ fn read_point(
     opts: &PitchSineOptions,
 ) -> Result<(FreqPoint, SineReading, DataRef), String> {
     let t = seg.log.time();
-    let (s, e) = seg.range;
+    let e = seg.range.1;
     let [t0, t1] = seg.span();
     let period = 2.0 * std::f64::consts::PI / seg.w;
-    let k0 = s + t[s..e].partition_point(|&x| x < t0 + settle);
-    let left = if k0 < e { t1 - t[k0] } else { 0.0 };
-    if left < period || e - k0.min(e) < 8 {
-        return Err(format!(
-            "settling {settle:.2} s leaves {left:.2} s of the {:.2} s sinusoid, less than one period ({period:.2} s)",
-            t1 - t0
-        ));
-    }
+    let k0 = settled(seg, settle, period)?;
+    let left = t1 - t[k0];
     let (ts, rs, ys) = (&t[k0..e], &seg.reference[k0..e], &seg.response[k0..e]);
     let (Some(fr), Some(fy)) = (fit_sine(ts, rs, seg.w), fit_sine(ts, ys, seg.w)) else {
         return Err("the sine fit failed".into());

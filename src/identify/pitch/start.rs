@@ -31,58 +31,16 @@ pub(super) fn levy_start(points: &[FreqPoint], weights: &[f64], delay: DelayOpti
         DelayOption::None => vec![0.0],
         DelayOption::Fixed(t) => vec![t],
     };
+    let problem = FreqProblem {
+        points,
+        weights: weights.to_vec(),
+        complex: true,
+        delay: DelayOption::Estimate,
+    };
     let mut best = (f64::INFINITY, vec![1.0, 1.0, 1.0, 0.5, 0.0]);
     for t in grid {
-        let h: Vec<c64> = points
-            .iter()
-            .map(|p| c64::from_polar(p.ratio(), p.phase.unwrap_or(0.0) + p.w * t))
-            .collect();
-        // k·jω + k·a − H·jω·d1 − H·d0 = −H ω²   (unknowns k, ka, d1, d0)
-        let rows = 2 * points.len();
-        let a = Mat::from_fn(rows, 4, |r, j| {
-            let (i, im) = (r / 2, r % 2 == 1);
-            let (w, hi) = (points[i].w, h[i]);
-            let v = weights[i]
-                * [
-                    c64::new(0.0, w),
-                    c64::new(1.0, 0.0),
-                    -hi * c64::new(0.0, w),
-                    -hi,
-                ][j];
-            if im {
-                v.im
-            } else {
-                v.re
-            }
-        });
-        let b: Vec<f64> = (0..rows)
-            .map(|r| {
-                let v = -h[r / 2] * points[r / 2].w.powi(2) * weights[r / 2];
-                if r % 2 == 1 {
-                    v.im
-                } else {
-                    v.re
-                }
-            })
-            .collect();
-        let inf = f64::INFINITY;
-        let Ok(x) = qp::bounded_least_squares(&a, &b, &[-inf, -inf, 1e-9, 1e-9], &[inf; 4], &[])
-        else {
+        let Some(th) = levy_at_delay(points, weights, t) else {
             continue;
-        };
-        let wn = x[3].sqrt();
-        let th = vec![
-            x[0],
-            if x[0] != 0.0 { x[1] / x[0] } else { 0.0 },
-            wn,
-            (x[2] / (2.0 * wn)).clamp(1e-4, 10.0),
-            t,
-        ];
-        let problem = FreqProblem {
-            points,
-            weights: weights.to_vec(),
-            complex: true,
-            delay: DelayOption::Estimate,
         };
         let mut r = vec![0.0; problem.len()];
         if problem.eval(&th, &mut r) {
@@ -93,4 +51,40 @@ pub(super) fn levy_start(points: &[FreqPoint], weights: &[f64], delay: DelayOpti
         }
     }
     best.1
+}
+
+/// Levy's linear fit with the delay `t` taken out of the phase: θ = [k, a, ωn, ζ, t], or none
+/// when the bounded least squares has no solution.
+fn levy_at_delay(points: &[FreqPoint], weights: &[f64], t: f64) -> Option<Vec<f64>> {
+    let h: Vec<c64> = points
+        .iter()
+        .map(|p| c64::from_polar(p.ratio(), p.phase.unwrap_or(0.0) + p.w * t))
+        .collect();
+    // k·jω + k·a − H·jω·d1 − H·d0 = −H ω²   (unknowns k, ka, d1, d0), real and imaginary
+    // parts as two rows.
+    let part = |v: c64, r: usize| if r % 2 == 1 { v.im } else { v.re };
+    let rows = 2 * points.len();
+    let a = Mat::from_fn(rows, 4, |r, j| {
+        let (w, hi) = (points[r / 2].w, h[r / 2]);
+        let column = [
+            c64::new(0.0, w),
+            c64::new(1.0, 0.0),
+            -hi * c64::new(0.0, w),
+            -hi,
+        ];
+        part(weights[r / 2] * column[j], r)
+    });
+    let b: Vec<f64> = (0..rows)
+        .map(|r| part(-h[r / 2] * points[r / 2].w.powi(2) * weights[r / 2], r))
+        .collect();
+    let inf = f64::INFINITY;
+    let x = qp::bounded_least_squares(&a, &b, &[-inf, -inf, 1e-9, 1e-9], &[inf; 4], &[]).ok()?;
+    let wn = x[3].sqrt();
+    Some(vec![
+        x[0],
+        if x[0] != 0.0 { x[1] / x[0] } else { 0.0 },
+        wn,
+        (x[2] / (2.0 * wn)).clamp(1e-4, 10.0),
+        t,
+    ])
 }

@@ -58,42 +58,7 @@ impl FrequencyTable {
         for (i, rec) in rdr.records().enumerate() {
             let row = i + 2;
             let rec = rec.map_err(|e| bad(row, "-", e.to_string()))?;
-            let num = |(j, n): (usize, &str)| -> Result<f64, IdentifyError> {
-                let s = rec
-                    .get(j)
-                    .ok_or_else(|| bad(row, n, "missing value".into()))?;
-                let v: f64 = s
-                    .parse()
-                    .map_err(|_| bad(row, n, format!("not a number: {s:?}")))?;
-                if v.is_finite() {
-                    Ok(v)
-                } else {
-                    Err(bad(row, n, format!("not finite: {s}")))
-                }
-            };
-            let positive = |c: (usize, &str)| -> Result<f64, IdentifyError> {
-                let v = num(c)?;
-                if v <= 0.0 {
-                    return Err(bad(row, c.1, format!("must be > 0, got {v}")));
-                }
-                Ok(v)
-            };
-            let w = positive(cols.frequency)? * cols.rad_per_unit;
-            let (ref_amp, meas_amp) = match cols.magnitude {
-                Magnitude::Amplitudes(r, m) => (positive(r)?, positive(m)?),
-                Magnitude::Decibels(c) => (1.0, 10f64.powf(num(c)? / 20.0)),
-            };
-            let phase = cols
-                .phase
-                .map(|(c, scale)| num(c).map(|v| v * scale))
-                .transpose()?;
-            points.push(FreqPoint {
-                w,
-                ref_amp,
-                meas_amp,
-                phase,
-                sample_time: None,
-            });
+            points.push(cols.point(&rec, &|column, message| bad(row, column, message))?);
         }
         let t = FrequencyTable {
             name: name.into(),
@@ -203,6 +168,48 @@ struct Columns<'h> {
 }
 
 impl<'h> Columns<'h> {
+    /// The point of one CSV record; `bad(column, message)` is the error naming its row.
+    fn point(
+        &self,
+        rec: &csv::StringRecord,
+        bad: &dyn Fn(&str, String) -> IdentifyError,
+    ) -> Result<FreqPoint, IdentifyError> {
+        let num = |(j, n): (usize, &str)| -> Result<f64, IdentifyError> {
+            let s = rec.get(j).ok_or_else(|| bad(n, "missing value".into()))?;
+            let v: f64 = s
+                .parse()
+                .map_err(|_| bad(n, format!("not a number: {s:?}")))?;
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(bad(n, format!("not finite: {s}")))
+            }
+        };
+        let positive = |c: (usize, &str)| -> Result<f64, IdentifyError> {
+            let v = num(c)?;
+            if v <= 0.0 {
+                return Err(bad(c.1, format!("must be > 0, got {v}")));
+            }
+            Ok(v)
+        };
+        let w = positive(self.frequency)? * self.rad_per_unit;
+        let (ref_amp, meas_amp) = match self.magnitude {
+            Magnitude::Amplitudes(r, m) => (positive(r)?, positive(m)?),
+            Magnitude::Decibels(c) => (1.0, 10f64.powf(num(c)? / 20.0)),
+        };
+        let phase = self
+            .phase
+            .map(|(c, scale)| num(c).map(|v| v * scale))
+            .transpose()?;
+        Ok(FreqPoint {
+            w,
+            ref_amp,
+            meas_amp,
+            phase,
+            sample_time: None,
+        })
+    }
+
     /// The columns of a header, or (columns, message) naming what is missing or doubled.
     fn find(header: &'h [String]) -> Result<Self, (String, String)> {
         let col = |n: &'h str| header.iter().position(|h| h == n).map(|j| (j, n));

@@ -240,22 +240,29 @@ pub fn estimate(
             Err(_) => {}
         }
     }
-    // The initial condition is part of the deterministic account of the data, so it is chosen
-    // on the simulated output (the output errors' AIC), where a noise model cannot stand in for
-    // a wrong start.
+    Ok(choose_initial(fits))
+}
+
+/// The output errors' AIC, n·ln(SSE/n) + 2·parameters.
+fn output_error_aic(e: &Estimate) -> f64 {
+    let n = e.lm.residuals.len().max(1) as f64;
+    n * (e.raw_sse / n).max(1e-300).ln() + 2.0 * e.lm.theta.len() as f64
+}
+
+/// The initial condition is part of the deterministic account of the data, so it is chosen
+/// on the simulated output (the output errors' AIC), where a noise model cannot stand in for
+/// a wrong start: the first fit, in the order rest, zero, estimate, within 2 of the lowest
+/// AIC among those that did not fail; the choice says why.
+fn choose_initial(mut fits: Vec<Estimate>) -> Estimate {
     let ok = |e: &Estimate| !matches!(e.lm.status, FitStatus::Failed { .. });
-    let oe_aic = |e: &Estimate| {
-        let n = e.lm.residuals.len().max(1) as f64;
-        n * (e.raw_sse / n).max(1e-300).ln() + 2.0 * e.lm.theta.len() as f64
-    };
     let min = fits
         .iter()
         .filter(|e| ok(e))
-        .map(oe_aic)
+        .map(output_error_aic)
         .fold(f64::INFINITY, f64::min);
     let pick = fits
         .iter()
-        .position(|e| ok(e) && oe_aic(e) <= min + 2.0)
+        .position(|e| ok(e) && output_error_aic(e) <= min + 2.0)
         .unwrap_or(0);
     let summary: Vec<String> = fits
         .iter()
@@ -263,7 +270,7 @@ pub fn estimate(
             format!(
                 "{} AIC {:.1} fit {:.1} %",
                 e.initial.as_str(),
-                oe_aic(e),
+                output_error_aic(e),
                 e.fit_percent
             )
         })
@@ -274,7 +281,7 @@ pub fn estimate(
         chosen.initial.as_str(),
         summary.join(", ")
     );
-    Ok(chosen)
+    chosen
 }
 
 /// One initial condition. A model with zeros is also started from the fit of the model with one
@@ -309,6 +316,19 @@ fn estimate_nested(
     )
 }
 
+/// At least `needed` weighted samples across the experiments.
+fn enough_samples(exps: &[Experiment], needed: usize) -> Result<(), IdentifyError> {
+    let used: usize = exps.iter().map(Experiment::used).sum();
+    match used < needed {
+        true => Err(IdentifyError::TooFewSamples {
+            file: "the selected data".into(),
+            found: used,
+            needed,
+        }),
+        false => Ok(()),
+    }
+}
+
 fn estimate_from(
     exps: &[Experiment],
     s: &Structure,
@@ -316,15 +336,7 @@ fn estimate_from(
     start: Option<Vec<f64>>,
 ) -> Result<Estimate, IdentifyError> {
     let layout = Layout::new(s, exps.len());
-    let needed = layout.len() + 2;
-    let used: usize = exps.iter().map(Experiment::used).sum();
-    if used < needed {
-        return Err(IdentifyError::TooFewSamples {
-            file: "the selected data".into(),
-            found: used,
-            needed,
-        });
-    }
+    enough_samples(exps, layout.len() + 2)?;
     let problem = OutputError {
         exps,
         structure: *s,
@@ -350,13 +362,7 @@ fn estimate_from(
         };
         TransferFunction::gain(0.0).expect("static gain is valid")
     });
-    let predictions: Vec<Vec<f64>> = (0..exps.len())
-        .map(|e| {
-            problem
-                .simulate(&lm.theta, e, &model)
-                .unwrap_or_else(|| vec![f64::NAN; exps[e].time.len()])
-        })
-        .collect();
+    let predictions = predict(&problem, &lm.theta, &model);
     let fit_percent = joint_fit_percent(exps, &predictions);
     let offsets = lm.theta[layout.offsets..].to_vec();
     let n = lm.residuals.len().max(1) as f64;
@@ -374,6 +380,17 @@ fn estimate_from(
         fit_percent,
         predictions,
     })
+}
+
+/// The simulated output of every experiment at θ (NaN where it cannot be simulated).
+fn predict(problem: &OutputError, theta: &[f64], model: &TransferFunction) -> Vec<Vec<f64>> {
+    (0..problem.exps.len())
+        .map(|e| {
+            problem
+                .simulate(theta, e, model)
+                .unwrap_or_else(|| vec![f64::NAN; problem.exps[e].time.len()])
+        })
+        .collect()
 }
 
 /// Fit % over all experiments together (each sample with its weight).
