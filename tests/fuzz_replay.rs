@@ -2,7 +2,7 @@
 //! through the same entry points as the cargo-fuzz targets, then many deterministic mutations
 //! of them: no reader panics, and every error names the file (MAT errors an offset inside it).
 
-use quadid::identify::FrequencyTable;
+use quadid::identify::{Fit, FitKind, FitSettings, FrequencyTable, HeightOptions, TheorySpec};
 use quadid::log::{FlightLog, LogError, ReferenceSchedule};
 use std::path::{Path, PathBuf};
 
@@ -54,6 +54,26 @@ fn schedule(bytes: &[u8]) {
 fn frequency_table(bytes: &[u8]) {
     if let Err(e) = FrequencyTable::from_csv("fuzz.csv", bytes) {
         assert!(!e.to_string().is_empty());
+    }
+}
+
+fn stored_json(bytes: &[u8]) {
+    let Ok(text) = std::str::from_utf8(bytes) else {
+        return;
+    };
+    for kind in FitKind::ALL {
+        if let Ok(fit) = Fit::decode(kind.as_str(), 1, text) {
+            let (k, version, json) = fit.encode();
+            assert_eq!(k, kind);
+            let again = Fit::decode(k.as_str(), version, &json.to_string()).expect("re-decodes");
+            assert_eq!(again.kind(), kind);
+            let _ = (fit.model(), fit.key_parameters(), fit.theory(), fit.windows());
+        }
+        let _ = FitSettings::decode(kind, text);
+    }
+    let _ = serde_json::from_str::<HeightOptions>(text);
+    if let Ok(spec) = serde_json::from_str::<TheorySpec>(text) {
+        let _ = spec.build();
     }
 }
 
@@ -161,4 +181,9 @@ fn schedule_inputs_and_their_mutations_never_panic_and_print_back() {
 #[test]
 fn frequency_tables_and_their_mutations_never_panic() {
     replay_and_mutate("frequency_table", frequency_table, 0, 1000);
+}
+
+#[test]
+fn stored_results_settings_and_options_and_their_mutations_never_panic() {
+    replay_and_mutate("stored_json", stored_json, 0, 300);
 }
