@@ -54,6 +54,7 @@ async fn the_index_lists_models_and_logs_with_their_key_numbers() {
         .to_str()
         .expect("ascii")
         .contains("script-src 'self'"));
+    assert_eq!(r.headers()["x-frame-options"], "DENY");
     let html = r.text().await.expect("text");
     let id = model["id"].as_i64().expect("id");
     assert!(html.contains(&format!(

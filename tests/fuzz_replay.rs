@@ -67,7 +67,12 @@ fn stored_json(bytes: &[u8]) {
             assert_eq!(k, kind);
             let again = Fit::decode(k.as_str(), version, &json.to_string()).expect("re-decodes");
             assert_eq!(again.kind(), kind);
-            let _ = (fit.model(), fit.key_parameters(), fit.theory(), fit.windows());
+            let _ = (
+                fit.model(),
+                fit.key_parameters(),
+                fit.theory(),
+                fit.windows(),
+            );
         }
         let _ = FitSettings::decode(kind, text);
     }

@@ -42,6 +42,21 @@ pub enum Command {
     /// The HTTP service: logs, fits and models over HTTP, kept in SQLite.
     #[cfg(feature = "server")]
     Serve(ServeArgs),
+    /// Copy the SQLite database, while the server runs, to a new file the server can start on.
+    #[cfg(feature = "server")]
+    Backup(BackupArgs),
+}
+
+/// What `quadid backup` copies, and where to.
+#[cfg(feature = "server")]
+#[derive(Debug, clap::Args)]
+pub struct BackupArgs {
+    /// The database to copy, as `quadid serve --db` takes it (default `DATABASE_URL`, else
+    /// `quadid.db`).
+    #[arg(long)]
+    pub db: Option<String>,
+    /// The new file to write (it must not exist).
+    pub dest: std::path::PathBuf,
 }
 
 /// Where `quadid serve` listens and stores. Writes need `Authorization: Bearer $QUADID_TOKEN`
@@ -74,7 +89,24 @@ pub fn run(cli: Cli) -> CliResult {
         Command::MakeData { out } => make_data(&out),
         #[cfg(feature = "server")]
         Command::Serve(a) => crate::http::run(a.addr, crate::http::database_url(a.db)),
+        #[cfg(feature = "server")]
+        Command::Backup(a) => backup(a),
     }
+}
+
+#[cfg(feature = "server")]
+fn backup(a: BackupArgs) -> CliResult {
+    let url = crate::http::database_url(a.db);
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    runtime.block_on(async {
+        let db = crate::store::Db::connect(&url, 1).await?;
+        crate::store::backup(&db, &a.dest).await?;
+        db.close().await;
+        println!("{} copied to {}", url, a.dest.display());
+        Ok(())
+    })
 }
 
 /// Prints a value as one line of JSON.

@@ -231,7 +231,7 @@ pub async fn open(path: &Path, max_connections: u32) -> Result<SqlitePool, sqlx:
         .acquire_timeout(Duration::from_secs(30))
         .connect_with(options)
         .await?;
-    MIGRATOR.run(&pool).await?;
+    MIGRATOR.run(&pool).await.map_err(newer_schema)?;
     Ok(pool)
 }
 
@@ -244,8 +244,54 @@ pub async fn open_postgres(url: &str, max_connections: u32) -> Result<PgPool, sq
         .acquire_timeout(Duration::from_secs(30))
         .connect_with(options)
         .await?;
-    PG_MIGRATOR.run(&pool).await?;
+    PG_MIGRATOR.run(&pool).await.map_err(newer_schema)?;
     Ok(pool)
+}
+
+/// The schema a database is at is the list of migrations it records (`_sqlx_migrations`): one
+/// this build does not have means a newer quadid wrote it, and this one refuses it, saying so,
+/// rather than reading or writing rows it does not understand.
+fn newer_schema(e: sqlx::migrate::MigrateError) -> sqlx::Error {
+    match e {
+        sqlx::migrate::MigrateError::VersionMissing(version) => {
+            let known = MIGRATOR.iter().map(|m| m.version).max().unwrap_or(0);
+            sqlx::Error::Configuration(
+                format!(
+                    "the database's schema is newer than this quadid's: it has migration {version}, \
+                     and quadid {} knows migrations up to {known}; run the quadid that wrote it \
+                     (or a newer one)",
+                    env!("CARGO_PKG_VERSION")
+                )
+                .into(),
+            )
+        }
+        other => other.into(),
+    }
+}
+
+/// Copies a live SQLite database to `dest`, a new file, consistent as of one moment (SQLite's
+/// `VACUUM INTO`, which reads under a transaction while writers go on): the restore is to start
+/// the server on the copy. PostgreSQL databases are backed up with PostgreSQL's own tools.
+pub async fn backup(db: &Db, dest: &Path) -> Result<(), sqlx::Error> {
+    let Db::Sqlite(pool) = db else {
+        return Err(sqlx::Error::Configuration(
+            "backup copies SQLite databases; back up PostgreSQL with pg_dump".into(),
+        ));
+    };
+    if dest.exists() {
+        return Err(sqlx::Error::Configuration(
+            format!(
+                "{}: the backup's destination exists already",
+                dest.display()
+            )
+            .into(),
+        ));
+    }
+    sqlx::query("VACUUM INTO $1")
+        .bind(dest.display().to_string())
+        .execute(pool)
+        .await?;
+    Ok(())
 }
 
 /// Whether an error is a violated foreign key (a referenced row vanished meanwhile).
