@@ -29,9 +29,17 @@ paths:
             application/json:
               schema:
                 type: object
+                required: [status, version, compute]
                 properties:
                   status: { type: string, const: ok }
                   version: { type: string }
+                  compute:
+                    type: object
+                    description: "the compute workers (fits, parsing, long computations): how many, and how many are running work now"
+                    required: [workers, busy]
+                    properties:
+                      workers: { type: integer, minimum: 1 }
+                      busy: { type: integer, minimum: 0 }
         "500": { $ref: "#/components/responses/Internal" }
         "403": { $ref: "#/components/responses/Forbidden" }
 
@@ -913,7 +921,7 @@ components:
         tf: { $ref: "#/components/schemas/TransferFunction" }
         matlab: { type: string }
         fit_percent: { type: [number, "null"] }
-        status: { type: [string, "null"] }
+        status: { type: [string, "null"], description: "converged, iteration_limit, no_progress, time_limit (the fit time limit ran out first: the best estimate so far) or failed: REASON; null for theory models" }
         result: { description: "the full fit report, or the theory's derived quantities" }
         settings: { type: object, description: "the options the model was built with" }
         window: { description: "the data windows used" }

@@ -5,10 +5,12 @@
 
 mod common;
 
-use common::{error_of, height_log_csv, spawn_app, spawn_in, TestApp};
+use common::{
+    error_of, height_log_csv, height_log_csv_of, spawn_app, spawn_app_with, spawn_in, TestApp,
+};
 use quadid::http::Config;
 use serde_json::json;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 async fn theory_model(app: &TestApp) -> i64 {
     let r = app
@@ -137,6 +139,104 @@ async fn a_fit_past_the_compute_deadline_is_a_503_and_stores_nothing() {
     assert_eq!(app.count("models").await, 0);
     // The server still answers what needs no computation.
     assert_eq!(app.get("/healthz").await.status(), 200);
+}
+
+#[tokio::test]
+async fn a_fit_past_its_time_limit_is_stored_with_status_time_limit_and_says_why() {
+    // A zero limit is spent before the first optimiser iteration: each fit stops at its
+    // starting point, whatever the machine's speed.
+    let app = spawn_app_with(Config {
+        fit_time_limit: Duration::ZERO,
+        ..Config::default()
+    })
+    .await;
+    let id = app.upload_ok("k.csv", &height_log_csv(1), &[]).await;
+    let fits = [
+        (
+            "/api/fits/tf",
+            json!({"log_id": id, "input": "h_ref", "output": "h", "poles": 2, "zeros": 0}),
+        ),
+        (
+            "/api/fits/height",
+            json!({"log_id": id, "input": "h_ref", "output": "h", "kp": 1.0}),
+        ),
+    ];
+    for (route, body) in fits {
+        let r = app.post_json(route, &body).await;
+        let status = r.status();
+        let body: serde_json::Value = r.json().await.expect("json");
+        assert_eq!(status, 201, "{route}: {body}");
+        let model = &body["models"][0];
+        assert_eq!(model["status"], "time_limit", "{route}: {model}");
+        let warnings = model["result"]["warnings"].to_string();
+        assert!(
+            warnings.contains("time limit of 0 s") && warnings.contains("best found so far"),
+            "{route}: {warnings}"
+        );
+        assert!(
+            model["tf"]["den"].is_array(),
+            "{route}: a model, if not a converged one"
+        );
+        let id = model["id"].as_i64().expect("id");
+        let stored = app.get_json(&format!("/api/models/{id}")).await;
+        assert_eq!(stored["status"], "time_limit", "{route}: as stored");
+    }
+}
+
+/// How many compute workers are running work, from `/healthz`.
+async fn busy(app: &TestApp) -> u64 {
+    let health = app.get_json("/healthz").await;
+    health["compute"]["busy"].as_u64().expect("compute.busy")
+}
+
+#[tokio::test]
+async fn a_fit_whose_client_goes_away_frees_its_worker_at_once() {
+    let app = spawn_app_with(Config {
+        workers: 1,
+        ..Config::default()
+    })
+    .await;
+    // 100 minutes at 0.065 s: 92 000 samples, a fit of tens of seconds in a debug build
+    // (25 s on the 2-core machine the README describes), far past the 5 s allowed below (it frees
+    // its worker about 1 s after its client leaves, at its next optimiser iteration).
+    let id = app
+        .upload_ok("long.csv", &height_log_csv_of(6000.0, 2), &[])
+        .await;
+    let body = json!({"log_id": id, "input": "h_ref", "output": "h", "kp": 1.0});
+    let (client, url) = (app.client.clone(), app.url("/api/fits/height"));
+    let request = tokio::spawn(async move { client.post(url).json(&body).send().await });
+    let start = Instant::now();
+    while busy(&app).await == 0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the fit never started"
+        );
+        assert!(
+            !request.is_finished(),
+            "the fit ended before it could be abandoned"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    // The client goes: its connection closes with the request unanswered.
+    request.abort();
+    let gone = Instant::now();
+    while busy(&app).await > 0 {
+        assert!(
+            gone.elapsed() < Duration::from_secs(5),
+            "the abandoned fit still holds its worker"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    println!("worker freed {:?} after the client left", gone.elapsed());
+    assert_eq!(app.count("models").await, 0, "nothing stored for nobody");
+    let quick = app.upload_ok("k.csv", &height_log_csv(1), &[]).await;
+    let r = app
+        .post_json(
+            "/api/fits/tf",
+            &json!({"log_id": quick, "input": "h_ref", "output": "h", "poles": 2, "zeros": 0}),
+        )
+        .await;
+    assert_eq!(r.status(), 201, "the freed worker takes the next fit");
 }
 
 #[tokio::test]

@@ -43,7 +43,7 @@ pub fn render(d: &PageData) -> String {
 fn status_class(status: Option<&FitStatus>) -> &'static str {
     match status {
         Some(FitStatus::Converged) => "status converged",
-        Some(FitStatus::IterationLimit) => "status iteration-limit",
+        Some(FitStatus::IterationLimit | FitStatus::TimeLimit) => "status iteration-limit",
         Some(FitStatus::Failed { .. }) => "status failed",
         _ => "status",
     }

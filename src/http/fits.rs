@@ -14,6 +14,7 @@ use super::limits::{check_ids, over_limit, MAX_IDS, MAX_ITERATIONS, MAX_ORDER};
 use super::logs::{load_flight_log, load_log};
 use super::models::store_models;
 use super::{AppResult, AppState};
+use crate::identify::budget::Spent;
 use crate::identify::from_meta::FromLogMeta;
 pub use crate::identify::FitKind;
 use crate::identify::{
@@ -353,9 +354,10 @@ fn source(log: &StoredLog) -> ModelSource {
     }
 }
 
-/// Stores fits that each came from one log, or together from all of them.
+/// Stores fits that each came from one log, or together from all of them; `spent` says why
+/// their budget ran out, if it did while they ran.
 fn to_models<O, F: IntoFit>(
-    fits: Vec<F>,
+    (fits, spent): (Vec<F>, Option<Spent>),
     req: &FitRequest<O>,
     logs: &[StoredLog],
     settings: &FitSettings,
@@ -365,9 +367,18 @@ fn to_models<O, F: IntoFit>(
         .enumerate()
         .map(|(i, f)| {
             let from = if per_log { &logs[i..=i] } else { logs };
-            to_model(f.into_fit(), req, from, settings.clone())
+            to_model(within_budget(f, spent), req, from, settings.clone())
         })
         .collect()
+}
+
+/// A fit as stored: marked `time_limit` when its budget ran out while it ran.
+fn within_budget(fit: impl IntoFit, spent: Option<Spent>) -> Fit {
+    let mut fit = fit.into_fit();
+    if let Some(why) = spent {
+        fit.out_of_budget(why);
+    }
+    fit
 }
 
 /// A fit on logs: its options type and the core function that runs it.
@@ -399,8 +410,8 @@ where
         let opts = req.options_for(part, &base)?;
         let settings = opts.clone().settings();
         let data = logs[from..to].to_vec();
-        let fits = state.compute(move || fit(&data, &opts)).await??;
-        models.extend(to_models(fits, &req, part, &settings));
+        let (fits, spent) = state.compute_within(move || fit(&data, &opts)).await?;
+        models.extend(to_models((fits?, spent), &req, part, &settings));
     }
     Ok(models)
 }
@@ -561,8 +572,13 @@ async fn pitch_table_models(
     let (table, logs) = table_of(state, &req).await?;
     let opts = req.options.clone();
     let settings = opts.clone().settings();
-    let fit = state
-        .compute(move || identify::fit_pitch_table(&table, &opts))
-        .await??;
-    Ok(vec![to_model(fit.into_fit(), &req, &logs, settings)])
+    let (fit, spent) = state
+        .compute_within(move || identify::fit_pitch_table(&table, &opts))
+        .await?;
+    Ok(vec![to_model(
+        within_budget(fit?, spent),
+        &req,
+        &logs,
+        settings,
+    )])
 }

@@ -1,4 +1,4 @@
-//! `GET /healthz`: the process is up and its database answers.
+//! `GET /healthz`: the process is up and its database answers; how busy its compute workers are.
 
 use super::{AppResult, AppState};
 use axum::extract::State;
@@ -7,7 +7,10 @@ use serde_json::{json, Value};
 
 pub async fn healthz(State(state): State<AppState>) -> AppResult<Json<Value>> {
     state.db.ping().await?;
-    Ok(Json(
-        json!({ "status": "ok", "version": env!("CARGO_PKG_VERSION") }),
-    ))
+    let (workers, busy) = state.workers();
+    Ok(Json(json!({
+        "status": "ok",
+        "version": env!("CARGO_PKG_VERSION"),
+        "compute": { "workers": workers, "busy": busy },
+    })))
 }

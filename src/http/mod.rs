@@ -30,12 +30,14 @@ mod upload;
 
 pub use error::{AppError, AppResult};
 
+use crate::identify::budget::{self, Budget, Spent};
 use crate::store::Db;
 use axum::extract::DefaultBodyLimit;
 use axum::middleware::from_fn_with_state;
 use axum::Router;
 use std::future::Future;
 use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::net::TcpListener;
@@ -69,6 +71,10 @@ pub struct Config {
     /// The longest a computation (a fit, parsing an upload, a long simulation) may wait for a
     /// worker and run; past it the request is answered 503 and nothing is stored.
     pub compute_timeout: Duration,
+    /// How long one fit may run once it has a worker; past it the fit stops within one
+    /// optimiser iteration, with status `time_limit` and its best estimate so far (stored, as
+    /// any fit's result is).
+    pub fit_time_limit: Duration,
     /// The time a client has to send a request's headers, and the longest a kept-alive
     /// connection may wait idle for its next request.
     pub header_timeout: Duration,
@@ -97,6 +103,7 @@ impl Default for Config {
             job_poll: Duration::from_secs(1),
             job_hold: Duration::ZERO,
             compute_timeout: Duration::from_secs(30),
+            fit_time_limit: Duration::from_secs(20),
             header_timeout: Duration::from_secs(10),
             body_timeout: Duration::from_secs(60),
             max_connections: 512,
@@ -110,7 +117,7 @@ impl Config {
     /// The defaults, overridden by `QUADID_TOKEN` (empty means none), `QUADID_BODY_LIMIT`
     /// (bytes), `QUADID_WORKERS`, `QUADID_JOB_WORKERS`, `QUADID_JOB_LEASE_MS`,
     /// `QUADID_JOB_POLL_MS`, the test-only `QUADID_JOB_HOLD_MS`, `QUADID_COMPUTE_TIMEOUT`,
-    /// `QUADID_HEADER_TIMEOUT`, `QUADID_BODY_TIMEOUT` (seconds), `QUADID_MAX_CONNECTIONS`, and
+    /// `QUADID_FIT_TIME_LIMIT`, `QUADID_HEADER_TIMEOUT`, `QUADID_BODY_TIMEOUT` (seconds), `QUADID_MAX_CONNECTIONS`, and
     /// the comma-separated `QUADID_ALLOWED_HOSTS` and `QUADID_ALLOWED_ORIGINS`; a value that does
     /// not parse is an error, not ignored.
     pub fn from_env() -> Result<Self, String> {
@@ -162,6 +169,7 @@ impl Config {
                 Some(_) => ms("QUADID_JOB_HOLD_MS", Duration::ZERO)?,
             },
             compute_timeout: seconds("QUADID_COMPUTE_TIMEOUT", defaults.compute_timeout)?,
+            fit_time_limit: seconds("QUADID_FIT_TIME_LIMIT", defaults.fit_time_limit)?,
             header_timeout: seconds("QUADID_HEADER_TIMEOUT", defaults.header_timeout)?,
             body_timeout: seconds("QUADID_BODY_TIMEOUT", defaults.body_timeout)?,
             max_connections: number("QUADID_MAX_CONNECTIONS", defaults.max_connections)?,
@@ -182,6 +190,12 @@ pub struct AppState {
 }
 
 impl AppState {
+    /// Compute workers: how many there are, and how many are running work now.
+    pub fn workers(&self) -> (usize, usize) {
+        let all = self.config.workers.max(1);
+        (all, all - self.compute.available_permits().min(all))
+    }
+
     pub fn new(db: impl Into<Db>, config: Config) -> Self {
         let compute = Arc::new(Semaphore::new(config.workers.max(1)));
         Self {
@@ -195,14 +209,36 @@ impl AppState {
     /// Runs CPU-bound work off the async runtime, at most `workers` at a time, so requests
     /// keep being answered while fits run. A panic in `work` becomes a 500, never a crash.
     /// Waiting for a worker and running count against the compute timeout: past it the request
-    /// gets a 503 and the result, whenever the work ends, is dropped unstored. (A thread cannot
-    /// be stopped from outside; the work keeps its worker until it returns, so the pool stays
-    /// bounded and the bounds on each request's size bound how long that is.)
+    /// gets a 503 and the result is dropped unstored.
     pub async fn compute<T, F>(&self, work: F) -> AppResult<T>
     where
         T: Send + 'static,
         F: FnOnce() -> T + Send + 'static,
     {
+        Ok(self.compute_within(work).await?.0)
+    }
+
+    /// [`compute`](Self::compute) under a fit's [`Budget`]: the fit time limit from when the
+    /// work starts, and a stop flag raised as soon as this request is given up (its client
+    /// disconnected and its handler was dropped, the compute timeout answered it, or a job's
+    /// lease was lost). Fits look at the budget once per optimiser iteration, so a given-up
+    /// fit frees its worker within one iteration instead of running on for nobody. Returns why
+    /// the budget ran out, if it did, for the result to say so.
+    pub async fn compute_within<T, F>(&self, work: F) -> AppResult<(T, Option<Spent>)>
+    where
+        T: Send + 'static,
+        F: FnOnce() -> T + Send + 'static,
+    {
+        /// Raises the stop flag when the request's future ends, finished or dropped.
+        struct StopOnDrop(Arc<AtomicBool>);
+        impl Drop for StopOnDrop {
+            fn drop(&mut self) {
+                self.0.store(true, Ordering::Relaxed);
+            }
+        }
+        let stop = Arc::new(AtomicBool::new(false));
+        let _stop = StopOnDrop(stop.clone());
+        let fit_limit = self.config.fit_time_limit;
         let limit = self.config.compute_timeout;
         let run = async {
             // The permit is taken before spawning, so queued work waits here and does not
@@ -215,10 +251,12 @@ impl AppState {
                 .map_err(|e| AppError::Internal(e.to_string()))?;
             let task = tokio::task::spawn_blocking(move || {
                 let _permit = permit;
-                work()
+                budget::within(Budget::of(fit_limit).with_stop(stop), work)
             });
             task.await
-                .map_err(|e| AppError::Internal(format!("computation failed: {e}")))
+                .map_err(|e| AppError::Internal(format!("computation failed: {e}")))?
+                // Only ever seen by nobody: the stop flag is raised when this future is gone.
+                .map_err(|e| AppError::Internal(e.to_string()))
         };
         tokio::time::timeout(limit, run)
             .await

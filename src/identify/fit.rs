@@ -269,6 +269,24 @@ impl Fit {
         }
     }
 
+    /// Marks a fit whose [budget](super::budget) ran out while it ran: its status becomes
+    /// `time_limit` (a failure stays a failure) and its warnings say why, since some of its
+    /// optimiser runs stopped at their best point so far.
+    pub fn out_of_budget(&mut self, why: super::budget::Spent) {
+        let (status, warnings) = match self {
+            Fit::Height(f) => (&mut f.status, Some(&mut f.warnings)),
+            Fit::PitchSine(f) | Fit::PitchTable(f) => (&mut f.status, None),
+            Fit::PitchTime(f) | Fit::Tf(f) => (&mut f.status, Some(&mut f.warnings)),
+            Fit::TheoryHeight(_) | Fit::TheoryPitch(_) => return,
+        };
+        if !matches!(status, FitStatus::Failed { .. }) {
+            *status = FitStatus::TimeLimit;
+        }
+        if let Some(w) = warnings {
+            w.push(format!("{why}: the estimates are the best found so far"));
+        }
+    }
+
     /// MATLAB's `compare` fit % of the simulated output, for the time-domain fits.
     pub fn fit_percent(&self) -> Option<f64> {
         match self {

@@ -10,6 +10,8 @@
 //! solution and comes from a Cholesky factorisation; otherwise Clarabel solves it. Convergence is a relative cost decrease below `tolerance` on an accepted step,
 //! or a step shorter than √`tolerance` relative to θ; when no damping lowers the cost, it is
 //! convergence if the Gauss–Newton step predicts no real decrease, `no_progress` otherwise.
+//! Each iteration first asks the thread's [budget](super::budget): once it is spent the loop
+//! returns its best point with status `time_limit`.
 
 use super::qp::BoxQp;
 use super::FitStatus;
@@ -87,6 +89,11 @@ pub fn minimize(
     let mut mu = settings.initial_damping;
     let mut trial = vec![0.0; at.r.len()];
     for it in 1..=settings.max_iterations {
+        if super::budget::spent() {
+            // The fit's time is up: the best point so far, said to be no more than that.
+            let status = FitStatus::TimeLimit;
+            return report(problem, at.theta, at.r, it - 1, status, lower, upper);
+        }
         let jac = jacobian(problem, &at.theta, &at.r, lower, upper);
         let bounds = (lower, upper);
         match damped_search(

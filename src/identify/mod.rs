@@ -32,6 +32,7 @@
 //! delta method; the status (`converged`, `iteration_limit`, `no_progress`, `failed`); and the method,
 //! settings, windows and data names needed to replay it.
 
+pub mod budget;
 pub mod experiment;
 pub mod fit;
 pub mod from_meta;
@@ -65,6 +66,8 @@ pub enum FitStatus {
     /// No step lowers the cost, yet the linearised model says one should: the optimiser is
     /// stuck against the region where the model cannot be simulated.
     NoProgress,
+    /// The fit's [budget](budget) ran out first: the estimate is the best so far.
+    TimeLimit,
     Failed {
         reason: String,
     },
@@ -76,6 +79,7 @@ impl FitStatus {
             FitStatus::Converged => "converged",
             FitStatus::IterationLimit => "iteration_limit",
             FitStatus::NoProgress => "no_progress",
+            FitStatus::TimeLimit => "time_limit",
             FitStatus::Failed { .. } => "failed",
         }
     }
@@ -101,6 +105,7 @@ impl std::str::FromStr for FitStatus {
             "converged" => Ok(Self::Converged),
             "iteration_limit" => Ok(Self::IterationLimit),
             "no_progress" => Ok(Self::NoProgress),
+            "time_limit" => Ok(Self::TimeLimit),
             "failed" => Ok(Self::Failed {
                 reason: String::new(),
             }),
@@ -109,7 +114,7 @@ impl std::str::FromStr for FitStatus {
                     reason: reason.to_string(),
                 }),
                 None => Err(format!(
-                    "expected converged, iteration_limit, no_progress or failed: REASON, got {s:?}"
+                    "expected converged, iteration_limit, no_progress, time_limit or failed: REASON, got {s:?}"
                 )),
             },
         }

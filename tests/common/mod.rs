@@ -280,7 +280,12 @@ pub fn height_system() -> TransferFunction {
 /// A height-step log sampled at 0.065 s: columns t, h_ref (0 then 1 m from t = 1 s) and h,
 /// the response of [`height_system`] plus small deterministic noise that `seed` varies.
 pub fn height_log_csv(seed: u64) -> String {
-    let t = time_grid(12.0, 0.065);
+    height_log_csv_of(12.0, seed)
+}
+
+/// [`height_log_csv`] lasting `seconds` (one step at 1 s, then hovering at 1 m).
+pub fn height_log_csv_of(seconds: f64, seed: u64) -> String {
+    let t = time_grid(seconds, 0.065);
     let href: Vec<f64> = t
         .iter()
         .map(|&x| if x >= 1.0 { 1.0 } else { 0.0 })
