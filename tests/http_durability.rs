@@ -5,14 +5,14 @@
 
 mod common;
 
-use common::{height_log_csv, spawn_app, spawn_in};
+use common::{height_log_csv, spawn_app, spawn_in, start_binary};
 use quadid::http::Config;
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
-use std::io::{BufRead, BufReader, Write};
+use std::io::Write;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
 #[tokio::test]
@@ -77,34 +77,6 @@ async fn a_restart_on_the_same_file_keeps_everything() {
     );
     let next = again.upload_ok("kp2.csv", &height_log_csv(6), &[]).await;
     assert!(next > log_id, "ids are not reused");
-}
-
-/// The built binary serving `db` on a port it picks; returns the child and its base URL.
-fn start_binary(db: &Path) -> (Child, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_quadid"))
-        .args(["serve", "--addr", "127.0.0.1:0", "--db"])
-        .arg(db)
-        .env("RUST_LOG", "quadid=info")
-        .env_remove("QUADID_TOKEN")
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn quadid serve");
-    let stderr = child.stderr.take().expect("stderr");
-    let mut lines = BufReader::new(stderr).lines();
-    let mut seen = Vec::new();
-    let url = loop {
-        let Some(Ok(line)) = lines.next() else {
-            panic!("the server stopped before it listened: {seen:#?}");
-        };
-        seen.push(line.clone());
-        if let Some(at) = line.find("http://") {
-            let rest = &line[at..];
-            break rest.split_whitespace().next().expect("url").to_string();
-        }
-    };
-    // Keep draining the log so the server never blocks on a full pipe.
-    std::thread::spawn(move || lines.for_each(drop));
-    (child, url)
 }
 
 /// A long CSV log (about `rows` × 30 bytes) without simulation, distinct per seed.

@@ -13,7 +13,10 @@ use quadid::http::{serve, AppState, Config};
 use quadid::model::TransferFunction;
 use quadid::simulate::{forced_response, time_grid};
 use quadid::store::Db;
+use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use tempfile::TempDir;
 use tokio::sync::oneshot;
@@ -343,4 +346,38 @@ fn element(out: &mut Vec<u8>, ty: u32, data: &[u8]) {
     out.extend_from_slice(&(data.len() as u32).to_le_bytes());
     out.extend_from_slice(data);
     out.resize(out.len() + (8 - data.len() % 8) % 8, 0);
+}
+
+/// The built binary serving `db` on a port it picks; returns the child and its base URL.
+pub fn start_binary(db: &Path) -> (Child, String) {
+    start_binary_with(db, &[])
+}
+
+/// [`start_binary`] with these environment variables set.
+pub fn start_binary_with(db: &Path, env: &[(&str, &str)]) -> (Child, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_quadid"))
+        .args(["serve", "--addr", "127.0.0.1:0", "--db"])
+        .arg(db)
+        .env("RUST_LOG", "quadid=info")
+        .env_remove("QUADID_TOKEN")
+        .envs(env.iter().copied())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn quadid serve");
+    let stderr = child.stderr.take().expect("stderr");
+    let mut lines = BufReader::new(stderr).lines();
+    let mut seen = Vec::new();
+    let url = loop {
+        let Some(Ok(line)) = lines.next() else {
+            panic!("the server stopped before it listened: {seen:#?}");
+        };
+        seen.push(line.clone());
+        if let Some(at) = line.find("http://") {
+            let rest = &line[at..];
+            break rest.split_whitespace().next().expect("url").to_string();
+        }
+    };
+    // Keep draining the log so the server never blocks on a full pipe.
+    std::thread::spawn(move || lines.for_each(drop));
+    (child, url)
 }
