@@ -313,3 +313,74 @@ async fn a_model_page_shows_the_segments_and_the_choices_of_its_fit() {
         "the noise model is named"
     );
 }
+
+/// The `<tr data-job="ID">` row of the index, as text.
+fn job_row(html: &str, id: i64) -> String {
+    let start = html
+        .find(&format!("<tr data-job=\"{id}\">"))
+        .unwrap_or_else(|| panic!("no row for job {id}"));
+    let end = html[start..].find("</tr>").expect("row end") + start;
+    html[start..end].to_string()
+}
+
+#[tokio::test]
+async fn the_index_shows_queued_running_and_finished_jobs_with_their_results() {
+    // No job workers: what is queued stays queued for the page to show.
+    let idle = spawn_app_with(Config {
+        job_workers: 0,
+        ..Config::default()
+    })
+    .await;
+    let log = idle
+        .upload_ok("k.csv", &common::height_log_csv(1), &[])
+        .await;
+    let body = json!({"log_id": log, "input": "h_ref", "output": "h", "poles": 2, "zeros": 0, "async": true});
+    let r = idle.post_json("/api/fits/tf", &body).await;
+    assert_eq!(r.status(), 202);
+    let job = r.json::<Value>().await.expect("json")["job"]["id"]
+        .as_i64()
+        .expect("job id");
+    let html = idle.get("/").await.text().await.expect("text");
+    assert!(
+        html.contains("1 queued or running"),
+        "the count of active jobs"
+    );
+    let row = job_row(&html, job);
+    assert!(
+        row.contains(">queued</span>") && row.contains(">tf<") && row.contains(&format!("#{log}")),
+        "{row}"
+    );
+    idle.stop().await;
+
+    // With workers, the job runs and its row links the model it stored.
+    let app = spawn_app().await;
+    let log = app
+        .upload_ok("k.csv", &common::height_log_csv(2), &[])
+        .await;
+    let body = json!({"log_id": log, "input": "h_ref", "output": "h", "poles": 2, "zeros": 0, "async": true});
+    let r = app.post_json("/api/fits/tf", &body).await;
+    let job = r.json::<Value>().await.expect("json")["job"]["id"]
+        .as_i64()
+        .expect("job id");
+    let asked = std::time::Instant::now();
+    let done = loop {
+        assert!(asked.elapsed().as_secs() < 60, "job {job} never finished");
+        let j = app.get_json(&format!("/api/jobs/{job}")).await;
+        match j["status"].as_str() {
+            Some("done") => break j,
+            Some("queued" | "running") => {
+                tokio::time::sleep(std::time::Duration::from_millis(50)).await
+            }
+            other => panic!("job {job}: {other:?}: {j}"),
+        }
+    };
+    let model = done["model_ids"][0].as_i64().expect("model id");
+    let html = app.get("/").await.text().await.expect("text");
+    assert!(html.contains("0 queued or running"));
+    let row = job_row(&html, job);
+    assert!(
+        row.contains(">done</span>")
+            && row.contains(&format!("<a href=\"/models/{model}\">model {model}</a>")),
+        "{row}"
+    );
+}

@@ -149,6 +149,90 @@ async fn a_foreign_host_on_loopback_is_refused_and_listed_ones_are_served() {
 }
 
 #[tokio::test]
+async fn cors_answers_only_the_named_origins_and_is_off_by_default() {
+    let lab = "http://lab.example:3000";
+    let preflight = |app: &TestApp, origin: &str| {
+        app.client
+            .request(reqwest::Method::OPTIONS, app.url("/api/models/theory"))
+            .header("Origin", origin)
+            .header("Access-Control-Request-Method", "POST")
+            .header(
+                "Access-Control-Request-Headers",
+                "authorization, content-type",
+            )
+            .send()
+    };
+    let allow = |r: &reqwest::Response| {
+        r.headers()
+            .get("access-control-allow-origin")
+            .map(|v| v.to_str().expect("text").to_string())
+    };
+    // Off by default: no page is told it may read.
+    let app = spawn_app().await;
+    let r = app
+        .client
+        .get(app.url("/api/models"))
+        .header("Origin", lab)
+        .send()
+        .await;
+    assert_eq!(allow(&r.expect("get")), None);
+    assert_eq!(allow(&preflight(&app, lab).await.expect("preflight")), None);
+    app.stop().await;
+
+    let app = spawn_app_with(Config {
+        cors_origins: vec![lab.into()],
+        token: Some("s3cret".into()),
+        ..Config::default()
+    })
+    .await;
+    // The preflight carries no token and is answered; the methods and headers are granted.
+    let r = preflight(&app, lab).await.expect("preflight");
+    assert!(r.status().is_success(), "{}", r.status());
+    assert_eq!(allow(&r).as_deref(), Some(lab));
+    let methods = r.headers()["access-control-allow-methods"]
+        .to_str()
+        .expect("text")
+        .to_string();
+    assert!(
+        methods.contains("POST") && methods.contains("DELETE"),
+        "{methods}"
+    );
+    let headers = r.headers()["access-control-allow-headers"]
+        .to_str()
+        .expect("text")
+        .to_ascii_lowercase();
+    assert!(headers.contains("authorization"), "{headers}");
+    // The named origin writes with the token (not without) and reads the answer.
+    let theory = json!({"kind": "height", "mass": 0.42, "kp": 1.0, "kd": 1.3});
+    let write = |origin: &str, token: Option<&str>| {
+        let mut rb = app
+            .client
+            .post(app.url("/api/models/theory"))
+            .header("Origin", origin)
+            .header("Sec-Fetch-Site", "cross-site")
+            .json(&theory);
+        if let Some(t) = token {
+            rb = rb.bearer_auth(t);
+        }
+        rb.send()
+    };
+    let r = write(lab, Some("s3cret")).await.expect("post");
+    assert_eq!(r.status(), 201);
+    assert_eq!(allow(&r).as_deref(), Some(lab));
+    assert_eq!(write(lab, None).await.expect("post").status(), 401);
+    // Any other origin is neither answered nor let write.
+    let other = "http://evil.example";
+    assert_eq!(
+        allow(&preflight(&app, other).await.expect("preflight")),
+        None
+    );
+    let r = write(other, Some("s3cret")).await.expect("post");
+    assert_eq!(r.status(), 403);
+    assert_eq!(allow(&r), None);
+    assert_eq!(app.count("models").await, 1);
+}
+
+#[tokio::test]
 async fn writes_from_another_origin_are_refused_and_same_origin_ones_pass() {
     let app = spawn_app().await;
     let theory = json!({"kind": "height", "mass": 0.42, "kp": 1.0, "kd": 1.3});

@@ -1,9 +1,10 @@
 //! `GET /`: the stored models (kind, source logs, key parameters, fit %, status, created) with
-//! filters by kind, log and drone; the stored logs; and the forms to upload a log, fit it and
-//! compare models on a log.
+//! filters by kind, log and drone; the fit jobs queued, running and recent; the stored logs;
+//! and the forms to upload a log, fit it and compare models on a log.
 
 use super::html::{page, percent, Html};
 use super::summary;
+use crate::store::jobs::{Job, JobStatus};
 use crate::store::{ModelFilter, StoredLog, StoredModel};
 
 /// The fits the dashboard offers, as `(route name, label)`.
@@ -21,6 +22,8 @@ pub struct IndexData {
     /// Every kind stored, for the filter's choices.
     pub kinds: Vec<String>,
     pub logs: Vec<StoredLog>,
+    /// Queued and running fit jobs and the most recent ones, newest first.
+    pub jobs: Vec<Job>,
     pub filter: ModelFilter,
     pub token_required: bool,
 }
@@ -32,6 +35,7 @@ pub fn render(d: &IndexData) -> String {
     fit_form(&mut body, &d.logs);
     body.raw("</div>");
     models_section(&mut body, d);
+    jobs_section(&mut body, &d.jobs);
     logs_section(&mut body, &d.logs);
     page("models and logs", d.token_required, body)
 }
@@ -170,6 +174,88 @@ fn model_row(h: &mut Html, m: &StoredModel) {
         .raw("</td><td>")
         .text(&m.fit.status().map_or("—".into(), |s| s.to_string()));
     h.raw("</td><td>").text(&m.created_at).raw("</td></tr>");
+}
+
+/// The fits queued with `"async": true`: what each is, where it stands, and what it gave.
+fn jobs_section(h: &mut Html, jobs: &[Job]) {
+    if jobs.is_empty() {
+        return;
+    }
+    let active = jobs
+        .iter()
+        .filter(|j| matches!(j.status, JobStatus::Queued | JobStatus::Running))
+        .count();
+    h.raw("<section><h2>Fit jobs</h2><p>")
+        .int(active as i64)
+        .raw(" queued or running; the most recent below (reload for news, or GET /api/jobs).</p>");
+    h.raw("<table id=\"jobs\"><thead><tr><th>id</th><th>fit</th><th>logs</th><th>status</th>")
+        .raw(
+            "<th>attempts</th><th>result</th><th>created</th><th>updated</th></tr></thead><tbody>",
+        );
+    for job in jobs {
+        h.raw("<tr data-job=\"")
+            .int(job.id)
+            .raw("\"><td>")
+            .int(job.id)
+            .raw("</td><td>")
+            .text(&job.kind)
+            .raw("</td><td>");
+        let logs = job_logs(&job.request);
+        match logs.is_empty() {
+            true => h.raw("—"),
+            false => h.text(
+                &logs
+                    .iter()
+                    .map(|l| format!("#{l}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            ),
+        };
+        h.raw("</td><td><span class=\"status job-")
+            .raw(job.status.as_str())
+            .raw("\">")
+            .raw(job.status.as_str())
+            .raw("</span></td><td class=\"num\">")
+            .int(job.attempts)
+            .raw("</td><td>");
+        if let Some(ids) = &job.model_ids {
+            for (k, id) in ids.iter().enumerate() {
+                if k > 0 {
+                    h.raw(", ");
+                }
+                h.raw("<a href=\"/models/")
+                    .int(*id)
+                    .raw("\">model ")
+                    .int(*id)
+                    .raw("</a>");
+            }
+        }
+        if let Some(e) = &job.error {
+            h.raw("<span class=\"error\">")
+                .text(&e.code)
+                .raw(": ")
+                .text(&e.message)
+                .raw("</span>");
+        }
+        h.raw("</td><td>")
+            .text(&job.created_at)
+            .raw("</td><td>")
+            .text(&job.updated_at)
+            .raw("</td></tr>");
+    }
+    h.raw("</tbody></table></section>");
+}
+
+/// The log ids a job's request names (`log_id` or `log_ids`), for the table.
+fn job_logs(request: &serde_json::Value) -> Vec<i64> {
+    let one = request.get("log_id").and_then(|v| v.as_f64());
+    let many = request.get("log_ids").and_then(|v| v.as_array());
+    let ids = one
+        .into_iter()
+        .chain(many.into_iter().flatten().filter_map(|v| v.as_f64()));
+    ids.filter(|v| v.fract() == 0.0 && v.abs() < 9e15)
+        .map(|v| v as i64)
+        .collect()
 }
 
 fn logs_section(h: &mut Html, logs: &[StoredLog]) {

@@ -69,7 +69,8 @@ pub async fn check_host(State(state): State<AppState>, req: Request, next: Next)
 
 /// Writes from a browser page of another origin are refused, token or not. Clients that send
 /// neither `Origin` nor `Sec-Fetch-Site` (curl, scripts) are not browsers and pass; so do the
-/// dashboard's own same-origin requests and origins listed in `QUADID_ALLOWED_ORIGINS`.
+/// dashboard's own same-origin requests and origins listed in `QUADID_ALLOWED_ORIGINS` or
+/// `QUADID_CORS_ORIGINS`.
 pub async fn refuse_cross_origin(
     State(state): State<AppState>,
     req: Request,
@@ -79,7 +80,13 @@ pub async fn refuse_cross_origin(
     if !write {
         return next.run(req).await;
     }
-    match cross_origin(req.headers(), &state.config.allowed_origins) {
+    let config = &state.config;
+    let allowed: Vec<String> = [&config.allowed_origins, &config.cors_origins]
+        .into_iter()
+        .flatten()
+        .cloned()
+        .collect();
+    match cross_origin(req.headers(), &allowed) {
         None => next.run(req).await,
         Some(why) => AppError::Forbidden {
             code: "cross_origin",
@@ -162,4 +169,32 @@ mod tests {
         let listed = ["http://evil.example".to_string()];
         assert_eq!(cross_origin(&other, &listed), None);
     }
+}
+
+/// The CORS layer for `origins` (`QUADID_CORS_ORIGINS`), or none when the list is empty (CORS
+/// off: no `Access-Control-Allow-Origin` is ever sent). The named origins may send the token
+/// and JSON or CSV bodies with every method the API has; an origin that does not parse as a
+/// header value was refused at start.
+pub fn cors(origins: &[String]) -> Option<tower_http::cors::CorsLayer> {
+    use tower_http::cors::{AllowOrigin, CorsLayer};
+    if origins.is_empty() {
+        return None;
+    }
+    let values = origins
+        .iter()
+        .filter_map(|o| axum::http::HeaderValue::from_str(o).ok());
+    Some(
+        CorsLayer::new()
+            .allow_origin(AllowOrigin::list(values))
+            .allow_methods([
+                Method::GET,
+                Method::HEAD,
+                Method::POST,
+                Method::PATCH,
+                Method::DELETE,
+            ])
+            .allow_headers([header::AUTHORIZATION, header::CONTENT_TYPE])
+            .expose_headers([header::LOCATION, header::RETRY_AFTER])
+            .max_age(std::time::Duration::from_secs(600)),
+    )
 }

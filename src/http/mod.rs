@@ -87,6 +87,9 @@ pub struct Config {
     pub allowed_hosts: Option<Vec<String>>,
     /// Origins besides the server's own whose pages may write (`http://host:port`).
     pub allowed_origins: Vec<String>,
+    /// Origins whose pages may call the API from a browser (CORS: they are answered with
+    /// `Access-Control-Allow-Origin`, and may write as `allowed_origins` may). Empty: CORS off.
+    pub cors_origins: Vec<String>,
 }
 
 impl Default for Config {
@@ -109,6 +112,7 @@ impl Default for Config {
             max_connections: 512,
             allowed_hosts: None,
             allowed_origins: Vec::new(),
+            cors_origins: Vec::new(),
         }
     }
 }
@@ -118,7 +122,8 @@ impl Config {
     /// (bytes), `QUADID_WORKERS`, `QUADID_JOB_WORKERS`, `QUADID_JOB_LEASE_MS`,
     /// `QUADID_JOB_POLL_MS`, the test-only `QUADID_JOB_HOLD_MS`, `QUADID_COMPUTE_TIMEOUT`,
     /// `QUADID_FIT_TIME_LIMIT`, `QUADID_HEADER_TIMEOUT`, `QUADID_BODY_TIMEOUT` (seconds), `QUADID_MAX_CONNECTIONS`, and
-    /// the comma-separated `QUADID_ALLOWED_HOSTS` and `QUADID_ALLOWED_ORIGINS`; a value that does
+    /// the comma-separated `QUADID_ALLOWED_HOSTS`, `QUADID_ALLOWED_ORIGINS` and
+    /// `QUADID_CORS_ORIGINS`; a value that does
     /// not parse is an error, not ignored.
     pub fn from_env() -> Result<Self, String> {
         let var = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
@@ -157,6 +162,12 @@ impl Config {
             Some("0") => 0,
             _ => number("QUADID_JOB_WORKERS", defaults.job_workers)?,
         };
+        let cors_origins = list("QUADID_CORS_ORIGINS").unwrap_or_default();
+        if let Some(bad) = cors_origins.iter().find(|o| !is_origin(o)) {
+            return Err(format!(
+                "QUADID_CORS_ORIGINS: {bad:?} is not an origin (scheme://host[:port], no path)"
+            ));
+        }
         Ok(Self {
             token: var("QUADID_TOKEN"),
             body_limit: number("QUADID_BODY_LIMIT", defaults.body_limit)?,
@@ -175,8 +186,22 @@ impl Config {
             max_connections: number("QUADID_MAX_CONNECTIONS", defaults.max_connections)?,
             allowed_hosts: list("QUADID_ALLOWED_HOSTS"),
             allowed_origins: list("QUADID_ALLOWED_ORIGINS").unwrap_or_default(),
+            cors_origins,
         })
     }
+}
+
+/// Whether `text` is a web origin as browsers send it: `http://` or `https://`, a host, an
+/// optional port, and nothing after.
+fn is_origin(text: &str) -> bool {
+    let rest = text
+        .strip_prefix("http://")
+        .or_else(|| text.strip_prefix("https://"));
+    rest.is_some_and(|r| {
+        !r.is_empty()
+            && r.bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b"-.:[]".contains(&b))
+    })
 }
 
 /// What every handler can reach.
@@ -294,7 +319,7 @@ pub fn app(state: AppState) -> Router {
     let trace = TraceLayer::new_for_http()
         .make_span_with(DefaultMakeSpan::new().level(Level::INFO))
         .on_response(DefaultOnResponse::new().level(Level::INFO));
-    router
+    let router = router
         .fallback(middleware::no_route)
         .layer(DefaultBodyLimit::max(state.config.body_limit))
         .layer(from_fn_with_state(state.clone(), guard::body_deadline))
@@ -302,7 +327,14 @@ pub fn app(state: AppState) -> Router {
         .layer(from_fn_with_state(
             state.clone(),
             guard::refuse_cross_origin,
-        ))
+        ));
+    // CORS only when origins are named; outside the token and origin checks, so that a
+    // browser's preflight (which carries no token) is answered.
+    let router = match guard::cors(&state.config.cors_origins) {
+        Some(cors) => router.layer(cors),
+        None => router,
+    };
+    router
         .layer(from_fn_with_state(
             state.clone(),
             guard::limit_declared_body,
@@ -426,7 +458,28 @@ pub async fn shutdown_signal() {
 
 #[cfg(test)]
 mod tests {
-    use super::redacted;
+    use super::{is_origin, redacted};
+
+    #[test]
+    fn origins_are_scheme_host_and_port_only() {
+        for good in [
+            "http://lab.example:3000",
+            "https://lab.example",
+            "http://[::1]:8080",
+        ] {
+            assert!(is_origin(good), "{good}");
+        }
+        for bad in [
+            "lab.example",
+            "http://",
+            "http://lab.example/",
+            "ftp://x",
+            "http://a b",
+            "*",
+        ] {
+            assert!(!is_origin(bad), "{bad}");
+        }
+    }
 
     #[test]
     fn a_logged_database_url_hides_its_password() {

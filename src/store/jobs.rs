@@ -177,6 +177,22 @@ pub async fn list(db: &Db, status: Option<JobStatus>, page: Page) -> Result<Vec<
     rows.into_iter().map(JobRow::into_job).collect()
 }
 
+/// What the dashboard shows: every queued or running job (up to `limit`) and the `limit` most
+/// recent of any status, newest first.
+pub async fn recent(db: &Db, limit: i64) -> Result<Vec<Job>, sqlx::Error> {
+    let rows: Vec<JobRow> = on_db!(db, p => sqlx::query_as(concat!(
+        "SELECT ", job_columns!(), " FROM jobs WHERE id IN (",
+        "SELECT id FROM (SELECT id FROM jobs WHERE status IN ('queued', 'running') ",
+        "ORDER BY id DESC LIMIT $1) AS active ",
+        "UNION SELECT id FROM (SELECT id FROM jobs ORDER BY id DESC LIMIT $1) AS latest",
+        ") ORDER BY id DESC"
+    ))
+    .bind(limit)
+    .fetch_all(p)
+    .await)?;
+    rows.into_iter().map(JobRow::into_job).collect()
+}
+
 /// Claims the oldest job that is queued or whose lease ran out, for `owner`, leased for
 /// `lease_ms`; counts the attempt. `None` when there is nothing to do.
 ///

@@ -83,10 +83,12 @@ pub async fn index(State(state): State<AppState>, RawQuery(raw): RawQuery) -> Ap
     models.reverse();
     let mut logs = store::logs::list(&state.db, None, store::Page::ALL).await?;
     logs.reverse();
+    let jobs = store::jobs::recent(&state.db, 20).await?;
     let data = index::IndexData {
         models,
         kinds,
         logs,
+        jobs,
         filter,
         token_required: state.config.token.is_some(),
     };
