@@ -20,7 +20,7 @@ paths:
   /healthz:
     get:
       operationId: healthz
-      summary: The process is up and its database answers.
+      summary: "The process is up (liveness): answered without touching the database."
       security: []
       responses:
         "200":
@@ -40,6 +40,25 @@ paths:
                     properties:
                       workers: { type: integer, minimum: 1 }
                       busy: { type: integer, minimum: 0 }
+        "500": { $ref: "#/components/responses/Internal" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+
+  /readyz:
+    get:
+      operationId: readyz
+      summary: "The database answers too (readiness): 503 database_unavailable when it does not within 2 s."
+      security: []
+      responses:
+        "200":
+          description: Ready.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [status]
+                properties:
+                  status: { type: string, const: ready }
+        "503": { $ref: "#/components/responses/Unavailable" }
         "500": { $ref: "#/components/responses/Internal" }
         "403": { $ref: "#/components/responses/Forbidden" }
 
@@ -813,7 +832,7 @@ components:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
     Unavailable:
-      description: "The computation did not finish within the server's limit (compute_timeout; QUADID_COMPUTE_TIMEOUT), or the server is at its connection limit. Nothing was stored; try again after Retry-After seconds."
+      description: "The computation did not finish within the server's limit (compute_timeout; QUADID_COMPUTE_TIMEOUT), the server is at its connection limit, or (readyz) the database does not answer. Nothing was stored; try again after Retry-After seconds."
       headers:
         Retry-After: { schema: { type: integer } }
       content:

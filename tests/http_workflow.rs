@@ -8,12 +8,17 @@ use common::{height_log_csv, mat_file, spawn_app};
 use serde_json::{json, Value};
 
 #[tokio::test]
-async fn health_answers_ok() {
+async fn health_answers_ok_and_readiness_asks_the_database() {
     let app = spawn_app().await;
     let r = app.get("/healthz").await;
     assert_eq!(r.status(), 200);
     let body: Value = r.json().await.expect("json");
     assert_eq!(body["status"], "ok");
+    assert_eq!(body["compute"]["busy"], 0);
+    assert!(body["compute"]["workers"].as_u64().is_some_and(|n| n >= 1));
+    let r = app.get("/readyz").await;
+    assert_eq!(r.status(), 200);
+    assert_eq!(r.json::<Value>().await.expect("json")["status"], "ready");
 }
 
 #[tokio::test]

@@ -31,6 +31,7 @@ pub fn table() -> Vec<(Route, MethodRouter<AppState>)> {
     use Method as M;
     vec![
         route(M::GET, "/healthz", health::healthz),
+        route(M::GET, "/readyz", health::readyz),
         route(M::GET, "/api/openapi.json", openapi::get_openapi),
         route(M::POST, "/api/logs", logs::create_log),
         route(M::GET, "/api/logs", logs::list_logs),
