@@ -527,6 +527,11 @@ fn fit_group(group: Vec<Prepared>, opts: &HeightOptions) -> Result<HeightFit, Id
         if joint && (s == HeightStructure::Free || (s == HeightStructure::Theory && !one_kp)) {
             continue;
         }
+        // Past the fit's time limit the structures fitted so far are all there is to choose
+        // from (the result says the limit was reached).
+        if !fits.is_empty() && super::budget::spent() {
+            break;
+        }
         fits.push(fit_structure(&group, s, opts, &settings)?);
     }
     let (best, why) = choose(&fits);
