@@ -1,0 +1,121 @@
+#!/usr/bin/env bash
+# Load figures: one release instance on SQLite beside two instances sharing one PostgreSQL
+# database, under the same wrk load (2 threads, 32 connections in all, 10 s per scenario), on
+# 127.0.0.1 only. It seeds each setup with a height log and a fitted model, runs the scenarios,
+# prints one table, and stops everything it started. About 2 minutes.
+#
+#   benches/load.sh [SECONDS]
+#
+# Needs wrk (installed from Debian when missing) and PostgreSQL's server binaries (Debian's
+# postgresql; run as the unprivileged `postgres` user when this runs as root).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+secs="${1:-10}"
+if ! command -v wrk >/dev/null; then
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q wrk >/dev/null
+fi
+cargo build --release --quiet
+bin="$PWD/target/release/quadid"
+work="$(mktemp -d)"
+pids=()
+cleanup() {
+    for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
+    if [ -n "${PG_BIN:-}" ]; then as_pg "$PG_BIN/pg_ctl" -D "$work/pg" -m fast stop >/dev/null 2>&1 || true; fi
+    rm -rf "$work"
+}
+trap cleanup EXIT
+free_port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
+as_pg() { if [ "$(id -u)" = 0 ]; then runuser -u postgres -- "$@"; else "$@"; fi; }
+
+# PostgreSQL in a temporary folder on a free loopback port.
+PG_BIN="$(ls -d /usr/lib/postgresql/*/bin 2>/dev/null | sort -V | tail -n 1)"
+[ -n "$PG_BIN" ] || { echo "PostgreSQL is not installed (apt-get install postgresql)" >&2; exit 1; }
+[ "$(id -u)" = 0 ] && chown postgres "$work"
+pg_port="$(free_port)"
+as_pg "$PG_BIN/initdb" -D "$work/pg" -A trust -U postgres >/dev/null
+as_pg "$PG_BIN/pg_ctl" -D "$work/pg" -l "$work/pg.log" -w \
+    -o "-p $pg_port -k $work -c listen_addresses=127.0.0.1 -c max_connections=100" start >/dev/null
+pg_url="postgres://postgres@127.0.0.1:$pg_port/postgres"
+
+start() { # DB -> base URL
+    local port; port="$(free_port)"
+    RUST_LOG=warn QUADID_WORKERS=2 "$bin" serve --addr "127.0.0.1:$port" --db "$1" >/dev/null 2>&1 &
+    pids+=($!)
+    for _ in $(seq 100); do
+        curl -sf "http://127.0.0.1:$port/healthz" >/dev/null && break
+        sleep 0.1
+    done
+    echo "http://127.0.0.1:$port"
+}
+
+seed() { # BASE -> "LOG MODEL"
+    local log model
+    log=$(curl -sf -H 'content-type: text/csv' --data-binary @data/height_kp1.0.csv \
+        "$1/api/logs?name=load.csv&kp=1.0" | python3 -c 'import json,sys; print(json.load(sys.stdin)["id"])')
+    model=$(curl -sf -H 'content-type: application/json' \
+        -d "{\"log_id\": $log, \"input\": \"h_ref\", \"output\": \"h\", \"poles\": 2, \"zeros\": 0}" \
+        "$1/api/fits/tf" | python3 -c 'import json,sys; print(json.load(sys.stdin)["models"][0]["id"])')
+    echo "$log $model"
+}
+
+cat > "$work/post.lua" <<'LUA'
+wrk.method = "POST"
+wrk.headers["Content-Type"] = "application/json"
+wrk.body = os.getenv("BODY")
+LUA
+
+# One scenario on the given bases, the connections split between them: total req/s, worst p99.
+run() { # NAME PATH BODY BASE...
+    local name="$1" path="$2" body="$3"; shift 3
+    local c=$((32 / $#)) t=$((2 / $# > 0 ? 2 / $# : 1)) outs=() wpids=()
+    local i=0
+    for base in "$@"; do
+        i=$((i + 1))
+        if [ -n "$body" ]; then
+            BODY="$body" wrk -t"$t" -c"$c" -d"${secs}s" --latency -s "$work/post.lua" "$base$path" >"$work/wrk$i" 2>&1 &
+        else
+            wrk -t"$t" -c"$c" -d"${secs}s" --latency "$base$path" >"$work/wrk$i" 2>&1 &
+        fi
+        wpids+=($!)
+        outs+=("$work/wrk$i")
+    done
+    wait "${wpids[@]}"
+    python3 - "$name" "${outs[@]}" <<'PY'
+import re, sys
+name, files = sys.argv[1], sys.argv[2:]
+rps, p99, errors = 0.0, 0.0, 0
+def ms(v, unit):
+    return float(v) * {"us": 1e-3, "ms": 1.0, "s": 1e3}[unit]
+for f in files:
+    text = open(f).read()
+    m = re.search(r"Requests/sec:\s+([\d.]+)", text)
+    rps += float(m.group(1)) if m else 0.0
+    m = re.search(r"99%\s+([\d.]+)(us|ms|s)\b", text)
+    p99 = max(p99, ms(*m.groups()) if m else float("nan"))
+    m = re.search(r"Non-2xx or 3xx responses:\s+(\d+)", text)
+    errors += int(m.group(1)) if m else 0
+    m = re.search(r"Socket errors:.*", text)
+    if m: errors += sum(int(x) for x in re.findall(r"\d+", m.group(0)))
+print(f"{name}\t{rps:,.0f}\t{p99:.1f}\t{errors}")
+PY
+}
+
+sqlite_base="$(start "$work/load.db")"
+read -r s_log s_model <<<"$(seed "$sqlite_base")"
+pg_a="$(start "$pg_url")"
+pg_b="$(start "$pg_url")"
+read -r p_log p_model <<<"$(seed "$pg_a")"
+
+scenarios() { # LOG MODEL BASE...
+    local log="$1" model="$2"; shift 2
+    run "GET /healthz" "/healthz" "" "$@"
+    run "GET a stored model" "/api/models/$model" "" "$@"
+    run "1001-point step" "/api/models/$model/step?t_end=10&dt=0.01" "" "$@"
+    run "tf fit of a stored log (stored)" "/api/fits/tf" \
+        "{\"log_id\": $log, \"input\": \"h_ref\", \"output\": \"h\", \"poles\": 2, \"zeros\": 0}" "$@"
+}
+
+echo "# $(nproc) CPUs, wrk 2 threads x 32 connections in all, ${secs} s per row, release build"
+echo -e "setup\tscenario\treq/s\tp99 ms\terrors"
+scenarios "$s_log" "$s_model" "$sqlite_base" | sed 's/^/1 instance, SQLite\t/'
+scenarios "$p_log" "$p_model" "$pg_a" "$pg_b" | sed 's/^/2 instances, PostgreSQL\t/'
