@@ -17,9 +17,9 @@ fi
 cargo build --release --quiet
 bin="$PWD/target/release/quadid"
 work="$(mktemp -d)"
-pids=()
+# The servers' pids go to a file: `start` runs in a command substitution's subshell.
 cleanup() {
-    for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
+    if [ -f "$work/pids" ]; then xargs kill <"$work/pids" 2>/dev/null || true; fi
     if [ -n "${PG_BIN:-}" ]; then as_pg "$PG_BIN/pg_ctl" -D "$work/pg" -m fast stop >/dev/null 2>&1 || true; fi
     rm -rf "$work"
 }
@@ -40,7 +40,7 @@ pg_url="postgres://postgres@127.0.0.1:$pg_port/postgres"
 start() { # DB -> base URL
     local port; port="$(free_port)"
     RUST_LOG=warn QUADID_WORKERS=2 "$bin" serve --addr "127.0.0.1:$port" --db "$1" >/dev/null 2>&1 &
-    pids+=($!)
+    echo $! >>"$work/pids"
     for _ in $(seq 100); do
         curl -sf "http://127.0.0.1:$port/healthz" >/dev/null && break
         sleep 0.1
