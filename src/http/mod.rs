@@ -280,7 +280,8 @@ impl AppState {
             });
             task.await
                 .map_err(|e| AppError::Internal(format!("computation failed: {e}")))?
-                // Only ever seen by nobody: the stop flag is raised when this future is gone.
+                // Abandoned work is only ever this future's once it is gone (the flag is raised
+                // on drop), so nobody reads this error.
                 .map_err(|e| AppError::Internal(e.to_string()))
         };
         tokio::time::timeout(limit, run)
