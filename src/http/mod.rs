@@ -280,8 +280,8 @@ impl AppState {
             });
             task.await
                 .map_err(|e| AppError::Internal(format!("computation failed: {e}")))?
-                // Abandoned work is only ever this future's once it is gone (the flag is raised
-                // on drop), so nobody reads this error.
+                // Work is abandoned only after this future was dropped (the flag is raised on
+                // drop), so this error reaches nobody.
                 .map_err(|e| AppError::Internal(e.to_string()))
         };
         tokio::time::timeout(limit, run)
