@@ -2,8 +2,10 @@
 //! through the same entry points as the cargo-fuzz targets, then many deterministic mutations
 //! of them: no reader panics, and every error names the file (MAT errors an offset inside it).
 
-use quadid::identify::{Fit, FitKind, FitSettings, FrequencyTable, HeightOptions, TheorySpec};
-use quadid::log::{FlightLog, LogError, ReferenceSchedule};
+#[path = "../fuzz/checks.rs"]
+mod checks;
+
+use checks::{csv, frequency_table, mat, schedule, stored_json};
 use std::path::{Path, PathBuf};
 
 fn inputs(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
@@ -24,62 +26,6 @@ fn inputs(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
     out.sort();
     assert!(!out.is_empty(), "no inputs for {target}");
     out
-}
-
-fn csv(bytes: &[u8]) {
-    if let Err(e) = FlightLog::from_csv("fuzz.csv", bytes, "t") {
-        assert!(e.to_string().starts_with("fuzz.csv: "), "{e}");
-    }
-}
-
-fn mat(bytes: &[u8]) {
-    match FlightLog::from_mat("fuzz.mat", bytes) {
-        Err(LogError::Mat { offset, .. }) => assert!(offset as usize <= bytes.len()),
-        Err(e) => assert!(e.to_string().starts_with("fuzz.mat: "), "{e}"),
-        Ok(log) => assert!(log.len() >= 2),
-    }
-}
-
-fn schedule(bytes: &[u8]) {
-    let Ok(text) = std::str::from_utf8(bytes) else {
-        return;
-    };
-    if let Ok(s) = ReferenceSchedule::parse(text) {
-        let again = ReferenceSchedule::parse(&s.to_string()).expect("printed schedules parse");
-        assert_eq!(again, s);
-        let _ = s.sample(&[0.0, 1.0, f64::NAN]);
-    }
-}
-
-fn frequency_table(bytes: &[u8]) {
-    if let Err(e) = FrequencyTable::from_csv("fuzz.csv", bytes) {
-        assert!(!e.to_string().is_empty());
-    }
-}
-
-fn stored_json(bytes: &[u8]) {
-    let Ok(text) = std::str::from_utf8(bytes) else {
-        return;
-    };
-    for kind in FitKind::ALL {
-        if let Ok(fit) = Fit::decode(kind.as_str(), 1, text) {
-            let (k, version, json) = fit.encode();
-            assert_eq!(k, kind);
-            let again = Fit::decode(k.as_str(), version, &json.to_string()).expect("re-decodes");
-            assert_eq!(again.kind(), kind);
-            let _ = (
-                fit.model(),
-                fit.key_parameters(),
-                fit.theory(),
-                fit.windows(),
-            );
-        }
-        let _ = FitSettings::decode(kind, text);
-    }
-    let _ = serde_json::from_str::<HeightOptions>(text);
-    if let Ok(spec) = serde_json::from_str::<TheorySpec>(text) {
-        let _ = spec.build();
-    }
 }
 
 /// xorshift64*: the same mutations on every run, so a failure reproduces.

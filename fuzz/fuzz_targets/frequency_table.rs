@@ -2,11 +2,7 @@
 //! says something.
 #![no_main]
 
-use libfuzzer_sys::fuzz_target;
-use quadid::identify::FrequencyTable;
+#[path = "../checks.rs"]
+mod checks;
 
-fuzz_target!(|data: &[u8]| {
-    if let Err(e) = FrequencyTable::from_csv("fuzz.csv", data) {
-        assert!(!e.to_string().is_empty());
-    }
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| checks::frequency_table(data));

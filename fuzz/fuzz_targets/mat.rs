@@ -2,8 +2,10 @@
 //! behind a valid header: no panic, and every error names the file.
 #![no_main]
 
+#[path = "../checks.rs"]
+mod checks;
+
 use libfuzzer_sys::fuzz_target;
-use quadid::log::FlightLog;
 
 fuzz_target!(|data: &[u8]| {
     // Half the inputs keep their own first bytes, half get the header, so that the fuzzer
@@ -16,7 +18,5 @@ fuzz_target!(|data: &[u8]| {
         header.extend_from_slice(&data[1..]);
         bytes = header;
     }
-    if let Err(e) = FlightLog::from_mat("fuzz.mat", &bytes) {
-        assert!(e.to_string().starts_with("fuzz.mat: "), "{e}");
-    }
+    checks::mat(&bytes);
 });

@@ -2,16 +2,7 @@
 //! back to a schedule that parses to the same steps.
 #![no_main]
 
-use libfuzzer_sys::fuzz_target;
-use quadid::log::ReferenceSchedule;
+#[path = "../checks.rs"]
+mod checks;
 
-fuzz_target!(|data: &[u8]| {
-    let Ok(text) = std::str::from_utf8(data) else {
-        return;
-    };
-    if let Ok(s) = ReferenceSchedule::parse(text) {
-        let again = ReferenceSchedule::parse(&s.to_string()).expect("printed schedules parse");
-        assert_eq!(again, s);
-        let _ = s.sample(&[0.0, 1.0, f64::NAN]);
-    }
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| checks::schedule(data));
