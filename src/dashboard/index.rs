@@ -55,15 +55,7 @@ fn upload_form(h: &mut Html) {
 
 fn fit_form(h: &mut Html, logs: &[StoredLog]) {
     h.raw("<section class=\"card\"><h2>Fit a model</h2><form id=\"fit-form\"><label>log <select name=\"log_id\" id=\"fit-log\" required>");
-    for log in logs {
-        h.raw("<option value=\"")
-            .int(log.id)
-            .raw("\">")
-            .int(log.id)
-            .raw(": ")
-            .text(&log.name)
-            .raw("</option>");
-    }
+    log_options(h, logs);
     h.raw("</select></label><label>fit <select name=\"kind\" id=\"fit-kind\">");
     for (value, label) in FITS {
         h.raw("<option value=\"")
@@ -103,15 +95,7 @@ fn models_section(h: &mut Html, d: &IndexData) {
         model_row(h, m);
     }
     h.raw("</tbody></table><label>compare the ticked models on log <select name=\"log\">");
-    for log in &d.logs {
-        h.raw("<option value=\"")
-            .int(log.id)
-            .raw("\">")
-            .int(log.id)
-            .raw(": ")
-            .text(&log.name)
-            .raw("</option>");
-    }
+    log_options(h, &d.logs);
     h.raw("</select></label> <button type=\"submit\">Compare</button></form></section>");
 }
 
@@ -174,6 +158,19 @@ fn model_row(h: &mut Html, m: &StoredModel) {
         .raw("</td><td>")
         .text(&m.fit.status().map_or("—".into(), |s| s.to_string()));
     h.raw("</td><td>").text(&m.created_at).raw("</td></tr>");
+}
+
+/// A `<select>`'s options, one per stored log: "ID: name".
+fn log_options(h: &mut Html, logs: &[StoredLog]) {
+    for log in logs {
+        h.raw("<option value=\"")
+            .int(log.id)
+            .raw("\">")
+            .int(log.id)
+            .raw(": ")
+            .text(&log.name)
+            .raw("</option>");
+    }
 }
 
 /// The fits queued with `"async": true`: what each is, where it stands, and what it gave.
