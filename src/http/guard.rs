@@ -81,11 +81,7 @@ pub async fn refuse_cross_origin(
         return next.run(req).await;
     }
     let config = &state.config;
-    let allowed: Vec<String> = [&config.allowed_origins, &config.cors_origins]
-        .into_iter()
-        .flatten()
-        .cloned()
-        .collect();
+    let allowed = [&config.allowed_origins[..], &config.cors_origins[..]];
     match cross_origin(req.headers(), &allowed) {
         None => next.run(req).await,
         Some(why) => AppError::Forbidden {
@@ -96,12 +92,18 @@ pub async fn refuse_cross_origin(
     }
 }
 
-/// Why a write's headers show it comes from another origin, if they do.
-fn cross_origin(headers: &HeaderMap, allowed: &[String]) -> Option<String> {
+/// Why a write's headers show it comes from another origin, if they do; origins in any of the
+/// `allowed` lists may write.
+fn cross_origin(headers: &HeaderMap, allowed: &[&[String]]) -> Option<String> {
     let text = |name| headers.get(name).map(|v| v.to_str().unwrap_or("?").trim());
     let origin = text(header::ORIGIN);
     if let Some(origin) = origin {
-        if allowed.iter().any(|a| a.eq_ignore_ascii_case(origin)) {
+        if allowed
+            .iter()
+            .copied()
+            .flatten()
+            .any(|a| a.eq_ignore_ascii_case(origin))
+        {
             return None;
         }
         let host = text(header::HOST).unwrap_or("");
@@ -147,7 +149,7 @@ mod tests {
 
     #[test]
     fn same_origin_and_non_browser_writes_pass_and_others_do_not() {
-        let none: &[String] = &[];
+        let none: &[&[String]] = &[];
         let own = headers(&[
             ("host", "127.0.0.1:8080"),
             ("origin", "http://127.0.0.1:8080"),
@@ -167,7 +169,7 @@ mod tests {
         let site = headers(&[("host", "127.0.0.1:8080"), ("sec-fetch-site", "cross-site")]);
         assert!(cross_origin(&site, none).is_some());
         let listed = ["http://evil.example".to_string()];
-        assert_eq!(cross_origin(&other, &listed), None);
+        assert_eq!(cross_origin(&other, &[&listed[..]]), None);
     }
 }
 
