@@ -7,6 +7,7 @@ mod common;
 
 use common::{height_log_csv, spawn_app, spawn_in, start_binary};
 use quadid::http::Config;
+use quadid::synth::Rng;
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
@@ -218,23 +219,17 @@ struct Journal {
     writes: usize,
 }
 
-/// A small deterministic generator for the writers' choices and the kill moments.
-struct Lcg(u64);
-impl Lcg {
-    fn below(&mut self, n: u64) -> u64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 33) % n
-    }
+/// A whole number in 0..n from the simulator's seeded generator: the writers' choices and the
+/// kill moments are the same on every run.
+fn below(rng: &mut Rng, n: u64) -> u64 {
+    ((rng.uniform() * n as f64) as u64).min(n - 1)
 }
 
 /// One writer: uploads, fits, renames and deletes (of its own logs and models only, so its
 /// journal alone says what must be there) until the server stops answering.
 fn writer(url: String, round: u64, who: u64) -> Journal {
     let client = raw_http::Client::new(&url);
-    let mut rng = Lcg(round * 1000 + who);
+    let mut rng = Rng::new(round * 1000 + who);
     let mut j = Journal::default();
     for k in 0.. {
         let live_logs: Vec<i64> = j
@@ -251,10 +246,10 @@ fn writer(url: String, round: u64, who: u64) -> Journal {
             .collect();
         let choice = match (live_logs.is_empty(), live_models.is_empty()) {
             (true, _) => 0,
-            (false, true) => rng.below(2),
-            (false, false) => rng.below(6),
+            (false, true) => below(&mut rng, 2),
+            (false, false) => below(&mut rng, 6),
         };
-        let pick = |rng: &mut Lcg, ids: &[i64]| ids[rng.below(ids.len() as u64) as usize];
+        let pick = |rng: &mut Rng, ids: &[i64]| ids[below(rng, ids.len() as u64) as usize];
         let ok = match choice {
             0 => {
                 let name = format!("r{round}-w{who}-{k}.csv");
@@ -458,7 +453,7 @@ fn kills_at_random_moments_of_mixed_writes_lose_no_acknowledged_write() {
         .unwrap_or(6);
     let dir = tempfile::tempdir().expect("temp dir");
     let db = dir.path().join("quadid.db");
-    let mut when = Lcg(7);
+    let mut when = Rng::new(7);
     let mut total = 0;
     for round in 1..=rounds {
         let (mut child, url) = start_binary(&db);
@@ -468,7 +463,7 @@ fn kills_at_random_moments_of_mixed_writes_lose_no_acknowledged_write() {
                 std::thread::spawn(move || writer(url, round, who))
             })
             .collect();
-        let delay = Duration::from_millis(150 + when.below(1500));
+        let delay = Duration::from_millis(150 + below(&mut when, 1500));
         std::thread::sleep(delay);
         child.kill().expect("SIGKILL");
         child.wait().expect("reaped");
