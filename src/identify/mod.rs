@@ -45,6 +45,7 @@ pub mod qp;
 pub mod sine;
 pub mod stats;
 pub mod tf_fit;
+pub mod validate;
 
 pub use fit::{DelayPlacement, Fit, FitKind, FitSettings, TheorySpec};
 pub use height::{fit_height, HeightFit, HeightOptions, SegmentChoice};
@@ -53,6 +54,7 @@ pub use pitch::{
     PitchTableOptions, PitchTimeOptions,
 };
 pub use tf_fit::{fit_tf, TfFit, TfOptions};
+pub use validate::{validate, ValidateOptions, Validation};
 
 use serde::{Deserialize, Serialize};
 

@@ -49,6 +49,15 @@ impl NoiseModel {
         self.ar.iter().all(Vec::is_empty)
     }
 
+    /// a₁..a_p of each block as a result keeps them: empty when every block is white.
+    pub fn kept(&self) -> Vec<Vec<f64>> {
+        if self.is_white() {
+            Vec::new()
+        } else {
+            self.ar.clone()
+        }
+    }
+
     /// Number of noise parameters.
     pub fn parameters(&self) -> usize {
         self.ar.iter().map(Vec::len).sum()

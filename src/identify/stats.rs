@@ -243,3 +243,126 @@ pub fn std_errors_of(cov: Option<&Mat<f64>>, p: usize) -> Vec<f64> {
         None => vec![f64::INFINITY; p],
     }
 }
+
+/// ln Γ(x) for x > 0 (Lanczos, g = 7, 9 terms; relative error below 1e-15 over x ≥ 0.5, and
+/// the reflection formula below it).
+pub fn ln_gamma(x: f64) -> f64 {
+    const G: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        let pi = std::f64::consts::PI;
+        return (pi / (pi * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let t = x + 7.5;
+    let sum = G[1..]
+        .iter()
+        .enumerate()
+        .fold(G[0], |s, (i, g)| s + g / (x + i as f64 + 1.0));
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + sum.ln()
+}
+
+/// The upper regularised incomplete gamma function Q(a, x) = Γ(a, x)/Γ(a): its series below
+/// x = a + 1, its continued fraction (modified Lentz) above (Numerical Recipes, 3rd ed., §6.2).
+pub fn gamma_q(a: f64, x: f64) -> f64 {
+    if !(a > 0.0) || x.is_nan() {
+        return f64::NAN;
+    }
+    if x <= 0.0 {
+        return 1.0;
+    }
+    let front = (-x + a * x.ln() - ln_gamma(a)).exp();
+    if x < a + 1.0 {
+        let (mut term, mut sum, mut ap) = (1.0 / a, 1.0 / a, a);
+        for _ in 0..10_000 {
+            ap += 1.0;
+            term *= x / ap;
+            sum += term;
+            if term.abs() < sum.abs() * 1e-16 {
+                break;
+            }
+        }
+        return (1.0 - sum * front).clamp(0.0, 1.0);
+    }
+    let tiny = 1e-300;
+    let mut b = x + 1.0 - a;
+    let mut c = 1.0 / tiny;
+    let mut d = 1.0 / b;
+    let mut h = d;
+    for i in 1..10_000 {
+        let an = -(i as f64) * (i as f64 - a);
+        b += 2.0;
+        d = an * d + b;
+        if d.abs() < tiny {
+            d = tiny;
+        }
+        c = b + an / c;
+        if c.abs() < tiny {
+            c = tiny;
+        }
+        d = 1.0 / d;
+        let del = d * c;
+        h *= del;
+        if (del - 1.0).abs() < 1e-16 {
+            break;
+        }
+    }
+    (front * h).clamp(0.0, 1.0)
+}
+
+/// P(χ²_k > x): the p-value of a chi-square statistic with k degrees of freedom.
+pub fn chi2_sf(x: f64, k: usize) -> f64 {
+    if k == 0 {
+        return f64::NAN;
+    }
+    gamma_q(0.5 * k as f64, 0.5 * x)
+}
+
+#[cfg(test)]
+mod distribution_tests {
+    use super::*;
+
+    #[test]
+    fn ln_gamma_matches_factorials_and_half_integers() {
+        // Γ(n) = (n − 1)!, Γ(1/2) = √π: exact values, so 1e-13 is the arithmetic's own error.
+        let mut f = 1.0f64;
+        for n in 1..20 {
+            assert!((ln_gamma(n as f64) - f.ln()).abs() < 1e-13, "n = {n}");
+            f *= n as f64;
+        }
+        let half = 0.5 * std::f64::consts::PI.ln();
+        assert!((ln_gamma(0.5) - half).abs() < 1e-14);
+        assert!((ln_gamma(0.25) - 3.625_609_908_221_908_f64.ln()).abs() < 1e-13);
+    }
+
+    #[test]
+    fn chi_square_tails_match_closed_forms_and_tables() {
+        // k = 2: P(χ² > x) = e^(−x/2) exactly.
+        for x in [0.1, 1.0, 5.0, 20.0, 60.0] {
+            assert!(
+                (chi2_sf(x, 2) - (-x / 2.0f64).exp()).abs() < 1e-14,
+                "x = {x}"
+            );
+        }
+        // k = 1: P = erfc(√(x/2)); at the tabulated 95 % and 99 % points.
+        assert!((chi2_sf(3.841_458_820_694_124, 1) - 0.05).abs() < 1e-12);
+        assert!((chi2_sf(6.634_896_601_021_214, 1) - 0.01).abs() < 1e-12);
+        // k = 25 at its tabulated 95 % and 99 % quantiles (scipy.stats.chi2.ppf).
+        assert!((chi2_sf(37.652_484_133_482_77, 25) - 0.05).abs() < 1e-12);
+        assert!((chi2_sf(44.314_104_896_219_15, 25) - 0.01).abs() < 1e-12);
+        // Both branches of Q(a, x) meet at x = a + 1.
+        let a = 12.5;
+        let below = gamma_q(a, a + 1.0 - 1e-9);
+        let above = gamma_q(a, a + 1.0 + 1e-9);
+        assert!((below - above).abs() < 1e-9);
+    }
+}

@@ -163,6 +163,10 @@ pub struct HeightFit {
     /// The noise model behind the intervals and the AIC.
     #[serde(default)]
     pub noise_model: String,
+    /// a₁..a_p of the noise model of each window's heights (absent: white): what turns the
+    /// output errors into prediction errors, for validation on other data.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub noise_ar: Vec<Vec<f64>>,
     pub ci95: BTreeMap<String, [f64; 2]>,
     pub params: Vec<Param>,
     pub window: Vec<[f64; 2]>,
@@ -322,54 +326,70 @@ fn prepare(
     opts: &HeightOptions,
     kp: f64,
 ) -> Result<(Vec<Prepared>, Vec<Segment>), IdentifyError> {
-    let vz_col = opts.vz_ref.clone().or_else(|| {
-        log.column_names()
-            .contains(&"vz_ref")
-            .then(|| "vz_ref".to_string())
-    });
-    let (windows, segments) = match opts.window {
-        Some(w) => (vec![w], Vec::new()),
-        None => {
-            let r = InputSignal::new(&opts.input, opts.reference.as_ref()).sample(log)?;
-            let held = log.held_mask(&opts.output)?;
-            let fresh: Vec<bool> = held.iter().map(|h| !h).collect();
-            let vz_ref = vz_col.as_deref().map(|c| log.column(c)).transpose()?;
-            let segs = segments::find_segments(
-                &segments::StepData {
-                    log: log.name(),
-                    time: log.time(),
-                    reference: &r,
-                    height: log.column(&opts.output)?,
-                    fresh: &fresh,
-                    kp,
-                    vz_max: opts.vz_max,
-                    vz_ref,
-                },
-                opts.segments,
-            );
-            let used: Vec<[f64; 2]> = segs.iter().filter(|s| s.used).map(|s| s.window).collect();
-            if used.is_empty() {
-                let why: Vec<String> = segs
-                    .iter()
-                    .map(|s| format!("step at {:.2} s: {}", s.step_time_s, s.reason))
-                    .collect();
-                return Err(IdentifyError::NoExperiment {
-                    file: log.name().into(),
-                    message: if segs.is_empty() {
-                        "no step in the height reference (give --reference or --window)".into()
-                    } else {
-                        format!("no usable height step ({})", why.join("; "))
-                    },
-                });
-            }
-            (used, segs)
-        }
-    };
+    let vz_col = vz_ref_column(log, opts);
+    let (windows, segments) = windows_of(log, opts, kp)?;
     let mut out = Vec::new();
     for window in windows {
         out.push(prepare_window(log, opts, kp, window, vz_col.as_deref())?);
     }
     Ok((out, segments))
+}
+
+/// The logged vertical-speed reference the saturation check reads: the one named, else the
+/// log's `vz_ref` column when it has one.
+fn vz_ref_column(log: &FlightLog, opts: &HeightOptions) -> Option<String> {
+    opts.vz_ref.clone().or_else(|| {
+        log.column_names()
+            .contains(&"vz_ref")
+            .then(|| "vz_ref".to_string())
+    })
+}
+
+/// The windows a height fit with `opts` uses on `log` flown at `kp`: `opts.window`, or the
+/// clean steps the segment finder keeps, with every candidate step kept or rejected and why
+/// (none listed with a window). No usable step is an error that gives each step's reason.
+pub fn windows_of(
+    log: &FlightLog,
+    opts: &HeightOptions,
+    kp: f64,
+) -> Result<(Vec<[f64; 2]>, Vec<Segment>), IdentifyError> {
+    if let Some(w) = opts.window {
+        return Ok((vec![w], Vec::new()));
+    }
+    let vz_col = vz_ref_column(log, opts);
+    let r = InputSignal::new(&opts.input, opts.reference.as_ref()).sample(log)?;
+    let held = log.held_mask(&opts.output)?;
+    let fresh: Vec<bool> = held.iter().map(|h| !h).collect();
+    let vz_ref = vz_col.as_deref().map(|c| log.column(c)).transpose()?;
+    let segs = segments::find_segments(
+        &segments::StepData {
+            log: log.name(),
+            time: log.time(),
+            reference: &r,
+            height: log.column(&opts.output)?,
+            fresh: &fresh,
+            kp,
+            vz_max: opts.vz_max,
+            vz_ref,
+        },
+        opts.segments,
+    );
+    let used: Vec<[f64; 2]> = segs.iter().filter(|s| s.used).map(|s| s.window).collect();
+    if used.is_empty() {
+        let why: Vec<String> = segs
+            .iter()
+            .map(|s| format!("step at {:.2} s: {}", s.step_time_s, s.reason))
+            .collect();
+        return Err(IdentifyError::NoExperiment {
+            file: log.name().into(),
+            message: if segs.is_empty() {
+                "no step in the height reference (give --reference or --window)".into()
+            } else {
+                format!("no usable height step ({})", why.join("; "))
+            },
+        });
+    }
+    Ok((used, segs))
 }
 
 fn prepare_window(

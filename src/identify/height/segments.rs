@@ -77,7 +77,7 @@ pub struct StepData<'a> {
 /// Reference levels this close to 0 (m) are the ground.
 const GROUND_M: f64 = 0.05;
 /// Rest wanted before a step, s.
-const REST_S: f64 = 1.0;
+pub const REST_S: f64 = 1.0;
 /// The window starts this long before the step (the lab's habit), s.
 const LEAD_S: f64 = 0.2;
 const MIN_AFTER_S: f64 = 3.0;

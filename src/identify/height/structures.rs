@@ -188,6 +188,7 @@ fn assemble(
         residual_rms: (errors.raw_sse / n.max(1) as f64).sqrt(),
         aic: aic(errors.sse, n, lm.theta.len() + errors.noise.parameters()),
         noise_model: errors.noise.describe(),
+        noise_ar: errors.noise.kept(),
         ci95: params.iter().map(|p| (p.name.clone(), p.ci95)).collect(),
         params,
         window: group.iter().map(|p| p.data.window).collect(),

@@ -519,6 +519,10 @@ pub struct TfFit {
     /// The noise model behind the intervals (see [`crate::identify::noise`]).
     #[serde(default)]
     pub noise_model: String,
+    /// a₁..a_p of the noise model of each experiment (absent: white): what turns the output
+    /// errors into prediction errors, for validation on other data.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub noise_ar: Vec<Vec<f64>>,
     /// The initial condition used, and why.
     #[serde(default)]
     pub initial: InitialCondition,
@@ -566,6 +570,7 @@ impl TfFit {
             residual_rms: (est.raw_sse / n as f64).sqrt(),
             sse: est.raw_sse,
             noise_model: est.noise.describe(),
+            noise_ar: est.noise.kept(),
             initial: est.initial,
             initial_choice: est.initial_choice.clone(),
             warnings: super::explains_nothing(
