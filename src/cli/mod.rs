@@ -3,6 +3,7 @@
 
 mod fit;
 mod physics;
+mod validate;
 
 use clap::{Parser, Subcommand};
 use std::fmt::Display;
@@ -39,6 +40,9 @@ pub enum Command {
     /// Identify a model from flight logs.
     #[command(subcommand)]
     Fit(fit::FitCommand),
+    /// Judge a fitted model on other logs: fit %, residual whiteness and input-residual
+    /// cross-correlation (MATLAB's compare and resid).
+    Validate(validate::ValidateArgs),
     /// The HTTP service: logs, fits and models over HTTP, kept in SQLite.
     #[cfg(feature = "server")]
     Serve(ServeArgs),
@@ -86,6 +90,7 @@ pub fn run(cli: Cli) -> CliResult {
         Command::Trim(a) => physics::trim(a),
         Command::RootLocus(a) => physics::root_locus(a),
         Command::Fit(c) => fit::run(c),
+        Command::Validate(a) => validate::run(a),
         Command::MakeData { out } => make_data(&out),
         #[cfg(feature = "server")]
         Command::Serve(a) => crate::http::run(a.addr, crate::http::database_url(a.db)),

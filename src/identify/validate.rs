@@ -146,7 +146,7 @@ pub struct Validation {
     pub residuals: String,
     pub whiteness: Whiteness,
     pub cross_correlation: CrossCorrelation,
-    /// Both tests pass.
+    /// Both tests pass and the model explains the log (fit % > 0).
     pub pass: bool,
     /// The verdict in words.
     pub verdict: String,
@@ -299,8 +299,24 @@ pub fn validate(
     };
     let whiteness = whiteness(&pred_blocks, lags, plan.noise_ar.len());
     let cross_correlation = cross_correlation(&inputs, &pred_blocks, lags);
-    let pass = whiteness.pass && cross_correlation.pass;
-    let verdict = verdict(&whiteness, &cross_correlation, plan.kp.is_some());
+    let mut notes = plan.notes;
+    // The correlation tests read ±L lags around the input's changes; a model error that grows
+    // later (a loop unstable at this kp) lies beyond them, so a model that explains less than
+    // the log's mean fails whatever they say.
+    let explains = fit_percent > 0.0;
+    if !explains {
+        notes.push(format!(
+            "fit {fit_percent:.1} %: the simulation is further from the measurement than the measurement's mean"
+        ));
+    }
+    let pass = whiteness.pass && cross_correlation.pass && explains;
+    let verdict = if explains {
+        verdict(&whiteness, &cross_correlation, plan.kp.is_some())
+    } else {
+        format!(
+            "fail: the model explains nothing of this log (fit {fit_percent:.1} %), whatever the residuals' correlations near the input's changes say"
+        )
+    };
     Ok(Validation {
         log: log.name().to_string(),
         input: plan.input,
@@ -316,7 +332,7 @@ pub fn validate(
         cross_correlation,
         pass,
         verdict,
-        notes: plan.notes,
+        notes,
         experiments,
     })
 }
@@ -500,6 +516,17 @@ fn plan(fit: &Fit, log: &FlightLog, opts: &ValidateOptions) -> Result<Plan, Iden
                             "the loop's physics (m = {:.4} kg, kd = {:.4}, T = {:.4} s) run at this log's kp = {kp}, the model was fitted at kp = {own_kp}",
                             f.mass_kg, f.kd, f.delay_s
                         ));
+                    }
+                    let dt = log.time().get(1).map_or(0.0, |t1| t1 - log.time()[0]);
+                    if let Ok(cl) =
+                        loop_sim::padé_closed_loop(f.mass_kg, f.kd, kp, f.delay_s + 0.5 * dt)
+                    {
+                        if cl.poles().iter().any(|p| p.re > 0.0) {
+                            notes.push(format!(
+                                "with m = {:.4} kg, kd = {:.4} and T = {:.4} s the loop is unstable at kp = {kp}",
+                                f.mass_kg, f.kd, f.delay_s
+                            ));
+                        }
                     }
                     Simulator::Loop {
                         mass: f.mass_kg,
