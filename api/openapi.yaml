@@ -463,6 +463,40 @@ paths:
         "408": { $ref: "#/components/responses/RequestTimeout" }
         "503": { $ref: "#/components/responses/Unavailable" }
 
+  /api/models/{id}/validate:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    post:
+      operationId: validate_model
+      summary: The model judged on other logs, as MATLAB's compare and resid in one report.
+      description: |
+        For each log: the segment used (found as the fit would: a height model takes the clean
+        step the segment finder keeps at the log's kp, from 1 s before it), the simulated fit %,
+        the autocorrelation of the residuals (the prediction errors through the fit's noise
+        model) over 25 lags with its 99 % band and the Ljung–Box verdict, the cross-correlation
+        of the prewhitened input with the residuals over ±25 lags with its band and Haugh's
+        verdict, and `pass`. A height loop model runs at each log's own kp (the request's `kp`,
+        else the log's metadata, else the model's). A model whose fit % is 0 or below fails.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: "#/components/schemas/ValidateRequest" }
+      responses:
+        "200":
+          description: The validation on each log.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/ValidationReport" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "413": { $ref: "#/components/responses/TooLarge" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/RequestTimeout" }
+        "503": { $ref: "#/components/responses/Unavailable" }
+
   /api/models/{id}/bode:
     parameters:
       - { $ref: "#/components/parameters/Id" }
@@ -1175,6 +1209,86 @@ components:
                 input: { type: string }
                 output: { type: string }
                 window: { type: array, items: { type: number }, minItems: 2, maxItems: 2 }
+
+    ValidateRequest:
+      type: object
+      additionalProperties: false
+      description: "the logs: log_id and/or log_ids, at most 32 together, none repeated"
+      properties:
+        log_id: { $ref: "#/components/schemas/Id" }
+        log_ids: { type: array, items: { $ref: "#/components/schemas/Id" }, maxItems: 32, uniqueItems: true }
+        kp: { type: number, exclusiveMinimum: 0, description: "the gain the logs were flown with (default: each log's own, else the model's)" }
+        window: { $ref: "#/components/schemas/Window" }
+        input: { type: string }
+        output: { type: string }
+        reference: { type: string, description: "reference schedule value@time,... (default: the log's own)" }
+        lags: { type: integer, minimum: 1, maximum: 200, default: 25 }
+
+    ValidationReport:
+      type: object
+      required: [model_id, pass, validations]
+      properties:
+        model_id: { type: integer }
+        pass: { type: boolean, description: "every log passes" }
+        validations:
+          type: array
+          items: { $ref: "#/components/schemas/Validation" }
+
+    Validation:
+      type: object
+      required: [log_id, log, input, output, windows, segments, samples, fit_percent, residual_rms, residuals, whiteness, cross_correlation, pass, verdict, notes, experiments]
+      properties:
+        log_id: { type: integer }
+        log: { type: string }
+        input: { type: string, description: "a column, or a reference schedule value@time,..." }
+        output: { type: string }
+        kp: { type: [number, "null"] }
+        windows: { type: array, items: { $ref: "#/components/schemas/Window" } }
+        segments: { type: array, items: { type: object } }
+        samples: { type: integer }
+        fit_percent: { type: [number, "null"] }
+        residual_rms: { type: [number, "null"] }
+        residuals: { type: string, description: "what the tests ran on" }
+        whiteness:
+          type: object
+          required: [samples, lags, autocorr, bound_99, outside, q_statistic, dof, p_value, pass]
+          properties:
+            samples: { type: integer }
+            lags: { type: array, items: { type: integer } }
+            autocorr: { $ref: "#/components/schemas/Numbers" }
+            bound_99: { type: [number, "null"] }
+            outside: { type: integer }
+            q_statistic: { type: [number, "null"] }
+            dof: { type: integer }
+            p_value: { type: [number, "null"] }
+            pass: { type: boolean }
+        cross_correlation:
+          type: object
+          required: [samples, lags, values, bound_99, outside, s_statistic, dof, p_value, pass]
+          properties:
+            samples: { type: integer }
+            lags: { type: array, items: { type: integer } }
+            values: { $ref: "#/components/schemas/Numbers" }
+            bound_99: { type: [number, "null"] }
+            outside: { type: integer }
+            s_statistic: { type: [number, "null"] }
+            dof: { type: integer }
+            p_value: { type: [number, "null"] }
+            pass: { type: boolean }
+        pass: { type: boolean }
+        verdict: { type: string }
+        notes: { type: array, items: { type: string } }
+        experiments:
+          type: array
+          items:
+            type: object
+            required: [window, rest_level, time, measured, simulated]
+            properties:
+              window: { $ref: "#/components/schemas/Window" }
+              rest_level: { type: [number, "null"] }
+              time: { $ref: "#/components/schemas/Numbers" }
+              measured: { $ref: "#/components/schemas/Numbers" }
+              simulated: { $ref: "#/components/schemas/Numbers" }
 
     Simulation:
       type: object

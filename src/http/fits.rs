@@ -77,7 +77,7 @@ impl IntoFit for TfFit {
 /// A log id as JSON writes it: an integer, or a float with no fraction (`3.0`), which JSON
 /// Schema counts as an integer too.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct LogId(i64);
+pub(super) struct LogId(pub i64);
 
 impl<'de> Deserialize<'de> for LogId {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {

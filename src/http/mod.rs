@@ -27,6 +27,7 @@ pub mod routes;
 mod server;
 mod simulate;
 mod upload;
+mod validate;
 
 pub use error::{AppError, AppResult};
 

@@ -2,7 +2,8 @@
 //! api/openapi.yaml both ways, so the contract and the code cannot drift apart.
 
 use super::{
-    analysis, compare, dashboard, fits, health, jobs, logs, models, openapi, simulate, AppState,
+    analysis, compare, dashboard, fits, health, jobs, logs, models, openapi, simulate, validate,
+    AppState,
 };
 use axum::handler::Handler;
 use axum::http::Method;
@@ -58,6 +59,11 @@ pub fn table() -> Vec<(Route, MethodRouter<AppState>)> {
             M::POST,
             "/api/models/{id}/simulate",
             simulate::simulate_model,
+        ),
+        route(
+            M::POST,
+            "/api/models/{id}/validate",
+            validate::validate_model,
         ),
         route(M::GET, "/api/models/{id}/bode", analysis::get_bode),
         route(M::GET, "/api/models/{id}/poles", analysis::get_poles),

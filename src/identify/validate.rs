@@ -81,6 +81,8 @@ pub struct ValidateOptions {
 /// The residual autocorrelation and its verdict.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Whiteness {
+    /// The prediction errors the test ran on (each window's first p left out).
+    pub samples: usize,
     pub lags: Vec<usize>,
     pub autocorr: Vec<f64>,
     /// ±2.576/√N: where a white sequence's autocorrelation lies 99 % of the time, lag by lag.
@@ -98,6 +100,8 @@ pub struct Whiteness {
 /// The input–residual cross-correlation and its verdict.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CrossCorrelation {
+    /// The samples the test ran on (each window's first samples left out by the filters).
+    pub samples: usize,
     pub lags: Vec<i64>,
     pub values: Vec<f64>,
     /// ±2.576/√N: where the correlation of two independent series, one of them white, lies
@@ -419,6 +423,7 @@ fn whiteness(e: &[Vec<f64>], lags: usize, noise_params: usize) -> Whiteness {
     let dof = lags.saturating_sub(noise_params).max(1);
     let p = chi2_sf(q, dof);
     Whiteness {
+        samples: n,
         outside: autocorr.iter().filter(|r| r.abs() > bound).count(),
         lags: lags_v,
         autocorr,
@@ -471,6 +476,7 @@ fn cross_correlation(u: &[Vec<f64>], e: &[Vec<f64>], lags: usize) -> CrossCorrel
     let dof = lags_v.len();
     let p = chi2_sf(s_stat, dof);
     CrossCorrelation {
+        samples: n,
         outside: values.iter().filter(|v| v.abs() > bound).count(),
         lags: lags_v,
         values,

@@ -1,0 +1,105 @@
+//! `POST /api/models/{id}/validate`: a stored model judged on stored logs (MATLAB's `compare`
+//! and `resid` as one report, see [`crate::identify::validate`]).
+
+use super::error::AppError;
+use super::extract::Json;
+use super::fits::LogId;
+use super::limits::check_ids;
+use super::logs::load_flight_log;
+use super::models::load_model;
+use super::{AppResult, AppState};
+use crate::identify::{self, ValidateOptions, Validation};
+use crate::log::ReferenceSchedule;
+use axum::extract::{Path, State};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValidateRequest {
+    log_id: Option<LogId>,
+    log_ids: Option<Vec<LogId>>,
+    /// The gain the logs were flown with; default each log's own (its metadata), else the
+    /// model's.
+    kp: Option<f64>,
+    window: Option<[f64; 2]>,
+    input: Option<String>,
+    output: Option<String>,
+    reference: Option<ReferenceSchedule>,
+    lags: Option<usize>,
+}
+
+#[derive(Serialize)]
+pub struct LogValidation {
+    log_id: i64,
+    #[serde(flatten)]
+    validation: Validation,
+}
+
+#[derive(Serialize)]
+pub struct ValidationReport {
+    model_id: i64,
+    /// Every log passes.
+    pass: bool,
+    validations: Vec<LogValidation>,
+}
+
+/// The most lags the correlation tests take.
+const MAX_LAGS: usize = 200;
+
+/// `POST /api/models/{id}/validate`.
+pub async fn validate_model(
+    State(state): State<AppState>,
+    Path(id): Path<i64>,
+    Json(req): Json<ValidateRequest>,
+) -> AppResult<axum::Json<ValidationReport>> {
+    // log_id first, then log_ids, as the fit routes take them.
+    let mut ids: Vec<i64> = req.log_id.iter().map(|i| i.0).collect();
+    ids.extend(req.log_ids.iter().flatten().map(|i| i.0));
+    if ids.is_empty() {
+        return Err(AppError::invalid(
+            "no_logs",
+            "name the logs to validate on with log_id or log_ids",
+        ));
+    }
+    check_ids("log_ids", &ids)?;
+    let lags = req.lags.unwrap_or(identify::validate::DEFAULT_LAGS);
+    if lags == 0 || lags > MAX_LAGS {
+        return Err(AppError::invalid(
+            "invalid_option",
+            format!("lags: must be 1 to {MAX_LAGS}, got {lags}"),
+        ));
+    }
+    if let Some(kp) = req.kp.filter(|k| !(k.is_finite() && *k > 0.0)) {
+        return Err(AppError::invalid(
+            "invalid_option",
+            format!("kp: must be finite and > 0, got {kp}"),
+        ));
+    }
+    let model = load_model(&state, id).await?;
+    let mut validations = Vec::with_capacity(ids.len());
+    for log_id in ids {
+        let (stored, log) = load_flight_log(&state, log_id).await?;
+        let opts = ValidateOptions {
+            kp: req.kp.or(stored.meta.kp),
+            window: req.window,
+            input: req.input.clone(),
+            output: req.output.clone(),
+            reference: req
+                .reference
+                .clone()
+                .or_else(|| stored.meta.reference.clone()),
+            lags,
+        };
+        let fit = model.fit.clone();
+        let validation = state
+            .compute(move || identify::validate(&fit, &log, &opts))
+            .await?
+            .map_err(|e| AppError::invalid(e.code(), format!("log {log_id}: {e}")))?;
+        validations.push(LogValidation { log_id, validation });
+    }
+    Ok(axum::Json(ValidationReport {
+        model_id: id,
+        pass: validations.iter().all(|v| v.validation.pass),
+        validations,
+    }))
+}

@@ -1,0 +1,124 @@
+//! `POST /api/models/{id}/validate` on the real server: a loop model fitted on one whole
+//! simulated flight judged on flights of the same drone at other gains (each log's kp from its
+//! metadata) and on a heavier drone, against the truth the simulator knows.
+
+mod common;
+
+use common::{error_of, spawn_app};
+use quadid::montecarlo::step_for;
+use quadid::synth::{flight_log, FlightTruth};
+use serde_json::{json, Value};
+
+fn flight_csv(kp: f64, mass: f64, seed: u64) -> String {
+    let mut t = FlightTruth::lab(kp, step_for(kp), seed);
+    t.mass_kg = mass;
+    flight_log(&t).to_csv()
+}
+
+#[tokio::test]
+async fn a_stored_model_is_validated_on_stored_logs_at_their_own_kp() {
+    let app = spawn_app().await;
+    let kp = |k: f64| k.to_string();
+    let own = app
+        .upload_ok("kp1.csv", &flight_csv(1.0, 0.42, 7), &[("kp", &kp(1.0))])
+        .await;
+    let same_drone = app
+        .upload_ok("kp2.csv", &flight_csv(2.0, 0.42, 8), &[("kp", &kp(2.0))])
+        .await;
+    let heavier = app
+        .upload_ok(
+            "kp2_heavy.csv",
+            &flight_csv(2.0, 0.55, 9),
+            &[("kp", &kp(2.0))],
+        )
+        .await;
+    let r = app
+        .post_json(
+            "/api/fits/height",
+            &json!({"log_id": own, "structure": "loop"}),
+        )
+        .await;
+    assert_eq!(r.status(), 201);
+    let fit: Value = r.json().await.expect("json");
+    let model = fit["models"][0]["id"].as_i64().expect("id");
+
+    let path = format!("/api/models/{model}/validate");
+    let r = app
+        .post_json(&path, &json!({"log_ids": [same_drone, heavier]}))
+        .await;
+    assert_eq!(r.status(), 200);
+    let report: Value = r.json().await.expect("json");
+    assert_eq!(report["model_id"], model);
+    let v = report["validations"].as_array().expect("list");
+    assert_eq!(v.len(), 2);
+    // Each log's kp came from its metadata.
+    assert_eq!(v[0]["log_id"], same_drone);
+    assert_eq!(v[0]["kp"], 2.0);
+    assert_eq!(
+        v[0]["whiteness"]["lags"].as_array().expect("lags").len(),
+        25
+    );
+    assert_eq!(
+        v[0]["cross_correlation"]["lags"]
+            .as_array()
+            .expect("lags")
+            .len(),
+        51
+    );
+    let bound = v[0]["whiteness"]["bound_99"].as_f64().expect("bound");
+    let n = v[0]["whiteness"]["samples"].as_f64().expect("samples");
+    // The band of a white sequence: 2.576/√N.
+    assert!((bound - 2.575_829 / n.sqrt()).abs() < 1e-6);
+    // The same drone at kp 2: the physics carries; a drone 31 % heavier does not (seeds fixed:
+    // over 60 flights each, the library's tests see 0-3 % and 100 % failures).
+    assert_eq!(
+        v[0]["cross_correlation"]["pass"], true,
+        "{}",
+        v[0]["verdict"]
+    );
+    assert!(v[0]["fit_percent"].as_f64().expect("fit") > 85.0);
+    assert_eq!(
+        v[1]["cross_correlation"]["pass"], false,
+        "{}",
+        v[1]["verdict"]
+    );
+    assert_eq!(v[1]["pass"], false);
+    assert_eq!(report["pass"], false);
+    // The segment found as the fit finds it, from 1 s before the step.
+    let segs = v[0]["segments"].as_array().expect("segments");
+    assert_eq!(segs.len(), 3);
+    assert_eq!(segs[1]["used"], true);
+
+    // Bad requests name what is wrong and change nothing.
+    let models_before = app.count("models").await;
+    let (status, code, _) = error_of(app.post_json(&path, &json!({})).await).await;
+    assert_eq!((status, code.as_str()), (400, "no_logs"));
+    let (status, _, message) = error_of(
+        app.post_json(&path, &json!({"log_id": own, "lags": 0}))
+            .await,
+    )
+    .await;
+    assert_eq!(status, 400);
+    assert!(message.contains("lags"), "{message}");
+    let (status, _, message) = error_of(
+        app.post_json(&path, &json!({"log_id": own, "kp": -1}))
+            .await,
+    )
+    .await;
+    assert_eq!(status, 400);
+    assert!(message.contains("kp"), "{message}");
+    let r = app.post_json(&path, &json!({"log_id": 999_999})).await;
+    assert_eq!(r.status(), 404);
+    let r = app
+        .post_json("/api/models/999999/validate", &json!({"log_id": own}))
+        .await;
+    assert_eq!(r.status(), 404);
+    let (status, _, message) = error_of(
+        app.post_json(&path, &json!({"log_id": own, "output": "nope"}))
+            .await,
+    )
+    .await;
+    assert_eq!(status, 400);
+    assert!(message.contains("nope"), "{message}");
+    assert_eq!(app.count("models").await, models_before);
+}
