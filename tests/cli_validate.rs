@@ -1,0 +1,98 @@
+//! `quadid validate`: a fit's own `--json` output judged on other logs, through the binary.
+
+use std::process::Command;
+
+fn quadid(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_quadid"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn a_fits_json_output_is_validated_on_other_logs_at_their_kp() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = dir.path().join("kp1.json");
+    let (code, out, err) = quadid(&[
+        "fit",
+        "height",
+        "data/height_kp1.0.csv",
+        "--kp",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    std::fs::write(&model, &out).expect("write");
+    let m = model.to_str().expect("utf-8 path");
+    let (code, out, err) = quadid(&[
+        "validate",
+        m,
+        "data/height_kp2.4.csv",
+        "data/height_kp1.0.csv",
+        "--kp",
+        "2.4,1",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let lines: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("one JSON object per log"))
+        .collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["log"], "height_kp2.4.csv");
+    assert_eq!(lines[0]["kp"], 2.4);
+    // data/ is simulated with the same drone at both gains (m 0.42 kg, kd 1.3, T 0.1 s): the
+    // loop fitted at kp 1 predicts kp 2.4.
+    assert_eq!(
+        lines[0]["cross_correlation"]["pass"], true,
+        "{}",
+        lines[0]["verdict"]
+    );
+    assert!(lines[0]["fit_percent"].as_f64().expect("fit") > 85.0);
+    assert!(lines[0]["notes"][0]
+        .as_str()
+        .expect("note")
+        .contains("kp = 2.4"));
+    assert_eq!(lines[1]["kp"], 1.0);
+
+    // The table names each test and its verdict.
+    let (code, out, _) = quadid(&["validate", m, "data/height_kp2.4.csv", "--kp", "2.4"]);
+    assert_eq!(code, 0);
+    for row in [
+        "fit %",
+        "whiteness",
+        "Ljung-Box",
+        "cross-correlation",
+        "Haugh",
+        "verdict",
+    ] {
+        assert!(out.contains(row), "{row}: {out}");
+    }
+
+    // Mistakes are named: a gain per log, a model file that is not one fit, a missing column.
+    let (code, _, err) = quadid(&[
+        "validate",
+        m,
+        "data/height_kp2.4.csv",
+        "data/height_kp1.0.csv",
+        "--kp",
+        "1,2,3",
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("3 values of --kp for 2 logs"), "{err}");
+    let (code, _, err) = quadid(&["validate", "data/height_kp1.0.csv", "data/height_kp1.0.csv"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("one fit's --json output"), "{err}");
+    let (code, _, err) = quadid(&["validate", m, "data/pitch_sines.csv"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("h_ref"), "{err}");
+    let (code, _, err) = quadid(&["validate", m, "data/height_kp2.4.csv", "--window", "5"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("START,END"), "{err}");
+}
