@@ -94,6 +94,19 @@ fn parse_window(text: &str) -> Result<[f64; 2], String> {
     Ok([a, b])
 }
 
+/// One correlation test as a table row: its verdict, statistic, and lags outside the band.
+fn test_row(
+    pass: bool,
+    (name, statistic): (&str, f64),
+    dof: usize,
+    p: f64,
+    (outside, lags): (usize, usize),
+    bound: f64,
+) -> String {
+    let verdict = if pass { "pass" } else { "fail" };
+    format!("{verdict} ({name} = {statistic:.1}, {dof} dof, p = {p:.3}; {outside} of {lags} lags outside ±{bound:.3})")
+}
+
 pub fn run(a: ValidateArgs) -> CliResult {
     let model = read_model(&a.model)?;
     let n = a.logs.len();
@@ -143,28 +156,24 @@ pub fn run(a: ValidateArgs) -> CliResult {
             ("residuals", v.residuals.clone()),
             (
                 "whiteness",
-                format!(
-                    "{} (Ljung-Box Q = {:.1}, {} dof, p = {:.3}; {} of {} lags outside ±{:.3})",
-                    if w.pass { "pass" } else { "fail" },
-                    w.q_statistic,
+                test_row(
+                    w.pass,
+                    ("Ljung-Box Q", w.q_statistic),
                     w.dof,
                     w.p_value,
-                    w.outside,
-                    w.lags.len(),
-                    w.bound_99
+                    (w.outside, w.lags.len()),
+                    w.bound_99,
                 ),
             ),
             (
                 "cross-correlation",
-                format!(
-                    "{} (Haugh S = {:.1}, {} dof, p = {:.3}; {} of {} lags outside ±{:.3})",
-                    if c.pass { "pass" } else { "fail" },
-                    c.s_statistic,
+                test_row(
+                    c.pass,
+                    ("Haugh S", c.s_statistic),
                     c.dof,
                     c.p_value,
-                    c.outside,
-                    c.lags.len(),
-                    c.bound_99
+                    (c.outside, c.lags.len()),
+                    c.bound_99,
                 ),
             ),
             ("verdict", v.verdict.clone()),
