@@ -303,6 +303,8 @@ async fn check_the_plots(s: &Session) -> Result<(), String> {
         ("bode-phase", "phase ∠G(jω) (deg)"),
         ("pole-zero", "real part σ (1/s)"),
         ("root-locus", "Root locus over kp"),
+        ("residuals-0-auto", "residual autocorrelation"),
+        ("residuals-0-cross", "input-residual cross-correlation"),
     ];
     for (id, label) in expected {
         let p = find(id).ok_or_else(|| {

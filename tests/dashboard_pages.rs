@@ -88,12 +88,35 @@ async fn a_model_page_draws_the_lab_figures_and_shows_the_apis_numbers() {
         "bode-phase",
         "pole-zero",
         "root-locus",
+        "residuals-0-auto",
+        "residuals-0-cross",
     ] {
         assert!(
             html.contains(&format!("data-plot=\"{plot}\"")),
             "the page has the {plot} plot"
         );
     }
+    // The residual tests of the model on its own log, as the validate route reports them.
+    let report: serde_json::Value = app
+        .post_json(
+            &format!("/api/models/{id}/validate"),
+            &serde_json::json!({"log_id": model["sources"][0]["log_id"]}),
+        )
+        .await
+        .json()
+        .await
+        .expect("json");
+    let verdict = report["validations"][0]["verdict"]
+        .as_str()
+        .expect("verdict");
+    let escaped = verdict
+        .replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;");
+    assert!(
+        html.contains(&escaped),
+        "the page gives the verdict {verdict}"
+    );
     let fit = serde_json::to_string(&model["fit_percent"]).expect("number");
     assert!(
         html.contains(&format!("id=\"fit-percent\" data-value=\"{fit}\"")),

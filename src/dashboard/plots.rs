@@ -30,7 +30,58 @@ pub fn section(m: &StoredModel, logs: &[FlightLog], theory: Option<&Theory>) -> 
     );
     root_locus_figure(&mut h, m);
     h.raw("</div></section>");
+    h.append(residual_section(m, logs));
     h
+}
+
+/// The residual tests (MATLAB's `resid`) of the model on each of its own logs: what
+/// `quadid validate` and `POST /api/models/{id}/validate` report, drawn.
+fn residual_section(m: &StoredModel, logs: &[FlightLog]) -> Html {
+    let mut h = Html::new();
+    if !m.fit.kind().is_fitted() || logs.is_empty() {
+        return h;
+    }
+    h.raw(
+        "<section id=\"residuals\"><h2>Residual tests on its own logs</h2><div class=\"figures\">",
+    );
+    for (k, log) in logs.iter().enumerate() {
+        match validate_on_own(m, log) {
+            Ok(v) => {
+                let caption = format!(
+                    "{}: {} Residuals: {}. The autocorrelation is judged by the Ljung-Box test and the cross-correlation (input prewhitened) by Haugh's, each at 1 %; the dashed lines are the lag-by-lag 99 % band.",
+                    v.log, v.verdict, v.residuals
+                );
+                figure_in(
+                    &mut h,
+                    "<figure class=\"fig wide\">",
+                    &figures::correlations(&format!("residuals-{k}"), &v),
+                    &caption,
+                );
+            }
+            Err(e) => note(&mut h, &format!("{}: no residual tests: {e}", log.name())),
+        }
+    }
+    h.raw("</div></section>");
+    h
+}
+
+/// The validation of a model on one of its source logs, with the fit's own gain and window.
+fn validate_on_own(
+    m: &StoredModel,
+    log: &FlightLog,
+) -> Result<crate::identify::Validation, crate::identify::IdentifyError> {
+    use crate::identify::{Fit, ValidateOptions};
+    let e = m.fit.data().iter().position(|d| d.name == log.name());
+    let mut opts = ValidateOptions::default();
+    match &m.fit {
+        // A height fit's segment is found again as the fit found it, at its own kp.
+        Fit::Height(f) => {
+            opts.kp = e.and_then(|e| f.kp.get(e)).or(f.kp.first()).copied();
+            opts.window = f.settings.window;
+        }
+        _ => opts.window = e.map(|e| m.fit.data()[e].window),
+    }
+    crate::identify::validate(&m.fit, log, &opts)
 }
 
 fn figure(h: &mut Html, svgs: &[Svg], caption: &str) {

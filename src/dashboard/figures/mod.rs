@@ -4,10 +4,12 @@
 
 mod frequency;
 mod plane;
+mod residuals;
 mod time;
 
 pub use frequency::{bode, frequency_grid, FreqPoint};
 pub use plane::{pole_zero, root_locus};
+pub use residuals::correlations;
 pub use time::{step, time_response};
 
 use crate::plot::{Series, Style, PALETTE};
