@@ -645,6 +645,28 @@ paths:
 
   # The dashboard: HTML pages for browsers, over the same store. Reads are open; the pages'
   # forms write through the API above with the token the user types.
+  /api/drones/{drone}/validation:
+    parameters:
+      - { name: drone, in: path, required: true, schema: { type: string } }
+    get:
+      operationId: drone_validation
+      summary: Every stored model of a drone judged on every log of it (a cross-validation matrix).
+      description: |
+        Each cell is `POST /api/models/{id}/validate` of one model on one log, at the log's own
+        kp and reference (its metadata): the fit %, the two tests' verdicts and `pass`, or the
+        error that kept the model from running there. At most the newest 20 models and 20
+        logs (`limited` says when there were more).
+      responses:
+        "200":
+          description: The matrix.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/CrossValidation" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/RequestTimeout" }
+        "503": { $ref: "#/components/responses/Unavailable" }
+
   /:
     get:
       operationId: dashboard_index
@@ -741,6 +763,18 @@ paths:
         "200": *html_page
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "503": { $ref: "#/components/responses/Unavailable" }
+
+  /drones/{drone}/validation:
+    parameters:
+      - { name: drone, in: path, required: true, schema: { type: string } }
+    get:
+      operationId: dashboard_drone_validation
+      summary: "Dashboard: the drone's cross-validation matrix, a table coloured by verdict."
+      responses:
+        "200": *html_page
+        "400": { $ref: "#/components/responses/BadRequest" }
         "403": { $ref: "#/components/responses/Forbidden" }
         "503": { $ref: "#/components/responses/Unavailable" }
 
@@ -1289,6 +1323,42 @@ components:
               time: { $ref: "#/components/schemas/Numbers" }
               measured: { $ref: "#/components/schemas/Numbers" }
               simulated: { $ref: "#/components/schemas/Numbers" }
+
+    CrossValidation:
+      type: object
+      required: [drone, models, logs, cells, limited]
+      properties:
+        drone: { type: string }
+        models:
+          type: array
+          items:
+            type: object
+            required: [id, name, kind]
+            properties: { id: { type: integer }, name: { type: string }, kind: { type: string } }
+        logs:
+          type: array
+          items:
+            type: object
+            required: [id, name, kp]
+            properties: { id: { type: integer }, name: { type: string }, kp: { type: [number, "null"] } }
+        cells:
+          type: array
+          description: one row per model, one cell per log
+          items:
+            type: array
+            items:
+              type: object
+              required: [model_id, log_id, fit_percent, whiteness, cross_correlation, pass, verdict, error]
+              properties:
+                model_id: { type: integer }
+                log_id: { type: integer }
+                fit_percent: { type: [number, "null"] }
+                whiteness: { type: [boolean, "null"] }
+                cross_correlation: { type: [boolean, "null"] }
+                pass: { type: [boolean, "null"] }
+                verdict: { type: [string, "null"] }
+                error: { type: [string, "null"] }
+        limited: { type: boolean }
 
     Simulation:
       type: object

@@ -122,3 +122,68 @@ async fn a_stored_model_is_validated_on_stored_logs_at_their_own_kp() {
     assert!(message.contains("nope"), "{message}");
     assert_eq!(app.count("models").await, models_before);
 }
+
+#[tokio::test]
+async fn a_drones_cross_validation_matrix_sets_every_model_against_every_log() {
+    let app = spawn_app().await;
+    let fields = |kp: &'static str| [("kp", kp), ("drone", "ar 2/β")];
+    let a = app
+        .upload_ok("kp1.csv", &flight_csv(1.0, 0.42, 7), &fields("1"))
+        .await;
+    let b = app
+        .upload_ok("kp2.csv", &flight_csv(2.0, 0.42, 8), &fields("2"))
+        .await;
+    let c = app
+        .upload_ok("kp2_heavy.csv", &flight_csv(2.0, 0.55, 9), &fields("2"))
+        .await;
+    // Another drone's log stays out of this drone's matrix.
+    app.upload_ok(
+        "other.csv",
+        &flight_csv(1.0, 0.42, 10),
+        &[("kp", "1"), ("drone", "other")],
+    )
+    .await;
+    for log in [a, c] {
+        let r = app
+            .post_json(
+                "/api/fits/height",
+                &json!({"log_id": log, "structure": "loop"}),
+            )
+            .await;
+        assert_eq!(r.status(), 201);
+    }
+    let m: Value = app.get_json("/api/drones/ar%202%2F%CE%B2/validation").await;
+    assert_eq!(m["drone"], "ar 2/β");
+    assert_eq!(m["limited"], false);
+    let logs: Vec<i64> = m["logs"]
+        .as_array()
+        .expect("logs")
+        .iter()
+        .map(|l| l["id"].as_i64().expect("id"))
+        .collect();
+    assert_eq!(logs, vec![a, b, c]);
+    assert_eq!(m["models"].as_array().expect("models").len(), 2);
+    let cells = m["cells"].as_array().expect("rows");
+    // The kp 1 model (0.42 kg): its own drone's flights pass the cross-correlation test, the
+    // heavier one does not; the 0.55 kg model fails on the 0.42 kg flights.
+    let cross = |r: usize, k: usize| cells[r][k]["cross_correlation"].clone();
+    assert_eq!(cross(0, 0), true, "{}", cells[0][0]);
+    assert_eq!(cross(0, 1), true, "{}", cells[0][1]);
+    assert_eq!(cross(0, 2), false, "{}", cells[0][2]);
+    assert_eq!(cross(1, 1), false, "{}", cells[1][1]);
+    assert_eq!(cross(1, 2), true, "{}", cells[1][2]);
+    assert_eq!(cells[0][1]["log_id"], b);
+
+    // The page draws the same matrix, one coloured cell per model and log.
+    let r = app.get("/drones/ar%202%2F%CE%B2/validation").await;
+    assert_eq!(r.status(), 200);
+    let html = r.text().await.expect("html");
+    assert!(html.contains("id=\"validation-matrix\""));
+    assert_eq!(html.matches("<td class=\"cell").count(), 6);
+    assert!(html.contains(&format!("data-log=\"{c}\"")));
+    assert!(html.contains("ar 2/β"));
+    // An unknown drone has an empty matrix, not an error.
+    let none: Value = app.get_json("/api/drones/nobody/validation").await;
+    assert_eq!(none["models"], json!([]));
+    assert_eq!(none["cells"], json!([]));
+}

@@ -91,6 +91,28 @@ pub fn percent(v: Option<f64>) -> String {
 }
 
 /// The whole document around a page's body.
+/// A value as one URL path segment: every byte but the unreserved ones percent-encoded.
+pub fn path_segment(value: &str) -> String {
+    let mut out = String::with_capacity(value.len());
+    for b in value.bytes() {
+        if b.is_ascii_alphanumeric() || matches!(b, b'-' | b'.' | b'_' | b'~') {
+            out.push(b as char);
+        } else {
+            out.push_str(&format!("%{b:02X}"));
+        }
+    }
+    out
+}
+
+/// A link to a drone's cross-validation page.
+pub fn drone_link(h: &mut Html, drone: &str) {
+    h.raw("<a class=\"drone\" href=\"/drones/")
+        .text(&path_segment(drone))
+        .raw("/validation\" title=\"every model of this drone on every log of it\">")
+        .text(drone)
+        .raw("</a>");
+}
+
 pub fn page(title: &str, token_required: bool, body: Html) -> String {
     let mut h = Html::new();
     h.raw("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">")
@@ -129,6 +151,12 @@ mod tests {
             h.into_string(),
             "<td title=\"&quot;onmouseover=&quot;x\">&lt;script&gt;alert(1)&lt;/script&gt;</td>"
         );
+    }
+
+    #[test]
+    fn path_segments_are_percent_encoded() {
+        assert_eq!(path_segment("ar-drone_2.0~x"), "ar-drone_2.0~x");
+        assert_eq!(path_segment("a b/c?d#é"), "a%20b%2Fc%3Fd%23%C3%A9");
     }
 
     #[test]

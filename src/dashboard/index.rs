@@ -2,7 +2,7 @@
 //! filters by kind, log and drone; the fit jobs queued, running and recent; the stored logs;
 //! and the forms to upload a log, fit it and compare models on a log.
 
-use super::html::{page, percent, Html};
+use super::html::{drone_link, page, percent, Html};
 use super::summary;
 use crate::store::jobs::{Job, JobStatus};
 use crate::store::{ModelFilter, StoredLog, StoredModel};
@@ -285,10 +285,14 @@ fn logs_section(h: &mut Html, logs: &[StoredLog]) {
             Some(kp) => h.num(kp),
             None => h.raw("—"),
         };
-        h.raw("</td><td>")
-            .text(log.meta.drone.as_deref().unwrap_or("—"))
-            .raw("</td><td>")
-            .text(&log.columns.join(", "));
+        h.raw("</td><td>");
+        match &log.meta.drone {
+            Some(drone) => drone_link(h, drone),
+            None => {
+                h.raw("—");
+            }
+        }
+        h.raw("</td><td>").text(&log.columns.join(", "));
         h.raw("</td><td>")
             .text(log.meta.notes.as_deref().unwrap_or(""))
             .raw("</td><td>")

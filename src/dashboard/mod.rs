@@ -11,3 +11,4 @@ pub mod model_page;
 mod plots;
 mod signals;
 mod summary;
+pub mod validation;

@@ -2,7 +2,7 @@
 //! their 95 % intervals, the lab's figures, the theoretical model beside it, and the forms to
 //! rename, delete, download and compare it.
 
-use super::html::{page, percent, sig, Html};
+use super::html::{drone_link, page, percent, sig, Html};
 use super::plots;
 use super::summary::{self, Theory};
 use crate::identify::FitStatus;
@@ -77,7 +77,9 @@ fn header(h: &mut Html, m: &StoredModel) {
         .text(m.fit.method())
         .raw("</dd>");
     if let Some(drone) = &m.drone {
-        h.raw("<dt>drone</dt><dd>").text(drone).raw("</dd>");
+        h.raw("<dt>drone</dt><dd>");
+        drone_link(h, drone);
+        h.raw("</dd>");
     }
     h.raw("<dt>notes</dt><dd id=\"model-notes\">")
         .text(m.notes.as_deref().unwrap_or("—"))

@@ -69,6 +69,11 @@ pub fn table() -> Vec<(Route, MethodRouter<AppState>)> {
         route(M::GET, "/api/models/{id}/poles", analysis::get_poles),
         route(M::GET, "/api/models/{id}/step", analysis::get_step),
         route(M::POST, "/api/compare", compare::compare_models),
+        route(
+            M::GET,
+            "/api/drones/{drone}/validation",
+            validate::drone_validation,
+        ),
         // The dashboard: HTML pages and the files they use, over the same store.
         route(M::GET, "/", dashboard::index),
         route(M::GET, "/models/{id}", dashboard::model_page),
@@ -88,6 +93,11 @@ pub fn table() -> Vec<(Route, MethodRouter<AppState>)> {
             dashboard::download_python,
         ),
         route(M::GET, "/compare", dashboard::compare_page),
+        route(
+            M::GET,
+            "/drones/{drone}/validation",
+            dashboard::drone_validation_page,
+        ),
         route(M::GET, "/assets/dashboard.js", dashboard::script),
         route(M::GET, "/assets/dashboard.css", dashboard::style),
     ]

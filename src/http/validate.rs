@@ -2,15 +2,17 @@
 //! and `resid` as one report, see [`crate::identify::validate`]).
 
 use super::error::AppError;
-use super::extract::Json;
+use super::extract::{Json, Path};
 use super::fits::LogId;
 use super::limits::check_ids;
 use super::logs::load_flight_log;
 use super::models::load_model;
 use super::{AppResult, AppState};
+use crate::dashboard::validation::{self as matrix, CrossValidation};
 use crate::identify::{self, ValidateOptions, Validation};
 use crate::log::ReferenceSchedule;
-use axum::extract::{Path, State};
+use crate::store::{self, ModelFilter};
+use axum::extract::State;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Deserialize)]
@@ -102,4 +104,34 @@ pub async fn validate_model(
         pass: validations.iter().all(|v| v.validation.pass),
         validations,
     }))
+}
+
+/// Every model of a drone judged on every log of it (the newest [`matrix::MAX_SIDE`] of each).
+pub(super) async fn drone_matrix(state: &AppState, drone: String) -> AppResult<CrossValidation> {
+    let filter = ModelFilter {
+        drone: Some(drone.clone()),
+        ..Default::default()
+    };
+    let models = store::models::list(&state.db, &filter, store::Page::ALL).await?;
+    let stored = store::logs::list(&state.db, Some(&drone), store::Page::ALL).await?;
+    let skip = stored.len().saturating_sub(matrix::MAX_SIDE);
+    let mut logs = Vec::with_capacity(stored.len() - skip);
+    for s in stored.into_iter().skip(skip) {
+        logs.push(load_flight_log(state, s.id).await?);
+    }
+    // The log list was cut to the newest here; say so if it was longer.
+    let cut = skip > 0;
+    let mut m = state
+        .compute(move || matrix::matrix(&drone, models, logs))
+        .await?;
+    m.limited |= cut;
+    Ok(m)
+}
+
+/// `GET /api/drones/{drone}/validation`.
+pub async fn drone_validation(
+    State(state): State<AppState>,
+    Path(drone): Path<String>,
+) -> AppResult<axum::Json<CrossValidation>> {
+    Ok(axum::Json(drone_matrix(&state, drone).await?))
 }

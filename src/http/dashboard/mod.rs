@@ -133,6 +133,20 @@ pub async fn model_page(State(state): State<AppState>, Path(id): Path<i64>) -> A
     ))
 }
 
+/// `GET /drones/{drone}/validation`: the drone's cross-validation matrix.
+pub async fn drone_validation_page(
+    State(state): State<AppState>,
+    Path(drone): Path<String>,
+) -> AppResult<Response> {
+    let m = super::validate::drone_matrix(&state, drone).await?;
+    let token = state.config.token.is_some();
+    Ok(page_response(
+        state
+            .compute(move || crate::dashboard::validation::render(&m, token))
+            .await?,
+    ))
+}
+
 /// `GET /compare?log=ID&models=1,2`.
 pub async fn compare_page(
     State(state): State<AppState>,
