@@ -1,4 +1,5 @@
-//! `quadid validate`: a fit's own `--json` output judged on other logs, through the binary.
+//! `quadid validate` (a fit's own `--json` output judged on other logs) and the consistency of a
+//! joint height fit with a reference per file, through the binary.
 
 use std::process::Command;
 
@@ -95,4 +96,88 @@ fn a_fits_json_output_is_validated_on_other_logs_at_their_kp() {
     let (code, _, err) = quadid(&["validate", m, "data/height_kp2.4.csv", "--window", "5"]);
     assert_eq!(code, 1);
     assert!(err.contains("START,END"), "{err}");
+}
+
+#[test]
+fn a_reference_per_file_and_the_consistency_of_a_joint_fit() {
+    // data/'s two kp logs carry their reference as a column; given a schedule per file
+    // instead (read from those columns' own steps), the fit is the same.
+    let (code, out, err) = quadid(&[
+        "fit",
+        "height",
+        "data/height_kp1.0.csv",
+        "data/height_kp2.4.csv",
+        "--kp",
+        "1,2.4",
+        "--joint",
+        "--structure",
+        "loop",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let logged: serde_json::Value = serde_json::from_str(out.trim()).expect("json");
+    let c = &logged["consistency"];
+    assert_eq!(c["per_flight"].as_array().expect("flights").len(), 2);
+    assert_eq!(c["tests"].as_array().expect("tests").len(), 3);
+    // data/ is one drone (0.42 kg, kd 1.3, 0.1 s) at both gains.
+    assert_eq!(c["consistent"], true, "{}", c["summary"]);
+    let (code, _, err) = quadid(&[
+        "fit",
+        "height",
+        "data/height_kp1.0.csv",
+        "data/height_kp2.4.csv",
+        "--kp",
+        "1,2.4",
+        "--reference",
+        "1@0,1.5@5",
+        "--reference",
+        "1@0,1.25@5",
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("already has a column \"h_ref\""), "{err}");
+    let (code, out, err) = quadid(&[
+        "fit",
+        "height",
+        "data/height_kp1.0.csv",
+        "data/height_kp2.4.csv",
+        "--kp",
+        "1,2.4",
+        "--input",
+        "schedule",
+        "--reference",
+        "1@0,1.5@5",
+        "--reference",
+        "1@0,1.25@5",
+        "--joint",
+        "--structure",
+        "loop",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let scheduled: serde_json::Value = serde_json::from_str(out.trim()).expect("json");
+    let m = |v: &serde_json::Value| v["mass_kg"].as_f64().expect("mass");
+    assert!(
+        (m(&scheduled) - m(&logged)).abs() < 1e-9,
+        "{} vs {}",
+        m(&scheduled),
+        m(&logged)
+    );
+    let (code, _, err) = quadid(&[
+        "fit",
+        "height",
+        "data/height_kp1.0.csv",
+        "data/height_kp2.4.csv",
+        "--kp",
+        "1,2.4",
+        "--input",
+        "schedule",
+        "--reference",
+        "1@0,1.5@5",
+        "--reference",
+        "1@0,1.25@5",
+        "--reference",
+        "1@0",
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("3 values of --reference for 2 files"), "{err}");
 }

@@ -57,9 +57,10 @@ pub struct HeightArgs {
     /// estimate, none, or seconds.
     #[arg(long, default_value = "estimate")]
     delay: DelayOption,
-    /// Piecewise-constant reference value@time,... when it is not logged.
+    /// Piecewise-constant reference value@time,... when it is not logged: once for every file,
+    /// or once per file in their order (each then sampled onto its log as the input column).
     #[arg(long)]
-    reference: Option<crate::log::ReferenceSchedule>,
+    reference: Vec<crate::log::ReferenceSchedule>,
     /// One mass and kd for all files.
     #[arg(long)]
     joint: bool,
@@ -199,15 +200,49 @@ fn freq_kind(s: &str) -> Result<FreqFitKind, Box<dyn std::error::Error>> {
     }
 }
 
+/// One schedule for every log stays a schedule; one per log is sampled onto each log as its
+/// input column (which the log must not already have).
+fn per_file_reference(
+    logs: Vec<FlightLog>,
+    schedules: Vec<crate::log::ReferenceSchedule>,
+    input: &str,
+) -> Result<(Vec<FlightLog>, Option<crate::log::ReferenceSchedule>), Box<dyn std::error::Error>> {
+    match schedules.len() {
+        0 => Ok((logs, None)),
+        1 => Ok((logs, schedules.into_iter().next())),
+        n if n == logs.len() => {
+            let mut out = Vec::with_capacity(n);
+            for (log, s) in logs.into_iter().zip(schedules) {
+                if log.column_names().contains(&input) {
+                    return Err(format!(
+                        "{}: already has a column {input:?}; a --reference per file is sampled onto the input column, so name another with --input",
+                        log.name()
+                    )
+                    .into());
+                }
+                let r = s.sample(log.time());
+                out.push(log.with_column(input, r)?);
+            }
+            Ok((out, None))
+        }
+        n => Err(format!(
+            "{n} values of --reference for {} files: give one, or one per file",
+            logs.len()
+        )
+        .into()),
+    }
+}
+
 fn height(a: HeightArgs) -> CliResult {
-    let logs = load(&a.files, &a.cols.time)?;
     let d = identify::HeightOptions::default();
+    let input = a.cols.input.unwrap_or(d.input.clone());
+    let (logs, reference) = per_file_reference(load(&a.files, &a.cols.time)?, a.reference, &input)?;
     let opts = identify::HeightOptions {
         kp: a.kp,
         time: a.cols.time.clone(),
-        input: a.cols.input.unwrap_or(d.input),
-        output: a.cols.output.unwrap_or(d.output),
-        reference: a.reference,
+        input,
+        output: a.cols.output.unwrap_or(d.output.clone()),
+        reference,
         window: window(&a.window)?,
         structure: a.structure,
         delay: a.delay,
@@ -274,6 +309,45 @@ fn height(a: HeightArgs) -> CliResult {
                     if s.kept { "kept" } else { "rejected" },
                     s.reason
                 );
+            }
+            if let Some(c) = &fit.consistency {
+                for f in &c.per_flight {
+                    let params: Vec<String> = f
+                        .params
+                        .iter()
+                        .map(|p| {
+                            format!(
+                                "{} {:.4} ({:.4} .. {:.4})",
+                                p.name, p.value, p.ci95[0], p.ci95[1]
+                            )
+                        })
+                        .collect();
+                    println!(
+                        "  alone    {} at kp {}: {}, fit {:.2} %",
+                        f.log,
+                        f.kp,
+                        params.join(", "),
+                        f.fit_percent
+                    );
+                }
+                for t in &c.tests {
+                    println!(
+                        "  shared   {}: joint {:.4}, chi2 {:.2} on {} dof, p = {:.3} ({})",
+                        t.parameter,
+                        t.joint,
+                        t.chi2,
+                        t.dof,
+                        t.p_value,
+                        if t.consistent {
+                            "consistent"
+                        } else {
+                            "not consistent"
+                        }
+                    );
+                }
+                if c.consistent {
+                    println!("  consistency: {}", c.summary);
+                }
             }
             for w in &fit.warnings {
                 println!("  warning: {w}");

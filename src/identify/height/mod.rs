@@ -30,6 +30,7 @@ use crate::model::tf::{pairs, TransferFunction};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
+pub mod consistency;
 pub mod loop_sim;
 pub mod segments;
 mod structures;
@@ -194,6 +195,10 @@ pub struct HeightFit {
     /// The simulated output on each window's time grid, for plots beside the measurement.
     #[serde(default)]
     pub simulation: Vec<Vec<f64>>,
+    /// A joint loop fit of several flights: whether the flights, each fitted on its own,
+    /// agree on the physics the joint fit shares (see [`consistency`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub consistency: Option<consistency::Consistency>,
 }
 
 /// Another structure tried for `best`, with how well it did.
@@ -251,12 +256,64 @@ pub fn fit_height(
                 message: "the free structure shares no physical parameter across logs; use theory, loop or best with --joint".into(),
             });
         }
-        return Ok(vec![finish(fit_group(prepared, opts)?, segments)]);
+        let mut fit = finish(fit_group(prepared, opts)?, segments);
+        if logs.len() > 1 && fit.structure == HeightStructure::Loop {
+            let c = flights_consistency(logs, opts, &kps, &fit)?;
+            if !c.consistent {
+                fit.warnings.push(c.summary.clone());
+            }
+            fit.consistency = Some(c);
+        }
+        return Ok(vec![fit]);
     }
     per_log
         .into_iter()
         .map(|(p, s)| Ok(finish(fit_group(p, opts)?, s)))
         .collect()
+}
+
+/// Each flight fitted on its own with the loop structure, set against the joint loop fit.
+fn flights_consistency(
+    logs: &[FlightLog],
+    opts: &HeightOptions,
+    kps: &[f64],
+    joint: &HeightFit,
+) -> Result<consistency::Consistency, IdentifyError> {
+    let alone = HeightOptions {
+        joint: false,
+        structure: HeightStructure::Loop,
+        ..opts.clone()
+    };
+    let shared: Vec<&str> = match opts.delay {
+        DelayOption::Estimate => vec!["mass_kg", "kd", "delay_s"],
+        _ => vec!["mass_kg", "kd"],
+    };
+    let mut flights = Vec::new();
+    for (log, &kp) in logs.iter().zip(kps) {
+        let (prepared, _) = prepare(log, &alone, kp)?;
+        let f = fit_group(prepared, &alone)?;
+        flights.push(consistency::FlightEstimate {
+            log: log.name().to_string(),
+            kp,
+            fit_percent: f.fit_percent,
+            params: f
+                .params
+                .iter()
+                .filter(|p| shared.contains(&p.name.as_str()))
+                .cloned()
+                .collect(),
+        });
+    }
+    let joint_values: Vec<f64> = shared
+        .iter()
+        .map(|n| match *n {
+            "mass_kg" => joint.mass_kg,
+            "kd" => joint.kd,
+            _ => joint.delay_s,
+        })
+        .collect();
+    let c = consistency::assess(flights, &shared, &joint_values);
+    Ok(c)
 }
 
 /// Attaches the segments and the warnings every height result carries.

@@ -205,6 +205,7 @@ fn assemble(
         settings: opts.clone(),
         data: group.iter().map(|p| p.data.clone()).collect(),
         simulation,
+        consistency: None,
     }
 }
 
