@@ -307,6 +307,17 @@ impl Fit {
         }
     }
 
+    /// The correlations of [`params`](Self::params), in their order; empty where the fit
+    /// did not estimate its parameters directly or kept none.
+    pub fn correlation(&self) -> &[Vec<f64>] {
+        match self {
+            Fit::Height(f) => &f.correlation,
+            Fit::PitchSine(f) | Fit::PitchTable(f) => &f.correlation,
+            Fit::PitchTime(f) | Fit::Tf(f) => &f.correlation,
+            _ => &[],
+        }
+    }
+
     /// What the user should know before trusting the numbers.
     pub fn warnings(&self) -> &[String] {
         match self {

@@ -32,6 +32,7 @@
 //! delta method; the status (`converged`, `iteration_limit`, `no_progress`, `failed`); and the method,
 //! settings, windows and data names needed to replay it.
 
+pub mod bands;
 pub mod budget;
 pub mod experiment;
 pub mod fit;

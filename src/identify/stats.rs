@@ -244,6 +244,26 @@ pub fn std_errors_of(cov: Option<&Mat<f64>>, p: usize) -> Vec<f64> {
     }
 }
 
+/// The correlations of the parameters, from the covariance s²(JᵀJ)⁻¹ at the optimum; empty
+/// when JᵀJ is singular (a direction the data do not determine).
+pub fn correlation(jacobian: &Mat<f64>, sse: f64) -> Vec<Vec<f64>> {
+    let Some(cov) = covariance(jacobian, sse) else {
+        return Vec::new();
+    };
+    let n = cov.nrows();
+    let sd: Vec<f64> = (0..n).map(|i| cov[(i, i)].max(0.0).sqrt()).collect();
+    if sd.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+        return Vec::new();
+    }
+    (0..n)
+        .map(|r| {
+            (0..n)
+                .map(|c| (cov[(r, c)] / (sd[r] * sd[c])).clamp(-1.0, 1.0))
+                .collect()
+        })
+        .collect()
+}
+
 /// ln Γ(x) for x > 0 (Lanczos, g = 7, 9 terms; relative error below 1e-15 over x ≥ 0.5, and
 /// the reflection formula below it).
 pub fn ln_gamma(x: f64) -> f64 {

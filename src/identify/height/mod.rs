@@ -170,6 +170,10 @@ pub struct HeightFit {
     pub noise_ar: Vec<Vec<f64>>,
     pub ci95: BTreeMap<String, [f64; 2]>,
     pub params: Vec<Param>,
+    /// The correlations of `params` (in their order), where the fit estimated them directly
+    /// (the loop structure): what the uncertainty bands of its responses are drawn from.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub correlation: Vec<Vec<f64>>,
     pub window: Vec<[f64; 2]>,
     /// Every candidate step of every log, kept or rejected and why (empty with `window`).
     #[serde(default)]

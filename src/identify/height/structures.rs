@@ -191,6 +191,7 @@ fn assemble(
         noise_ar: errors.noise.kept(),
         ci95: params.iter().map(|p| (p.name.clone(), p.ci95)).collect(),
         params,
+        correlation: Vec::new(),
         window: group.iter().map(|p| p.data.window).collect(),
         segments: Vec::new(),
         warnings: Vec::new(),
@@ -268,6 +269,7 @@ fn fit_loop(
         DelayPlacement::InLoop,
     );
     fit.noise_model = pem.noise.describe();
+    fit.correlation = stats::correlation(&lm.jacobian, lm.sse);
     if let Some(w) = speed_weight {
         fit.method.push_str(&format!(
             "; the measured vertical speed fitted beside the height, weighted sigma_h/sigma_v = {w:.4}"

@@ -137,6 +137,9 @@ pub struct PitchFit {
     #[serde(default)]
     pub zero_sign: String,
     pub params: Vec<Param>,
+    /// The correlations of `params` (in their order), for the uncertainty bands.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub correlation: Vec<Vec<f64>>,
     pub points: Vec<PointOut>,
     /// What the points were compared with: G(jω), or the sampled test's exact response.
     #[serde(default)]
@@ -441,6 +444,7 @@ fn report(
         },
         zero_sign: zero_sign_text(problem.complex).into(),
         params: tf_fit::theta_params(&param_names(problem.delay), lm),
+        correlation: super::stats::correlation(&lm.jacobian, lm.sse),
         points: table.points.iter().map(PointOut::of).collect(),
         response: response_text(sampled, table.points.len()).into(),
         weighting: weighting_text(&problem.weights).into(),

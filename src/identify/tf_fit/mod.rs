@@ -513,6 +513,9 @@ pub struct TfFit {
     pub poles: Vec<[f64; 2]>,
     pub zeros: Vec<[f64; 2]>,
     pub params: Vec<Param>,
+    /// The correlations of `params` (in their order), for the uncertainty bands.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub correlation: Vec<Vec<f64>>,
     pub fit_percent: f64,
     pub residual_rms: f64,
     pub sse: f64,
@@ -566,6 +569,7 @@ impl TfFit {
             poles: pairs(&est.model.poles()),
             zeros: pairs(&est.model.zeros()),
             params: theta_params(&names, &est.lm),
+            correlation: stats::correlation(&est.lm.jacobian, est.lm.sse),
             fit_percent: est.fit_percent,
             residual_rms: (est.raw_sse / n as f64).sqrt(),
             sse: est.raw_sse,
