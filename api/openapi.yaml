@@ -508,6 +508,7 @@ paths:
         - { name: w_min, in: query, schema: { type: number, exclusiveMinimum: 0, default: 0.01 }, description: "below w_max" }
         - { name: w_max, in: query, schema: { type: number, exclusiveMinimum: 0, default: 100 }, description: "above w_min" }
         - { name: n, in: query, schema: { type: integer, minimum: 2, maximum: 100000, default: 200 } }
+        - { name: ci, in: query, schema: { type: number, minimum: 50, maximum: 99.9 }, description: "a confidence level (%): the response's simultaneous band beside it, from the parameters' confidence region (sampled; at most 20 000 points; models whose fit kept parameter correlations)" }
       responses:
         "200":
           description: The frequency response.
@@ -523,6 +524,11 @@ paths:
                   magnitude_db: { $ref: "#/components/schemas/Numbers" }
                   phase: { $ref: "#/components/schemas/Numbers" }
                   phase_deg: { $ref: "#/components/schemas/Numbers" }
+                  magnitude_lower: { $ref: "#/components/schemas/Numbers" }
+                  magnitude_upper: { $ref: "#/components/schemas/Numbers" }
+                  phase_lower: { $ref: "#/components/schemas/Numbers" }
+                  phase_upper: { $ref: "#/components/schemas/Numbers" }
+                  ci: { $ref: "#/components/schemas/BandInfo" }
             text/csv:
               schema: { type: string }
         "400": { $ref: "#/components/responses/BadRequest" }
@@ -571,6 +577,7 @@ paths:
       parameters:
         - { name: t_end, in: query, schema: { type: number, minimum: 1.0e-6 }, description: "s; default: 7 time constants of the slowest pole; t_end/dt at most 100 000" }
         - { name: dt, in: query, schema: { type: number, exclusiveMinimum: 0 }, description: "s; default t_end/1000" }
+        - { name: ci, in: query, schema: { type: number, minimum: 50, maximum: 99.9 }, description: "a confidence level (%): the response's simultaneous band beside it, from the parameters' confidence region (sampled; at most 20 000 points; models whose fit kept parameter correlations)" }
       responses:
         "200":
           description: The step response.
@@ -584,6 +591,9 @@ paths:
                   input: { $ref: "#/components/schemas/Numbers" }
                   output: { $ref: "#/components/schemas/Numbers" }
                   info: { type: [object, "null"] }
+                  lower: { $ref: "#/components/schemas/Numbers" }
+                  upper: { $ref: "#/components/schemas/Numbers" }
+                  ci: { $ref: "#/components/schemas/BandInfo" }
             text/csv:
               schema: { type: string }
         "400": { $ref: "#/components/responses/BadRequest" }
@@ -1202,6 +1212,7 @@ components:
       properties:
         t_end: { type: number, minimum: 1.0e-6, default: 10, description: "generated inputs: end of the grid, s; t_end/dt at most 100 000" }
         dt: { type: number, exclusiveMinimum: 0, description: "generated inputs: step, s (default t_end/1000)" }
+        ci: { type: number, minimum: 50, maximum: 99.9, description: "a confidence level (%): the response's band beside it (lower, upper); at most 20 000 points" }
         input:
           oneOf:
             - type: object
@@ -1360,6 +1371,14 @@ components:
                 error: { type: [string, "null"] }
         limited: { type: boolean }
 
+    BandInfo:
+      type: object
+      required: [level, method, failed_draws]
+      properties:
+        level: { type: number }
+        method: { type: string }
+        failed_draws: { type: integer, description: "parameter values of the region whose model was unstable or could not be built" }
+
     Simulation:
       type: object
       properties:
@@ -1367,6 +1386,9 @@ components:
         time: { $ref: "#/components/schemas/Numbers" }
         input: { $ref: "#/components/schemas/Numbers" }
         output: { $ref: "#/components/schemas/Numbers" }
+        lower: { $ref: "#/components/schemas/Numbers" }
+        upper: { $ref: "#/components/schemas/Numbers" }
+        ci: { $ref: "#/components/schemas/BandInfo" }
         log:
           type: object
           description: only for a log's input

@@ -187,3 +187,117 @@ async fn a_drones_cross_validation_matrix_sets_every_model_against_every_log() {
     assert_eq!(none["models"], json!([]));
     assert_eq!(none["cells"], json!([]));
 }
+
+#[tokio::test]
+async fn responses_come_with_their_uncertainty_bands_on_request() {
+    let app = spawn_app().await;
+    let log = app
+        .upload_ok("kp1.csv", &flight_csv(1.0, 0.42, 7), &[("kp", "1")])
+        .await;
+    let r = app
+        .post_json(
+            "/api/fits/height",
+            &json!({"log_id": log, "structure": "loop"}),
+        )
+        .await;
+    assert_eq!(r.status(), 201);
+    let fit: Value = r.json().await.expect("json");
+    let id = fit["models"][0]["id"].as_i64().expect("id");
+    let numbers = |v: &Value| -> Vec<f64> {
+        v.as_array()
+            .expect("array")
+            .iter()
+            .map(|x| x.as_f64().expect("number"))
+            .collect()
+    };
+
+    let step: Value = app
+        .get_json(&format!("/api/models/{id}/step?t_end=8&dt=0.02&ci=95"))
+        .await;
+    let (y, lo, hi) = (
+        numbers(&step["output"]),
+        numbers(&step["lower"]),
+        numbers(&step["upper"]),
+    );
+    assert_eq!((lo.len(), hi.len()), (y.len(), y.len()));
+    // The estimate is one of the band's models: its response lies inside, and the band has
+    // width where the step moves (the delay and the rise).
+    assert!(y
+        .iter()
+        .zip(lo.iter().zip(&hi))
+        .all(|(y, (l, h))| l - 1e-9 <= *y && *y <= h + 1e-9));
+    let widest = lo.iter().zip(&hi).map(|(l, h)| h - l).fold(0.0, f64::max);
+    assert!(widest > 0.01 && widest < 0.5, "widest {widest}");
+    assert_eq!(step["ci"]["level"], 95.0);
+    // A 99 % band holds the 95 % one.
+    let wide: Value = app
+        .get_json(&format!("/api/models/{id}/step?t_end=8&dt=0.02&ci=99"))
+        .await;
+    let (lo99, hi99) = (numbers(&wide["lower"]), numbers(&wide["upper"]));
+    assert!(lo99.iter().zip(&lo).all(|(a, b)| a <= &(b + 1e-12)));
+    assert!(hi99.iter().zip(&hi).all(|(a, b)| a >= &(b - 1e-12)));
+    // Without ci, no band.
+    let plain: Value = app
+        .get_json(&format!("/api/models/{id}/step?t_end=8&dt=0.02"))
+        .await;
+    assert!(plain.get("lower").is_none());
+
+    let bode: Value = app
+        .get_json(&format!("/api/models/{id}/bode?n=50&ci=95"))
+        .await;
+    let (m, ml, mu) = (
+        numbers(&bode["magnitude"]),
+        numbers(&bode["magnitude_lower"]),
+        numbers(&bode["magnitude_upper"]),
+    );
+    assert!(m
+        .iter()
+        .zip(ml.iter().zip(&mu))
+        .all(|(m, (l, u))| l - 1e-12 <= *m && *m <= u + 1e-12));
+    let (p, pl, pu) = (
+        numbers(&bode["phase"]),
+        numbers(&bode["phase_lower"]),
+        numbers(&bode["phase_upper"]),
+    );
+    assert!(p
+        .iter()
+        .zip(pl.iter().zip(&pu))
+        .all(|(p, (l, u))| l - 1e-12 <= *p && *p <= u + 1e-12));
+
+    let r = app
+        .post_json(
+            &format!("/api/models/{id}/simulate"),
+            &json!({"input": {"type": "step", "amplitude": 0.5}, "t_end": 8, "dt": 0.02, "ci": 95}),
+        )
+        .await;
+    assert_eq!(r.status(), 200);
+    let sim: Value = r.json().await.expect("json");
+    // A 0.5 step's band is half the unit step's.
+    let half = numbers(&sim["upper"]);
+    assert!(half
+        .iter()
+        .zip(&hi)
+        .all(|(a, b)| (a - 0.5 * b).abs() < 1e-9));
+
+    // A level outside 50-99.9 %, and a model with no parameters to draw from, are 400s.
+    let (status, code, _) = error_of(app.get(&format!("/api/models/{id}/step?ci=20")).await).await;
+    assert_eq!((status, code.as_str()), (400, "invalid_ci"));
+    let r = app
+        .post_json(
+            "/api/models/theory",
+            &json!({"kind": "height", "mass": 0.42, "kp": 1.0, "kd": 1.3}),
+        )
+        .await;
+    let theory: Value = r.json().await.expect("json");
+    let tid = theory["id"].as_i64().expect("id");
+    let (status, code, message) =
+        error_of(app.get(&format!("/api/models/{tid}/step?ci=95")).await).await;
+    assert_eq!((status, code.as_str()), (400, "no_band"), "{message}");
+    let (status, _, message) = error_of(
+        app.get(&format!("/api/models/{id}/step?t_end=50&dt=0.001&ci=95"))
+            .await,
+    )
+    .await;
+    assert_eq!(status, 400);
+    assert!(message.contains("20000"), "{message}");
+}

@@ -7,6 +7,7 @@ use super::limits::{check_points, grid_points, over_limit, MAX_POINTS};
 use super::models::load_model;
 use super::respond::{negotiate, Table};
 use super::{AppResult, AppState};
+use crate::identify::bands::{self, Band, BandError};
 use crate::model::tf::{pairs, PoleDamping};
 use crate::model::{FrequencyResponse, TransferFunction};
 use crate::simulate::{step_info, step_response, time_grid, StepInfo, TimeResponse};
@@ -23,6 +24,8 @@ pub struct BodeQuery {
     w_min: Option<f64>,
     w_max: Option<f64>,
     n: Option<usize>,
+    /// A confidence level (%): the bands of the magnitude and phase beside them.
+    ci: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -31,6 +34,56 @@ struct Bode {
     #[serde(flatten)]
     response: FrequencyResponse,
     phase_deg: Vec<f64>,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    band: Option<BodeBandView>,
+}
+
+/// A Bode band as the API names it.
+#[derive(Serialize)]
+struct BodeBandView {
+    magnitude_lower: Vec<f64>,
+    magnitude_upper: Vec<f64>,
+    phase_lower: Vec<f64>,
+    phase_upper: Vec<f64>,
+    ci: BandInfo,
+}
+
+/// What a band is: its level, how it was drawn, and the parameter values left out.
+#[derive(Serialize)]
+pub(super) struct BandInfo {
+    level: f64,
+    method: &'static str,
+    failed_draws: usize,
+}
+
+/// The most samples a band is computed over (each band is about 400 responses).
+pub(super) const MAX_BAND_POINTS: usize = 20_000;
+
+/// A band of `points` samples at `level` is asked for: its size within bounds.
+pub(super) fn check_band(level: Option<f64>, points: usize) -> AppResult<()> {
+    if level.is_some() && points > MAX_BAND_POINTS {
+        return Err(over_limit(
+            "points with ci",
+            format!("{points} points"),
+            MAX_BAND_POINTS,
+        ));
+    }
+    Ok(())
+}
+
+pub(super) fn band_error(e: BandError) -> AppError {
+    match e {
+        BandError::Level(_) => AppError::invalid("invalid_ci", format!("ci: {e}")),
+        BandError::NoCovariance(_) => AppError::invalid("no_band", e.to_string()),
+    }
+}
+
+pub(super) fn band_info(level: f64, b: &Band) -> BandInfo {
+    BandInfo {
+        level,
+        method: b.method,
+        failed_draws: b.failed_draws,
+    }
 }
 
 /// The frequency grid of a Bode request, its size checked before anything is allocated.
@@ -78,14 +131,31 @@ pub async fn get_bode(
     Query(q): Query<BodeQuery>,
     headers: HeaderMap,
 ) -> AppResult<Response> {
-    let tf = load_model(&state, id).await?.tf;
+    let model = load_model(&state, id).await?;
     let w = omega(&q)?;
-    let response = state.compute(move || tf.frequency_response(&w)).await?;
+    check_band(q.ci, w.len())?;
+    let (tf, fit, ci) = (model.tf, model.fit, q.ci);
+    let (response, band) = state
+        .compute(move || {
+            let band = ci
+                .map(|level| bands::bode_band(&fit, &w, level))
+                .transpose();
+            (tf.frequency_response(&w), band)
+        })
+        .await?;
+    let band = band.map_err(band_error)?.map(|b| BodeBandView {
+        ci: band_info(q.ci.unwrap_or_default(), &b.magnitude),
+        magnitude_lower: b.magnitude.lower,
+        magnitude_upper: b.magnitude.upper,
+        phase_lower: b.phase.lower,
+        phase_upper: b.phase.upper,
+    });
     let phase_deg = response.phase.iter().map(|p| p.to_degrees()).collect();
     let bode = Bode {
         model_id: id,
         response,
         phase_deg,
+        band,
     };
     Ok(negotiate(&headers, StatusCode::OK, &bode, || {
         let mut t = Table::default();
@@ -94,6 +164,12 @@ pub async fn get_bode(
         t.push("magnitude_db", bode.response.magnitude_db.clone());
         t.push("phase", bode.response.phase.clone());
         t.push("phase_deg", bode.phase_deg.clone());
+        if let Some(b) = &bode.band {
+            t.push("magnitude_lower", b.magnitude_lower.clone());
+            t.push("magnitude_upper", b.magnitude_upper.clone());
+            t.push("phase_lower", b.phase_lower.clone());
+            t.push("phase_upper", b.phase_upper.clone());
+        }
         t
     }))
 }
@@ -131,6 +207,8 @@ pub async fn get_poles(State(state): State<AppState>, Path(id): Path<i64>) -> Ap
 pub struct StepQuery {
     t_end: Option<f64>,
     dt: Option<f64>,
+    /// A confidence level (%): the band of the step response beside it.
+    ci: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -139,6 +217,12 @@ struct Step {
     #[serde(flatten)]
     response: TimeResponse,
     info: Option<StepInfo>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lower: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    upper: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ci: Option<BandInfo>,
 }
 
 /// A horizon that shows the response settle: seven time constants of the slowest pole past the
@@ -165,7 +249,8 @@ pub async fn get_step(
     Query(q): Query<StepQuery>,
     headers: HeaderMap,
 ) -> AppResult<Response> {
-    let tf = load_model(&state, id).await?.tf;
+    let model = load_model(&state, id).await?;
+    let tf = model.tf;
     let t_end = q.t_end.unwrap_or_else(|| default_horizon(&tf));
     let dt = q.dt.unwrap_or(t_end / 1000.0);
     if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0) {
@@ -178,21 +263,42 @@ pub async fn get_step(
         let found = format!("{} points", grid_points(t_end, dt));
         return Err(over_limit("t_end/dt", found, MAX_POINTS));
     }
+    check_band(q.ci, grid_points(t_end, dt) as usize)?;
     let steady = Some(tf.dc_gain()).filter(|g| g.is_finite());
-    let response = state
-        .compute(move || step_response(&tf, &time_grid(t_end, dt)))
-        .await??;
+    let (fit, level) = (model.fit, q.ci);
+    let (response, band) = state
+        .compute(move || {
+            let time = time_grid(t_end, dt);
+            let band = level
+                .map(|l| bands::response_band(&fit, &time, &vec![1.0; time.len()], l))
+                .transpose();
+            (step_response(&tf, &time), band)
+        })
+        .await?;
+    let response = response?;
+    let band = band.map_err(band_error)?;
     let info = step_info(&response.time, &response.output, steady, 0.02);
+    let ci = band
+        .as_ref()
+        .map(|b| band_info(level.unwrap_or_default(), b));
+    let (lower, upper) = band.map(|b| (b.lower, b.upper)).unzip();
     let step = Step {
         model_id: id,
         response,
         info,
+        lower,
+        upper,
+        ci,
     };
     Ok(negotiate(&headers, StatusCode::OK, &step, || {
         let mut t = Table::default();
         t.push("time", step.response.time.clone());
         t.push("input", step.response.input.clone());
         t.push("output", step.response.output.clone());
+        if let (Some(l), Some(u)) = (&step.lower, &step.upper) {
+            t.push("lower", l.clone());
+            t.push("upper", u.clone());
+        }
         t
     }))
 }

@@ -1,6 +1,7 @@
 //! Simulation on request: a stored model's response to a step, pulse, sinusoid, an input series
 //! or a stored log's input (then compared with the log's output).
 
+use super::analysis::{band_error, band_info, check_band, BandInfo};
 use super::error::AppError;
 use super::extract::{Json, Path};
 use super::limits::{check_points, grid_points, over_limit, MAX_POINTS};
@@ -8,6 +9,7 @@ use super::logs::load_flight_log;
 use super::models::load_model;
 use super::respond::{negotiate, Table};
 use super::{AppResult, AppState};
+use crate::identify::bands;
 use crate::identify::experiment::{InputSignal, Selection};
 use crate::log::FlightLog;
 use crate::model::TransferFunction;
@@ -73,6 +75,8 @@ pub struct SimulateRequest {
     t_end: Option<f64>,
     /// Step of the time grid in seconds (generated inputs only; default t_end / 1000).
     dt: Option<f64>,
+    /// A confidence level (%): the band of the response beside it (`lower`, `upper`).
+    ci: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -83,6 +87,12 @@ struct Simulation {
     time: Vec<f64>,
     input: Vec<f64>,
     output: Vec<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lower: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    upper: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ci: Option<BandInfo>,
 }
 
 #[derive(Serialize)]
@@ -151,11 +161,11 @@ pub async fn simulate_model(
     Json(req): Json<SimulateRequest>,
 ) -> AppResult<Response> {
     let model = load_model(&state, id).await?;
-    let sim = match &req.input {
+    let mut sim = match &req.input {
         Input::Log(spec) => simulate_on_log(&state, id, &model, spec).await?,
         other => {
             let (time, input) = generated(other, req.t_end, req.dt)?;
-            let tf = model.tf;
+            let tf = model.tf.clone();
             let r = state
                 .compute(move || forced_response(&tf, &time, &input, None))
                 .await??;
@@ -165,9 +175,39 @@ pub async fn simulate_model(
                 time: r.time,
                 input: r.input,
                 output: r.output,
+                lower: None,
+                upper: None,
+                ci: None,
             }
         }
     };
+    if let Some(level) = req.ci {
+        check_band(Some(level), sim.time.len())?;
+        // A generated input drives the model from the zero state; a log's drives it from rest
+        // at the log's first input and output levels (the simulation's first value).
+        let from_rest = sim.log.is_some();
+        let base = if from_rest {
+            sim.output.first().copied().unwrap_or(0.0)
+        } else {
+            0.0
+        };
+        let (fit, time, input) = (model.fit, sim.time.clone(), sim.input.clone());
+        let band = state
+            .compute(move || {
+                let u0 = if from_rest {
+                    input.first().copied().unwrap_or(0.0)
+                } else {
+                    0.0
+                };
+                let du: Vec<f64> = input.iter().map(|u| u - u0).collect();
+                bands::response_band(&fit, &time, &du, level)
+            })
+            .await?
+            .map_err(band_error)?;
+        sim.ci = Some(band_info(level, &band));
+        sim.lower = Some(band.lower.iter().map(|v| v + base).collect());
+        sim.upper = Some(band.upper.iter().map(|v| v + base).collect());
+    }
     Ok(negotiate(&headers, StatusCode::OK, &sim, || {
         simulation_table(&sim)
     }))
@@ -178,6 +218,10 @@ fn simulation_table(sim: &Simulation) -> Table {
     t.push("time", sim.time.clone());
     t.push("input", sim.input.clone());
     t.push("output", sim.output.clone());
+    if let (Some(l), Some(u)) = (&sim.lower, &sim.upper) {
+        t.push("lower", l.clone());
+        t.push("upper", u.clone());
+    }
     if let Some(measured) = sim.log.as_ref().and_then(|l| l.measured.clone()) {
         t.push("measured", measured);
     }
@@ -218,6 +262,9 @@ async fn simulate_on_log(
         time: signals.time,
         input: signals.input,
         output,
+        lower: None,
+        upper: None,
+        ci: None,
     })
 }
 
