@@ -303,8 +303,9 @@ async fn check_the_plots(s: &Session) -> Result<(), String> {
         ("bode-phase", "phase ∠G(jω) (deg)"),
         ("pole-zero", "real part σ (1/s)"),
         ("root-locus", "Root locus over kp"),
-        ("residuals-0-auto", "residual autocorrelation"),
-        ("residuals-0-cross", "input-residual cross-correlation"),
+        ("residuals-0-auto", "Residual autocorrelation"),
+        ("residuals-0-cross", "Input-residual cross-correlation"),
+        ("step-band", "95 % band"),
     ];
     for (id, label) in expected {
         let p = find(id).ok_or_else(|| {

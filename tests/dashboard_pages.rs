@@ -90,6 +90,7 @@ async fn a_model_page_draws_the_lab_figures_and_shows_the_apis_numbers() {
         "root-locus",
         "residuals-0-auto",
         "residuals-0-cross",
+        "step-band",
     ] {
         assert!(
             html.contains(&format!("data-plot=\"{plot}\"")),

@@ -5,6 +5,7 @@ use super::figures::{self, FreqPoint};
 use super::html::{sig, Html};
 use super::signals;
 use super::summary::Theory;
+use crate::identify::bands;
 use crate::log::FlightLog;
 use crate::model::TransferFunction;
 use crate::plot::Svg;
@@ -47,16 +48,17 @@ fn residual_section(m: &StoredModel, logs: &[FlightLog]) -> Html {
     for (k, log) in logs.iter().enumerate() {
         match validate_on_own(m, log) {
             Ok(v) => {
-                let caption = format!(
-                    "{}: {} Residuals: {}. The autocorrelation is judged by the Ljung-Box test and the cross-correlation (input prewhitened) by Haugh's, each at 1 %; the dashed lines are the lag-by-lag 99 % band.",
-                    v.log, v.verdict, v.residuals
+                let [auto, cross] = figures::correlations(&format!("residuals-{k}"), &v);
+                let auto_caption = format!(
+                    "{}: the autocorrelation of the residuals ({}), judged by the Ljung-Box test at 1 %; dashed, the lag-by-lag 99 % band. {}",
+                    v.log, v.residuals, v.verdict
                 );
-                figure_in(
-                    &mut h,
-                    "<figure class=\"fig wide\">",
-                    &figures::correlations(&format!("residuals-{k}"), &v),
-                    &caption,
+                figure(&mut h, &[auto], &auto_caption);
+                let cross_caption = format!(
+                    "{}: the cross-correlation of the input (prewhitened) with the residuals, judged by Haugh's test at 1 %; dashed, the lag-by-lag 99 % band.",
+                    v.log
                 );
+                figure(&mut h, &[cross], &cross_caption);
             }
             Err(e) => note(&mut h, &format!("{}: no residual tests: {e}", log.name())),
         }
@@ -83,6 +85,9 @@ fn validate_on_own(
     }
     crate::identify::validate(&m.fit, log, &opts)
 }
+
+/// What the shaded bands are, for the captions of the figures that have them.
+const BAND_CAPTION: &str = " Shaded: the 95 % band, the envelope of the responses of parameter values over the surface of the parameters' 95 % confidence region (their intervals with their correlations, the delay included), so the whole true response lies in it whenever the true parameters lie in the region.";
 
 fn figure(h: &mut Html, svgs: &[Svg], caption: &str) {
     figure_in(h, "<figure class=\"fig\">", svgs, caption);
@@ -128,6 +133,15 @@ fn time_figures(h: &mut Html, m: &StoredModel, logs: &[FlightLog], theory: Optio
             Err(e) => note(h, &format!("No measured response to show: {e}")),
         }
     }
+    if !traces.is_empty() {
+        if let Some(svg) = figures::step_band("step-band", &m.tf, &m.fit) {
+            figure(
+                h,
+                &[svg],
+                &format!("The model's unit step response.{BAND_CAPTION}"),
+            );
+        }
+    }
     if traces.is_empty() {
         let named = theory.map(|t| (t.name.as_str(), &t.tf));
         if let Some(svg) = figures::step("step", &m.tf, named) {
@@ -161,12 +175,16 @@ fn measured_points(m: &StoredModel) -> Vec<FreqPoint> {
 fn bode_figure(h: &mut Html, m: &StoredModel, theory: Option<(&str, &TransferFunction)>) {
     let points = measured_points(m);
     let omega = figures::frequency_grid(&m.fit.rational_part(), &points, m.fit.delay());
-    let svgs = figures::bode("bode", &m.tf, &omega, &points, theory);
+    let band = bands::bode_band(&m.fit, &omega, 95.0).ok();
+    let svgs = figures::bode("bode", &m.tf, &omega, &points, theory, band.as_ref());
     let mut caption = String::from(if points.is_empty() {
         "Bode plot of the model."
     } else {
         "Report figures 10 and 13: the model's Bode plot over the measured frequency points (○)."
     });
+    if band.is_some() {
+        caption.push_str(BAND_CAPTION);
+    }
     if m.fit.delay_in_loop() {
         caption.push_str(
             " The delay inside the height loop is a [3/3] Padé approximant in the stored system.",

@@ -52,6 +52,14 @@ pub fn data_range(plot: &Plot, along_x: bool) -> Option<(f64, f64)> {
         .copied()
         .filter(usable)
         .collect();
+    for a in &plot.areas {
+        let v: Box<dyn Iterator<Item = &f64>> = if along_x {
+            Box::new(a.x.iter())
+        } else {
+            Box::new(a.lower.iter().chain(&a.upper))
+        };
+        values.extend(v.copied().filter(usable));
+    }
     if along_x {
         values.extend(plot.bands.iter().flat_map(|b| b.x).filter(usable));
     }
@@ -117,6 +125,15 @@ pub fn legend_entries(plot: &Plot) -> Vec<Entry> {
                 name: band.name.clone(),
                 style: None,
                 color: BAND_FILL,
+            });
+        }
+    }
+    for a in &plot.areas {
+        if !out.iter().any(|e| e.style.is_none() && e.name == a.name) {
+            out.push(Entry {
+                name: a.name.clone(),
+                style: None,
+                color: a.color,
             });
         }
     }

@@ -135,6 +135,17 @@ pub struct Band {
     pub name: String,
 }
 
+/// A shaded region between two curves over the same x (an uncertainty band), listed once in
+/// the legend.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Area {
+    pub name: String,
+    pub x: Vec<f64>,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+    pub color: &'static str,
+}
+
 /// One plot: a title, two axes and what is drawn over them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plot {
@@ -145,6 +156,8 @@ pub struct Plot {
     pub y: Axis,
     pub series: Vec<Series>,
     pub bands: Vec<Band>,
+    /// Shaded regions, drawn under the series.
+    pub areas: Vec<Area>,
     /// Dotted lines at x = 0 and y = 0 (the axes of the complex plane).
     pub origin_lines: bool,
     pub width: f64,
@@ -170,6 +183,7 @@ impl Plot {
             y,
             series: Vec::new(),
             bands: Vec::new(),
+            areas: Vec::new(),
             origin_lines: false,
             width: 640.0,
             height: 360.0,
@@ -186,6 +200,25 @@ impl Plot {
         });
         self
     }
+    /// Shades the region between `lower` and `upper` over `x`.
+    pub fn area(
+        mut self,
+        name: &str,
+        x: &[f64],
+        lower: &[f64],
+        upper: &[f64],
+        color: &'static str,
+    ) -> Self {
+        self.areas.push(Area {
+            name: name.into(),
+            x: x.to_vec(),
+            lower: lower.to_vec(),
+            upper: upper.to_vec(),
+            color,
+        });
+        self
+    }
+
     pub fn size(mut self, width: f64, height: f64) -> Self {
         (self.width, self.height) = (width.max(200.0), height.max(120.0));
         self

@@ -17,6 +17,7 @@ pub fn render(plot: &Plot) -> Svg {
     if plot.origin_lines {
         draw_origin(&mut w, xm, ym, f);
     }
+    draw_areas(&mut w, plot, xm, ym, f);
     draw_series(&mut w, plot, xm, ym, f);
     draw_axes(&mut w, plot, &l, f);
     let title = fit_text(&plot.title, TITLE_SIZE, plot.width - 24.0);
@@ -46,6 +47,40 @@ fn draw_bands(w: &mut Writer, plot: &Plot, xm: &Map, f: &Frame) {
             "none",
         );
     }
+}
+
+/// Each area as polygons (upper curve forward, lower back) wherever both bounds are drawable,
+/// translucent, clipped to the frame.
+fn draw_areas(w: &mut Writer, plot: &Plot, xm: &Map, ym: &Map, f: &Frame) {
+    if plot.areas.is_empty() {
+        return;
+    }
+    let clip = format!("clip-area-{}", plot.id);
+    w.raw(&format!(
+        "<clipPath id=\"{}\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/></clipPath><g clip-path=\"url(#{})\">",
+        escape(&clip),
+        px(f.left),
+        px(f.top),
+        px(f.right - f.left),
+        px(f.bottom - f.top),
+        escape(&clip)
+    ));
+    for a in &plot.areas {
+        let pts: Vec<Option<([f64; 2], [f64; 2])>> =
+            (0..a.x.len().min(a.lower.len()).min(a.upper.len()))
+                .map(|k| {
+                    let x = xm.at(a.x[k])?;
+                    Some(([x, ym.at(a.upper[k])?], [x, ym.at(a.lower[k])?]))
+                })
+                .collect();
+        for run in pts.split(Option::is_none).filter(|r| r.len() > 1) {
+            let run: Vec<([f64; 2], [f64; 2])> = run.iter().flatten().copied().collect();
+            let mut outline: Vec<[f64; 2]> = run.iter().map(|p| p.0).collect();
+            outline.extend(run.iter().rev().map(|p| p.1));
+            w.polygon(&outline, a.color, 0.22);
+        }
+    }
+    w.raw("</g>");
 }
 
 fn draw_grid(w: &mut Writer, xt: &Ticks, yt: &Ticks, xm: &Map, ym: &Map, f: &Frame) {

@@ -119,6 +119,20 @@ impl Writer {
         );
     }
 
+    /// A filled polygon through pixel points, no outline.
+    pub fn polygon(&mut self, points: &[[f64; 2]], fill: &str, opacity: f64) {
+        let coords: Vec<String> = points
+            .iter()
+            .map(|p| format!("{},{}", px(p[0]), px(p[1])))
+            .collect();
+        let _ = write!(
+            self.out,
+            "<polygon points=\"{}\" fill=\"{fill}\" fill-opacity=\"{}\" stroke=\"none\"/>",
+            coords.join(" "),
+            px(opacity)
+        );
+    }
+
     /// A polyline through pixel points.
     pub fn polyline(&mut self, points: &[[f64; 2]], stroke: &str, width: f64, dash: Option<&str>) {
         let coords: Vec<String> = points

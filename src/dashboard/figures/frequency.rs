@@ -2,6 +2,7 @@
 //! measured points of a frequency experiment (figures 10 and 13).
 
 use super::{dashed, solid, MODEL, THEORY};
+use crate::identify::bands::BodeBand;
 use crate::model::{FrequencyResponse, TransferFunction};
 use crate::plot::{Axis, Marker, Plot, Series, Svg, MEASURED};
 
@@ -57,6 +58,7 @@ pub fn bode(
     omega: &[f64],
     points: &[FreqPoint],
     theory: Option<(&str, &TransferFunction)>,
+    band: Option<&BodeBand>,
 ) -> [Svg; 2] {
     let axis = || Axis::log("frequency ω (rad/s)");
     let mut mag = Plot::new(
@@ -73,6 +75,24 @@ pub fn bode(
     );
     let model = tf.frequency_response(omega);
     let model_phase = degrees(&model);
+    if let Some(b) = band {
+        let db = |v: &[f64]| -> Vec<f64> { v.iter().map(|m| 20.0 * m.log10()).collect() };
+        let deg = |v: &[f64]| -> Vec<f64> { v.iter().map(|p| p.to_degrees()).collect() };
+        mag = mag.area(
+            "95 % band",
+            omega,
+            &db(&b.magnitude.lower),
+            &db(&b.magnitude.upper),
+            MODEL,
+        );
+        phase = phase.area(
+            "95 % band",
+            omega,
+            &deg(&b.phase.lower),
+            &deg(&b.phase.upper),
+            MODEL,
+        );
+    }
     mag = mag.with(solid("identified model", omega, &model.magnitude_db, MODEL));
     phase = phase.with(solid("identified model", omega, &model_phase, MODEL));
     if let Some((name, theory)) = theory {

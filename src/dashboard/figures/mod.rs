@@ -10,7 +10,7 @@ mod time;
 pub use frequency::{bode, frequency_grid, FreqPoint};
 pub use plane::{pole_zero, root_locus};
 pub use residuals::correlations;
-pub use time::{step, time_response};
+pub use time::{step, step_band, time_response};
 
 use crate::plot::{Series, Style, PALETTE};
 

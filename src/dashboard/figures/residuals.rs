@@ -13,8 +13,7 @@ pub fn correlations(id: &str, v: &Validation) -> [Svg; 2] {
         Plot::new(
             &format!("{id}-auto"),
             &format!(
-                "{}: residual autocorrelation (Ljung-Box p = {:.3}, {})",
-                v.log,
+                "Residual autocorrelation: p = {:.3}, {}",
                 w.p_value,
                 verdict(w.pass)
             ),
@@ -31,8 +30,7 @@ pub fn correlations(id: &str, v: &Validation) -> [Svg; 2] {
         Plot::new(
             &format!("{id}-cross"),
             &format!(
-                "{}: input-residual cross-correlation (Haugh p = {:.3}, {})",
-                v.log,
+                "Input-residual cross-correlation: p = {:.3}, {}",
                 c.p_value,
                 verdict(c.pass)
             ),

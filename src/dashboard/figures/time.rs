@@ -3,6 +3,8 @@
 
 use super::{dashed, labelled, solid, INPUT, MODEL, THEORY};
 use crate::dashboard::signals::Trace;
+use crate::identify::bands::response_band;
+use crate::identify::Fit;
 use crate::model::TransferFunction;
 use crate::plot::{Axis, Plot, Svg, MEASURED};
 use crate::simulate::{step_response, time_grid};
@@ -47,6 +49,24 @@ pub fn time_response(id: &str, trace: &Trace, theory_name: Option<&str>) -> Svg 
     }
     plot.with(solid("identified model", t, &trace.simulated, MODEL))
         .to_svg()
+}
+
+/// The unit step response of a fitted model with its 95 % band (see [`crate::identify::bands`]).
+pub fn step_band(id: &str, tf: &TransferFunction, fit: &Fit) -> Option<Svg> {
+    let t = time_grid(horizon(tf), horizon(tf) / 400.0);
+    let y = step_response(tf, &t).ok()?.output;
+    let band = response_band(fit, &t, &vec![1.0; t.len()], 95.0).ok()?;
+    let y_axis = Axis::linear("output (per unit of input)");
+    let plot = Plot::new(
+        id,
+        "Unit step response with its 95 % band",
+        Axis::linear("time (s)"),
+        y_axis,
+    )
+    .area("95 % band", &t, &band.lower, &band.upper, MODEL)
+    .with(dashed("input step", &t, &vec![1.0; t.len()], INPUT))
+    .with(solid("model", &t, &y, MODEL));
+    Some(plot.to_svg())
 }
 
 /// Seven time constants of the slowest pole past the delay, within [1 s, 600 s].
