@@ -497,6 +497,38 @@ paths:
         "408": { $ref: "#/components/responses/RequestTimeout" }
         "503": { $ref: "#/components/responses/Unavailable" }
 
+  /api/models/{id}/plan:
+    parameters:
+      - { $ref: "#/components/parameters/Id" }
+    post:
+      operationId: plan_model
+      summary: The height flights (kp, step) that would shrink a loop model's intervals most.
+      description: |
+        For each gain, the largest step the limits allow (kp·|Δh| under 0.95·vz_max, |Δh| at
+        most max_step_m), its predicted 95 % intervals of m, kd and T after it (from the Fisher
+        information of the sampled loop's response combined with the model's covariance), and
+        a schedule ready to fly; best first by the predicted mass half-width. Height loop models
+        only.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: "#/components/schemas/PlanRequest" }
+      responses:
+        "200":
+          description: The plan.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Plan" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "413": { $ref: "#/components/responses/TooLarge" }
+        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/RequestTimeout" }
+        "503": { $ref: "#/components/responses/Unavailable" }
+
   /api/models/{id}/bode:
     parameters:
       - { $ref: "#/components/parameters/Id" }
@@ -1370,6 +1402,34 @@ components:
                 verdict: { type: [string, "null"] }
                 error: { type: [string, "null"] }
         limited: { type: boolean }
+
+    PlanRequest:
+      type: object
+      additionalProperties: false
+      properties:
+        kps: { type: array, items: { type: number, exclusiveMinimum: 0, maximum: 100 }, minItems: 1, maxItems: 50, default: [0.5, 1, 1.5, 2, 2.5, 3] }
+        max_step_m: { type: number, exclusiveMinimum: 0, maximum: 10, default: 1 }
+        vz_max: { type: number, exclusiveMinimum: 0, maximum: 10, default: 1 }
+        level_m: { type: number, minimum: 0, maximum: 10, default: 1 }
+        duration_s: { type: number, exclusiveMinimum: 0, maximum: 120, default: 20 }
+
+    Plan:
+      type: object
+      required: [present_ci95, experiments, method]
+      properties:
+        present_ci95: { type: object, additionalProperties: { type: array, items: { type: number }, minItems: 2, maxItems: 2 } }
+        method: { type: string }
+        experiments:
+          type: array
+          items:
+            type: object
+            required: [kp, step_m, schedule, predicted_ci95, mass_shrink]
+            properties:
+              kp: { type: number }
+              step_m: { type: number }
+              schedule: { type: string, description: "the reference to fly, value@time,..." }
+              predicted_ci95: { type: object, additionalProperties: { type: array, items: { type: number }, minItems: 2, maxItems: 2 } }
+              mass_shrink: { type: number, description: "the predicted mass half-width over the present one" }
 
     BandInfo:
       type: object

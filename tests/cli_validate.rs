@@ -181,3 +181,41 @@ fn a_reference_per_file_and_the_consistency_of_a_joint_fit() {
     assert_eq!(code, 1);
     assert!(err.contains("3 values of --reference for 2 files"), "{err}");
 }
+
+#[test]
+fn plan_proposes_flights_within_the_limits() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = dir.path().join("kp1.json");
+    let (code, out, err) = quadid(&[
+        "fit",
+        "height",
+        "data/height_kp1.0.csv",
+        "--kp",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    std::fs::write(&model, &out).expect("write");
+    let m = model.to_str().expect("utf-8 path");
+    let (code, out, err) = quadid(&["plan", m, "--kps", "1,2,4", "--max-step", "0.5", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let p: serde_json::Value = serde_json::from_str(out.trim()).expect("json");
+    let e = p["experiments"].as_array().expect("experiments");
+    assert_eq!(e.len(), 3);
+    for x in e {
+        let (kp, step) = (
+            x["kp"].as_f64().expect("kp"),
+            x["step_m"].as_f64().expect("step"),
+        );
+        assert!(step <= 0.5 + 1e-12 && kp * step <= 0.95 + 1e-9, "{x}");
+    }
+    let (code, out, _) = quadid(&["plan", m]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("schedule") && out.contains("0@0,1@2,"),
+        "{out}"
+    );
+    let (code, _, err) = quadid(&["plan", m, "--kps", "0"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("kps"), "{err}");
+}

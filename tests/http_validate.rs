@@ -301,3 +301,61 @@ async fn responses_come_with_their_uncertainty_bands_on_request() {
     assert_eq!(status, 400);
     assert!(message.contains("20000"), "{message}");
 }
+
+#[tokio::test]
+async fn a_loop_model_proposes_its_next_flight() {
+    let app = spawn_app().await;
+    let log = app
+        .upload_ok("kp1.csv", &flight_csv(1.0, 0.42, 7), &[("kp", "1")])
+        .await;
+    let r = app
+        .post_json(
+            "/api/fits/height",
+            &json!({"log_id": log, "structure": "loop"}),
+        )
+        .await;
+    let fit: Value = r.json().await.expect("json");
+    let id = fit["models"][0]["id"].as_i64().expect("id");
+    let r = app
+        .post_json(
+            &format!("/api/models/{id}/plan"),
+            &json!({"kps": [1, 2], "max_step_m": 0.4}),
+        )
+        .await;
+    assert_eq!(r.status(), 200);
+    let p: Value = r.json().await.expect("json");
+    let e = p["experiments"].as_array().expect("experiments");
+    assert_eq!(e.len(), 2);
+    // The room caps kp 1's step at 0.4 m; kp 2's speed limit at 0.475 m is above it too.
+    assert!(e
+        .iter()
+        .all(|x| (x["step_m"].as_f64().expect("step") - 0.4).abs() < 1e-12));
+    assert!(e[0]["mass_shrink"].as_f64() <= e[1]["mass_shrink"].as_f64());
+    assert!(e[0]["schedule"]
+        .as_str()
+        .expect("schedule")
+        .contains("1.4@20"));
+    // A theory model has nothing to plan from; a bad limit is named.
+    let r = app
+        .post_json(
+            "/api/models/theory",
+            &json!({"kind": "height", "mass": 0.42, "kp": 1.0, "kd": 1.3}),
+        )
+        .await;
+    let theory: Value = r.json().await.expect("json");
+    let tid = theory["id"].as_i64().expect("id");
+    let (status, _, message) = error_of(
+        app.post_json(&format!("/api/models/{tid}/plan"), &json!({}))
+            .await,
+    )
+    .await;
+    assert_eq!(status, 400);
+    assert!(message.contains("height loop"), "{message}");
+    let (status, _, message) = error_of(
+        app.post_json(&format!("/api/models/{id}/plan"), &json!({"vz_max": -1}))
+            .await,
+    )
+    .await;
+    assert_eq!(status, 400);
+    assert!(message.contains("vz_max"), "{message}");
+}

@@ -3,6 +3,7 @@
 
 mod fit;
 mod physics;
+mod plan;
 mod validate;
 
 use clap::{Parser, Subcommand};
@@ -43,12 +44,25 @@ pub enum Command {
     /// Judge a fitted model on other logs: fit %, residual whiteness and input-residual
     /// cross-correlation (MATLAB's compare and resid).
     Validate(validate::ValidateArgs),
+    /// The height flights (kp, step) that would shrink a loop model's intervals most.
+    Plan(plan::PlanArgs),
     /// The HTTP service: logs, fits and models over HTTP, kept in SQLite.
     #[cfg(feature = "server")]
     Serve(ServeArgs),
     /// Copy the SQLite database, while the server runs, to a new file the server can start on.
     #[cfg(feature = "server")]
     Backup(BackupArgs),
+}
+
+impl Command {
+    /// The long-running service, which must outlive its clients' broken connections.
+    pub fn is_service(&self) -> bool {
+        #[cfg(feature = "server")]
+        if matches!(self, Command::Serve(_)) {
+            return true;
+        }
+        false
+    }
 }
 
 /// What `quadid backup` copies, and where to.
@@ -91,6 +105,7 @@ pub fn run(cli: Cli) -> CliResult {
         Command::RootLocus(a) => physics::root_locus(a),
         Command::Fit(c) => fit::run(c),
         Command::Validate(a) => validate::run(a),
+        Command::Plan(a) => plan::run(a),
         Command::MakeData { out } => make_data(&out),
         #[cfg(feature = "server")]
         Command::Serve(a) => crate::http::run(a.addr, crate::http::database_url(a.db)),

@@ -65,6 +65,7 @@ pub fn table() -> Vec<(Route, MethodRouter<AppState>)> {
             "/api/models/{id}/validate",
             validate::validate_model,
         ),
+        route(M::POST, "/api/models/{id}/plan", validate::plan_model),
         route(M::GET, "/api/models/{id}/bode", analysis::get_bode),
         route(M::GET, "/api/models/{id}/poles", analysis::get_poles),
         route(M::GET, "/api/models/{id}/step", analysis::get_step),

@@ -9,6 +9,7 @@ use super::logs::load_flight_log;
 use super::models::load_model;
 use super::{AppResult, AppState};
 use crate::dashboard::validation::{self as matrix, CrossValidation};
+use crate::identify::plan::{self, Plan, PlanOptions};
 use crate::identify::{self, ValidateOptions, Validation};
 use crate::log::ReferenceSchedule;
 use crate::store::{self, ModelFilter};
@@ -134,4 +135,20 @@ pub async fn drone_validation(
     Path(drone): Path<String>,
 ) -> AppResult<axum::Json<CrossValidation>> {
     Ok(axum::Json(drone_matrix(&state, drone).await?))
+}
+
+/// `POST /api/models/{id}/plan`: the height flights that would shrink the model's intervals
+/// most (see [`crate::identify::plan`]); the body is the plan's limits, all optional.
+pub async fn plan_model(
+    State(state): State<AppState>,
+    Path(id): Path<i64>,
+    Json(opts): Json<PlanOptions>,
+) -> AppResult<axum::Json<Plan>> {
+    let model = load_model(&state, id).await?;
+    let fit = model.fit;
+    let p = state
+        .compute(move || plan::plan(&fit, &opts))
+        .await?
+        .map_err(|e| AppError::invalid(e.code(), e.to_string()))?;
+    Ok(axum::Json(p))
 }

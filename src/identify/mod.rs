@@ -42,6 +42,7 @@ mod lenient;
 pub mod lm;
 pub mod noise;
 pub mod pitch;
+pub mod plan;
 pub mod qp;
 pub mod sine;
 pub mod stats;
