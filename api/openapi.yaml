@@ -674,6 +674,36 @@ paths:
                         kind: { type: string }
                         output: { $ref: "#/components/schemas/Numbers" }
                         fit_percent: { type: [number, "null"], description: "null when the measurement is constant" }
+                  parameters:
+                    type: array
+                    description: "every parameter any model has (rest levels left out), one value per model in their order, null where a model has none"
+                    items:
+                      type: object
+                      required: [name, values, disjoint, changed]
+                      properties:
+                        name: { type: string }
+                        values:
+                          type: array
+                          items:
+                            oneOf:
+                              - type: "null"
+                              - type: object
+                                required: [value, ci95]
+                                properties:
+                                  value: { type: [number, "null"] }
+                                  ci95: { oneOf: [{ type: "null" }, { type: array, items: { type: [number, "null"] }, minItems: 2, maxItems: 2 }] }
+                        disjoint: { type: array, items: { type: array, items: { type: integer }, minItems: 2, maxItems: 2 }, description: "pairs of model ids whose 95 % intervals do not overlap" }
+                        changed: { type: boolean }
+                  step_metrics:
+                    type: array
+                    items:
+                      type: object
+                      required: [model_id, rise_time, settling_time, overshoot_percent]
+                      properties:
+                        model_id: { type: integer }
+                        rise_time: { type: [number, "null"] }
+                        settling_time: { type: [number, "null"], description: "2 % band" }
+                        overshoot_percent: { type: [number, "null"] }
             text/csv:
               schema: { type: string, description: "time,measured,model_ID,..." }
         "400": { $ref: "#/components/responses/BadRequest" }
@@ -801,6 +831,7 @@ paths:
         - { name: input, in: query, schema: { type: string } }
         - { name: output, in: query, schema: { type: string } }
         - { name: window, in: query, schema: { type: string }, description: "START,END in seconds" }
+        - { name: changed, in: query, schema: { type: string, enum: ["1", "true"] }, description: "the parameter table keeps only the rows where two models' intervals do not overlap" }
       responses:
         "200": *html_page
         "400": { $ref: "#/components/responses/BadRequest" }

@@ -359,3 +359,88 @@ async fn a_loop_model_proposes_its_next_flight() {
     assert_eq!(status, 400);
     assert!(message.contains("vz_max"), "{message}");
 }
+
+#[tokio::test]
+async fn compare_sets_parameters_side_by_side_and_flags_intervals_apart() {
+    let app = spawn_app().await;
+    let light = app
+        .upload_ok("light.csv", &flight_csv(1.0, 0.42, 7), &[("kp", "1")])
+        .await;
+    let heavy = app
+        .upload_ok("heavy.csv", &flight_csv(1.0, 0.55, 8), &[("kp", "1")])
+        .await;
+    let mut ids = Vec::new();
+    for log in [light, heavy] {
+        let r = app
+            .post_json(
+                "/api/fits/height",
+                &json!({"log_id": log, "structure": "loop"}),
+            )
+            .await;
+        let fit: Value = r.json().await.expect("json");
+        ids.push(fit["models"][0]["id"].as_i64().expect("id"));
+    }
+    let r = app
+        .post_json("/api/compare", &json!({"log_id": light, "model_ids": ids}))
+        .await;
+    assert_eq!(r.status(), 200);
+    let cmp: Value = r.json().await.expect("json");
+    let rows = cmp["parameters"].as_array().expect("rows");
+    let row = |name: &str| {
+        rows.iter()
+            .find(|r| r["name"] == name)
+            .expect("row")
+            .clone()
+    };
+    // 0.42 and 0.55 kg, each known to about 2 %: the intervals are far apart.
+    let mass = row("mass_kg");
+    assert_eq!(mass["changed"], true);
+    assert_eq!(mass["disjoint"], json!([[ids[0], ids[1]]]));
+    let v0 = mass["values"][0]["value"].as_f64().expect("value");
+    let ci0 = &mass["values"][0]["ci95"];
+    assert!(ci0[0].as_f64() < Some(v0) && Some(v0) < ci0[1].as_f64());
+    // Rest levels are not compared.
+    assert!(rows
+        .iter()
+        .all(|r| !r["name"].as_str().expect("name").starts_with("h0[")));
+    // Step metrics, as the step route gives them (its grid is half as fine: 1 %).
+    let m = cmp["step_metrics"].as_array().expect("metrics");
+    assert_eq!(m.len(), 2);
+    for (i, id) in ids.iter().enumerate() {
+        let step: Value = app.get_json(&format!("/api/models/{id}/step")).await;
+        for key in ["rise_time", "settling_time"] {
+            let (a, b) = (
+                m[i][key].as_f64().expect("here"),
+                step["info"][key].as_f64().expect("there"),
+            );
+            assert!((a - b).abs() < 0.01 * b, "{key}: {a} vs {b}");
+        }
+    }
+
+    // The page: every row, or only those that changed.
+    let page = |q: String| {
+        let app = &app;
+        async move {
+            app.get(&format!("/compare?{q}"))
+                .await
+                .text()
+                .await
+                .expect("html")
+        }
+    };
+    let all = page(format!("log={light}&models={},{}", ids[0], ids[1])).await;
+    assert!(all.contains("id=\"parameters\"") && all.contains("id=\"metrics\""));
+    let changed = page(format!(
+        "log={light}&models={},{}&changed=1",
+        ids[0], ids[1]
+    ))
+    .await;
+    let count = |html: &str, class: &str| html.matches(&format!("<tr class=\"{class}\">")).count();
+    assert!(count(&all, "changed") >= 1);
+    assert_eq!(count(&changed, "changed"), count(&all, "changed"));
+    assert_eq!(count(&changed, "same"), 0);
+    assert!(
+        changed.contains(&format!("href=\"?log={light}&amp;models=")),
+        "the link keeps the log"
+    );
+}

@@ -9,6 +9,7 @@ mod html;
 pub mod index;
 pub mod model_page;
 mod plots;
+pub mod side_by_side;
 mod signals;
 mod summary;
 pub mod validation;

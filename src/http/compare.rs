@@ -11,6 +11,7 @@ use super::simulate::{
     fit_percent, log_signals, own_selection, respond_from, LogSignals, OwnSelection,
 };
 use super::{AppResult, AppState};
+use crate::dashboard::side_by_side::{parameter_rows, step_metrics, ParameterRow, StepMetrics};
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;
@@ -34,6 +35,11 @@ struct Comparison {
     time: Vec<f64>,
     measured: Vec<f64>,
     models: Vec<ModelOutput>,
+    /// The models' parameters side by side with their intervals, flagged where two do not
+    /// overlap.
+    parameters: Vec<ParameterRow>,
+    /// Each model's unit step metrics.
+    step_metrics: Vec<StepMetrics>,
 }
 
 #[derive(Serialize)]
@@ -80,6 +86,13 @@ pub async fn compare_models(
         req.window,
     )
     .await?;
+    let mut compared = Vec::with_capacity(req.model_ids.len());
+    for &id in &req.model_ids {
+        compared.push(load_model(&state, id).await?);
+    }
+    let (parameters, step_metrics) = state
+        .compute(move || (parameter_rows(&compared), step_metrics(&compared)))
+        .await?;
     let cmp = Comparison {
         log_id: req.log_id,
         input: sig.input_name,
@@ -87,6 +100,8 @@ pub async fn compare_models(
         time: sig.time,
         measured,
         models,
+        parameters,
+        step_metrics,
     };
     Ok(negotiate(&headers, StatusCode::OK, &cmp, || table(&cmp)))
 }

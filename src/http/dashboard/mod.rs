@@ -172,8 +172,9 @@ pub async fn compare_page(
     let given = [q.get("input"), q.get("output"), q.get("window")];
     let cols = selection::choose(&stored, &models, given)?;
     let token = state.config.token.is_some();
+    let changed_only = q.get("changed").is_some_and(|v| v == "1" || v == "true");
     let html = state
-        .compute(move || compare::render(&stored, &flight, models, &cols, token))
+        .compute(move || compare::render(&stored, &flight, models, &cols, changed_only, token))
         .await??;
     Ok(page_response(html))
 }
