@@ -831,7 +831,7 @@ paths:
         - { name: input, in: query, schema: { type: string } }
         - { name: output, in: query, schema: { type: string } }
         - { name: window, in: query, schema: { type: string }, description: "START,END in seconds" }
-        - { name: changed, in: query, schema: { type: string, enum: ["1", "true"] }, description: "the parameter table keeps only the rows where two models' intervals do not overlap" }
+        - { name: changed, in: query, schema: { type: string }, description: "1 or true: the parameter table keeps only the rows where two models' intervals do not overlap" }
       responses:
         "200": *html_page
         "400": { $ref: "#/components/responses/BadRequest" }
