@@ -337,6 +337,7 @@ paths:
         - { name: kind, in: query, schema: { type: string }, description: "height, tf, theory-height, ..." }
         - { name: log, in: query, schema: { type: integer, format: int64 }, description: "fitted on this log" }
         - { name: drone, in: query, schema: { type: string } }
+        - { name: tag, in: query, schema: { type: string }, description: "only the models with this tag" }
         - { $ref: "#/components/parameters/Limit" }
         - { $ref: "#/components/parameters/Cursor" }
       responses:
@@ -396,7 +397,7 @@ paths:
         "403": { $ref: "#/components/responses/Forbidden" }
     patch:
       operationId: update_model
-      summary: Rename a model or change its notes.
+      summary: Rename a model, change its notes, or set its tags.
       requestBody:
         required: true
         content:
@@ -407,6 +408,7 @@ paths:
               properties:
                 name: { type: [string, "null"], pattern: "\\S", description: "not blank; null leaves it" }
                 notes: { type: [string, "null"], description: "null leaves them" }
+                tags: { type: [array, "null"], maxItems: 16, items: { type: string, minLength: 1, maxLength: 40, pattern: "\\S" }, description: "replaces the tags (trimmed, sorted, repeats dropped; no control characters); null leaves them" }
       responses:
         "200":
           description: The changed model.
@@ -747,6 +749,7 @@ paths:
         - { name: kind, in: query, schema: { type: string }, description: "only models of this kind (blank: any)" }
         - { name: log, in: query, schema: { type: integer, format: int64 }, description: "only models fitted on this log (blank: any)" }
         - { name: drone, in: query, schema: { type: string }, description: "only models of this drone (blank: any)" }
+        - { name: tag, in: query, schema: { type: string }, description: "only models with this tag (blank: any)" }
       responses:
         "200": &html_page
           description: An HTML page.
@@ -1093,6 +1096,7 @@ components:
               log_id: { type: [integer, "null"], description: "null once the log is deleted" }
               name: { type: string }
               sha256: { type: string }
+        tags: { type: array, items: { type: string }, description: "sorted" }
         quadid_version: { type: string }
         created_at: { type: string, format: date-time }
 

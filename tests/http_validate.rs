@@ -444,3 +444,92 @@ async fn compare_sets_parameters_side_by_side_and_flags_intervals_apart() {
         "the link keeps the log"
     );
 }
+
+#[tokio::test]
+async fn a_class_tags_its_reference_models_and_finds_them_again() {
+    let app = spawn_app().await;
+    let log = app
+        .upload_ok("kp1.csv", &flight_csv(1.0, 0.42, 7), &[("kp", "1")])
+        .await;
+    let mut ids = Vec::new();
+    for structure in ["loop", "free"] {
+        let r = app
+            .post_json(
+                "/api/fits/height",
+                &json!({"log_id": log, "structure": structure}),
+            )
+            .await;
+        let fit: Value = r.json().await.expect("json");
+        ids.push(fit["models"][0]["id"].as_i64().expect("id"));
+    }
+    let patch = |id: i64, body: Value| {
+        let app = &app;
+        async move {
+            app.client
+                .patch(app.url(&format!("/api/models/{id}")))
+                .json(&body)
+                .send()
+                .await
+                .expect("patch")
+        }
+    };
+    let r = patch(
+        ids[0],
+        json!({"tags": [" reference ", "group 3", "reference"]}),
+    )
+    .await;
+    assert_eq!(r.status(), 200);
+    let m: Value = r.json().await.expect("json");
+    // Trimmed, sorted, repeats dropped; the name is left as it was.
+    assert_eq!(m["tags"], json!(["group 3", "reference"]));
+    assert!(m["name"].as_str().expect("name").contains("height"));
+    let listed: Value = app.get_json("/api/models?tag=reference").await;
+    let found: Vec<i64> = listed["models"]
+        .as_array()
+        .expect("list")
+        .iter()
+        .map(|m| m["id"].as_i64().expect("id"))
+        .collect();
+    assert_eq!(found, vec![ids[0]]);
+    let untagged: Value = app.get_json(&format!("/api/models/{}", ids[1])).await;
+    assert_eq!(untagged["tags"], json!([]));
+    // The dashboard: the tag links to the filtered index, which lists only that model.
+    let page = app
+        .get(&format!("/models/{}", ids[0]))
+        .await
+        .text()
+        .await
+        .expect("html");
+    assert!(
+        page.contains("href=\"/?tag=group%203\""),
+        "the tag links to its filter"
+    );
+    let index = app.get("/?tag=reference").await.text().await.expect("html");
+    assert!(index.contains(&format!("<tr data-model=\"{}\">", ids[0])));
+    assert!(!index.contains(&format!("<tr data-model=\"{}\">", ids[1])));
+    // A list replaces the tags; an empty one clears them; bad tags are refused and change nothing.
+    let r = patch(ids[0], json!({"tags": ["reference"]})).await;
+    let m: Value = r.json().await.expect("json");
+    assert_eq!(m["tags"], json!(["reference"]));
+    let (status, code, _) = error_of(patch(ids[0], json!({"tags": ["ok", "   "]})).await).await;
+    assert_eq!((status, code.as_str()), (400, "invalid_tag"));
+    let long = "x".repeat(41);
+    let (status, _, message) = error_of(patch(ids[0], json!({"tags": [long]})).await).await;
+    assert_eq!(status, 400);
+    assert!(message.contains("40"), "{message}");
+    let m: Value = app.get_json(&format!("/api/models/{}", ids[0])).await;
+    assert_eq!(m["tags"], json!(["reference"]));
+    let r = patch(ids[0], json!({"tags": []})).await;
+    let m: Value = r.json().await.expect("json");
+    assert_eq!(m["tags"], json!([]));
+    // Deleting a model takes its tags with it.
+    patch(ids[1], json!({"tags": ["gone"]})).await;
+    let r = app
+        .client
+        .delete(app.url(&format!("/api/models/{}", ids[1])))
+        .send()
+        .await
+        .expect("delete");
+    assert_eq!(r.status(), 204);
+    assert_eq!(app.count("model_tags").await, 0);
+}

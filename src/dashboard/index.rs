@@ -122,6 +122,8 @@ fn filter_form(h: &mut Html, d: &IndexData) {
     }
     h.raw("</select></label><label>drone <input name=\"drone\" value=\"")
         .text(d.filter.drone.as_deref().unwrap_or(""))
+        .raw("\"></label><label>tag <input name=\"tag\" value=\"")
+        .text(d.filter.tag.as_deref().unwrap_or(""))
         .raw("\"></label>");
     h.raw("<button type=\"submit\">Filter</button> <a href=\"/\">clear</a></form>");
 }

@@ -81,6 +81,18 @@ fn header(h: &mut Html, m: &StoredModel) {
         drone_link(h, drone);
         h.raw("</dd>");
     }
+    h.raw("<dt>tags</dt><dd id=\"model-tags\">");
+    if m.tags.is_empty() {
+        h.raw("—");
+    }
+    for t in &m.tags {
+        h.raw("<a class=\"tag\" href=\"/?tag=")
+            .text(&super::html::path_segment(t))
+            .raw("\">")
+            .text(t)
+            .raw("</a> ");
+    }
+    h.raw("</dd>");
     h.raw("<dt>notes</dt><dd id=\"model-notes\">")
         .text(m.notes.as_deref().unwrap_or("—"))
         .raw("</dd>");
@@ -184,6 +196,9 @@ fn actions(h: &mut Html, m: &StoredModel) {
         .raw("\"></label>");
     h.raw("<label>notes <input name=\"notes\" value=\"")
         .text(m.notes.as_deref().unwrap_or(""))
+        .raw("\"></label>");
+    h.raw("<label>tags <input name=\"tags\" placeholder=\"reference, group 3\" value=\"")
+        .text(&m.tags.join(", "))
         .raw("\"></label>");
     h.raw("<button type=\"submit\">Save</button></form><p class=\"downloads\">Download: ");
     for (ext, what) in [

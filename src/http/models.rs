@@ -89,6 +89,7 @@ pub struct ListQuery {
     kind: Option<String>,
     log: Option<i64>,
     drone: Option<String>,
+    tag: Option<String>,
     limit: Option<String>,
     cursor: Option<String>,
 }
@@ -103,6 +104,7 @@ pub async fn list_models(
         kind: q.kind,
         log: q.log,
         drone: q.drone,
+        tag: q.tag,
     };
     let models = store::models::list(&state.db, &filter, page.fetch()).await?;
     let (models, next) = page.finish(models, |m| m.id);
@@ -117,13 +119,16 @@ pub async fn get_model(State(state): State<AppState>, Path(id): Path<i64>) -> Ap
 pub async fn update_model(
     State(state): State<AppState>,
     Path(id): Path<i64>,
-    Json(patch): Json<ModelPatch>,
+    Json(mut patch): Json<ModelPatch>,
 ) -> AppResult<Response> {
     if patch.name.as_deref().is_some_and(|n| n.trim().is_empty()) {
         return Err(AppError::invalid(
             "invalid_name",
             "a model's name cannot be blank",
         ));
+    }
+    if let Some(tags) = patch.tags.take() {
+        patch.tags = Some(normalise_tags(tags)?);
     }
     let model = store::models::patch(&state.db, id, &patch)
         .await?
@@ -132,6 +137,32 @@ pub async fn update_model(
             id,
         })?;
     Ok(axum::Json(ModelView::from(model)).into_response())
+}
+
+/// The most tags a model takes, and the longest tag.
+const MAX_TAGS: usize = 16;
+const MAX_TAG_CHARS: usize = 40;
+
+/// Tags trimmed, sorted and without repeats; a blank, over-long or control-character tag is
+/// a 400 naming it.
+fn normalise_tags(tags: Vec<String>) -> AppResult<Vec<String>> {
+    let bad = |m: String| AppError::invalid("invalid_tag", m);
+    if tags.len() > MAX_TAGS {
+        return Err(bad(format!("tags: at most {MAX_TAGS}, got {}", tags.len())));
+    }
+    let mut out: Vec<String> = Vec::with_capacity(tags.len());
+    for t in tags {
+        let t = t.trim().to_string();
+        if t.is_empty() || t.chars().count() > MAX_TAG_CHARS || t.chars().any(char::is_control) {
+            return Err(bad(format!(
+                "tags: each must be 1 to {MAX_TAG_CHARS} characters without control characters, got {t:?}"
+            )));
+        }
+        out.push(t);
+    }
+    out.sort();
+    out.dedup();
+    Ok(out)
 }
 
 pub async fn delete_model(

@@ -194,6 +194,7 @@ impl Db {
             "logs" => "SELECT COUNT(*) FROM logs",
             "models" => "SELECT COUNT(*) FROM models",
             "model_logs" => "SELECT COUNT(*) FROM model_logs",
+            "model_tags" => "SELECT COUNT(*) FROM model_tags",
             "jobs" => "SELECT COUNT(*) FROM jobs",
             _ => return Err(sqlx::Error::RowNotFound),
         };

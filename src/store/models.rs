@@ -40,6 +40,8 @@ pub struct StoredModel {
     pub fit: Fit,
     pub settings: FitSettings,
     pub sources: Vec<ModelSource>,
+    /// The tags set on it, sorted.
+    pub tags: Vec<String>,
     pub quadid_version: String,
     pub created_at: String,
 }
@@ -68,6 +70,7 @@ impl Serialize for StoredModel {
             settings: &'a FitSettings,
             window: Option<Vec<[f64; 2]>>,
             sources: &'a [ModelSource],
+            tags: &'a [String],
             quadid_version: &'a str,
             created_at: &'a str,
         }
@@ -85,6 +88,7 @@ impl Serialize for StoredModel {
             settings: &self.settings,
             window: self.fit.windows(),
             sources: &self.sources,
+            tags: &self.tags,
             quadid_version: &self.quadid_version,
             created_at: &self.created_at,
         }
@@ -98,6 +102,7 @@ pub struct ModelFilter {
     pub kind: Option<String>,
     pub log: Option<i64>,
     pub drone: Option<String>,
+    pub tag: Option<String>,
 }
 
 /// The fields a client may change after creation.
@@ -106,6 +111,8 @@ pub struct ModelFilter {
 pub struct ModelPatch {
     pub name: Option<String>,
     pub notes: Option<String>,
+    /// Replaces the model's tags.
+    pub tags: Option<Vec<String>>,
 }
 
 /// A row as stored. `method`, `fit_percent`, `status` and `window` are written from the fit
@@ -144,10 +151,17 @@ impl ModelRow {
             notes: self.notes,
             drone: self.drone,
             sources,
+            tags: Vec::new(),
             quadid_version: self.quadid_version,
             created_at: self.created_at,
         })
     }
+}
+
+#[derive(FromRow)]
+struct TagRow {
+    model_id: i64,
+    tag: String,
 }
 
 #[derive(FromRow)]
@@ -232,6 +246,7 @@ fn stored(model: &NewModel, tf: TransferFunction, id: i64, created_at: String) -
         fit: model.fit.clone(),
         settings: model.settings.clone(),
         sources: model.sources.clone(),
+        tags: Vec::new(),
         quadid_version: env!("CARGO_PKG_VERSION").to_string(),
         created_at,
     }
@@ -248,24 +263,36 @@ fn source_of(r: SourceRow) -> (i64, ModelSource) {
     )
 }
 
-/// Gives each row its sources (both in model id order) and makes the domain models.
-fn join(rows: Vec<ModelRow>, sources: Vec<SourceRow>) -> Result<Vec<StoredModel>, sqlx::Error> {
+/// Gives each row its sources and tags (all in model id order) and makes the domain models.
+fn join(
+    rows: Vec<ModelRow>,
+    sources: Vec<SourceRow>,
+    tags: Vec<TagRow>,
+) -> Result<Vec<StoredModel>, sqlx::Error> {
     let mut sources = sources.into_iter().map(source_of).peekable();
+    let mut tags = tags.into_iter().map(|t| (t.model_id, t.tag)).peekable();
     let mut models = Vec::with_capacity(rows.len());
     for row in rows {
         while sources.next_if(|(m, _)| *m < row.id).is_some() {}
+        while tags.next_if(|(m, _)| *m < row.id).is_some() {}
         let mut own = Vec::new();
         while let Some((_, s)) = sources.next_if(|(m, _)| *m == row.id) {
             own.push(s);
         }
-        models.push(row.into_model(own)?);
+        let mut own_tags = Vec::new();
+        while let Some((_, t)) = tags.next_if(|(m, _)| *m == row.id) {
+            own_tags.push(t);
+        }
+        let mut model = row.into_model(own)?;
+        model.tags = own_tags;
+        models.push(model);
     }
     Ok(models)
 }
 
 /// The model with this id, if any.
 pub async fn get(db: &Db, id: i64) -> Result<Option<StoredModel>, sqlx::Error> {
-    let (rows, sources): (Vec<ModelRow>, Vec<SourceRow>) = on_db!(db, p => {
+    let (rows, sources, tags): (Vec<ModelRow>, Vec<SourceRow>, Vec<TagRow>) = on_db!(db, p => {
         let rows = sqlx::query_as(concat!("SELECT ", model_columns!(), " FROM models WHERE id = $1"))
             .bind(id)
             .fetch_all(p)
@@ -277,9 +304,13 @@ pub async fn get(db: &Db, id: i64) -> Result<Option<StoredModel>, sqlx::Error> {
         .bind(id)
         .fetch_all(p)
         .await?;
-        (rows, sources)
+        let tags = sqlx::query_as("SELECT model_id, tag FROM model_tags WHERE model_id = $1 ORDER BY tag")
+            .bind(id)
+            .fetch_all(p)
+            .await?;
+        (rows, sources, tags)
     });
-    Ok(join(rows, sources)?.pop())
+    Ok(join(rows, sources, tags)?.pop())
 }
 
 /// The filter of [`list`], written once for the page and for its sources.
@@ -287,6 +318,7 @@ macro_rules! model_filter {
     () => {
         "($1 IS NULL OR kind = $1) AND ($2 IS NULL OR drone = $2) \
          AND ($3 IS NULL OR id IN (SELECT model_id FROM model_logs WHERE log_id = $3)) \
+         AND ($6 IS NULL OR id IN (SELECT model_id FROM model_tags WHERE tag = $6)) \
          AND id > $4 ORDER BY id LIMIT $5"
     };
 }
@@ -297,13 +329,14 @@ pub async fn list(
     filter: &ModelFilter,
     page: Page,
 ) -> Result<Vec<StoredModel>, sqlx::Error> {
-    let (rows, sources): (Vec<ModelRow>, Vec<SourceRow>) = on_db!(db, p => {
+    let (rows, sources, tags): (Vec<ModelRow>, Vec<SourceRow>, Vec<TagRow>) = on_db!(db, p => {
         let rows = sqlx::query_as(concat!("SELECT ", model_columns!(), " FROM models WHERE ", model_filter!()))
             .bind(&filter.kind)
             .bind(&filter.drone)
             .bind(filter.log)
             .bind(page.after)
             .bind(page.limit)
+            .bind(&filter.tag)
             .fetch_all(p)
             .await?;
         // The page again as a subquery keeps the sources to one statement on both engines,
@@ -319,14 +352,30 @@ pub async fn list(
         .bind(filter.log)
         .bind(page.after)
         .bind(page.limit)
+        .bind(&filter.tag)
         .fetch_all(p)
         .await?;
-        (rows, sources)
+        let tags = sqlx::query_as(concat!(
+            "SELECT model_id, tag FROM model_tags \
+             WHERE model_id IN (SELECT id FROM models WHERE ",
+            model_filter!(),
+            ") ORDER BY model_id, tag"
+        ))
+        .bind(&filter.kind)
+        .bind(&filter.drone)
+        .bind(filter.log)
+        .bind(page.after)
+        .bind(page.limit)
+        .bind(&filter.tag)
+        .fetch_all(p)
+        .await?;
+        (rows, sources, tags)
     });
-    join(rows, sources)
+    join(rows, sources, tags)
 }
 
-/// Changes the name and/or notes; `None` when there is no such model.
+/// Changes the name, notes and/or tags (a list replaces them); `None` when there is no such
+/// model. The tags are stored as given: the caller checks and normalises them.
 pub async fn patch(
     db: &Db,
     id: i64,
@@ -334,15 +383,31 @@ pub async fn patch(
 ) -> Result<Option<StoredModel>, sqlx::Error> {
     let changed = retrying!(async {
         let mut tx = db.begin_write().await?;
-        let done = on_tx!(&mut tx, conn => sqlx::query(
-            "UPDATE models SET name = COALESCE($1, name), notes = COALESCE($2, notes) WHERE id = $3",
-        )
-        .bind(&patch.name)
-        .bind(&patch.notes)
-        .bind(id)
-        .execute(conn)
-        .await?
-        .rows_affected());
+        let done = on_tx!(&mut tx, conn => {
+            let done = sqlx::query(
+                "UPDATE models SET name = COALESCE($1, name), notes = COALESCE($2, notes) WHERE id = $3",
+            )
+            .bind(&patch.name)
+            .bind(&patch.notes)
+            .bind(id)
+            .execute(&mut *conn)
+            .await?
+            .rows_affected();
+            if let (Some(tags), true) = (&patch.tags, done > 0) {
+                sqlx::query("DELETE FROM model_tags WHERE model_id = $1")
+                    .bind(id)
+                    .execute(&mut *conn)
+                    .await?;
+                for tag in tags {
+                    sqlx::query("INSERT INTO model_tags (model_id, tag) VALUES ($1, $2)")
+                        .bind(id)
+                        .bind(tag)
+                        .execute(&mut *conn)
+                        .await?;
+                }
+            }
+            Ok::<_, sqlx::Error>(done)
+        })?;
         tx.commit().await?;
         Ok::<_, sqlx::Error>(done > 0)
     })?;

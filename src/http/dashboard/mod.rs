@@ -74,6 +74,7 @@ pub async fn index(State(state): State<AppState>, RawQuery(raw): RawQuery) -> Ap
         kind: q.get("kind").map(str::to_string),
         log: q.int("log")?,
         drone: q.get("drone").map(str::to_string),
+        tag: q.get("tag").map(str::to_string),
     };
     let all = store::models::list(&state.db, &ModelFilter::default(), store::Page::ALL).await?;
     let mut kinds: Vec<String> = all.iter().map(|m| m.kind().to_string()).collect();

@@ -109,7 +109,9 @@
 
   async function rename(form) {
     var id = form.dataset.model;
-    var body = { name: form.elements.name.value.trim(), notes: form.elements.notes.value };
+    var tags = form.elements.tags.value.split(",").map(function (t) { return t.trim(); })
+      .filter(function (t) { return t.length > 0; });
+    var body = { name: form.elements.name.value.trim(), notes: form.elements.notes.value, tags: tags };
     await call("PATCH", "/api/models/" + id, body, true);
     flash("Saved model " + id);
     location.reload();
