@@ -9,6 +9,19 @@ use quadid::montecarlo::step_for;
 use quadid::synth::{flight_log, FlightTruth};
 use serde_json::{json, Value};
 
+/// Fits the loop structure on a stored log; the new model's id.
+async fn loop_model(app: &common::TestApp, log: i64) -> i64 {
+    let r = app
+        .post_json(
+            "/api/fits/height",
+            &json!({"log_id": log, "structure": "loop"}),
+        )
+        .await;
+    assert_eq!(r.status(), 201);
+    let fit: Value = r.json().await.expect("json");
+    fit["models"][0]["id"].as_i64().expect("id")
+}
+
 fn flight_csv(kp: f64, mass: f64, seed: u64) -> String {
     let mut t = FlightTruth::lab(kp, step_for(kp), seed);
     t.mass_kg = mass;
@@ -32,15 +45,7 @@ async fn a_stored_model_is_validated_on_stored_logs_at_their_own_kp() {
             &[("kp", &kp(2.0))],
         )
         .await;
-    let r = app
-        .post_json(
-            "/api/fits/height",
-            &json!({"log_id": own, "structure": "loop"}),
-        )
-        .await;
-    assert_eq!(r.status(), 201);
-    let fit: Value = r.json().await.expect("json");
-    let model = fit["models"][0]["id"].as_i64().expect("id");
+    let model = loop_model(&app, own).await;
 
     let path = format!("/api/models/{model}/validate");
     let r = app
@@ -144,13 +149,7 @@ async fn a_drones_cross_validation_matrix_sets_every_model_against_every_log() {
     )
     .await;
     for log in [a, c] {
-        let r = app
-            .post_json(
-                "/api/fits/height",
-                &json!({"log_id": log, "structure": "loop"}),
-            )
-            .await;
-        assert_eq!(r.status(), 201);
+        loop_model(&app, log).await;
     }
     let m: Value = app.get_json("/api/drones/ar%202%2F%CE%B2/validation").await;
     assert_eq!(m["drone"], "ar 2/β");
@@ -194,15 +193,7 @@ async fn responses_come_with_their_uncertainty_bands_on_request() {
     let log = app
         .upload_ok("kp1.csv", &flight_csv(1.0, 0.42, 7), &[("kp", "1")])
         .await;
-    let r = app
-        .post_json(
-            "/api/fits/height",
-            &json!({"log_id": log, "structure": "loop"}),
-        )
-        .await;
-    assert_eq!(r.status(), 201);
-    let fit: Value = r.json().await.expect("json");
-    let id = fit["models"][0]["id"].as_i64().expect("id");
+    let id = loop_model(&app, log).await;
     let numbers = |v: &Value| -> Vec<f64> {
         v.as_array()
             .expect("array")
@@ -308,14 +299,7 @@ async fn a_loop_model_proposes_its_next_flight() {
     let log = app
         .upload_ok("kp1.csv", &flight_csv(1.0, 0.42, 7), &[("kp", "1")])
         .await;
-    let r = app
-        .post_json(
-            "/api/fits/height",
-            &json!({"log_id": log, "structure": "loop"}),
-        )
-        .await;
-    let fit: Value = r.json().await.expect("json");
-    let id = fit["models"][0]["id"].as_i64().expect("id");
+    let id = loop_model(&app, log).await;
     let r = app
         .post_json(
             &format!("/api/models/{id}/plan"),
@@ -371,14 +355,7 @@ async fn compare_sets_parameters_side_by_side_and_flags_intervals_apart() {
         .await;
     let mut ids = Vec::new();
     for log in [light, heavy] {
-        let r = app
-            .post_json(
-                "/api/fits/height",
-                &json!({"log_id": log, "structure": "loop"}),
-            )
-            .await;
-        let fit: Value = r.json().await.expect("json");
-        ids.push(fit["models"][0]["id"].as_i64().expect("id"));
+        ids.push(loop_model(&app, log).await);
     }
     let r = app
         .post_json("/api/compare", &json!({"log_id": light, "model_ids": ids}))

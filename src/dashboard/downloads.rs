@@ -129,6 +129,7 @@ mod tests {
             fit,
             settings,
             sources: Vec::new(),
+            tags: Vec::new(),
             quadid_version: "0.1.0".into(),
             created_at: "2026-12-01T00:00:00Z".into(),
         }

@@ -1,7 +1,7 @@
 //! Models side by side: their parameters with 95 % intervals, flagged where two models'
 //! intervals do not overlap, and their step metrics, for `POST /api/compare` and its page.
 
-use crate::simulate::{step_info, step_response, time_grid};
+use crate::simulate::{settling_horizon, step_info, step_response, time_grid};
 use crate::store::StoredModel;
 use serde::Serialize;
 
@@ -115,24 +115,13 @@ pub fn parameter_rows(models: &[StoredModel]) -> Vec<ParameterRow> {
         .collect()
 }
 
-/// The unit step metrics of each model, over seven time constants of its slowest pole.
+/// The unit step metrics of each model, over [`settling_horizon`].
 pub fn step_metrics(models: &[StoredModel]) -> Vec<StepMetrics> {
     models
         .iter()
         .map(|m| {
             let tf = &m.tf;
-            let slowest = tf
-                .poles()
-                .iter()
-                .map(|p| p.re.abs())
-                .filter(|s| *s > 1e-9)
-                .fold(f64::INFINITY, f64::min);
-            let horizon = if slowest.is_finite() {
-                7.0 / slowest
-            } else {
-                10.0
-            };
-            let t_end = (horizon + tf.delay()).clamp(1.0, 600.0);
+            let t_end = settling_horizon(tf);
             let t = time_grid(t_end, t_end / 2000.0);
             let steady = Some(tf.dc_gain()).filter(|g| g.is_finite());
             let info = step_response(tf, &t)

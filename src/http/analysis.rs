@@ -9,8 +9,10 @@ use super::respond::{negotiate, Table};
 use super::{AppResult, AppState};
 use crate::identify::bands::{self, Band, BandError};
 use crate::model::tf::{pairs, PoleDamping};
-use crate::model::{FrequencyResponse, TransferFunction};
-use crate::simulate::{step_info, step_response, time_grid, StepInfo, TimeResponse};
+use crate::model::FrequencyResponse;
+use crate::simulate::{
+    settling_horizon, step_info, step_response, time_grid, StepInfo, TimeResponse,
+};
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -225,23 +227,6 @@ struct Step {
     ci: Option<BandInfo>,
 }
 
-/// A horizon that shows the response settle: seven time constants of the slowest pole past the
-/// delay, within [1 s, 600 s].
-fn default_horizon(tf: &TransferFunction) -> f64 {
-    let slowest = tf
-        .poles()
-        .iter()
-        .map(|p| p.re.abs())
-        .filter(|s| *s > 1e-9)
-        .fold(f64::INFINITY, f64::min);
-    let t = if slowest.is_finite() {
-        7.0 / slowest
-    } else {
-        10.0
-    };
-    (t + tf.delay()).clamp(1.0, 600.0)
-}
-
 /// `GET /api/models/{id}/step`: the unit step response and its metrics.
 pub async fn get_step(
     State(state): State<AppState>,
@@ -251,7 +236,7 @@ pub async fn get_step(
 ) -> AppResult<Response> {
     let model = load_model(&state, id).await?;
     let tf = model.tf;
-    let t_end = q.t_end.unwrap_or_else(|| default_horizon(&tf));
+    let t_end = q.t_end.unwrap_or_else(|| settling_horizon(&tf));
     let dt = q.dt.unwrap_or(t_end / 1000.0);
     if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0) {
         return Err(AppError::invalid(

@@ -55,16 +55,7 @@ fn draw_areas(w: &mut Writer, plot: &Plot, xm: &Map, ym: &Map, f: &Frame) {
     if plot.areas.is_empty() {
         return;
     }
-    let clip = format!("clip-area-{}", plot.id);
-    w.raw(&format!(
-        "<clipPath id=\"{}\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/></clipPath><g clip-path=\"url(#{})\">",
-        escape(&clip),
-        px(f.left),
-        px(f.top),
-        px(f.right - f.left),
-        px(f.bottom - f.top),
-        escape(&clip)
-    ));
+    open_clip(w, &format!("clip-area-{}", plot.id), f);
     for a in &plot.areas {
         let pts: Vec<Option<([f64; 2], [f64; 2])>> =
             (0..a.x.len().min(a.lower.len()).min(a.upper.len()))
@@ -81,6 +72,19 @@ fn draw_areas(w: &mut Writer, plot: &Plot, xm: &Map, ym: &Map, f: &Frame) {
         }
     }
     w.raw("</g>");
+}
+
+/// Opens a group clipped to the frame (the caller closes it with `</g>`).
+fn open_clip(w: &mut Writer, clip: &str, f: &Frame) {
+    w.raw(&format!(
+        "<clipPath id=\"{}\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/></clipPath><g clip-path=\"url(#{})\">",
+        escape(clip),
+        px(f.left),
+        px(f.top),
+        px(f.right - f.left),
+        px(f.bottom - f.top),
+        escape(clip)
+    ));
 }
 
 fn draw_grid(w: &mut Writer, xt: &Ticks, yt: &Ticks, xm: &Map, ym: &Map, f: &Frame) {
@@ -107,16 +111,7 @@ fn draw_origin(w: &mut Writer, xm: &Map, ym: &Map, f: &Frame) {
 
 /// Lines first, then markers over them, all clipped to the frame.
 fn draw_series(w: &mut Writer, plot: &Plot, xm: &Map, ym: &Map, f: &Frame) {
-    let clip = format!("clip-{}", plot.id);
-    w.raw(&format!(
-        "<clipPath id=\"{}\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/></clipPath><g clip-path=\"url(#{})\">",
-        escape(&clip),
-        px(f.left),
-        px(f.top),
-        px(f.right - f.left),
-        px(f.bottom - f.top),
-        escape(&clip)
-    ));
+    open_clip(w, &format!("clip-{}", plot.id), f);
     let order =
         (0..plot.series.len()).filter(|&i| !matches!(plot.series[i].style, Style::Markers(_)));
     let markers =

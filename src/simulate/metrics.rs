@@ -19,6 +19,23 @@ pub struct StepInfo {
     pub peak_time: f64,
 }
 
+/// A horizon that shows a step response settle: seven time constants of the slowest pole past
+/// the delay, within [1 s, 600 s] (10 s past the delay without a decaying pole).
+pub fn settling_horizon(tf: &crate::model::TransferFunction) -> f64 {
+    let slowest = tf
+        .poles()
+        .iter()
+        .map(|p| p.re.abs())
+        .filter(|s| *s > 1e-9)
+        .fold(f64::INFINITY, f64::min);
+    let t = if slowest.is_finite() {
+        7.0 / slowest
+    } else {
+        10.0
+    };
+    (t + tf.delay()).clamp(1.0, 600.0)
+}
+
 /// Metrics of a sampled step response. `steady_state` defaults to the last sample (pass the DC
 /// gain times the step when it is known); times are relative to `time[0]`. Crossing times are
 /// interpolated linearly between samples. `None` when there are fewer than 2 samples or the

@@ -9,7 +9,7 @@
 pub mod expm;
 pub mod metrics;
 
-pub use metrics::{step_info, StepInfo};
+pub use metrics::{settling_horizon, step_info, StepInfo};
 
 #[cfg(test)]
 use crate::model::pade;

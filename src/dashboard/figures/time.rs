@@ -7,7 +7,7 @@ use crate::identify::bands::response_band;
 use crate::identify::Fit;
 use crate::model::TransferFunction;
 use crate::plot::{Axis, Plot, Svg, MEASURED};
-use crate::simulate::{step_response, time_grid};
+use crate::simulate::{settling_horizon, step_response, time_grid};
 
 /// Figure 8: the input, the measured output, the model's simulation and the theory's.
 pub fn time_response(id: &str, trace: &Trace, theory_name: Option<&str>) -> Svg {
@@ -53,7 +53,7 @@ pub fn time_response(id: &str, trace: &Trace, theory_name: Option<&str>) -> Svg 
 
 /// The unit step response of a fitted model with its 95 % band (see [`crate::identify::bands`]).
 pub fn step_band(id: &str, tf: &TransferFunction, fit: &Fit) -> Option<Svg> {
-    let t = time_grid(horizon(tf), horizon(tf) / 400.0);
+    let t = time_grid(settling_horizon(tf), settling_horizon(tf) / 400.0);
     let y = step_response(tf, &t).ok()?.output;
     let band = response_band(fit, &t, &vec![1.0; t.len()], 95.0).ok()?;
     let y_axis = Axis::linear("output (per unit of input)");
@@ -69,29 +69,13 @@ pub fn step_band(id: &str, tf: &TransferFunction, fit: &Fit) -> Option<Svg> {
     Some(plot.to_svg())
 }
 
-/// Seven time constants of the slowest pole past the delay, within [1 s, 600 s].
-fn horizon(tf: &TransferFunction) -> f64 {
-    let rates = tf
-        .poles()
-        .into_iter()
-        .map(|p| p.re.abs())
-        .filter(|s| *s > 1e-9);
-    let slowest = rates.fold(f64::INFINITY, f64::min);
-    let t = if slowest.is_finite() {
-        7.0 / slowest
-    } else {
-        10.0
-    };
-    (t + tf.delay()).clamp(1.0, 600.0)
-}
-
 /// The unit step response of the model (and the theory), for models without measured data.
 pub fn step(
     id: &str,
     tf: &TransferFunction,
     theory: Option<(&str, &TransferFunction)>,
 ) -> Option<Svg> {
-    let t = time_grid(horizon(tf), horizon(tf) / 600.0);
+    let t = time_grid(settling_horizon(tf), settling_horizon(tf) / 600.0);
     let y = step_response(tf, &t).ok()?.output;
     let y_axis = Axis::linear("output (per unit of input)");
     let mut plot = Plot::new(id, "Unit step response", Axis::linear("time (s)"), y_axis)
