@@ -121,3 +121,44 @@ fn a_band_needs_correlations_and_a_sensible_level() {
     let b = response_band(&fit, &t, &u, 95.0).expect("band");
     assert_eq!(a, b);
 }
+
+/// Whether `p` lies inside the closed polygon `outline` (even-odd rule).
+fn in_polygon(p: [f64; 2], outline: &[[f64; 2]]) -> bool {
+    let mut inside = false;
+    for w in outline.windows(2) {
+        let ([x1, y1], [x2, y2]) = (w[0], w[1]);
+        if (y1 > p[1]) != (y2 > p[1]) && p[0] < x1 + (p[1] - y1) * (x2 - x1) / (y2 - y1) {
+            inside = !inside;
+        }
+    }
+    inside
+}
+
+#[test]
+fn the_pole_regions_of_a_loop_model_hold_the_true_poles() {
+    use quadid::identify::bands::pole_regions;
+    // kp 2: s² + (1.3/0.42)s + 2/0.42 has a complex pair; its upper pole.
+    let (a1, a0): (f64, f64) = (1.3 / 0.42, 2.0 / 0.42);
+    let truth = [-a1 / 2.0, (a0 - a1 * a1 / 4.0).sqrt()];
+    let (mut held, flights) = (0, 30);
+    for seed in 0..flights {
+        let fit = height_fit(2.0, 700 + seed);
+        let regions = pole_regions(&fit, 95.0).expect("the loop keeps its correlations");
+        // Both poles of the pair, each with its outline, mirror images of each other.
+        assert_eq!(regions.len(), 2);
+        assert!((regions[0].pole[1] + regions[1].pole[1]).abs() < 1e-12);
+        let upper = regions
+            .iter()
+            .find(|r| r.pole[1] > 0.0)
+            .expect("upper pole");
+        assert!(
+            in_polygon(upper.pole, &upper.outline),
+            "the estimate is inside its region"
+        );
+        held += usize::from(in_polygon(truth, &upper.outline));
+    }
+    eprintln!("the true pole inside its 95 % region in {held}/{flights} flights");
+    // As honest as the intervals of m and kd at kp 2 (86 and 89 % coverage, README): 26 of 30
+    // while this was built; the bound is 24, 80 %.
+    assert!(held >= 24, "{held}/{flights}");
+}

@@ -24,9 +24,15 @@ pub fn section(m: &StoredModel, logs: &[FlightLog], theory: Option<&Theory>) -> 
     } else {
         "Report figure 9. Poles (×) and zeros (○).".to_string()
     };
+    let regions = bands::pole_regions(&m.fit, 95.0).unwrap_or_default();
+    let caption = if regions.is_empty() {
+        caption
+    } else {
+        format!("{caption} Dashed: each pole's 95 % confidence ellipse, from the parameters' covariance (400 draws, each pole's position, the ellipse of their spread).")
+    };
     figure(
         &mut h,
-        &[figures::pole_zero("pole-zero", &rational, named)],
+        &[figures::pole_zero("pole-zero", &rational, named, &regions)],
         &caption,
     );
     root_locus_figure(&mut h, m);

@@ -156,6 +156,32 @@ impl<'a> Sampler<'a> {
         }
     }
 
+    /// The rational part the pole-zero map draws: a height loop without its delay (the
+    /// 2-pole loop of m and kd at its kp), any other model without its delay.
+    fn rational(&self, theta: &[f64]) -> Option<TransferFunction> {
+        match self.fit {
+            Fit::Height(f) if f.delay_placement == DelayPlacement::InLoop => {
+                let (m, kd) = (
+                    self.value(theta, "mass_kg").unwrap_or(f.mass_kg),
+                    self.value(theta, "kd").unwrap_or(f.kd),
+                );
+                let kp = f.kp.first().copied()?;
+                (m > 0.0).then_some(())?;
+                TransferFunction::new(vec![kp / m], vec![1.0, kd / m, kp / m]).ok()
+            }
+            _ => self.model(theta).map(|g| g.rational()),
+        }
+    }
+
+    /// A draw from N(θ̂, Σ).
+    fn gaussian(&self, rng: &mut Rng) -> Vec<f64> {
+        let n = self.mean.len();
+        let z: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+        (0..n)
+            .map(|r| self.mean[r] + (0..n).map(|c| self.factor[(r, c)] * z[c]).sum::<f64>())
+            .collect()
+    }
+
     /// `response` of the estimate's model and of each surface point's stable model, with the
     /// number of points that failed.
     fn responses(
@@ -304,4 +330,92 @@ pub fn bode_band(fit: &Fit, omega: &[f64], level: f64) -> Result<BodeBand, BandE
             method: METHOD,
         },
     })
+}
+
+/// The confidence region of one pole of the rational part, as a closed curve in the plane.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PoleRegion {
+    /// The estimate's pole, [re, im].
+    pub pole: [f64; 2],
+    /// The region's outline, [re, im] points.
+    pub outline: Vec<[f64; 2]>,
+}
+
+/// The level-% confidence ellipse of each pole of the rational part: [`DRAWS`] parameter
+/// values from N(θ̂, Σ), each draw's pole nearest each estimated one, and the ellipse of
+/// their mean and covariance at the χ²₂ quantile (the linearised region of a pole's position).
+pub fn pole_regions(fit: &Fit, level: f64) -> Result<Vec<PoleRegion>, BandError> {
+    check_level(level)?;
+    let s = Sampler::new(fit)?;
+    let Some(nominal) = s.rational(&s.mean) else {
+        return Ok(Vec::new());
+    };
+    // Each complex pair once (its upper pole; the lower one is its mirror).
+    let poles: Vec<_> = nominal
+        .poles()
+        .into_iter()
+        .filter(|p| p.im >= 0.0)
+        .collect();
+    let mut rng = Rng::new(SEED);
+    let mut hits: Vec<Vec<[f64; 2]>> = vec![Vec::new(); poles.len()];
+    for _ in 0..DRAWS {
+        let theta = s.gaussian(&mut rng);
+        let Some(g) = s.rational(&theta) else {
+            continue;
+        };
+        let drawn = g.poles();
+        for (j, p) in poles.iter().enumerate() {
+            let nearest = drawn
+                .iter()
+                .map(|q| {
+                    if p.im >= 0.0 && q.im < 0.0 {
+                        q.conj()
+                    } else {
+                        *q
+                    }
+                })
+                .min_by(|a, b| (a - p).norm().total_cmp(&(b - p).norm()));
+            if let Some(q) = nearest.filter(|q| q.re.is_finite() && q.im.is_finite()) {
+                hits[j].push([q.re, q.im]);
+            }
+        }
+    }
+    let r = chi2_quantile(level / 100.0, 2).sqrt();
+    let mut out = Vec::new();
+    for (p, h) in poles.iter().zip(&hits) {
+        if h.len() < 10 {
+            continue;
+        }
+        let n = h.len() as f64;
+        let mean = [
+            h.iter().map(|q| q[0]).sum::<f64>() / n,
+            h.iter().map(|q| q[1]).sum::<f64>() / n,
+        ];
+        let cov = Mat::from_fn(2, 2, |a, b| {
+            h.iter()
+                .map(|q| (q[a] - mean[a]) * (q[b] - mean[b]))
+                .sum::<f64>()
+                / (n - 1.0)
+        });
+        let l = psd_factor(&cov);
+        let outline: Vec<[f64; 2]> = (0..=72)
+            .map(|k| {
+                let t = k as f64 * std::f64::consts::TAU / 72.0;
+                let (c, sn) = (t.cos(), t.sin());
+                [
+                    mean[0] + r * (l[(0, 0)] * c + l[(0, 1)] * sn),
+                    mean[1] + r * (l[(1, 0)] * c + l[(1, 1)] * sn),
+                ]
+            })
+            .collect();
+        let pole = [p.re, p.im];
+        if p.im > 0.0 {
+            out.push(PoleRegion {
+                pole: [p.re, -p.im],
+                outline: outline.iter().map(|q| [q[0], -q[1]]).collect(),
+            });
+        }
+        out.push(PoleRegion { pole, outline });
+    }
+    Ok(out)
 }

@@ -3,9 +3,10 @@
 
 use super::{solid, MODEL, THEORY};
 use crate::dashboard::html::sig;
+use crate::identify::bands::PoleRegion;
 use crate::model::height::kp_root_locus;
 use crate::model::TransferFunction;
-use crate::plot::{Axis, Marker, Plot, Series, Svg, PALETTE};
+use crate::plot::{Axis, Marker, Plot, Series, Style, Svg, PALETTE};
 use faer::c64;
 
 const LOCUS: &str = PALETTE[2];
@@ -36,9 +37,21 @@ pub fn pole_zero(
     id: &str,
     rational: &TransferFunction,
     theory: Option<(&str, &TransferFunction)>,
+    regions: &[PoleRegion],
 ) -> Svg {
     let mut plot = plane(id, "Pole-zero map");
     let mut all = Vec::new();
+    for (k, r) in regions.iter().enumerate() {
+        let (x, y): (Vec<f64>, Vec<f64>) = r.outline.iter().map(|p| (p[0], p[1])).unzip();
+        let mut outline = Series::line("95 % region of each pole", x, y)
+            .color(MODEL)
+            .style(Style::Dashed);
+        if k > 0 {
+            outline = outline.unlisted();
+        }
+        plot = plot.with(outline);
+        all.extend(r.outline.iter().map(|p| c64::new(p[0], p[1])));
+    }
     let systems = [Some(("identified", rational)), theory];
     for (k, (name, tf)) in systems.into_iter().flatten().enumerate() {
         let (color, pole, zero) = if k == 0 {
