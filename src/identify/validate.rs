@@ -356,7 +356,8 @@ fn verdict(w: &Whiteness, c: &CrossCorrelation, height: bool) -> String {
         "the residuals are uncorrelated with the input (the dynamics explain this log)".to_string()
     } else {
         format!(
-            "the residuals are correlated with the input at {} of {} lags: dynamics the model does not explain",
+            "the residuals are correlated with the input (Haugh p = {:.2e}; {} of {} lags outside the band): dynamics the model does not explain",
+            c.p_value,
             c.outside,
             c.lags.len()
         )
