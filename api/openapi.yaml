@@ -1129,6 +1129,7 @@ components:
             - { type: array, items: { type: number }, minItems: 1, maxItems: 32 }
         reference: { type: string, minLength: 1, description: "schedule value@time,..." }
         window: { $ref: "#/components/schemas/Window" }
+        windows: { type: array, items: { $ref: "#/components/schemas/Window" }, maxItems: 32, description: "one window per log in the logs' order, instead of window" }
         structure: { type: string, enum: [free, theory, loop, best], default: best }
         joint: { type: boolean, default: false }
         vz_max: { type: number, default: 1 }

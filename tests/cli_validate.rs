@@ -219,3 +219,45 @@ fn plan_proposes_flights_within_the_limits() {
     assert_eq!(code, 1);
     assert!(err.contains("kps"), "{err}");
 }
+
+#[test]
+fn a_window_per_file_for_a_joint_fit() {
+    let files = ["data/height_kp1.0.csv", "data/height_kp2.4.csv"];
+    let (code, out, err) = quadid(&[
+        "fit",
+        "height",
+        files[0],
+        files[1],
+        "--kp",
+        "1,2.4",
+        "--joint",
+        "--structure",
+        "loop",
+        "--window",
+        "4,25",
+        "--window",
+        "4.5,20",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let fit: serde_json::Value = serde_json::from_str(out.trim()).expect("json");
+    let w = fit["window"].as_array().expect("windows");
+    // Each file's own window (to the samples inside it, 65 ms apart).
+    assert!(
+        (w[0][0].as_f64().expect("t") - 4.0).abs() < 0.07
+            && (w[0][1].as_f64().expect("t") - 25.0).abs() < 0.07,
+        "{w:?}"
+    );
+    assert!(
+        (w[1][0].as_f64().expect("t") - 4.5).abs() < 0.07
+            && (w[1][1].as_f64().expect("t") - 20.0).abs() < 0.07,
+        "{w:?}"
+    );
+    assert_eq!(fit["settings"]["windows"].as_array().map(Vec::len), Some(2));
+    let (code, _, err) = quadid(&[
+        "fit", "height", files[0], files[1], "--kp", "1,2.4", "--window", "4,25", "--window",
+        "4,20", "--window", "4,10",
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("3 values of --window for 2 files"), "{err}");
+}

@@ -48,9 +48,10 @@ pub struct HeightArgs {
     /// Outer gain: one value, or one per file separated by commas.
     #[arg(long, value_delimiter = ',', required = true)]
     kp: Vec<f64>,
-    /// START,END in seconds (default: found from the reference step).
-    #[arg(long, value_delimiter = ',', num_args = 1)]
-    window: Option<Vec<f64>>,
+    /// START,END in seconds (default: found from the reference step): once for every file, or
+    /// once per file in their order.
+    #[arg(long)]
+    window: Vec<String>,
     /// free, theory, loop, or best (default).
     #[arg(long, default_value = "best")]
     structure: HeightStructure,
@@ -233,17 +234,38 @@ fn per_file_reference(
     }
 }
 
+/// One `--window` for every file, or one per file.
+fn per_file_window(
+    given: &[String],
+    files: usize,
+) -> Result<(Option<[f64; 2]>, Vec<[f64; 2]>), Box<dyn std::error::Error>> {
+    let windows: Vec<[f64; 2]> = given
+        .iter()
+        .map(|w| super::validate::parse_window(w))
+        .collect::<Result<_, _>>()?;
+    match windows.len() {
+        0 => Ok((None, Vec::new())),
+        1 => Ok((Some(windows[0]), Vec::new())),
+        n if n == files => Ok((None, windows)),
+        n => Err(
+            format!("{n} values of --window for {files} files: give one, or one per file").into(),
+        ),
+    }
+}
+
 fn height(a: HeightArgs) -> CliResult {
     let d = identify::HeightOptions::default();
     let input = a.cols.input.unwrap_or(d.input.clone());
     let (logs, reference) = per_file_reference(load(&a.files, &a.cols.time)?, a.reference, &input)?;
+    let (window, windows) = per_file_window(&a.window, logs.len())?;
     let opts = identify::HeightOptions {
         kp: a.kp,
         time: a.cols.time.clone(),
         input,
         output: a.cols.output.unwrap_or(d.output.clone()),
         reference,
-        window: window(&a.window)?,
+        window,
+        windows,
         structure: a.structure,
         delay: a.delay,
         joint: a.joint,

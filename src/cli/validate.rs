@@ -81,7 +81,7 @@ fn per_log<T: Clone>(values: &[T], logs: usize, what: &str) -> Result<Vec<Option
     }
 }
 
-fn parse_window(text: &str) -> Result<[f64; 2], String> {
+pub(super) fn parse_window(text: &str) -> Result<[f64; 2], String> {
     let parts: Vec<&str> = text.split(',').collect();
     let bad = || format!("--window takes START,END in seconds, got {text:?}");
     let [a, b] = parts.as_slice() else {

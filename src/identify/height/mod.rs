@@ -76,6 +76,10 @@ pub struct HeightOptions {
     pub reference: Option<ReferenceSchedule>,
     /// START,END in seconds; without it the steps of the log are found (see [`segments`]).
     pub window: Option<[f64; 2]>,
+    /// One START,END per log, in the logs' order, instead of `window` (flights of one drone
+    /// rarely share a window).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub windows: Vec<[f64; 2]>,
     /// Which clean steps to fit when no window is given.
     pub segments: SegmentChoice,
     pub structure: HeightStructure,
@@ -124,6 +128,7 @@ impl Default for HeightOptions {
             output: "h".into(),
             reference: None,
             window: None,
+            windows: Vec::new(),
             segments: SegmentChoice::Longest,
             structure: HeightStructure::Best,
             delay: DelayOption::Estimate,
@@ -244,8 +249,8 @@ pub fn fit_height(
 ) -> Result<Vec<HeightFit>, IdentifyError> {
     let kps = gains(opts, logs.len())?;
     let mut per_log = Vec::new();
-    for (log, &kp) in logs.iter().zip(&kps) {
-        per_log.push(prepare(log, opts, kp)?);
+    for (i, (log, &kp)) in logs.iter().zip(&kps).enumerate() {
+        per_log.push(prepare(log, &log_options(opts, i, logs.len())?, kp)?);
     }
     if opts.joint {
         let mut segments = Vec::new();
@@ -276,6 +281,37 @@ pub fn fit_height(
         .collect()
 }
 
+/// The options of log `i` of `logs`: its own window when `windows` gives one per log.
+fn log_options(
+    opts: &HeightOptions,
+    i: usize,
+    logs: usize,
+) -> Result<HeightOptions, IdentifyError> {
+    if opts.windows.is_empty() {
+        return Ok(opts.clone());
+    }
+    let bad = |message: String| IdentifyError::InvalidOption {
+        name: "windows",
+        message,
+    };
+    if opts.window.is_some() {
+        return Err(bad(
+            "give window (one for every log) or windows (one per log), not both".into(),
+        ));
+    }
+    if opts.windows.len() != logs {
+        return Err(bad(format!(
+            "{} windows for {logs} logs: give one per log",
+            opts.windows.len()
+        )));
+    }
+    Ok(HeightOptions {
+        window: Some(opts.windows[i]),
+        windows: Vec::new(),
+        ..opts.clone()
+    })
+}
+
 /// Each flight fitted on its own with the loop structure, set against the joint loop fit.
 fn flights_consistency(
     logs: &[FlightLog],
@@ -293,8 +329,8 @@ fn flights_consistency(
         _ => vec!["mass_kg", "kd"],
     };
     let mut flights = Vec::new();
-    for (log, &kp) in logs.iter().zip(kps) {
-        let (prepared, _) = prepare(log, &alone, kp)?;
+    for (i, (log, &kp)) in logs.iter().zip(kps).enumerate() {
+        let (prepared, _) = prepare(log, &log_options(&alone, i, logs.len())?, kp)?;
         let f = fit_group(prepared, &alone)?;
         flights.push(consistency::FlightEstimate {
             log: log.name().to_string(),
