@@ -12,6 +12,7 @@ use super::simulate::{
 };
 use super::{AppResult, AppState};
 use crate::dashboard::side_by_side::{parameter_rows, step_metrics, ParameterRow, StepMetrics};
+use crate::store::StoredModel;
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;
@@ -63,9 +64,13 @@ pub async fn compare_models(
     }
     check_ids("model_ids", &req.model_ids)?;
     let (stored, log) = load_flight_log(&state, req.log_id).await?;
+    let mut compared = Vec::with_capacity(req.model_ids.len());
+    for &id in &req.model_ids {
+        compared.push(load_model(&state, id).await?);
+    }
     // What the request leaves out comes from the first model's own fit on this log.
-    let own = match req.model_ids.first() {
-        Some(&id) => own_selection(&load_model(&state, id).await?, req.log_id),
+    let own = match compared.first() {
+        Some(first) => own_selection(first, req.log_id),
         None => OwnSelection::default(),
     };
     let asked = (req.input.as_deref(), req.output.as_deref(), req.window);
@@ -77,19 +82,8 @@ pub async fn compare_models(
         );
         return Err(AppError::invalid("missing_output", message));
     };
-    let models = simulate_models(
-        &state,
-        &req.model_ids,
-        &sig,
-        &measured,
-        req.log_id,
-        req.window,
-    )
-    .await?;
-    let mut compared = Vec::with_capacity(req.model_ids.len());
-    for &id in &req.model_ids {
-        compared.push(load_model(&state, id).await?);
-    }
+    let models =
+        simulate_models(&state, &compared, &sig, &measured, req.log_id, req.window).await?;
     let (parameters, step_metrics) = state
         .compute(move || (parameter_rows(&compared), step_metrics(&compared)))
         .await?;
@@ -109,15 +103,14 @@ pub async fn compare_models(
 /// Each model on the log's input, from rest at the log's first levels.
 async fn simulate_models(
     state: &AppState,
-    ids: &[i64],
+    stored: &[StoredModel],
     sig: &LogSignals,
     measured: &[f64],
     log_id: i64,
     window: Option<[f64; 2]>,
 ) -> AppResult<Vec<ModelOutput>> {
-    let mut models = Vec::with_capacity(ids.len());
-    for &id in ids {
-        let model = load_model(state, id).await?;
+    let mut models = Vec::with_capacity(stored.len());
+    for model in stored {
         // A model on its own window rests at its own fitted level.
         let own = own_selection(&model, log_id);
         let same_window = sig
@@ -131,9 +124,9 @@ async fn simulate_models(
             .compute(move || respond_from(&tf, &s.time, &s.input, Some(&y), offset))
             .await??;
         models.push(ModelOutput {
-            model_id: id,
+            model_id: model.id,
             kind: model.kind(),
-            name: model.name,
+            name: model.name.clone(),
             fit_percent: fit_percent(measured, &yhat),
             output: yhat,
         });
