@@ -32,12 +32,8 @@ pub struct StepMetrics {
     pub overshoot_percent: Option<f64>,
 }
 
-/// Nuisance parameters (rest levels, initial states) are not compared.
-fn compared(name: &str) -> bool {
-    !(name.starts_with("h0[") || name.starts_with("y0[") || name.starts_with("x0["))
-}
-
-/// Every compared parameter any model has, in order of first appearance.
+/// Every parameter any model has, rest levels and initial states left out, in order of first
+/// appearance.
 pub fn parameter_rows(models: &[StoredModel]) -> Vec<ParameterRow> {
     let mut names: Vec<String> = Vec::new();
     let cells: Vec<Vec<(String, Cell)>> = models
@@ -47,7 +43,7 @@ pub fn parameter_rows(models: &[StoredModel]) -> Vec<ParameterRow> {
                 .fit
                 .params()
                 .iter()
-                .filter(|p| compared(&p.name))
+                .filter(|p| !p.is_nuisance())
                 .map(|p| {
                     let ci = Some(p.ci95).filter(|c| c.iter().all(|v| v.is_finite()));
                     (

@@ -62,11 +62,6 @@ struct Sampler<'a> {
     factor: Mat<f64>,
 }
 
-/// The parameters of `fit` that its model depends on (not rest levels or initial states).
-fn dynamic(name: &str) -> bool {
-    !(name.starts_with("h0[") || name.starts_with("y0[") || name.starts_with("x0["))
-}
-
 impl<'a> Sampler<'a> {
     fn new(fit: &'a Fit) -> Result<Self, BandError> {
         let params = fit.params();
@@ -80,7 +75,7 @@ impl<'a> Sampler<'a> {
             ));
         }
         let idx: Vec<usize> = (0..params.len())
-            .filter(|&i| dynamic(&params[i].name))
+            .filter(|&i| !params[i].is_nuisance())
             .collect();
         let n = idx.len();
         let se: Vec<f64> = idx.iter().map(|&i| params[i].std_error).collect();
@@ -297,23 +292,23 @@ pub fn bode_band(fit: &Fit, omega: &[f64], level: f64) -> Result<BodeBand, BandE
     let s = Sampler::new(fit)?;
     let nominal = fit.model();
     let nominal_phase = nominal.frequency_response(omega).phase;
-    let (mag, failed) = s.responses(level, |g| Some(g.frequency_response(omega).magnitude));
-    // Each draw's phase is moved by whole turns to lie nearest the model's own at each ω, so
-    // that unwrapping differences do not spread the band by 2π.
-    let (phase, _) = s.responses(level, |g| {
-        let p = g.frequency_response(omega).phase;
-        Some(
-            p.iter()
-                .zip(&nominal_phase)
-                .map(|(p, n)| {
-                    p - (2.0 * std::f64::consts::PI)
-                        * ((p - n) / (2.0 * std::f64::consts::PI)).round()
-                })
-                .collect(),
-        )
+    // One frequency response per parameter value: its magnitudes, then its phases, each
+    // moved by whole turns to lie nearest the model's own at each ω, so that unwrapping
+    // differences do not spread the band by 2π.
+    let turn = 2.0 * std::f64::consts::PI;
+    let (draws, failed) = s.responses(level, |g| {
+        let r = g.frequency_response(omega);
+        let phase = r
+            .phase
+            .iter()
+            .zip(&nominal_phase)
+            .map(|(p, n)| p - turn * ((p - n) / turn).round());
+        Some(r.magnitude.iter().copied().chain(phase).collect())
     });
-    let (ml, mu) = envelope(&mag, omega.len());
-    let (pl, pu) = envelope(&phase, omega.len());
+    let n = omega.len();
+    let (mut lower, mut upper) = envelope(&draws, 2 * n);
+    let (pl, pu) = (lower.split_off(n), upper.split_off(n));
+    let (ml, mu) = (lower, upper);
     Ok(BodeBand {
         magnitude: Band {
             lower: ml,

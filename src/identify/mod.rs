@@ -214,6 +214,14 @@ pub struct Param {
 }
 
 impl Param {
+    /// True for a nuisance parameter: an experiment's rest level (`h0[e]`, `y0[e]`) or initial
+    /// state (`x0[e][i]`), which the model's dynamics do not depend on.
+    pub fn is_nuisance(&self) -> bool {
+        ["h0[", "y0[", "x0["]
+            .iter()
+            .any(|p| self.name.starts_with(p))
+    }
+
     /// A value with its standard error; the 95 % interval is value ± t·se, t the 0.975
     /// quantile of Student's t for the fit's degrees of freedom (as `nlparci`).
     pub fn new(name: &str, value: f64, std_error: f64, t: f64) -> Self {
