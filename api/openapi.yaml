@@ -102,7 +102,7 @@ paths:
                 file: { type: string, format: binary }
                 name: { type: string }
                 drone: { type: string }
-                kp: { type: number }
+                kp: { anyOf: [{ type: number }, { type: string, maxLength: 0 }], description: "blank: not recorded" }
                 notes: { type: string }
                 time: { type: string, description: "CSV time column (default t)" }
                 columns: { type: string, description: "role=column,... or a JSON object" }
@@ -747,7 +747,7 @@ paths:
       summary: "Dashboard: the stored models (filtered) and logs, with the upload, fit and compare forms."
       parameters:
         - { name: kind, in: query, schema: { type: string }, description: "only models of this kind (blank: any)" }
-        - { name: log, in: query, schema: { type: integer, format: int64 }, description: "only models fitted on this log (blank: any)" }
+        - { name: log, in: query, schema: { anyOf: [{ type: integer, format: int64 }, { type: string, maxLength: 0 }] }, description: "only models fitted on this log (blank: any, as the filter form sends it)" }
         - { name: drone, in: query, schema: { type: string }, description: "only models of this drone (blank: any)" }
         - { name: tag, in: query, schema: { type: string }, description: "only models with this tag (blank: any)" }
       responses:
@@ -896,7 +896,7 @@ components:
     Cursor: { name: cursor, in: query, schema: { type: string }, description: "the next of the previous page" }
     UploadName: { name: name, in: query, schema: { type: string }, description: "raw bodies: the log's name" }
     UploadDrone: { name: drone, in: query, schema: { type: string } }
-    UploadKp: { name: kp, in: query, schema: { type: number }, description: "the height gain flown" }
+    UploadKp: { name: kp, in: query, schema: { anyOf: [{ type: number }, { type: string, maxLength: 0 }] }, description: "the height gain flown (blank: not recorded, as the upload form sends it)" }
     UploadNotes: { name: notes, in: query, schema: { type: string } }
     UploadTime: { name: time, in: query, schema: { type: string, default: t }, description: "CSV time column" }
     UploadColumns: { name: columns, in: query, schema: { type: string }, description: "role=column,... e.g. input=h_ref,output=h" }

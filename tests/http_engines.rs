@@ -129,6 +129,7 @@ async fn cursors_page_through_every_row_once_in_order_on_both_engines() {
         for bad in [
             "/api/logs?limit=0",
             "/api/logs?limit=1001",
+            "/api/jobs?limit=",
             "/api/models?cursor=x",
         ] {
             let (status, code, _) = common::error_of(app.get(bad).await).await;

@@ -64,6 +64,21 @@ async fn step_and_simulation_grids_past_the_point_limit_are_400s() {
     let long = vec![0.0; 100_001];
     let body = json!({"input": {"type": "series", "time": long, "values": [0.0]}});
     assert_over_limit(app.post_json(&sim, &body).await, "input.time").await;
+    // Below the contract's minimum of a microsecond, t_end is refused on both routes.
+    let r = app
+        .get(&format!(
+            "/api/models/{id}/step?t_end=1.1754943508222875e-38"
+        ))
+        .await;
+    let (status, code, message) = error_of(r).await;
+    assert_eq!((status, code.as_str()), (400, "invalid_grid"), "{message}");
+    assert!(
+        message.contains("t_end") && message.contains("1e-6"),
+        "{message}"
+    );
+    let body = json!({"input": {"type": "step"}, "t_end": 1e-7});
+    let (status, code, message) = error_of(app.post_json(&sim, &body).await).await;
+    assert_eq!((status, code.as_str()), (400, "invalid_grid"), "{message}");
 }
 
 #[tokio::test]

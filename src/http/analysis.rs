@@ -3,7 +3,7 @@
 
 use super::error::AppError;
 use super::extract::{Path, Query};
-use super::limits::{check_points, grid_points, over_limit, MAX_POINTS};
+use super::limits::{check_grid, check_points, grid_points, over_limit};
 use super::models::load_model;
 use super::respond::{negotiate, Table};
 use super::{AppResult, AppState};
@@ -238,16 +238,7 @@ pub async fn get_step(
     let tf = model.tf;
     let t_end = q.t_end.unwrap_or_else(|| settling_horizon(&tf));
     let dt = q.dt.unwrap_or(t_end / 1000.0);
-    if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0) {
-        return Err(AppError::invalid(
-            "invalid_grid",
-            format!("t_end and dt must be finite and > 0 s, got {t_end} and {dt}"),
-        ));
-    }
-    if grid_points(t_end, dt) > MAX_POINTS as f64 {
-        let found = format!("{} points", grid_points(t_end, dt));
-        return Err(over_limit("t_end/dt", found, MAX_POINTS));
-    }
+    check_grid(t_end, dt)?;
     check_band(q.ci, grid_points(t_end, dt) as usize)?;
     let steady = Some(tf.dc_gain()).filter(|g| g.is_finite());
     let (fit, level) = (model.fit, q.ci);

@@ -34,6 +34,29 @@ pub fn check_points(param: &str, points: usize) -> AppResult<()> {
     Ok(())
 }
 
+/// The shortest time grid the service draws, s: the contract's `minimum` of `t_end`. Below a
+/// microsecond the default step (`t_end`/1000) runs into subnormal numbers.
+pub const MIN_T_END: f64 = 1e-6;
+
+/// A time grid from 0 to `t_end` by `dt`: both finite, `t_end` at least [`MIN_T_END`], `dt`
+/// above 0, and at most [`MAX_POINTS`] points.
+pub fn check_grid(t_end: f64, dt: f64) -> AppResult<()> {
+    if !(t_end.is_finite() && t_end >= MIN_T_END && dt.is_finite() && dt > 0.0) {
+        return Err(AppError::invalid(
+            "invalid_grid",
+            format!(
+                "t_end must be finite and at least {MIN_T_END:?} s and dt finite and > 0 s, \
+                 got {t_end:?} and {dt:?}"
+            ),
+        ));
+    }
+    if grid_points(t_end, dt) > MAX_POINTS as f64 {
+        let found = format!("{} points", grid_points(t_end, dt));
+        return Err(over_limit("t_end/dt", found, MAX_POINTS));
+    }
+    Ok(())
+}
+
 /// The number of points `time_grid(t_end, dt)` makes (both checked finite and > 0 by the
 /// caller), computed in floating point so that a huge ratio cannot overflow.
 pub fn grid_points(t_end: f64, dt: f64) -> f64 {

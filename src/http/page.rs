@@ -20,7 +20,9 @@ pub struct PageRequest {
 
 impl PageRequest {
     pub fn parse(limit: Option<&str>, cursor: Option<&str>) -> AppResult<Self> {
-        let limit = match limit.map(str::trim).filter(|l| !l.is_empty()) {
+        // A blank limit (`?limit=`) is refused like any other text that is not a number, as
+        // every numeric parameter of the API is; only the dashboard's forms read blank as absent.
+        let limit = match limit.map(str::trim) {
             None => DEFAULT_LIMIT,
             Some(text) => text
                 .parse::<i64>()
@@ -95,7 +97,7 @@ mod tests {
             }
         );
         assert!(PageRequest::parse(Some("1000"), Some("42")).is_ok());
-        for bad in ["0", "1001", "-3", "ten"] {
+        for bad in ["0", "1001", "-3", "ten", "", " "] {
             assert!(PageRequest::parse(Some(bad), None).is_err(), "{bad}");
         }
         assert!(PageRequest::parse(None, Some("x")).is_err());

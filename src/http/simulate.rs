@@ -4,7 +4,7 @@
 use super::analysis::{band_error, band_info, check_band, BandInfo};
 use super::error::AppError;
 use super::extract::{Json, Path};
-use super::limits::{check_points, grid_points, over_limit, MAX_POINTS};
+use super::limits::{check_grid, check_points};
 use super::logs::load_flight_log;
 use super::models::load_model;
 use super::respond::{negotiate, Table};
@@ -108,16 +108,7 @@ struct LogComparison {
 fn grid(t_end: Option<f64>, dt: Option<f64>) -> AppResult<Vec<f64>> {
     let t_end = t_end.unwrap_or(10.0);
     let dt = dt.unwrap_or(t_end / 1000.0);
-    if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0) {
-        return Err(AppError::invalid(
-            "invalid_grid",
-            format!("t_end and dt must be finite and > 0 s, got {t_end} and {dt}"),
-        ));
-    }
-    if grid_points(t_end, dt) > MAX_POINTS as f64 {
-        let found = format!("{} points", grid_points(t_end, dt));
-        return Err(over_limit("t_end/dt", found, MAX_POINTS));
-    }
+    check_grid(t_end, dt)?;
     Ok(time_grid(t_end, dt))
 }
 
