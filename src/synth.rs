@@ -10,6 +10,7 @@
 //!   sinusoids of the report's Table 3, and by the pulse of eq 50, with noise; and the
 //!   sinusoid tests as the lab records them, one file per frequency ([`pitch_sine_files`]).
 
+use crate::identify::height::loop_sim::lagged_motion;
 use crate::model::pitch::PitchModel;
 use crate::model::quadrotor::{self, QuadrotorParams};
 use crate::simulate::forced_response;
@@ -396,6 +397,9 @@ pub struct FlightTruth {
     pub kd: f64,
     pub kp: f64,
     pub delay_s: f64,
+    /// A first-order lag (s) of the drone's own vertical-speed loop between the command and
+    /// the thrust (0: the report's loop).
+    pub lag_s: f64,
     pub vz_max: f64,
     pub dt: f64,
     /// The reference schedule (time s, level m), starting on the ground at 0; a level of 0
@@ -425,6 +429,7 @@ impl FlightTruth {
             kd: 1.3,
             kp,
             delay_s: 0.1,
+            lag_s: 0.0,
             vz_max: 1.0,
             dt: 0.065,
             schedule: vec![(2.0, 1.0), (20.0, 1.0 + step_m), (20.0 + hold, 0.0)],
@@ -469,6 +474,8 @@ pub fn flight_log(truth: &FlightTruth) -> Table {
     let (mut h, mut v) = (truth.start_height_m, 0.0);
     let mut last_meas = h;
     let mut gust = 0.0;
+    // The thrust (per unit mass, beside the gust) as it follows the command through the lag.
+    let mut thrust = 0.0;
     let mut landing = false;
     let shift = truth.delay_s / truth.dt;
     let whole = shift.floor() as usize;
@@ -512,18 +519,28 @@ pub fn flight_log(truth: &FlightTruth) -> Table {
                 continue;
             }
             // With the motors cut the drone falls; before any command it rests (hover trim).
-            let accel = match (j >= 0 && cut[j as usize], force_at(j)) {
-                (true, _) => -g,
-                (false, Some(f)) => (f + gust) / truth.mass_kg,
-                (false, None) => {
-                    if h > 0.0 {
-                        gust / truth.mass_kg
-                    } else {
-                        0.0
-                    }
-                }
+            let (command, extra) = match (j >= 0 && cut[j as usize], force_at(j)) {
+                (true, _) => (0.0, -g),
+                (false, Some(f)) => (f / truth.mass_kg, gust / truth.mass_kg),
+                (false, None) => (0.0, if h > 0.0 { gust / truth.mass_kg } else { 0.0 }),
             };
-            let (h1, v1) = (h + v * span + 0.5 * accel * span * span, v + accel * span);
+            // The thrust approaches the command through the speed loop's lag; the gust and
+            // gravity act directly. Without a lag the acceleration is one constant (computed
+            // as it always was, so the sample logs stay bit for bit what they were).
+            let (h1, v1) = if truth.lag_s > 0.0 {
+                let (dh, dv, next) = lagged_motion(thrust, command, truth.lag_s, span);
+                thrust = next;
+                (
+                    h + v * span + dh + 0.5 * extra * span * span,
+                    v + dv + extra * span,
+                )
+            } else {
+                let accel = match force_at(j) {
+                    Some(f) if !(j >= 0 && cut[j as usize]) => (f + gust) / truth.mass_kg,
+                    _ => extra,
+                };
+                (h + v * span + 0.5 * accel * span * span, v + accel * span)
+            };
             if h1 <= 0.0 {
                 (h, v) = (0.0, 0.0); // the ground
             } else {

@@ -2,7 +2,8 @@
 //! consistency test against sets of simulated flights whose truth the test knows (one physics
 //! at every kp, or a mass that grows with kp as on the real drone).
 
-use quadid::identify::{fit_height, height::HeightStructure, HeightOptions};
+use quadid::identify::height::{HeightStructure, Share};
+use quadid::identify::{fit_height, HeightOptions};
 use quadid::log::FlightLog;
 use quadid::montecarlo::step_for;
 use quadid::synth::{flight_log, FlightTruth};
@@ -25,6 +26,8 @@ fn joint(masses: [f64; 4], seed: u64) -> quadid::identify::HeightFit {
         kp: KPS.to_vec(),
         joint: true,
         structure: HeightStructure::Loop,
+        // One physics at every kp: the mass, kd and the delay shared, and all three tested.
+        share: Share::ALL,
         ..Default::default()
     };
     fit_height(&logs, &opts).expect("fits").remove(0)

@@ -510,3 +510,58 @@ async fn a_class_tags_its_reference_models_and_finds_them_again() {
     assert_eq!(r.status(), 204);
     assert_eq!(app.count("model_tags").await, 0);
 }
+
+#[tokio::test]
+async fn a_joint_fit_shares_what_it_is_told_and_offers_the_lag_when_flights_disagree() {
+    let app = spawn_app().await;
+    let light = app
+        .upload_ok("kp1.csv", &flight_csv(1.0, 0.42, 21), &[("kp", "1")])
+        .await;
+    let heavy = app
+        .upload_ok("kp2.csv", &flight_csv(2.0, 0.61, 22), &[("kp", "2")])
+        .await;
+    let fit = |share: &'static str| json!({"log_ids": [light, heavy], "joint": true, "structure": "loop", "share": share});
+    // Sharing everything: the two masses disagree, and the lag is offered beside the loop.
+    let r = app.post_json("/api/fits/height", &fit("m,kd,delay")).await;
+    assert_eq!(r.status(), 201);
+    let body: Value = r.json().await.expect("json");
+    let result = &body["models"][0]["result"];
+    assert_eq!(result["settings"]["share"], "m,kd,delay");
+    let c = &result["consistency"];
+    assert_eq!(c["consistent"], false, "{}", c["summary"]);
+    assert_eq!(c["richer"]["structure"], "loop_lag");
+    assert_eq!(
+        c["richer"]["consistency"]["per_flight"]
+            .as_array()
+            .map(Vec::len),
+        Some(2)
+    );
+    assert!(c["richer"]["delta_aic"].is_number());
+    // Sharing the mass alone: kd and the delay per flight, and only the mass tested.
+    let r = app.post_json("/api/fits/height", &fit("m")).await;
+    assert_eq!(r.status(), 201);
+    let body: Value = r.json().await.expect("json");
+    let result = &body["models"][0]["result"];
+    let names: Vec<&str> = result["params"]
+        .as_array()
+        .expect("params")
+        .iter()
+        .filter_map(|p| p["name"].as_str())
+        .collect();
+    for name in ["mass_kg", "kd[0]", "kd[1]", "delay_s[0]", "delay_s[1]"] {
+        assert!(names.contains(&name), "{name} in {names:?}");
+    }
+    let tested: Vec<&str> = result["consistency"]["tests"]
+        .as_array()
+        .expect("tests")
+        .iter()
+        .filter_map(|t| t["parameter"].as_str())
+        .collect();
+    assert_eq!(tested, ["mass_kg"]);
+    // A share without the mass is refused, naming the option, and stores nothing.
+    let before = app.count("models").await;
+    let (status, _, message) = error_of(app.post_json("/api/fits/height", &fit("kd")).await).await;
+    assert_eq!(status, 400, "{message}");
+    assert!(message.contains("share"), "{message}");
+    assert_eq!(app.count("models").await, before);
+}

@@ -143,11 +143,9 @@ fn height_fits_of_the_real_flights_beat_the_published_models_on_the_same_samples
     }
 }
 
-#[test]
-fn a_joint_fit_of_the_four_flights_gives_one_mass_with_its_interval() {
-    let Some(dir) = data_dir() else { return };
-    // Each flight has its own step, so each log gets its reference as a column.
-    let logs: Vec<FlightLog> = FLIGHTS
+/// The four flights, each with its own step's reference as a column.
+fn four_flights(dir: &std::path::Path) -> Vec<FlightLog> {
+    FLIGHTS
         .iter()
         .map(|f| {
             let log = FlightLog::from_path(&dir.join(f.0), "t").expect("reads");
@@ -156,7 +154,13 @@ fn a_joint_fit_of_the_four_flights_gives_one_mass_with_its_interval() {
                 .sample(log.time());
             log.with_column("h_ref", r).expect("same length")
         })
-        .collect();
+        .collect()
+}
+
+#[test]
+fn a_joint_fit_of_the_four_flights_gives_one_mass_with_its_interval() {
+    let Some(dir) = data_dir() else { return };
+    let logs = four_flights(&dir);
     let opts = HeightOptions {
         kp: FLIGHTS.iter().map(|f| f.1).collect(),
         output: "states:9".into(),
@@ -180,4 +184,76 @@ fn a_joint_fit_of_the_four_flights_gives_one_mass_with_its_interval() {
         lo < f.mass_kg && f.mass_kg < hi && hi - lo < 0.19,
         "{lo} {hi}"
     );
+}
+
+#[test]
+fn the_four_flights_share_their_mass_and_a_lag_of_the_speed_loop_not_their_kd() {
+    let Some(dir) = data_dir() else { return };
+    let logs = four_flights(&dir);
+    let fit = |structure: HeightStructure, share: &str| {
+        let opts = HeightOptions {
+            kp: FLIGHTS.iter().map(|f| f.1).collect(),
+            output: "states:9".into(),
+            structure,
+            joint: true,
+            share: share.parse().expect("share"),
+            ..HeightOptions::default()
+        };
+        fit_height(&logs, &opts).expect("fits").remove(0)
+    };
+    let mut aic = std::collections::BTreeMap::new();
+    for structure in [HeightStructure::Loop, HeightStructure::LoopLag] {
+        for share in ["m", "m,kd", "m,delay", "m,kd,delay"] {
+            let f = fit(structure, share);
+            let c = f.consistency.as_ref().expect("a joint loop fit is tested");
+            let tests: Vec<String> = c
+                .tests
+                .iter()
+                .map(|t| format!("{} p={:.2e}", t.parameter, t.p_value))
+                .collect();
+            eprintln!(
+                "{:<8} share {:<10} AIC {:9.1}  m {:.3} kg  lag {:.3} s  fit {:.2} %  {}  {}",
+                structure.as_str(),
+                share,
+                f.aic,
+                f.mass_kg,
+                f.lag_s,
+                f.fit_percent,
+                if c.consistent {
+                    "consistent"
+                } else {
+                    "not consistent"
+                },
+                tests.join(", ")
+            );
+            aic.insert((structure.as_str(), share), (f.aic, c.consistent, f));
+        }
+    }
+    // Sharing everything, the report's loop is rejected (kd and delay differ between flights),
+    // and the lag it is offered lowers the AIC by more than the margin but leaves kd
+    // disagreeing: not the explanation on its own.
+    let (_, consistent, all) = &aic[&("loop", "m,kd,delay")];
+    assert!(!consistent);
+    let richer = all
+        .consistency
+        .as_ref()
+        .and_then(|c| c.richer.as_ref())
+        .expect("the lag is offered");
+    eprintln!("offered: {}", richer.summary);
+    assert!(
+        richer.delta_aic < -10.0 && !richer.supported,
+        "{}",
+        richer.summary
+    );
+    // kd and the delay per flight, one mass and one lag: the lowest AIC of all eight, and
+    // consistent flights.
+    let (best, consistent, f) = &aic[&("loop_lag", "m")];
+    assert!(*consistent, "{:?}", f.consistency);
+    for (key, (other, _, _)) in &aic {
+        assert!(
+            key == &("loop_lag", "m") || best < other,
+            "{key:?}: {other} against {best}"
+        );
+    }
+    assert!(*best < aic[&("loop", "m")].0 - 10.0);
 }

@@ -52,7 +52,8 @@ pub struct HeightArgs {
     /// once per file in their order.
     #[arg(long)]
     window: Vec<String>,
-    /// free, theory, loop, or best (default).
+    /// free, theory, loop, loop_lag (the loop with the speed loop's lag), or best (default:
+    /// free, theory and loop compared).
     #[arg(long, default_value = "best")]
     structure: HeightStructure,
     /// estimate, none, or seconds.
@@ -62,9 +63,13 @@ pub struct HeightArgs {
     /// or once per file in their order (each then sampled onto its log as the input column).
     #[arg(long)]
     reference: Vec<crate::log::ReferenceSchedule>,
-    /// One mass and kd for all files.
+    /// One model for all files: the mass shared, with kd and the delay as --share says.
     #[arg(long)]
     joint: bool,
+    /// With --joint: what the flights share, m (default), m,kd or m,kd,delay; the rest is
+    /// fitted per flight.
+    #[arg(long, default_value = "m")]
+    share: identify::height::Share,
     /// Vertical-speed reference limit, m/s.
     #[arg(long, default_value_t = 1.0)]
     vz_max: f64,
@@ -269,6 +274,7 @@ fn height(a: HeightArgs) -> CliResult {
         structure: a.structure,
         delay: a.delay,
         joint: a.joint,
+        share: a.share,
         vz_max: a.vz_max,
         vz: a.vz,
         vz_ref: a.vz_ref,
@@ -281,7 +287,7 @@ fn height(a: HeightArgs) -> CliResult {
         if a.cols.json {
             print_json(&fit)?;
         } else {
-            print_rows(&[
+            let mut rows = vec![
                 (
                     "data",
                     fit.data
@@ -290,7 +296,7 @@ fn height(a: HeightArgs) -> CliResult {
                         .collect::<Vec<_>>()
                         .join(", "),
                 ),
-                ("structure", format!("{:?}", fit.structure).to_lowercase()),
+                ("structure", fit.structure.as_str().to_string()),
                 (
                     "H/Href",
                     format!(
@@ -311,11 +317,15 @@ fn height(a: HeightArgs) -> CliResult {
                 ("status", fit.status.to_string()),
                 ("structure choice", fit.structure_choice.clone()),
                 ("noise model", fit.noise_model.clone()),
-            ]);
+            ];
+            if fit.structure == HeightStructure::LoopLag {
+                rows.insert(5, ("lag (s)", interval(&fit, "lag_s", fit.lag_s)));
+            }
+            print_rows(&rows);
             for a in &fit.alternatives {
                 println!(
                     "  alternative {:<7} AIC {:+.1} against the chosen, fit {:.2} %, mass {:.4} kg",
-                    format!("{:?}", a.structure).to_lowercase(),
+                    a.structure.as_str(),
                     a.delta_aic,
                     a.fit_percent,
                     a.mass_kg
@@ -370,6 +380,20 @@ fn height(a: HeightArgs) -> CliResult {
                 if c.consistent {
                     println!("  consistency: {}", c.summary);
                 }
+                if let Some(r) = &c.richer {
+                    let params: Vec<String> = r
+                        .params
+                        .iter()
+                        .map(|p| format!("{} {:.4}", p.name, p.value))
+                        .collect();
+                    println!(
+                        "  richer   {}: AIC {:+.1} against the loop, fit {:.2} %, {}",
+                        r.structure,
+                        r.delta_aic,
+                        r.fit_percent,
+                        params.join(", ")
+                    );
+                }
             }
             for w in &fit.warnings {
                 println!("  warning: {w}");
@@ -380,9 +404,15 @@ fn height(a: HeightArgs) -> CliResult {
     Ok(())
 }
 
+/// A value with its interval; a loop fitted per flight gives the first flight's `name[0]`.
 fn interval(fit: &identify::HeightFit, name: &str, value: f64) -> String {
-    match fit.ci95.get(name) {
-        Some([lo, hi]) => format!("{value:.4}  (95%: {lo:.4} .. {hi:.4})"),
+    let first = format!("{name}[0]");
+    let (label, ci) = match fit.ci95.get(name) {
+        Some(ci) => ("", Some(ci)),
+        None => (" (first flight)", fit.ci95.get(&first)),
+    };
+    match ci {
+        Some([lo, hi]) => format!("{value:.4}  (95%: {lo:.4} .. {hi:.4}){label}"),
         None => format!("{value:.4}"),
     }
 }

@@ -106,8 +106,14 @@ impl<'a> Sampler<'a> {
             .collect()
     }
 
+    /// The value of parameter `name` in `theta`; a loop fitted per flight names the first
+    /// flight's `name[0]`, which is the model's.
     fn value(&self, theta: &[f64], name: &str) -> Option<f64> {
-        self.names.iter().position(|n| n == name).map(|i| theta[i])
+        let first = format!("{name}[0]");
+        self.names
+            .iter()
+            .position(|n| n == name || *n == first)
+            .map(|i| theta[i])
     }
 
     /// The model at parameter values `theta` (in `names` order).
@@ -115,16 +121,23 @@ impl<'a> Sampler<'a> {
         let get = |name: &str, default: f64| self.value(theta, name).unwrap_or(default);
         match self.fit {
             Fit::Height(f) if f.delay_placement == DelayPlacement::InLoop => {
-                let (m, kd, t) = (
+                let (m, kd, t, lag) = (
                     get("mass_kg", f.mass_kg),
                     get("kd", f.kd),
                     get("delay_s", f.delay_s),
+                    get("lag_s", f.lag_s),
                 );
-                if !(m > 0.0 && kd >= 0.0 && t >= 0.0) {
+                if !(m > 0.0 && kd >= 0.0 && t >= 0.0 && lag >= 0.0) {
                     return None;
                 }
                 let kp = f.kp.first().copied()?;
-                loop_sim::padé_closed_loop(m, kd, kp, t + 0.5 * f.sample_time_s).ok()
+                let physics = loop_sim::LoopPhysics {
+                    mass: m,
+                    kd,
+                    delay: t + 0.5 * f.sample_time_s,
+                    lag,
+                };
+                physics.closed_loop(kp).ok()
             }
             Fit::Tf(f) | Fit::PitchTime(f) => {
                 let num: Vec<f64> = (0..f.num.len())
@@ -152,17 +165,24 @@ impl<'a> Sampler<'a> {
     }
 
     /// The rational part the pole-zero map draws: a height loop without its delay (the
-    /// 2-pole loop of m and kd at its kp), any other model without its delay.
+    /// 2-pole loop of m and kd at its kp, 3 poles with the speed loop's lag), any other model without its delay.
     fn rational(&self, theta: &[f64]) -> Option<TransferFunction> {
         match self.fit {
             Fit::Height(f) if f.delay_placement == DelayPlacement::InLoop => {
-                let (m, kd) = (
+                let (m, kd, lag) = (
                     self.value(theta, "mass_kg").unwrap_or(f.mass_kg),
                     self.value(theta, "kd").unwrap_or(f.kd),
+                    self.value(theta, "lag_s").unwrap_or(f.lag_s),
                 );
                 let kp = f.kp.first().copied()?;
                 (m > 0.0).then_some(())?;
-                TransferFunction::new(vec![kp / m], vec![1.0, kd / m, kp / m]).ok()
+                // m s² (τ s + 1) H = kp (Href − H) − kd s H, without the delay.
+                let den = if lag > 0.0 {
+                    vec![1.0, 1.0 / lag, kd / (m * lag), kp / (m * lag)]
+                } else {
+                    vec![1.0, kd / m, kp / m]
+                };
+                TransferFunction::new(vec![den[den.len() - 1]], den).ok()
             }
             _ => self.model(theta).map(|g| g.rational()),
         }

@@ -467,7 +467,13 @@ impl Fit {
     /// The few numbers that tell models of a kind apart.
     pub fn key_parameters(&self) -> Vec<Named> {
         match self {
-            Fit::Height(f) => vec![("mass_kg", f.mass_kg), ("kd", f.kd), ("delay_s", f.delay_s)],
+            Fit::Height(f) => {
+                let mut key = vec![("mass_kg", f.mass_kg), ("kd", f.kd), ("delay_s", f.delay_s)];
+                if f.lag_s > 0.0 {
+                    key.push(("lag_s", f.lag_s));
+                }
+                key
+            }
             Fit::PitchSine(_) | Fit::PitchTable(_) | Fit::PitchTime(_) => {
                 match self.pitch_model() {
                     Some(p) => pitch_quantities(&p, true),

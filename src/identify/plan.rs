@@ -3,9 +3,9 @@
 //!
 //! For a candidate experiment (a step of Δh at gain kp, the lab's flight: take-off to the
 //! level, the step at 20 s, 20 s of response), the information it adds about the loop's
-//! parameters θ = (m, kd, T) is that of the prediction-error fit the experiment would get,
+//! parameters θ = (m, kd, T, and τ for the lagged loop) is that of the prediction-error fit the experiment would get,
 //! I = J̃ᵀJ̃/s², with J the sensitivities ∂ĥ/∂θ of the sampled loop's response (central
-//! differences of [`loop_sim::simulate_loop`] on the log's sample grid), whitened by the fit's
+//! differences of [`loop_sim::LoopPhysics::simulate`] on the log's sample grid), whitened by the fit's
 //! own noise model and with each column's mean taken out (the experiment's rest level is a
 //! parameter of its own). The noise scale s² is the fit's: the value for which the fit's own
 //! experiment, so computed, gives back the fit's own mass variance. The model's present
@@ -99,7 +99,15 @@ pub fn plan(fit: &Fit, opts: &PlanOptions) -> Result<Plan, IdentifyError> {
         ));
     }
     check(opts).map_err(bad)?;
-    let names: Vec<&str> = ["mass_kg", "kd", "delay_s"]
+    if f.params
+        .iter()
+        .any(|p| p.name.ends_with("[0]") && !p.name.starts_with("h0"))
+    {
+        return Err(bad(
+            "this joint model fits kd or the delay per flight, so a new flight would bring its own: planning needs them shared (--share m,kd,delay) or a model of one flight".into(),
+        ));
+    }
+    let names: Vec<&str> = ["mass_kg", "kd", "delay_s", "lag_s"]
         .into_iter()
         .filter(|n| f.params.iter().any(|p| p.name == *n))
         .collect();
@@ -257,11 +265,12 @@ fn information(
                 .position(|n| *n == name)
                 .map_or(default, |i| th[i])
         };
-        (
-            get("mass_kg", f.mass_kg),
-            get("kd", f.kd),
-            get("delay_s", f.delay_s),
-        )
+        loop_sim::LoopPhysics {
+            mass: get("mass_kg", f.mass_kg),
+            kd: get("kd", f.kd),
+            delay: get("delay_s", f.delay_s).max(0.0),
+            lag: get("lag_s", f.lag_s).max(0.0),
+        }
     };
     let columns: Vec<Vec<f64>> = (0..names.len())
         .map(|j| {
@@ -269,10 +278,8 @@ fn information(
             let (mut up, mut down) = (theta.to_vec(), theta.to_vec());
             up[j] += h;
             down[j] -= h;
-            let (mu, ku, tu) = physical(&up);
-            let (md, kdd, td) = physical(&down);
-            let a = loop_sim::simulate_loop(&time, &r, mu, ku, kp, tu.max(0.0));
-            let b = loop_sim::simulate_loop(&time, &r, md, kdd, kp, td.max(0.0));
+            let a = physical(&up).simulate(&time, &r, kp).0;
+            let b = physical(&down).simulate(&time, &r, kp).0;
             let mut col: Vec<f64> = a.iter().zip(&b).map(|(x, y)| (x - y) / (2.0 * h)).collect();
             NoiseModel {
                 blocks: vec![n],

@@ -167,10 +167,8 @@ enum Simulator {
     FromZero(TransferFunction),
     /// The physical loop with its delay inside, the controller sampled at the log's times.
     Loop {
-        mass: f64,
-        kd: f64,
+        physics: loop_sim::LoopPhysics,
         kp: f64,
-        delay: f64,
     },
 }
 
@@ -191,16 +189,9 @@ impl Simulator {
             Simulator::FromZero(tf) => Ok(forced_response(tf, &exp.time, &exp.input, None)
                 .map_err(sim_err)?
                 .output),
-            Simulator::Loop {
-                mass,
-                kd,
-                kp,
-                delay,
-            } => {
+            Simulator::Loop { physics, kp } => {
                 let r: Vec<f64> = exp.input.iter().map(|v| v - u0).collect();
-                Ok(loop_sim::simulate_loop(
-                    &exp.time, &r, *mass, *kd, *kp, *delay,
-                ))
+                Ok(physics.simulate(&exp.time, &r, *kp).0)
             }
         }
     }
@@ -518,28 +509,36 @@ fn plan(fit: &Fit, log: &FlightLog, opts: &ValidateOptions) -> Result<Plan, Iden
             let differs = (kp - own_kp).abs() > 1e-12 * own_kp.abs();
             let sim = match (f.delay_placement, f.structure) {
                 (DelayPlacement::InLoop, _) => {
+                    let lag = if f.lag_s > 0.0 {
+                        format!(", lag = {:.4} s", f.lag_s)
+                    } else {
+                        String::new()
+                    };
+                    let physics = format!(
+                        "m = {:.4} kg, kd = {:.4}, T = {:.4} s{lag}",
+                        f.mass_kg, f.kd, f.delay_s
+                    );
                     if differs {
                         notes.push(format!(
-                            "the loop's physics (m = {:.4} kg, kd = {:.4}, T = {:.4} s) run at this log's kp = {kp}, the model was fitted at kp = {own_kp}",
-                            f.mass_kg, f.kd, f.delay_s
+                            "the loop's physics ({physics}) run at this log's kp = {kp}, the model was fitted at kp = {own_kp}"
                         ));
                     }
                     let dt = log.time().get(1).map_or(0.0, |t1| t1 - log.time()[0]);
-                    if let Ok(cl) =
-                        loop_sim::padé_closed_loop(f.mass_kg, f.kd, kp, f.delay_s + 0.5 * dt)
-                    {
+                    let continuous = loop_sim::LoopPhysics {
+                        delay: f.delay_s + 0.5 * dt,
+                        ..f.loop_physics()
+                    };
+                    if let Ok(cl) = continuous.closed_loop(kp) {
                         if cl.poles().iter().any(|p| p.re > 0.0) {
-                            notes.push(format!(
-                                "with m = {:.4} kg, kd = {:.4} and T = {:.4} s the loop is unstable at kp = {kp}",
-                                f.mass_kg, f.kd, f.delay_s
-                            ));
+                            notes.push(format!("with {physics} the loop is unstable at kp = {kp}"));
                         }
                     }
                     Simulator::Loop {
-                        mass: f.mass_kg,
-                        kd: f.kd,
+                        physics: loop_sim::LoopPhysics {
+                            delay: f.delay_s,
+                            ..f.loop_physics()
+                        },
                         kp,
-                        delay: f.delay_s,
                     }
                 }
                 (_, HeightStructure::Theory) => {

@@ -45,15 +45,81 @@ pub struct SharedTest {
 /// What the flights say about sharing their physics.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Consistency {
+    /// The structure the flights were fitted with (`loop` or `loop_lag`).
+    #[serde(default = "loop_structure")]
+    pub structure: String,
     pub per_flight: Vec<FlightEstimate>,
     pub tests: Vec<SharedTest>,
     pub consistent: bool,
     /// The verdict in words.
     pub summary: String,
+    /// When the loop's flights disagree: the richer structure fitted jointly to the same
+    /// flights, with its AIC and its own consistency beside the loop's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub richer: Option<Box<Richer>>,
 }
 
-/// The tests of the parameters `names` over `flights`, against the joint values `joint`.
-pub fn assess(flights: Vec<FlightEstimate>, names: &[&str], joint: &[f64]) -> Consistency {
+fn loop_structure() -> String {
+    "loop".into()
+}
+
+/// A richer physical structure set beside the loop whose flights disagree.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Richer {
+    pub structure: String,
+    pub aic: f64,
+    /// Its AIC minus the loop's (negative: the data prefer it).
+    pub delta_aic: f64,
+    pub fit_percent: f64,
+    /// Its physical parameters (mass, kd, delay, lag) with their 95 % intervals.
+    pub params: Vec<Param>,
+    /// Its flights, each fitted on its own with it, tested as the loop's are.
+    pub consistency: Consistency,
+    /// Whether the data support it over the loop: an AIC lower by more than
+    /// [`super::LOOP_MARGIN_AIC`] and consistent flights.
+    pub supported: bool,
+    /// The verdict in words.
+    pub summary: String,
+}
+
+impl Richer {
+    /// The richer structure's verdict beside the loop's, in words.
+    pub fn verdict(structure: &str, delta_aic: f64, consistency: &Consistency) -> (bool, String) {
+        let margin = super::LOOP_MARGIN_AIC;
+        let better = delta_aic < -margin;
+        let supported = better && consistency.consistent;
+        let aic = if delta_aic < 0.0 {
+            format!("lowers the AIC by {:.1}", -delta_aic)
+        } else {
+            format!("raises the AIC by {delta_aic:.1}")
+        };
+        let text = match (better, consistency.consistent) {
+            (true, true) => format!(
+                "{structure} {aic} and its flights are consistent: the data support it over the loop"
+            ),
+            (true, false) => format!(
+                "{structure} {aic} but its flights still disagree ({}): neither structure explains every flight",
+                consistency.summary
+            ),
+            (false, true) => format!(
+                "{structure} {aic} (not by more than {margin}) although its flights are consistent: the data do not choose between them"
+            ),
+            (false, false) => format!(
+                "{structure} {aic} (not by more than {margin}) and its flights disagree too: it does not explain them either"
+            ),
+        };
+        (supported, text)
+    }
+}
+
+/// The tests of the parameters `names` over `flights` (fitted with `structure`), against the
+/// joint values `joint`.
+pub fn assess(
+    structure: &str,
+    flights: Vec<FlightEstimate>,
+    names: &[&str],
+    joint: &[f64],
+) -> Consistency {
     let k = names.len().max(1) as f64;
     let mut tests = Vec::new();
     for (name, &joint_value) in names.iter().zip(joint) {
@@ -84,10 +150,12 @@ pub fn assess(flights: Vec<FlightEstimate>, names: &[&str], joint: &[f64]) -> Co
     let consistent = !tests.is_empty() && tests.iter().all(|t| t.consistent);
     let summary = summary(&flights, &tests, consistent);
     Consistency {
+        structure: structure.to_string(),
         per_flight: flights,
         tests,
         consistent,
         summary,
+        richer: None,
     }
 }
 
@@ -153,6 +221,7 @@ mod tests {
         // Three flights 0.40, 0.42, 0.44 with errors 0.01: mean 0.42, Q = 4 + 0 + 4 = 8 on 2
         // dof, p = e^(−4) = 0.0183 (χ²₂ has the closed form e^(−x/2)).
         let c = assess(
+            "loop",
             vec![
                 flight(1.0, 0.40, 0.01),
                 flight(2.0, 0.42, 0.01),
@@ -169,6 +238,7 @@ mod tests {
         assert!(c.consistent);
         // Twice the spread: Q = 32, p = e^(−16).
         let c = assess(
+            "loop",
             vec![
                 flight(1.0, 0.38, 0.01),
                 flight(2.0, 0.42, 0.01),

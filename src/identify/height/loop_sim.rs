@@ -1,16 +1,60 @@
 //! The physical height loop with its delay inside: m·ḧ(t) = F(t − T),
 //! F_k = kp·(r_k − h_k) − kd·ḣ_k computed at each sample time t_k and held until the next.
+//! The richer `loop_lag` structure puts a first-order lag of the drone's own vertical-speed
+//! loop between the command and the thrust: τ·Ḟa + Fa = F(t − T), m·ḧ = Fa.
 //!
-//! The plant is a double integrator under a piecewise-constant force, so it is integrated
-//! exactly between events: the sample times (where the controller reads h, ḣ and computes F_k)
-//! and the switch times t_k + T (where F_k reaches the vehicle). A fractional-sample delay is
-//! as exact as a whole-sample one. Heights are deviations from the level the experiment rests
-//! at, which is a fitted offset h0.
+//! The plant is a double integrator under a piecewise-constant force (or its exponential
+//! approach, with the lag), so it is integrated exactly between events: the sample times
+//! (where the controller reads h, ḣ and computes F_k) and the switch times t_k + T (where F_k
+//! reaches the vehicle). A fractional-sample delay is as exact as a whole-sample one. Heights
+//! are deviations from the level the experiment rests at, which is a fitted offset h0.
 
 use super::super::lm::Residuals;
 use super::super::{DelayOption, Experiment};
 use crate::model::pade;
 use crate::model::{poly, ModelError, TransferFunction};
+
+/// The loop's physics: mass (kg), the inner gain kd, the delay T (s) and the lag τ (s; 0 is
+/// the report's loop).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopPhysics {
+    pub mass: f64,
+    pub kd: f64,
+    pub delay: f64,
+    pub lag: f64,
+}
+
+impl LoopPhysics {
+    /// The report's loop (no lag).
+    pub fn new(mass: f64, kd: f64, delay: f64) -> Self {
+        Self {
+            mass,
+            kd,
+            delay,
+            lag: 0.0,
+        }
+    }
+
+    /// Heights and vertical speeds at `time` under outer gain `kp`, for a reference `r`
+    /// (deviations from rest).
+    pub fn simulate(&self, time: &[f64], r: &[f64], kp: f64) -> (Vec<f64>, Vec<f64>) {
+        simulate_states(time, r, *self, kp)
+    }
+
+    /// H/Href with e^(−sT) replaced by its [3/3] Padé approximant P = Pn/Pd:
+    /// H/Href = kp·Pn / (m s² (τs + 1) Pd + Pn (kp + kd s)).
+    pub fn closed_loop(&self, kp: f64) -> Result<TransferFunction, ModelError> {
+        let (pn, pd) = pade(self.delay, 3)?;
+        let num = poly::scale(&pn, kp);
+        let plant = if self.lag > 0.0 {
+            vec![self.mass * self.lag, self.mass, 0.0, 0.0]
+        } else {
+            vec![self.mass, 0.0, 0.0]
+        };
+        let den = poly::add(&poly::mul(&plant, &pd), &poly::mul(&pn, &[self.kd, kp]));
+        TransferFunction::new(num, den)
+    }
+}
 
 /// Heights at `time` of the loop with mass `m`, gain `kd`, outer gain `kp` and delay `delay`,
 /// for a reference `r` (deviations from rest).
@@ -27,19 +71,42 @@ pub fn simulate_loop_states(
     kp: f64,
     delay: f64,
 ) -> (Vec<f64>, Vec<f64>) {
+    simulate_states(time, r, LoopPhysics::new(m, kd, delay), kp)
+}
+
+/// The motion over `dt` under a thrust that starts at `fa` and approaches `fc` with time
+/// constant `lag` (at once when `lag` is 0), in units of force/mass: (Δh − v·dt, Δv, thrust
+/// at the end).
+pub fn lagged_motion(fa: f64, fc: f64, lag: f64, dt: f64) -> (f64, f64, f64) {
+    if lag <= 0.0 {
+        return (0.5 * fc * dt * dt, fc * dt, fc);
+    }
+    let decay = (-dt / lag).exp();
+    let gap = fa - fc;
+    // ∫Fa = fc·dt + gap·τ(1 − e), ∫∫Fa = fc·dt²/2 + gap·τ(dt − τ(1 − e)).
+    let one_minus = -(-dt / lag).exp_m1();
+    (
+        0.5 * fc * dt * dt + gap * lag * (dt - lag * one_minus),
+        fc * dt + gap * lag * one_minus,
+        fc + gap * decay,
+    )
+}
+
+fn simulate_states(time: &[f64], r: &[f64], p: LoopPhysics, kp: f64) -> (Vec<f64>, Vec<f64>) {
     let n = time.len();
     let mut out = Vec::with_capacity(n);
     let mut speeds = Vec::with_capacity(n);
     let (mut h, mut v, mut tc) = (0.0, 0.0, time[0]);
     let mut force = vec![0.0; n];
-    let mut accel = 0.0;
+    // The commanded force (per unit mass) in effect, and the thrust following it.
+    let (mut command, mut thrust) = (0.0, 0.0);
     let (mut k, mut j) = (0, 0);
     while k < n || j < k {
         // Next event: a sample (k) or a switch (j); at a tie the sample comes first so that
         // with T = 0 the command computed at t_k acts from t_k on.
         let ts = if k < n { time[k] } else { f64::INFINITY };
         let tw = if j < k {
-            time[j] + delay
+            time[j] + p.delay
         } else {
             f64::INFINITY
         };
@@ -48,16 +115,18 @@ pub fn simulate_loop_states(
             break;
         }
         let dt = te - tc;
-        h += v * dt + 0.5 * accel * dt * dt;
-        v += accel * dt;
+        let (dh, dv, next) = lagged_motion(thrust, command, p.lag, dt);
+        h += v * dt + dh;
+        v += dv;
+        thrust = next;
         tc = te;
         if ts <= tw {
             out.push(h);
             speeds.push(v);
-            force[k] = kp * (r[k] - h) - kd * v;
+            force[k] = kp * (r[k] - h) - p.kd * v;
             k += 1;
         } else {
-            accel = force[j] / m;
+            command = force[j] / p.mass;
             j += 1;
         }
     }
@@ -72,16 +141,78 @@ pub fn padé_closed_loop(
     kp: f64,
     delay: f64,
 ) -> Result<TransferFunction, ModelError> {
-    let (pn, pd) = pade(delay, 3)?;
-    let num = poly::scale(&pn, kp);
-    let den = poly::add(&poly::mul(&[m, 0.0, 0.0], &pd), &poly::mul(&pn, &[kd, kp]));
-    TransferFunction::new(num, den)
+    LoopPhysics::new(m, kd, delay).closed_loop(kp)
 }
 
-/// The output-error problem of the loop over one or more experiments (each with its kp).
+/// Which physical parameters a joint fit of several flights shares. The mass always is (one
+/// drone); kd and the delay are each shared or fitted per flight. Written `m`, `m,kd`,
+/// `m,delay` or `m,kd,delay`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Share {
+    pub kd: bool,
+    pub delay: bool,
+}
+
+impl Share {
+    /// Mass, kd and delay all shared.
+    pub const ALL: Share = Share {
+        kd: true,
+        delay: true,
+    };
+}
+
+impl std::fmt::Display for Share {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("m")?;
+        if self.kd {
+            f.write_str(",kd")?;
+        }
+        if self.delay {
+            f.write_str(",delay")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::str::FromStr for Share {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let (kd, delay) = match text {
+            "m" => (false, false),
+            "m,kd" => (true, false),
+            "m,delay" => (false, true),
+            "m,kd,delay" => (true, true),
+            other => {
+                return Err(format!(
+                    "share: expected m, m,kd, m,delay or m,kd,delay (the mass is always shared), got {other:?}"
+                ))
+            }
+        };
+        Ok(Share { kd, delay })
+    }
+}
+
+impl serde::Serialize for Share {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Share {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(d)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// The output-error problem of the loop over one or more experiments (each with its kp):
+/// θ = [m, kd (one, or one per flight), T (if estimated: one, or one per flight), τ (the
+/// lagged loop), h0 per experiment].
 pub struct LoopProblem<'a> {
     exps: Vec<(&'a Experiment, f64)>,
     delay: DelayOption,
+    share: Share,
+    lag: bool,
     /// Measured vertical speeds per experiment (on its samples) and the weight of their
     /// residuals beside the heights'; a weight of 0 fits the heights alone.
     speeds: Vec<Option<&'a [f64]>>,
@@ -89,14 +220,29 @@ pub struct LoopProblem<'a> {
 }
 
 impl<'a> LoopProblem<'a> {
+    /// The report's loop, every physical parameter shared.
     pub fn new(exps: Vec<(&'a Experiment, f64)>, delay: DelayOption) -> Self {
         let speeds = vec![None; exps.len()];
         Self {
             exps,
             delay,
+            share: Share::ALL,
+            lag: false,
             speeds,
             speed_weight: 0.0,
         }
+    }
+
+    /// The same problem sharing only what `share` names across the experiments.
+    pub fn sharing(mut self, share: Share) -> Self {
+        self.share = share;
+        self
+    }
+
+    /// The same problem with the lag τ of the drone's speed loop estimated (shared).
+    pub fn with_lag(mut self, lag: bool) -> Self {
+        self.lag = lag;
+        self
     }
 
     /// The same problem with measured speeds fitted beside the heights, weighted by `weight`
@@ -105,6 +251,13 @@ impl<'a> LoopProblem<'a> {
         self.speeds = speeds;
         self.speed_weight = weight;
         self
+    }
+
+    /// A problem like this one (sharing, lag) over the same experiments, without speeds.
+    pub fn like(&self) -> Self {
+        Self::new(self.exps.clone(), self.delay)
+            .sharing(self.share)
+            .with_lag(self.lag)
     }
 
     /// RMS of simulated minus measured speed over the experiments that have speeds.
@@ -132,43 +285,96 @@ impl<'a> LoopProblem<'a> {
         self.delay == DelayOption::Estimate
     }
 
-    fn offset_index(&self) -> usize {
-        2 + usize::from(self.estimates_delay())
+    /// kd per flight (only with several flights and kd not shared).
+    fn kd_per_flight(&self) -> bool {
+        !self.share.kd && self.exps.len() > 1
     }
 
-    /// (m, kd, T) from θ.
-    pub fn physical(&self, th: &[f64]) -> (f64, f64, f64) {
-        let t = match self.delay {
-            DelayOption::Estimate => th[2],
+    fn delay_per_flight(&self) -> bool {
+        !self.share.delay && self.exps.len() > 1
+    }
+
+    fn kds(&self) -> usize {
+        if self.kd_per_flight() {
+            self.exps.len()
+        } else {
+            1
+        }
+    }
+
+    fn delays(&self) -> usize {
+        match (self.estimates_delay(), self.delay_per_flight()) {
+            (false, _) => 0,
+            (true, false) => 1,
+            (true, true) => self.exps.len(),
+        }
+    }
+
+    fn lag_index(&self) -> usize {
+        1 + self.kds() + self.delays()
+    }
+
+    fn offset_index(&self) -> usize {
+        self.lag_index() + usize::from(self.lag)
+    }
+
+    /// The physics of experiment `e` from θ.
+    pub fn physics(&self, th: &[f64], e: usize) -> LoopPhysics {
+        let kd = th[1 + if self.kd_per_flight() { e } else { 0 }];
+        let delay = match self.delay {
+            DelayOption::Estimate => {
+                th[1 + self.kds() + if self.delay_per_flight() { e } else { 0 }]
+            }
             DelayOption::None => 0.0,
             DelayOption::Fixed(t) => t,
         };
-        (th[0], th[1], t)
+        let lag = if self.lag { th[self.lag_index()] } else { 0.0 };
+        LoopPhysics {
+            mass: th[0],
+            kd,
+            delay,
+            lag,
+        }
     }
 
     pub fn names(&self) -> Vec<String> {
-        let mut n = vec!["mass_kg".to_string(), "kd".to_string()];
-        if self.estimates_delay() {
-            n.push("delay_s".into());
+        let per = |name: &str, count: usize| -> Vec<String> {
+            if count == 1 {
+                vec![name.to_string()]
+            } else {
+                (0..count).map(|e| format!("{name}[{e}]")).collect()
+            }
+        };
+        let mut n = vec!["mass_kg".to_string()];
+        n.extend(per("kd", self.kds()));
+        if self.delays() > 0 {
+            n.extend(per("delay_s", self.delays()));
+        }
+        if self.lag {
+            n.push("lag_s".into());
         }
         n.extend((0..self.exps.len()).map(|e| format!("h0[{e}]")));
         n
     }
 
-    /// Box bounds: a physical mass and gain, a delay up to 1 s.
+    /// Box bounds: a physical mass and gain, a delay up to 1 s, a lag up to 2 s.
     pub fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        let mut lo = vec![1e-3, 0.0];
-        let mut hi = vec![1e3, 1e4];
-        if self.estimates_delay() {
+        let mut lo = vec![1e-3];
+        let mut hi = vec![1e3];
+        lo.extend(vec![0.0; self.kds()]);
+        hi.extend(vec![1e4; self.kds()]);
+        lo.extend(vec![0.0; self.delays()]);
+        hi.extend(vec![1.0; self.delays()]);
+        if self.lag {
             lo.push(0.0);
-            hi.push(1.0);
+            hi.push(2.0);
         }
         lo.extend(self.exps.iter().map(|_| f64::NEG_INFINITY));
         hi.extend(self.exps.iter().map(|_| f64::INFINITY));
         (lo, hi)
     }
 
-    /// θ0 from a delay-free estimate of m and kd, the delay from a grid search.
+    /// θ0 from a delay-free estimate of m and kd, the delay (and lag) from a grid search.
     pub fn initial(&self, mass: f64, kd: f64, offsets: Vec<f64>) -> Vec<f64> {
         let mass = if mass.is_finite() && mass > 0.0 {
             mass
@@ -180,23 +386,39 @@ impl<'a> LoopProblem<'a> {
         } else {
             mass
         };
-        let build = |t: Option<f64>| {
-            let mut th = vec![mass, kd];
-            th.extend(t);
+        let build = |t: f64, lag: f64| {
+            let mut th = vec![mass];
+            th.extend(vec![kd; self.kds()]);
+            th.extend(vec![t; self.delays()]);
+            if self.lag {
+                th.push(lag);
+            }
             th.extend(offsets.iter().copied());
             th
         };
-        if !self.estimates_delay() {
-            return build(None);
+        let delays: Vec<f64> = if self.estimates_delay() {
+            (0..=20).map(|i| i as f64 * 0.025).collect()
+        } else {
+            vec![0.0]
+        };
+        let lags: &[f64] = if self.lag {
+            &[0.0, 0.05, 0.1, 0.2, 0.4]
+        } else {
+            &[0.0]
+        };
+        if delays.len() * lags.len() == 1 {
+            return build(0.0, 0.0);
         }
         let mut r = vec![0.0; self.len()];
-        let mut best = (f64::INFINITY, build(Some(0.0)));
-        for i in 0..=20 {
-            let th = build(Some(i as f64 * 0.025));
-            if self.eval(&th, &mut r) {
-                let sse: f64 = r.iter().map(|v| v * v).sum();
-                if sse < best.0 {
-                    best = (sse, th);
+        let mut best = (f64::INFINITY, build(0.0, 0.0));
+        for &lag in lags {
+            for &t in &delays {
+                let th = build(t, lag);
+                if self.eval(&th, &mut r) {
+                    let sse: f64 = r.iter().map(|v| v * v).sum();
+                    if sse < best.0 {
+                        best = (sse, th);
+                    }
                 }
             }
         }
@@ -213,7 +435,6 @@ impl<'a> LoopProblem<'a> {
 
     /// Simulated heights (offset included) and vertical speeds of every experiment.
     fn simulate_states(&self, th: &[f64]) -> Vec<(Vec<f64>, Vec<f64>)> {
-        let (m, kd, t) = self.physical(th);
         self.exps
             .iter()
             .enumerate()
@@ -221,7 +442,7 @@ impl<'a> LoopProblem<'a> {
                 let r0 = exp.input[0];
                 let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
                 let h0 = th[self.offset_index() + e];
-                let (h, v) = simulate_loop_states(&exp.time, &r, m, kd, *kp, t);
+                let (h, v) = self.physics(th, e).simulate(&exp.time, &r, *kp);
                 (h.into_iter().map(|h| h + h0).collect(), v)
             })
             .collect()
@@ -291,6 +512,66 @@ mod tests {
                 h[k],
                 y[k]
             );
+        }
+    }
+
+    #[test]
+    fn with_a_lag_and_fast_sampling_the_loop_is_its_three_pole_transfer_function() {
+        // m s² (τs + 1) H = kp (Href − H) − kd s H: the exact inter-sample integration under
+        // the held command matches the continuous loop to O(dt), as without the lag.
+        let p = LoopPhysics {
+            mass: 0.42,
+            kd: 1.3,
+            delay: 0.0,
+            lag: 0.15,
+        };
+        let kp = 2.0;
+        let t = time_grid(10.0, 1e-3);
+        let (h, _) = p.simulate(&t, &vec![1.0; t.len()], kp);
+        let g = p.closed_loop(kp).expect("valid");
+        assert_eq!(g.order(), 3);
+        let y = step_response(&g, &t).expect("sim").output;
+        let worst = h
+            .iter()
+            .zip(&y)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 2e-3, "{worst}");
+    }
+
+    #[test]
+    fn the_lagged_motion_is_the_integral_of_the_thrust_it_describes() {
+        // Thrust fa → fc with time constant τ over dt, against a fine midpoint quadrature.
+        let (fa, fc, lag, dt) = (0.7, -1.9, 0.15, 0.065);
+        let (dh, dv, end) = lagged_motion(fa, fc, lag, dt);
+        let steps = 100_000;
+        let (mut v, mut h) = (0.0, 0.0);
+        let step = dt / steps as f64;
+        for i in 0..steps {
+            let t = (i as f64 + 0.5) * step;
+            let a = fc + (fa - fc) * (-t / lag).exp();
+            h += v * step + 0.5 * a * step * step;
+            v += a * step;
+        }
+        assert!((dv - v).abs() < 1e-9, "{dv} vs {v}");
+        assert!((dh - h).abs() < 1e-9, "{dh} vs {h}");
+        assert!((end - (fc + (fa - fc) * (-dt / lag).exp())).abs() < 1e-15);
+        // Without a lag the thrust is the command at once.
+        assert_eq!(
+            lagged_motion(fa, fc, 0.0, dt),
+            (0.5 * fc * dt * dt, fc * dt, fc)
+        );
+    }
+
+    #[test]
+    fn share_is_written_as_it_is_read() {
+        for text in ["m", "m,kd", "m,delay", "m,kd,delay"] {
+            let share: Share = text.parse().expect("valid");
+            assert_eq!(share.to_string(), text);
+        }
+        assert_eq!(Share::ALL.to_string(), "m,kd,delay");
+        for bad in ["kd", "", "m,m", "kd,m", "m,lag"] {
+            assert!(bad.parse::<Share>().is_err(), "{bad}");
         }
     }
 

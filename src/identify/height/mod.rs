@@ -34,6 +34,7 @@ pub mod consistency;
 pub mod loop_sim;
 pub mod segments;
 mod structures;
+pub use loop_sim::Share;
 pub use segments::{Segment, SegmentChoice};
 use structures::fit_structure;
 
@@ -44,6 +45,10 @@ pub enum HeightStructure {
     Free,
     Theory,
     Loop,
+    /// The loop with a first-order lag τ of the drone's own vertical-speed loop between the
+    /// command and the thrust (see [`loop_sim`]): never chosen by `best`, fitted when asked
+    /// and offered beside a joint loop fit whose flights disagree.
+    LoopLag,
     #[default]
     Best,
 }
@@ -55,8 +60,11 @@ impl std::str::FromStr for HeightStructure {
             "free" => Ok(Self::Free),
             "theory" => Ok(Self::Theory),
             "loop" => Ok(Self::Loop),
+            "loop_lag" => Ok(Self::LoopLag),
             "best" => Ok(Self::Best),
-            _ => Err(format!("expected free, theory, loop or best, got {s:?}")),
+            _ => Err(format!(
+                "expected free, theory, loop, loop_lag or best, got {s:?}"
+            )),
         }
     }
 }
@@ -85,6 +93,9 @@ pub struct HeightOptions {
     pub structure: HeightStructure,
     pub delay: DelayOption,
     pub joint: bool,
+    /// What a joint loop fit shares across its flights: the mass always, kd and the delay
+    /// when named (`m`, the default; `m,kd`; `m,kd,delay`).
+    pub share: Share,
     /// The noise model behind the intervals and the structure choice: `ar` (default) or
     /// `white` (plain output error, `nlparci`'s intervals).
     pub noise: NoiseKind,
@@ -133,6 +144,7 @@ impl Default for HeightOptions {
             structure: HeightStructure::Best,
             delay: DelayOption::Estimate,
             joint: false,
+            share: Share::default(),
             noise: NoiseKind::Ar,
             initial: InitialCondition::Auto,
             vz_max: 1.0,
@@ -158,7 +170,11 @@ pub struct HeightFit {
     pub kp_over_m: f64,
     pub kd_over_m: f64,
     pub mass_kg: f64,
+    /// kd of the (first) flight: with kd fitted per flight the others are in `params`.
     pub kd: f64,
+    /// τ of the lagged loop (`loop_lag`), s; 0 for every other structure.
+    #[serde(default)]
+    pub lag_s: f64,
     pub wn: f64,
     pub zeta: f64,
     pub poles: Vec<[f64; 2]>,
@@ -233,12 +249,35 @@ impl HeightFit {
             // The fitted controller is sampled and its output held, which lags it by about half
             // a sample more than T: the continuous model carries T + dt/2 in the loop.
             let kp = self.kp.first().copied().unwrap_or(1.0);
-            let dt = self.sample_time_s;
-            return loop_sim::padé_closed_loop(self.mass_kg, self.kd, kp, self.delay_s + 0.5 * dt)
+            return self
+                .loop_physics()
+                .closed_loop(kp)
                 .unwrap_or_else(|_| fallback());
         }
         TransferFunction::with_delay(self.num.clone(), self.den.clone(), self.delay_s)
             .unwrap_or_else(|_| fallback())
+    }
+}
+
+impl HeightFit {
+    /// The loop's physics of the (first) flight, as a continuous model carries them: the
+    /// fitted controller is sampled and its output held, which lags it by about half a sample
+    /// more than T, so the delay is T + dt/2.
+    pub fn loop_physics(&self) -> loop_sim::LoopPhysics {
+        loop_sim::LoopPhysics {
+            mass: self.mass_kg,
+            kd: self.kd,
+            delay: self.delay_s + 0.5 * self.sample_time_s,
+            lag: self.lag_s,
+        }
+    }
+
+    /// Whether the model is one of the physical loops (`loop`, `loop_lag`).
+    pub fn is_loop(&self) -> bool {
+        matches!(
+            self.structure,
+            HeightStructure::Loop | HeightStructure::LoopLag
+        )
     }
 }
 
@@ -266,10 +305,15 @@ pub fn fit_height(
             });
         }
         let mut fit = finish(fit_group(prepared, opts)?, segments);
-        if logs.len() > 1 && fit.structure == HeightStructure::Loop {
-            let c = flights_consistency(logs, opts, &kps, &fit)?;
+        if logs.len() > 1 && fit.is_loop() {
+            let mut c = flights_consistency(logs, opts, &kps, &fit)?;
             if !c.consistent {
                 fit.warnings.push(c.summary.clone());
+                if fit.structure == HeightStructure::Loop && !super::budget::spent() {
+                    let richer = lagged_alternative(logs, opts, &kps, &fit)?;
+                    fit.warnings.push(richer.summary.clone());
+                    c.richer = Some(Box::new(richer));
+                }
             }
             fit.consistency = Some(c);
         }
@@ -312,7 +356,64 @@ fn log_options(
     })
 }
 
-/// Each flight fitted on its own with the loop structure, set against the joint loop fit.
+/// The flights' loop fitted jointly with the speed loop's lag, and its flights each on their
+/// own: the richer structure set beside a joint loop fit whose flights disagree.
+fn lagged_alternative(
+    logs: &[FlightLog],
+    opts: &HeightOptions,
+    kps: &[f64],
+    simple: &HeightFit,
+) -> Result<consistency::Richer, IdentifyError> {
+    let lag_opts = HeightOptions {
+        structure: HeightStructure::LoopLag,
+        ..opts.clone()
+    };
+    let mut prepared = Vec::new();
+    for (i, (log, &kp)) in logs.iter().zip(kps).enumerate() {
+        prepared.extend(prepare(log, &log_options(&lag_opts, i, logs.len())?, kp)?.0);
+    }
+    let lagged = fit_group(prepared, &lag_opts)?;
+    let c = flights_consistency(logs, &lag_opts, kps, &lagged)?;
+    let name = name(HeightStructure::LoopLag);
+    let delta_aic = lagged.aic - simple.aic;
+    let (supported, verdict) = consistency::Richer::verdict(name, delta_aic, &c);
+    Ok(consistency::Richer {
+        structure: name.into(),
+        aic: lagged.aic,
+        delta_aic,
+        fit_percent: lagged.fit_percent,
+        params: lagged
+            .params
+            .iter()
+            .filter(|p| !p.is_nuisance())
+            .cloned()
+            .collect(),
+        consistency: c,
+        supported,
+        summary: format!(
+            "the speed loop's lag (tau = {:.3} s, m = {:.3} kg): {verdict}",
+            lagged.lag_s, lagged.mass_kg
+        ),
+    })
+}
+
+/// The parameters a joint fit with `opts` shares across its flights, as the fits name them.
+fn shared_names(opts: &HeightOptions) -> Vec<&'static str> {
+    let mut names = vec!["mass_kg"];
+    if opts.share.kd {
+        names.push("kd");
+    }
+    if opts.share.delay && opts.delay == DelayOption::Estimate {
+        names.push("delay_s");
+    }
+    if opts.structure == HeightStructure::LoopLag {
+        names.push("lag_s");
+    }
+    names
+}
+
+/// Each flight fitted on its own with the joint fit's loop structure, set against the joint
+/// fit on the parameters it shares.
 fn flights_consistency(
     logs: &[FlightLog],
     opts: &HeightOptions,
@@ -321,13 +422,10 @@ fn flights_consistency(
 ) -> Result<consistency::Consistency, IdentifyError> {
     let alone = HeightOptions {
         joint: false,
-        structure: HeightStructure::Loop,
+        structure: joint.structure,
         ..opts.clone()
     };
-    let shared: Vec<&str> = match opts.delay {
-        DelayOption::Estimate => vec!["mass_kg", "kd", "delay_s"],
-        _ => vec!["mass_kg", "kd"],
-    };
+    let shared = shared_names(&alone);
     let mut flights = Vec::new();
     for (i, (log, &kp)) in logs.iter().zip(kps).enumerate() {
         let (prepared, _) = prepare(log, &log_options(&alone, i, logs.len())?, kp)?;
@@ -346,14 +444,20 @@ fn flights_consistency(
     }
     let joint_values: Vec<f64> = shared
         .iter()
-        .map(|n| match *n {
-            "mass_kg" => joint.mass_kg,
-            "kd" => joint.kd,
-            _ => joint.delay_s,
+        .map(|n| {
+            joint
+                .params
+                .iter()
+                .find(|p| p.name == *n)
+                .map_or(f64::NAN, |p| p.value)
         })
         .collect();
-    let c = consistency::assess(flights, &shared, &joint_values);
-    Ok(c)
+    Ok(consistency::assess(
+        name(joint.structure),
+        flights,
+        &shared,
+        &joint_values,
+    ))
 }
 
 /// Attaches the segments and the warnings every height result carries.
@@ -608,11 +712,19 @@ fn choose(fits: &[HeightFit]) -> (usize, String) {
 }
 
 fn name(s: HeightStructure) -> &'static str {
-    match s {
-        HeightStructure::Free => "free",
-        HeightStructure::Theory => "theory",
-        HeightStructure::Loop => "loop",
-        HeightStructure::Best => "best",
+    s.as_str()
+}
+
+impl HeightStructure {
+    /// The structure's name as options and results write it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            HeightStructure::Free => "free",
+            HeightStructure::Theory => "theory",
+            HeightStructure::Loop => "loop",
+            HeightStructure::LoopLag => "loop_lag",
+            HeightStructure::Best => "best",
+        }
     }
 }
 

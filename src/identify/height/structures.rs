@@ -25,7 +25,8 @@ pub(super) fn fit_structure(
     settings: &LmSettings,
 ) -> Result<HeightFit, IdentifyError> {
     match s {
-        HeightStructure::Loop => fit_loop(group, opts, settings),
+        HeightStructure::Loop => fit_loop(group, opts, settings, false),
+        HeightStructure::LoopLag => fit_loop(group, opts, settings, true),
         _ => fit_rational(group, s, opts, settings),
     }
 }
@@ -181,6 +182,7 @@ fn assemble(
         kd_over_m: phys.kd_over_m,
         mass_kg: phys.mass,
         kd: phys.kd,
+        lag_s: 0.0,
         wn,
         zeta,
         poles: g.map(|g| pairs(&g.poles())).unwrap_or_default(),
@@ -214,26 +216,32 @@ fn method_text(s: HeightStructure, delay: DelayOption) -> String {
     let what = match s {
         HeightStructure::Free => "free 2-pole model b0/(s^2+a1 s+a0), delay on the output",
         HeightStructure::Theory => "theory model (kp/m)/(s^2+(kd/m)s+kp/m), delay on the output",
+        HeightStructure::LoopLag => "physical loop with the speed loop's lag, m s^2 (tau s + 1) H = e^(-sT)(kp(Href-H) - kd s H), controller at the log's sample times",
         _ => "physical loop m s^2 H = e^(-sT)(kp(Href-H) - kd s H), controller at the log's sample times",
     };
     format!("{what}; delay {delay}; output error by bounded Levenberg-Marquardt (Clarabel QP steps) from an SVF least-squares start")
 }
 
-/// The loop structure: θ = [m, kd, T?, h0 per experiment].
+/// The loop structures: θ = [m, kd (one or per flight), T? (one or per flight), τ (with
+/// `lag`), h0 per experiment].
 fn fit_loop(
     group: &[Prepared],
     opts: &HeightOptions,
     settings: &LmSettings,
+    lag: bool,
 ) -> Result<HeightFit, IdentifyError> {
     let problem =
-        loop_sim::LoopProblem::new(group.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay);
+        loop_sim::LoopProblem::new(group.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay)
+            .sharing(opts.share)
+            .with_lag(lag);
     let theta0 = loop_start(&problem, group, opts, settings)?;
     let (lower, upper) = problem.bounds();
     let white = opts.noise == NoiseKind::White;
     let heights_only = noise::minimize(&problem, &theta0, &lower, &upper, settings, white);
     let (pem, speed_weight) = refit_with_speeds(&problem, group, heights_only, settings, white);
     let lm = &pem.lm;
-    let (mass, kd, delay) = problem.physical(&lm.theta);
+    let first = problem.physics(&lm.theta, 0);
+    let (mass, kd, delay) = (first.mass, first.kd, first.delay);
     let simulation = problem.simulate_all(&lm.theta);
     let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
     let fit_percent = tf_fit::joint_fit_percent(&exps, &simulation);
@@ -255,9 +263,14 @@ fn fit_loop(
         delay,
     };
     let errors = height_errors(&problem, &pem, &lm.theta);
+    let structure = if lag {
+        HeightStructure::LoopLag
+    } else {
+        HeightStructure::Loop
+    };
     let mut fit = assemble(
         group,
-        HeightStructure::Loop,
+        structure,
         opts,
         lm,
         &errors,
@@ -268,6 +281,25 @@ fn fit_loop(
         simulation,
         DelayPlacement::InLoop,
     );
+    fit.lag_s = first.lag;
+    if lag {
+        // To first order a small lag acts as a delay of the same length, so near τ = 0 the
+        // two cannot be told apart and the intervals widen or stop being finite.
+        if let Some(p) = fit.params.iter().find(|p| p.name == "lag_s") {
+            if !(p.ci95[0] > 0.0 && p.ci95[1].is_finite()) {
+                fit.warnings.push(format!(
+                    "the lag of the speed loop is not resolved (tau = {:.3} s, 95 % interval {:.3} .. {:.3}): to first order a lag is one more delay, and these data do not tell them apart; the loop structure without a lag is enough",
+                    p.value, p.ci95[0], p.ci95[1]
+                ));
+            }
+        }
+    }
+    if group.len() > 1 && opts.share != loop_sim::Share::ALL {
+        fit.method.push_str(&format!(
+            "; the flights share {}, the rest is fitted per flight (kd and delay_s are the first flight's)",
+            opts.share
+        ));
+    }
     fit.noise_model = pem.noise.describe();
     fit.correlation = stats::correlation(&lm.jacobian, lm.sse);
     if let Some(w) = speed_weight {
@@ -336,11 +368,7 @@ fn refit_with_speeds(
     };
     // A speed that the model reproduces to rounding must not swamp the heights: floor σ_v.
     let weight = sigma_h / sigma_v.max(1e-6 * sigma_h.max(1e-12)).max(1e-9);
-    let with = loop_sim::LoopProblem::new(
-        group.iter().map(|p| (&p.exp, p.kp)).collect(),
-        problem.delay(),
-    )
-    .with_speeds(speeds, weight);
+    let with = problem.like().with_speeds(speeds, weight);
     let (lower, upper) = with.bounds();
     (
         noise::minimize(&with, &first.lm.theta, &lower, &upper, settings, white),
