@@ -162,3 +162,68 @@ fn the_pole_regions_of_a_loop_model_hold_the_true_poles() {
     // while this was built; the bound is 24, 80 %.
     assert!(held >= 24, "{held}/{flights}");
 }
+
+/// A log of the rational height model itself: (kp/m)/(s² + (kd/m)s + kp/m) with a 0.1 s dead
+/// time on its output, a step of 0.5 m at 5 s, white height noise of 5 mm.
+fn rational_log(seed: u64) -> FlightLog {
+    let (m, kd, kp, delay, dt) = (0.42, 1.3, 1.0, 0.1, 0.05);
+    let g =
+        quadid::model::TransferFunction::with_delay(vec![kp / m], vec![1.0, kd / m, kp / m], delay)
+            .expect("valid");
+    let time = time_grid(25.0, dt);
+    let r: Vec<f64> = time
+        .iter()
+        .map(|&t| if t >= 5.0 { 0.5 } else { 0.0 })
+        .collect();
+    let y = forced_response(&g, &time, &r, None)
+        .expect("simulates")
+        .output;
+    let mut rng = quadid::synth::Rng::new(seed);
+    let mut csv = String::from("t,h_ref,h\n");
+    for k in 0..time.len() {
+        let h = 1.0 + y[k] + 0.005 * rng.normal();
+        csv.push_str(&format!("{},{},{h}\n", time[k], 1.0 + r[k]));
+    }
+    FlightLog::from_csv("rational.csv", csv.as_bytes(), "t").expect("valid CSV")
+}
+
+#[test]
+fn the_rational_height_structures_have_bands_that_cover_their_own_truth() {
+    // free and theory keep the correlations of their coefficients (and, by the delta method,
+    // of the m and kd derived from them); on logs of exactly their model the true step lies
+    // inside the 95 % band over 90 % of its samples in at least 90 % of flights (20 of 20 for
+    // each while this was built).
+    let g = quadid::model::TransferFunction::with_delay(
+        vec![1.0 / 0.42],
+        vec![1.0, 1.3 / 0.42, 1.0 / 0.42],
+        0.1,
+    )
+    .expect("valid");
+    let time = time_grid(10.0, 0.02);
+    let unit = vec![1.0; time.len()];
+    let truth = forced_response(&g, &time, &unit, None)
+        .expect("simulates")
+        .output;
+    for structure in [HeightStructure::Theory, HeightStructure::Free] {
+        let mut covered = 0;
+        let flights = 20;
+        for seed in 0..flights {
+            let opts = HeightOptions {
+                kp: vec![1.0],
+                structure,
+                ..Default::default()
+            };
+            let fit = Fit::Height(
+                fit_height(&[rational_log(seed)], &opts)
+                    .expect("fits")
+                    .remove(0),
+            );
+            let Fit::Height(f) = &fit else { unreachable!() };
+            assert_eq!(f.correlation.len(), f.params.len(), "{structure:?}");
+            let band = response_band(&fit, &time, &unit, 95.0).expect("a band");
+            covered += usize::from(inside(&truth, &band.lower, &band.upper) >= 0.9);
+        }
+        eprintln!("{structure:?}: the true step inside the band in {covered}/{flights}");
+        assert!(covered >= 18, "{structure:?}: {covered}/{flights}");
+    }
+}

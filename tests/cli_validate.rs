@@ -112,6 +112,8 @@ fn a_reference_per_file_and_the_consistency_of_a_joint_fit() {
         "--joint",
         "--structure",
         "loop",
+        "--share",
+        "m,kd,delay",
         "--json",
     ]);
     assert_eq!(code, 0, "{err}");
@@ -119,7 +121,8 @@ fn a_reference_per_file_and_the_consistency_of_a_joint_fit() {
     let c = &logged["consistency"];
     assert_eq!(c["per_flight"].as_array().expect("flights").len(), 2);
     assert_eq!(c["tests"].as_array().expect("tests").len(), 3);
-    // data/ is one drone (0.42 kg, kd 1.3, 0.1 s) at both gains.
+    // data/ is one drone (0.42 kg, kd 1.3, 0.1 s) at both gains: sharing all three, all three
+    // are tested and agree.
     assert_eq!(c["consistent"], true, "{}", c["summary"]);
     let (code, _, err) = quadid(&[
         "fit",
@@ -151,6 +154,8 @@ fn a_reference_per_file_and_the_consistency_of_a_joint_fit() {
         "--joint",
         "--structure",
         "loop",
+        "--share",
+        "m,kd,delay",
         "--json",
     ]);
     assert_eq!(code, 0, "{err}");

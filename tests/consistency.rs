@@ -27,7 +27,7 @@ fn joint(masses: [f64; 4], seed: u64) -> quadid::identify::HeightFit {
         joint: true,
         structure: HeightStructure::Loop,
         // One physics at every kp: the mass, kd and the delay shared, and all three tested.
-        share: Share::ALL,
+        share: Some(Share::ALL),
         ..Default::default()
     };
     fit_height(&logs, &opts).expect("fits").remove(0)

@@ -196,7 +196,7 @@ fn the_four_flights_share_their_mass_and_a_lag_of_the_speed_loop_not_their_kd() 
             output: "states:9".into(),
             structure,
             joint: true,
-            share: share.parse().expect("share"),
+            share: Some(share.parse().expect("share")),
             ..HeightOptions::default()
         };
         fit_height(&logs, &opts).expect("fits").remove(0)

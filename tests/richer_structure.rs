@@ -30,7 +30,7 @@ fn joint(logs: &[FlightLog], structure: HeightStructure, share: Share) -> Height
         kp: KPS.to_vec(),
         joint: true,
         structure,
-        share,
+        share: Some(share),
         ..Default::default()
     };
     fit_height(logs, &opts).expect("fits").remove(0)

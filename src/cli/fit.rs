@@ -274,7 +274,7 @@ fn height(a: HeightArgs) -> CliResult {
         structure: a.structure,
         delay: a.delay,
         joint: a.joint,
-        share: a.share,
+        share: Some(a.share),
         vz_max: a.vz_max,
         vz: a.vz,
         vz_ref: a.vz_ref,

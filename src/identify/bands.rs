@@ -18,7 +18,7 @@
 //! and counted. The draws are seeded: the same model gives the same band.
 
 use super::fit::Fit;
-use super::height::loop_sim;
+use super::height::{loop_sim, HeightStructure};
 use super::DelayPlacement;
 use crate::model::pitch::PitchModel;
 use crate::model::TransferFunction;
@@ -71,11 +71,17 @@ impl<'a> Sampler<'a> {
         }
         if corr.len() != params.len() {
             return Err(BandError::NoCovariance(
-                "its fit kept no parameter correlations (a rational height structure, or a model stored before they were kept)",
+                "its fit kept no parameter correlations (a model stored before they were kept)",
             ));
         }
+        // A rational height model's m and kd are functions of its coefficients, not
+        // parameters of their own: the region is drawn in the coefficients'.
+        let derived = |name: &str| {
+            matches!(fit, Fit::Height(f) if f.delay_placement != DelayPlacement::InLoop)
+                && matches!(name, "mass_kg" | "kd")
+        };
         let idx: Vec<usize> = (0..params.len())
-            .filter(|&i| !params[i].is_nuisance())
+            .filter(|&i| !params[i].is_nuisance() && !derived(&params[i].name))
             .collect();
         let n = idx.len();
         let se: Vec<f64> = idx.iter().map(|&i| params[i].std_error).collect();
@@ -138,6 +144,18 @@ impl<'a> Sampler<'a> {
                     lag,
                 };
                 physics.closed_loop(kp).ok()
+            }
+            Fit::Height(f) => {
+                // free: b0/(s² + a1 s + a0); theory: a0/(s² + a1 s + a0), a0 = kp/m.
+                let b0 = get("kp_over_m", f.kp_over_m);
+                let a1 = get("kd_over_m", f.kd_over_m);
+                let a0 = match f.structure {
+                    HeightStructure::Free => get("a0", f.den.get(2).copied()?),
+                    _ => b0,
+                };
+                let t = get("delay_s", f.delay_s);
+                (t >= 0.0).then_some(())?;
+                TransferFunction::with_delay(vec![b0], vec![1.0, a1, a0], t).ok()
             }
             Fit::Tf(f) | Fit::PitchTime(f) => {
                 let num: Vec<f64> = (0..f.num.len())

@@ -247,9 +247,35 @@ pub fn std_errors_of(cov: Option<&Mat<f64>>, p: usize) -> Vec<f64> {
 /// The correlations of the parameters, from the covariance s²(JᵀJ)⁻¹ at the optimum; empty
 /// when JᵀJ is singular (a direction the data do not determine).
 pub fn correlation(jacobian: &Mat<f64>, sse: f64) -> Vec<Vec<f64>> {
-    let Some(cov) = covariance(jacobian, sse) else {
-        return Vec::new();
+    match covariance(jacobian, sse) {
+        Some(cov) => correlation_of(&cov),
+        None => Vec::new(),
+    }
+}
+
+/// The covariance of θ extended by derived quantities gₖ(θ) with gradients `grads` (the delta
+/// method): [Σ, ΣGᵀ; GΣ, GΣGᵀ].
+pub fn with_derived(cov: &Mat<f64>, grads: &[Vec<f64>]) -> Mat<f64> {
+    let p = cov.nrows();
+    let n = p + grads.len();
+    // Row i of the extension map: eᵢ for θ, the gradient for a derived quantity.
+    let row = |i: usize, k: usize| -> f64 {
+        if i < p {
+            f64::from(u8::from(i == k))
+        } else {
+            grads[i - p][k]
+        }
     };
+    Mat::from_fn(n, n, |i, j| {
+        (0..p)
+            .flat_map(|k| (0..p).map(move |l| (k, l)))
+            .map(|(k, l)| row(i, k) * cov[(k, l)] * row(j, l))
+            .sum()
+    })
+}
+
+/// The correlations of a covariance; empty when a variance is not finite and positive.
+pub fn correlation_of(cov: &Mat<f64>) -> Vec<Vec<f64>> {
     let n = cov.nrows();
     let sd: Vec<f64> = (0..n).map(|i| cov[(i, i)].max(0.0).sqrt()).collect();
     if sd.iter().any(|s| !(s.is_finite() && *s > 0.0)) {

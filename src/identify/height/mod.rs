@@ -94,8 +94,10 @@ pub struct HeightOptions {
     pub delay: DelayOption,
     pub joint: bool,
     /// What a joint loop fit shares across its flights: the mass always, kd and the delay
-    /// when named (`m`, the default; `m,kd`; `m,kd,delay`).
-    pub share: Share,
+    /// when named (`m`, the default; `m,kd`; `m,kd,delay`). Every fit records the value it
+    /// used; results written before the option existed have none, and shared all three.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub share: Option<Share>,
     /// The noise model behind the intervals and the structure choice: `ar` (default) or
     /// `white` (plain output error, `nlparci`'s intervals).
     pub noise: NoiseKind,
@@ -130,6 +132,17 @@ fn one_or_many<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Er
     }
 }
 
+impl HeightOptions {
+    /// What a joint fit shares (`share`, else the mass alone).
+    pub fn share(&self) -> Share {
+        self.share.unwrap_or_default()
+    }
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
 impl Default for HeightOptions {
     fn default() -> Self {
         Self {
@@ -144,7 +157,7 @@ impl Default for HeightOptions {
             structure: HeightStructure::Best,
             delay: DelayOption::Estimate,
             joint: false,
-            share: Share::default(),
+            share: None,
             noise: NoiseKind::Ar,
             initial: InitialCondition::Auto,
             vz_max: 1.0,
@@ -172,8 +185,9 @@ pub struct HeightFit {
     pub mass_kg: f64,
     /// kd of the (first) flight: with kd fitted per flight the others are in `params`.
     pub kd: f64,
-    /// τ of the lagged loop (`loop_lag`), s; 0 for every other structure.
-    #[serde(default)]
+    /// τ of the lagged loop (`loop_lag`), s; 0 (and absent from the JSON) for every other
+    /// structure.
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub lag_s: f64,
     pub wn: f64,
     pub zeta: f64,
@@ -286,6 +300,11 @@ pub fn fit_height(
     logs: &[FlightLog],
     opts: &HeightOptions,
 ) -> Result<Vec<HeightFit>, IdentifyError> {
+    // The settings every result carries say what was shared, default or not.
+    let opts = &HeightOptions {
+        share: Some(opts.share()),
+        ..opts.clone()
+    };
     let kps = gains(opts, logs.len())?;
     let mut per_log = Vec::new();
     for (i, (log, &kp)) in logs.iter().zip(&kps).enumerate() {
@@ -400,10 +419,10 @@ fn lagged_alternative(
 /// The parameters a joint fit with `opts` shares across its flights, as the fits name them.
 fn shared_names(opts: &HeightOptions) -> Vec<&'static str> {
     let mut names = vec!["mass_kg"];
-    if opts.share.kd {
+    if opts.share().kd {
         names.push("kd");
     }
-    if opts.share.delay && opts.delay == DelayOption::Estimate {
+    if opts.share().delay && opts.delay == DelayOption::Estimate {
         names.push("delay_s");
     }
     if opts.structure == HeightStructure::LoopLag {

@@ -40,14 +40,15 @@ fn fit_rational(
 ) -> Result<HeightFit, IdentifyError> {
     let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
     let est = tf_fit::estimate(&exps, &rational_structure(s, opts), settings)?;
-    let (phys, params) = mass_and_kd(&est, s, group[0].kp, &names(s, opts.delay, exps.len()));
+    let (phys, params, correlation) =
+        mass_and_kd(&est, s, group[0].kp, &names(s, opts.delay, exps.len()));
     let errors = Errors {
         raw_sse: est.raw_sse,
         sse: est.lm.sse,
         n: est.lm.residuals.len(),
         noise: est.noise.clone(),
     };
-    Ok(assemble(
+    let mut fit = assemble(
         group,
         s,
         opts,
@@ -59,7 +60,9 @@ fn fit_rational(
         params,
         est.predictions,
         DelayPlacement::Output,
-    ))
+    );
+    fit.correlation = correlation;
+    Ok(fit)
 }
 
 /// The free or theory structure as a transfer-function fit: two poles, no zero, the delay on
@@ -79,13 +82,14 @@ fn rational_structure(s: HeightStructure, opts: &HeightOptions) -> Structure {
 }
 
 /// m = kp/b0 and kd = a1·m from the fitted coefficients, with their intervals by the delta
-/// method, after the fitted parameters' own.
+/// method, after the fitted parameters' own; and the correlations of all of them (the derived
+/// two by the delta method too), for the uncertainty bands.
 fn mass_and_kd(
     est: &tf_fit::Estimate,
     s: HeightStructure,
     kp: f64,
     names: &[String],
-) -> (Physical, Vec<Param>) {
+) -> (Physical, Vec<Param>, Vec<Vec<f64>>) {
     let th = &est.lm.theta;
     // θ = [b0, a1, a0, ...] (free) or [a1, a0, ...] (theory).
     let (ib0, ia1, ia0) = if s == HeightStructure::Free {
@@ -126,7 +130,11 @@ fn mass_and_kd(
         kd: a1 * mass,
         delay: est.model.delay(),
     };
-    (phys, params)
+    let correlation = cov
+        .as_ref()
+        .map(|c| stats::correlation_of(&stats::with_derived(c, &[grad_m, grad_kd])))
+        .unwrap_or_default();
+    (phys, params, correlation)
 }
 
 fn names(s: HeightStructure, delay: DelayOption, experiments: usize) -> Vec<String> {
@@ -232,7 +240,7 @@ fn fit_loop(
 ) -> Result<HeightFit, IdentifyError> {
     let problem =
         loop_sim::LoopProblem::new(group.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay)
-            .sharing(opts.share)
+            .sharing(opts.share())
             .with_lag(lag);
     let theta0 = loop_start(&problem, group, opts, settings)?;
     let (lower, upper) = problem.bounds();
@@ -294,10 +302,10 @@ fn fit_loop(
             }
         }
     }
-    if group.len() > 1 && opts.share != loop_sim::Share::ALL {
+    if group.len() > 1 && opts.share() != loop_sim::Share::ALL {
         fit.method.push_str(&format!(
             "; the flights share {}, the rest is fitted per flight (kd and delay_s are the first flight's)",
-            opts.share
+            opts.share()
         ));
     }
     fit.noise_model = pem.noise.describe();
