@@ -504,13 +504,19 @@ paths:
       - { $ref: "#/components/parameters/Id" }
     post:
       operationId: plan_model
-      summary: The height flights (kp, step) that would shrink a loop model's intervals most.
+      summary: The experiments that would shrink a model's intervals most (height flights, pitch sinusoids).
       description: |
-        For each gain, the largest step the limits allow (kp·|Δh| under 0.95·vz_max, |Δh| at
-        most max_step_m), its predicted 95 % intervals of m, kd and T after it (from the Fisher
-        information of the sampled loop's response combined with the model's covariance), and
-        a schedule ready to fly; best first by the predicted mass half-width. Height loop models
-        only.
+        A height loop model: for each gain, the largest step the limits allow (kp·|Δh| under
+        0.95·vz_max, |Δh| at most max_step_m), its predicted 95 % intervals of m, kd and T after
+        it (from the Fisher information of the sampled loop's response combined with the
+        model's covariance), and a schedule ready to fly; best first by the predicted mass
+        half-width. A pitch-sine model: for each candidate frequency below 0.8 of Nyquist, the
+        largest amplitude inside the attitude limit, the predicted 95 % intervals of k, a, ωn,
+        ζ (and T) after one more sinusoid test (the Fisher information of the model's own points
+        and the new one, each weighted by its ratio noise), and the sampled sinusoid to fly;
+        best first by the geometric mean of the predicted half-widths over the present ones.
+        The body takes the options of the model's kind (height: kps, max_step_m, vz_max,
+        level_m, duration_s; pitch: frequencies, max_angle_rad, duration_s).
       requestBody:
         required: true
         content:
@@ -1448,7 +1454,9 @@ components:
         max_step_m: { type: number, exclusiveMinimum: 0, maximum: 10, default: 1 }
         vz_max: { type: number, exclusiveMinimum: 0, maximum: 10, default: 1 }
         level_m: { type: number, minimum: 0, maximum: 10, default: 1 }
-        duration_s: { type: number, exclusiveMinimum: 0, maximum: 120, default: 20 }
+        duration_s: { type: number, exclusiveMinimum: 0, maximum: 120, default: 20, description: "height: the response recorded after the step; pitch: the test's length" }
+        frequencies: { type: array, items: { type: number, exclusiveMinimum: 0, maximum: 1000 }, minItems: 1, maxItems: 50, description: "pitch: candidate rad/s (default 12 from 0.5 to 20, log-spaced)" }
+        max_angle_rad: { type: number, exclusiveMinimum: 0, maximum: 1, default: 0.3, description: "pitch: the attitude limit, for the reference and the predicted response" }
 
     Plan:
       type: object
@@ -1459,14 +1467,25 @@ components:
         experiments:
           type: array
           items:
-            type: object
-            required: [kp, step_m, schedule, predicted_ci95, mass_shrink]
-            properties:
-              kp: { type: number }
-              step_m: { type: number }
-              schedule: { type: string, description: "the reference to fly, value@time,..." }
-              predicted_ci95: { type: object, additionalProperties: { type: array, items: { type: number }, minItems: 2, maxItems: 2 } }
-              mass_shrink: { type: number, description: "the predicted mass half-width over the present one" }
+            anyOf:
+              - type: object
+                description: a height flight
+                required: [kp, step_m, schedule, predicted_ci95, mass_shrink]
+                properties:
+                  kp: { type: number }
+                  step_m: { type: number }
+                  schedule: { type: string, description: "the reference to fly, value@time,..." }
+                  predicted_ci95: { type: object, additionalProperties: { type: array, items: { type: number }, minItems: 2, maxItems: 2 } }
+                  mass_shrink: { type: number, description: "the predicted mass half-width over the present one" }
+              - type: object
+                description: a pitch sinusoid test
+                required: [frequencies, amplitudes, schedule, predicted_ci95, shrink]
+                properties:
+                  frequencies: { type: array, items: { type: number }, description: "rad/s" }
+                  amplitudes: { type: array, items: { type: number }, description: "reference amplitude, rad" }
+                  schedule: { type: string, description: "the sampled sinusoid to fly, value@time,... (held between samples)" }
+                  predicted_ci95: { type: object, additionalProperties: { type: array, items: { type: number }, minItems: 2, maxItems: 2 } }
+                  shrink: { type: number, description: "the geometric mean of the predicted half-widths over the present ones" }
 
     BandInfo:
       type: object

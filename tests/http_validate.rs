@@ -565,3 +565,47 @@ async fn a_joint_fit_shares_what_it_is_told_and_offers_the_lag_when_flights_disa
     assert!(message.contains("share"), "{message}");
     assert_eq!(app.count("models").await, before);
 }
+
+#[tokio::test]
+async fn a_pitch_sine_model_proposes_its_next_sinusoid() {
+    let app = spawn_app().await;
+    let csv = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/pitch_sines.csv"),
+    )
+    .expect("sample log");
+    let log = app.upload_ok("pitch_sines.csv", &csv, &[]).await;
+    let r = app
+        .post_json("/api/fits/pitch-sine", &json!({"log_id": log}))
+        .await;
+    assert_eq!(r.status(), 201);
+    let body: Value = r.json().await.expect("json");
+    let id = body["models"][0]["id"].as_i64().expect("id");
+    let path = format!("/api/models/{id}/plan");
+    let r = app
+        .post_json(
+            &path,
+            &json!({"frequencies": [1.0, 4.0, 200.0], "max_angle_rad": 0.2}),
+        )
+        .await;
+    assert_eq!(r.status(), 200);
+    let p: Value = r.json().await.expect("json");
+    let e = p["experiments"].as_array().expect("experiments");
+    // 200 rad/s is above 0.8 of Nyquist at the log's 30 ms (84 rad/s): two candidates.
+    assert_eq!(e.len(), 2, "{p}");
+    for x in e {
+        assert!(x["amplitudes"][0].as_f64().expect("amplitude") <= 0.2 + 1e-12);
+        assert!(x["shrink"].as_f64().expect("shrink") < 1.0);
+        assert!(x["schedule"]
+            .as_str()
+            .expect("schedule")
+            .starts_with("0@0,"));
+        for name in ["k", "a", "wn", "zeta"] {
+            assert!(x["predicted_ci95"][name].is_array(), "{name}: {x}");
+        }
+    }
+    assert!(e[0]["shrink"].as_f64() <= e[1]["shrink"].as_f64());
+    // A height option on a pitch model is named.
+    let (status, _, message) = error_of(app.post_json(&path, &json!({"kps": [1]})).await).await;
+    assert_eq!(status, 400);
+    assert!(message.contains("kps"), "{message}");
+}

@@ -1,6 +1,7 @@
 //! The next experiment, checked by flying it: a loop model of one simulated flight proposes
 //! the flight that shrinks its mass interval most; the simulator flies that proposal and a
-//! joint fit of both flights gives the interval the plan predicted.
+//! joint fit of both flights gives the interval the plan predicted. Likewise a pitch-sine
+//! model of six sinusoid files proposes a seventh.
 
 use quadid::identify::height::HeightStructure;
 use quadid::identify::plan::{plan, PlanOptions};
@@ -97,4 +98,97 @@ fn a_plan_needs_a_loop_model_and_sane_limits() {
         .expect_err("no step")
         .to_string()
         .contains("max_step_m"));
+}
+
+mod pitch {
+    use quadid::identify::pitch::{plan_pitch, PitchPlanOptions};
+    use quadid::identify::{fit_pitch_sine, PitchFit, PitchSineOptions};
+    use quadid::log::FlightLog;
+    use quadid::synth::{pitch_files_truth, pitch_sine_files, PitchFilesTruth};
+
+    fn logs(truth: &PitchFilesTruth, prefix: &str) -> Vec<FlightLog> {
+        pitch_sine_files(truth)
+            .into_iter()
+            .map(|(name, t)| {
+                FlightLog::from_csv(&format!("{prefix}{name}"), t.to_csv().as_bytes(), "t")
+                    .expect("csv")
+            })
+            .collect()
+    }
+
+    fn fit(logs: &[FlightLog]) -> PitchFit {
+        fit_pitch_sine(logs, &PitchSineOptions::default()).expect("fits")
+    }
+
+    fn half_widths(f: &PitchFit) -> Vec<(String, f64)> {
+        f.params
+            .iter()
+            .map(|p| (p.name.clone(), (p.ci95[1] - p.ci95[0]) / 2.0))
+            .collect()
+    }
+
+    #[test]
+    fn flying_the_top_pitch_proposal_shrinks_the_intervals_as_predicted() {
+        let mut ratios = Vec::new();
+        for seed in 0..8u64 {
+            // Six sinusoid files at 1 to 15 rad/s (Table 3's but 20); the plan proposes a
+            // seventh.
+            let mut first = pitch_files_truth();
+            first.sines = vec![
+                (1.0, 0.2),
+                (2.0, 0.2),
+                (3.0, 0.3),
+                (5.0, 0.3),
+                (10.0, 0.3),
+                (15.0, 0.3),
+            ];
+            first.seed = 4000 + seed;
+            let first_logs = logs(&first, "");
+            let model = fit(&first_logs);
+            let opts = PitchPlanOptions::default();
+            let p = plan_pitch(&model, &opts).expect("plans");
+            for w in p.experiments.windows(2) {
+                assert!(w[0].shrink <= w[1].shrink);
+            }
+            for e in &p.experiments {
+                // Below Nyquist (dt = 0.03 s: 105 rad/s), the reference inside the limit.
+                assert!(e.frequencies[0] < 0.8 * std::f64::consts::PI / 0.03);
+                assert!(e.amplitudes[0] <= opts.max_angle_rad + 1e-9, "{e:?}");
+                assert!(
+                    e.shrink < 1.0,
+                    "another test always adds information: {e:?}"
+                );
+            }
+            let top = &p.experiments[0];
+            let mut next = first.clone();
+            next.sines = vec![(top.frequencies[0], top.amplitudes[0])];
+            next.seed = 5000 + seed;
+            let mut all = first_logs.clone();
+            all.extend(logs(&next, "next_"));
+            let flown = fit(&all);
+            let before = half_widths(&model);
+            let after = half_widths(&flown);
+            let mut line = format!(
+                "seed {seed}: top {:.3} rad/s at {:.3} rad:",
+                top.frequencies[0], top.amplitudes[0]
+            );
+            for ((name, present), (_, actual)) in before.iter().zip(&after) {
+                let [lo, hi] = top.predicted_ci95[name];
+                let predicted = (hi - lo) / 2.0;
+                line.push_str(&format!(
+                    " {name} ±{present:.4} -> predicted ±{predicted:.4}, flown ±{actual:.4};"
+                ));
+                ratios.push(actual / predicted);
+            }
+            eprintln!("{line}");
+        }
+        ratios.sort_by(f64::total_cmp);
+        let median = ratios[ratios.len() / 2];
+        eprintln!("flown/predicted half-widths: median {median:.3}, {ratios:?}");
+        // As for height: the flown half-widths at most 1.2 times the predicted in the median
+        // over every parameter of eight pairs (0.93 while this was built; from four files the
+        // fit's noise scale rests on 3 degrees of freedom and the median was 1.30, README).
+        assert!(median <= 1.2, "flown/predicted half-widths {ratios:?}");
+        assert!(median >= 0.6, "the plan is far too pessimistic: {ratios:?}");
+    }
 }

@@ -9,8 +9,9 @@ use super::logs::load_flight_log;
 use super::models::load_model;
 use super::{AppResult, AppState};
 use crate::dashboard::validation::{self as matrix, CrossValidation};
+use crate::identify::pitch::{plan_pitch, PitchPlan, PitchPlanOptions};
 use crate::identify::plan::{self, Plan, PlanOptions};
-use crate::identify::{self, ValidateOptions, Validation};
+use crate::identify::{self, Fit, ValidateOptions, Validation};
 use crate::log::ReferenceSchedule;
 use crate::store::{self, ModelFilter};
 use axum::extract::State;
@@ -137,18 +138,46 @@ pub async fn drone_validation(
     Ok(axum::Json(drone_matrix(&state, drone).await?))
 }
 
-/// `POST /api/models/{id}/plan`: the height flights that would shrink the model's intervals
-/// most (see [`crate::identify::plan`]); the body is the plan's limits, all optional.
+/// A plan as the route answers it: height flights or pitch tests, by the model's kind.
+#[derive(Debug, serde::Serialize)]
+#[serde(untagged)]
+pub enum PlanAnswer {
+    Height(Plan),
+    Pitch(PitchPlan),
+}
+
+/// `POST /api/models/{id}/plan`: the experiments that would shrink the model's intervals most,
+/// height flights for a height loop model (see [`crate::identify::plan`]) and sinusoid tests
+/// for a pitch-sine model (see [`crate::identify::pitch::plan`]); the body is the plan's
+/// limits, all optional, those of the model's kind.
 pub async fn plan_model(
     State(state): State<AppState>,
     Path(id): Path<i64>,
-    Json(opts): Json<PlanOptions>,
-) -> AppResult<axum::Json<Plan>> {
+    Json(body): Json<serde_json::Map<String, serde_json::Value>>,
+) -> AppResult<axum::Json<PlanAnswer>> {
     let model = load_model(&state, id).await?;
     let fit = model.fit;
-    let p = state
-        .compute(move || plan::plan(&fit, &opts))
-        .await?
-        .map_err(|e| AppError::invalid(e.code(), e.to_string()))?;
-    Ok(axum::Json(p))
+    let options = |what: &str, e: serde_json::Error| {
+        AppError::invalid("invalid_json", format!("{what} plan options: {e}"))
+    };
+    let body = serde_json::Value::Object(body);
+    let answer = match fit {
+        Fit::PitchSine(f) => {
+            let opts: PitchPlanOptions =
+                serde_json::from_value(body).map_err(|e| options("pitch", e))?;
+            state
+                .compute(move || plan_pitch(&f, &opts).map(PlanAnswer::Pitch))
+                .await?
+        }
+        fit => {
+            let opts: PlanOptions =
+                serde_json::from_value(body).map_err(|e| options("height", e))?;
+            state
+                .compute(move || plan::plan(&fit, &opts).map(PlanAnswer::Height))
+                .await?
+        }
+    };
+    answer
+        .map(axum::Json)
+        .map_err(|e| AppError::invalid(e.code(), e.to_string()))
 }

@@ -88,7 +88,7 @@ pub fn plan(fit: &Fit, opts: &PlanOptions) -> Result<Plan, IdentifyError> {
     };
     let Fit::Height(f) = fit else {
         return Err(bad(format!(
-            "planning is for height loop models; this is a {} model",
+            "planning is for height loop models and pitch-sine models; this is a {} model",
             fit.kind()
         )));
     };

@@ -36,11 +36,13 @@ use crate::model::pitch::PitchModel;
 use crate::model::tf::{pairs, TransferFunction};
 use faer::{c64, Mat};
 use serde::{Deserialize, Serialize};
+pub mod plan;
 mod sine_points;
 mod start;
 mod table;
 mod time;
 
+pub use plan::{plan_pitch, PitchPlan, PitchPlanOptions, PitchProposal};
 pub use sine_points::{fit_pitch_sine, SineReading, Skipped};
 use start::{levy_start, magnitude_start};
 pub use table::{fit_pitch_table, FreqPoint, FrequencyTable};
