@@ -189,8 +189,9 @@ pub fn plan(fit: &Fit, opts: &PlanOptions) -> Result<Plan, IdentifyError> {
     })
 }
 
-fn round(v: f64) -> f64 {
-    (v * 1e4).round() / 1e4
+/// To 4 decimals, as schedules write their values (and never −0).
+pub(crate) fn round(v: f64) -> f64 {
+    (v * 1e4).round() / 1e4 + 0.0
 }
 
 fn check(o: &PlanOptions) -> Result<(), String> {
@@ -297,7 +298,9 @@ fn information(
     })
 }
 
-fn invert(a: &Mat<f64>) -> Option<Mat<f64>> {
+/// The inverse of a symmetric positive definite matrix by its Cholesky factor; None when it is
+/// not one or a variance comes out non-finite or non-positive.
+pub(crate) fn invert(a: &Mat<f64>) -> Option<Mat<f64>> {
     let n = a.nrows();
     let llt = a.llt(faer::Side::Lower).ok()?;
     let inv = llt.solve(Mat::<f64>::identity(n, n));

@@ -271,9 +271,7 @@ impl HeightFit {
         TransferFunction::with_delay(self.num.clone(), self.den.clone(), self.delay_s)
             .unwrap_or_else(|_| fallback())
     }
-}
 
-impl HeightFit {
     /// The loop's physics of the (first) flight, as a continuous model carries them: the
     /// fitted controller is sampled and its output held, which lags it by about half a sample
     /// more than T, so the delay is T + dt/2.
@@ -295,7 +293,8 @@ impl HeightFit {
     }
 }
 
-/// `quadid fit height`: each log in turn, or jointly (one m and kd for all) with `joint`.
+/// `quadid fit height`: each log in turn, or jointly with `joint` (one mass for all, kd and the
+/// delay shared as `share` says).
 pub fn fit_height(
     logs: &[FlightLog],
     opts: &HeightOptions,

@@ -18,10 +18,10 @@
 
 use super::{FreqPoint, FreqProblem, ModelResponse, PitchFit};
 use crate::identify::lm::{self, Residuals};
+use crate::identify::plan::{invert, round};
 use crate::identify::stats::t_quantile_975;
 use crate::identify::{DelayOption, IdentifyError};
 use crate::model::pitch::PitchModel;
-use faer::linalg::solvers::Solve;
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -287,11 +287,6 @@ fn schedule(w: f64, amp: f64, dt: f64, duration: f64) -> String {
     parts.join(",")
 }
 
-/// To 4 decimals, and never −0.
-fn round(v: f64) -> f64 {
-    (v * 1e4).round() / 1e4 + 0.0
-}
-
 fn median(values: impl Iterator<Item = f64>) -> Option<f64> {
     let mut v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
     if v.is_empty() {
@@ -324,13 +319,4 @@ fn information(problem: &FreqProblem, theta: &[f64]) -> Option<Mat<f64>> {
     let (lo, hi) = (vec![f64::NEG_INFINITY; p], vec![f64::INFINITY; p]);
     let j = lm::jacobian(problem, theta, &r, &lo, &hi);
     Some(j.transpose() * &j)
-}
-
-fn invert(a: &Mat<f64>) -> Option<Mat<f64>> {
-    let n = a.nrows();
-    let llt = a.llt(faer::Side::Lower).ok()?;
-    let inv = llt.solve(Mat::<f64>::identity(n, n));
-    (0..n)
-        .all(|i| inv[(i, i)].is_finite() && inv[(i, i)] > 0.0)
-        .then_some(inv)
 }
