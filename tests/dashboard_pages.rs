@@ -408,3 +408,44 @@ async fn the_index_shows_queued_running_and_finished_jobs_with_their_results() {
         "{row}"
     );
 }
+
+#[tokio::test]
+async fn a_joint_fit_page_shows_its_flights_their_test_and_the_richer_structure() {
+    let app = spawn_app().await;
+    // data/'s kp 1 log and the same drone simulated 45 % heavier at kp 2.4: the mass differs.
+    let light = app
+        .upload_ok("height_kp1.0.csv", SAMPLE, &[("kp", "1.0")])
+        .await;
+    let mut heavy = quadid::synth::FlightTruth::lab(2.4, 0.3, 5);
+    heavy.mass_kg = 0.61;
+    let heavy_csv = quadid::synth::flight_log(&heavy).to_csv();
+    let heavy = app.upload_ok(HOSTILE, &heavy_csv, &[("kp", "2.4")]).await;
+    let r = app
+        .post_json(
+            "/api/fits/height",
+            &json!({"log_ids": [light, heavy], "joint": true, "structure": "loop", "share": "m,kd,delay"}),
+        )
+        .await;
+    assert_eq!(r.status(), 201);
+    let body: Value = r.json().await.expect("json");
+    let model = &body["models"][0];
+    let c = &model["result"]["consistency"];
+    assert_eq!(c["consistent"], false, "{}", c["summary"]);
+    let (status, html) = page(&app, &format!("/models/{}", model["id"])).await;
+    assert_eq!(status, 200);
+    assert!(html.contains("id=\"consistency\""));
+    // Both flights in the table, the hostile log name as text.
+    assert!(html.contains("height_kp1.0.csv"));
+    assert!(!html.contains(HOSTILE) && html.contains("&lt;script&gt;"));
+    // The three shared parameters tested, the mass found to differ.
+    let tests = html
+        .split("id=\"consistency-tests\"")
+        .nth(1)
+        .and_then(|t| t.split("</table>").next())
+        .expect("the tests table");
+    assert_eq!(tests.matches("<tr class=").count(), 3, "{tests}");
+    assert!(tests.contains("m (mass)"));
+    // The lagged loop offered beside it, with its own flights and tests.
+    assert!(html.contains("The richer structure: loop_lag"));
+    assert!(html.contains("id=\"richer-consistency-tests\""));
+}

@@ -29,6 +29,7 @@ pub fn render(d: &PageData) -> String {
     actions(&mut body, m);
     choices(&mut body, m);
     parameters(&mut body, m);
+    consistency_section(&mut body, m);
     body.append(plots::section(m, &d.logs, theory.as_ref()));
     theory_section(&mut body, m, theory.as_ref());
     compare_form(&mut body, d);
@@ -253,6 +254,102 @@ fn parameters(h: &mut Html, m: &StoredModel) {
     h.raw("</tbody></table>");
     derived(h, m, &params);
     h.raw("</section>");
+}
+
+/// A joint loop fit's flights, each fitted on its own, and the test of what they share; and,
+/// when they disagree, the richer structure fitted beside it.
+fn consistency_section(h: &mut Html, m: &StoredModel) {
+    let crate::identify::Fit::Height(f) = &m.fit else {
+        return;
+    };
+    let Some(c) = &f.consistency else { return };
+    h.raw("<section id=\"consistency\"><h2>The flights, each on its own</h2>");
+    consistency_tables(h, c, "consistency");
+    if let Some(r) = &c.richer {
+        h.raw("<h3>The richer structure: ")
+            .text(&r.structure)
+            .raw("</h3><p id=\"richer\" class=\"")
+            .raw(if r.supported { "pass" } else { "fail" })
+            .raw("\">")
+            .text(&r.summary)
+            .raw(" (ΔAIC ")
+            .text(&format!("{:+.1}", r.delta_aic))
+            .raw(", fit ")
+            .text(&percent(Some(r.fit_percent)))
+            .raw(")</p>");
+        consistency_tables(h, &r.consistency, "richer-consistency");
+    }
+    h.raw("</section>");
+}
+
+/// The per-flight estimates of the shared parameters and their homogeneity tests.
+fn consistency_tables(
+    h: &mut Html,
+    c: &crate::identify::height::consistency::Consistency,
+    id: &'static str,
+) {
+    let names: Vec<&str> = c.tests.iter().map(|t| t.parameter.as_str()).collect();
+    h.raw("<table id=\"")
+        .raw(id)
+        .raw("-flights\"><thead><tr><th>log</th><th>kp</th><th>fit</th>");
+    for n in &names {
+        h.raw("<th>")
+            .text(&summary::describe(n).0)
+            .raw(" [95 %]</th>");
+    }
+    h.raw("</tr></thead><tbody>");
+    for fl in &c.per_flight {
+        h.raw("<tr><td>")
+            .text(&fl.log)
+            .raw("</td><td class=\"num\">")
+            .num(fl.kp)
+            .raw("</td><td class=\"num\">")
+            .text(&percent(Some(fl.fit_percent)))
+            .raw("</td>");
+        for n in &names {
+            h.raw("<td class=\"num\">");
+            if let Some(p) = fl.params.iter().find(|p| p.name == *n) {
+                h.num(p.value)
+                    .raw(" [")
+                    .num(p.ci95[0])
+                    .raw(", ")
+                    .num(p.ci95[1])
+                    .raw("]");
+            }
+            h.raw("</td>");
+        }
+        h.raw("</tr>");
+    }
+    h.raw("</tbody></table>");
+    h.raw("<table id=\"").raw(id).raw("-tests\"><thead><tr><th>shared</th><th>joint</th><th>weighted mean</th><th>χ²</th><th>dof</th><th>p</th><th></th></tr></thead><tbody>");
+    for t in &c.tests {
+        h.raw("<tr class=\"")
+            .raw(if t.consistent { "pass" } else { "fail" })
+            .raw("\"><td>")
+            .text(&summary::describe(&t.parameter).0)
+            .raw("</td><td class=\"num\">")
+            .num(t.joint)
+            .raw("</td><td class=\"num\">")
+            .num(t.weighted_mean)
+            .raw("</td><td class=\"num\">")
+            .num(t.chi2)
+            .raw("</td><td class=\"num\">")
+            .int(t.dof as i64)
+            .raw("</td><td class=\"num\">")
+            .num(t.p_value)
+            .raw("</td><td>")
+            .text(if t.consistent {
+                "consistent"
+            } else {
+                "differs"
+            })
+            .raw("</td></tr>");
+    }
+    h.raw("</tbody></table><p class=\"")
+        .raw(if c.consistent { "pass" } else { "fail" })
+        .raw("\">")
+        .text(&c.summary)
+        .raw("</p>");
 }
 
 /// Quantities the result derives from the parameters (ωn, ζ, kp/m, kd/m), without intervals.

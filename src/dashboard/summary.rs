@@ -30,11 +30,27 @@ pub fn describe(key: &str) -> (String, &'static str) {
         "kp_over_m" => ("kp/m", "1/s²"),
         "kd_over_m" => ("kd/m", "1/s"),
         "residual_rms" => ("residual RMS", "output unit"),
+        "lag_s" => ("τ (speed loop lag)", "s"),
         k if k.starts_with("h0[") => return (format!("{k} (rest height)"), "m"),
+        // A joint loop's per-flight kd[e] and delay_s[e].
+        k if k.starts_with("kd[") => {
+            return (format!("{k} (speed gain, flight {})", flight(k)), "N·s/m")
+        }
+        k if k.starts_with("delay_s[") => {
+            return (format!("T{} (delay, flight {})", &k[7..], flight(k)), "s")
+        }
         k if k.starts_with("y0[") => return (format!("{k} (rest output)"), ""),
         other => return (other.to_string(), ""),
     };
     (label.to_string(), unit)
+}
+
+/// The flight number (from 1) of a per-flight name `name[e]`.
+fn flight(key: &str) -> String {
+    key.split('[')
+        .nth(1)
+        .and_then(|e| e.trim_end_matches(']').parse::<usize>().ok())
+        .map_or("?".into(), |e| (e + 1).to_string())
 }
 
 /// A label without its explanation: `m` of `m (mass)`.
