@@ -6,15 +6,17 @@
 //! σ_r = σ_y·√(2/N)/A (the least-squares sine fit's in-phase and quadrature errors for white
 //! output noise σ_y), σ_y the median sine-fit residual of the model's own readings. The point
 //! enters the fit as the model's own points do (the same residuals: complex or magnitude, the
-//! held input's exact response at the tests' sample time, weighted by 1/σ_r), so the
-//! information it adds about θ = (k, a, ωn, ζ, T) is JᵀJ of its residuals' sensitivities
-//! (central differences at the present estimates). The noise scale s² is the one for which the
-//! model's own points so computed give back its covariance (the median over the parameters of
-//! the ratio of their variances); after the test Σ' = (Σ⁻¹ + JᵀJ/s²)⁻¹ and the predicted 95 %
-//! half-widths are 1.96·√diag(Σ'). The amplitude is the largest that keeps both the reference
-//! and the predicted response inside the attitude limit, since the information grows with A².
-//! Candidates are ranked by the geometric mean of their predicted half-widths over the
-//! present ones: every parameter counts alike, whatever its units.
+//! held input's exact response at the tests' sample time, each weighted by 1/σ of its ratio), so
+//! the information of the combined data is I = Jᵀ J over the own points and the new one
+//! (central-difference sensitivities at the present estimates). The fit's standard errors are
+//! s·√diag(I_own⁻¹) with s² its residual variance (the median ratio over the parameters gives s²
+//! back), and after the test the predicted 95 % half-widths are t(ν + 2)·s·√diag((I_own +
+//! I_new)⁻¹), ν the fit's degrees of freedom (2 residuals a point; 1 for magnitude fits). The
+//! amplitude is the largest that keeps both the reference and the predicted response inside the
+//! attitude limit, since the information grows with A². Candidates are ranked by the geometric
+//! mean of their predicted half-widths over the present ones: every parameter counts alike,
+//! whatever its units. A linearised, local prediction; s² rests on ν degrees of freedom, so a fit
+//! of few points predicts loosely (README).
 
 use super::{FreqPoint, FreqProblem, ModelResponse, PitchFit};
 use crate::identify::lm::{self, Residuals};
