@@ -1136,7 +1136,7 @@ components:
         reference: { type: string, minLength: 1, description: "schedule value@time,..." }
         window: { $ref: "#/components/schemas/Window" }
         windows: { type: array, items: { $ref: "#/components/schemas/Window" }, maxItems: 32, description: "one window per log in the logs' order, instead of window" }
-        structure: { type: string, enum: [free, theory, loop, loop_lag, best], default: best, description: "loop_lag: the loop with a first-order lag of the drone's speed loop (never chosen by best)" }
+        structure: { type: string, enum: [free, theory, loop, loop_lag, plant, best], default: best, description: "loop_lag: the loop with a first-order lag of the drone's speed loop; plant: the drone's dynamics fitted to the logged command (vz_ref) and speed (vz); neither is chosen by best" }
         joint: { type: boolean, default: false }
         share: { type: string, enum: [m, "m,kd", "m,delay", "m,kd,delay"], default: m, description: "with joint: what the flights share (the mass always); the rest is fitted per flight" }
         vz_max: { type: number, default: 1 }

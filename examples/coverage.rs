@@ -1,9 +1,11 @@
 //! The full Monte Carlo of the height fits' intervals: 100 simulated whole flights at each of
-//! four kp, the noise inside the loop, fitted with the AR noise model (quadid's default) and
-//! with white noise (plain output error with `nlparci`'s intervals, as MATLAB reports them).
+//! four kp, the noise inside the loop, fitted by the loop structure with the AR noise model
+//! (quadid's default) and with white noise (plain output error with `nlparci`'s intervals, as
+//! MATLAB reports them), and by the plant structure on the logged command.
 //!
 //!     cargo run --release --example coverage [FLIGHTS]
 
+use quadid::identify::height::HeightStructure;
 use quadid::identify::NoiseKind;
 use quadid::montecarlo::height_coverage;
 
@@ -13,15 +15,17 @@ fn main() {
         .and_then(|a| a.parse().ok())
         .unwrap_or(100);
     let kps = [0.5, 1.0, 2.0, 3.0];
-    println!(
-        "| noise model | kp | parameter | coverage | bias | RMSE | mean se | CRB | RMSE/CRB |"
-    );
+    println!("| fit | kp | parameter | coverage | bias | RMSE | mean se | CRB | RMSE/CRB |");
     println!("|---|---|---|---|---|---|---|---|---|");
-    for noise in [NoiseKind::Ar, NoiseKind::White] {
-        for r in height_coverage(&kps, flights, noise, 10_000) {
+    for (structure, noise, label) in [
+        (HeightStructure::Loop, NoiseKind::Ar, "loop, Ar"),
+        (HeightStructure::Loop, NoiseKind::White, "loop, White"),
+        (HeightStructure::Plant, NoiseKind::Ar, "plant"),
+    ] {
+        for r in height_coverage(&kps, flights, structure, noise, 10_000) {
             println!(
-                "| {:?} | {} | {} | {:.1} % | {:+.2} % | {:.2} % | {:.2} % | {:.2} % | {:.2} |",
-                noise,
+                "| {} | {} | {} | {:.1} % | {:+.2} % | {:.2} % | {:.2} % | {:.2} % | {:.2} |",
+                label,
                 r.kp,
                 r.parameter,
                 100.0 * r.coverage,

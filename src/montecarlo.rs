@@ -55,6 +55,7 @@ fn log_of(t: &Table, name: &str) -> FlightLog {
 pub fn height_coverage(
     kps: &[f64],
     flights: usize,
+    structure: HeightStructure,
     noise: NoiseKind,
     seed0: u64,
 ) -> Vec<CoverageRow> {
@@ -70,7 +71,7 @@ pub fn height_coverage(
             let log = log_of(&flight_log(&truth), "flight.csv");
             let opts = HeightOptions {
                 kp: vec![kp],
-                structure: HeightStructure::Loop,
+                structure,
                 noise,
                 ..Default::default()
             };

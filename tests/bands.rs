@@ -28,15 +28,44 @@ fn inside(truth: &[f64], lower: &[f64], upper: &[f64]) -> f64 {
 }
 
 fn height_fit(kp: f64, seed: u64) -> Fit {
+    height_fit_with(kp, seed, HeightStructure::Loop)
+}
+
+fn height_fit_with(kp: f64, seed: u64, structure: HeightStructure) -> Fit {
     let t = FlightTruth::lab(kp, step_for(kp), seed);
     let csv = flight_log(&t).to_csv();
     let log = FlightLog::from_csv("flight.csv", csv.as_bytes(), "t").expect("valid CSV");
     let opts = HeightOptions {
         kp: vec![kp],
-        structure: HeightStructure::Loop,
+        structure,
         ..Default::default()
     };
     Fit::Height(fit_height(&[log], &opts).expect("fits").remove(0))
+}
+
+#[test]
+fn the_step_band_of_a_plant_model_covers_the_true_response_in_nine_flights_of_ten() {
+    // The same flights fitted by the plant structure on their logged command, whose intervals
+    // hold (README: 92-97 % over 100 flights per kp): the band then meets the aim at every kp
+    // (29, 29, 30, 30 of 30 while this was built).
+    let time = time_grid(8.0, 0.02);
+    let unit = vec![1.0; time.len()];
+    for kp in [0.5, 1.0, 2.0, 3.0] {
+        let g = loop_sim::padé_closed_loop(0.42, 1.3, kp, 0.1 + 0.0325).expect("valid");
+        let truth = forced_response(&g, &time, &unit, None)
+            .expect("simulates")
+            .output;
+        let flights = 30;
+        let covered = (0..flights)
+            .filter(|&seed| {
+                let fit = height_fit_with(kp, 500 + seed, HeightStructure::Plant);
+                let band = response_band(&fit, &time, &unit, 95.0).expect("a band");
+                inside(&truth, &band.lower, &band.upper) >= 0.9
+            })
+            .count();
+        eprintln!("kp {kp}: the plant's step band held the truth in {covered}/{flights}");
+        assert!(covered >= 27, "kp {kp}: {covered}/{flights}");
+    }
 }
 
 #[test]

@@ -167,7 +167,7 @@ fn a_given_window_still_overrides_the_segments() {
 /// at kp 1 (about two thirds of the flights; see the README's table).
 #[test]
 fn intervals_cover_the_truth_over_many_flights_and_the_mass_is_efficient() {
-    let rows = height_coverage(&[1.0, 3.0], 24, NoiseKind::Ar, 500);
+    let rows = height_coverage(&[1.0, 3.0], 24, HeightStructure::Loop, NoiseKind::Ar, 500);
     for r in &rows {
         eprintln!(
             "kp {} {}: coverage {:.2}, bias {:+.4}, rmse {:.4}, mean se {:.4}, crb {:.4}",

@@ -52,8 +52,9 @@ pub struct HeightArgs {
     /// once per file in their order.
     #[arg(long)]
     window: Vec<String>,
-    /// free, theory, loop, loop_lag (the loop with the speed loop's lag), or best (default:
-    /// free, theory and loop compared).
+    /// free, theory, loop, loop_lag (the loop with the speed loop's lag), plant (the drone's
+    /// dynamics fitted to the logged vz_ref and vz), or best (default: free, theory and loop
+    /// compared).
     #[arg(long, default_value = "best")]
     structure: HeightStructure,
     /// estimate, none, or seconds.

@@ -217,7 +217,7 @@ impl Param {
     /// True for a nuisance parameter: an experiment's rest level (`h0[e]`, `y0[e]`) or initial
     /// state (`x0[e][i]`), which the model's dynamics do not depend on.
     pub fn is_nuisance(&self) -> bool {
-        ["h0[", "y0[", "x0["]
+        ["h0[", "v0[", "y0[", "x0["]
             .iter()
             .any(|p| self.name.starts_with(p))
     }

@@ -32,6 +32,7 @@ use std::collections::BTreeMap;
 
 pub mod consistency;
 pub mod loop_sim;
+mod plant;
 pub mod segments;
 mod structures;
 pub use loop_sim::Share;
@@ -49,6 +50,10 @@ pub enum HeightStructure {
     /// command and the thrust (see [`loop_sim`]): never chosen by `best`, fitted when asked
     /// and offered beside a joint loop fit whose flights disagree.
     LoopLag,
+    /// The drone's own dynamics m·ḧ = vz_ref(t − T) − kd·vz(t − T) fitted to the logged
+    /// command and speed (see [`plant`]): where the log records them, white errors and honest
+    /// intervals; never chosen by `best`.
+    Plant,
     #[default]
     Best,
 }
@@ -61,9 +66,10 @@ impl std::str::FromStr for HeightStructure {
             "theory" => Ok(Self::Theory),
             "loop" => Ok(Self::Loop),
             "loop_lag" => Ok(Self::LoopLag),
+            "plant" => Ok(Self::Plant),
             "best" => Ok(Self::Best),
             _ => Err(format!(
-                "expected free, theory, loop, loop_lag or best, got {s:?}"
+                "expected free, theory, loop, loop_lag, plant or best, got {s:?}"
             )),
         }
     }
@@ -284,11 +290,11 @@ impl HeightFit {
         }
     }
 
-    /// Whether the model is one of the physical loops (`loop`, `loop_lag`).
+    /// Whether the model gives the loop's physics directly (`loop`, `loop_lag`, `plant`).
     pub fn is_loop(&self) -> bool {
         matches!(
             self.structure,
-            HeightStructure::Loop | HeightStructure::LoopLag
+            HeightStructure::Loop | HeightStructure::LoopLag | HeightStructure::Plant
         )
     }
 }
@@ -502,6 +508,8 @@ struct Prepared {
     saturation: Saturation,
     /// A measured vertical speed on the experiment's samples, when the log has one that moves.
     speed: Option<Vec<f64>>,
+    /// The logged vertical-speed reference on the experiment's samples, when there is one.
+    command: Option<Vec<f64>>,
 }
 
 fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {
@@ -647,6 +655,7 @@ fn prepare_window(
         kp,
         saturation,
         speed,
+        command: vz,
     })
 }
 
@@ -741,6 +750,7 @@ impl HeightStructure {
             HeightStructure::Theory => "theory",
             HeightStructure::Loop => "loop",
             HeightStructure::LoopLag => "loop_lag",
+            HeightStructure::Plant => "plant",
             HeightStructure::Best => "best",
         }
     }

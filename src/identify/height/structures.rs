@@ -6,11 +6,25 @@ use crate::identify::lm::Residuals;
 
 /// The fit's error terms: the output errors' SSE (for the RMS), the prediction errors' SSE
 /// and the number of noise parameters (for the AIC).
-struct Errors {
+pub(super) struct Errors {
     raw_sse: f64,
     sse: f64,
     n: usize,
     noise: NoiseModel,
+}
+
+/// The error terms of a fit whose residuals are white (no noise model).
+pub(super) fn white_errors(lm: &LmReport) -> Errors {
+    let n = lm.residuals.len();
+    Errors {
+        raw_sse: lm.sse,
+        sse: lm.sse,
+        n,
+        noise: NoiseModel {
+            blocks: vec![n],
+            ar: vec![Vec::new()],
+        },
+    }
 }
 
 fn aic(sse: f64, n: usize, p: usize) -> f64 {
@@ -27,6 +41,7 @@ pub(super) fn fit_structure(
     match s {
         HeightStructure::Loop => fit_loop(group, opts, settings, false),
         HeightStructure::LoopLag => fit_loop(group, opts, settings, true),
+        HeightStructure::Plant => super::plant::fit_plant(group, opts, settings),
         _ => fit_rational(group, s, opts, settings),
     }
 }
@@ -151,16 +166,16 @@ fn names(s: HeightStructure, delay: DelayOption, experiments: usize) -> Vec<Stri
 }
 
 /// The physical reading of a fitted model.
-struct Physical {
-    kp_over_m: f64,
-    kd_over_m: f64,
-    mass: f64,
-    kd: f64,
-    delay: f64,
+pub(super) struct Physical {
+    pub(super) kp_over_m: f64,
+    pub(super) kd_over_m: f64,
+    pub(super) mass: f64,
+    pub(super) kd: f64,
+    pub(super) delay: f64,
 }
 
 #[allow(clippy::too_many_arguments)]
-fn assemble(
+pub(super) fn assemble(
     group: &[Prepared],
     s: HeightStructure,
     opts: &HeightOptions,
@@ -224,6 +239,7 @@ fn method_text(s: HeightStructure, delay: DelayOption) -> String {
     let what = match s {
         HeightStructure::Free => "free 2-pole model b0/(s^2+a1 s+a0), delay on the output",
         HeightStructure::Theory => "theory model (kp/m)/(s^2+(kd/m)s+kp/m), delay on the output",
+        HeightStructure::Plant => "the drone's plant m s^2 H = e^(-sT)(vz_ref - kd vz) on the logged command and speed, linear least squares over a delay grid refined by Levenberg-Marquardt; white errors (the altimeter's own)",
         HeightStructure::LoopLag => "physical loop with the speed loop's lag, m s^2 (tau s + 1) H = e^(-sT)(kp(Href-H) - kd s H), controller at the log's sample times",
         _ => "physical loop m s^2 H = e^(-sT)(kp(Href-H) - kd s H), controller at the log's sample times",
     };

@@ -1,0 +1,115 @@
+//! The plant structure against the simulator's truth: on whole simulated flights (take-off, a
+//! step, landing; 5 mm altimeter and 0.02 m/s speed noise fed back by the controller; 15 % of
+//! the logged heights held) whose logs record the command (vz_ref) and the measured speed (vz),
+//! the drone's own dynamics fitted to the command have honest intervals and a kd several times
+//! more precise than the closed-loop fit's. A reduced Monte Carlo (30 flights per kp); README
+//! gives the figures.
+
+use quadid::identify::height::HeightStructure;
+use quadid::identify::{fit_height, HeightFit, HeightOptions};
+use quadid::log::FlightLog;
+use quadid::montecarlo::step_for;
+use quadid::synth::{flight_log, FlightTruth};
+
+fn flight(kp: f64, seed: u64) -> FlightLog {
+    let truth = FlightTruth::lab(kp, step_for(kp), seed);
+    let csv = flight_log(&truth).to_csv();
+    FlightLog::from_csv("flight.csv", csv.as_bytes(), "t").expect("valid CSV")
+}
+
+fn fit(log: &FlightLog, kp: f64, structure: HeightStructure) -> HeightFit {
+    let opts = HeightOptions {
+        kp: vec![kp],
+        structure,
+        ..Default::default()
+    };
+    fit_height(std::slice::from_ref(log), &opts)
+        .expect("fits")
+        .remove(0)
+}
+
+/// (coverage count, RMSE relative to the truth) of `name` over `fits`.
+fn score(fits: &[HeightFit], name: &str, truth: f64) -> (usize, f64) {
+    let mut inside = 0;
+    let mut sq = 0.0;
+    for f in fits {
+        let p = f.params.iter().find(|p| p.name == name).expect("param");
+        inside += usize::from(p.ci95[0] <= truth && truth <= p.ci95[1]);
+        sq += ((p.value - truth) / truth).powi(2);
+    }
+    (inside, (sq / fits.len() as f64).sqrt())
+}
+
+#[test]
+fn the_plant_fitted_to_the_logged_command_has_honest_intervals() {
+    const FLIGHTS: u64 = 30;
+    for kp in [0.5, 2.0] {
+        let logs: Vec<FlightLog> = (0..FLIGHTS).map(|s| flight(kp, 777 + s)).collect();
+        let plant: Vec<HeightFit> = logs
+            .iter()
+            .map(|l| fit(l, kp, HeightStructure::Plant))
+            .collect();
+        let mut line = format!("kp {kp}, plant:");
+        for (name, truth, least) in [("mass_kg", 0.42, 25), ("kd", 1.3, 25), ("delay_s", 0.1, 25)] {
+            let (inside, rmse) = score(&plant, name, truth);
+            line.push_str(&format!(
+                " {name} covered {inside}/{FLIGHTS}, RMSE {:.2} %;",
+                100.0 * rmse
+            ));
+            // 95 % intervals over 30 flights: fewer than 25 inside has a binomial chance of
+            // 0.3 % if the intervals hold 95 % (measured 26-29 of 30 while this was built).
+            assert!(inside >= least, "kp {kp} {name}: {inside}/{FLIGHTS}");
+        }
+        eprintln!("{line}");
+        for f in &plant {
+            assert_eq!(f.structure, HeightStructure::Plant);
+            assert!(f.fit_percent > 80.0, "{}", f.fit_percent);
+        }
+    }
+    // kd against the closed-loop fit on the same flights at kp 0.5 (its worst case: 2.4 % RMSE
+    // over 100 flights, README): the plant's is at least twice as precise (0.5 % measured).
+    let logs: Vec<FlightLog> = (0..15).map(|s| flight(0.5, 777 + s)).collect();
+    let plant: Vec<HeightFit> = logs
+        .iter()
+        .map(|l| fit(l, 0.5, HeightStructure::Plant))
+        .collect();
+    let looped: Vec<HeightFit> = logs
+        .iter()
+        .map(|l| fit(l, 0.5, HeightStructure::Loop))
+        .collect();
+    let (_, p) = score(&plant, "kd", 1.3);
+    let (_, l) = score(&looped, "kd", 1.3);
+    eprintln!(
+        "kp 0.5 kd RMSE: plant {:.2} %, loop {:.2} %",
+        100.0 * p,
+        100.0 * l
+    );
+    assert!(p < 0.5 * l, "plant {p}, loop {l}");
+}
+
+#[test]
+fn a_log_without_the_command_is_told_to_use_the_loop() {
+    let log = FlightLog::from_csv(
+        "no_command.csv",
+        flight_log(&FlightTruth::lab(1.0, 0.5, 3))
+            .to_csv()
+            .lines()
+            .map(|l| l.split(',').take(3).collect::<Vec<_>>().join(","))
+            .collect::<Vec<_>>()
+            .join("\n")
+            .as_bytes(),
+        "t",
+    )
+    .expect("valid CSV");
+    let opts = HeightOptions {
+        kp: vec![1.0],
+        structure: HeightStructure::Plant,
+        ..Default::default()
+    };
+    let e = fit_height(&[log], &opts).expect_err("no vz_ref or vz");
+    let text = e.to_string();
+    assert!(
+        text.contains("no_command.csv") && text.contains("vz_ref") && text.contains("loop"),
+        "{text}"
+    );
+}
