@@ -6,7 +6,7 @@
 //! gives the figures.
 
 use quadid::identify::height::HeightStructure;
-use quadid::identify::{fit_height, HeightFit, HeightOptions};
+use quadid::identify::{fit_height, validate, Fit, HeightFit, HeightOptions, ValidateOptions};
 use quadid::log::FlightLog;
 use quadid::montecarlo::step_for;
 use quadid::synth::{flight_log, FlightTruth};
@@ -112,4 +112,41 @@ fn a_log_without_the_command_is_told_to_use_the_loop() {
         text.contains("no_command.csv") && text.contains("vz_ref") && text.contains("loop"),
         "{text}"
     );
+}
+
+#[test]
+fn a_plant_model_validates_on_its_own_drone_at_another_kp_and_not_on_a_heavier_one() {
+    // Validation runs the closed loop on the other log, and the plant model keeps the noise
+    // model of its own closed-loop errors for it: on the same drone at kp 2 the
+    // cross-correlation test (at 1 %) must pass nearly always, on a drone 31 % heavier fail
+    // nearly always, as for the loop's models (tests/validation.rs).
+    let model = Fit::Height(fit(&flight(1.0, 7), 1.0, HeightStructure::Plant));
+    let opts = ValidateOptions {
+        kp: Some(2.0),
+        ..Default::default()
+    };
+    let (mut own, mut heavy) = (0, 0);
+    for seed in 300..330 {
+        let mut t = FlightTruth::lab(2.0, step_for(2.0), seed);
+        let log =
+            FlightLog::from_csv("a.csv", flight_log(&t).to_csv().as_bytes(), "t").expect("csv");
+        own += usize::from(
+            !validate(&model, &log, &opts)
+                .expect("validates")
+                .cross_correlation
+                .pass,
+        );
+        t.mass_kg = 0.55;
+        let log =
+            FlightLog::from_csv("b.csv", flight_log(&t).to_csv().as_bytes(), "t").expect("csv");
+        heavy += usize::from(
+            !validate(&model, &log, &opts)
+                .expect("validates")
+                .cross_correlation
+                .pass,
+        );
+    }
+    eprintln!("cross-correlation failed on its own drone {own}/30, on the heavier one {heavy}/30");
+    assert!(own <= 3, "own drone: {own}/30");
+    assert!(heavy >= 27, "heavier drone: {heavy}/30");
 }

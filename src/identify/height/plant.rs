@@ -305,8 +305,22 @@ pub(super) fn fit_plant(
         simulation,
         DelayPlacement::InLoop,
     );
-    fit.noise_model =
-        "white: the plant's residuals are the altimeter's own noise (the command is logged)".into();
+    // Validation runs the closed loop on other logs, whose output errors carry the noise fed
+    // back through the loop: the model keeps the AR model of its own closed-loop output errors
+    // to turn them into prediction errors there (its intervals are the plant's).
+    let mut closed_loop_errors = Vec::new();
+    let mut blocks = Vec::new();
+    for (p, sim) in group.iter().zip(&fit.simulation) {
+        let before = closed_loop_errors.len();
+        for k in 0..p.exp.time.len() {
+            if p.exp.weight[k] > 0.0 {
+                closed_loop_errors.push(sim[k] - p.exp.output[k]);
+            }
+        }
+        blocks.push(closed_loop_errors.len() - before);
+    }
+    fit.noise_ar = NoiseModel::fit(&closed_loop_errors, &blocks).kept();
+    fit.noise_model = "white: the plant's residuals are the altimeter's own noise (the command is logged); noise_ar is the AR model of the closed loop's output errors, for validation on other logs".into();
     fit.correlation = stats::correlation(&lm.jacobian, lm.sse);
     Ok(fit)
 }
