@@ -241,7 +241,7 @@ pub(super) fn fit_plant(
     };
     let theta0 = problem.start().ok_or_else(|| IdentifyError::InvalidOption {
         name: "structure",
-        message: "the plant structure found no positive mass at any delay: the logged command does not explain the height".into(),
+        message: "the plant structure found no positive mass at any delay: the logged command does not explain the height (it needs vz to be the speed the drone's own loop acted on, as vz_ref is the command it was sent); use loop".into(),
     })?;
     let (lower, upper) = problem.bounds();
     let lm = lm::minimize(&problem, &theta0, &lower, &upper, settings);
