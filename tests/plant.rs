@@ -150,3 +150,24 @@ fn a_plant_model_validates_on_its_own_drone_at_another_kp_and_not_on_a_heavier_o
     assert!(own <= 3, "own drone: {own}/30");
     assert!(heavy >= 27, "heavier drone: {heavy}/30");
 }
+
+#[test]
+fn a_log_whose_speed_is_not_what_the_drone_acted_on_is_refused() {
+    // data/'s simulator drives its controller with the true speed and logs a noisy reading of
+    // it: the command no longer explains the height, and the plant says so rather than fit.
+    let log = FlightLog::from_path(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/height_kp1.0.csv"),
+        "t",
+    )
+    .expect("sample log");
+    let opts = HeightOptions {
+        kp: vec![1.0],
+        structure: HeightStructure::Plant,
+        ..Default::default()
+    };
+    let text = fit_height(&[log], &opts).expect_err("refused").to_string();
+    assert!(
+        text.contains("the speed the drone's own loop acted on"),
+        "{text}"
+    );
+}
