@@ -248,22 +248,9 @@ pub(super) fn fit_plant(
     // The classical errors, or the sandwich (Newey–West) ones where they are larger: what the
     // plant leaves in the residuals (the window's first commands, before it, are taken at
     // rest) cannot narrow the intervals.
-    let classical = stats::standard_errors(&lm.jacobian, lm.sse);
-    let hac = stats::sandwich_covariance(&lm.jacobian, &lm.residuals, &problem.blocks());
-    let robust = stats::std_errors_of(hac.as_ref(), lm.theta.len());
-    let se: Vec<f64> = classical
-        .iter()
-        .zip(&robust)
-        .map(|(a, b)| a.max(*b))
-        .collect();
-    let t = t_quantile_975(lm.residuals.len().saturating_sub(lm.theta.len()));
-    let params: Vec<Param> = problem
-        .names()
-        .iter()
-        .zip(&lm.theta)
-        .zip(&se)
-        .map(|((n, v), s)| Param::new(n, *v, *s, t))
-        .collect();
+    let white = NoiseModel::white(problem.blocks());
+    let se = structures::interval_errors(&lm, &white, NoiseKind::Ar);
+    let params = structures::params_of(&problem.names(), &lm, &se);
     let (mass, kd, delay) = (lm.theta[0], lm.theta[1], problem.delay_of(&lm.theta));
     // What the model does on the logs: the closed loop run on each window's reference, as the
     // loop structure simulates it (so fit % compares with the other structures').

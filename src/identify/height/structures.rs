@@ -270,14 +270,7 @@ fn fit_loop(
     let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
     let fit_percent = tf_fit::joint_fit_percent(&exps, &simulation);
     let se = interval_errors(lm, &pem.noise, opts.noise);
-    let t = t_quantile_975(lm.residuals.len().saturating_sub(lm.theta.len()));
-    let params: Vec<Param> = problem
-        .names()
-        .iter()
-        .zip(&lm.theta)
-        .zip(&se)
-        .map(|((n, v), s)| Param::new(n, *v, *s, t))
-        .collect();
+    let params = params_of(&problem.names(), lm, &se);
     let kp = group[0].kp;
     let phys = Physical {
         kp_over_m: kp / mass,
@@ -398,6 +391,18 @@ fn refit_with_speeds(
         noise::minimize(&with, &first.lm.theta, &lower, &upper, settings, white),
         Some(weight),
     )
+}
+
+/// The fitted parameters by name with their errors and 95 % intervals (Student's t for the
+/// fit's degrees of freedom).
+pub(super) fn params_of(names: &[String], lm: &LmReport, se: &[f64]) -> Vec<Param> {
+    let t = t_quantile_975(lm.residuals.len().saturating_sub(lm.theta.len()));
+    names
+        .iter()
+        .zip(&lm.theta)
+        .zip(se)
+        .map(|((n, v), s)| Param::new(n, *v, *s, t))
+        .collect()
 }
 
 /// Standard errors of θ: with the noise model, the larger of the prediction errors' classical
