@@ -98,6 +98,16 @@ fn a_plan_needs_a_loop_model_and_sane_limits() {
         .expect_err("no step")
         .to_string()
         .contains("max_step_m"));
+    // A joint model with kd and the delay per flight (the default share): a new flight would
+    // bring its own, which this plan cannot weigh.
+    let other = FlightTruth::lab(2.0, step_for(2.0), 2);
+    let joint = loop_fit(
+        &[log_of(&t, "a.csv"), log_of(&other, "b.csv")],
+        vec![1.0, 2.0],
+    );
+    assert!(joint.params.iter().any(|p| p.name == "kd[1]"));
+    let e = plan(&Fit::Height(joint), &PlanOptions::default()).expect_err("per-flight kd");
+    assert!(e.to_string().contains("per flight"), "{e}");
 }
 
 mod pitch {

@@ -171,3 +171,13 @@ fn a_log_whose_speed_is_not_what_the_drone_acted_on_is_refused() {
         "{text}"
     );
 }
+
+#[test]
+fn a_plant_model_plans_its_next_flight() {
+    // The plant's physics are the loop's, and its rest levels and speeds (h0, v0) are
+    // nuisance parameters: the height plan takes it as it takes a loop model.
+    let model = Fit::Height(fit(&flight(1.0, 7), 1.0, HeightStructure::Plant));
+    let p = quadid::identify::plan::plan(&model, &Default::default()).expect("plans");
+    assert_eq!(p.experiments.len(), 6);
+    assert!(p.experiments.iter().all(|e| e.mass_shrink < 1.0));
+}

@@ -99,9 +99,11 @@ pub fn plan(fit: &Fit, opts: &PlanOptions) -> Result<Plan, IdentifyError> {
         ));
     }
     check(opts).map_err(bad)?;
+    // A physical parameter named per flight (`kd[0]`, `delay_s[0]`); the rest levels and
+    // initial states of the windows (`h0[0]`, `v0[0]`) are nuisance parameters of every fit.
     if f.params
         .iter()
-        .any(|p| p.name.ends_with("[0]") && !p.name.starts_with("h0"))
+        .any(|p| p.name.ends_with("[0]") && !p.is_nuisance())
     {
         return Err(bad(
             "this joint model fits kd or the delay per flight, so a new flight would bring its own: planning needs them shared (--share m,kd,delay) or a model of one flight".into(),
