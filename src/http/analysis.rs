@@ -88,6 +88,33 @@ pub(super) fn band_info(level: f64, b: &Band) -> BandInfo {
     }
 }
 
+/// A time response's band as the step and simulate answers carry it beside the response:
+/// `lower`, `upper` and how it was drawn (`ci`).
+#[derive(Serialize)]
+pub(super) struct ResponseBand {
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    ci: BandInfo,
+}
+
+impl ResponseBand {
+    /// The band at `level`, shifted by `offset` (the level the response starts from).
+    pub(super) fn new(level: f64, band: Band, offset: f64) -> Self {
+        let shift = |v: Vec<f64>| v.into_iter().map(|x| x + offset).collect();
+        Self {
+            ci: band_info(level, &band),
+            lower: shift(band.lower),
+            upper: shift(band.upper),
+        }
+    }
+
+    /// Its columns in a CSV answer.
+    pub(super) fn push_columns(&self, t: &mut Table) {
+        t.push("lower", self.lower.clone());
+        t.push("upper", self.upper.clone());
+    }
+}
+
 /// The frequency grid of a Bode request, its size checked before anything is allocated.
 fn omega(q: &BodeQuery) -> AppResult<Vec<f64>> {
     let bad = |m: String| AppError::invalid("invalid_frequency", m);
@@ -219,12 +246,8 @@ struct Step {
     #[serde(flatten)]
     response: TimeResponse,
     info: Option<StepInfo>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    lower: Option<Vec<f64>>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    upper: Option<Vec<f64>>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    ci: Option<BandInfo>,
+    #[serde(flatten)]
+    band: Option<ResponseBand>,
 }
 
 /// `GET /api/models/{id}/step`: the unit step response and its metrics.
@@ -254,26 +277,19 @@ pub async fn get_step(
     let response = response?;
     let band = band.map_err(band_error)?;
     let info = step_info(&response.time, &response.output, steady, 0.02);
-    let ci = band
-        .as_ref()
-        .map(|b| band_info(level.unwrap_or_default(), b));
-    let (lower, upper) = band.map(|b| (b.lower, b.upper)).unzip();
     let step = Step {
         model_id: id,
         response,
         info,
-        lower,
-        upper,
-        ci,
+        band: band.map(|b| ResponseBand::new(level.unwrap_or_default(), b, 0.0)),
     };
     Ok(negotiate(&headers, StatusCode::OK, &step, || {
         let mut t = Table::default();
         t.push("time", step.response.time.clone());
         t.push("input", step.response.input.clone());
         t.push("output", step.response.output.clone());
-        if let (Some(l), Some(u)) = (&step.lower, &step.upper) {
-            t.push("lower", l.clone());
-            t.push("upper", u.clone());
+        if let Some(b) = &step.band {
+            b.push_columns(&mut t);
         }
         t
     }))

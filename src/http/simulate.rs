@@ -1,7 +1,7 @@
 //! Simulation on request: a stored model's response to a step, pulse, sinusoid, an input series
 //! or a stored log's input (then compared with the log's output).
 
-use super::analysis::{band_error, band_info, check_band, BandInfo};
+use super::analysis::{band_error, check_band, ResponseBand};
 use super::error::AppError;
 use super::extract::{Json, Path};
 use super::limits::{check_grid, check_points};
@@ -87,12 +87,8 @@ struct Simulation {
     time: Vec<f64>,
     input: Vec<f64>,
     output: Vec<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    lower: Option<Vec<f64>>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    upper: Option<Vec<f64>>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    ci: Option<BandInfo>,
+    #[serde(flatten)]
+    band: Option<ResponseBand>,
 }
 
 #[derive(Serialize)]
@@ -166,9 +162,7 @@ pub async fn simulate_model(
                 time: r.time,
                 input: r.input,
                 output: r.output,
-                lower: None,
-                upper: None,
-                ci: None,
+                band: None,
             }
         }
     };
@@ -195,9 +189,7 @@ pub async fn simulate_model(
             })
             .await?
             .map_err(band_error)?;
-        sim.ci = Some(band_info(level, &band));
-        sim.lower = Some(band.lower.iter().map(|v| v + base).collect());
-        sim.upper = Some(band.upper.iter().map(|v| v + base).collect());
+        sim.band = Some(ResponseBand::new(level, band, base));
     }
     Ok(negotiate(&headers, StatusCode::OK, &sim, || {
         simulation_table(&sim)
@@ -209,9 +201,8 @@ fn simulation_table(sim: &Simulation) -> Table {
     t.push("time", sim.time.clone());
     t.push("input", sim.input.clone());
     t.push("output", sim.output.clone());
-    if let (Some(l), Some(u)) = (&sim.lower, &sim.upper) {
-        t.push("lower", l.clone());
-        t.push("upper", u.clone());
+    if let Some(b) = &sim.band {
+        b.push_columns(&mut t);
     }
     if let Some(measured) = sim.log.as_ref().and_then(|l| l.measured.clone()) {
         t.push("measured", measured);
@@ -253,9 +244,7 @@ async fn simulate_on_log(
         time: signals.time,
         input: signals.input,
         output,
-        lower: None,
-        upper: None,
-        ci: None,
+        band: None,
     })
 }
 
