@@ -29,7 +29,11 @@ for t in "${targets[@]}"; do
     mkdir -p "work/$t" "artifacts/$t"
     extra=()
     [ "$t" = mat ] && [ -d ../../shared/data ] && extra=(../../shared/data/ardrone-ist2018)
-    flags=(-runs="$runs" -max_len=65536 -rss_limit_mb=2048 -timeout=10
+    # A frequency table is tens of lines: inputs up to 8 KiB reach every path of its reader at
+    # many more executions per second than 64 KiB ones; the other formats hold larger files.
+    max_len=65536
+    [ "$t" = frequency_table ] && max_len=8192
+    flags=(-runs="$runs" -max_len="$max_len" -rss_limit_mb=2048 -timeout=10
         -artifact_prefix="artifacts/$t/" -print_final_stats=1)
     start=$(date +%s)
     if command -v cargo-fuzz >/dev/null; then
