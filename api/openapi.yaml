@@ -1136,7 +1136,7 @@ components:
         reference: { type: string, minLength: 1, description: "schedule value@time,..." }
         window: { $ref: "#/components/schemas/Window" }
         windows: { type: array, items: { $ref: "#/components/schemas/Window" }, maxItems: 32, description: "one window per log in the logs' order, instead of window" }
-        structure: { type: string, enum: [free, theory, loop, loop_lag, plant, best], default: best, description: "loop_lag: the loop with a first-order lag of the drone's speed loop; plant: the drone's dynamics fitted to the logged command (vz_ref) and speed (vz); neither is chosen by best" }
+        structure: { type: string, enum: [free, theory, loop, loop_lag, plant, best], default: best, description: "loop_lag: the loop with a first-order lag of the drone's speed loop; plant: the drone's dynamics fitted to the logged command (vz_ref) and speed (vz); best never chooses loop_lag, and takes plant in place of the closed-loop structures where the log records vz_ref and vz and the data bear the premise out (structure_choice says why or why not)" }
         joint: { type: boolean, default: false }
         share: { type: string, enum: [m, "m,kd", "m,delay", "m,kd,delay"], default: m, description: "with joint: what the flights share (the mass always); the rest is fitted per flight" }
         vz_max: { type: number, default: 1 }

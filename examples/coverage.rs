@@ -1,7 +1,8 @@
 //! The full Monte Carlo of the height fits' intervals: 100 simulated whole flights at each of
 //! four kp, the noise inside the loop, fitted by the loop structure with the AR noise model
 //! (quadid's default) and with white noise (plain output error with `nlparci`'s intervals, as
-//! MATLAB reports them), and by the plant structure on the logged command.
+//! MATLAB reports them), by the plant structure on the logged command, and by the default
+//! (`best`, which takes the plant where the data bear its premise out).
 //!
 //!     cargo run --release --example coverage [FLIGHTS]
 
@@ -21,6 +22,7 @@ fn main() {
         (HeightStructure::Loop, NoiseKind::Ar, "loop, Ar"),
         (HeightStructure::Loop, NoiseKind::White, "loop, White"),
         (HeightStructure::Plant, NoiseKind::Ar, "plant"),
+        (HeightStructure::Best, NoiseKind::Ar, "default (best)"),
     ] {
         for r in height_coverage(&kps, flights, structure, noise, 10_000) {
             println!(

@@ -50,7 +50,7 @@ fn log_of(t: &Table, name: &str) -> FlightLog {
     FlightLog::from_csv(name, csv.as_bytes(), "t").expect("simulated logs are valid")
 }
 
-/// Fits the loop structure (default settings otherwise) to `flights` flights at each kp, with
+/// Fits `structure` (default settings otherwise) to `flights` flights at each kp, with
 /// the given noise model, and gathers the figures for m, kd and the delay.
 pub fn height_coverage(
     kps: &[f64],

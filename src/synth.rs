@@ -462,6 +462,61 @@ impl FlightTruth {
     }
 }
 
+/// A log of [`flight_log`] whose `vz` or `vz_ref` is not what the drone's loop acted on, as a
+/// logger can get them wrong: what the plant structure's premise check must catch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LogFault {
+    /// `vz` is a second reading of the speed, with 0.05 m/s noise of its own.
+    SecondSpeedReading,
+    /// `vz` is the speed after a first-order filter of 0.2 s.
+    FilteredSpeed,
+    /// `vz_ref` is logged one sample late.
+    LateCommand,
+}
+
+impl LogFault {
+    pub const ALL: [LogFault; 3] = [
+        LogFault::SecondSpeedReading,
+        LogFault::FilteredSpeed,
+        LogFault::LateCommand,
+    ];
+
+    /// Applies the fault to `table` (a [`flight_log`] sampled every `dt`), its noise drawn
+    /// from `seed`.
+    pub fn apply(self, table: &mut Table, dt: f64, seed: u64) {
+        let column = |name: &str| {
+            table
+                .names
+                .iter()
+                .position(|n| *n == name)
+                .expect("a flight log's column")
+        };
+        let (vz, cmd) = (column("vz"), column("vz_ref"));
+        match self {
+            LogFault::SecondSpeedReading => {
+                let mut rng = Rng::new(seed);
+                for v in &mut table.columns[vz] {
+                    *v += 0.05 * rng.normal();
+                }
+            }
+            LogFault::FilteredSpeed => {
+                let a = (-dt / 0.2).exp();
+                let mut y = table.columns[vz][0];
+                for v in &mut table.columns[vz] {
+                    y = a * y + (1.0 - a) * *v;
+                    *v = y;
+                }
+            }
+            LogFault::LateCommand => {
+                let c = &mut table.columns[cmd];
+                for k in (1..c.len()).rev() {
+                    c[k] = c[k - 1];
+                }
+            }
+        }
+    }
+}
+
 /// A whole flight (see [`FlightTruth`]). Columns t, h_ref, h (measured), vz_ref (sent), vz
 /// (measured vertical speed).
 pub fn flight_log(truth: &FlightTruth) -> Table {

@@ -9,7 +9,7 @@ use quadid::identify::height::HeightStructure;
 use quadid::identify::{fit_height, validate, Fit, HeightFit, HeightOptions, ValidateOptions};
 use quadid::log::FlightLog;
 use quadid::montecarlo::step_for;
-use quadid::synth::{flight_log, FlightTruth};
+use quadid::synth::{flight_log, FlightTruth, LogFault};
 
 fn flight(kp: f64, seed: u64) -> FlightLog {
     let truth = FlightTruth::lab(kp, step_for(kp), seed);
@@ -180,4 +180,50 @@ fn a_plant_model_plans_its_next_flight() {
     let p = quadid::identify::plan::plan(&model, &Default::default()).expect("plans");
     assert_eq!(p.experiments.len(), 6);
     assert!(p.experiments.iter().all(|e| e.mass_shrink < 1.0));
+}
+
+#[test]
+fn best_takes_the_plant_where_the_logs_bear_its_premise_out_and_only_there() {
+    // Default fits of whole flights at kp 1 and 2, ten each: as flown (the logged command and
+    // speed are what the loop acted on) and with each way a logger can break that. Measured
+    // over 50 flights per kp (README, `cargo run --release --example premise`): as flown the
+    // plant is taken in 92 of 100 at kp 1-2, broken in 0 of 300. Bounds with a binomial
+    // chance under 1 % at those rates: at least 14 of 20 taken as flown, at most 2 broken.
+    let default_fit = |kp: f64, seed: u64, fault: Option<LogFault>| {
+        let truth = FlightTruth::lab(kp, step_for(kp), seed);
+        let mut table = flight_log(&truth);
+        if let Some(f) = fault {
+            f.apply(&mut table, truth.dt, seed + 1);
+        }
+        let log = FlightLog::from_csv("f.csv", table.to_csv().as_bytes(), "t").expect("valid CSV");
+        fit(&log, kp, HeightStructure::Best)
+    };
+    for fault in std::iter::once(None).chain(LogFault::ALL.map(Some)) {
+        let (mut taken, mut covered) = (0, 0);
+        for kp in [1.0, 2.0] {
+            for seed in 900..910 {
+                let f = default_fit(kp, seed, fault);
+                let plant = f.structure == HeightStructure::Plant;
+                taken += usize::from(plant);
+                let [lo, hi] = f.ci95["mass_kg"];
+                covered += usize::from(lo <= 0.42 && 0.42 <= hi);
+                // Whichever is reported, the choice says what became of the plant.
+                assert!(
+                    f.structure_choice.starts_with("plant: ") == plant
+                        && (plant || f.structure_choice.contains("the plant was not used: ")),
+                    "{fault:?} kp {kp}: {}",
+                    f.structure_choice
+                );
+            }
+        }
+        eprintln!("{fault:?}: plant taken {taken}/20, mass covered {covered}/20");
+        match fault {
+            None => {
+                assert!(taken >= 14, "as flown: {taken}/20");
+                // 95 % intervals: fewer than 15 of 20 inside has a binomial chance of 0.03 %.
+                assert!(covered >= 15, "as flown: mass covered {covered}/20");
+            }
+            Some(f) => assert!(taken <= 2, "{f:?}: {taken}/20"),
+        }
+    }
 }

@@ -54,7 +54,8 @@ pub struct HeightArgs {
     window: Vec<String>,
     /// free, theory, loop, loop_lag (the loop with the speed loop's lag), plant (the drone's
     /// dynamics fitted to the logged vz_ref and vz), or best (default: free, theory and loop
-    /// compared).
+    /// compared, and the plant in their place where the log records vz_ref and vz and the data
+    /// bear its premise out).
     #[arg(long, default_value = "best")]
     structure: HeightStructure,
     /// estimate, none, or seconds.

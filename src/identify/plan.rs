@@ -113,7 +113,7 @@ pub fn plan(fit: &Fit, opts: &PlanOptions) -> Result<Plan, IdentifyError> {
         .into_iter()
         .filter(|n| f.params.iter().any(|p| p.name == *n))
         .collect();
-    let sigma = covariance(f, &names).ok_or_else(|| {
+    let sigma = f.covariance_of(&names).ok_or_else(|| {
         bad(
             "the model keeps no parameter correlations (fitted before they were kept): refit it"
                 .into(),
@@ -227,22 +227,6 @@ fn param(f: &HeightFit, name: &str) -> Option<f64> {
 }
 
 /// The covariance of `names` from the fit's standard errors and correlations.
-fn covariance(f: &HeightFit, names: &[&str]) -> Option<Mat<f64>> {
-    if f.correlation.len() != f.params.len() {
-        return None;
-    }
-    let idx: Vec<usize> = names
-        .iter()
-        .map(|n| f.params.iter().position(|p| p.name == *n))
-        .collect::<Option<_>>()?;
-    let se: Vec<f64> = idx.iter().map(|&i| f.params[i].std_error).collect();
-    se.iter().all(|s| s.is_finite() && *s > 0.0).then(|| {
-        Mat::from_fn(idx.len(), idx.len(), |r, c| {
-            se[r] * se[c] * f.correlation[idx[r]][idx[c]]
-        })
-    })
-}
-
 /// J̃ᵀJ̃ of one step experiment (see the module's docs).
 #[allow(clippy::too_many_arguments)]
 fn information(

@@ -14,7 +14,10 @@
 //! gives the mass as physics means it. The default (`best`) fits all three, compares the AIC of
 //! their prediction errors (each with its noise model, so coloured residuals do not inflate the
 //! differences), keeps the loop unless another structure beats it by more than 10, and says
-//! why, with each alternative's ΔAIC.
+//! why, with each alternative's ΔAIC. Where the logs record the command sent and the speed the
+//! loop acted on, it also fits `plant` (the loop's physics fitted to them, with white errors and
+//! honest intervals) and reports it instead when the data bear its premise out
+//! ([`plant::agreement`], the plant's own delay check).
 
 use super::experiment::{self, DataRef, InputSignal, Saturation};
 use super::lm::{LmReport, LmSettings};
@@ -52,7 +55,7 @@ pub enum HeightStructure {
     LoopLag,
     /// The drone's own dynamics m·ḧ = vz_ref(t − T) − kd·vz(t − T) fitted to the logged
     /// command and speed (see [`plant`]): where the log records them, white errors and honest
-    /// intervals; never chosen by `best`.
+    /// intervals; `best` takes it where the data bear its premise out.
     Plant,
     #[default]
     Best,
@@ -246,19 +249,39 @@ pub struct HeightFit {
     pub consistency: Option<consistency::Consistency>,
 }
 
-/// Another structure tried for `best`, with how well it did.
+/// Another closed-loop structure tried for `best`, with how well it did. (The plant, whose AIC
+/// is of another signal, is compared by its own checks: `structure_choice` gives them.)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Alternative {
     pub structure: HeightStructure,
     pub fit_percent: f64,
     pub aic: f64,
-    /// AIC of this structure minus that of the one chosen.
+    /// AIC of this structure minus that of the closed-loop structure chosen (the plant taken in
+    /// its place keeps its figures).
     pub delta_aic: f64,
     pub mass_kg: f64,
     pub delay_s: f64,
 }
 
 impl HeightFit {
+    /// The covariance of the parameters `names` (from their standard errors and the fit's
+    /// correlations); none where the fit kept no correlations or an error is not finite.
+    pub fn covariance_of(&self, names: &[&str]) -> Option<faer::Mat<f64>> {
+        if self.correlation.len() != self.params.len() {
+            return None;
+        }
+        let idx: Vec<usize> = names
+            .iter()
+            .map(|n| self.params.iter().position(|p| p.name == *n))
+            .collect::<Option<_>>()?;
+        let se: Vec<f64> = idx.iter().map(|&i| self.params[i].std_error).collect();
+        se.iter().all(|s| s.is_finite() && *s > 0.0).then(|| {
+            faer::Mat::from_fn(idx.len(), idx.len(), |r, c| {
+                se[r] * se[c] * self.correlation[idx[r]][idx[c]]
+            })
+        })
+    }
+
     /// The identified H/Href. For the loop structure the in-loop delay is replaced by its
     /// [3/3] Padé approximant, so the result is rational and can be simulated anywhere.
     /// For the loop structure (joint fits included) the model is the loop at the first log's
@@ -738,6 +761,54 @@ fn choose(fits: &[HeightFit]) -> (usize, String) {
     )
 }
 
+/// `best`: the plant in the place of the closed-loop structures where the logs record the
+/// command and the speed the loop acted on and the data bear that out (the plant's delay check
+/// passes and it agrees with the closed loop's fit, [`plant::agreement`]); else why not.
+fn plant_in_place_of_loop(
+    group: &[Prepared],
+    opts: &HeightOptions,
+    settings: &LmSettings,
+    closed: &HeightFit,
+) -> Result<(HeightFit, String), String> {
+    if group
+        .iter()
+        .any(|p| p.command.is_none() || p.speed.is_none())
+    {
+        return Err(
+            "the log does not record the command sent (vz_ref) and the measured speed (vz)".into(),
+        );
+    }
+    if super::budget::spent() {
+        return Err("the fit's time limit was reached".into());
+    }
+    let (plant, check) = plant::fit_checked(group, opts, settings).map_err(|e| match e {
+        IdentifyError::InvalidOption { message, .. } => message,
+        e => e.to_string(),
+    })?;
+    if matches!(plant.status, FitStatus::Failed { .. }) {
+        return Err("its fit failed".into());
+    }
+    if let Some(c) = check.as_ref().filter(|c| !c.agrees()) {
+        return Err(format!("{} differ, so the logged vz or vz_ref is not what the drone's loop acted on when it did", c.describe()));
+    }
+    let mut names = vec!["mass_kg", "kd"];
+    if opts.delay == DelayOption::Estimate {
+        names.push("delay_s");
+    }
+    let a = plant::agreement(&plant, closed, &names)
+        .ok_or("its intervals or the loop's could not be compared")?;
+    let test = format!(
+        "{} (chi2 = {:.1} on {} dof, p = {:.2})",
+        a.detail, a.statistic, a.dof, a.p_value
+    );
+    let delays = check.map_or(String::new(), |c| format!("; {} agree", c.describe()));
+    if a.agrees() {
+        Ok((plant, format!("the log records the command sent (vz_ref) and the speed the drone's loop acted on (vz), and the loop's physics fitted to them, whose errors are the altimeter's white noise, agree with the closed loop's: {test}{delays}; its estimates are the efficient ones and its intervals hold (README)")))
+    } else {
+        Err(format!("the physics fitted to the logged command and speed disagree with the closed loop's, {test}, so the logged vz or vz_ref is not what the loop acted on; the closed loop's intervals claim more certainty than they have (README)"))
+    }
+}
+
 fn name(s: HeightStructure) -> &'static str {
     s.as_str()
 }
@@ -803,8 +874,25 @@ fn fit_group(group: Vec<Prepared>, opts: &HeightOptions) -> Result<HeightFit, Id
             delay_s: f.delay_s,
         })
         .collect();
+    // With the noise inside the loop the closed-loop structures' AIC cannot be relied on alone
+    // (README); the plant, where the data bear its premise out, takes the place of whichever
+    // won, checked against the closed loop's fit.
+    let plant = match fits.iter().find(|f| f.structure == HeightStructure::Loop) {
+        Some(closed) if opts.structure == HeightStructure::Best => {
+            Some(plant_in_place_of_loop(&group, opts, &settings, closed))
+        }
+        _ => None,
+    };
     let mut chosen = fits.swap_remove(best);
     if opts.structure == HeightStructure::Best {
+        let why = match plant {
+            Some(Ok((plant, because))) => {
+                chosen = plant;
+                format!("plant: {because}; among the closed-loop structures {why}")
+            }
+            Some(Err(because)) => format!("{why}; the plant was not used: {because}"),
+            None => why,
+        };
         chosen.alternatives = alternatives;
         chosen.structure_choice = why;
     } else {

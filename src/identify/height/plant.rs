@@ -28,10 +28,13 @@ struct Window<'a> {
     speed: &'a [f64],
 }
 
-/// θ = [m, kd, T?, h0 per window, v0 per window].
+/// θ = [m, kd, T?, T_v?, h0 per window, v0 per window].
 struct PlantProblem<'a> {
     windows: Vec<Window<'a>>,
     delay: DelayOption,
+    /// The speed with a delay T_v of its own (the premise check): T then delays the command
+    /// alone.
+    speed_delay: bool,
 }
 
 impl PlantProblem<'_> {
@@ -40,7 +43,16 @@ impl PlantProblem<'_> {
     }
 
     fn offset(&self) -> usize {
-        2 + usize::from(self.estimates_delay())
+        2 + usize::from(self.estimates_delay()) + usize::from(self.speed_delay)
+    }
+
+    /// The delay of the speed term: T_v where it has its own, else T.
+    fn speed_delay_of(&self, th: &[f64]) -> f64 {
+        if self.speed_delay {
+            th[3]
+        } else {
+            self.delay_of(th)
+        }
     }
 
     fn delay_of(&self, th: &[f64]) -> f64 {
@@ -56,6 +68,9 @@ impl PlantProblem<'_> {
         if self.estimates_delay() {
             n.push("delay_s".into());
         }
+        if self.speed_delay {
+            n.push("speed_delay_s".into());
+        }
         let e = self.windows.len();
         n.extend((0..e).map(|i| format!("h0[{i}]")));
         n.extend((0..e).map(|i| format!("v0[{i}]")));
@@ -65,7 +80,7 @@ impl PlantProblem<'_> {
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let mut lo = vec![1e-3, 0.0];
         let mut hi = vec![1e3, 1e4];
-        if self.estimates_delay() {
+        for _ in 0..usize::from(self.estimates_delay()) + usize::from(self.speed_delay) {
             lo.push(0.0);
             hi.push(1.0);
         }
@@ -77,14 +92,14 @@ impl PlantProblem<'_> {
 
     /// The heights each window's θ predicts, on all its samples.
     fn predict(&self, th: &[f64]) -> Vec<Vec<f64>> {
-        let (m, kd, t) = (th[0], th[1], self.delay_of(th));
+        let (m, kd, t, tv) = (th[0], th[1], self.delay_of(th), self.speed_delay_of(th));
         let e = self.windows.len();
         self.windows
             .iter()
             .enumerate()
             .map(|(i, w)| {
                 let a = held_double_integral(&w.exp.time, w.command, t);
-                let b = held_double_integral(&w.exp.time, w.speed, t);
+                let b = held_double_integral(&w.exp.time, w.speed, tv);
                 let (h0, v0) = (th[self.offset() + i], th[self.offset() + e + i]);
                 let t0 = w.exp.time[0];
                 w.exp
@@ -218,6 +233,76 @@ pub(super) fn fit_plant(
     opts: &HeightOptions,
     settings: &LmSettings,
 ) -> Result<HeightFit, IdentifyError> {
+    fit_checked(group, opts, settings).map(|(fit, _)| fit)
+}
+
+/// The plant's premise checked on its own data: the drone computes its thrust from the command
+/// and the speed at one moment, so both reach it after one delay. Given a delay each (T for
+/// the command, T_v for the speed), they must agree; a logged speed that is filtered or late,
+/// or a command logged later or earlier than it was sent, pulls them apart.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct DelayCheck {
+    pub command_s: f64,
+    pub speed_s: f64,
+    /// (T_v − T) over its standard error.
+    pub z: f64,
+    pub p_value: f64,
+}
+
+impl DelayCheck {
+    pub fn agrees(&self) -> bool {
+        self.p_value >= PREMISE_P
+    }
+
+    pub fn describe(&self) -> String {
+        format!(
+            "the command's and the speed's own delays, {:.3} and {:.3} s (z = {:.1}, p = {:.2})",
+            self.command_s, self.speed_s, self.z, self.p_value
+        )
+    }
+}
+
+/// The refit with the speed's own delay, from the plant's optimum.
+fn delay_check(problem: &PlantProblem, lm: &LmReport, settings: &LmSettings) -> Option<DelayCheck> {
+    let split = PlantProblem {
+        windows: problem.windows.iter().map(|w| Window { ..*w }).collect(),
+        delay: problem.delay,
+        speed_delay: true,
+    };
+    let mut theta0 = lm.theta.clone();
+    theta0.insert(3, lm.theta[2]);
+    let (lower, upper) = split.bounds();
+    let fit = lm::minimize(&split, &theta0, &lower, &upper, settings);
+    let white = NoiseModel::white(split.blocks());
+    let se = structures::interval_errors(&fit, &white, NoiseKind::Ar);
+    let corr = stats::correlation(&fit.jacobian, fit.sse);
+    let rho = corr.get(2).and_then(|r| r.get(3)).copied()?;
+    let var = se[2] * se[2] + se[3] * se[3] - 2.0 * rho * se[2] * se[3];
+    let z = (fit.theta[3] - fit.theta[2]) / var.max(0.0).sqrt();
+    z.is_finite().then(|| DelayCheck {
+        command_s: fit.theta[2],
+        speed_s: fit.theta[3],
+        z,
+        p_value: stats::chi2_sf(z * z, 1),
+    })
+}
+
+/// The plant fit and, where it estimates the delay, its premise's check (a failed check is
+/// also a warning on the fit).
+pub(super) fn fit_checked(
+    group: &[Prepared],
+    opts: &HeightOptions,
+    settings: &LmSettings,
+) -> Result<(HeightFit, Option<DelayCheck>), IdentifyError> {
+    let share = opts.share();
+    if group.len() > 1 && !(share.kd && (share.delay || opts.delay != DelayOption::Estimate)) {
+        return Err(IdentifyError::InvalidOption {
+            name: "share",
+            message: format!(
+                "a joint plant fit shares the mass, kd and the delay across flights, and this one asks to share {share}: use --share m,kd,delay, or the loop structure"
+            ),
+        });
+    }
     let mut windows = Vec::new();
     for p in group {
         let (Some(command), Some(speed)) = (p.command.as_deref(), p.speed.as_deref()) else {
@@ -238,6 +323,7 @@ pub(super) fn fit_plant(
     let problem = PlantProblem {
         windows,
         delay: opts.delay,
+        speed_delay: false,
     };
     let theta0 = problem.start().ok_or_else(|| IdentifyError::InvalidOption {
         name: "structure",
@@ -309,7 +395,81 @@ pub(super) fn fit_plant(
     fit.noise_ar = NoiseModel::fit(&closed_loop_errors, &blocks).kept();
     fit.noise_model = "white: the plant's residuals are the altimeter's own noise (the command is logged); noise_ar is the AR model of the closed loop's output errors, for validation on other logs".into();
     fit.correlation = stats::correlation(&lm.jacobian, lm.sse);
-    Ok(fit)
+    let check = problem
+        .estimates_delay()
+        .then(|| delay_check(&problem, &lm, settings))
+        .flatten();
+    if let Some(c) = check.as_ref().filter(|c| !c.agrees()) {
+        fit.warnings.push(format!(
+            "the plant's premise fails: {} differ, so the logged vz or vz_ref is not what the drone's loop acted on when it did; the mass and kd are not to be trusted, fit the loop structure",
+            c.describe()
+        ));
+    }
+    Ok((fit, check))
+}
+
+/// Below this p-value the plant's physics and the closed loop's are taken to disagree.
+pub const PREMISE_P: f64 = 0.001;
+
+/// How the plant's physics and the closed loop's, fitted to the same windows, compare.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Agreement {
+    /// dᵀΣ_loop⁻¹d over the compared parameters, d the difference of the estimates.
+    pub statistic: f64,
+    pub dof: usize,
+    pub p_value: f64,
+    /// The compared values, as "name plant vs loop".
+    pub detail: String,
+}
+
+impl Agreement {
+    pub fn agrees(&self) -> bool {
+        self.p_value >= PREMISE_P
+    }
+}
+
+/// Whether the plant's premise holds on these windows, judged by the data: if the logged
+/// command and speed are what the drone's loop acted on, the plant and the closed loop estimate
+/// the same m, kd and T, the plant efficiently and the loop consistently, so their difference
+/// d is noise of covariance Σ_loop − Σ_plant (Hausman's test). Σ_loop alone is used: larger
+/// than that, so the test errs towards agreement where the loop's own intervals are too narrow
+/// (README), and unlike Σ_loop + Σ_plant it does not let an imprecise plant, itself a sign of
+/// a broken premise, agree with anything. If the log's speed is not the one the loop acted on,
+/// or its command not the one the drone flew, the plant's estimates move and the closed loop's
+/// do not. None when either fit kept no covariance of these parameters.
+pub(super) fn agreement(
+    plant: &HeightFit,
+    closed: &HeightFit,
+    names: &[&str],
+) -> Option<Agreement> {
+    let v = closed.covariance_of(names)?;
+    let value = |f: &HeightFit, n: &str| f.params.iter().find(|p| p.name == n).map(|p| p.value);
+    let d: Vec<f64> = names
+        .iter()
+        .map(|n| Some(value(plant, n)? - value(closed, n)?))
+        .collect::<Option<_>>()?;
+    let k = names.len();
+    let llt = v.llt(faer::Side::Lower).ok()?;
+    let dm = Mat::from_fn(k, 1, |r, _| d[r]);
+    let x = llt.solve(&dm);
+    let statistic: f64 = (0..k).map(|r| d[r] * x[(r, 0)]).sum();
+    let detail = names
+        .iter()
+        .map(|n| {
+            format!(
+                "{n} {:.4} vs {:.4}",
+                value(plant, n).unwrap_or(f64::NAN),
+                value(closed, n).unwrap_or(f64::NAN)
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    statistic.is_finite().then(|| Agreement {
+        statistic,
+        dof: k,
+        p_value: stats::chi2_sf(statistic, k),
+        detail,
+    })
 }
 
 #[cfg(test)]
