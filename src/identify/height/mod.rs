@@ -805,7 +805,7 @@ fn plant_in_place_of_loop(
     if a.agrees() {
         Ok((plant, format!("the log records the command sent (vz_ref) and the speed the drone's loop acted on (vz), and the loop's physics fitted to them, whose errors are the altimeter's white noise, agree with the closed loop's: {test}{delays}; its estimates are the efficient ones and its intervals hold (README)")))
     } else {
-        Err(format!("the physics fitted to the logged command and speed disagree with the closed loop's, {test}, so the logged vz or vz_ref is not what the loop acted on; the closed loop's intervals claim more certainty than they have (README)"))
+        Err(format!("the physics fitted to the logged command and speed disagree with the closed loop's, {test}, so the logged vz or vz_ref is not what the loop acted on"))
     }
 }
 

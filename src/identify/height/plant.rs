@@ -431,12 +431,13 @@ impl Agreement {
 /// Whether the plant's premise holds on these windows, judged by the data: if the logged
 /// command and speed are what the drone's loop acted on, the plant and the closed loop estimate
 /// the same m, kd and T, the plant efficiently and the loop consistently, so their difference
-/// d is noise of covariance Σ_loop − Σ_plant (Hausman's test). Σ_loop alone is used: larger
-/// than that, so the test errs towards agreement where the loop's own intervals are too narrow
-/// (README), and unlike Σ_loop + Σ_plant it does not let an imprecise plant, itself a sign of
-/// a broken premise, agree with anything. If the log's speed is not the one the loop acted on,
-/// or its command not the one the drone flew, the plant's estimates move and the closed loop's
-/// do not. None when either fit kept no covariance of these parameters.
+/// d is noise of covariance Σ_loop − Σ_plant (Hausman's test). Σ_loop alone is used: it is
+/// larger, which errs towards agreement and offsets in part the loop's own intervals being too
+/// narrow (README); and unlike Σ_loop + Σ_plant it does not let an imprecise plant, itself a
+/// sign of a broken premise, agree with anything. If the log's speed is not the one the loop
+/// acted on, or its command not the one the drone flew, the plant's estimates move and the
+/// closed loop's do not. None when the closed loop's fit kept no covariance of these
+/// parameters.
 pub(super) fn agreement(
     plant: &HeightFit,
     closed: &HeightFit,
