@@ -203,12 +203,26 @@ fn a_soak_of_mixed_and_hostile_traffic_keeps_the_server_responsive_and_flat() {
         })
         .collect();
 
-    let monitor = reqwest::Client::new();
+    // The probes' client, used every 2 s: it drops idle connections after 1 s, before the
+    // server's 2 s keep-alive cuts them under a request it is sending.
+    let monitor = runtime.block_on(async {
+        reqwest::Client::builder()
+            .pool_idle_timeout(Duration::from_secs(1))
+            .build()
+            .expect("client")
+    });
+    // /healthz is asked from a runtime of its own on this thread, so that what it measures is
+    // the server's answer, not the wait for the clients' busy runtime to poll its connection.
+    let health_runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let health = health_runtime.block_on(async { reqwest::Client::new() });
     let get = |path: String| {
-        let monitor = monitor.clone();
+        let health = health.clone();
         let url = format!("{base}{path}");
-        runtime.block_on(async move {
-            monitor
+        health_runtime.block_on(async move {
+            health
                 .get(url)
                 .timeout(Duration::from_secs(10))
                 .send()

@@ -391,10 +391,12 @@ pub fn database_url(arg: Option<String>) -> String {
 /// SIGTERM.
 pub fn run(addr: SocketAddr, db: String) -> Result<(), Box<dyn std::error::Error>> {
     init_tracing();
+    memory::cap_arenas();
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
     runtime.block_on(async move {
+        tokio::spawn(memory::trim_periodically());
         let config = Config::from_env()?;
         let pool = Db::connect(&db, 8).await?;
         let listener = TcpListener::bind(addr).await?;
@@ -404,6 +406,36 @@ pub fn run(addr: SocketAddr, db: String) -> Result<(), Box<dyn std::error::Error
         tracing::info!("stopped");
         Ok(())
     })
+}
+
+/// What the allocator keeps. glibc's malloc gives each thread that allocates its own arena (up
+/// to 8 per core) and returns freed memory to the system only from the top of each: a service
+/// whose requests allocate and free megabytes (uploads, fits) on many blocking-pool threads
+/// keeps growing its resident memory though nothing is live. Two arenas and a periodic trim
+/// keep it near what is in use (README: the soak figures).
+mod memory {
+    /// At most two malloc arenas: set before the runtime starts its threads.
+    pub fn cap_arenas() {
+        #[cfg(all(target_os = "linux", target_env = "gnu"))]
+        // SAFETY: mallopt only sets an allocator parameter; called before other threads exist.
+        unsafe {
+            libc::mallopt(libc::M_ARENA_MAX, 2);
+        }
+    }
+
+    /// Every 10 s, free pages held by the allocator go back to the system (on a blocking
+    /// thread: a trim takes the arenas' locks and walks them). Elsewhere than glibc, nothing.
+    pub async fn trim_periodically() {
+        #[cfg(all(target_os = "linux", target_env = "gnu"))]
+        {
+            let mut tick = tokio::time::interval(std::time::Duration::from_secs(10));
+            loop {
+                tick.tick().await;
+                // SAFETY: malloc_trim is thread-safe; it takes the arenas' locks itself.
+                let _ = tokio::task::spawn_blocking(|| unsafe { libc::malloc_trim(0) }).await;
+            }
+        }
+    }
 }
 
 /// A database URL without its password, for the log.
