@@ -455,7 +455,9 @@ fn redacted(url: &str) -> String {
 fn init_tracing() {
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| EnvFilter::new("quadid=info,tower_http=info"));
+        // A line per request costs more than answering /healthz: request lines come when asked
+        // (RUST_LOG=tower_http=info); server errors (5xx) are logged at error anyway.
+        .unwrap_or_else(|_| EnvFilter::new("quadid=info,tower_http=warn"));
     use std::io::IsTerminal;
     let ansi = std::io::stderr().is_terminal();
     // try_init: a second call (tests, embedding) keeps the first subscriber.
