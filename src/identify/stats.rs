@@ -373,9 +373,31 @@ pub fn chi2_sf(x: f64, k: usize) -> f64 {
     gamma_q(0.5 * k as f64, 0.5 * x)
 }
 
+/// Wald's statistic dᵀΣ⁻¹d of a difference `d` with covariance `cov`, and its p-value on
+/// `d.len()` degrees of freedom; none where Σ is not positive definite.
+pub fn wald(d: &[f64], cov: &Mat<f64>) -> Option<(f64, f64)> {
+    use faer::linalg::solvers::Solve;
+    let k = d.len();
+    let llt = cov.llt(Side::Lower).ok()?;
+    let x = llt.solve(Mat::from_fn(k, 1, |r, _| d[r]));
+    let w: f64 = (0..k).map(|r| d[r] * x[(r, 0)]).sum();
+    w.is_finite().then(|| (w, chi2_sf(w, k)))
+}
+
 #[cfg(test)]
 mod distribution_tests {
     use super::*;
+
+    #[test]
+    fn wald_of_a_diagonal_covariance_is_the_sum_of_squared_z() {
+        // d = (1, 2), Σ = diag(1, 4): W = 1 + 1 = 2, and P(χ²₂ > 2) = e^(−1).
+        let cov = Mat::from_fn(2, 2, |r, c| if r == c { [1.0, 4.0][r] } else { 0.0 });
+        let (w, p) = wald(&[1.0, 2.0], &cov).expect("positive definite");
+        assert!((w - 2.0).abs() < 1e-12, "{w}");
+        assert!((p - (-1.0f64).exp()).abs() < 1e-9, "{p}");
+        let singular = Mat::from_fn(2, 2, |_, _| 1.0);
+        assert!(wald(&[1.0, 2.0], &singular).is_none());
+    }
 
     #[test]
     fn ln_gamma_matches_factorials_and_half_integers() {

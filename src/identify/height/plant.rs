@@ -449,11 +449,7 @@ pub(super) fn agreement(
         .iter()
         .map(|n| Some(value(plant, n)? - value(closed, n)?))
         .collect::<Option<_>>()?;
-    let k = names.len();
-    let llt = v.llt(faer::Side::Lower).ok()?;
-    let dm = Mat::from_fn(k, 1, |r, _| d[r]);
-    let x = llt.solve(&dm);
-    let statistic: f64 = (0..k).map(|r| d[r] * x[(r, 0)]).sum();
+    let (statistic, p_value) = stats::wald(&d, &v)?;
     let detail = names
         .iter()
         .map(|n| {
@@ -465,10 +461,10 @@ pub(super) fn agreement(
         })
         .collect::<Vec<_>>()
         .join(", ");
-    statistic.is_finite().then(|| Agreement {
+    Some(Agreement {
         statistic,
-        dof: k,
-        p_value: stats::chi2_sf(statistic, k),
+        dof: names.len(),
+        p_value,
         detail,
     })
 }
