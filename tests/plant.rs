@@ -227,3 +227,50 @@ fn best_takes_the_plant_where_the_logs_bear_its_premise_out_and_only_there() {
         }
     }
 }
+
+#[test]
+fn a_joint_default_fit_takes_the_plant_only_when_it_shares_what_the_plant_shares() {
+    // Two flights of one drone at kp 1 and 2, logged as flown. Sharing m, kd and the delay
+    // (what a joint plant fit shares), best takes the plant and tests the flights' agreement
+    // with it; sharing the mass alone (the default), the plant is not used and the choice says
+    // what sharing it needs.
+    let logs: Vec<FlightLog> = [(1.0, 901), (2.0, 902)]
+        .iter()
+        .map(|&(kp, seed)| flight(kp, seed))
+        .collect();
+    let joint = |share: &str| {
+        let opts = HeightOptions {
+            kp: vec![1.0, 2.0],
+            joint: true,
+            share: Some(share.parse().expect("share")),
+            ..Default::default()
+        };
+        fit_height(&logs, &opts).expect("fits").remove(0)
+    };
+    let all = joint("m,kd,delay");
+    assert_eq!(
+        all.structure,
+        HeightStructure::Plant,
+        "{}",
+        all.structure_choice
+    );
+    let [lo, hi] = all.ci95["mass_kg"];
+    assert!(
+        lo <= 0.42 && 0.42 <= hi,
+        "mass {} [{lo}, {hi}]",
+        all.mass_kg
+    );
+    let c = all
+        .consistency
+        .as_ref()
+        .expect("a joint fit of two flights is tested");
+    assert_eq!(c.per_flight.len(), 2);
+    assert_eq!(c.structure, "plant");
+    let mass_only = joint("m");
+    assert_ne!(mass_only.structure, HeightStructure::Plant);
+    assert!(
+        mass_only.structure_choice.contains("--share m,kd,delay"),
+        "{}",
+        mass_only.structure_choice
+    );
+}
