@@ -340,6 +340,7 @@ paths:
         - { name: tag, in: query, schema: { type: string }, description: "only the models with this tag" }
         - { $ref: "#/components/parameters/Limit" }
         - { $ref: "#/components/parameters/Cursor" }
+        - { $ref: "#/components/parameters/Include" }
       responses:
         "200":
           description: One page of models.
@@ -386,6 +387,8 @@ paths:
     get:
       operationId: get_model
       summary: One model with its provenance.
+      parameters:
+        - { $ref: "#/components/parameters/Include" }
       responses:
         "200":
           description: The model.
@@ -893,6 +896,11 @@ components:
       scheme: bearer
 
   parameters:
+    Include:
+      name: include
+      in: query
+      description: "the long arrays of the model's result to show (left out otherwise, and named in `omitted`): simulation (the simulated output on each window), readings (how each sine point was read); comma-separated"
+      schema: { type: string, pattern: "^((simulation|readings)(,(simulation|readings))*)?$" }
     Id:
       name: id
       in: path
@@ -1105,6 +1113,7 @@ components:
         tags: { type: array, items: { type: string }, description: "sorted" }
         quadid_version: { type: string }
         created_at: { type: string, format: date-time }
+        omitted: { type: array, items: { type: string, enum: [simulation, readings] }, description: "the result's long arrays left out of this representation; ?include= shows them" }
 
     Delay:
       description: "estimate, none, or a fixed delay in seconds"

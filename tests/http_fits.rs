@@ -225,3 +225,82 @@ async fn a_model_is_simulated_and_compared_on_its_own_log_with_its_own_settings(
     let got = cmp["models"][0]["fit_percent"].as_f64().expect("fit %");
     assert!((got - own).abs() < 0.05, "compared {got} vs fitted {own}");
 }
+
+/// A model's representation is its parameters and figures; the result's long arrays (the
+/// simulated output, how each sine point was read) come when `?include=` asks for them.
+#[tokio::test]
+async fn a_models_long_arrays_come_only_when_asked_for() {
+    let app = spawn_app().await;
+    let csv = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/height_kp1.0.csv"
+    ))
+    .expect("sample data");
+    let log_id = app.upload_ok("h.csv", &csv, &[]).await;
+    let model = fit(
+        &app,
+        "/api/fits/height",
+        json!({"log_id": log_id, "kp": 1.0, "structure": "free"}),
+    )
+    .await;
+    let id = model["id"].as_i64().expect("id");
+    for shown in [
+        model.clone(),
+        app.get_json(&format!("/api/models/{id}")).await,
+        app.get_json("/api/models").await["models"][0].clone(),
+    ] {
+        assert!(shown["result"].get("simulation").is_none(), "{shown}");
+        assert_eq!(shown["omitted"], json!(["simulation"]));
+        assert!(shown["result"]["params"].is_array());
+    }
+    let full = app
+        .get_json(&format!("/api/models/{id}?include=simulation"))
+        .await;
+    assert!(full.get("omitted").is_none(), "{full}");
+    let sim = full["result"]["simulation"][0]
+        .as_array()
+        .expect("simulation");
+    // One simulated value per sample of the fitted window.
+    let window = full["result"]["data"][0]["window"].clone();
+    let inside = app
+        .get_json(&format!(
+            "/api/logs/{log_id}/data?columns=h&window={},{}",
+            window[0], window[1]
+        ))
+        .await["time"]
+        .as_array()
+        .expect("time")
+        .len();
+    assert_eq!(sim.len(), inside);
+    let listed = app.get_json("/api/models?include=simulation").await;
+    assert!(listed["models"][0]["result"]["simulation"].is_array());
+    for bad in [
+        "bogus",
+        "simulation,",
+        " simulation",
+        "simulation,,readings",
+    ] {
+        let (status, code, _) = error_of(
+            app.get(&format!(
+                "/api/models/{id}?include={}",
+                bad.replace(' ', "%20")
+            ))
+            .await,
+        )
+        .await;
+        assert_eq!((status, code.as_str()), (400, "invalid_include"), "{bad:?}");
+    }
+    let sine = app.upload_ok("sweep.csv", &sine_sweep_csv(), &[]).await;
+    let pitch = fit(
+        &app,
+        "/api/fits/pitch-sine",
+        json!({"log_ids": [sine], "delay": "none"}),
+    )
+    .await;
+    assert_eq!(pitch["omitted"], json!(["readings"]));
+    let pid = pitch["id"].as_i64().expect("id");
+    let both = app
+        .get_json(&format!("/api/models/{pid}?include=readings,simulation"))
+        .await;
+    assert_eq!(both["result"]["readings"].as_array().map(Vec::len), Some(4));
+}

@@ -14,17 +14,87 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 /// A stored model as the API shows it: the record plus a MATLAB expression of its system.
-#[derive(Serialize)]
+/// Its result's long arrays (the simulated output of every window, how each sine point was
+/// read) are left out, and named in `omitted`, unless `?include=` asks for them: a model is
+/// then its parameters, intervals, provenance and fit figures.
 pub struct ModelView {
-    #[serde(flatten)]
     pub model: StoredModel,
     pub matlab: String,
+    pub include: Include,
+}
+
+/// The long arrays of a stored result, shown only when asked for.
+pub const LONG_ARRAYS: [&str; 2] = ["simulation", "readings"];
+
+/// Which of [`LONG_ARRAYS`] a model's representation carries.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Include {
+    arrays: [bool; LONG_ARRAYS.len()],
+}
+
+impl Include {
+    /// Every long array (downloads, which are the whole record).
+    pub const ALL: Include = Include {
+        arrays: [true; LONG_ARRAYS.len()],
+    };
+
+    /// `?include=simulation,readings`: a comma-separated list of [`LONG_ARRAYS`] (no spaces,
+    /// as the contract's pattern says); empty or absent is none.
+    pub fn parse(text: Option<&str>) -> AppResult<Self> {
+        let mut include = Include::default();
+        let text = text.unwrap_or("");
+        for name in text.split(',').filter(|_| !text.is_empty()) {
+            let Some(i) = LONG_ARRAYS.iter().position(|a| *a == name) else {
+                return Err(AppError::invalid(
+                    "invalid_include",
+                    format!(
+                        "include: expected a comma-separated list of {}, got {name:?}",
+                        LONG_ARRAYS.join(", ")
+                    ),
+                ));
+            };
+            include.arrays[i] = true;
+        }
+        Ok(include)
+    }
+}
+
+impl ModelView {
+    pub fn with(model: StoredModel, include: Include) -> Self {
+        let matlab = model.tf.to_matlab();
+        Self {
+            model,
+            matlab,
+            include,
+        }
+    }
 }
 
 impl From<StoredModel> for ModelView {
     fn from(model: StoredModel) -> Self {
-        let matlab = model.tf.to_matlab();
-        Self { model, matlab }
+        Self::with(model, Include::default())
+    }
+}
+
+impl Serialize for ModelView {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::Error;
+        let mut view = serde_json::to_value(&self.model).map_err(S::Error::custom)?;
+        let mut omitted = Vec::new();
+        if let Some(result) = view.get_mut("result").and_then(Value::as_object_mut) {
+            for (name, shown) in LONG_ARRAYS.iter().zip(self.include.arrays) {
+                if !shown && result.remove(*name).is_some() {
+                    omitted.push(Value::from(*name));
+                }
+            }
+        }
+        if let Value::Object(fields) = &mut view {
+            fields.insert("matlab".into(), Value::from(self.matlab.as_str()));
+            if !omitted.is_empty() {
+                fields.insert("omitted".into(), Value::Array(omitted));
+            }
+        }
+        view.serialize(s)
     }
 }
 
@@ -92,6 +162,7 @@ pub struct ListQuery {
     tag: Option<String>,
     limit: Option<String>,
     cursor: Option<String>,
+    include: Option<String>,
 }
 
 /// `GET /api/models`: one page, `{"models": [...], "next": cursor or null}`.
@@ -100,6 +171,7 @@ pub async fn list_models(
     Query(q): Query<ListQuery>,
 ) -> AppResult<Response> {
     let page = PageRequest::parse(q.limit.as_deref(), q.cursor.as_deref())?;
+    let include = Include::parse(q.include.as_deref())?;
     let filter = ModelFilter {
         kind: q.kind,
         log: q.log,
@@ -108,12 +180,27 @@ pub async fn list_models(
     };
     let models = store::models::list(&state.db, &filter, page.fetch()).await?;
     let (models, next) = page.finish(models, |m| m.id);
-    let views: Vec<ModelView> = models.into_iter().map(ModelView::from).collect();
+    let views: Vec<ModelView> = models
+        .into_iter()
+        .map(|m| ModelView::with(m, include))
+        .collect();
     Ok(listing("models", &views, next).into_response())
 }
 
-pub async fn get_model(State(state): State<AppState>, Path(id): Path<i64>) -> AppResult<Response> {
-    Ok(axum::Json(ModelView::from(load_model(&state, id).await?)).into_response())
+/// `?include=` of a model's representation.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ViewQuery {
+    include: Option<String>,
+}
+
+pub async fn get_model(
+    State(state): State<AppState>,
+    Path(id): Path<i64>,
+    Query(q): Query<ViewQuery>,
+) -> AppResult<Response> {
+    let include = Include::parse(q.include.as_deref())?;
+    Ok(axum::Json(ModelView::with(load_model(&state, id).await?, include)).into_response())
 }
 
 pub async fn update_model(

@@ -13,7 +13,7 @@ mod selection;
 
 use super::extract::Path;
 use super::logs::load_flight_log;
-use super::models::{load_model, ModelView};
+use super::models::{load_model, Include, ModelView};
 use super::{AppResult, AppState};
 use crate::dashboard::{compare, downloads, index, model_page};
 use crate::log::FlightLog;
@@ -180,12 +180,13 @@ pub async fn compare_page(
     Ok(page_response(html))
 }
 
-/// `GET /models/{id}/download.json`: the model as `GET /api/models/{id}` gives it.
+/// `GET /models/{id}/download.json`: the model as `GET /api/models/{id}?include=` with every
+/// long array gives it (a download is the whole record).
 pub async fn download_json(
     State(state): State<AppState>,
     Path(id): Path<i64>,
 ) -> AppResult<Response> {
-    let view = ModelView::from(load_model(&state, id).await?);
+    let view = ModelView::with(load_model(&state, id).await?, Include::ALL);
     let body = serde_json::to_string_pretty(&view)
         .map_err(|e| super::AppError::Internal(e.to_string()))?;
     Ok(download(body, "application/json", id, "json"))
