@@ -412,7 +412,7 @@ pub fn run(addr: SocketAddr, db: String) -> Result<(), Box<dyn std::error::Error
 /// to 8 per core) and returns freed memory to the system only from the top of each: a service
 /// whose requests allocate and free megabytes (uploads, fits) on many blocking-pool threads
 /// keeps growing its resident memory though nothing is live. Two arenas and a periodic trim
-/// keep it near what is in use (README: the soak figures).
+/// halve that growth over a 10-minute soak; it is not flat yet (README: the soak figures).
 mod memory {
     /// At most two malloc arenas: set before the runtime starts its threads.
     pub fn cap_arenas() {
@@ -455,8 +455,8 @@ fn redacted(url: &str) -> String {
 fn init_tracing() {
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_default_env()
-        // A line per request costs more than answering /healthz: request lines come when asked
-        // (RUST_LOG=tower_http=info); server errors (5xx) are logged at error anyway.
+        // A formatted line per request is a large part of what a cheap request costs: request
+        // lines come when asked (RUST_LOG=tower_http=info); 5xx are logged at error anyway.
         .unwrap_or_else(|_| EnvFilter::new("quadid=info,tower_http=warn"));
     use std::io::IsTerminal;
     let ansi = std::io::stderr().is_terminal();
