@@ -1099,7 +1099,7 @@ components:
         matlab: { type: string }
         fit_percent: { type: [number, "null"] }
         status: { type: [string, "null"], description: "converged, iteration_limit, no_progress, time_limit (the fit time limit ran out first: the best estimate so far) or failed: REASON; null for theory models" }
-        result: { description: "the full fit report, or the theory's derived quantities" }
+        result: { description: "the fit report (without its long arrays unless ?include= asks for them: see omitted), or the theory's derived quantities" }
         settings: { type: object, description: "the options the model was built with" }
         window: { description: "the data windows used" }
         sources:
@@ -1113,7 +1113,7 @@ components:
         tags: { type: array, items: { type: string }, description: "sorted" }
         quadid_version: { type: string }
         created_at: { type: string, format: date-time }
-        omitted: { type: array, items: { type: string, enum: [simulation, readings] }, description: "the result's long arrays left out of this representation; ?include= shows them" }
+        omitted: { type: array, items: { type: string, enum: [simulation, readings] }, description: "the result's long arrays left out of this representation; GET /api/models/{id}?include= and GET /api/models?include= show them" }
 
     Delay:
       description: "estimate, none, or a fixed delay in seconds"

@@ -187,9 +187,9 @@ pub async fn list_models(
     Ok(listing("models", &views, next).into_response())
 }
 
-/// `?include=` of a model's representation.
+/// `?include=` of a model's representation (other parameters are ignored, as they always were
+/// on this route).
 #[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct ViewQuery {
     include: Option<String>,
 }

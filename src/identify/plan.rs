@@ -226,7 +226,6 @@ fn param(f: &HeightFit, name: &str) -> Option<f64> {
     f.params.iter().find(|p| p.name == name).map(|p| p.value)
 }
 
-/// The covariance of `names` from the fit's standard errors and correlations.
 /// J̃ᵀJ̃ of one step experiment (see the module's docs).
 #[allow(clippy::too_many_arguments)]
 fn information(

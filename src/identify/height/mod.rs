@@ -353,7 +353,18 @@ pub fn fit_height(
         }
         let mut fit = finish(fit_group(prepared, opts)?, segments);
         if logs.len() > 1 && fit.is_loop() {
-            let mut c = flights_consistency(logs, opts, &kps, &fit)?;
+            let c = flights_consistency(logs, opts, &kps, &fit);
+            // A joint plant fit: a flight whose own plant fit is refused leaves the joint fit
+            // standing, untested, and says so.
+            let mut c = match c {
+                Err(e) if fit.structure == HeightStructure::Plant => {
+                    fit.warnings.push(format!(
+                        "the flights were not tested against each other: one could not be fitted with the plant on its own ({e})"
+                    ));
+                    return Ok(vec![fit]);
+                }
+                c => c?,
+            };
             if !c.consistent {
                 fit.warnings.push(c.summary.clone());
                 if fit.structure == HeightStructure::Loop && !super::budget::spent() {
@@ -788,8 +799,14 @@ fn plant_in_place_of_loop(
     if matches!(plant.status, FitStatus::Failed { .. }) {
         return Err("its fit failed".into());
     }
-    if let Some(c) = check.as_ref().filter(|c| !c.agrees()) {
-        return Err(format!("{} differ, so the logged vz or vz_ref is not what the drone's loop acted on when it did", c.describe()));
+    match &check {
+        Some(c) if !c.agrees() => {
+            return Err(format!("{} differ, so the logged vz or vz_ref is not what the drone's loop acted on when it did", c.describe()));
+        }
+        None if opts.delay == DelayOption::Estimate => {
+            return Err("the speed's own delay could not be told from the command's (its refit failed or its covariance is singular), so the premise is not checked".into());
+        }
+        _ => {}
     }
     let mut names = vec!["mass_kg", "kd"];
     if opts.delay == DelayOption::Estimate {
@@ -798,7 +815,7 @@ fn plant_in_place_of_loop(
     let a = plant::agreement(&plant, closed, &names)
         .ok_or("its intervals or the loop's could not be compared")?;
     let test = format!(
-        "{} (chi2 = {:.1} on {} dof, p = {:.2})",
+        "{} (chi2 = {:.1} on {} dof, p = {:.2e})",
         a.detail, a.statistic, a.dof, a.p_value
     );
     let delays = check.map_or(String::new(), |c| format!("; {} agree", c.describe()));
@@ -878,7 +895,10 @@ fn fit_group(group: Vec<Prepared>, opts: &HeightOptions) -> Result<HeightFit, Id
     // (README); the plant, where the data bear its premise out, takes the place of whichever
     // won, checked against the closed loop's fit.
     let plant = match fits.iter().find(|f| f.structure == HeightStructure::Loop) {
-        Some(closed) if opts.structure == HeightStructure::Best => {
+        Some(closed)
+            if opts.structure == HeightStructure::Best
+                && !matches!(closed.status, FitStatus::Failed { .. }) =>
+        {
             Some(plant_in_place_of_loop(&group, opts, &settings, closed))
         }
         _ => None,

@@ -46,10 +46,10 @@ impl PlantProblem<'_> {
         2 + usize::from(self.estimates_delay()) + usize::from(self.speed_delay)
     }
 
-    /// The delay of the speed term: T_v where it has its own, else T.
+    /// The delay of the speed term: T_v where it has its own (just after T), else T.
     fn speed_delay_of(&self, th: &[f64]) -> f64 {
         if self.speed_delay {
-            th[3]
+            th[2 + usize::from(self.estimates_delay())]
         } else {
             self.delay_of(th)
         }
@@ -256,7 +256,7 @@ impl DelayCheck {
 
     pub fn describe(&self) -> String {
         format!(
-            "the command's and the speed's own delays, {:.3} and {:.3} s (z = {:.1}, p = {:.2})",
+            "the command's and the speed's own delays, {:.3} and {:.3} s (z = {:.1}, p = {:.2e})",
             self.command_s, self.speed_s, self.z, self.p_value
         )
     }
@@ -273,11 +273,16 @@ fn delay_check(problem: &PlantProblem, lm: &LmReport, settings: &LmSettings) -> 
     theta0.insert(3, lm.theta[2]);
     let (lower, upper) = split.bounds();
     let fit = lm::minimize(&split, &theta0, &lower, &upper, settings);
-    let white = NoiseModel::white(split.blocks());
-    let se = structures::interval_errors(&fit, &white, NoiseKind::Ar);
-    let corr = stats::correlation(&fit.jacobian, fit.sse);
-    let rho = corr.get(2).and_then(|r| r.get(3)).copied()?;
-    let var = se[2] * se[2] + se[3] * se[3] - 2.0 * rho * se[2] * se[3];
+    if matches!(fit.status, FitStatus::Failed { .. }) {
+        return None;
+    }
+    // The variance of T_v − T, cᵀΣc with c = e_Tv − e_T, from the classical covariance or the
+    // sandwich one, the larger (the two delays are nearly collinear: each from one matrix).
+    let var_of = |cov: &faer::Mat<f64>| cov[(2, 2)] + cov[(3, 3)] - 2.0 * cov[(2, 3)];
+    let classical = stats::covariance(&fit.jacobian, fit.sse).map(|c| var_of(&c));
+    let sandwich = stats::sandwich_covariance(&fit.jacobian, &fit.residuals, &split.blocks())
+        .map(|c| var_of(&c));
+    let var = classical?.max(sandwich.unwrap_or(0.0));
     let z = (fit.theta[3] - fit.theta[2]) / var.max(0.0).sqrt();
     z.is_finite().then(|| DelayCheck {
         command_s: fit.theta[2],
@@ -435,9 +440,9 @@ impl Agreement {
 /// larger, which errs towards agreement and offsets in part the loop's own intervals being too
 /// narrow (README); and unlike Σ_loop + Σ_plant it does not let an imprecise plant, itself a
 /// sign of a broken premise, agree with anything. If the log's speed is not the one the loop
-/// acted on, or its command not the one the drone flew, the plant's estimates move and the
-/// closed loop's do not. None when the closed loop's fit kept no covariance of these
-/// parameters.
+/// acted on, or its command not the one the drone flew, the plant's estimates move; the closed
+/// loop's move little (it reads the logged speed only beside the heights, weighted by its
+/// noise). None when the closed loop's fit kept no covariance of these parameters.
 pub(super) fn agreement(
     plant: &HeightFit,
     closed: &HeightFit,
