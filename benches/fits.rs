@@ -58,32 +58,31 @@ fn height_best_of_three(b: divan::Bencher) {
     b.bench(|| identify::fit_height(std::slice::from_ref(&l), &o).expect("fits"));
 }
 
-/// A whole simulated flight at kp 1 whose log records the command and the speed: `best` finds
-/// the step, fits free, theory and loop, then the plant with its two premise checks.
-#[divan::bench]
-fn height_best_whole_flight_with_the_command(b: divan::Bencher) {
+/// A whole simulated flight at kp 1 whose log records the command and the speed, fitted with
+/// the default options but `structure`.
+fn whole_flight(b: divan::Bencher, structure: HeightStructure) {
     use quadid::synth::{flight_log, FlightTruth};
     let csv = flight_log(&FlightTruth::lab(1.0, 0.5, 7)).to_csv();
     let l = FlightLog::from_csv("flight.csv", csv.as_bytes(), "t").expect("valid");
     let o = HeightOptions {
         kp: vec![1.0],
+        structure,
         ..Default::default()
     };
     b.bench(|| identify::fit_height(std::slice::from_ref(&l), &o).expect("fits"));
 }
 
+/// `best` finds the step, fits free, theory and loop, then the plant with its two premise
+/// checks.
+#[divan::bench]
+fn height_best_whole_flight_with_the_command(b: divan::Bencher) {
+    whole_flight(b, HeightStructure::Best);
+}
+
 /// The same flight with the plant alone.
 #[divan::bench]
 fn height_plant_whole_flight(b: divan::Bencher) {
-    use quadid::synth::{flight_log, FlightTruth};
-    let csv = flight_log(&FlightTruth::lab(1.0, 0.5, 7)).to_csv();
-    let l = FlightLog::from_csv("flight.csv", csv.as_bytes(), "t").expect("valid");
-    let o = HeightOptions {
-        kp: vec![1.0],
-        structure: HeightStructure::Plant,
-        ..Default::default()
-    };
-    b.bench(|| identify::fit_height(std::slice::from_ref(&l), &o).expect("fits"));
+    whole_flight(b, HeightStructure::Plant);
 }
 
 #[divan::bench]
