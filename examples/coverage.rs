@@ -8,7 +8,7 @@
 
 use quadid::identify::height::HeightStructure;
 use quadid::identify::NoiseKind;
-use quadid::montecarlo::height_coverage;
+use quadid::montecarlo::height_coverage_with;
 
 fn main() {
     let flights: usize = std::env::args()
@@ -18,13 +18,23 @@ fn main() {
     let kps = [0.5, 1.0, 2.0, 3.0];
     println!("| fit | kp | parameter | coverage | bias | RMSE | mean se | CRB | RMSE/CRB |");
     println!("|---|---|---|---|---|---|---|---|---|");
-    for (structure, noise, label) in [
-        (HeightStructure::Loop, NoiseKind::Ar, "loop, Ar"),
-        (HeightStructure::Loop, NoiseKind::White, "loop, White"),
-        (HeightStructure::Plant, NoiseKind::Ar, "plant"),
-        (HeightStructure::Best, NoiseKind::Ar, "default (best)"),
+    let only = std::env::var("COVERAGE_ONLY").ok();
+    for (structure, noise, bootstrap, label) in [
+        (HeightStructure::Loop, NoiseKind::Ar, 0, "loop, Ar"),
+        (HeightStructure::Loop, NoiseKind::White, 0, "loop, White"),
+        (HeightStructure::Plant, NoiseKind::Ar, 0, "plant"),
+        (HeightStructure::Best, NoiseKind::Ar, 0, "default (best)"),
+        (
+            HeightStructure::Loop,
+            NoiseKind::Ar,
+            40,
+            "loop, Ar, bootstrap 40",
+        ),
     ] {
-        for r in height_coverage(&kps, flights, structure, noise, 10_000) {
+        if only.as_deref().is_some_and(|o| o != label) {
+            continue;
+        }
+        for r in height_coverage_with(&kps, flights, structure, noise, bootstrap, 10_000) {
             println!(
                 "| {} | {} | {} | {:.1} % | {:+.2} % | {:.2} % | {:.2} % | {:.2} % | {:.2} |",
                 label,

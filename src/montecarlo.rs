@@ -59,6 +59,18 @@ pub fn height_coverage(
     noise: NoiseKind,
     seed0: u64,
 ) -> Vec<CoverageRow> {
+    height_coverage_with(kps, flights, structure, noise, 0, seed0)
+}
+
+/// [`height_coverage`] with `bootstrap` refits widening each loop fit's intervals.
+pub fn height_coverage_with(
+    kps: &[f64],
+    flights: usize,
+    structure: HeightStructure,
+    noise: NoiseKind,
+    bootstrap: usize,
+    seed0: u64,
+) -> Vec<CoverageRow> {
     let mut rows = Vec::new();
     for (ik, &kp) in kps.iter().enumerate() {
         let names = ["mass_kg", "kd", "delay_s"];
@@ -73,6 +85,7 @@ pub fn height_coverage(
                 kp: vec![kp],
                 structure,
                 noise,
+                bootstrap,
                 ..Default::default()
             };
             let Ok(mut fits) = identify::fit_height(std::slice::from_ref(&log), &opts) else {

@@ -304,3 +304,33 @@ async fn a_models_long_arrays_come_only_when_asked_for() {
         .await;
     assert_eq!(both["result"]["readings"].as_array().map(Vec::len), Some(4));
 }
+
+/// `bootstrap` in a height fit's body widens the loop's intervals, and is bounded.
+#[tokio::test]
+async fn a_height_fit_takes_a_bootstrap_and_bounds_it() {
+    let app = spawn_app().await;
+    let csv = quadid::synth::flight_log(&quadid::synth::FlightTruth::lab(1.0, 0.5, 5)).to_csv();
+    let log_id = app.upload_ok("flight.csv", &csv, &[]).await;
+    let model = fit(
+        &app,
+        "/api/fits/height",
+        json!({"log_id": log_id, "kp": 1.0, "structure": "loop", "bootstrap": 12}),
+    )
+    .await;
+    let method = model["method"].as_str().expect("method");
+    assert!(method.contains("parametric bootstrap"), "{method}");
+    assert_eq!(model["settings"]["bootstrap"], 12);
+    let r = app
+        .post_json(
+            "/api/fits/height",
+            &json!({"log_id": log_id, "kp": 1.0, "bootstrap": 1001}),
+        )
+        .await;
+    let (status, code, message) = error_of(r).await;
+    assert_eq!(
+        (status, code.as_str()),
+        (400, "invalid_option"),
+        "{message}"
+    );
+    assert!(message.contains("bootstrap"), "{message}");
+}

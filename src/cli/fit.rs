@@ -72,6 +72,10 @@ pub struct HeightArgs {
     /// fitted per flight.
     #[arg(long, default_value = "m")]
     share: identify::height::Share,
+    /// Widen the loop structure's intervals to the spread of N refits of the loop flown again
+    /// with the noise fed back (a parametric bootstrap; 0, the default: none).
+    #[arg(long, default_value_t = 0)]
+    bootstrap: usize,
     /// Vertical-speed reference limit, m/s.
     #[arg(long, default_value_t = 1.0)]
     vz_max: f64,
@@ -283,6 +287,7 @@ fn height(a: HeightArgs) -> CliResult {
         segments: a.segments,
         noise: a.model.noise,
         initial: a.model.initial,
+        bootstrap: a.bootstrap,
         ..d
     };
     for fit in identify::fit_height(&logs, &opts)? {

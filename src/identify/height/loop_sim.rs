@@ -38,7 +38,21 @@ impl LoopPhysics {
     /// Heights and vertical speeds at `time` under outer gain `kp`, for a reference `r`
     /// (deviations from rest).
     pub fn simulate(&self, time: &[f64], r: &[f64], kp: f64) -> (Vec<f64>, Vec<f64>) {
-        simulate_states(time, r, *self, kp)
+        simulate_states(time, r, *self, kp, None)
+    }
+
+    /// As [`simulate`](Self::simulate), with the controller acting on measurements: the height
+    /// plus `height_noise[k]` and the speed plus `speed_noise[k]` at sample k, as on the drone
+    /// (the noise inside the loop). Returns the true heights and speeds.
+    pub fn simulate_with_noise(
+        &self,
+        time: &[f64],
+        r: &[f64],
+        kp: f64,
+        height_noise: &[f64],
+        speed_noise: &[f64],
+    ) -> (Vec<f64>, Vec<f64>) {
+        simulate_states(time, r, *self, kp, Some((height_noise, speed_noise)))
     }
 
     /// H/Href with e^(−sT) replaced by its [3/3] Padé approximant P = Pn/Pd:
@@ -71,7 +85,7 @@ pub fn simulate_loop_states(
     kp: f64,
     delay: f64,
 ) -> (Vec<f64>, Vec<f64>) {
-    simulate_states(time, r, LoopPhysics::new(m, kd, delay), kp)
+    simulate_states(time, r, LoopPhysics::new(m, kd, delay), kp, None)
 }
 
 /// The motion over `dt` under a thrust that starts at `fa` and approaches `fc` with time
@@ -92,7 +106,13 @@ pub fn lagged_motion(fa: f64, fc: f64, lag: f64, dt: f64) -> (f64, f64, f64) {
     )
 }
 
-fn simulate_states(time: &[f64], r: &[f64], p: LoopPhysics, kp: f64) -> (Vec<f64>, Vec<f64>) {
+fn simulate_states(
+    time: &[f64],
+    r: &[f64],
+    p: LoopPhysics,
+    kp: f64,
+    noise: Option<(&[f64], &[f64])>,
+) -> (Vec<f64>, Vec<f64>) {
     let n = time.len();
     let mut out = Vec::with_capacity(n);
     let mut speeds = Vec::with_capacity(n);
@@ -123,7 +143,8 @@ fn simulate_states(time: &[f64], r: &[f64], p: LoopPhysics, kp: f64) -> (Vec<f64
         if ts <= tw {
             out.push(h);
             speeds.push(v);
-            force[k] = kp * (r[k] - h) - p.kd * v;
+            let (nh, nv) = noise.map_or((0.0, 0.0), |(a, b)| (a[k], b[k]));
+            force[k] = kp * (r[k] - (h + nh)) - p.kd * (v + nv);
             k += 1;
         } else {
             command = force[j] / p.mass;

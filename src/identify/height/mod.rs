@@ -33,6 +33,7 @@ use crate::model::tf::{pairs, TransferFunction};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
+mod bootstrap;
 pub mod consistency;
 pub mod loop_sim;
 mod plant;
@@ -122,7 +123,18 @@ pub struct HeightOptions {
     /// when the log has one, else kp·(h_ref − h)).
     pub vz_ref: Option<String>,
     pub max_iterations: usize,
+    /// Refits of a parametric bootstrap widening the loop structure's intervals (0, the
+    /// default: none; see [`bootstrap`]).
+    #[serde(skip_serializing_if = "is_zero_usize")]
+    pub bootstrap: usize,
 }
+
+fn is_zero_usize(n: &usize) -> bool {
+    *n == 0
+}
+
+/// The most bootstrap refits one fit may ask for.
+pub const MAX_BOOTSTRAP: usize = 1000;
 
 /// A number or a list of numbers, as a list.
 fn one_or_many<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
@@ -173,6 +185,7 @@ impl Default for HeightOptions {
             vz: None,
             vz_ref: None,
             max_iterations: LmSettings::default().max_iterations,
+            bootstrap: 0,
         }
     }
 }
@@ -481,6 +494,7 @@ fn flights_consistency(
     let alone = HeightOptions {
         joint: false,
         structure: joint.structure,
+        bootstrap: 0,
         ..opts.clone()
     };
     let shared = shared_names(&alone);
@@ -556,6 +570,15 @@ fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {
             message: format!(
                 "height fits start in the rest before a step (the segment finder keeps only steps with 1 s of rest before them): use rest or auto, not {}",
                 opts.initial.as_str()
+            ),
+        });
+    }
+    if opts.bootstrap > MAX_BOOTSTRAP {
+        return Err(IdentifyError::InvalidOption {
+            name: "bootstrap",
+            message: format!(
+                "at most {MAX_BOOTSTRAP} bootstrap refits, got {}",
+                opts.bootstrap
             ),
         });
     }
@@ -917,6 +940,21 @@ fn fit_group(group: Vec<Prepared>, opts: &HeightOptions) -> Result<HeightFit, Id
         chosen.structure_choice = why;
     } else {
         chosen.structure_choice = format!("{} as asked", name(chosen.structure));
+    }
+    if opts.bootstrap > 0 {
+        let why_not = match (chosen.structure, group.as_slice()) {
+            (HeightStructure::Loop, [one]) => {
+                bootstrap::widen(&mut chosen, one, opts, &settings, opts.bootstrap).err()
+            }
+            (HeightStructure::Loop, _) => Some("it applies to a single flight's loop fit".into()),
+            (s, _) => Some(format!(
+                "it applies to the loop structure, and this fit is {}",
+                name(s)
+            )),
+        };
+        if let Some(why) = why_not {
+            chosen.method.push_str(&format!("; no bootstrap: {why}"));
+        }
     }
     Ok(chosen)
 }
