@@ -10,7 +10,9 @@
 //! the fit's own and that spread. The noise levels come from the fit's residuals: σ of the
 //! altimeter from the first differences of the height residuals (where the loop's response to
 //! its noise is slow, a difference is the noise's own), the speed's likewise; both by the
-//! median absolute deviation, so a few outliers do not set them.
+//! median absolute deviation, so a few outliers do not set them. Its world is that noise alone:
+//! residuals driven by slower disturbances (gusts, the drone's own dynamics, as on the real kit
+//! flights) read a small σ, and the intervals stay as they were (README).
 
 use super::*;
 use crate::synth::Rng;
@@ -32,8 +34,8 @@ fn difference_sigma(e: &[f64], weight: &[f64]) -> Option<f64> {
 }
 
 /// The bootstrap of a single-window loop fit: its physical parameters' standard errors widened
-/// to the spread of `runs` refits, and what was done, for the result's method. None (the fit
-/// unchanged) where it does not apply or too few refits succeeded, with the reason.
+/// to the spread of `runs` refits, and what was done added to its method. The reason, and the
+/// fit unchanged, where the noise cannot be read off or too few refits succeeded.
 pub(super) fn widen(
     fit: &mut HeightFit,
     p: &Prepared,
