@@ -78,23 +78,29 @@ impl From<StoredModel> for ModelView {
 
 impl Serialize for ModelView {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        use serde::ser::Error;
-        let mut view = serde_json::to_value(&self.model).map_err(S::Error::custom)?;
+        #[derive(Serialize)]
+        struct View<'a> {
+            #[serde(flatten)]
+            model: store::models::Shown<'a>,
+            matlab: &'a str,
+            #[serde(skip_serializing_if = "Vec::is_empty")]
+            omitted: Vec<&'static str>,
+        }
+        let mut result = self.model.fit.encode().2;
         let mut omitted = Vec::new();
-        if let Some(result) = view.get_mut("result").and_then(Value::as_object_mut) {
+        if let Some(fields) = result.as_object_mut() {
             for (name, shown) in LONG_ARRAYS.iter().zip(self.include.arrays) {
-                if !shown && result.remove(*name).is_some() {
-                    omitted.push(Value::from(*name));
+                if !shown && fields.remove(*name).is_some() {
+                    omitted.push(*name);
                 }
             }
         }
-        if let Value::Object(fields) = &mut view {
-            fields.insert("matlab".into(), Value::from(self.matlab.as_str()));
-            if !omitted.is_empty() {
-                fields.insert("omitted".into(), Value::Array(omitted));
-            }
+        View {
+            model: self.model.shown(result),
+            matlab: &self.matlab,
+            omitted,
         }
-        view.serialize(s)
+        .serialize(s)
     }
 }
 

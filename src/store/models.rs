@@ -52,28 +52,32 @@ impl StoredModel {
     }
 }
 
-/// The JSON of a stored model, as the API has always shown it.
-impl Serialize for StoredModel {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        #[derive(Serialize)]
-        struct Shown<'a> {
-            id: i64,
-            kind: FitKind,
-            name: &'a str,
-            notes: &'a Option<String>,
-            method: &'a str,
-            drone: &'a Option<String>,
-            tf: &'a TransferFunction,
-            fit_percent: Option<f64>,
-            status: Option<&'a FitStatus>,
-            result: serde_json::Value,
-            settings: &'a FitSettings,
-            window: Option<Vec<[f64; 2]>>,
-            sources: &'a [ModelSource],
-            tags: &'a [String],
-            quadid_version: &'a str,
-            created_at: &'a str,
-        }
+/// A stored model's fields as the API shows them, with its result as given (whole, or with
+/// parts left out by the caller).
+#[derive(Serialize)]
+pub struct Shown<'a> {
+    id: i64,
+    kind: FitKind,
+    name: &'a str,
+    notes: &'a Option<String>,
+    method: &'a str,
+    drone: &'a Option<String>,
+    tf: &'a TransferFunction,
+    fit_percent: Option<f64>,
+    status: Option<&'a FitStatus>,
+    result: serde_json::Value,
+    settings: &'a FitSettings,
+    window: Option<Vec<[f64; 2]>>,
+    sources: &'a [ModelSource],
+    tags: &'a [String],
+    quadid_version: &'a str,
+    created_at: &'a str,
+}
+
+impl StoredModel {
+    /// The model as the API shows it, with `result` (its fit's JSON, `self.fit.encode().2`,
+    /// or a part of it) as its result.
+    pub fn shown(&self, result: serde_json::Value) -> Shown<'_> {
         Shown {
             id: self.id,
             kind: self.fit.kind(),
@@ -84,7 +88,7 @@ impl Serialize for StoredModel {
             tf: &self.tf,
             fit_percent: self.fit.fit_percent(),
             status: self.fit.status(),
-            result: self.fit.encode().2,
+            result,
             settings: &self.settings,
             window: self.fit.windows(),
             sources: &self.sources,
@@ -92,7 +96,13 @@ impl Serialize for StoredModel {
             quadid_version: &self.quadid_version,
             created_at: &self.created_at,
         }
-        .serialize(s)
+    }
+}
+
+/// The JSON of a stored model, as the API has always shown it, its result whole.
+impl Serialize for StoredModel {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.shown(self.fit.encode().2).serialize(s)
     }
 }
 
