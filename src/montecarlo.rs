@@ -93,7 +93,7 @@ pub fn height_coverage_with(
             };
             let fit = fits.remove(0);
             for (i, n) in names.iter().enumerate() {
-                if let Some(p) = fit.params.iter().find(|p| p.name == *n) {
+                if let Some(p) = fit.param(n) {
                     est[i].push((p.value, p.ci95, p.std_error));
                 }
             }

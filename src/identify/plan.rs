@@ -121,7 +121,7 @@ pub fn plan(fit: &Fit, opts: &PlanOptions) -> Result<Plan, IdentifyError> {
     })?;
     let theta: Vec<f64> = names
         .iter()
-        .map(|n| param(f, n).unwrap_or(f64::NAN))
+        .map(|n| f.value_of(n).unwrap_or(f64::NAN))
         .collect();
     let dt = f.sample_time_s;
     let ar = f.noise_ar.first().cloned().unwrap_or_default();
@@ -220,10 +220,6 @@ fn check(o: &PlanOptions) -> Result<(), String> {
         return Err(format!("level_m: must be in [0, 10] m, got {}", o.level_m));
     }
     Ok(())
-}
-
-fn param(f: &HeightFit, name: &str) -> Option<f64> {
-    f.params.iter().find(|p| p.name == name).map(|p| p.value)
 }
 
 /// J̃ᵀJ̃ of one step experiment (see the module's docs).

@@ -43,12 +43,7 @@ pub(super) fn widen(
     settings: &LmSettings,
     runs: usize,
 ) -> Result<(), String> {
-    let value = |name: &str| fit.params.iter().find(|q| q.name == name).map(|q| q.value);
-    let (Some(mass), Some(kd)) = (value("mass_kg"), value("kd")) else {
-        return Err("the fit has no mass and kd".into());
-    };
-    let delay = value("delay_s").unwrap_or(fit.delay_s);
-    let physics = loop_sim::LoopPhysics::new(mass, kd, delay);
+    let physics = loop_sim::LoopPhysics::new(fit.mass_kg, fit.kd, fit.delay_s);
     let exp = &p.exp;
     let sim = fit.simulation.first().ok_or("the fit kept no simulation")?;
     let residual: Vec<f64> = exp.output.iter().zip(sim).map(|(y, s)| y - s).collect();
@@ -117,8 +112,8 @@ pub(super) fn widen(
             continue;
         }
         for (i, name) in names.iter().enumerate() {
-            if let Some(q) = refit.params.iter().find(|q| &q.name == name) {
-                draws[i].push(q.value);
+            if let Some(v) = refit.value_of(name) {
+                draws[i].push(v);
             }
         }
     }

@@ -125,12 +125,8 @@ pub struct HeightOptions {
     pub max_iterations: usize,
     /// Refits of a parametric bootstrap widening the loop structure's intervals (0, the
     /// default: none; see [`bootstrap`]).
-    #[serde(skip_serializing_if = "is_zero_usize")]
+    #[serde(skip_serializing_if = "is_zero")]
     pub bootstrap: usize,
-}
-
-fn is_zero_usize(n: &usize) -> bool {
-    *n == 0
 }
 
 /// The most bootstrap refits one fit may ask for.
@@ -160,8 +156,9 @@ impl HeightOptions {
     }
 }
 
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
+/// A field at its zero value (`0.0`, `0`), left out of the JSON.
+fn is_zero<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 impl Default for HeightOptions {
@@ -277,6 +274,16 @@ pub struct Alternative {
 }
 
 impl HeightFit {
+    /// The fitted parameter `name`, if the fit has it.
+    pub fn param(&self, name: &str) -> Option<&Param> {
+        self.params.iter().find(|p| p.name == name)
+    }
+
+    /// The value of the fitted parameter `name`, if the fit has it.
+    pub fn value_of(&self, name: &str) -> Option<f64> {
+        self.param(name).map(|p| p.value)
+    }
+
     /// The covariance of the parameters `names` (from their standard errors and the fit's
     /// correlations); none where the fit kept no correlations or an error is not finite.
     pub fn covariance_of(&self, names: &[&str]) -> Option<faer::Mat<f64>> {
@@ -516,13 +523,7 @@ fn flights_consistency(
     }
     let joint_values: Vec<f64> = shared
         .iter()
-        .map(|n| {
-            joint
-                .params
-                .iter()
-                .find(|p| p.name == *n)
-                .map_or(f64::NAN, |p| p.value)
-        })
+        .map(|n| joint.value_of(n).unwrap_or(f64::NAN))
         .collect();
     Ok(consistency::assess(
         name(joint.structure),

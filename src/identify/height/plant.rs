@@ -22,6 +22,7 @@ use faer::linalg::solvers::Solve;
 use faer::Mat;
 
 /// One window of the plant problem: its samples and the logged command and speed on them.
+#[derive(Clone, Copy)]
 struct Window<'a> {
     exp: &'a Experiment,
     command: &'a [f64],
@@ -265,7 +266,7 @@ impl DelayCheck {
 /// The refit with the speed's own delay, from the plant's optimum.
 fn delay_check(problem: &PlantProblem, lm: &LmReport, settings: &LmSettings) -> Option<DelayCheck> {
     let split = PlantProblem {
-        windows: problem.windows.iter().map(|w| Window { ..*w }).collect(),
+        windows: problem.windows.clone(),
         delay: problem.delay,
         speed_delay: true,
     };
@@ -449,10 +450,9 @@ pub(super) fn agreement(
     names: &[&str],
 ) -> Option<Agreement> {
     let v = closed.covariance_of(names)?;
-    let value = |f: &HeightFit, n: &str| f.params.iter().find(|p| p.name == n).map(|p| p.value);
     let d: Vec<f64> = names
         .iter()
-        .map(|n| Some(value(plant, n)? - value(closed, n)?))
+        .map(|n| Some(plant.value_of(n)? - closed.value_of(n)?))
         .collect::<Option<_>>()?;
     let (statistic, p_value) = stats::wald(&d, &v)?;
     let detail = names
@@ -460,8 +460,8 @@ pub(super) fn agreement(
         .map(|n| {
             format!(
                 "{n} {:.4} vs {:.4}",
-                value(plant, n).unwrap_or(f64::NAN),
-                value(closed, n).unwrap_or(f64::NAN)
+                plant.value_of(n).unwrap_or(f64::NAN),
+                closed.value_of(n).unwrap_or(f64::NAN)
             )
         })
         .collect::<Vec<_>>()

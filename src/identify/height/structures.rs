@@ -302,7 +302,7 @@ fn fit_loop(
     if lag {
         // To first order a small lag acts as a delay of the same length, so near τ = 0 the
         // two cannot be told apart and the intervals widen or stop being finite.
-        if let Some(p) = fit.params.iter().find(|p| p.name == "lag_s") {
+        if let Some(p) = fit.param("lag_s") {
             if !(p.ci95[0] > 0.0 && p.ci95[1].is_finite()) {
                 fit.warnings.push(format!(
                     "the lag of the speed loop is not resolved (tau = {:.3} s, 95 % interval {:.3} .. {:.3}): to first order a lag is one more delay, and these data do not tell them apart; the loop structure without a lag is enough",
