@@ -28,6 +28,11 @@ pub trait Residuals {
     fn blocks(&self) -> Vec<usize> {
         vec![self.len()]
     }
+    /// The residuals and their Jacobian together, where the problem has the Jacobian in closed
+    /// form (every entry of `jac` written); `None` leaves [`jacobian`] to central differences.
+    fn eval_jacobian(&self, _theta: &[f64], _out: &mut [f64], _jac: &mut Mat<f64>) -> Option<bool> {
+        None
+    }
 }
 
 /// Tuning of the loop, as argmin keeps solver settings apart from the problem.
@@ -284,8 +289,9 @@ fn unconstrained_step(hessian: &Mat<f64>, gradient: &[f64]) -> Option<Vec<f64>> 
     step.iter().all(|s| s.is_finite()).then_some(step)
 }
 
-/// Central-difference Jacobian (one-sided at an active bound). Steps are 1e-6 relative, the
-/// balance of O(h²) truncation and O(eps/h) rounding for smooth simulations.
+/// The Jacobian at θ: the problem's own where it has one in closed form, else central
+/// differences (one-sided at an active bound). Steps are 1e-6 relative, the balance of O(h²)
+/// truncation and O(eps/h) rounding for smooth simulations.
 pub fn jacobian(
     problem: &impl Residuals,
     theta: &[f64],
@@ -295,6 +301,10 @@ pub fn jacobian(
 ) -> Mat<f64> {
     let (n, p) = (r.len(), theta.len());
     let mut jac = Mat::<f64>::zeros(n, p);
+    let mut scratch = vec![0.0; n];
+    if problem.eval_jacobian(theta, &mut scratch, &mut jac) == Some(true) {
+        return jac;
+    }
     let (mut plus, mut minus) = (vec![0.0; n], vec![0.0; n]);
     let mut t = theta.to_vec();
     for j in 0..p {

@@ -164,6 +164,27 @@ impl<P: Residuals> Residuals for Whitened<'_, P> {
         self.noise.whiten(out);
         true
     }
+    /// A(q) is linear and does not depend on θ: the prediction errors' Jacobian is the output
+    /// errors' with each column whitened.
+    fn eval_jacobian(&self, theta: &[f64], out: &mut [f64], jac: &mut Mat<f64>) -> Option<bool> {
+        let ok = self.inner.eval_jacobian(theta, out, jac)?;
+        if ok {
+            self.noise.whiten(out);
+            let mut column = vec![0.0; jac.nrows()];
+            for c in 0..jac.ncols() {
+                column
+                    .iter_mut()
+                    .enumerate()
+                    .for_each(|(r, v)| *v = jac[(r, c)]);
+                self.noise.whiten(&mut column);
+                column
+                    .iter()
+                    .enumerate()
+                    .for_each(|(r, v)| jac[(r, c)] = *v);
+            }
+        }
+        Some(ok)
+    }
 }
 
 /// The outcome of a prediction-error fit.

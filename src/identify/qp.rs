@@ -1,4 +1,5 @@
-//! Small dense quadratic programs with box bounds and linear inequalities, solved by Clarabel.
+//! Small dense quadratic programs with box bounds and linear inequalities, solved by Clarabel
+//! (or, when the unconstrained minimiser already satisfies them, by one Cholesky solve).
 //!
 //! minimise ½ xᵀ H x + gᵀ x  subject to  lower ≤ x ≤ upper,  G x ≤ h
 //!
@@ -8,6 +9,7 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
+use faer::linalg::solvers::Solve;
 use faer::Mat;
 
 /// A QP's data. `ineq` rows are `(coefficients, bound)` meaning `coefficients · x ≤ bound`.
@@ -33,6 +35,9 @@ impl BoxQp<'_> {
     /// descent step for the Levenberg–Marquardt loop, which checks the cost itself).
     pub fn solve(&self) -> Result<Vec<f64>, QpError> {
         let n = self.gradient.len();
+        if let Some(x) = self.interior_minimiser() {
+            return Ok(x);
+        }
         let p = upper_triangle(self.hessian);
         let (a, b) = self.constraints(n);
         let m = b.len();
@@ -53,6 +58,30 @@ impl BoxQp<'_> {
             SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(solver.solution.x.clone()),
             s => Err(QpError::Status(format!("{s:?}"))),
         }
+    }
+
+    /// The unconstrained minimiser −H⁻¹g (Cholesky), when H is positive definite and the point
+    /// satisfies every bound and inequality: a convex QP's solution then, exactly, without the
+    /// interior-point iterations. Most first estimates and damped steps are of this kind.
+    fn interior_minimiser(&self) -> Option<Vec<f64>> {
+        let n = self.gradient.len();
+        let h = Mat::from_fn(n, n, |i, j| {
+            0.5 * (self.hessian[(i, j)] + self.hessian[(j, i)])
+        });
+        let llt = h.llt(faer::Side::Lower).ok()?;
+        let rhs = Mat::from_fn(n, 1, |i, _| -self.gradient[i]);
+        let x = llt.solve(&rhs);
+        let x: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
+        let inside = x.iter().enumerate().all(|(j, v)| {
+            v.is_finite()
+                && self.lower.get(j).is_none_or(|l| *v >= *l)
+                && self.upper.get(j).is_none_or(|u| *v <= *u)
+        });
+        let feasible = self
+            .ineq
+            .iter()
+            .all(|(c, b)| c.iter().zip(&x).map(|(c, x)| c * x).sum::<f64>() <= *b);
+        (inside && feasible).then_some(x)
     }
 
     fn constraints(&self, n: usize) -> (CscMatrix<f64>, Vec<f64>) {

@@ -12,7 +12,7 @@
 //! G(jω) leaves no bias from the held signal's harmonics (at 2π/dt ± ω) folding back onto ω.
 
 use crate::model::{StateSpace, TransferFunction};
-use crate::simulate::expm;
+use crate::simulate::HeldStep;
 use faer::c64;
 use serde::{Deserialize, Serialize};
 
@@ -195,25 +195,18 @@ impl HeldResponse {
     pub fn new(sys: &TransferFunction, dt: f64) -> Self {
         let ss = StateSpace::from_tf(&sys.rational());
         let n = ss.states();
-        let shift = sys.delay() / dt;
-        // A delay within 1e-9 of a whole number of samples is that number, as in simulate_ss.
-        let whole = (shift + 1e-9).floor();
-        let frac = (shift - whole).max(0.0);
-        let (ad, g_full) = expm::zoh(&ss.a, &ss.b, dt);
-        let g2 = if frac > 0.0 {
-            expm::zoh(&ss.a, &ss.b, (1.0 - frac) * dt).1
-        } else {
-            g_full.clone()
-        };
+        let a: Vec<f64> = (0..n * n).map(|k| ss.a[(k / n, k % n)]).collect();
+        let b: Vec<f64> = (0..n).map(|i| ss.b[(i, 0)]).collect();
+        let held = HeldStep::new(n, &a, &b, dt, sys.delay(), usize::MAX);
         Self {
             n,
-            ad: (0..n * n).map(|k| ad[(k / n, k % n)]).collect(),
-            g1: (0..n).map(|i| g_full[(i, 0)] - g2[(i, 0)]).collect(),
-            g2: (0..n).map(|i| g2[(i, 0)]).collect(),
+            ad: held.phi,
+            g1: held.g1,
+            g2: held.g2,
             c: (0..n).map(|j| ss.c[(0, j)]).collect(),
             d: ss.d[(0, 0)],
-            whole,
-            frac: frac > 0.0,
+            whole: held.whole as f64,
+            frac: held.frac > 0.0,
             dt,
         }
     }

@@ -1,6 +1,5 @@
 //! The matrix exponential, and the exact zero-order-hold discretisation built on it.
 
-use faer::linalg::solvers::Solve;
 use faer::Mat;
 
 /// Padé [13/13] coefficients of Higham (2005), "The scaling and squaring method for the matrix
@@ -59,76 +58,151 @@ const LOW_DEGREE: [(f64, &[f64]); 4] = [
 /// Higham (2005) algorithm 2.3 (MATLAB's `expm`).
 pub fn expm(a: &Mat<f64>) -> Mat<f64> {
     let n = a.nrows();
-    let norm = a.norm_l1();
+    let rows: Vec<f64> = (0..n * n).map(|k| a[(k / n, k % n)]).collect();
+    let e = expm_rows(n, &rows);
+    Mat::from_fn(n, n, |i, j| e[i * n + j])
+}
+
+/// [`expm`] of an n×n matrix stored by rows, on plain slices: the fits discretise small
+/// systems thousands of times, where a general matrix library's per-product set-up and
+/// allocations cost more than the arithmetic.
+pub fn expm_rows(n: usize, a: &[f64]) -> Vec<f64> {
+    let norm = (0..n)
+        .map(|j| (0..n).map(|i| a[i * n + j].abs()).sum::<f64>())
+        .fold(0.0, f64::max);
     if !norm.is_finite() {
         // An infinite or NaN entry has no exponential; squaring 2^31 times would not find one.
-        return Mat::from_fn(n, n, |_, _| f64::NAN);
+        return vec![f64::NAN; n * n];
     }
     if let Some((_, b)) = LOW_DEGREE.iter().find(|(theta, _)| norm <= *theta) {
-        let (u, v) = pade_low(a, b);
-        return solve_pade(&u, &v);
+        let (u, v) = pade_low(n, a, b);
+        return solve_pade(n, u, v);
     }
     let s = if norm > THETA13 {
         (norm / THETA13).log2().ceil() as i32
     } else {
         0
     };
-    let a = a * faer::Scale(0.5_f64.powi(s));
-    let (u, v) = pade13(&a);
-    let mut r = solve_pade(&u, &v);
+    let scale = 0.5_f64.powi(s);
+    let scaled: Vec<f64> = a.iter().map(|v| v * scale).collect();
+    let (u, v) = pade13(n, &scaled);
+    let mut r = solve_pade(n, u, v);
+    let mut square = vec![0.0; n * n];
     for _ in 0..s {
-        r = &r * &r;
+        matmul(n, &r, &r, &mut square);
+        std::mem::swap(&mut r, &mut square);
     }
     r
 }
 
-/// U = A·Σ b_{2j+1} A^{2j} and V = Σ b_{2j} A^{2j} for a degree-m approximant (m ≤ 9).
-fn pade_low(a: &Mat<f64>, b: &[f64]) -> (Mat<f64>, Mat<f64>) {
-    let n = a.nrows();
-    let a2 = a * a;
-    let mut power = Mat::<f64>::identity(n, n);
-    let (mut u_inner, mut v) = (Mat::<f64>::zeros(n, n), Mat::<f64>::zeros(n, n));
-    for j in 0..b.len() / 2 {
-        if j > 0 {
-            power = &power * &a2;
-        }
-        for c in 0..n {
-            for r in 0..n {
-                u_inner[(r, c)] += b[2 * j + 1] * power[(r, c)];
-                v[(r, c)] += b[2 * j] * power[(r, c)];
+/// out = a·b for n×n matrices by rows.
+fn matmul(n: usize, a: &[f64], b: &[f64], out: &mut [f64]) {
+    out.iter_mut().for_each(|v| *v = 0.0);
+    for i in 0..n {
+        for k in 0..n {
+            let aik = a[i * n + k];
+            if aik != 0.0 {
+                for j in 0..n {
+                    out[i * n + j] += aik * b[k * n + j];
+                }
             }
         }
     }
-    (a * &u_inner, v)
+}
+
+fn product(n: usize, a: &[f64], b: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; n * n];
+    matmul(n, a, b, &mut out);
+    out
+}
+
+/// U = A·Σ b_{2j+1} A^{2j} and V = Σ b_{2j} A^{2j} for a degree-m approximant (m ≤ 9).
+fn pade_low(n: usize, a: &[f64], b: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let a2 = product(n, a, a);
+    let mut power = identity(n);
+    let mut next = vec![0.0; n * n];
+    let (mut u_inner, mut v) = (vec![0.0; n * n], vec![0.0; n * n]);
+    for j in 0..b.len() / 2 {
+        if j > 0 {
+            matmul(n, &power, &a2, &mut next);
+            std::mem::swap(&mut power, &mut next);
+        }
+        for k in 0..n * n {
+            u_inner[k] += b[2 * j + 1] * power[k];
+            v[k] += b[2 * j] * power[k];
+        }
+    }
+    (product(n, a, &u_inner), v)
+}
+
+fn identity(n: usize) -> Vec<f64> {
+    let mut m = vec![0.0; n * n];
+    (0..n).for_each(|i| m[i * n + i] = 1.0);
+    m
 }
 
 /// U and V of the [13/13] approximant, with Higham's grouping of the powers.
-fn pade13(a: &Mat<f64>) -> (Mat<f64>, Mat<f64>) {
-    let n = a.nrows();
-    let id = Mat::<f64>::identity(n, n);
-    let a2 = a * a;
-    let a4 = &a2 * &a2;
-    let a6 = &a4 * &a2;
+fn pade13(n: usize, a: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let id = identity(n);
+    let a2 = product(n, a, a);
+    let a4 = product(n, &a2, &a2);
+    let a6 = product(n, &a4, &a2);
     let b = &B13;
-    let u_inner = &a6
-        * (&a6 * faer::Scale(b[13]) + &a4 * faer::Scale(b[11]) + &a2 * faer::Scale(b[9]))
-        + &a6 * faer::Scale(b[7])
-        + &a4 * faer::Scale(b[5])
-        + &a2 * faer::Scale(b[3])
-        + &id * faer::Scale(b[1]);
-    let v = &a6 * (&a6 * faer::Scale(b[12]) + &a4 * faer::Scale(b[10]) + &a2 * faer::Scale(b[8]))
-        + &a6 * faer::Scale(b[6])
-        + &a4 * faer::Scale(b[4])
-        + &a2 * faer::Scale(b[2])
-        + &id * faer::Scale(b[0]);
-    (a * &u_inner, v)
+    let combine = |c6: f64, c4: f64, c2: f64, c0: f64| -> Vec<f64> {
+        (0..n * n)
+            .map(|k| c6 * a6[k] + c4 * a4[k] + c2 * a2[k] + c0 * id[k])
+            .collect()
+    };
+    let high_u = combine(b[13], b[11], b[9], 0.0);
+    let low_u = combine(b[7], b[5], b[3], b[1]);
+    let high_v = combine(b[12], b[10], b[8], 0.0);
+    let low_v = combine(b[6], b[4], b[2], b[0]);
+    let mut u_inner = product(n, &a6, &high_u);
+    u_inner.iter_mut().zip(&low_u).for_each(|(u, l)| *u += l);
+    let mut v = product(n, &a6, &high_v);
+    v.iter_mut().zip(&low_v).for_each(|(v, l)| *v += l);
+    (product(n, a, &u_inner), v)
 }
 
-/// r = (V − U)⁻¹ (V + U).
-fn solve_pade(u: &Mat<f64>, v: &Mat<f64>) -> Mat<f64> {
-    let p = v + u;
-    let q = v - u;
-    q.partial_piv_lu().solve(&p)
+/// r = (V − U)⁻¹ (V + U), by LU with partial pivoting.
+fn solve_pade(n: usize, u: Vec<f64>, v: Vec<f64>) -> Vec<f64> {
+    let mut q: Vec<f64> = v.iter().zip(&u).map(|(v, u)| v - u).collect();
+    let mut p: Vec<f64> = v.iter().zip(&u).map(|(v, u)| v + u).collect();
+    for col in 0..n {
+        let pivot = (col..n)
+            .max_by(|&i, &j| q[i * n + col].abs().total_cmp(&q[j * n + col].abs()))
+            .unwrap_or(col);
+        if pivot != col {
+            for j in 0..n {
+                q.swap(col * n + j, pivot * n + j);
+                p.swap(col * n + j, pivot * n + j);
+            }
+        }
+        let d = q[col * n + col];
+        for i in col + 1..n {
+            let f = q[i * n + col] / d;
+            if f != 0.0 {
+                for j in col..n {
+                    q[i * n + j] -= f * q[col * n + j];
+                }
+                for j in 0..n {
+                    p[i * n + j] -= f * p[col * n + j];
+                }
+            }
+        }
+    }
+    // Back substitution, every column of the right-hand side at once.
+    for i in (0..n).rev() {
+        let d = q[i * n + i];
+        for j in 0..n {
+            let mut s = p[i * n + j];
+            for k in i + 1..n {
+                s -= q[i * n + k] * p[k * n + j];
+            }
+            p[i * n + j] = s / d;
+        }
+    }
+    p
 }
 
 /// `(e^(A h), ∫₀ʰ e^(A σ) dσ · B)`: the exact ZOH step over `h` seconds, from the exponential of
@@ -136,14 +210,30 @@ fn solve_pade(u: &Mat<f64>, v: &Mat<f64>) -> Mat<f64> {
 pub fn zoh(a: &Mat<f64>, b: &Mat<f64>, h: f64) -> (Mat<f64>, Mat<f64>) {
     let n = a.nrows();
     let m = b.ncols();
-    let block = Mat::<f64>::from_fn(n + m, n + m, |i, j| match (i < n, j < n) {
-        (true, true) => a[(i, j)] * h,
-        (true, false) => b[(i, j - n)] * h,
-        _ => 0.0,
-    });
-    let e = expm(&block);
-    let ad = Mat::from_fn(n, n, |i, j| e[(i, j)]);
-    let bd = Mat::from_fn(n, m, |i, j| e[(i, n + j)]);
+    let a_rows: Vec<f64> = (0..n * n).map(|k| a[(k / n, k % n)]).collect();
+    let b_rows: Vec<f64> = (0..n * m).map(|k| b[(k / m, k % m)]).collect();
+    let (ad, bd) = zoh_rows(n, m, &a_rows, &b_rows, h);
+    (
+        Mat::from_fn(n, n, |i, j| ad[i * n + j]),
+        Mat::from_fn(n, m, |i, j| bd[i * m + j]),
+    )
+}
+
+/// [`zoh`] on matrices stored by rows (A n×n, B n×m): (Ad by rows, Bd by rows).
+pub fn zoh_rows(n: usize, m: usize, a: &[f64], b: &[f64], h: f64) -> (Vec<f64>, Vec<f64>) {
+    let w = n + m;
+    let mut block = vec![0.0; w * w];
+    for i in 0..n {
+        for j in 0..n {
+            block[i * w + j] = a[i * n + j] * h;
+        }
+        for j in 0..m {
+            block[i * w + n + j] = b[i * m + j] * h;
+        }
+    }
+    let e = expm_rows(w, &block);
+    let ad = (0..n * n).map(|k| e[(k / n) * w + k % n]).collect();
+    let bd = (0..n * m).map(|k| e[(k / m) * w + n + k % m]).collect();
     (ad, bd)
 }
 

@@ -196,7 +196,7 @@ pub fn simulate_ss(
 }
 
 /// The step of a grid whose steps agree to 1e-9 relative (rounding of k·dt), else None.
-fn uniform_step(timepts: &[f64]) -> Option<f64> {
+pub(crate) fn uniform_step(timepts: &[f64]) -> Option<f64> {
     if timepts.len() < 2 {
         return None;
     }
@@ -207,10 +207,8 @@ fn uniform_step(timepts: &[f64]) -> Option<f64> {
     ok.then_some(dt)
 }
 
-/// The uniform-grid case of [`simulate_ss`], with the delay τ = (d + f)·dt split into whole
-/// samples d and a fraction f: over [t_k, t_k+1) the input u[k−d−1] acts for f·dt, then
-/// u[k−d], so x[k+1] = Ad x[k] + E·Γ(f·dt) u[k−d−1] + Γ((1−f)·dt) u[k−d] with
-/// E = e^(A(1−f)dt). Two discretisations, then a loop without allocation or search.
+/// The uniform-grid case of [`simulate_ss`]: one [`HeldStep`], then a loop without
+/// allocation or search.
 fn simulate_uniform(
     ss: &StateSpace,
     c: &[f64],
@@ -221,34 +219,17 @@ fn simulate_uniform(
     x: Vec<f64>,
 ) -> Vec<f64> {
     let n = x.len();
-    let shift = delay / dt;
-    // A delay within 1e-9 of a whole number of samples is that number (rounding of τ/dt).
-    let whole = (shift + 1e-9).floor();
-    let frac = (shift - whole).max(0.0);
-    // A delay longer than the record leaves the output at rest: no need for a longer buffer.
-    let whole = (whole.min(u.len() as f64)) as usize;
-    let (ad, g_full) = expm::zoh(&ss.a, &ss.b, dt);
-    // Without a fractional part the whole step has one input: Γ((1−0)·dt) is Γ(dt).
-    let g2 = if frac > 0.0 {
-        expm::zoh(&ss.a, &ss.b, (1.0 - frac) * dt).1
-    } else {
-        g_full.clone()
-    };
-    // E·Γ(f·dt) = Γ(dt) − Γ((1−f)dt): the part of the full-step input integral before f·dt.
-    let g1: Vec<f64> = (0..n).map(|i| g_full[(i, 0)] - g2[(i, 0)]).collect();
-    let g2: Vec<f64> = (0..n).map(|i| g2[(i, 0)]).collect();
-    let a: Vec<f64> = (0..n * n).map(|k| ad[(k / n, k % n)]).collect();
-    // The delayed input sequence, zero before the start: v[k] = u[k − d − 1], so the inputs
-    // acting over step k are v[k] (first part) and v[k + 1] (rest).
-    let mut v = vec![0.0; whole + 1];
-    v.extend_from_slice(u);
+    let a_rows: Vec<f64> = (0..n * n).map(|k| ss.a[(k / n, k % n)]).collect();
+    let b_rows: Vec<f64> = (0..n).map(|i| ss.b[(i, 0)]).collect();
+    let held = HeldStep::new(n, &a_rows, &b_rows, dt, delay, u.len());
+    let v = held.delayed(u.iter().copied());
     let steps = Steps {
-        a: &a,
-        g1: &g1,
-        g2: &g2,
+        a: &held.phi,
+        g1: &held.g1,
+        g2: &held.g2,
         c,
         d,
-        frac,
+        frac: held.frac,
     };
     match n {
         1 => steps.run::<1>(&v, u.len(), &x),
@@ -256,6 +237,64 @@ fn simulate_uniform(
         3 => steps.run::<3>(&v, u.len(), &x),
         4 => steps.run::<4>(&v, u.len(), &x),
         _ => steps.run_dyn(&v, u.len(), x),
+    }
+}
+
+/// The exact ZOH discretisation of ẋ = A·x + b·u(t − τ) on a uniform grid of step dt, with the
+/// delay τ = (whole + frac)·dt split into whole samples and a fraction: over [t_k, t_k+1) the
+/// input v[k] = u[k − whole − 1] acts for frac·dt, then v[k + 1], so
+/// x[k+1] = Φ·x[k] + γ₁·v[k] + γ₂·v[k+1], with γ₂ = Γ((1 − frac)·dt) and
+/// γ₁ = e^(A(1−frac)dt)·Γ(frac·dt) = Γ(dt) − γ₂. Two exponentials whatever the record's length,
+/// and a fractional-sample delay as exact as a whole-sample one. Matrices by rows.
+pub(crate) struct HeldStep {
+    pub phi: Vec<f64>,
+    pub g1: Vec<f64>,
+    pub g2: Vec<f64>,
+    pub whole: usize,
+    pub frac: f64,
+}
+
+impl HeldStep {
+    /// For n states (A n×n by rows, b of n), a record of `samples` samples.
+    pub fn new(n: usize, a: &[f64], b: &[f64], dt: f64, delay: f64, samples: usize) -> Self {
+        let shift = delay / dt;
+        // A delay within 1e-9 of a whole number of samples is that number (rounding of τ/dt).
+        let whole = (shift + 1e-9).floor();
+        let frac = (shift - whole).max(0.0);
+        // A delay longer than the record leaves the output at rest: no need for a longer buffer.
+        let whole = whole.min(samples as f64) as usize;
+        let (phi, g_full) = expm::zoh_rows(n, 1, a, b, dt);
+        // Without a fractional part the whole step has one input: Γ((1−0)·dt) is Γ(dt).
+        let g2 = if frac > 0.0 {
+            expm::zoh_rows(n, 1, a, b, (1.0 - frac) * dt).1
+        } else {
+            g_full.clone()
+        };
+        let g1 = g_full.iter().zip(&g2).map(|(f, s)| f - s).collect();
+        Self {
+            phi,
+            g1,
+            g2,
+            whole,
+            frac,
+        }
+    }
+
+    /// The delayed input sequence v, zero before the record: the inputs acting over step k
+    /// are v[k] (first part) and v[k + 1] (rest).
+    pub fn delayed(&self, u: impl Iterator<Item = f64>) -> Vec<f64> {
+        let mut v = vec![0.0; self.whole + 1];
+        v.extend(u);
+        v
+    }
+
+    /// The input acting at t_k itself (the one released last), from v.
+    pub fn now(&self, v: &[f64], k: usize) -> f64 {
+        if self.frac > 0.0 {
+            v[k]
+        } else {
+            v[k + 1]
+        }
     }
 }
 

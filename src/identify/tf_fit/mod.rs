@@ -17,6 +17,7 @@ use crate::simulate::{forced_response, simulate_ss};
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
+mod sens;
 mod svf;
 use svf::initial_estimate;
 
@@ -182,6 +183,16 @@ impl Residuals for OutputError<'_> {
         self.exps.iter().map(Experiment::used).collect()
     }
     fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
+        sens::residuals(self, th, out, None).unwrap_or_else(|| self.eval_general(th, out))
+    }
+    fn eval_jacobian(&self, th: &[f64], out: &mut [f64], jac: &mut Mat<f64>) -> Option<bool> {
+        sens::residuals(self, th, out, Some(jac))
+    }
+}
+
+impl OutputError<'_> {
+    /// The residuals through the general simulation (any increasing grid).
+    fn eval_general(&self, th: &[f64], out: &mut [f64]) -> bool {
         let Some(g) = self.model(th) else {
             return false;
         };

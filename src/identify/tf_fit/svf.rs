@@ -80,12 +80,8 @@ pub(super) fn svf_estimate(p: &OutputError, lambda: f64, delay: f64) -> Option<V
         };
         let dy: Vec<f64> = exp.output.iter().map(|y| y - y0).collect();
         let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
-        let yf: Vec<Vec<f64>> = (0..=n)
-            .map(|i| filtered(&exp.time, &dy, i, n, lambda, 0.0))
-            .collect::<Option<_>>()?;
-        let uf: Vec<Vec<f64>> = (0..=l.nb.max(1) - 1)
-            .map(|j| filtered(&exp.time, &du, j, n, lambda, delay))
-            .collect::<Option<_>>()?;
+        let yf = filter_bank(&exp.time, &dy, n + 1, n, lambda, 0.0)?;
+        let uf = filter_bank(&exp.time, &du, l.nb.max(1), n, lambda, delay)?;
         for k in 0..exp.time.len() {
             let w = exp.weight[k];
             // sⁿy = −Σ aᵢ sⁿ⁻ⁱ y + Σ bⱼ s^(m−j) u, with unit-DC models putting a_n on (u − y).
@@ -132,6 +128,58 @@ pub(super) fn push_initial(p: &OutputError, theta: &mut Vec<f64>) {
     }
 }
 
+/// sⁱ·λⁿ/(s + λ)ⁿ applied to a signal (with a delay) for i = 0 … count − 1 (count ≤ n + 1).
+/// On a uniform grid one simulation of the filter's n states gives them all: in the
+/// realisation of [`StateSpace::from_tf`], with w = x/(s + λ)ⁿ, the state x_{n−1−i} is sⁱ·w
+/// and sⁿ·w = x − Σⱼ aⱼ·x_{j−1}. Otherwise each is simulated on its own.
+fn filter_bank(
+    time: &[f64],
+    x: &[f64],
+    count: usize,
+    n: usize,
+    lambda: f64,
+    delay: f64,
+) -> Option<Vec<Vec<f64>>> {
+    let Some(dt) = crate::simulate::uniform_step(time) else {
+        return (0..count)
+            .map(|i| filtered(time, x, i, n, lambda, delay))
+            .collect();
+    };
+    let den = poly::from_roots(&vec![faer::c64::new(-lambda, 0.0); n]);
+    let mut a = vec![0.0; n * n];
+    for j in 0..n {
+        a[j] = -den[j + 1];
+    }
+    for i in 1..n {
+        a[i * n + i - 1] = 1.0;
+    }
+    let mut b = vec![0.0; n];
+    b[0] = 1.0;
+    let held = crate::simulate::HeldStep::new(n, &a, &b, dt, delay, x.len());
+    let v = held.delayed(x.iter().copied());
+    let gain = lambda.powi(n as i32);
+    let mut out = vec![Vec::with_capacity(x.len()); count];
+    let (mut z, mut next) = (vec![0.0; n], vec![0.0; n]);
+    for k in 0..x.len() {
+        for (i, o) in out.iter_mut().enumerate() {
+            o.push(
+                gain * if i < n {
+                    z[n - 1 - i]
+                } else {
+                    held.now(&v, k) - (0..n).map(|j| den[j + 1] * z[j]).sum::<f64>()
+                },
+            );
+        }
+        for r in 0..n {
+            next[r] = (0..n).map(|c| held.phi[r * n + c] * z[c]).sum::<f64>()
+                + held.g1[r] * v[k]
+                + held.g2[r] * v[k + 1];
+        }
+        std::mem::swap(&mut z, &mut next);
+    }
+    Some(out)
+}
+
 /// sⁱ λⁿ/(s + λ)ⁿ applied to a signal (with a delay), by exact simulation.
 pub(super) fn filtered(
     time: &[f64],
@@ -146,4 +194,34 @@ pub(super) fn filtered(
     num.extend(std::iter::repeat_n(0.0, i));
     let f = TransferFunction::with_delay(num, den, delay).ok()?;
     forced_response(&f, time, x, None).ok().map(|r| r.output)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simulate::time_grid;
+
+    #[test]
+    fn the_filter_bank_gives_each_filtered_derivative_as_its_own_simulation_does() {
+        let t = time_grid(4.0, 0.03);
+        let x: Vec<f64> = t
+            .iter()
+            .map(|&t| if t > 0.4 { 1.0 } else { 0.0 } + 0.3 * (2.1 * t).sin())
+            .collect();
+        for n in 1..=4 {
+            for delay in [0.0, 0.06, 0.071] {
+                let bank = filter_bank(&t, &x, n + 1, n, 7.0, delay).expect("uniform");
+                for (i, got) in bank.iter().enumerate() {
+                    let own = filtered(&t, &x, i, n, 7.0, delay).expect("simulates");
+                    // Both are exact ZOH of the same system; only rounding differs.
+                    for (a, b) in got.iter().zip(&own) {
+                        assert!(
+                            (a - b).abs() < 1e-10 * (1.0 + b.abs()),
+                            "n {n} i {i}: {a} vs {b}"
+                        );
+                    }
+                }
+            }
+        }
+    }
 }
