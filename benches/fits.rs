@@ -85,6 +85,89 @@ fn height_plant_whole_flight(b: divan::Bencher) {
     whole_flight(b, HeightStructure::Plant);
 }
 
+/// A height step of 0.5 m at kp 1 in `samples` samples: the sample data's flight (5 s before
+/// the step, 20 s after it) sampled finer, so the cost can be read against the record's length.
+fn height_record(samples: usize) -> FlightLog {
+    use quadid::synth::{height_log, HeightTruth};
+    let truth = HeightTruth {
+        mass_kg: 0.42,
+        kd: 1.3,
+        kp: 1.0,
+        delay_s: 0.1,
+        vz_max: 1.0,
+        dt: 25.0 / samples as f64,
+        step_time_s: 5.0,
+        step_m: 0.5,
+        noise_std_m: 0.005,
+        speed_noise_std_m_s: 0.02,
+        held_fraction: 0.15,
+        seed: 1,
+        saturates: false,
+    };
+    let csv = height_log(&truth).to_csv();
+    FlightLog::from_csv("height.csv", csv.as_bytes(), "t").expect("valid")
+}
+
+fn sized(b: divan::Bencher, samples: usize, structure: HeightStructure, delay: DelayOption) {
+    let l = height_record(samples);
+    let o = HeightOptions {
+        kp: vec![1.0],
+        structure,
+        delay,
+        ..Default::default()
+    };
+    b.bench(|| identify::fit_height(std::slice::from_ref(&l), &o).expect("fits"));
+}
+
+/// The whole record (step found, 20 s after it fitted), 866 and 20 000 samples.
+#[divan::bench(args = [866, 20_000])]
+fn sized_height_free_no_delay(b: divan::Bencher, samples: usize) {
+    sized(b, samples, HeightStructure::Free, DelayOption::None);
+}
+
+#[divan::bench(args = [866, 20_000])]
+fn sized_height_free_with_delay(b: divan::Bencher, samples: usize) {
+    sized(b, samples, HeightStructure::Free, DelayOption::Estimate);
+}
+
+#[divan::bench(args = [866, 20_000])]
+fn sized_height_loop_with_delay(b: divan::Bencher, samples: usize) {
+    sized(b, samples, HeightStructure::Loop, DelayOption::Estimate);
+}
+
+#[divan::bench(args = [866, 20_000])]
+fn sized_height_best(b: divan::Bencher, samples: usize) {
+    sized(b, samples, HeightStructure::Best, DelayOption::Estimate);
+}
+
+/// `quadid fit tf` with its defaults (2 poles, no zero, no delay, the initial condition
+/// chosen among rest, zero and estimate) from h_ref to h.
+#[divan::bench(args = [866, 20_000])]
+fn sized_tf_default(b: divan::Bencher, samples: usize) {
+    let l = height_record(samples);
+    let o = identify::TfOptions {
+        input: "h_ref".into(),
+        output: "h".into(),
+        ..Default::default()
+    };
+    b.bench(|| identify::fit_tf(std::slice::from_ref(&l), &o).expect("fits"));
+}
+
+/// The pulse of eq 50 in `samples` samples.
+#[divan::bench(args = [866, 20_000])]
+fn sized_pitch_time_pulse(b: divan::Bencher, samples: usize) {
+    use quadid::synth::{pitch_pulse_log, report_pitch_truth, PitchTruth};
+    let truth = PitchTruth {
+        dt: 35.0 / samples as f64,
+        ..report_pitch_truth()
+    };
+    let csv = pitch_pulse_log(&truth).to_csv();
+    let l = FlightLog::from_csv("pulse.csv", csv.as_bytes(), "t").expect("valid");
+    b.bench(|| {
+        identify::fit_pitch_time(std::slice::from_ref(&l), &Default::default()).expect("fits")
+    });
+}
+
 #[divan::bench]
 fn pitch_sine_seven_frequencies(b: divan::Bencher) {
     let l = log("pitch_sines.csv");

@@ -68,15 +68,12 @@ impl NoiseModel {
         let mut start = 0;
         for (len, a) in self.blocks.iter().zip(&self.ar) {
             let block = &mut e[start..start + len];
-            // Backwards, so every e[k − i] read is still the unfiltered value.
+            // Backwards, so every e[k − i] read is still the unfiltered value; the first p
+            // samples see only the history the block has.
             for k in (0..block.len()).rev() {
-                let mut v = block[k];
-                for (i, ai) in a.iter().enumerate() {
-                    if k > i {
-                        v += ai * block[k - i - 1];
-                    }
-                }
-                block[k] = v;
+                let past = &block[k.saturating_sub(a.len())..k];
+                let v: f64 = a.iter().zip(past.iter().rev()).map(|(ai, e)| ai * e).sum();
+                block[k] += v;
             }
             start += len;
         }
@@ -110,6 +107,12 @@ impl NoiseModel {
 }
 
 /// The least-squares AR fit of one residual sequence, order 0..=MAX_ORDER by BIC.
+///
+/// Every order regresses e_k on e_{k−1} … e_{k−p} over the same samples k ≥ max, so all the
+/// normal equations are corners of one Gram matrix G[i][j] = Σ_k e_{k−i}·e_{k−j}
+/// (i, j = 0 … max): built once, with each diagonal from its first entry by adding and
+/// removing one product at a time (O(n·max) in all), and each order then costs a p×p solve,
+/// with SSE = G[0][0] − aᵀ·G[1..=p][0].
 fn fit_ar(e: &[f64]) -> Vec<f64> {
     let n = e.len();
     let max = MAX_ORDER.min(n / 10);
@@ -119,24 +122,35 @@ fn fit_ar(e: &[f64]) -> Vec<f64> {
     if m < 20 {
         return Vec::new();
     }
-    let sse0: f64 = e[k0..].iter().map(|v| v * v).sum();
+    let w = max + 1;
+    let mut g = vec![0.0; w * w];
+    for j in 0..w {
+        // G[0][j] directly, then down its diagonal: G[i+1][j+1] − G[i][j] trades the product
+        // at k = n − 1 for the one at k = k0 − 1.
+        let mut v: f64 = (k0..n).map(|k| e[k] * e[k - j]).sum();
+        for i in 0..w - j {
+            g[i * w + i + j] = v;
+            g[(i + j) * w + i] = v;
+            if i + j + 1 < w {
+                v += e[k0 - 1 - i] * e[k0 - 1 - i - j] - e[n - 1 - i] * e[n - 1 - i - j];
+            }
+        }
+    }
+    let sse0 = g[0];
     let bic = |sse: f64, p: usize| {
         m as f64 * (sse / m as f64).max(1e-300).ln() + p as f64 * (m as f64).ln()
     };
     let mut best = (bic(sse0, 0), Vec::new());
     for p in 1..=max {
-        // e_k = −Σ a_i e_{k−i} + w_k.
-        let x = Mat::from_fn(m, p, |r, c| -e[k0 + r - c - 1]);
-        let y = Mat::from_fn(m, 1, |r, _| e[k0 + r]);
-        let xtx = x.transpose() * &x;
-        let xty = x.transpose() * &y;
+        // e_k = −Σ a_i e_{k−i} + w_k: XᵀX = G[1..=p][1..=p], Xᵀy = −G[1..=p][0].
+        let xtx = Mat::from_fn(p, p, |r, c| g[(r + 1) * w + c + 1]);
+        let xty = Mat::from_fn(p, 1, |r, _| -g[(r + 1) * w]);
         let Ok(llt) = xtx.llt(faer::Side::Lower) else {
             break;
         };
         let a = llt.solve(&xty);
-        let fitted = &x * &a;
-        let sse: f64 = (0..m).map(|r| (y[(r, 0)] - fitted[(r, 0)]).powi(2)).sum();
-        let c = bic(sse, p);
+        let explained: f64 = (0..p).map(|r| a[(r, 0)] * xty[(r, 0)]).sum();
+        let c = bic((sse0 - explained).max(0.0), p);
         if c < best.0 {
             best = (c, (0..p).map(|i| a[(i, 0)]).collect());
         }
@@ -284,6 +298,32 @@ mod tests {
         assert!((var - 1.0).abs() < 0.08, "{var}");
         let white: Vec<f64> = (0..2000).map(|_| rng.normal()).collect();
         assert!(NoiseModel::fit(&white, &[2000]).is_white());
+    }
+
+    #[test]
+    fn the_gram_matrix_fit_is_the_explicit_least_squares_fit() {
+        // An AR(3) sequence: the order and coefficients from the Gram matrix against the
+        // regression written out, to rounding (1e-9 on coefficients of order 1).
+        let mut rng = Rng::new(5);
+        let mut e = vec![0.0; 3000];
+        for k in 3..e.len() {
+            e[k] = 0.9 * e[k - 1] - 0.4 * e[k - 2] + 0.2 * e[k - 3] + rng.normal();
+        }
+        let a = fit_ar(&e);
+        assert_eq!(a.len(), 3, "{a:?}");
+        let (k0, m) = (MAX_ORDER, e.len() - MAX_ORDER);
+        let x = Mat::from_fn(m, 3, |r, c| -e[k0 + r - c - 1]);
+        let y = Mat::from_fn(m, 1, |r, _| e[k0 + r]);
+        let explicit = (x.transpose() * &x)
+            .llt(faer::Side::Lower)
+            .expect("positive definite")
+            .solve(x.transpose() * &y);
+        for i in 0..3 {
+            assert!(
+                (a[i] - explicit[(i, 0)]).abs() < 1e-9,
+                "{a:?} vs {explicit:?}"
+            );
+        }
     }
 
     #[test]

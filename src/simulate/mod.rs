@@ -195,15 +195,21 @@ pub fn simulate_ss(
     Ok(y)
 }
 
-/// The step of a grid whose steps agree to 1e-9 relative (rounding of k·dt), else None.
+/// The step dt of a grid whose every point lies within 10⁻⁴·dt of t₀ + k·dt, else None.
+/// That takes in the rounding of a printed log (six decimals of a 28.9 ms step are off by up to
+/// 1.7·10⁻⁵ of it), whose timing error is far below anything a fit resolves, and leaves real
+/// jitter to the general simulation.
 pub(crate) fn uniform_step(timepts: &[f64]) -> Option<f64> {
     if timepts.len() < 2 {
         return None;
     }
-    let dt = (timepts[timepts.len() - 1] - timepts[0]) / (timepts.len() - 1) as f64;
-    let ok = timepts
-        .windows(2)
-        .all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-9 * dt);
+    let (t0, n) = (timepts[0], timepts.len());
+    let dt = (timepts[n - 1] - t0) / (n - 1) as f64;
+    let ok = dt > 0.0
+        && timepts
+            .iter()
+            .enumerate()
+            .all(|(k, t)| (t - (t0 + k as f64 * dt)).abs() <= 1e-4 * dt);
     ok.then_some(dt)
 }
 

@@ -28,9 +28,9 @@ pub(super) fn initial_estimate(p: &OutputError) -> Vec<f64> {
     // The filter bandwidth first (at the first delay of the grid), then the delay with it:
     // 4 + 11 least-squares problems rather than 4 × 11.
     let mut best: Option<(f64, Vec<f64>)> = None;
-    let mut best_lambda = 0.05;
-    for &lambda in &[0.02, 0.05, 0.1, 0.2] {
-        let cand = score(svf_estimate(p, lambda * nyquist, delays[0]));
+    let mut best_lambda = 0.05 * nyquist;
+    for lambda in bandwidths(p.exps, nyquist) {
+        let cand = score(svf_estimate(p, lambda, delays[0]));
         if cand
             .as_ref()
             .is_some_and(|c| best.as_ref().is_none_or(|b| c.0 < b.0))
@@ -40,9 +40,29 @@ pub(super) fn initial_estimate(p: &OutputError) -> Vec<f64> {
         best = better(best, cand);
     }
     for &delay in &delays[1..] {
-        best = better(best, score(svf_estimate(p, best_lambda * nyquist, delay)));
+        best = better(best, score(svf_estimate(p, best_lambda, delay)));
     }
     best.map(|(_, t)| t).unwrap_or_else(|| fallback_theta(p))
+}
+
+/// The filter bandwidths tried: from 0.2 of the Nyquist frequency down by factors of 2.5, at
+/// least four of them, and on down to four cycles over the longest record (8π/span). A fixed
+/// fraction of the Nyquist frequency suits a record sampled a few times faster than its
+/// dynamics; one sampled a hundred times faster (20 000 samples of a 25 s step) needs a filter
+/// far below it, or the equation error sees mostly noise and the start is poor.
+fn bandwidths(exps: &[Experiment], nyquist: f64) -> Vec<f64> {
+    let span = exps
+        .iter()
+        .map(|e| e.time[e.time.len() - 1] - e.time[0])
+        .fold(0.0, f64::max);
+    let lowest = 8.0 * std::f64::consts::PI / span;
+    let mut out = Vec::new();
+    let mut lambda = 0.2 * nyquist;
+    while out.len() < 4 || (lambda >= lowest && out.len() < 12) {
+        out.push(lambda);
+        lambda /= 2.5;
+    }
+    out
 }
 
 /// A stable, harmless start when no least-squares estimate simulates: poles at −1.
@@ -158,17 +178,16 @@ fn filter_bank(
     let held = crate::simulate::HeldStep::new(n, &a, &b, dt, delay, x.len());
     let v = held.delayed(x.iter().copied());
     let gain = lambda.powi(n as i32);
-    let mut out = vec![Vec::with_capacity(x.len()); count];
+    let mut out = vec![vec![0.0; x.len()]; count];
     let (mut z, mut next) = (vec![0.0; n], vec![0.0; n]);
     for k in 0..x.len() {
         for (i, o) in out.iter_mut().enumerate() {
-            o.push(
-                gain * if i < n {
+            o[k] = gain
+                * if i < n {
                     z[n - 1 - i]
                 } else {
                     held.now(&v, k) - (0..n).map(|j| den[j + 1] * z[j]).sum::<f64>()
-                },
-            );
+                };
         }
         for r in 0..n {
             next[r] = (0..n).map(|c| held.phi[r * n + c] * z[c]).sum::<f64>()
