@@ -160,3 +160,66 @@ fn a_record_cut_mid_run_is_fitted_with_its_initial_state_and_beats_the_smaller_m
     );
     assert!((full.delay_s - 0.09).abs() < 0.01, "{}", full.delay_s);
 }
+
+/// A record that starts in hover at 1 m (a height step at 5 s): from rest at zero the first
+/// height would be 0, which alone costs more than the rest fit's whole error, so `auto` does
+/// not fit the zero start, says so, and gives the rest fit itself. The bound it uses is checked
+/// against the zero fit made on request.
+#[test]
+fn a_record_that_starts_in_hover_is_not_fitted_from_zero_and_says_why() {
+    let g = TransferFunction::new(vec![2.4], vec![1.0, 3.1, 2.4]).expect("valid");
+    let t: Vec<f64> = (0..400).map(|k| k as f64 * 0.065).collect();
+    let u: Vec<f64> = t
+        .iter()
+        .map(|&t| if t >= 5.0 { 1.5 } else { 1.0 })
+        .collect();
+    // In hover at 1 m from before the record: the response to the step on top of it.
+    let step: Vec<f64> = u.iter().map(|v| v - 1.0).collect();
+    let dy = forced_response(&g, &t, &step, None)
+        .expect("simulates")
+        .output;
+    let h: Vec<f64> = dy.iter().map(|v| 1.0 + v).collect();
+    let log = log("hover.csv", &t, &u, &noisy(&h, 0.005, 9));
+    let o = |initial| TfOptions {
+        zeros: 0,
+        delay: DelayOption::None,
+        ..opts(initial)
+    };
+    let auto = identify::fit_tf(std::slice::from_ref(&log), &o(InitialCondition::Auto))
+        .expect("fits")
+        .remove(0);
+    assert_eq!(
+        auto.initial,
+        InitialCondition::Rest,
+        "{}",
+        auto.initial_choice
+    );
+    assert!(
+        auto.initial_choice.contains("zero not fitted"),
+        "{}",
+        auto.initial_choice
+    );
+    let rest = identify::fit_tf(std::slice::from_ref(&log), &o(InitialCondition::Rest))
+        .expect("fits")
+        .remove(0);
+    assert_eq!(auto.den, rest.den, "auto is the rest fit itself");
+    // The zero fit, made on request, is no better than the bound said (n·ln(SSE/n) + 2p with
+    // SSE at least the first sample's square).
+    let zero = identify::fit_tf(std::slice::from_ref(&log), &o(InitialCondition::Zero))
+        .expect("fits")
+        .remove(0);
+    let bound: f64 = auto
+        .initial_choice
+        .split("AIC >= ")
+        .nth(1)
+        .and_then(|s| s.split(')').next())
+        .and_then(|s| s.parse().ok())
+        .expect("the bound is in the text");
+    let n = log.time().len() as f64;
+    let zero_aic = n * (zero.sse / n).ln() + 2.0 * zero.params.len() as f64;
+    assert!(
+        zero_aic >= bound - 0.05,
+        "zero's AIC {zero_aic} under the bound {bound}"
+    );
+    assert!(zero.fit_percent < rest.fit_percent);
+}

@@ -236,13 +236,22 @@ pub fn estimate(
         e.initial_choice = format!("{} as asked", s.initial.as_str());
         return Ok(e);
     }
-    let mut fits = Vec::new();
+    let mut fits: Vec<Estimate> = Vec::new();
+    let mut skipped = Vec::new();
     for initial in [
         InitialCondition::Rest,
         InitialCondition::Zero,
         InitialCondition::Estimate,
     ] {
         let si = Structure { initial, ..*s };
+        if initial == InitialCondition::Zero {
+            if let Some(bound) = zero_start_cannot_win(exps, &si, &fits) {
+                skipped.push(format!(
+                    "zero not fitted (the first samples alone give it AIC >= {bound:.1})"
+                ));
+                continue;
+            }
+        }
         match estimate_nested(exps, &si, settings) {
             Ok(e) => fits.push(e),
             Err(err) if fits.is_empty() && initial == InitialCondition::Estimate => {
@@ -251,7 +260,30 @@ pub fn estimate(
             Err(_) => {}
         }
     }
-    Ok(choose_initial(fits))
+    Ok(choose_initial(fits, &skipped))
+}
+
+/// A lower bound on the output errors' AIC of the zero initial condition, when it already
+/// exceeds a fitted one's by more than 2 (so `choose_initial` could never pick it): from rest
+/// at zero a strictly proper model's first output is exactly 0, so each experiment's first
+/// sample alone costs (w·y₀)², whatever the model. A record that starts in hover at 1 m is
+/// then not fitted from zero at all, which would cost as much as the other two fits together.
+fn zero_start_cannot_win(exps: &[Experiment], s: &Structure, fits: &[Estimate]) -> Option<f64> {
+    if s.zeros >= s.poles {
+        return None;
+    }
+    let best = fits
+        .iter()
+        .filter(|e| !matches!(e.lm.status, FitStatus::Failed { .. }))
+        .map(output_error_aic)
+        .fold(f64::INFINITY, f64::min);
+    let floor: f64 = exps
+        .iter()
+        .map(|e| (e.weight[0] * e.output[0]).powi(2))
+        .sum();
+    let n = exps.iter().map(Experiment::used).sum::<usize>().max(1) as f64;
+    let bound = n * (floor / n).max(1e-300).ln() + 2.0 * Layout::new(s, exps.len()).len() as f64;
+    (best.is_finite() && bound > best + 2.0).then_some(bound)
 }
 
 /// The output errors' AIC, n·ln(SSE/n) + 2·parameters.
@@ -264,7 +296,7 @@ fn output_error_aic(e: &Estimate) -> f64 {
 /// on the simulated output (the output errors' AIC), where a noise model cannot stand in for
 /// a wrong start: the first fit, in the order rest, zero, estimate, within 2 of the lowest
 /// AIC among those that did not fail; the choice says why.
-fn choose_initial(mut fits: Vec<Estimate>) -> Estimate {
+fn choose_initial(mut fits: Vec<Estimate>, skipped: &[String]) -> Estimate {
     let ok = |e: &Estimate| !matches!(e.lm.status, FitStatus::Failed { .. });
     let min = fits
         .iter()
@@ -275,7 +307,7 @@ fn choose_initial(mut fits: Vec<Estimate>) -> Estimate {
         .iter()
         .position(|e| ok(e) && output_error_aic(e) <= min + 2.0)
         .unwrap_or(0);
-    let summary: Vec<String> = fits
+    let mut summary: Vec<String> = fits
         .iter()
         .map(|e| {
             format!(
@@ -286,6 +318,7 @@ fn choose_initial(mut fits: Vec<Estimate>) -> Estimate {
             )
         })
         .collect();
+    summary.extend_from_slice(skipped);
     let mut chosen = fits.swap_remove(pick);
     chosen.initial_choice = format!(
         "auto: {} ({}; the first within 2 AIC of the lowest, in the order rest, zero, estimate)",
