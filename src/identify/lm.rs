@@ -1,7 +1,7 @@
 //! Levenberg–Marquardt with bounds: each step is a bounded QP solved by Clarabel.
 //!
-//! At θ with residuals r and Jacobian J (the problem's own where it has one in closed form, else central
-//! differences), the step δ solves the QP
+//! At θ with residuals r and Jacobian J (the problem's own where it has one in closed form,
+//! else central differences), the step δ solves the QP
 //!
 //! minimise ‖J δ + r‖² + μ Σⱼ dⱼ δⱼ²  subject to  lower − θ ≤ δ ≤ upper − θ,
 //!
