@@ -193,14 +193,67 @@ impl Residuals for PlantProblem<'_> {
         }
         out.iter().all(|v| v.is_finite())
     }
+
+    /// The prediction is linear in h0, v0 and 1/m, and the delays enter only through the
+    /// double integrals, whose derivative in the delay is minus the single integral of the
+    /// delayed input's change from its first value: ∂A/∂T = −(∫u(s − T)ds − u₀·(t − t₀)).
+    fn eval_jacobian(&self, th: &[f64], out: &mut [f64], jac: &mut Mat<f64>) -> Option<bool> {
+        let (m, kd, t, tv) = (th[0], th[1], self.delay_of(th), self.speed_delay_of(th));
+        let e = self.windows.len();
+        let off = self.offset();
+        let t_col = self.estimates_delay().then_some(2);
+        let tv_col = self
+            .speed_delay
+            .then(|| 2 + usize::from(self.estimates_delay()));
+        jac.fill(0.0);
+        let mut row = 0;
+        for (i, w) in self.windows.iter().enumerate() {
+            let (a, va) = held_integrals(&w.exp.time, w.command, t);
+            let (b, vb) = held_integrals(&w.exp.time, w.speed, tv);
+            let (h0, v0) = (th[off + i], th[off + e + i]);
+            let t0 = w.exp.time[0];
+            for k in 0..w.exp.time.len() {
+                let wk = w.exp.weight[k];
+                if wk <= 0.0 {
+                    continue;
+                }
+                let dt = w.exp.time[k] - t0;
+                let thrust = a[k] - kd * b[k];
+                out[row] = wk * (h0 + v0 * dt + thrust / m - w.exp.output[k]);
+                jac[(row, 0)] = -wk * thrust / (m * m);
+                jac[(row, 1)] = -wk * b[k] / m;
+                let da = -(va[k] - w.command[0] * dt);
+                let db = -(vb[k] - w.speed[0] * dt);
+                match (t_col, tv_col) {
+                    (Some(c), Some(cv)) => {
+                        jac[(row, c)] = wk * da / m;
+                        jac[(row, cv)] = -wk * kd * db / m;
+                    }
+                    (Some(c), None) => jac[(row, c)] = wk * (da - kd * db) / m,
+                    (None, Some(cv)) => jac[(row, cv)] = -wk * kd * db / m,
+                    (None, None) => {}
+                }
+                jac[(row, off + i)] = wk;
+                jac[(row, off + e + i)] = wk * dt;
+                row += 1;
+            }
+        }
+        Some(out.iter().all(|v| v.is_finite()))
+    }
 }
 
 /// ∫∫ u from `time[0]`, at every sample time, for `u` held from each sample and reaching the
 /// plant `delay` s later (before the first sample arrives, its value: the window starts at
 /// rest). Exact: the integrand is piecewise constant between the events.
 pub fn held_double_integral(time: &[f64], u: &[f64], delay: f64) -> Vec<f64> {
+    held_integrals(time, u, delay).0
+}
+
+/// The double integral of [`held_double_integral`] and the single one beside it.
+fn held_integrals(time: &[f64], u: &[f64], delay: f64) -> (Vec<f64>, Vec<f64>) {
     let n = time.len();
     let mut out = Vec::with_capacity(n);
+    let mut rate = Vec::with_capacity(n);
     let (mut h, mut v, mut tc) = (0.0, 0.0, time[0]);
     let mut value = u[0];
     let (mut k, mut j) = (0, 0);
@@ -221,10 +274,11 @@ pub fn held_double_integral(time: &[f64], u: &[f64], delay: f64) -> Vec<f64> {
             j += 1;
         } else {
             out.push(h);
+            rate.push(v);
             k += 1;
         }
     }
-    out
+    (out, rate)
 }
 
 /// The plant structure over `group` (see the module's docs): needs the logged command and
@@ -477,6 +531,103 @@ pub(super) fn agreement(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The problem with only its residuals, for central differences.
+    struct Numerical<'a, 'b>(&'a PlantProblem<'b>);
+
+    impl Residuals for Numerical<'_, '_> {
+        fn len(&self) -> usize {
+            self.0.len()
+        }
+        fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
+            self.0.eval(th, out)
+        }
+    }
+
+    #[test]
+    fn the_plant_jacobian_matches_central_differences() {
+        // Two windows of an irregular command and speed on a 65 ms grid with held samples
+        // (weight 0), the delays off the grid.
+        let windows: Vec<(Experiment, Vec<f64>, Vec<f64>)> = (0..2)
+            .map(|i| {
+                let time: Vec<f64> = (0..150)
+                    .map(|k| 3.0 * i as f64 + k as f64 * 0.065)
+                    .collect();
+                let command: Vec<f64> = time.iter().map(|t| (1.7 * t).sin() + 0.3).collect();
+                let speed: Vec<f64> = time.iter().map(|t| 0.4 * (0.9 * t).cos()).collect();
+                let output = time.iter().map(|t| 1.0 + 0.1 * t).collect();
+                let weight = (0..time.len())
+                    .map(|k| f64::from(u8::from(k % 5 != 2)))
+                    .collect();
+                let input = vec![0.0; time.len()];
+                (
+                    Experiment {
+                        time,
+                        input,
+                        output,
+                        weight,
+                    },
+                    command,
+                    speed,
+                )
+            })
+            .collect();
+        for (delay, speed_delay) in [
+            (DelayOption::Estimate, false),
+            (DelayOption::Estimate, true),
+            (DelayOption::Fixed(0.1), true),
+            (DelayOption::None, false),
+        ] {
+            let problem = PlantProblem {
+                windows: windows
+                    .iter()
+                    .map(|(exp, command, speed)| Window {
+                        exp,
+                        command,
+                        speed,
+                    })
+                    .collect(),
+                delay,
+                speed_delay,
+            };
+            let mut th = vec![0.42, 1.3];
+            if problem.estimates_delay() {
+                th.push(0.113);
+            }
+            if speed_delay {
+                th.push(0.071);
+            }
+            th.extend([1.0, 1.1, 0.02, -0.03]);
+            let n = problem.len();
+            let mut r = vec![0.0; n];
+            let mut jac = Mat::<f64>::zeros(n, th.len());
+            assert_eq!(problem.eval_jacobian(&th, &mut r, &mut jac), Some(true));
+            let mut direct = vec![0.0; n];
+            assert!(problem.eval(&th, &mut direct));
+            let inf = vec![f64::INFINITY; th.len()];
+            let ninf = vec![f64::NEG_INFINITY; th.len()];
+            let fd = lm::jacobian(&Numerical(&problem), &th, &direct, &ninf, &inf);
+            let ymax = direct.iter().fold(1.0, |m: f64, v| m.max(v.abs()));
+            for col in 0..th.len() {
+                // Central differences, h = 1e-6·max(|θ|, 1e-3): the integrals are piecewise
+                // quadratic in the delay, so the truncation error is O(h²) away from the
+                // events; rounding δ/h with δ ≈ 50·eps·|y|.
+                let h = 1e-6 * th[col].abs().max(1e-3);
+                let scale = (0..n).map(|i| fd[(i, col)].abs()).fold(1e-3, f64::max);
+                let tol = 1e-6 * scale + 50.0 * f64::EPSILON * ymax / h;
+                for i in 0..n {
+                    assert!((r[i] - direct[i]).abs() < 1e-12 * (1.0 + direct[i].abs()));
+                    let err = (jac[(i, col)] - fd[(i, col)]).abs();
+                    assert!(
+                        err < tol,
+                        "{delay:?} {speed_delay} column {col} row {i}: {} vs {}",
+                        jac[(i, col)],
+                        fd[(i, col)]
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn the_double_integral_of_a_delayed_held_step_is_its_parabola() {
