@@ -9,7 +9,7 @@
 use super::validate::RawTable;
 use super::LogError;
 use super::MAX_COLUMNS;
-use ::csv::{ByteRecord, ReaderBuilder, Trim};
+use ::csv::{ByteRecord, ReaderBuilder};
 use std::collections::HashSet;
 
 /// Parses `bytes` into a table whose time column is `time_column`; checks the shape and
@@ -22,31 +22,32 @@ pub(crate) fn parse(file: &str, bytes: &[u8], time_column: &str) -> Result<RawTa
     let mut reader = ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
-        .trim(Trim::All)
         .delimiter(delimiter(bytes))
         .from_reader(bytes);
-    let mut records = reader.byte_records();
+    // One record, refilled row after row: no allocation per row.
+    let mut record = ByteRecord::new();
     let mut lines = LineCounter::default();
-    let mut next = || -> Result<Option<(u64, ByteRecord)>, LogError> {
+    let mut next = |r: &mut ByteRecord| -> Result<Option<u64>, LogError> {
         loop {
-            match records.next() {
-                None => return Ok(None),
-                Some(Err(e)) => return Err(csv_error(file, &e)),
-                Some(Ok(r)) if is_blank(&r) => continue,
-                Some(Ok(r)) => {
+            match reader.read_byte_record(r) {
+                Ok(false) => return Ok(None),
+                Err(e) => return Err(csv_error(file, &e)),
+                Ok(true) if is_blank(r) => continue,
+                Ok(true) => {
                     // The crate's position is where it began reading: before skipped blank lines.
                     let mut byte = r.position().map_or(0, |p| p.byte() as usize);
                     while matches!(bytes.get(byte), Some(b'\n' | b'\r')) {
                         byte += 1;
                     }
-                    return Ok(Some((lines.line_at(bytes, byte), r)));
+                    return Ok(Some(lines.line_at(bytes, byte)));
                 }
             }
         }
     };
-    let Some((_, header)) = next()? else {
+    if next(&mut record)?.is_none() {
         return Err(LogError::Empty { file: file.into() });
-    };
+    }
+    let header = record.clone();
     if header.len() > MAX_COLUMNS {
         return Err(LogError::TooManyColumns {
             file: file.into(),
@@ -56,12 +57,12 @@ pub(crate) fn parse(file: &str, bytes: &[u8], time_column: &str) -> Result<RawTa
     }
     let names: Vec<String> = header
         .iter()
-        .map(|f| String::from_utf8_lossy(f).into_owned())
+        .map(|f| String::from_utf8_lossy(trim(f)).into_owned())
         .collect();
     let time_index = find_time(file, &names, time_column)?;
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
     let mut rows = Vec::new();
-    while let Some((line, record)) = next()? {
+    while let Some(line) = next(&mut record)? {
         if record.len() != names.len() {
             return Err(LogError::RaggedRow {
                 file: file.into(),
@@ -95,9 +96,14 @@ fn delimiter(bytes: &[u8]) -> u8 {
     }
 }
 
-/// A white-space-only line reads as one empty field (the csv crate already skips empty lines).
+/// A white-space-only line reads as one blank field (the csv crate already skips empty lines).
 fn is_blank(record: &ByteRecord) -> bool {
-    record.iter().all(|f| f.is_empty())
+    record.iter().all(|f| trim(f).is_empty())
+}
+
+/// A field without the ASCII white space around it.
+fn trim(field: &[u8]) -> &[u8] {
+    field.trim_ascii()
 }
 
 /// Line numbers from byte offsets (the csv crate's own line count skips blank lines).
@@ -115,10 +121,14 @@ impl LineCounter {
         let span = bytes
             .get(from..at.max(from).min(bytes.len()))
             .unwrap_or_default();
-        for (i, &b) in span.iter().enumerate() {
-            let lone_cr = b == b'\r' && bytes.get(from + i + 1) != Some(&b'\n');
-            if b == b'\n' || lone_cr {
-                self.line += 1;
+        // Counting newlines is a loop the compiler vectorises; the lone carriage returns
+        // (old Mac files) are looked for only where the span has a `\r` at all.
+        self.line += span.iter().filter(|&&b| b == b'\n').count() as u64;
+        if span.contains(&b'\r') {
+            for (i, &b) in span.iter().enumerate() {
+                if b == b'\r' && bytes.get(from + i + 1) != Some(&b'\n') {
+                    self.line += 1;
+                }
             }
         }
         self.byte = from + span.len();
@@ -166,6 +176,17 @@ fn find_time(file: &str, names: &[String], time_column: &str) -> Result<usize, L
 
 /// A field as a finite `f64`; the error keeps the field's text as written.
 fn number(file: &str, row: u64, column: &str, field: &[u8]) -> Result<f64, LogError> {
+    let field = trim(field);
+    // The common case parses the bytes as they are; only a bad field is turned into text
+    // for its message.
+    if let Some(x) = std::str::from_utf8(field)
+        .ok()
+        .and_then(|t| t.parse::<f64>().ok())
+    {
+        if x.is_finite() {
+            return Ok(x);
+        }
+    }
     let text = String::from_utf8_lossy(field);
     let bad = |non_finite: bool| {
         let (file, column, value) = (file.into(), column.into(), text.to_string());

@@ -124,39 +124,56 @@ impl PlantProblem<'_> {
         let p = 2 + 2 * e;
         let mut best: Option<(f64, Vec<f64>)> = None;
         for t in delays {
-            // Columns: A, −B (shared), then 1 and t − t0 per window.
-            let mut rows: Vec<(Vec<f64>, f64)> = Vec::new();
-            for (i, w) in self.windows.iter().enumerate() {
-                let a = held_double_integral(&w.exp.time, w.command, t);
-                let b = held_double_integral(&w.exp.time, w.speed, t);
-                let t0 = w.exp.time[0];
-                for k in 0..w.exp.time.len() {
-                    if w.exp.weight[k] <= 0.0 {
-                        continue;
+            // Columns: A, −B (shared), then 1 and t − t0 per window; the normal equations
+            // summed sample by sample, and the SSE from a second pass over the same rows.
+            let integrals: Vec<(Vec<f64>, Vec<f64>)> = self
+                .windows
+                .iter()
+                .map(|w| {
+                    (
+                        held_double_integral(&w.exp.time, w.command, t),
+                        held_double_integral(&w.exp.time, w.speed, t),
+                    )
+                })
+                .collect();
+            let each_row = |f: &mut dyn FnMut(&[f64], f64)| {
+                let mut x = vec![0.0; p];
+                for (i, (w, (a, b))) in self.windows.iter().zip(&integrals).enumerate() {
+                    let t0 = w.exp.time[0];
+                    for k in 0..w.exp.time.len() {
+                        if w.exp.weight[k] <= 0.0 {
+                            continue;
+                        }
+                        x.iter_mut().for_each(|v| *v = 0.0);
+                        x[0] = a[k];
+                        x[1] = -b[k];
+                        x[2 + i] = 1.0;
+                        x[2 + e + i] = w.exp.time[k] - t0;
+                        f(&x, w.exp.output[k]);
                     }
-                    let mut x = vec![0.0; p];
-                    x[0] = a[k];
-                    x[1] = -b[k];
-                    x[2 + i] = 1.0;
-                    x[2 + e + i] = w.exp.time[k] - t0;
-                    rows.push((x, w.exp.output[k]));
                 }
-            }
-            let xtx = Mat::from_fn(p, p, |r, c| {
-                rows.iter().map(|(x, _)| x[r] * x[c]).sum::<f64>()
+            };
+            let mut xtx = Mat::<f64>::zeros(p, p);
+            let mut xty = Mat::<f64>::zeros(p, 1);
+            each_row(&mut |x, y| {
+                for r in 0..p {
+                    if x[r] != 0.0 {
+                        xty[(r, 0)] += x[r] * y;
+                        for c in 0..p {
+                            xtx[(r, c)] += x[r] * x[c];
+                        }
+                    }
+                }
             });
-            let xty = Mat::from_fn(p, 1, |r, _| rows.iter().map(|(x, y)| x[r] * y).sum::<f64>());
             let Ok(llt) = xtx.llt(faer::Side::Lower) else {
                 continue;
             };
             let beta = llt.solve(&xty);
-            let sse: f64 = rows
-                .iter()
-                .map(|(x, y)| {
-                    let fit: f64 = (0..p).map(|j| x[j] * beta[(j, 0)]).sum();
-                    (y - fit).powi(2)
-                })
-                .sum();
+            let mut sse = 0.0;
+            each_row(&mut |x, y| {
+                let fit: f64 = (0..p).map(|j| x[j] * beta[(j, 0)]).sum();
+                sse += (y - fit).powi(2);
+            });
             let (inv_m, kd_over_m): (f64, f64) = (beta[(0, 0)], beta[(1, 0)]);
             if !(sse.is_finite() && inv_m > 0.0) {
                 continue;

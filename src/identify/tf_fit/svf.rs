@@ -28,19 +28,25 @@ pub(super) fn initial_estimate(p: &OutputError) -> Vec<f64> {
     // The filter bandwidth first (at the first delay of the grid), then the delay with it:
     // 4 + 11 least-squares problems rather than 4 × 11.
     let mut best: Option<(f64, Vec<f64>)> = None;
-    let mut best_lambda = 0.05 * nyquist;
+    let mut best_lambda = None;
     for lambda in bandwidths(p.exps, nyquist) {
-        let cand = score(svf_estimate(p, lambda, delays[0]));
+        // The filtered outputs do not depend on the delay: once per bandwidth.
+        let Some(outputs) = filtered_outputs(p, lambda) else {
+            continue;
+        };
+        let cand = score(svf_estimate(p, lambda, delays[0], &outputs));
         if cand
             .as_ref()
             .is_some_and(|c| best.as_ref().is_none_or(|b| c.0 < b.0))
         {
-            best_lambda = lambda;
+            best_lambda = Some((lambda, outputs));
         }
         best = better(best, cand);
     }
-    for &delay in &delays[1..] {
-        best = better(best, score(svf_estimate(p, best_lambda, delay)));
+    if let Some((lambda, outputs)) = best_lambda {
+        for &delay in &delays[1..] {
+            best = better(best, score(svf_estimate(p, lambda, delay, &outputs)));
+        }
     }
     best.map(|(_, t)| t).unwrap_or_else(|| fallback_theta(p))
 }
@@ -79,28 +85,44 @@ pub(super) fn fallback_theta(p: &OutputError) -> Vec<f64> {
     th
 }
 
-/// Equation-error estimate on signals filtered by λⁿ/(s + λ)ⁿ, the input delayed by `delay`.
-pub(super) fn svf_estimate(p: &OutputError, lambda: f64, delay: f64) -> Option<Vec<f64>> {
+/// At rest: deviations from the first sample; otherwise the signals as they are (the filters
+/// start at zero, so a start away from rest is a transient that decays).
+fn at_rest(p: &OutputError) -> bool {
+    !matches!(
+        p.structure.initial,
+        InitialCondition::Zero | InitialCondition::Estimate
+    )
+}
+
+/// sⁱ·λⁿ/(s + λ)ⁿ of each experiment's output, i = 0 … n.
+fn filtered_outputs(p: &OutputError, lambda: f64) -> Option<Vec<Vec<Vec<f64>>>> {
+    let n = p.layout.na;
+    p.exps
+        .iter()
+        .map(|exp| {
+            let y0 = if at_rest(p) { exp.output[0] } else { 0.0 };
+            let dy: Vec<f64> = exp.output.iter().map(|y| y - y0).collect();
+            filter_bank(&exp.time, &dy, n + 1, n, lambda, 0.0)
+        })
+        .collect()
+}
+
+/// Equation-error estimate on signals filtered by λⁿ/(s + λ)ⁿ, the input delayed by `delay`;
+/// `outputs` the filtered outputs of [`filtered_outputs`] at the same λ.
+fn svf_estimate(
+    p: &OutputError,
+    lambda: f64,
+    delay: f64,
+    outputs: &[Vec<Vec<f64>>],
+) -> Option<Vec<f64>> {
     let l = p.layout;
     let n = l.na;
     let width = l.nb + n;
     // Regressor rows, weighted, flat (one allocation for all samples), and the targets.
     let (mut rows, mut target) = (Vec::new(), Vec::new());
-    // At rest: deviations from the first sample; otherwise the signals as they are (the
-    // filters start at zero, so a start away from rest is a transient that decays).
-    let rest = !matches!(
-        p.structure.initial,
-        InitialCondition::Zero | InitialCondition::Estimate
-    );
-    for exp in p.exps {
-        let (y0, u0) = if rest {
-            (exp.output[0], exp.input[0])
-        } else {
-            (0.0, 0.0)
-        };
-        let dy: Vec<f64> = exp.output.iter().map(|y| y - y0).collect();
+    for (exp, yf) in p.exps.iter().zip(outputs) {
+        let u0 = if at_rest(p) { exp.input[0] } else { 0.0 };
         let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
-        let yf = filter_bank(&exp.time, &dy, n + 1, n, lambda, 0.0)?;
         let uf = filter_bank(&exp.time, &du, l.nb.max(1), n, lambda, delay)?;
         for k in 0..exp.time.len() {
             let w = exp.weight[k];
