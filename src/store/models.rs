@@ -300,27 +300,71 @@ fn join(
     Ok(models)
 }
 
+/// A model's row with its sources and tags as JSON arrays, so that one query (one round trip,
+/// one snapshot) reads a whole model.
+#[derive(FromRow)]
+struct WholeModelRow {
+    #[sqlx(flatten)]
+    row: ModelRow,
+    /// [[log_id, log_name, log_sha256], …] in their order.
+    sources: String,
+    /// [tag, …] sorted.
+    tags: String,
+}
+
 /// The model with this id, if any.
 pub async fn get(db: &Db, id: i64) -> Result<Option<StoredModel>, sqlx::Error> {
-    let (rows, sources, tags): (Vec<ModelRow>, Vec<SourceRow>, Vec<TagRow>) = on_db!(db, p => {
-        let rows = sqlx::query_as(concat!("SELECT ", model_columns!(), " FROM models WHERE id = $1"))
+    let row: Option<WholeModelRow> = match db {
+        Db::Sqlite(p) => {
+            sqlx::query_as(concat!(
+                "SELECT ",
+                model_columns!(),
+                ", (SELECT json_group_array(json_array(log_id, log_name, log_sha256) ORDER BY position) \
+                 FROM model_logs WHERE model_id = models.id) AS sources, \
+                 (SELECT json_group_array(tag ORDER BY tag) FROM model_tags \
+                 WHERE model_id = models.id) AS tags FROM models WHERE id = $1"
+            ))
             .bind(id)
-            .fetch_all(p)
-            .await?;
-        let sources = sqlx::query_as(
-            "SELECT model_id, log_id, log_name, log_sha256 FROM model_logs \
-             WHERE model_id = $1 ORDER BY position",
-        )
-        .bind(id)
-        .fetch_all(p)
-        .await?;
-        let tags = sqlx::query_as("SELECT model_id, tag FROM model_tags WHERE model_id = $1 ORDER BY tag")
+            .fetch_optional(p)
+            .await?
+        }
+        Db::Postgres(p) => {
+            sqlx::query_as(concat!(
+                "SELECT ",
+                model_columns!(),
+                ", (SELECT coalesce(json_agg(json_build_array(log_id, log_name, log_sha256) \
+                 ORDER BY position), '[]'::json)::text FROM model_logs \
+                 WHERE model_id = models.id) AS sources, \
+                 (SELECT coalesce(json_agg(tag ORDER BY tag), '[]'::json)::text FROM model_tags \
+                 WHERE model_id = models.id) AS tags FROM models WHERE id = $1"
+            ))
             .bind(id)
-            .fetch_all(p)
-            .await?;
-        (rows, sources, tags)
-    });
-    Ok(join(rows, sources, tags)?.pop())
+            .fetch_optional(p)
+            .await?
+        }
+    };
+    let Some(whole) = row else {
+        return Ok(None);
+    };
+    let undecodable = |column: &str, e: serde_json::Error| sqlx::Error::ColumnDecode {
+        index: column.into(),
+        source: Box::new(e),
+    };
+    let sources: Vec<(Option<i64>, String, String)> =
+        serde_json::from_str(&whole.sources).map_err(|e| undecodable("sources", e))?;
+    let tags: Vec<String> =
+        serde_json::from_str(&whole.tags).map_err(|e| undecodable("tags", e))?;
+    let sources = sources
+        .into_iter()
+        .map(|(log_id, name, sha256)| ModelSource {
+            log_id,
+            name,
+            sha256,
+        })
+        .collect();
+    let mut model = whole.row.into_model(sources)?;
+    model.tags = tags;
+    Ok(Some(model))
 }
 
 /// The filter of [`list`], written once for the page and for its sources.
