@@ -198,3 +198,30 @@ fn step_response_900_samples(b: divan::Bencher) {
     let t = quadid::simulate::time_grid(900.0 * 0.065, 0.065);
     b.bench(|| quadid::simulate::step_response(&g, &t).expect("simulates"));
 }
+
+/// Parsing and validating a large CSV: 760 000 rows of 7 columns (64 MB), as a long log at
+/// 200 Hz would be.
+#[divan::bench(sample_count = 10)]
+fn csv_760_000_rows(b: divan::Bencher) {
+    use std::fmt::Write;
+    let mut s = String::from("t,h_ref,h,vz_ref,vz,extra1,extra2\n");
+    for k in 0..760_000 {
+        let t = k as f64 * 0.005;
+        let _ = writeln!(
+            s,
+            "{:.6},{:.6},{:.9},{:.9},{:.9},{:.9},{:.9}",
+            t,
+            1.0 + (t * 0.1).sin(),
+            (t * 0.3).cos(),
+            (t * 0.7).sin() * 0.1,
+            (t * 1.1).cos() * 0.2,
+            (t * 0.01).sin(),
+            t.sqrt()
+        );
+    }
+    if let Ok(path) = std::env::var("QUADID_BENCH_CSV") {
+        // The same bytes for a side-by-side run of another reader.
+        std::fs::write(path, &s).expect("writable");
+    }
+    b.bench(|| FlightLog::from_csv("big.csv", s.as_bytes(), "t").expect("valid"));
+}
