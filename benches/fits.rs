@@ -88,21 +88,10 @@ fn height_plant_whole_flight(b: divan::Bencher) {
 /// A height step of 0.5 m at kp 1 in `samples` samples: the sample data's flight (5 s before
 /// the step, 20 s after it) sampled finer, so the cost can be read against the record's length.
 fn height_record(samples: usize) -> FlightLog {
-    use quadid::synth::{height_log, HeightTruth};
+    use quadid::synth::{height_log, sample_height_truth, HeightTruth};
     let truth = HeightTruth {
-        mass_kg: 0.42,
-        kd: 1.3,
-        kp: 1.0,
-        delay_s: 0.1,
-        vz_max: 1.0,
         dt: 25.0 / samples as f64,
-        step_time_s: 5.0,
-        step_m: 0.5,
-        noise_std_m: 0.005,
-        speed_noise_std_m_s: 0.02,
-        held_fraction: 0.15,
-        seed: 1,
-        saturates: false,
+        ..sample_height_truth()
     };
     let csv = height_log(&truth).to_csv();
     FlightLog::from_csv("height.csv", csv.as_bytes(), "t").expect("valid")

@@ -226,10 +226,10 @@ fn pitch_table(truth: &PitchTruth, time: Vec<f64>, r: Vec<f64>) -> Table {
     }
 }
 
-/// The sample data of data/: (file name, CSV text, ground truth JSON).
-pub fn sample_data() -> Vec<(String, String, String)> {
-    let mut out = Vec::new();
-    let base = HeightTruth {
+/// The height flight of data/height_kp1.0.csv: a 0.42 kg drone, kd 1.3, kp 1, a 0.1 s delay,
+/// a 0.5 m step at 5 s, 65 ms sampling.
+pub fn sample_height_truth() -> HeightTruth {
+    HeightTruth {
         mass_kg: 0.42,
         kd: 1.3,
         kp: 1.0,
@@ -243,7 +243,13 @@ pub fn sample_data() -> Vec<(String, String, String)> {
         held_fraction: 0.15,
         seed: 1,
         saturates: false,
-    };
+    }
+}
+
+/// The sample data of data/: (file name, CSV text, ground truth JSON).
+pub fn sample_data() -> Vec<(String, String, String)> {
+    let mut out = Vec::new();
+    let base = sample_height_truth();
     let heights = [
         ("height_kp1.0", HeightTruth { ..base.clone() }),
         (
