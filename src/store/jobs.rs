@@ -313,7 +313,7 @@ pub async fn finish(
         // The condition on the lease is what makes finishing happen once: a worker whose job
         // was taken over updates nothing, and its models roll back with this transaction.
         let updated = match &mut tx {
-            super::Tx::Sqlite(t) => sqlx::query(concat!(
+            super::Tx::Sqlite(t, _) => sqlx::query(concat!(
                 "UPDATE jobs SET status = $1, model_ids = $2, error = $3, lease_owner = NULL, \
                  lease_until = NULL, updated_at = ",
                 sqlite_now!(),

@@ -28,8 +28,10 @@ pub mod models;
 use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{PgPool, Postgres, Sqlite, SqlitePool, Transaction};
-use std::path::Path;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
+use std::sync::Arc;
 use std::time::Duration;
 
 pub use crate::log::LogMeta;
@@ -69,8 +71,27 @@ impl From<PgPool> for Db {
 
 /// A write transaction on either engine.
 pub enum Tx {
-    Sqlite(Transaction<'static, Sqlite>),
+    /// With this process's turn at the database file (see [`Db::begin_write`]).
+    Sqlite(Transaction<'static, Sqlite>, WriteTurn),
     Postgres(Transaction<'static, Postgres>),
+}
+
+/// One writer at a time per SQLite file within this process, held for a write transaction's
+/// life.
+pub struct WriteTurn(#[allow(dead_code)] tokio::sync::OwnedMutexGuard<()>);
+
+/// The turn of the SQLite file `path` among this process's writers.
+async fn write_turn(path: &Path) -> WriteTurn {
+    static TURNS: std::sync::LazyLock<
+        std::sync::Mutex<HashMap<PathBuf, Arc<tokio::sync::Mutex<()>>>>,
+    > = std::sync::LazyLock::new(Default::default);
+    let turn = TURNS
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+        .entry(path.to_path_buf())
+        .or_default()
+        .clone();
+    WriteTurn(turn.lock_owned().await)
 }
 
 /// Expands `$body` once per engine with `$pool` bound to that engine's pool.
@@ -87,7 +108,7 @@ macro_rules! on_db {
 macro_rules! on_tx {
     ($tx:expr, $conn:ident => $body:expr) => {
         match $tx {
-            $crate::store::Tx::Sqlite(t) => {
+            $crate::store::Tx::Sqlite(t, _) => {
                 let $conn = &mut **t;
                 $body
             }
@@ -174,11 +195,18 @@ impl Db {
     ///
     /// A deferred SQLite transaction that reads first and writes later can fail with
     /// SQLITE_BUSY at the upgrade without waiting; `BEGIN IMMEDIATE` waits for the lock under
-    /// `busy_timeout` instead, so concurrent writers queue rather than fail. PostgreSQL runs
-    /// at READ COMMITTED, where the statements used here wait on row locks, not fail.
+    /// `busy_timeout` instead, so concurrent writers queue rather than fail. Within one
+    /// process the writers first queue for their turn at the file: SQLite's busy handler
+    /// waits by sleeping (1, 2, 5, … up to 100 ms at a time), so writers left to find the lock
+    /// taken wait far longer than the commit before them takes; the turn hands the lock on as
+    /// soon as it is free, and busy_timeout is left for other processes. PostgreSQL runs at
+    /// READ COMMITTED, where the statements used here wait on row locks, not fail.
     pub async fn begin_write(&self) -> Result<Tx, sqlx::Error> {
         Ok(match self {
-            Db::Sqlite(p) => Tx::Sqlite(p.begin_with("BEGIN IMMEDIATE").await?),
+            Db::Sqlite(p) => {
+                let turn = write_turn(p.connect_options().get_filename()).await;
+                Tx::Sqlite(p.begin_with("BEGIN IMMEDIATE").await?, turn)
+            }
             Db::Postgres(p) => Tx::Postgres(p.begin().await?),
         })
     }
@@ -209,7 +237,7 @@ impl Db {
 impl Tx {
     pub async fn commit(self) -> Result<(), sqlx::Error> {
         match self {
-            Tx::Sqlite(t) => t.commit().await,
+            Tx::Sqlite(t, _turn) => t.commit().await,
             Tx::Postgres(t) => t.commit().await,
         }
     }
