@@ -184,17 +184,8 @@ impl<P: Residuals> Residuals for Whitened<'_, P> {
         let ok = self.inner.eval_jacobian(theta, out, jac)?;
         if ok {
             self.noise.whiten(out);
-            let mut column = vec![0.0; jac.nrows()];
             for c in 0..jac.ncols() {
-                column
-                    .iter_mut()
-                    .enumerate()
-                    .for_each(|(r, v)| *v = jac[(r, c)]);
-                self.noise.whiten(&mut column);
-                column
-                    .iter()
-                    .enumerate()
-                    .for_each(|(r, v)| jac[(r, c)] = *v);
+                self.noise.whiten(jac.col_as_slice_mut(c));
             }
         }
         Some(ok)
