@@ -113,17 +113,13 @@ impl PlantProblem<'_> {
             .collect()
     }
 
-    /// The start: the linear least squares at each delay of a grid, the best of them.
+    /// The start: the linear least squares at each delay of a grid, the best of them. The
+    /// grid is coarse to fine: every 50 ms to 0.5 s, then every 12.5 ms within 37.5 ms of the
+    /// best (17 problems instead of 41 at one spacing; the refinement moves the delay on).
     fn start(&self) -> Option<Vec<f64>> {
-        let delays: Vec<f64> = match self.delay {
-            DelayOption::Estimate => (0..=40).map(|i| i as f64 * 0.0125).collect(),
-            DelayOption::None => vec![0.0],
-            DelayOption::Fixed(t) => vec![t],
-        };
         let e = self.windows.len();
         let p = 2 + 2 * e;
-        let mut best: Option<(f64, Vec<f64>)> = None;
-        for t in delays {
+        let at = |t: f64| -> Option<(f64, Vec<f64>)> {
             // Columns: A, −B (shared), then 1 and t − t0 per window; the normal equations
             // summed sample by sample, and the SSE from a second pass over the same rows.
             let integrals: Vec<(Vec<f64>, Vec<f64>)> = self
@@ -166,7 +162,7 @@ impl PlantProblem<'_> {
                 }
             });
             let Ok(llt) = xtx.llt(faer::Side::Lower) else {
-                continue;
+                return None;
             };
             let beta = llt.solve(&xty);
             let mut sse = 0.0;
@@ -176,18 +172,39 @@ impl PlantProblem<'_> {
             });
             let (inv_m, kd_over_m): (f64, f64) = (beta[(0, 0)], beta[(1, 0)]);
             if !(sse.is_finite() && inv_m > 0.0) {
-                continue;
+                return None;
             }
             let mut th = vec![1.0 / inv_m, (kd_over_m / inv_m).max(0.0)];
             if self.estimates_delay() {
                 th.push(t);
             }
             th.extend((0..2 * e).map(|j| beta[(2 + j, 0)]));
-            if best.as_ref().is_none_or(|(s, _)| sse < *s) {
-                best = Some((sse, th));
+            Some((sse, th))
+        };
+        let best_of = |delays: &mut dyn Iterator<Item = f64>| {
+            delays
+                .filter_map(|t| at(t).map(|(sse, th)| (sse, t, th)))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+        };
+        let best = match self.delay {
+            DelayOption::Estimate => {
+                let coarse = best_of(&mut (0..=10).map(|i| i as f64 * 0.05));
+                let centre = coarse.as_ref().map_or(0.0, |c| c.1);
+                let fine = best_of(
+                    &mut [-3.0, -2.0, -1.0, 1.0, 2.0, 3.0]
+                        .into_iter()
+                        .map(|k| centre + k * 0.0125)
+                        .filter(|t| (0.0..=0.5).contains(t)),
+                );
+                match (coarse, fine) {
+                    (Some(c), Some(f)) => Some(if f.0 < c.0 { f } else { c }),
+                    (c, f) => c.or(f),
+                }
             }
-        }
-        best.map(|(_, th)| th)
+            DelayOption::None => best_of(&mut std::iter::once(0.0)),
+            DelayOption::Fixed(t) => best_of(&mut std::iter::once(t)),
+        };
+        best.map(|(_, _, th)| th)
     }
 }
 
