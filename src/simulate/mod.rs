@@ -151,7 +151,9 @@ fn check_signal(timepts: &[f64], inputs: &[f64]) -> Result<(), SimError> {
 /// Over each interval the delayed input switches where `t_j + delay` falls inside it; the
 /// interval is split there and each piece is propagated with its own exact discretisation.
 /// Discretisations are cached by step length, so a uniform grid costs one or two `expm`s
-/// whatever its length, and a fractional-sample delay is as exact as a whole-sample one.
+/// whatever its length, and a fractional-sample delay is as exact as a whole-sample one. A grid
+/// whose points are all within 10⁻⁴ of a step of a uniform one (a printed log's rounding) is
+/// simulated on that uniform grid.
 pub fn simulate_ss(
     ss: &StateSpace,
     timepts: &[f64],
