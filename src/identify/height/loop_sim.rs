@@ -92,18 +92,134 @@ pub fn simulate_loop_states(
 /// constant `lag` (at once when `lag` is 0), in units of force/mass: (Δh − v·dt, Δv, thrust
 /// at the end).
 pub fn lagged_motion(fa: f64, fc: f64, lag: f64, dt: f64) -> (f64, f64, f64) {
-    if lag <= 0.0 {
-        return (0.5 * fc * dt * dt, fc * dt, fc);
+    lagged(fa, fc, lag, dt)
+}
+
+/// [`lagged_motion`] in any [`Scalar`].
+fn lagged<S: Scalar>(fa: S, fc: S, lag: S, dt: S) -> (S, S, S) {
+    let half = S::constant(0.5);
+    if lag.value() <= 0.0 {
+        return (half * fc * dt * dt, fc * dt, fc);
     }
-    let decay = (-dt / lag).exp();
+    let ratio = S::constant(0.0) - dt / lag;
+    let decay = ratio.exp();
     let gap = fa - fc;
     // ∫Fa = fc·dt + gap·τ(1 − e), ∫∫Fa = fc·dt²/2 + gap·τ(dt − τ(1 − e)).
-    let one_minus = -(-dt / lag).exp_m1();
+    let one_minus = S::constant(0.0) - ratio.exp_m1();
     (
-        0.5 * fc * dt * dt + gap * lag * (dt - lag * one_minus),
+        half * fc * dt * dt + gap * lag * (dt - lag * one_minus),
         fc * dt + gap * lag * one_minus,
         fc + gap * decay,
     )
+}
+
+/// The numbers the loop's simulation runs on: f64, or [`Dual`] to carry its derivatives.
+pub(crate) trait Scalar:
+    Copy
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+{
+    fn constant(v: f64) -> Self;
+    fn value(self) -> f64;
+    fn exp(self) -> Self;
+    fn exp_m1(self) -> Self;
+}
+
+impl Scalar for f64 {
+    fn constant(v: f64) -> Self {
+        v
+    }
+    fn value(self) -> f64 {
+        self
+    }
+    fn exp(self) -> Self {
+        f64::exp(self)
+    }
+    fn exp_m1(self) -> Self {
+        f64::exp_m1(self)
+    }
+}
+
+/// A value with its derivatives with respect to the mass, kd and the delay (forward mode).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Dual {
+    pub v: f64,
+    pub d: [f64; 3],
+}
+
+impl Dual {
+    /// The `i`th of the three variables at `v`.
+    fn variable(v: f64, i: usize) -> Self {
+        let mut d = [0.0; 3];
+        d[i] = 1.0;
+        Self { v, d }
+    }
+}
+
+impl std::ops::Add for Dual {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        Self {
+            v: self.v + o.v,
+            d: std::array::from_fn(|i| self.d[i] + o.d[i]),
+        }
+    }
+}
+
+impl std::ops::Sub for Dual {
+    type Output = Self;
+    fn sub(self, o: Self) -> Self {
+        Self {
+            v: self.v - o.v,
+            d: std::array::from_fn(|i| self.d[i] - o.d[i]),
+        }
+    }
+}
+
+impl std::ops::Mul for Dual {
+    type Output = Self;
+    fn mul(self, o: Self) -> Self {
+        Self {
+            v: self.v * o.v,
+            d: std::array::from_fn(|i| self.d[i] * o.v + self.v * o.d[i]),
+        }
+    }
+}
+
+impl std::ops::Div for Dual {
+    type Output = Self;
+    fn div(self, o: Self) -> Self {
+        let q = self.v / o.v;
+        Self {
+            v: q,
+            d: std::array::from_fn(|i| (self.d[i] - q * o.d[i]) / o.v),
+        }
+    }
+}
+
+impl Scalar for Dual {
+    fn constant(v: f64) -> Self {
+        Self { v, d: [0.0; 3] }
+    }
+    fn value(self) -> f64 {
+        self.v
+    }
+    fn exp(self) -> Self {
+        let e = self.v.exp();
+        Self {
+            v: e,
+            d: self.d.map(|d| d * e),
+        }
+    }
+    fn exp_m1(self) -> Self {
+        let e = self.v.exp();
+        Self {
+            v: self.v.exp_m1(),
+            d: self.d.map(|d| d * e),
+        }
+    }
 }
 
 fn simulate_states(
@@ -113,41 +229,61 @@ fn simulate_states(
     kp: f64,
     noise: Option<(&[f64], &[f64])>,
 ) -> (Vec<f64>, Vec<f64>) {
+    run_loop(time, r, [p.mass, p.kd, p.delay, p.lag], kp, noise)
+}
+
+/// The event-driven simulation (module docs) in any [`Scalar`], for the physics
+/// [mass, kd, delay, lag].
+fn run_loop<S: Scalar>(
+    time: &[f64],
+    r: &[f64],
+    [mass, kd, delay, lag]: [S; 4],
+    kp: f64,
+    noise: Option<(&[f64], &[f64])>,
+) -> (Vec<S>, Vec<S>) {
     let n = time.len();
+    let zero = S::constant(0.0);
     let mut out = Vec::with_capacity(n);
     let mut speeds = Vec::with_capacity(n);
-    let (mut h, mut v, mut tc) = (0.0, 0.0, time[0]);
-    let mut force = vec![0.0; n];
+    let (mut h, mut v, mut tc) = (zero, zero, S::constant(time[0]));
+    let mut force = vec![zero; n];
     // The commanded force (per unit mass) in effect, and the thrust following it.
-    let (mut command, mut thrust) = (0.0, 0.0);
+    let (mut command, mut thrust) = (zero, zero);
     let (mut k, mut j) = (0, 0);
+    let kp = S::constant(kp);
     while k < n || j < k {
         // Next event: a sample (k) or a switch (j); at a tie the sample comes first so that
         // with T = 0 the command computed at t_k acts from t_k on.
         let ts = if k < n { time[k] } else { f64::INFINITY };
         let tw = if j < k {
-            time[j] + p.delay
+            time[j] + delay.value()
         } else {
             f64::INFINITY
         };
-        let te = ts.min(tw);
-        if te.is_infinite() {
+        if ts.min(tw).is_infinite() {
             break;
         }
+        // The event's time: a switch moves with the delay, a sample does not.
+        let te = if ts <= tw {
+            S::constant(ts)
+        } else {
+            S::constant(time[j]) + delay
+        };
         let dt = te - tc;
-        let (dh, dv, next) = lagged_motion(thrust, command, p.lag, dt);
-        h += v * dt + dh;
-        v += dv;
+        let (dh, dv, next) = lagged(thrust, command, lag, dt);
+        h = h + v * dt + dh;
+        v = v + dv;
         thrust = next;
         tc = te;
         if ts <= tw {
             out.push(h);
             speeds.push(v);
             let (nh, nv) = noise.map_or((0.0, 0.0), |(a, b)| (a[k], b[k]));
-            force[k] = kp * (r[k] - (h + nh)) - p.kd * (v + nv);
+            force[k] =
+                kp * (S::constant(r[k]) - (h + S::constant(nh))) - kd * (v + S::constant(nv));
             k += 1;
         } else {
-            command = force[j] / p.mass;
+            command = force[j] / mass;
             j += 1;
         }
     }
@@ -508,12 +644,165 @@ impl Residuals for LoopProblem<'_> {
         }
         out.iter().all(|v| v.is_finite())
     }
+
+    /// Forward mode through the event-driven simulation: every height and speed carries its
+    /// derivatives with respect to the mass, kd and the delay ([`Dual`]); a switch time moves
+    /// with the delay, a sample time does not. The lagged loop is left to central differences
+    /// (its lag's bound at 0 is where the motion's formula changes).
+    fn eval_jacobian(&self, th: &[f64], out: &mut [f64], jac: &mut faer::Mat<f64>) -> Option<bool> {
+        if self.lag {
+            return None;
+        }
+        jac.fill(0.0);
+        let mut sims = Vec::with_capacity(self.exps.len());
+        for (e, (exp, kp)) in self.exps.iter().enumerate() {
+            let p = self.physics(th, e);
+            let r0 = exp.input[0];
+            let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
+            let vars = [
+                Dual::variable(p.mass, 0),
+                Dual::variable(p.kd, 1),
+                Dual::variable(p.delay, 2),
+                Dual::constant(0.0),
+            ];
+            sims.push(run_loop(&exp.time, &r, vars, *kp, None));
+        }
+        // θ's column of each of the three variables in experiment e (none for a delay that is
+        // not estimated).
+        let columns = |e: usize| -> [Option<usize>; 3] {
+            let kd = 1 + if self.kd_per_flight() { e } else { 0 };
+            let delay = self
+                .estimates_delay()
+                .then(|| 1 + self.kds() + if self.delay_per_flight() { e } else { 0 });
+            [Some(0), Some(kd), delay]
+        };
+        let mut row = 0;
+        for (e, ((exp, _), (h, _))) in self.exps.iter().zip(&sims).enumerate() {
+            let h0 = th[self.offset_index() + e];
+            for k in 0..exp.time.len() {
+                let w = exp.weight[k];
+                if w > 0.0 {
+                    out[row] = w * (h[k].v + h0 - exp.output[k]);
+                    for (i, col) in columns(e).into_iter().enumerate() {
+                        if let Some(c) = col {
+                            jac[(row, c)] = w * h[k].d[i];
+                        }
+                    }
+                    jac[(row, self.offset_index() + e)] = w;
+                    row += 1;
+                }
+            }
+        }
+        if self.speed_weight > 0.0 {
+            let w = self.speed_weight;
+            for (e, ((_, v), meas)) in sims.iter().zip(&self.speeds).enumerate() {
+                for (sim, m) in v.iter().zip(meas.iter().flat_map(|m| m.iter())) {
+                    out[row] = w * (sim.v - m);
+                    for (i, col) in columns(e).into_iter().enumerate() {
+                        if let Some(c) = col {
+                            jac[(row, c)] = w * sim.d[i];
+                        }
+                    }
+                    row += 1;
+                }
+            }
+        }
+        Some(out.iter().all(|v| v.is_finite()))
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::identify::lm;
     use crate::simulate::{step_response, time_grid};
+
+    /// The problem with only its residuals, for central differences.
+    struct Numerical<'a, 'b>(&'a LoopProblem<'b>);
+
+    impl Residuals for Numerical<'_, '_> {
+        fn len(&self) -> usize {
+            self.0.len()
+        }
+        fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
+            self.0.eval(th, out)
+        }
+    }
+
+    #[test]
+    fn the_forward_mode_jacobian_matches_central_differences() {
+        // Two steps at kp 1 and 2 on a 65 ms grid with held samples (weight 0), a delay off
+        // the grid, speeds fitted beside the heights; shared and per-flight kd and delay.
+        let exps: Vec<Experiment> = (0..2)
+            .map(|i| {
+                let time = time_grid(12.0, 0.065);
+                let input: Vec<f64> = time
+                    .iter()
+                    .map(|&t| 1.0 + if t > 1.0 { 0.5 + 0.2 * i as f64 } else { 0.0 })
+                    .collect();
+                let output = time.iter().map(|t| 1.0 + 0.04 * t).collect();
+                let weight = (0..time.len())
+                    .map(|k| f64::from(u8::from(k % 6 != 1)))
+                    .collect();
+                Experiment {
+                    time,
+                    input,
+                    output,
+                    weight,
+                }
+            })
+            .collect();
+        let speeds: Vec<Vec<f64>> = exps
+            .iter()
+            .map(|e| e.time.iter().map(|t| 0.02 * t.sin()).collect())
+            .collect();
+        for (share, delay) in [
+            (Share::ALL, DelayOption::Estimate),
+            ("m".parse::<Share>().expect("valid"), DelayOption::Estimate),
+            (Share::ALL, DelayOption::Fixed(0.1)),
+            (Share::ALL, DelayOption::None),
+        ] {
+            let problem = LoopProblem::new(vec![(&exps[0], 1.0), (&exps[1], 2.0)], delay)
+                .sharing(share)
+                .with_speeds(speeds.iter().map(|v| Some(v.as_slice())).collect(), 0.3);
+            let (lo, _) = problem.bounds();
+            let th: Vec<f64> = (0..lo.len())
+                .map(|i| match i {
+                    0 => 0.42,
+                    _ if i < 1 + problem.kds() => 1.3 + 0.1 * i as f64,
+                    _ if i < problem.offset_index() => 0.113 + 0.01 * i as f64,
+                    _ => 0.01 * i as f64,
+                })
+                .collect();
+            let n = problem.len();
+            let mut r = vec![0.0; n];
+            let mut jac = faer::Mat::<f64>::zeros(n, th.len());
+            assert_eq!(problem.eval_jacobian(&th, &mut r, &mut jac), Some(true));
+            let mut direct = vec![0.0; n];
+            assert!(problem.eval(&th, &mut direct));
+            let inf = vec![f64::INFINITY; th.len()];
+            let ninf = vec![f64::NEG_INFINITY; th.len()];
+            let fd = lm::jacobian(&Numerical(&problem), &th, &direct, &ninf, &inf);
+            let ymax = direct.iter().fold(1.0, |m: f64, v| m.max(v.abs()));
+            for col in 0..th.len() {
+                // Central differences, h = 1e-6·max(|θ|, 1e-3): truncation O(h²) away from the
+                // event reorderings a step can cross, rounding δ/h with δ ≈ 50·eps·|y|.
+                let h = 1e-6 * th[col].abs().max(1e-3);
+                let scale = (0..n).map(|i| fd[(i, col)].abs()).fold(1e-3, f64::max);
+                let tol = 1e-6 * scale + 50.0 * f64::EPSILON * ymax / h;
+                for i in 0..n {
+                    assert!((r[i] - direct[i]).abs() < 1e-12 * (1.0 + direct[i].abs()));
+                    let err = (jac[(i, col)] - fd[(i, col)]).abs();
+                    assert!(
+                        err < tol,
+                        "{share} {delay:?} column {col} row {i}: {} vs {}",
+                        jac[(i, col)],
+                        fd[(i, col)]
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn without_delay_and_with_fast_sampling_the_loop_is_equation_41() {
