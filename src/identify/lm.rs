@@ -328,6 +328,74 @@ pub fn jacobian(
     jac
 }
 
+/// Checks a problem's closed-form Jacobian against central differences of `reference` (the
+/// residuals computed another way, or the same way), at θ: the residuals to `residual_tol`
+/// relative, each column to 10⁻⁶ of its largest entry (the differences' O(h²) truncation)
+/// plus their rounding δ/h, with δ = 50·eps·|r| what a few hundred steps of a simulation
+/// accumulate in each residual and h = 10⁻⁶·max(|θⱼ|, 10⁻³) their step. `label` names the case
+/// in a failure.
+#[cfg(test)]
+pub(crate) fn assert_jacobian_matches_differences(
+    problem: &impl Residuals,
+    reference: &dyn Fn(&[f64], &mut [f64]) -> bool,
+    th: &[f64],
+    residual_tol: f64,
+    label: &str,
+) {
+    struct Reference<'a> {
+        len: usize,
+        eval: &'a dyn Fn(&[f64], &mut [f64]) -> bool,
+    }
+    impl Residuals for Reference<'_> {
+        fn len(&self) -> usize {
+            self.len
+        }
+        fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
+            (self.eval)(th, out)
+        }
+    }
+    let n = problem.len();
+    let mut r = vec![0.0; n];
+    let mut jac = Mat::<f64>::zeros(n, th.len());
+    assert_eq!(
+        problem.eval_jacobian(th, &mut r, &mut jac),
+        Some(true),
+        "{label}"
+    );
+    let mut direct = vec![0.0; n];
+    assert!(reference(th, &mut direct), "{label}");
+    for i in 0..n {
+        assert!(
+            (r[i] - direct[i]).abs() < residual_tol * (1.0 + direct[i].abs()),
+            "{label} row {i}: {} vs {}",
+            r[i],
+            direct[i]
+        );
+    }
+    let inf = vec![f64::INFINITY; th.len()];
+    let ninf = vec![f64::NEG_INFINITY; th.len()];
+    let numerical = Reference {
+        len: n,
+        eval: reference,
+    };
+    let fd = jacobian(&numerical, th, &direct, &ninf, &inf);
+    let rmax = direct.iter().fold(1.0, |m: f64, v| m.max(v.abs()));
+    for col in 0..th.len() {
+        let h = 1e-6 * th[col].abs().max(1e-3);
+        let scale = (0..n).map(|i| fd[(i, col)].abs()).fold(1e-3, f64::max);
+        let tol = 1e-6 * scale + 50.0 * f64::EPSILON * rmax / h;
+        for i in 0..n {
+            let err = (jac[(i, col)] - fd[(i, col)]).abs();
+            assert!(
+                err < tol,
+                "{label} column {col} row {i}: {} vs {}",
+                jac[(i, col)],
+                fd[(i, col)]
+            );
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -566,18 +566,6 @@ pub(super) fn agreement(
 mod tests {
     use super::*;
 
-    /// The problem with only its residuals, for central differences.
-    struct Numerical<'a, 'b>(&'a PlantProblem<'b>);
-
-    impl Residuals for Numerical<'_, '_> {
-        fn len(&self) -> usize {
-            self.0.len()
-        }
-        fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
-            self.0.eval(th, out)
-        }
-    }
-
     #[test]
     fn the_plant_jacobian_matches_central_differences() {
         // Two windows of an irregular command and speed on a 65 ms grid with held samples
@@ -632,34 +620,9 @@ mod tests {
                 th.push(0.071);
             }
             th.extend([1.0, 1.1, 0.02, -0.03]);
-            let n = problem.len();
-            let mut r = vec![0.0; n];
-            let mut jac = Mat::<f64>::zeros(n, th.len());
-            assert_eq!(problem.eval_jacobian(&th, &mut r, &mut jac), Some(true));
-            let mut direct = vec![0.0; n];
-            assert!(problem.eval(&th, &mut direct));
-            let inf = vec![f64::INFINITY; th.len()];
-            let ninf = vec![f64::NEG_INFINITY; th.len()];
-            let fd = lm::jacobian(&Numerical(&problem), &th, &direct, &ninf, &inf);
-            let ymax = direct.iter().fold(1.0, |m: f64, v| m.max(v.abs()));
-            for col in 0..th.len() {
-                // Central differences, h = 1e-6·max(|θ|, 1e-3): the integrals are piecewise
-                // quadratic in the delay, so the truncation error is O(h²) away from the
-                // events; rounding δ/h with δ ≈ 50·eps·|y|.
-                let h = 1e-6 * th[col].abs().max(1e-3);
-                let scale = (0..n).map(|i| fd[(i, col)].abs()).fold(1e-3, f64::max);
-                let tol = 1e-6 * scale + 50.0 * f64::EPSILON * ymax / h;
-                for i in 0..n {
-                    assert!((r[i] - direct[i]).abs() < 1e-12 * (1.0 + direct[i].abs()));
-                    let err = (jac[(i, col)] - fd[(i, col)]).abs();
-                    assert!(
-                        err < tol,
-                        "{delay:?} {speed_delay} column {col} row {i}: {} vs {}",
-                        jac[(i, col)],
-                        fd[(i, col)]
-                    );
-                }
-            }
+            let direct = |th: &[f64], out: &mut [f64]| problem.eval(th, out);
+            let label = format!("{delay:?} speed delay {speed_delay}");
+            lm::assert_jacobian_matches_differences(&problem, &direct, &th, 1e-12, &label);
         }
     }
 

@@ -276,10 +276,9 @@ fn run<const N: usize>(
 #[cfg(test)]
 mod tests {
     use super::super::{Layout, OutputError, Structure};
-    use crate::identify::lm::{self, Residuals};
+    use crate::identify::lm;
     use crate::identify::{DelayOption, Experiment, InitialCondition, NoiseKind};
     use crate::simulate::time_grid;
-    use faer::Mat;
 
     /// A record with a few steps and a ramp, so every coefficient and the delay are excited.
     fn experiment(dt: f64, seed: u64) -> Experiment {
@@ -371,47 +370,16 @@ mod tests {
                                 layout,
                             };
                             let th = theta(&layout);
-                            let n = p.len();
-                            let mut r = vec![0.0; n];
-                            let mut jac = Mat::<f64>::zeros(n, th.len());
-                            assert_eq!(
-                                super::residuals(&p, &th, &mut r, Some(&mut jac)),
-                                Some(true)
+                            // The general simulation is the reference: both are exact ZOH,
+                            // so the residuals agree to rounding.
+                            let general = |th: &[f64], out: &mut [f64]| p.eval_general(th, out);
+                            lm::assert_jacobian_matches_differences(
+                                &p,
+                                &general,
+                                &th,
+                                1e-11,
+                                &format!("{s:?}"),
                             );
-                            // The same residuals as the general simulation.
-                            let mut general = vec![0.0; n];
-                            assert!(p.eval_general(&th, &mut general));
-                            let inf = vec![f64::INFINITY; th.len()];
-                            let ninf = vec![f64::NEG_INFINITY; th.len()];
-                            let fd = lm::jacobian(&General(&p), &th, &general, &ninf, &inf);
-                            for i in 0..n {
-                                // Both are exact ZOH; only rounding differs.
-                                assert!(
-                                    (r[i] - general[i]).abs() < 1e-11 * (1.0 + general[i].abs()),
-                                    "{s:?} row {i}: {} vs {}",
-                                    r[i],
-                                    general[i]
-                                );
-                            }
-                            let ymax = general.iter().fold(1.0, |m: f64, v| m.max(v.abs()));
-                            for col in 0..th.len() {
-                                let scale = (0..n).map(|i| fd[(i, col)].abs()).fold(1e-3, f64::max);
-                                // Central differences with h = 1e-6·max(|θ|, 1e-3): truncation
-                                // O(h²·y‴), under 1e-6 of the column's scale, plus rounding
-                                // δ/h, with δ ≈ 50·eps·|y| what a few hundred steps of the
-                                // recursion accumulate in each residual.
-                                let h = 1e-6 * th[col].abs().max(1e-3);
-                                let tol = 1e-6 * scale + 50.0 * f64::EPSILON * ymax / h;
-                                for i in 0..n {
-                                    let err = (jac[(i, col)] - fd[(i, col)]).abs();
-                                    assert!(
-                                        err < tol,
-                                        "{s:?} column {col} row {i}: {} vs {}",
-                                        jac[(i, col)],
-                                        fd[(i, col)]
-                                    );
-                                }
-                            }
                             checked += 1;
                         }
                     }
@@ -420,17 +388,5 @@ mod tests {
         }
         // (2 + 3 + 4 + 5 + 4·2) pole-zero pairs and 8 unit-gain ones, × 3 delays × 3 starts.
         assert_eq!(checked, (22 + 8) * 3 * 3);
-    }
-
-    /// The problem with only its general evaluation, for the numerical Jacobian.
-    struct General<'a, 'b>(&'a OutputError<'b>);
-
-    impl Residuals for General<'_, '_> {
-        fn len(&self) -> usize {
-            self.0.len()
-        }
-        fn eval(&self, th: &[f64], out: &mut [f64]) -> bool {
-            self.0.eval_general(th, out)
-        }
     }
 }
