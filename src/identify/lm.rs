@@ -16,7 +16,6 @@
 
 use super::qp::BoxQp;
 use super::FitStatus;
-use faer::linalg::solvers::Solve;
 use faer::Mat;
 
 /// A least-squares problem: residuals r(θ) (weighted, one per used sample). `false` means the
@@ -249,19 +248,8 @@ fn damped_step(
         .collect();
     let lo: Vec<f64> = lower.iter().zip(theta).map(|(l, t)| l - t).collect();
     let hi: Vec<f64> = upper.iter().zip(theta).map(|(u, t)| u - t).collect();
-    // A convex QP whose unconstrained minimiser is feasible has that point as its solution, so
-    // the damped normal equations are solved first (faer Cholesky); Clarabel solves the QP
-    // when a bound would be crossed.
-    if let Some(step) = unconstrained_step(&hessian, &gradient) {
-        if step
-            .iter()
-            .zip(lo.iter().zip(&hi))
-            .all(|(s, (l, h))| s >= l && s <= h)
-        {
-            return Some(step);
-        }
-    }
-    // Scale to unit diagonal so Clarabel sees a well-conditioned problem.
+    // Scaled to unit diagonal, so that both of BoxQp's ways see a well-conditioned problem:
+    // the unconstrained minimiser by Cholesky when it crosses no bound, else Clarabel.
     let d: Vec<f64> = (0..p).map(|i| 1.0 / hessian[(i, i)].sqrt()).collect();
     let hs = Mat::from_fn(p, p, |i, j| hessian[(i, j)] * d[i] * d[j]);
     let gs: Vec<f64> = gradient.iter().zip(&d).map(|(g, d)| g * d).collect();
@@ -277,16 +265,6 @@ fn damped_step(
     .solve()
     .ok()?;
     let step: Vec<f64> = z.iter().zip(&d).map(|(z, d)| z * d).collect();
-    step.iter().all(|s| s.is_finite()).then_some(step)
-}
-
-/// The minimiser of ½δᵀHδ + gᵀδ, by Cholesky (H is positive definite once damped).
-fn unconstrained_step(hessian: &Mat<f64>, gradient: &[f64]) -> Option<Vec<f64>> {
-    let p = gradient.len();
-    let llt = hessian.llt(faer::Side::Lower).ok()?;
-    let rhs = Mat::from_fn(p, 1, |i, _| -gradient[i]);
-    let x = llt.solve(&rhs);
-    let step: Vec<f64> = (0..p).map(|i| x[(i, 0)]).collect();
     step.iter().all(|s| s.is_finite()).then_some(step)
 }
 
