@@ -475,15 +475,23 @@ impl<'a> LoopProblem<'a> {
         self.lag_index() + usize::from(self.lag)
     }
 
+    /// θ's entries for experiment `e`'s kd and delay (none when the delay is not estimated).
+    fn kd_and_delay_index(&self, e: usize) -> (usize, Option<usize>) {
+        let kd = 1 + if self.kd_per_flight() { e } else { 0 };
+        let delay = self
+            .estimates_delay()
+            .then(|| 1 + self.kds() + if self.delay_per_flight() { e } else { 0 });
+        (kd, delay)
+    }
+
     /// The physics of experiment `e` from θ.
     pub fn physics(&self, th: &[f64], e: usize) -> LoopPhysics {
-        let kd = th[1 + if self.kd_per_flight() { e } else { 0 }];
-        let delay = match self.delay {
-            DelayOption::Estimate => {
-                th[1 + self.kds() + if self.delay_per_flight() { e } else { 0 }]
-            }
-            DelayOption::None => 0.0,
-            DelayOption::Fixed(t) => t,
+        let (kd_at, delay_at) = self.kd_and_delay_index(e);
+        let kd = th[kd_at];
+        let delay = match (self.delay, delay_at) {
+            (_, Some(i)) => th[i],
+            (DelayOption::Fixed(t), None) => t,
+            _ => 0.0,
         };
         let lag = if self.lag { th[self.lag_index()] } else { 0.0 };
         LoopPhysics {
@@ -670,10 +678,7 @@ impl Residuals for LoopProblem<'_> {
         // θ's column of each of the three variables in experiment e (none for a delay that is
         // not estimated).
         let columns = |e: usize| -> [Option<usize>; 3] {
-            let kd = 1 + if self.kd_per_flight() { e } else { 0 };
-            let delay = self
-                .estimates_delay()
-                .then(|| 1 + self.kds() + if self.delay_per_flight() { e } else { 0 });
+            let (kd, delay) = self.kd_and_delay_index(e);
             [Some(0), Some(kd), delay]
         };
         let mut row = 0;
