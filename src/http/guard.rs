@@ -1,8 +1,11 @@
-//! Layers that refuse a request before any handler reads it: a declared body over the limit, a
-//! body that does not arrive in time, a Host the server does not answer to (DNS rebinding), and
-//! a browser's write from another origin.
+//! The checks every request passes before any handler reads it, in one layer: a Host the
+//! server does not answer to (DNS rebinding), a declared body over the limit, a browser's write
+//! from another origin, a write without the token, and a body that does not arrive in time.
+//! Errors that come back from inside without the service's JSON shape are given it on the way
+//! out.
 
 use super::error::AppError;
+use super::middleware::{bearer_check, json_error_shape};
 use super::AppState;
 use axum::body::Body;
 use axum::extract::{Request, State};
@@ -11,30 +14,50 @@ use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use tower_http::timeout::DeadlineBody;
 
+/// Every request's checks, in order, each refusing with its own JSON error: the Host, the
+/// declared body size, then for writes the origin and the token; the body then gets its
+/// deadline. One layer rather than one per check: each `from_fn` layer costs a boxed service
+/// clone and a boxed future per request, and six of them halved the plain request rate.
+pub async fn checks(State(state): State<AppState>, req: Request, next: Next) -> Response {
+    let config = &state.config;
+    if let Some(refusal) = check_host(config.allowed_hosts.as_deref(), req.headers()) {
+        return refusal;
+    }
+    if let Some(refusal) = limit_declared_body(config.body_limit, req.headers()) {
+        return refusal;
+    }
+    let write = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
+    if write {
+        let allowed = [&config.allowed_origins[..], &config.cors_origins[..]];
+        if let Some(why) = cross_origin(req.headers(), &allowed) {
+            return AppError::Forbidden {
+                code: "cross_origin",
+                message: format!("{why}: writes are only taken from this server's own pages"),
+            }
+            .into_response();
+        }
+        if let Some(refusal) = bearer_check(config.token.as_deref(), req.headers()) {
+            return refusal;
+        }
+    }
+    // The whole body must arrive within the body timeout of its request's start, so a client
+    // sending a byte a second cannot hold a connection and a handler.
+    let (parts, body) = req.into_parts();
+    let body = Body::new(DeadlineBody::new(config.body_timeout, body));
+    let (method, uri) = (parts.method.clone(), parts.uri.clone());
+    let response = next.run(Request::from_parts(parts, body)).await;
+    json_error_shape(&method, &uri, response).await
+}
+
 /// A body whose `Content-Length` is over the limit is refused at once, not after it arrived.
-pub async fn limit_declared_body(
-    State(state): State<AppState>,
-    req: Request,
-    next: Next,
-) -> Response {
-    let limit = state.config.body_limit;
-    let declared = req
-        .headers()
+fn limit_declared_body(limit: usize, headers: &HeaderMap) -> Option<Response> {
+    let declared = headers
         .get(header::CONTENT_LENGTH)
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.trim().parse::<u64>().ok());
-    if declared.is_some_and(|n| n > limit as u64) {
-        return AppError::PayloadTooLarge { limit }.into_response();
-    }
-    next.run(req).await
-}
-
-/// The whole body must arrive within the body timeout of its request's start, so a client
-/// sending a byte a second cannot hold a connection and a handler.
-pub async fn body_deadline(State(state): State<AppState>, req: Request, next: Next) -> Response {
-    let (parts, body) = req.into_parts();
-    let body = Body::new(DeadlineBody::new(state.config.body_timeout, body));
-    next.run(Request::from_parts(parts, body)).await
+    declared
+        .is_some_and(|n| n > limit as u64)
+        .then(|| AppError::PayloadTooLarge { limit }.into_response())
 }
 
 /// The Host a request names, without its port, lower-cased (`[::1]` keeps its brackets).
@@ -49,21 +72,21 @@ fn host_name(headers: &HeaderMap) -> Option<String> {
 
 /// When the server has a list of host names (on loopback it always has), a request naming
 /// another Host is refused: a page that rebinds its own name to 127.0.0.1 gets nothing.
-pub async fn check_host(State(state): State<AppState>, req: Request, next: Next) -> Response {
-    let Some(allowed) = state.config.allowed_hosts.as_deref() else {
-        return next.run(req).await;
-    };
-    match host_name(req.headers()) {
-        Some(name) if allowed.iter().any(|a| a.eq_ignore_ascii_case(&name)) => next.run(req).await,
-        found => AppError::Forbidden {
-            code: "host_not_allowed",
-            message: format!(
-                "Host {:?} is not one this server answers to (allowed: {}; set QUADID_ALLOWED_HOSTS)",
-                found.unwrap_or_default(),
-                allowed.join(", ")
-            ),
-        }
-        .into_response(),
+fn check_host(allowed: Option<&[String]>, headers: &HeaderMap) -> Option<Response> {
+    let allowed = allowed?;
+    match host_name(headers) {
+        Some(name) if allowed.iter().any(|a| a.eq_ignore_ascii_case(&name)) => None,
+        found => Some(
+            AppError::Forbidden {
+                code: "host_not_allowed",
+                message: format!(
+                    "Host {:?} is not one this server answers to (allowed: {}; set QUADID_ALLOWED_HOSTS)",
+                    found.unwrap_or_default(),
+                    allowed.join(", ")
+                ),
+            }
+            .into_response(),
+        ),
     }
 }
 
@@ -71,27 +94,6 @@ pub async fn check_host(State(state): State<AppState>, req: Request, next: Next)
 /// neither `Origin` nor `Sec-Fetch-Site` (curl, scripts) are not browsers and pass; so do the
 /// dashboard's own same-origin requests and origins listed in `QUADID_ALLOWED_ORIGINS` or
 /// `QUADID_CORS_ORIGINS`.
-pub async fn refuse_cross_origin(
-    State(state): State<AppState>,
-    req: Request,
-    next: Next,
-) -> Response {
-    let write = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
-    if !write {
-        return next.run(req).await;
-    }
-    let config = &state.config;
-    let allowed = [&config.allowed_origins[..], &config.cors_origins[..]];
-    match cross_origin(req.headers(), &allowed) {
-        None => next.run(req).await,
-        Some(why) => AppError::Forbidden {
-            code: "cross_origin",
-            message: format!("{why}: writes are only taken from this server's own pages"),
-        }
-        .into_response(),
-    }
-}
-
 /// Why a write's headers show it comes from another origin, if they do; origins in any of the
 /// `allowed` lists may write.
 fn cross_origin(headers: &HeaderMap, allowed: &[&[String]]) -> Option<String> {

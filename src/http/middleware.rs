@@ -1,34 +1,26 @@
-//! Cross-cutting layers: bearer-token checks on writes, the JSON shape for errors that axum or
-//! tower produce before a handler runs, and turning a handler panic into a 500.
+//! Cross-cutting pieces: the bearer-token check on writes, the JSON shape for errors that axum
+//! or tower produce before a handler runs, and turning a handler panic into a 500.
 
 use super::error::{error_response, AppError};
-use super::AppState;
 use axum::body::Body;
-use axum::extract::{Request, State};
-use axum::http::{header, HeaderMap, Method, StatusCode};
-use axum::middleware::Next;
+use axum::http::{header, HeaderMap, Method, StatusCode, Uri};
 use axum::response::{IntoResponse, Response};
 use sha2::{Digest, Sha256};
 use std::any::Any;
 
 /// Writes (POST, PUT, PATCH, DELETE) need `Authorization: Bearer TOKEN` when a token is
-/// configured; reads stay open so results can be browsed and plotted without one.
-pub async fn require_token(State(state): State<AppState>, req: Request, next: Next) -> Response {
-    let Some(expected) = state.config.token.as_deref() else {
-        return next.run(req).await;
-    };
-    let write = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
-    if !write {
-        return next.run(req).await;
-    }
-    match bearer(req.headers()) {
-        None => {
-            AppError::Unauthorized("this write needs `Authorization: Bearer TOKEN`").into_response()
-        }
+/// configured (`expected`); reads stay open so results can be browsed and plotted without one.
+/// The refusal for a write whose headers lack it, if they do.
+pub fn bearer_check(expected: Option<&str>, headers: &HeaderMap) -> Option<Response> {
+    let expected = expected?;
+    match bearer(headers) {
+        None => Some(
+            AppError::Unauthorized("this write needs `Authorization: Bearer TOKEN`").into_response(),
+        ),
         Some(given) if !same_secret(given, expected) => {
-            AppError::Unauthorized("the bearer token is not the server's").into_response()
+            Some(AppError::Unauthorized("the bearer token is not the server's").into_response())
         }
-        Some(_) => next.run(req).await,
+        Some(_) => None,
     }
 }
 
@@ -52,11 +44,10 @@ pub fn same_secret(given: &str, expected: &str) -> bool {
     std::hint::black_box(diff) == 0
 }
 
-/// Rewrites error responses that are not already JSON (axum's 405, a rejected body, a layer's
-/// plain-text error) into the service's error shape, so clients parse one format.
-pub async fn json_errors(req: Request, next: Next) -> Response {
-    let (method, path) = (req.method().to_string(), req.uri().path().to_string());
-    let response = next.run(req).await;
+/// Rewrites an error response that is not already JSON (axum's 405, a rejected body, a layer's
+/// plain-text error) to the request `method uri` into the service's error shape, so clients
+/// parse one format.
+pub async fn json_error_shape(method: &Method, uri: &Uri, response: Response) -> Response {
     let status = response.status();
     if !(status.is_client_error() || status.is_server_error()) || is_json(response.headers()) {
         return response;
@@ -69,8 +60,8 @@ pub async fn json_errors(req: Request, next: Next) -> Response {
             .unwrap_or("")
             .to_string();
         let mut out = AppError::MethodNotAllowed {
-            method,
-            path,
+            method: method.to_string(),
+            path: uri.path().to_string(),
             allowed: allowed.clone(),
         }
         .into_response();
@@ -128,6 +119,7 @@ pub async fn no_route(method: Method, uri: axum::http::Uri) -> AppError {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use axum::extract::Request;
     use axum::routing::get;
     use axum::Router;
     use tower::ServiceExt;

@@ -205,14 +205,25 @@ fn is_origin(text: &str) -> bool {
     })
 }
 
-/// What every handler can reach.
+/// What every handler can reach. One shared allocation: every middleware layer and handler
+/// clones the state per request, so a clone is one reference count, not one per field.
 #[derive(Clone)]
-pub struct AppState {
+pub struct AppState(Arc<Shared>);
+
+/// The fields behind an [`AppState`].
+pub struct Shared {
     pub db: Db,
-    pub config: Arc<Config>,
+    pub config: Config,
     compute: Arc<Semaphore>,
     /// Wakes this instance's idle job workers when a job is queued here.
     jobs_wake: Arc<Notify>,
+}
+
+impl std::ops::Deref for AppState {
+    type Target = Shared;
+    fn deref(&self) -> &Shared {
+        &self.0
+    }
 }
 
 impl AppState {
@@ -224,12 +235,22 @@ impl AppState {
 
     pub fn new(db: impl Into<Db>, config: Config) -> Self {
         let compute = Arc::new(Semaphore::new(config.workers.max(1)));
-        Self {
+        Self(Arc::new(Shared {
             db: db.into(),
-            config: Arc::new(config),
+            config,
             compute,
             jobs_wake: Arc::new(Notify::new()),
-        }
+        }))
+    }
+
+    /// The same state (database, compute workers, job wake-ups) under another configuration.
+    pub fn with_config(&self, config: Config) -> Self {
+        Self(Arc::new(Shared {
+            db: self.db.clone(),
+            config,
+            compute: self.compute.clone(),
+            jobs_wake: self.jobs_wake.clone(),
+        }))
     }
 
     /// Runs CPU-bound work off the async runtime, at most `workers` at a time, so requests
@@ -324,25 +345,14 @@ pub fn app(state: AppState) -> Router {
     let router = router
         .fallback(middleware::no_route)
         .layer(DefaultBodyLimit::max(state.config.body_limit))
-        .layer(from_fn_with_state(state.clone(), guard::body_deadline))
-        .layer(from_fn_with_state(state.clone(), middleware::require_token))
-        .layer(from_fn_with_state(
-            state.clone(),
-            guard::refuse_cross_origin,
-        ));
+        .layer(from_fn_with_state(state.clone(), guard::checks));
     // CORS only when origins are named; outside the token and origin checks, so that a
-    // browser's preflight (which carries no token) is answered.
+    // browser's preflight (which carries no token) is answered, and errors carry its headers.
     let router = match guard::cors(&state.config.cors_origins) {
         Some(cors) => router.layer(cors),
         None => router,
     };
     router
-        .layer(from_fn_with_state(
-            state.clone(),
-            guard::limit_declared_body,
-        ))
-        .layer(from_fn_with_state(state.clone(), guard::check_host))
-        .layer(axum::middleware::from_fn(middleware::json_errors))
         .layer(CatchPanicLayer::custom(middleware::panic_response))
         .layer(trace)
         .with_state(state)

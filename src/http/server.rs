@@ -32,12 +32,9 @@ pub fn with_host_defaults(state: AppState, local: SocketAddr) -> AppState {
     if !names.contains(&own) {
         names.push(own);
     }
-    let mut config: Config = (*state.config).clone();
+    let mut config: Config = state.config.clone();
     config.allowed_hosts = Some(names);
-    AppState {
-        config: Arc::new(config),
-        ..state
-    }
+    state.with_config(config)
 }
 
 /// Serves `router` on `listener` until `shutdown`, then waits for the open connections to

@@ -255,8 +255,11 @@ pub async fn open(path: &Path, max_connections: u32) -> Result<SqlitePool, sqlx:
         .synchronous(SqliteSynchronous::Normal)
         .busy_timeout(BUSY_TIMEOUT)
         .foreign_keys(true);
+    // A connection to a file cannot drop: sqlx's ping before every acquire would only add a
+    // round trip to the connection's worker thread (two context switches) to every request.
     let pool = SqlitePoolOptions::new()
         .max_connections(max_connections.max(1))
+        .test_before_acquire(false)
         .acquire_timeout(Duration::from_secs(30))
         .connect_with(options)
         .await?;
