@@ -15,7 +15,8 @@ pub fn bearer_check(expected: Option<&str>, headers: &HeaderMap) -> Option<Respo
     let expected = expected?;
     match bearer(headers) {
         None => Some(
-            AppError::Unauthorized("this write needs `Authorization: Bearer TOKEN`").into_response(),
+            AppError::Unauthorized("this write needs `Authorization: Bearer TOKEN`")
+                .into_response(),
         ),
         Some(given) if !same_secret(given, expected) => {
             Some(AppError::Unauthorized("the bearer token is not the server's").into_response())

@@ -14,40 +14,35 @@ use std::collections::HashSet;
 
 /// Parses `bytes` into a table whose time column is `time_column`; checks the shape and
 /// that every field is a finite number, leaving time order and quirks to the validator.
+///
+/// A large file without quotes is read in pieces on several threads: without quotes every
+/// line break ends a record, so the rows after the header split at line breaks into pieces
+/// that read alone, each knowing the line it starts at. The first error in file order is
+/// the one reported, as when read in one piece.
 pub(crate) fn parse(file: &str, bytes: &[u8], time_column: &str) -> Result<RawTable, LogError> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get().min(8));
+    parse_in_pieces(file, bytes, time_column, cores, PIECE_BYTES)
+}
+
+/// [`parse`], reading the rows in at most `most` pieces of at least `least` bytes.
+fn parse_in_pieces(
+    file: &str,
+    bytes: &[u8],
+    time_column: &str,
+    most: usize,
+    least: usize,
+) -> Result<RawTable, LogError> {
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     if bytes.iter().all(u8::is_ascii_whitespace) {
         return Err(LogError::Empty { file: file.into() });
     }
-    let mut reader = ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .delimiter(delimiter(bytes))
-        .from_reader(bytes);
-    // One record, refilled row after row: no allocation per row.
-    let mut record = ByteRecord::new();
+    let delimiter = delimiter(bytes);
+    let mut reader = reader(bytes, delimiter);
+    let mut header = ByteRecord::new();
     let mut lines = LineCounter::default();
-    let mut next = |r: &mut ByteRecord| -> Result<Option<u64>, LogError> {
-        loop {
-            match reader.read_byte_record(r) {
-                Ok(false) => return Ok(None),
-                Err(e) => return Err(csv_error(file, &e)),
-                Ok(true) if is_blank(r) => continue,
-                Ok(true) => {
-                    // The crate's position is where it began reading: before skipped blank lines.
-                    let mut byte = r.position().map_or(0, |p| p.byte() as usize);
-                    while matches!(bytes.get(byte), Some(b'\n' | b'\r')) {
-                        byte += 1;
-                    }
-                    return Ok(Some(lines.line_at(bytes, byte)));
-                }
-            }
-        }
-    };
-    if next(&mut record)?.is_none() {
+    if next_record(file, bytes, 0, &mut reader, &mut lines, &mut header)?.is_none() {
         return Err(LogError::Empty { file: file.into() });
     }
-    let header = record.clone();
     if header.len() > MAX_COLUMNS {
         return Err(LogError::TooManyColumns {
             file: file.into(),
@@ -60,9 +55,128 @@ pub(crate) fn parse(file: &str, bytes: &[u8], time_column: &str) -> Result<RawTa
         .map(|f| String::from_utf8_lossy(trim(f)).into_owned())
         .collect();
     let time_index = find_time(file, &names, time_column)?;
+    let body_start = (reader.position().byte() as usize).min(bytes.len());
+    // Without a quote a record is a line, and the rows are split here without the crate.
+    let plain = memchr::memchr(b'"', &bytes[body_start..]).is_none();
+    let pieces = pieces(bytes, body_start, if plain { most } else { 1 }, least);
+    let read = |&(start, end): &(usize, usize)| {
+        // The line the piece starts on, counted from the file's start.
+        let before = LineCounter::default().line_at(bytes, start) - 1;
+        let piece = &bytes[start..end];
+        if plain {
+            read_plain_rows(file, piece, before, delimiter, &names)
+        } else {
+            read_rows(file, piece, before, delimiter, &names)
+        }
+    };
+    let mut parts = if pieces.len() == 1 {
+        vec![read(&pieces[0])]
+    } else {
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = pieces[1..]
+                .iter()
+                .map(|piece| scope.spawn(move || read(piece)))
+                .collect();
+            let mut parts = vec![read(&pieces[0])];
+            parts.extend(
+                handles
+                    .into_iter()
+                    .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))),
+            );
+            parts
+        })
+    }
+    .into_iter();
+    let (mut cols, mut rows) = parts
+        .next()
+        .unwrap_or_else(|| Ok((Vec::new(), Vec::new())))?;
+    for part in parts {
+        let (more_cols, more_rows) = part?;
+        for (col, more) in cols.iter_mut().zip(more_cols) {
+            col.extend_from_slice(&more);
+        }
+        rows.extend_from_slice(&more_rows);
+    }
+    Ok(split_time(file, names, cols, time_index, rows))
+}
+
+/// Pieces at least this long are worth a thread of their own.
+const PIECE_BYTES: usize = 4 << 20;
+
+/// The byte ranges the rows from `start` on are read in: up to `most` of at least `least`
+/// bytes each, split just after line breaks (so only for rows without quotes).
+fn pieces(bytes: &[u8], start: usize, most: usize, least: usize) -> Vec<(usize, usize)> {
+    let body = &bytes[start..];
+    let n = most.min(body.len() / least.max(1)).max(1);
+    if n == 1 {
+        return vec![(start, bytes.len())];
+    }
+    let mut bounds = vec![start];
+    for k in 1..n {
+        let guess = (start + body.len() * k / n).max(*bounds.last().unwrap_or(&start));
+        match memchr::memchr(b'\n', &bytes[guess..]) {
+            Some(at) => bounds.push(guess + at + 1),
+            None => break,
+        }
+    }
+    bounds.push(bytes.len());
+    bounds.dedup();
+    bounds.windows(2).map(|w| (w[0], w[1])).collect()
+}
+
+/// A csv reader of `bytes` with the file's delimiter: no header row, rows of any length (a
+/// ragged row is reported by its line, here, not by the crate).
+fn reader(bytes: &[u8], delimiter: u8) -> ::csv::Reader<&[u8]> {
+    ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .delimiter(delimiter)
+        .from_reader(bytes)
+}
+
+/// Refills `record` with the next non-blank record of `bytes`, returning its line in the
+/// file (`bytes` start after line `before`).
+fn next_record(
+    file: &str,
+    bytes: &[u8],
+    before: u64,
+    reader: &mut ::csv::Reader<&[u8]>,
+    lines: &mut LineCounter,
+    record: &mut ByteRecord,
+) -> Result<Option<u64>, LogError> {
+    loop {
+        match reader.read_byte_record(record) {
+            Ok(false) => return Ok(None),
+            Err(e) => return Err(csv_error(file, before, &e)),
+            Ok(true) if is_blank(record) => continue,
+            Ok(true) => {
+                // The crate's position is where it began reading: before skipped blank lines.
+                let mut byte = record.position().map_or(0, |p| p.byte() as usize);
+                while matches!(bytes.get(byte), Some(b'\n' | b'\r')) {
+                    byte += 1;
+                }
+                return Ok(Some(before + lines.line_at(bytes, byte)));
+            }
+        }
+    }
+}
+
+/// The numeric rows of `piece`, whose first line is line `before + 1` of the file: one column
+/// per name, and each row's line.
+fn read_rows(
+    file: &str,
+    piece: &[u8],
+    before: u64,
+    delimiter: u8,
+    names: &[String],
+) -> Result<(Vec<Vec<f64>>, Vec<u64>), LogError> {
+    let mut reader = reader(piece, delimiter);
+    // One record, refilled row after row: no allocation per row.
+    let mut record = ByteRecord::new();
+    let mut lines = LineCounter::default();
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
     let mut rows = Vec::new();
-    while let Some(line) = next(&mut record)? {
+    while let Some(line) = next_record(file, piece, before, &mut reader, &mut lines, &mut record)? {
         if record.len() != names.len() {
             return Err(LogError::RaggedRow {
                 file: file.into(),
@@ -71,12 +185,12 @@ pub(crate) fn parse(file: &str, bytes: &[u8], time_column: &str) -> Result<RawTa
                 found: record.len(),
             });
         }
-        for ((field, name), col) in record.iter().zip(&names).zip(cols.iter_mut()) {
+        for ((field, name), col) in record.iter().zip(names).zip(cols.iter_mut()) {
             col.push(number(file, line, name, field)?);
         }
         rows.push(line);
     }
-    Ok(split_time(file, names, cols, time_index, rows))
+    Ok((cols, rows))
 }
 
 /// `,` unless the first non-blank line (the header) has none; then `;`, then tab.
@@ -121,10 +235,10 @@ impl LineCounter {
         let span = bytes
             .get(from..at.max(from).min(bytes.len()))
             .unwrap_or_default();
-        // Counting newlines is a loop the compiler vectorises; the lone carriage returns
-        // (old Mac files) are looked for only where the span has a `\r` at all.
-        self.line += span.iter().filter(|&&b| b == b'\n').count() as u64;
-        if span.contains(&b'\r') {
+        // Newlines are counted by SIMD; the lone carriage returns (old Mac files) are looked
+        // for only where the span has a `\r` at all.
+        self.line += memchr::memchr_iter(b'\n', span).count() as u64;
+        if memchr::memchr(b'\r', span).is_some() {
             for (i, &b) in span.iter().enumerate() {
                 if b == b'\r' && bytes.get(from + i + 1) != Some(&b'\n') {
                     self.line += 1;
@@ -136,12 +250,106 @@ impl LineCounter {
     }
 }
 
+/// [`read_rows`] for rows without quotes, split here: a record is a line (ended by `\n`,
+/// `\r\n` or a lone `\r`), a field what lies between delimiters. The same rows, lines and
+/// errors as the crate's reading, at about twice its speed: one pass over each line, text
+/// checked as UTF-8 once per piece rather than once per field.
+fn read_plain_rows(
+    file: &str,
+    piece: &[u8],
+    before: u64,
+    delimiter: u8,
+    names: &[String],
+) -> Result<(Vec<Vec<f64>>, Vec<u64>), LogError> {
+    let Ok(text) = std::str::from_utf8(piece) else {
+        // Some field is not text: the crate's reading finds it and says which.
+        return read_rows(file, piece, before, delimiter, names);
+    };
+    // At most one row per line: the columns are sized once (a count by SIMD), not grown.
+    let most = memchr::memchr_iter(b'\n', piece).count() + 1;
+    let mut cols: Vec<Vec<f64>> = (0..names.len()).map(|_| Vec::with_capacity(most)).collect();
+    let mut rows = Vec::with_capacity(most);
+    let mut values = Vec::with_capacity(names.len());
+    let mut line = before;
+    let carriage_returns = memchr::memchr(b'\r', piece).is_some();
+    let mut from = 0;
+    let ends = memchr::memchr_iter(b'\n', piece).chain([piece.len()]);
+    for end in ends {
+        let ended_by_lf = text.get(from..end).unwrap_or_default();
+        from = end + 1;
+        let ended_by_lf = ended_by_lf.strip_suffix('\r').unwrap_or(ended_by_lf);
+        // A lone carriage return (an old Mac file) ends a line too.
+        let lone_cr = carriage_returns && memchr::memchr(b'\r', ended_by_lf.as_bytes()).is_some();
+        for row in ended_by_lf.split(|c| lone_cr && c == '\r') {
+            line += 1;
+            values.clear();
+            let (mut found, mut blank, mut bad) = (0, true, None);
+            for field in fields(row, delimiter) {
+                let field = field.trim_ascii();
+                found += 1;
+                if field.is_empty() {
+                    bad = bad.or(Some(found - 1));
+                    continue;
+                }
+                blank = false;
+                match field.parse::<f64>() {
+                    Ok(x) if x.is_finite() => values.push(x),
+                    _ => bad = bad.or(Some(found - 1)),
+                }
+            }
+            // A line of white space and delimiters only is a blank record, skipped.
+            if blank {
+                continue;
+            }
+            if found != names.len() {
+                return Err(LogError::RaggedRow {
+                    file: file.into(),
+                    row: line,
+                    expected: names.len(),
+                    found,
+                });
+            }
+            if let Some(i) = bad {
+                let field = fields(row, delimiter).nth(i).unwrap_or_default();
+                return Err(number(file, line, &names[i], field.as_bytes())
+                    .err()
+                    .unwrap_or_else(|| LogError::NonNumeric {
+                        file: file.into(),
+                        row: line,
+                        column: names[i].clone(),
+                        value: field.trim_ascii().into(),
+                    }));
+            }
+            for (col, &x) in cols.iter_mut().zip(&values) {
+                col.push(x);
+            }
+            rows.push(line);
+        }
+    }
+    Ok((cols, rows))
+}
+
+/// The fields of `row` between `delimiter`s (an ASCII byte, so every split falls between
+/// characters), found by a plain byte scan: fields are short, and a search per field costs
+/// more than the bytes it skips.
+fn fields(row: &str, delimiter: u8) -> impl Iterator<Item = &str> {
+    let bytes = row.as_bytes();
+    let mut start = Some(0);
+    std::iter::from_fn(move || {
+        let from = start?;
+        let rest = bytes.get(from..).unwrap_or_default();
+        let end = rest.iter().position(|&b| b == delimiter).map(|p| from + p);
+        start = end.map(|e| e + 1);
+        row.get(from..end.unwrap_or(bytes.len()))
+    })
+}
+
 /// The csv crate's line here may undercount blank lines: with flexible records and byte
 /// records hardly any error is left for it to report.
-fn csv_error(file: &str, e: &::csv::Error) -> LogError {
+fn csv_error(file: &str, before: u64, e: &::csv::Error) -> LogError {
     LogError::Csv {
         file: file.into(),
-        row: e.position().map_or(0, |p| p.line()),
+        row: before + e.position().map_or(0, |p| p.line()),
         message: e.to_string(),
     }
 }
@@ -244,6 +452,7 @@ fn split_time(
 
 #[cfg(test)]
 mod tests {
+    use super::{parse_in_pieces, pieces};
     use crate::log::{FlightLog, LogError};
 
     fn read(text: &str) -> Result<FlightLog, LogError> {
@@ -415,5 +624,139 @@ mod tests {
         }
         assert_eq!(again.to_csv(), log.to_csv());
         assert!(log.to_csv().starts_with("time,h,\"x,y\"\n0,0.1,1e-300\n"));
+    }
+
+    /// Rows without quotes split by hand read as the csv crate reads them: the same numbers,
+    /// lines, and errors, over line ends of every kind, blank and padded lines, and each error.
+    #[test]
+    fn plain_rows_read_as_the_crate_reads_them() {
+        let names: Vec<String> = ["t", "h", "u"].map(String::from).to_vec();
+        let texts = [
+            "0,1,2\n1,2,3\n",
+            "0,1,2\r\n\r\n  1 , 2 ,3\r\n",
+            "0,1,2\r1,2,3\r\r2,3,4",
+            "\n \t \n, ,\n0;1,2\n",
+            "0,1,2\n1,2\n",
+            "0,1,2\n1,2,3,4\n",
+            "0,1,2\n1,,3\n",
+            "0,1,2\n1,x,3\n",
+            "0,1,2\n1,inf,3\n",
+            "0,1,2\n\n\n1,2,3\n\r\n9,1e400,2",
+            "0,1,2,\n",
+            "",
+        ];
+        let not_text: &[u8] = b"0,1,2\n1,\xff,3\n";
+        for text in texts.iter().map(|t| t.as_bytes()).chain([not_text]) {
+            let plain = super::read_plain_rows("f.csv", text, 7, b',', &names);
+            let crate_ = super::read_rows("f.csv", text, 7, b',', &names);
+            match (plain, crate_) {
+                (Ok(a), Ok(b)) => assert_eq!(a, b, "{text:?}"),
+                (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "{text:?}"),
+                (a, b) => panic!("{text:?}: {a:?} against {b:?}"),
+            }
+        }
+    }
+
+    /// The same agreement over 20 000 random edits of a small table: bytes replaced,
+    /// inserted or deleted from the characters that matter to a reader.
+    #[test]
+    fn plain_rows_and_the_crate_agree_on_random_edits() {
+        let names: Vec<String> = ["t", "h", "u"].map(String::from).to_vec();
+        let base = b"0,1.5,2\n0.1, -2e-3 ,3\r\n0.2,4,5\n\n0.3,6,7\n".to_vec();
+        let alphabet = b",\n\r \t1.e-x;";
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = |n: usize| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % n as u64) as usize
+        };
+        for _ in 0..20_000 {
+            let mut text = base.clone();
+            for _ in 0..1 + next(3) {
+                let at = next(text.len() + 1);
+                let byte = alphabet[next(alphabet.len())];
+                match next(3) {
+                    0 if at < text.len() => text[at] = byte,
+                    1 if at < text.len() => {
+                        text.remove(at);
+                    }
+                    _ => text.insert(at, byte),
+                }
+            }
+            let plain = super::read_plain_rows("f.csv", &text, 1, b',', &names);
+            let crate_ = super::read_rows("f.csv", &text, 1, b',', &names);
+            let show = String::from_utf8_lossy(&text);
+            match (plain, crate_) {
+                (Ok(a), Ok(b)) => assert_eq!(a, b, "{show:?}"),
+                (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "{show:?}"),
+                (a, b) => panic!("{show:?}: {a:?} against {b:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn crlf_lines_are_numbered_as_an_editor_numbers_them() {
+        let e = read("t,h\r\n0,1\r\n\r\n0.1,x\r\n").err().expect("bad");
+        assert_eq!(
+            e.to_string(),
+            "f.csv: line 4, column 'h': 'x' is not a number"
+        );
+        let e = read("t,h\r0,1\r0.1,x\r").err().expect("bad");
+        assert_eq!(
+            e.to_string(),
+            "f.csv: line 3, column 'h': 'x' is not a number"
+        );
+    }
+
+    /// A file read in many pieces gives the table, line numbers and first error that one
+    /// piece gives: CRLF and LF lines, blank and white-space-only lines, padding and a lone
+    /// CR (an old Mac line end) spread over the pieces.
+    #[test]
+    fn pieces_read_as_one_file_does() {
+        let mut text = String::from("t, h ,u\r\n");
+        for k in 0..400 {
+            let end = match k % 7 {
+                0 => "\r\n",
+                3 => "\n\n",
+                5 => "\r",
+                6 => "\n   \t\n",
+                _ => "\n",
+            };
+            text += &format!(
+                " {:.3},{},{}{end}",
+                k as f64 * 0.01,
+                (k as f64).sin(),
+                k % 5
+            );
+        }
+        let whole = |t: &str| parse_in_pieces("f.csv", t.as_bytes(), "t", 1, 1);
+        let split = |t: &str| parse_in_pieces("f.csv", t.as_bytes(), "t", 7, 64);
+        assert!(pieces(text.as_bytes(), 10, 7, 64).len() == 7);
+        let (a, b) = (whole(&text).expect("valid"), split(&text).expect("valid"));
+        assert_eq!(a.time, b.time);
+        assert_eq!(a.columns, b.columns);
+        assert_eq!(a.rows, b.rows);
+        assert_eq!(a.rows.len(), 400);
+        // Errors late in the file, in the last pieces: the first in file order is reported,
+        // at its line.
+        let bad = text
+            .replacen("0.3", "0.3x", 1)
+            .replacen(",4\n", ",4,9\n", 1);
+        let late = text.replacen("3.50", "3.5y", 1);
+        for t in [&bad, &late] {
+            let (a, b) = (whole(t).err().expect("bad"), split(t).err().expect("bad"));
+            assert_eq!(a.to_string(), b.to_string());
+        }
+        assert!(whole(&late)
+            .err()
+            .expect("bad")
+            .to_string()
+            .contains("'3.5y0'"));
+        // A quote anywhere in the rows keeps the file in one piece (a quoted field may hold a
+        // line break).
+        let quoted = text.replacen(",1\n", ",\"1\"\n", 1);
+        let b = split(&quoted).expect("valid");
+        assert_eq!((b.time, b.columns, b.rows), (a.time, a.columns, a.rows));
     }
 }

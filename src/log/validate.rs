@@ -53,10 +53,14 @@ pub(crate) fn build(mut t: RawTable, quirks: Quirks) -> Result<FlightLog, LogErr
     let mut dropped_duplicates = 0;
     if quirks != Quirks::Strict {
         dropped_leading = leading_zero_rows(&t, quirks == Quirks::Kit);
-        remove_rows(&mut t, |i| i < dropped_leading);
+        if dropped_leading > 0 {
+            remove_rows(&mut t, |i| i < dropped_leading);
+        }
         let dup = duplicate_rows(&t)?;
         dropped_duplicates = dup.iter().filter(|d| **d).count();
-        remove_rows(&mut t, |i| dup.get(i).copied().unwrap_or(false));
+        if dropped_duplicates > 0 {
+            remove_rows(&mut t, |i| dup.get(i).copied().unwrap_or(false));
+        }
     }
     if t.time.len() < 2 {
         return Err(LogError::TooFewSamples {
@@ -125,24 +129,24 @@ fn check_lengths(t: &RawTable) -> Result<(), LogError> {
 
 /// Reports the first non-finite value in file order (row by row, time first).
 fn check_finite(t: &RawTable) -> Result<(), LogError> {
-    for (i, &time) in t.time.iter().enumerate() {
-        let bad = std::iter::once((&t.time_name, time))
-            .chain(
-                t.columns
-                    .iter()
-                    .map(|(n, v)| (n, v.get(i).copied().unwrap_or(0.0))),
-            )
-            .find(|(_, x)| !x.is_finite());
-        if let Some((column, value)) = bad {
-            return Err(LogError::NonFinite {
-                file: t.file.clone(),
-                row: row_of(t, i),
-                column: column.clone(),
-                value: value.to_string(),
-            });
-        }
-    }
-    Ok(())
+    // Column by column (a scan the compiler vectorises), then the first bad row's first bad
+    // column: the error a row-by-row scan would give.
+    let columns =
+        || std::iter::once((&t.time_name, &t.time)).chain(t.columns.iter().map(|(n, v)| (n, v)));
+    let first_bad = columns()
+        .filter_map(|(_, v)| v.iter().position(|x| !x.is_finite()))
+        .min();
+    let Some(i) = first_bad else {
+        return Ok(());
+    };
+    let bad = columns().find_map(|(n, v)| v.get(i).filter(|x| !x.is_finite()).map(|&x| (n, x)));
+    let (column, value) = bad.map_or((t.time_name.clone(), f64::NAN), |(n, x)| (n.clone(), x));
+    Err(LogError::NonFinite {
+        file: t.file.clone(),
+        row: row_of(t, i),
+        column,
+        value: value.to_string(),
+    })
 }
 
 /// Leading rows in which every signal is exactly zero: the kit logs them before the first
