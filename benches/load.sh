@@ -2,7 +2,7 @@
 # Load figures: one release instance on SQLite beside two instances sharing one PostgreSQL
 # database, under the same wrk load (2 threads, 32 connections in all, 10 s per scenario), on
 # 127.0.0.1 only. It seeds each setup with a height log and a fitted model, runs the scenarios,
-# prints one table, and stops everything it started. About 2 minutes.
+# prints one table, and stops everything it started. About 3 minutes.
 #
 #   benches/load.sh [SECONDS]
 #
@@ -64,23 +64,76 @@ wrk.headers["Content-Type"] = "application/json"
 wrk.body = os.getenv("BODY")
 LUA
 
+# Uploads of a 2 000-row CSV whose bytes differ every time (one more row, its value counting
+# the requests of each wrk thread of each wrk process), so each is parsed, hashed and stored.
+python3 - "$work/upload.csv" <<'PY'
+import math, sys
+with open(sys.argv[1], "w") as f:
+    f.write("t,h_ref,h,vz_ref,vz\n")
+    for k in range(2000):
+        t = k * 0.01
+        f.write(f"{t:.6f},1.000000,{1 - math.exp(-t):.6f},0.000000,{math.exp(-t):.6f}\n")
+PY
+cat > "$work/upload.lua" <<'LUA'
+local f = assert(io.open(os.getenv("CSV"), "rb"))
+local base = f:read("*a")
+f:close()
+local salt, threads, n = os.getenv("SALT") or "0", 0, 0
+function setup(thread)
+    thread:set("tid", threads)
+    threads = threads + 1
+end
+function request()
+    n = n + 1
+    local body = base .. string.format("20.000000,1,1,0,%s%d.%d\n", salt, tid, n)
+    return wrk.format("POST", nil, { ["Content-Type"] = "text/csv" }, body)
+end
+LUA
+
+# Starts wrk on each base for one kind of request, CONNS connections and THREADS threads in all
+# split between the bases; its output files go to the array `outs` and its pids to `wpids`.
+# BODY empty: GET; `upload`: the distinct-bytes CSV upload; else that JSON body is POSTed.
+launch() { # GROUP CONNS THREADS PATH BODY BASE...
+    local group="$1" conns="$2" threads="$3" path="$4" body="$5"; shift 5
+    local c=$((conns / $#)) t=$((threads / $# > 0 ? threads / $# : 1)) i=0
+    for base in "$@"; do
+        i=$((i + 1))
+        local out="$work/wrk-$group-$i"
+        if [ "$body" = upload ]; then
+            CSV="$work/upload.csv" SALT="$i" wrk -t"$t" -c"$c" -d"${secs}s" --latency \
+                -s "$work/upload.lua" "$base$path" >"$out" 2>&1 &
+        elif [ -n "$body" ]; then
+            BODY="$body" wrk -t"$t" -c"$c" -d"${secs}s" --latency -s "$work/post.lua" "$base$path" >"$out" 2>&1 &
+        else
+            wrk -t"$t" -c"$c" -d"${secs}s" --latency "$base$path" >"$out" 2>&1 &
+        fi
+        wpids+=($!)
+        eval "outs_$group+=(\"\$out\")"
+    done
+}
+
 # One scenario on the given bases, the connections split between them: total req/s, worst p99.
 run() { # NAME PATH BODY BASE...
     local name="$1" path="$2" body="$3"; shift 3
-    local c=$((32 / $#)) t=$((2 / $# > 0 ? 2 / $# : 1)) outs=() wpids=()
-    local i=0
-    for base in "$@"; do
-        i=$((i + 1))
-        if [ -n "$body" ]; then
-            BODY="$body" wrk -t"$t" -c"$c" -d"${secs}s" --latency -s "$work/post.lua" "$base$path" >"$work/wrk$i" 2>&1 &
-        else
-            wrk -t"$t" -c"$c" -d"${secs}s" --latency "$base$path" >"$work/wrk$i" 2>&1 &
-        fi
-        wpids+=($!)
-        outs+=("$work/wrk$i")
-    done
+    local wpids=() outs_a=()
+    launch a 32 2 "$path" "$body" "$@"
     wait "${wpids[@]}"
-    python3 - "$name" "${outs[@]}" <<'PY'
+    report "$name" "${outs_a[@]}"
+}
+
+# Reads while fits run: 16 connections GET the model while 16 others fit, on the same bases.
+run_beside_fits() { # NAME PATH FIT_BODY BASE...
+    local name="$1" path="$2" fit="$3"; shift 3
+    local wpids=() outs_a=() outs_b=()
+    launch a 16 1 "$path" "" "$@"
+    launch b 16 1 "/api/fits/tf" "$fit" "$@"
+    wait "${wpids[@]}"
+    report "$name" "${outs_a[@]}"
+    report "  the fits beside them" "${outs_b[@]}"
+}
+
+report() { # NAME WRK_OUTPUT...
+    python3 - "$@" <<'PY'
 import re, sys
 name, files = sys.argv[1], sys.argv[2:]
 rps, p99, errors = 0.0, 0.0, 0
@@ -108,11 +161,14 @@ read -r p_log p_model <<<"$(seed "$pg_a")"
 
 scenarios() { # LOG MODEL BASE...
     local log="$1" model="$2"; shift 2
+    local tf="{\"log_id\": $log, \"input\": \"h_ref\", \"output\": \"h\", \"poles\": 2, \"zeros\": 0}"
     run "GET /healthz" "/healthz" "" "$@"
     run "GET a stored model" "/api/models/$model" "" "$@"
     run "1001-point step" "/api/models/$model/step?t_end=10&dt=0.01" "" "$@"
-    run "tf fit of a stored log (stored)" "/api/fits/tf" \
-        "{\"log_id\": $log, \"input\": \"h_ref\", \"output\": \"h\", \"poles\": 2, \"zeros\": 0}" "$@"
+    run "tf fit of a stored log (stored)" "/api/fits/tf" "$tf" "$@"
+    run "height fit, defaults (best), stored" "/api/fits/height" "{\"log_id\": $log}" "$@"
+    run "upload a 2 000-row CSV, distinct bytes" "/api/logs?name=load.csv" upload "$@"
+    run_beside_fits "GET a stored model while tf fits run" "/api/models/$model" "$tf" "$@"
 }
 
 echo "# $(nproc) CPUs, wrk 2 threads x 32 connections in all, ${secs} s per row, release build"
