@@ -53,10 +53,23 @@ async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<NewLog> {
     let bytes = upload.bytes;
     // Parsing a long log and hashing it are CPU work: off the async threads, and behind the
     // same bounded pool as the fits, so a burst of large uploads cannot exhaust memory.
+    // A large file is hashed on a thread of its own while it is parsed.
     let (log, sha256, bytes) = state
         .compute(move || {
-            let log = FlightLog::from_bytes(&name, &bytes, &time);
-            (log, hex(&Sha256::digest(&bytes)), bytes)
+            let hash = || hex(&Sha256::digest(&bytes));
+            let (log, sha256) = if bytes.len() >= HASH_BESIDE_BYTES {
+                std::thread::scope(|scope| {
+                    let sha256 = scope.spawn(hash);
+                    let log = FlightLog::from_bytes(&name, &bytes, &time);
+                    let sha256 = sha256
+                        .join()
+                        .unwrap_or_else(|p| std::panic::resume_unwind(p));
+                    (log, sha256)
+                })
+            } else {
+                (FlightLog::from_bytes(&name, &bytes, &time), hash())
+            };
+            (log, sha256, bytes)
         })
         .await?;
     let log = log?;
@@ -70,7 +83,8 @@ async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<NewLog> {
         name: log.name().to_string(),
         sha256,
         format: if is_mat { "mat" } else { "csv" },
-        bytes: bytes.to_vec(),
+        // Without a copy when the body arrived as one buffer.
+        bytes: Vec::from(bytes),
         time_column: log.time_name().to_string(),
         columns: log.column_names().into_iter().map(str::to_string).collect(),
         samples: log.len(),
@@ -79,6 +93,9 @@ async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<NewLog> {
         meta,
     })
 }
+
+/// Uploads at least this large are hashed beside their parsing, not after it.
+const HASH_BESIDE_BYTES: usize = 1 << 20;
 
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
