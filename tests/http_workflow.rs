@@ -385,3 +385,80 @@ async fn the_contract_is_served_as_json() {
     assert!(spec["openapi"].as_str().expect("version").starts_with("3."));
     assert!(spec["paths"]["/api/logs"].is_object());
 }
+
+/// A model's representation is kept between GETs (on SQLite), and every change to it shows at
+/// once: a rename through the API, its log's deletion, its own deletion, and a write to the
+/// database by another connection (as another process would make it), which the server sees
+/// within one poll of SQLite's `data_version` (every 5 ms; the test allows 5 s for a loaded
+/// machine). Also on PostgreSQL, where nothing is kept.
+#[tokio::test]
+async fn a_kept_model_shows_every_change_to_it() {
+    let app = spawn_app().await;
+    let log_id = app
+        .upload_ok("kept.csv", &height_log_csv(11), &[("kp", "1.0")])
+        .await;
+    let fit: Value = app
+        .post_json(
+            "/api/fits/height",
+            &json!({"log_id": log_id, "delay": "none", "structure": "theory"}),
+        )
+        .await
+        .json()
+        .await
+        .expect("json");
+    let id = fit["models"][0]["id"].as_i64().expect("id");
+    let path = format!("/api/models/{id}");
+    let first = app.get_json(&path).await;
+    assert_eq!(app.get_json(&path).await, first);
+    // The default view and the one with its arrays are not confused.
+    let whole = app.get_json(&format!("{path}?include=simulation")).await;
+    assert!(whole["result"]["simulation"].is_array(), "{whole}");
+    let shown = app.get_json(&path).await;
+    assert!(shown["result"]["simulation"].is_null(), "{shown}");
+    assert_eq!(shown["omitted"], json!(["simulation"]));
+
+    let r = app
+        .client
+        .patch(app.url(&path))
+        .json(&json!({"name": "renamed", "tags": ["kept"]}))
+        .send()
+        .await
+        .expect("patch");
+    assert_eq!(r.status(), 200);
+    let seen = app.get_json(&path).await;
+    assert_eq!(
+        (seen["name"].as_str(), &seen["tags"]),
+        (Some("renamed"), &json!(["kept"]))
+    );
+
+    let sql = "UPDATE models SET name = 'from elsewhere' WHERE id = $1";
+    match &app.db {
+        quadid::store::Db::Sqlite(p) => sqlx::query(sql).bind(id).execute(p).await.map(|_| ()),
+        quadid::store::Db::Postgres(p) => sqlx::query(sql).bind(id).execute(p).await.map(|_| ()),
+    }
+    .expect("update");
+    let started = std::time::Instant::now();
+    loop {
+        let name = app.get_json(&path).await["name"].clone();
+        if name == "from elsewhere" {
+            break;
+        }
+        assert!(started.elapsed().as_secs() < 5, "still {name} after 5 s");
+        tokio::time::sleep(std::time::Duration::from_millis(2)).await;
+    }
+
+    assert_eq!(app.get_json(&path).await["sources"][0]["log_id"], log_id);
+    let r = app
+        .client
+        .delete(app.url(&format!("/api/logs/{log_id}")))
+        .send()
+        .await;
+    assert_eq!(r.expect("delete log").status(), 204);
+    let seen = app.get_json(&path).await;
+    assert!(seen["sources"][0]["log_id"].is_null(), "{seen}");
+    assert_eq!(seen["sources"][0]["name"], "kept.csv");
+
+    let r = app.client.delete(app.url(&path)).send().await;
+    assert_eq!(r.expect("delete").status(), 204);
+    assert_eq!(app.get(&path).await.status(), 404);
+}

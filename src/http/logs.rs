@@ -160,7 +160,10 @@ pub async fn delete_log(
     State(state): State<AppState>,
     Path(id): Path<i64>,
 ) -> AppResult<StatusCode> {
-    if !store::logs::delete(&state.db, id).await? {
+    let deleted = store::logs::delete(&state.db, id).await;
+    // The models fitted on it now name no stored log.
+    state.models.invalidate();
+    if !deleted? {
         return Err(AppError::NotFound {
             resource: "log",
             id,

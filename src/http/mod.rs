@@ -8,6 +8,7 @@
 //! database, so several instances may serve one PostgreSQL database behind any load balancer.
 
 mod analysis;
+mod cache;
 mod compare;
 mod dashboard;
 pub mod error;
@@ -214,6 +215,8 @@ pub struct AppState(Arc<Shared>);
 pub struct Shared {
     pub db: Db,
     pub config: Config,
+    /// Stored models' representations as last read (on SQLite; see [`cache`]).
+    models: Arc<cache::ModelCache>,
     compute: Arc<Semaphore>,
     /// Wakes this instance's idle job workers when a job is queued here.
     jobs_wake: Arc<Notify>,
@@ -235,8 +238,10 @@ impl AppState {
 
     pub fn new(db: impl Into<Db>, config: Config) -> Self {
         let compute = Arc::new(Semaphore::new(config.workers.max(1)));
+        let db = db.into();
         Self(Arc::new(Shared {
-            db: db.into(),
+            models: Arc::new(cache::ModelCache::for_db(&db)),
+            db,
             config,
             compute,
             jobs_wake: Arc::new(Notify::new()),
@@ -248,6 +253,7 @@ impl AppState {
         Self(Arc::new(Shared {
             db: self.db.clone(),
             config,
+            models: self.models.clone(),
             compute: self.compute.clone(),
             jobs_wake: self.jobs_wake.clone(),
         }))
@@ -371,7 +377,8 @@ where
     let config = state.config.clone();
     let (stop, stopped) = watch::channel(false);
     let stop = Arc::new(stop);
-    let workers = jobs::start_workers(&state, stopped);
+    let workers = jobs::start_workers(&state, stopped.clone());
+    let watcher = tokio::spawn(cache::watch_commits(state.clone(), stopped));
     let on_signal = stop.clone();
     let served = server::run(listener, app(state), &config, async move {
         shutdown.await;
@@ -383,6 +390,7 @@ where
     for worker in workers {
         let _ = worker.await;
     }
+    let _ = watcher.await;
     db.close().await;
     served
 }

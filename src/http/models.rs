@@ -7,8 +7,9 @@ use super::respond::created;
 use super::{AppError, AppResult, AppState};
 use crate::identify::{FitSettings, TheorySpec};
 use crate::store::{self, ModelFilter, ModelPatch, NewModel, StoredModel};
+use axum::body::Bytes;
 use axum::extract::State;
-use axum::http::StatusCode;
+use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
@@ -206,7 +207,33 @@ pub async fn get_model(
     Query(q): Query<ViewQuery>,
 ) -> AppResult<Response> {
     let include = Include::parse(q.include.as_deref())?;
-    Ok(axum::Json(ModelView::with(load_model(&state, id).await?, include)).into_response())
+    // The default representation is what clients ask for again and again: kept encoded.
+    let cacheable = include == Include::default();
+    if let Some(body) = cacheable.then(|| state.models.get(id)).flatten() {
+        return Ok(json_body(body));
+    }
+    let generation = state.models.generation();
+    let view = ModelView::with(load_model(&state, id).await?, include);
+    if !cacheable {
+        return Ok(axum::Json(view).into_response());
+    }
+    let body = serde_json::to_vec(&view)
+        .map(Bytes::from)
+        .map_err(|e| AppError::Internal(format!("encoding model {id}: {e}")))?;
+    state.models.put(id, generation, body.clone());
+    Ok(json_body(body))
+}
+
+/// An encoded JSON body, answered as `axum::Json` answers.
+fn json_body(body: Bytes) -> Response {
+    (
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/json"),
+        )],
+        body,
+    )
+        .into_response()
 }
 
 pub async fn update_model(
@@ -223,12 +250,12 @@ pub async fn update_model(
     if let Some(tags) = patch.tags.take() {
         patch.tags = Some(normalise_tags(tags)?);
     }
-    let model = store::models::patch(&state.db, id, &patch)
-        .await?
-        .ok_or(AppError::NotFound {
-            resource: "model",
-            id,
-        })?;
+    let patched = store::models::patch(&state.db, id, &patch).await;
+    state.models.invalidate();
+    let model = patched?.ok_or(AppError::NotFound {
+        resource: "model",
+        id,
+    })?;
     Ok(axum::Json(ModelView::from(model)).into_response())
 }
 
@@ -262,7 +289,9 @@ pub async fn delete_model(
     State(state): State<AppState>,
     Path(id): Path<i64>,
 ) -> AppResult<StatusCode> {
-    if !store::models::delete(&state.db, id).await? {
+    let deleted = store::models::delete(&state.db, id).await;
+    state.models.invalidate();
+    if !deleted? {
         return Err(AppError::NotFound {
             resource: "model",
             id,
