@@ -1,5 +1,6 @@
-//! Stored models' default representations, kept once encoded, so that a GET of a model that has
-//! not changed is a lookup rather than a database round trip and a decode and encode.
+//! Stored models as loaded, and their default representations once encoded, so that a GET of a
+//! model that has not changed (or a simulation of it) is a lookup rather than a database round
+//! trip and a decode and encode.
 //!
 //! Every entry carries the generation it was read in; a write that can change a model's view
 //! (a rename, notes, tags, deleting a model or the log it names) starts a new generation before
@@ -9,11 +10,11 @@
 //! ([`WATCH_EVERY`]). On PostgreSQL, where several instances share the database and none sees
 //! another's writes, the cache is off.
 
-use crate::store::Db;
+use crate::store::{Db, StoredModel};
 use axum::body::Bytes;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::RwLock;
+use std::sync::{Arc, RwLock};
 use std::time::Duration;
 use tokio::sync::watch;
 
@@ -26,7 +27,15 @@ pub const WATCH_EVERY: Duration = Duration::from_millis(5);
 pub struct ModelCache {
     enabled: bool,
     generation: AtomicU64,
-    entries: RwLock<HashMap<i64, (u64, Bytes)>>,
+    entries: RwLock<HashMap<i64, Entry>>,
+}
+
+/// What is kept of one model, read in `generation`: the model as loaded, and its default
+/// representation once a GET has encoded it.
+struct Entry {
+    generation: u64,
+    model: Option<Arc<StoredModel>>,
+    body: Option<Bytes>,
 }
 
 impl ModelCache {
@@ -44,8 +53,17 @@ impl ModelCache {
         self.generation.load(Ordering::Acquire)
     }
 
-    /// Model `id`'s representation, if it was kept in the current generation.
-    pub fn get(&self, id: i64) -> Option<Bytes> {
+    /// Model `id` as loaded, if it was kept in the current generation.
+    pub fn model(&self, id: i64) -> Option<Arc<StoredModel>> {
+        self.current(id, |e| e.model.clone())
+    }
+
+    /// Model `id`'s default representation, if it was kept in the current generation.
+    pub fn body(&self, id: i64) -> Option<Bytes> {
+        self.current(id, |e| e.body.clone())
+    }
+
+    fn current<T>(&self, id: i64, part: impl Fn(&Entry) -> Option<T>) -> Option<T> {
         if !self.enabled {
             return None;
         }
@@ -53,21 +71,43 @@ impl ModelCache {
         let entries = self.entries.read().unwrap_or_else(|e| e.into_inner());
         entries
             .get(&id)
-            .filter(|(generation, _)| *generation == now)
-            .map(|(_, body)| body.clone())
+            .filter(|e| e.generation == now)
+            .and_then(part)
     }
 
-    /// Keeps `body` as model `id`'s representation, read in `generation`; nothing when a write
-    /// has started a newer generation since (the body may predate it).
-    pub fn put(&self, id: i64, generation: u64, body: Bytes) {
+    /// Keeps model `id` as loaded in `generation`.
+    pub fn put_model(&self, id: i64, generation: u64, model: Arc<StoredModel>) {
+        self.put(id, generation, |e| e.model = Some(model));
+    }
+
+    /// Keeps `body` as model `id`'s default representation, encoded in `generation`.
+    pub fn put_body(&self, id: i64, generation: u64, body: Bytes) {
+        self.put(id, generation, |e| e.body = Some(body));
+    }
+
+    /// Nothing is kept when a write has started a newer generation since `generation` (what
+    /// was read may predate it).
+    fn put(&self, id: i64, generation: u64, set: impl FnOnce(&mut Entry)) {
         if !self.enabled || generation != self.generation() {
             return;
         }
         let mut entries = self.entries.write().unwrap_or_else(|e| e.into_inner());
-        if entries.len() >= CAPACITY {
+        if entries.len() >= CAPACITY && !entries.contains_key(&id) {
             entries.clear();
         }
-        entries.insert(id, (generation, body));
+        let entry = entries.entry(id).or_insert(Entry {
+            generation,
+            model: None,
+            body: None,
+        });
+        if entry.generation != generation {
+            *entry = Entry {
+                generation,
+                model: None,
+                body: None,
+            };
+        }
+        set(entry);
     }
 
     /// Starts a new generation: everything kept so far is read again.
@@ -124,11 +164,15 @@ mod tests {
     fn an_entry_lives_until_the_next_generation() {
         let c = cache();
         let g = c.generation();
-        c.put(1, g, Bytes::from_static(b"one"));
-        assert_eq!(c.get(1).as_deref(), Some(&b"one"[..]));
-        assert_eq!(c.get(2), None);
+        c.put_body(1, g, Bytes::from_static(b"one"));
+        assert_eq!(c.body(1).as_deref(), Some(&b"one"[..]));
+        assert_eq!(c.body(2), None);
+        assert!(c.model(1).is_none());
         c.invalidate();
-        assert_eq!(c.get(1), None);
+        assert_eq!(c.body(1), None);
+        // A part kept in a new generation does not bring back the other part of an old one.
+        c.put_body(1, g, Bytes::from_static(b"stale"));
+        assert_eq!(c.body(1), None);
     }
 
     #[test]
@@ -136,22 +180,22 @@ mod tests {
         let c = cache();
         let g = c.generation();
         c.invalidate();
-        c.put(1, g, Bytes::from_static(b"old"));
-        assert_eq!(c.get(1), None);
+        c.put_body(1, g, Bytes::from_static(b"old"));
+        assert_eq!(c.body(1), None);
     }
 
     #[test]
     fn a_full_cache_starts_again_and_a_disabled_one_keeps_nothing() {
         let c = cache();
         for id in 0..CAPACITY as i64 + 1 {
-            c.put(id, 0, Bytes::from_static(b"x"));
+            c.put_body(id, 0, Bytes::from_static(b"x"));
         }
         assert_eq!(c.entries.read().expect("lock").len(), 1);
         let off = ModelCache {
             enabled: false,
             ..cache()
         };
-        off.put(1, 0, Bytes::from_static(b"x"));
-        assert_eq!(off.get(1), None);
+        off.put_body(1, 0, Bytes::from_static(b"x"));
+        assert_eq!(off.body(1), None);
     }
 }

@@ -13,6 +13,7 @@ use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
+use std::sync::Arc;
 
 /// A stored model as the API shows it: the record plus a MATLAB expression of its system.
 /// Its result's long arrays (the simulated output of every window, how each sine point was
@@ -107,12 +108,20 @@ impl Serialize for ModelView {
 
 /// The model with this id, or a 404 naming it.
 pub async fn load_model(state: &AppState, id: i64) -> AppResult<StoredModel> {
-    store::models::get(&state.db, id)
+    if let Some(model) = state.models.model(id) {
+        return Ok((*model).clone());
+    }
+    let generation = state.models.generation();
+    let model = store::models::get(&state.db, id)
         .await?
         .ok_or(AppError::NotFound {
             resource: "model",
             id,
-        })
+        })?;
+    state
+        .models
+        .put_model(id, generation, Arc::new(model.clone()));
+    Ok(model)
 }
 
 /// Maps a foreign-key failure on insert: a source log was deleted while the model was built.
@@ -209,7 +218,7 @@ pub async fn get_model(
     let include = Include::parse(q.include.as_deref())?;
     // The default representation is what clients ask for again and again: kept encoded.
     let cacheable = include == Include::default();
-    if let Some(body) = cacheable.then(|| state.models.get(id)).flatten() {
+    if let Some(body) = cacheable.then(|| state.models.body(id)).flatten() {
         return Ok(json_body(body));
     }
     let generation = state.models.generation();
@@ -220,7 +229,7 @@ pub async fn get_model(
     let body = serde_json::to_vec(&view)
         .map(Bytes::from)
         .map_err(|e| AppError::Internal(format!("encoding model {id}: {e}")))?;
-    state.models.put(id, generation, body.clone());
+    state.models.put_body(id, generation, body.clone());
     Ok(json_body(body))
 }
 
