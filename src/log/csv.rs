@@ -647,13 +647,20 @@ mod tests {
         ];
         let not_text: &[u8] = b"0,1,2\n1,\xff,3\n";
         for text in texts.iter().map(|t| t.as_bytes()).chain([not_text]) {
-            let plain = super::read_plain_rows("f.csv", text, 7, b',', &names);
-            let crate_ = super::read_rows("f.csv", text, 7, b',', &names);
-            match (plain, crate_) {
-                (Ok(a), Ok(b)) => assert_eq!(a, b, "{text:?}"),
-                (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "{text:?}"),
-                (a, b) => panic!("{text:?}: {a:?} against {b:?}"),
-            }
+            assert_both_readers_agree(text, 7, &names);
+        }
+    }
+
+    /// The hand-split and the crate's readings of `text` (starting after line `before`) give
+    /// the same rows and lines, or the same error.
+    fn assert_both_readers_agree(text: &[u8], before: u64, names: &[String]) {
+        let plain = super::read_plain_rows("f.csv", text, before, b',', names);
+        let crate_ = super::read_rows("f.csv", text, before, b',', names);
+        let show = String::from_utf8_lossy(text);
+        match (plain, crate_) {
+            (Ok(a), Ok(b)) => assert_eq!(a, b, "{show:?}"),
+            (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "{show:?}"),
+            (a, b) => panic!("{show:?}: {a:?} against {b:?}"),
         }
     }
 
@@ -684,14 +691,7 @@ mod tests {
                     _ => text.insert(at, byte),
                 }
             }
-            let plain = super::read_plain_rows("f.csv", &text, 1, b',', &names);
-            let crate_ = super::read_rows("f.csv", &text, 1, b',', &names);
-            let show = String::from_utf8_lossy(&text);
-            match (plain, crate_) {
-                (Ok(a), Ok(b)) => assert_eq!(a, b, "{show:?}"),
-                (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "{show:?}"),
-                (a, b) => panic!("{show:?}: {a:?} against {b:?}"),
-            }
+            assert_both_readers_agree(&text, 1, &names);
         }
     }
 
