@@ -110,16 +110,31 @@ impl ModelCache {
         set(entry);
     }
 
-    /// Starts a new generation: everything kept so far is read again.
+    /// Starts a new generation: everything kept so far is read again, and let go.
     pub fn invalidate(&self) {
         self.generation.fetch_add(1, Ordering::AcqRel);
+        if self.enabled {
+            self.entries
+                .write()
+                .unwrap_or_else(|e| e.into_inner())
+                .clear();
+        }
+    }
+
+    /// Whether nothing is kept (then nothing can be stale).
+    fn is_empty(&self) -> bool {
+        self.entries
+            .read()
+            .unwrap_or_else(|e| e.into_inner())
+            .is_empty()
     }
 }
 
 /// Until `stop`, polls SQLite's `data_version` on a connection of its own every
-/// [`WATCH_EVERY`] and invalidates the state's model cache when another connection (another process's, or
-/// this one's pool) has committed. On PostgreSQL it returns at once. Should the watch fail
-/// (the file gone), the cache is switched off by invalidating it on every poll.
+/// [`WATCH_EVERY`] while anything is kept, and invalidates the state's model cache when
+/// another connection (another process's, or this one's pool) has committed. On PostgreSQL it
+/// returns at once. Should the watch fail (the file gone), the cache is switched off by
+/// invalidating it on every poll.
 pub async fn watch_commits(state: super::AppState, mut stop: watch::Receiver<bool>) {
     let Db::Sqlite(pool) = &state.db else {
         return;
@@ -133,6 +148,11 @@ pub async fn watch_commits(state: super::AppState, mut stop: watch::Receiver<boo
         tokio::select! {
             _ = tick.tick() => {}
             _ = stop.wait_for(|stopped| *stopped) => return,
+        }
+        // An idle server with nothing kept does not poll. The first poll after a pause
+        // compares with the version before it, so a commit made meanwhile still invalidates.
+        if state.models.is_empty() {
+            continue;
         }
         let version: Option<i64> = match own.as_mut() {
             Some(conn) => sqlx::query_scalar("PRAGMA data_version")
