@@ -1,6 +1,5 @@
-//! Stored models as loaded, and their default representations once encoded, so that a GET of a
-//! model that has not changed (or a simulation of it) is a lookup rather than a database round
-//! trip and a decode and encode.
+//! Stored models' default representations, kept once encoded, so that a GET of a model that has
+//! not changed is a lookup rather than a database round trip and a decode and encode.
 //!
 //! Every entry carries the generation it was read in; a write that can change a model's view
 //! (a rename, notes, tags, deleting a model or the log it names) starts a new generation before
@@ -8,18 +7,20 @@
 //! on the same SQLite file are seen by a watcher of SQLite's `data_version`, which changes
 //! whenever any other connection commits: they invalidate the cache within one poll
 //! ([`WATCH_EVERY`]). On PostgreSQL, where several instances share the database and none sees
-//! another's writes, the cache is off.
+//! another's writes, the cache is off. What is kept is bounded in bytes: a representation
+//! leaves out the result's long arrays, so it is a few KB, and the models themselves (whose
+//! arrays can be megabytes) are not kept.
 
-use crate::store::{Db, StoredModel};
+use crate::store::Db;
 use axum::body::Bytes;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, RwLock};
+use std::sync::RwLock;
 use std::time::Duration;
 use tokio::sync::watch;
 
-/// The most models kept; one more empties the cache (its entries are a few KB each).
-const CAPACITY: usize = 4096;
+/// The most bytes of representations kept; one that would pass it empties the cache first.
+const BUDGET_BYTES: usize = 32 << 20;
 
 /// How often the watcher asks SQLite whether another connection committed.
 pub const WATCH_EVERY: Duration = Duration::from_millis(5);
@@ -27,15 +28,14 @@ pub const WATCH_EVERY: Duration = Duration::from_millis(5);
 pub struct ModelCache {
     enabled: bool,
     generation: AtomicU64,
-    entries: RwLock<HashMap<i64, Entry>>,
+    entries: RwLock<Entries>,
 }
 
-/// What is kept of one model, read in `generation`: the model as loaded, and its default
-/// representation once a GET has encoded it.
-struct Entry {
-    generation: u64,
-    model: Option<Arc<StoredModel>>,
-    body: Option<Bytes>,
+/// The representations kept, each with the generation it was read in, and their bytes.
+#[derive(Default)]
+struct Entries {
+    by_id: HashMap<i64, (u64, Bytes)>,
+    bytes: usize,
 }
 
 impl ModelCache {
@@ -44,7 +44,7 @@ impl ModelCache {
         Self {
             enabled: matches!(db, Db::Sqlite(_)),
             generation: AtomicU64::new(0),
-            entries: RwLock::new(HashMap::new()),
+            entries: RwLock::new(Entries::default()),
         }
     }
 
@@ -53,71 +53,43 @@ impl ModelCache {
         self.generation.load(Ordering::Acquire)
     }
 
-    /// Model `id` as loaded, if it was kept in the current generation.
-    pub fn model(&self, id: i64) -> Option<Arc<StoredModel>> {
-        self.current(id, |e| e.model.clone())
-    }
-
-    /// Model `id`'s default representation, if it was kept in the current generation.
-    pub fn body(&self, id: i64) -> Option<Bytes> {
-        self.current(id, |e| e.body.clone())
-    }
-
-    fn current<T>(&self, id: i64, part: impl Fn(&Entry) -> Option<T>) -> Option<T> {
+    /// Model `id`'s representation, if it was kept in the current generation.
+    pub fn get(&self, id: i64) -> Option<Bytes> {
         if !self.enabled {
             return None;
         }
         let now = self.generation();
         let entries = self.entries.read().unwrap_or_else(|e| e.into_inner());
         entries
+            .by_id
             .get(&id)
-            .filter(|e| e.generation == now)
-            .and_then(part)
+            .filter(|(generation, _)| *generation == now)
+            .map(|(_, body)| body.clone())
     }
 
-    /// Keeps model `id` as loaded in `generation`.
-    pub fn put_model(&self, id: i64, generation: u64, model: Arc<StoredModel>) {
-        self.put(id, generation, |e| e.model = Some(model));
-    }
-
-    /// Keeps `body` as model `id`'s default representation, encoded in `generation`.
-    pub fn put_body(&self, id: i64, generation: u64, body: Bytes) {
-        self.put(id, generation, |e| e.body = Some(body));
-    }
-
-    /// Nothing is kept when a write has started a newer generation since `generation` (what
-    /// was read may predate it).
-    fn put(&self, id: i64, generation: u64, set: impl FnOnce(&mut Entry)) {
-        if !self.enabled || generation != self.generation() {
+    /// Keeps `body` as model `id`'s representation, read in `generation`; nothing when a write
+    /// has started a newer generation since (the body may predate it), or when the body alone
+    /// is over the budget.
+    pub fn put(&self, id: i64, generation: u64, body: Bytes) {
+        if !self.enabled || generation != self.generation() || body.len() > BUDGET_BYTES {
             return;
         }
         let mut entries = self.entries.write().unwrap_or_else(|e| e.into_inner());
-        if entries.len() >= CAPACITY && !entries.contains_key(&id) {
-            entries.clear();
+        if let Some((_, old)) = entries.by_id.remove(&id) {
+            entries.bytes -= old.len();
         }
-        let entry = entries.entry(id).or_insert(Entry {
-            generation,
-            model: None,
-            body: None,
-        });
-        if entry.generation != generation {
-            *entry = Entry {
-                generation,
-                model: None,
-                body: None,
-            };
+        if entries.bytes + body.len() > BUDGET_BYTES {
+            *entries = Entries::default();
         }
-        set(entry);
+        entries.bytes += body.len();
+        entries.by_id.insert(id, (generation, body));
     }
 
     /// Starts a new generation: everything kept so far is read again, and let go.
     pub fn invalidate(&self) {
         self.generation.fetch_add(1, Ordering::AcqRel);
         if self.enabled {
-            self.entries
-                .write()
-                .unwrap_or_else(|e| e.into_inner())
-                .clear();
+            *self.entries.write().unwrap_or_else(|e| e.into_inner()) = Entries::default();
         }
     }
 
@@ -126,6 +98,7 @@ impl ModelCache {
         self.entries
             .read()
             .unwrap_or_else(|e| e.into_inner())
+            .by_id
             .is_empty()
     }
 }
@@ -176,7 +149,7 @@ mod tests {
         ModelCache {
             enabled: true,
             generation: AtomicU64::new(0),
-            entries: RwLock::new(HashMap::new()),
+            entries: RwLock::new(Entries::default()),
         }
     }
 
@@ -184,15 +157,12 @@ mod tests {
     fn an_entry_lives_until_the_next_generation() {
         let c = cache();
         let g = c.generation();
-        c.put_body(1, g, Bytes::from_static(b"one"));
-        assert_eq!(c.body(1).as_deref(), Some(&b"one"[..]));
-        assert_eq!(c.body(2), None);
-        assert!(c.model(1).is_none());
+        c.put(1, g, Bytes::from_static(b"one"));
+        assert_eq!(c.get(1).as_deref(), Some(&b"one"[..]));
+        assert_eq!(c.get(2), None);
         c.invalidate();
-        assert_eq!(c.body(1), None);
-        // A part kept in a new generation does not bring back the other part of an old one.
-        c.put_body(1, g, Bytes::from_static(b"stale"));
-        assert_eq!(c.body(1), None);
+        assert_eq!(c.get(1), None);
+        assert!(c.is_empty());
     }
 
     #[test]
@@ -200,22 +170,32 @@ mod tests {
         let c = cache();
         let g = c.generation();
         c.invalidate();
-        c.put_body(1, g, Bytes::from_static(b"old"));
-        assert_eq!(c.body(1), None);
+        c.put(1, g, Bytes::from_static(b"old"));
+        assert_eq!(c.get(1), None);
     }
 
     #[test]
-    fn a_full_cache_starts_again_and_a_disabled_one_keeps_nothing() {
+    fn what_is_kept_stays_within_its_budget_and_a_disabled_cache_keeps_nothing() {
         let c = cache();
-        for id in 0..CAPACITY as i64 + 1 {
-            c.put_body(id, 0, Bytes::from_static(b"x"));
+        let body = Bytes::from(vec![b'x'; BUDGET_BYTES / 3 + 1]);
+        for id in 0..3 {
+            c.put(id, 0, body.clone());
+            // Keeping the same model again replaces it rather than counting it twice.
+            c.put(id, 0, body.clone());
         }
-        assert_eq!(c.entries.read().expect("lock").len(), 1);
+        let entries = c.entries.read().expect("lock");
+        assert!(entries.bytes <= BUDGET_BYTES);
+        assert_eq!(entries.by_id.len(), 1);
+        assert_eq!(entries.bytes, body.len());
+        drop(entries);
+        assert_eq!(c.get(2).map(|b| b.len()), Some(body.len()));
+        c.put(9, 0, Bytes::from(vec![b'x'; BUDGET_BYTES + 1]));
+        assert_eq!(c.get(9), None);
         let off = ModelCache {
             enabled: false,
             ..cache()
         };
-        off.put_body(1, 0, Bytes::from_static(b"x"));
-        assert_eq!(off.body(1), None);
+        off.put(1, 0, Bytes::from_static(b"x"));
+        assert_eq!(off.get(1), None);
     }
 }

@@ -108,20 +108,12 @@ impl Serialize for ModelView {
 
 /// The model with this id, or a 404 naming it.
 pub async fn load_model(state: &AppState, id: i64) -> AppResult<StoredModel> {
-    if let Some(model) = state.models.model(id) {
-        return Ok((*model).clone());
-    }
-    let generation = state.models.generation();
-    let model = store::models::get(&state.db, id)
+    store::models::get(&state.db, id)
         .await?
         .ok_or(AppError::NotFound {
             resource: "model",
             id,
-        })?;
-    state
-        .models
-        .put_model(id, generation, Arc::new(model.clone()));
-    Ok(model)
+        })
 }
 
 /// Maps a foreign-key failure on insert: a source log was deleted while the model was built.
@@ -218,7 +210,7 @@ pub async fn get_model(
     let include = Include::parse(q.include.as_deref())?;
     // The default representation is what clients ask for again and again: kept encoded.
     let cacheable = include == Include::default();
-    if let Some(body) = cacheable.then(|| state.models.body(id)).flatten() {
+    if let Some(body) = cacheable.then(|| state.models.get(id)).flatten() {
         return Ok(json_body(body));
     }
     let generation = state.models.generation();
@@ -229,7 +221,7 @@ pub async fn get_model(
     let body = serde_json::to_vec(&view)
         .map(Bytes::from)
         .map_err(|e| AppError::Internal(format!("encoding model {id}: {e}")))?;
-    state.models.put_body(id, generation, body.clone());
+    state.models.put(id, generation, body.clone());
     Ok(json_body(body))
 }
 
