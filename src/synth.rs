@@ -23,12 +23,27 @@ impl Rng {
     pub fn new(seed: u64) -> Self {
         Self(seed)
     }
-    pub fn uniform(&mut self) -> f64 {
+    /// 64 random bits.
+    pub fn bits(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        z ^ (z >> 31)
+    }
+    pub fn uniform(&mut self) -> f64 {
+        (self.bits() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// `len` values ±`scale`, each sign a fair coin: white noise of variance scale², 64 draws
+    /// per call of the generator.
+    pub fn signs(&mut self, len: usize, scale: f64) -> Vec<f64> {
+        let mut out = Vec::with_capacity(len);
+        while out.len() < len {
+            let b = self.bits();
+            let take = (len - out.len()).min(64);
+            out.extend((0..take).map(|i| if b >> i & 1 == 1 { scale } else { -scale }));
+        }
+        out
     }
     pub fn normal(&mut self) -> f64 {
         let (u1, u2) = (self.uniform().max(1e-300), self.uniform());

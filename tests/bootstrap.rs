@@ -26,9 +26,12 @@ fn fit(log: &FlightLog, kp: f64, structure: HeightStructure, bootstrap: usize) -
 }
 
 #[test]
-fn the_bootstrap_widens_the_loops_intervals_to_their_spread() {
-    // kp 0.5, where the loop's kd interval is the most overconfident (71 % coverage, its RMSE
-    // 1.5x its mean standard error over 100 flights). Twelve flights, 20 refits each.
+fn the_refits_spread_agrees_with_the_default_intervals_linearised_bootstrap() {
+    // kp 0.5, where the loop's kd interval from the prediction errors alone was the most
+    // overconfident (71 % coverage over 100 flights). The default intervals already take the
+    // larger of those and of the noise fed back through the loop, linearised at the estimate
+    // (200 draws); `bootstrap: 20` refits 20 noisy copies in full and widens further only
+    // where their spread is larger. Both estimate the same spread: twelve flights.
     const FLIGHTS: u64 = 12;
     let (mut plain_in, mut boot_in, mut ratio) = (0, 0, 0.0);
     for seed in 0..FLIGHTS {
@@ -36,6 +39,11 @@ fn the_bootstrap_widens_the_loops_intervals_to_their_spread() {
         let log = log_of(&truth);
         let plain = fit(&log, 0.5, HeightStructure::Loop, 0);
         let boot = fit(&log, 0.5, HeightStructure::Loop, 20);
+        assert!(
+            plain.method.contains("linearised at the estimate"),
+            "{}",
+            plain.method
+        );
         assert!(
             boot.method.contains("parametric bootstrap"),
             "{}",
@@ -49,7 +57,7 @@ fn the_bootstrap_widens_the_loops_intervals_to_their_spread() {
                 .expect("kd")
         };
         let (p, b) = (kd(&plain), kd(&boot));
-        // The same estimate; an interval never narrower than the fit's own.
+        // The same estimate; an interval never narrower than the default one.
         assert_eq!(p.value, b.value);
         assert!(b.std_error >= p.std_error);
         assert_eq!(boot.ci95["kd"], b.ci95);
@@ -57,12 +65,15 @@ fn the_bootstrap_widens_the_loops_intervals_to_their_spread() {
         boot_in += usize::from(b.ci95[0] <= truth.kd && truth.kd <= b.ci95[1]);
         ratio += b.std_error / p.std_error / FLIGHTS as f64;
     }
-    eprintln!("kd covered: prediction errors {plain_in}/{FLIGHTS}, bootstrap {boot_in}/{FLIGHTS}; mean se ratio {ratio:.2}");
-    // At 95 % coverage, 10 or more of 12 inside has a binomial chance of 98 %; the widening
-    // measured over 100 flights is 1.49x (2.41 % against 1.62 %): at least 1.2x here.
+    eprintln!("kd covered: default {plain_in}/{FLIGHTS}, bootstrap {boot_in}/{FLIGHTS}; mean se ratio {ratio:.2}");
+    // At 95 % coverage, 10 or more of 12 inside has a binomial chance of 98 %, for each.
+    // The refits' standard error scatters by 1/√(2·20) = 16 % about the spread the
+    // linearisation estimates (itself within 5 %), and widens only where it comes out
+    // larger: the mean of max(1, 1 ± 0.16) is about 1.06. A mean ratio of 1.3 or more would
+    // mean the linearisation misses a fifth of the spread.
+    assert!(plain_in >= 10, "{plain_in}/{FLIGHTS}");
     assert!(boot_in >= 10, "{boot_in}/{FLIGHTS}");
-    assert!(boot_in >= plain_in);
-    assert!(ratio >= 1.2, "{ratio}");
+    assert!(ratio < 1.3, "{ratio}");
 }
 
 #[test]

@@ -172,9 +172,10 @@ fn a_given_window_still_overrides_the_segments() {
 /// `cargo run --release --example coverage`, its figures in the README). Over 24 flights at
 /// each of two kp the 95 % intervals must cover the truth in at least 20 (83 %): with a true
 /// coverage of 95 % that fails with probability under 1 % (binomial), while the white-noise
-/// intervals (coverage 46–62 % on such data) fail it; and the mass RMSE is held to 2× its
-/// Cramér–Rao bound. kd is printed, not held: its intervals still cover less than they claim
-/// at kp 1 (about two thirds of the flights; see the README's table).
+/// intervals (coverage 46–62 % on such data) fail it; the intervals are no wider than they
+/// need be (the mean standard error at most 1.6× the RMSE: over 24 flights the RMSE itself
+/// scatters by about 1/√48 = 14 %, so 1.6 is over 3 of those); and the mass RMSE is held to 2×
+/// its Cramér–Rao bound.
 #[test]
 fn intervals_cover_the_truth_over_many_flights_and_the_mass_is_efficient() {
     let rows = height_coverage(&[1.0, 3.0], 24, HeightStructure::Loop, NoiseKind::Ar, 500);
@@ -184,10 +185,8 @@ fn intervals_cover_the_truth_over_many_flights_and_the_mass_is_efficient() {
             r.kp, r.parameter, r.coverage, r.bias, r.rmse, r.mean_std_error, r.crb
         );
         assert!(r.flights >= 23, "{r:?}");
-        if r.parameter == "kd" {
-            continue;
-        }
         assert!(r.coverage >= 20.0 / 24.0, "{r:?}");
+        assert!(r.mean_std_error <= 1.6 * r.rmse, "{r:?}");
         if r.parameter == "mass_kg" {
             assert!(r.rmse <= 2.0 * r.crb, "{r:?}");
         }

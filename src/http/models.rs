@@ -13,7 +13,6 @@ use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
-use std::sync::Arc;
 
 /// A stored model as the API shows it: the record plus a MATLAB expression of its system.
 /// Its result's long arrays (the simulated output of every window, how each sine point was

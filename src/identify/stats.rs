@@ -105,7 +105,7 @@ pub fn covariance(jacobian: &Mat<f64>, sse: f64) -> Option<Mat<f64>> {
 
 /// (JᵀJ)⁻¹ from the eigen-decomposition of JᵀJ; None where an eigenvalue is below 1e-12 of
 /// the largest (a direction the data do not determine).
-fn jtj_inverse(jacobian: &Mat<f64>) -> Option<Mat<f64>> {
+pub(crate) fn jtj_inverse(jacobian: &Mat<f64>) -> Option<Mat<f64>> {
     let p = jacobian.ncols();
     let jtj = jacobian.transpose() * jacobian;
     let eig = jtj.self_adjoint_eigen(Side::Lower).ok()?;

@@ -16,6 +16,7 @@
 
 use super::*;
 use crate::synth::Rng;
+use faer::Mat;
 
 /// σ of white noise from the first differences of `e` over pairs whose both samples count
 /// (weight > 0): median |Δe| / (0.6745·√2).
@@ -138,4 +139,448 @@ pub(super) fn widen(
         sigma_v.map_or(String::new(), |s| format!(", speed sigma {s:.2e} m/s"))
     ));
     Ok(())
+}
+
+/// Draws of the linearised bootstrap ([`fed_back_covariance`]): the standard errors it gives
+/// carry a Monte Carlo error of about 1/√(2·draws), 5 % at 200.
+const LINEAR_DRAWS: usize = 200;
+
+/// The likelihood ratio against the loop acting on the whole logged speed error above which
+/// [`FedBackMap::speed_fed_back`] takes it not to.
+pub(super) const STRONG_EVIDENCE: f64 = 20.0;
+
+/// The covariance of a loop fit's θ under its own noise fed back.
+pub(super) struct FedBack {
+    pub covariance: Mat<f64>,
+    pub sigma_h: f64,
+    pub sigma_v: Option<f64>,
+    /// The share of the logged speed's error the loop is taken to act on, as the factor the
+    /// draws scale it by (1 all of it; [`FedBackMap::speed_fed_back`]).
+    pub speed_fed_back: f64,
+    /// The evidence for that choice ([`SpeedChoice::likelihood_ratio`]).
+    pub speed_likelihood_ratio: Option<f64>,
+    /// The heights' observed sum of squares over the one the noise explains (about 1 when
+    /// the noise fed back is all there is, above where slower disturbances add to it).
+    pub explained: f64,
+    pub draws: usize,
+}
+
+/// One flight of a [`FedBackMap`]: its fitted loop, reference, noise-free response and noise.
+struct Flight {
+    physics: loop_sim::LoopPhysics,
+    r: Vec<f64>,
+    clean: (Vec<f64>, Vec<f64>),
+    /// The data's change from the fitted loop's response (data − model), heights and speeds
+    /// (empty without a logged speed).
+    observed: (Vec<f64>, Vec<f64>),
+    sigma_h: f64,
+    sigma_v: Option<f64>,
+}
+
+/// The linear map from measurement noise fed back through a fitted loop to the Gauss–Newton
+/// step it moves the estimate by ([`fed_back_covariance`]).
+pub(super) struct FedBackMap<'a> {
+    group: &'a [Prepared],
+    noise: &'a NoiseModel,
+    speed_weight: Option<f64>,
+    /// (JᵀJ)⁻¹Jᵀ, p × n.
+    m: Mat<f64>,
+    flights: Vec<Flight>,
+    /// The fitted loop's heights and speeds' derivatives by each parameter, per flight
+    /// (central differences), for the data's change left once a refit has taken its step.
+    sensitivity: Vec<Vec<(Vec<f64>, Vec<f64>)>>,
+}
+
+impl<'a> FedBackMap<'a> {
+    /// The map at a loop fit's estimate: `lm` its prediction-error fit, `noise` its noise
+    /// model, `speed_weight` the weight it gave the measured speeds (None: heights only).
+    pub(super) fn new(
+        problem: &loop_sim::LoopProblem,
+        group: &'a [Prepared],
+        lm: &LmReport,
+        noise: &'a NoiseModel,
+        speed_weight: Option<f64>,
+    ) -> Result<Self, String> {
+        let theta = &lm.theta;
+        let inv = stats::jtj_inverse(&lm.jacobian).ok_or("the fit's Jacobian is singular")?;
+        let m = &inv * lm.jacobian.transpose();
+        let heights = problem.simulate_all(theta);
+        let mut flights = Vec::with_capacity(group.len());
+        for (e, p) in group.iter().enumerate() {
+            let exp = &p.exp;
+            let physics = problem.physics(theta, e);
+            let r0 = exp.input[0];
+            let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
+            let clean = physics.simulate(&exp.time, &r, p.kp);
+            let residual: Vec<f64> = exp
+                .output
+                .iter()
+                .zip(&heights[e])
+                .map(|(y, s)| y - s)
+                .collect();
+            let sigma_h = difference_sigma(&residual, &exp.weight)
+                .ok_or("too few samples to read the noise off")?;
+            let speed_residual: Vec<f64> = p
+                .speed
+                .as_ref()
+                .map(|v| v.iter().zip(&clean.1).map(|(a, b)| a - b).collect())
+                .unwrap_or_default();
+            let sigma_v = p
+                .speed
+                .as_ref()
+                .and_then(|_| difference_sigma(&speed_residual, &vec![1.0; speed_residual.len()]));
+            flights.push(Flight {
+                physics,
+                r,
+                clean,
+                observed: (residual, speed_residual),
+                sigma_h,
+                sigma_v,
+            });
+        }
+        let sensitivity = (0..theta.len())
+            .map(|i| {
+                let h = 1e-5 * theta[i].abs().max(1e-2);
+                let at = |d: f64| {
+                    let mut th = theta.clone();
+                    th[i] += d;
+                    problem.simulate_states(&th)
+                };
+                let (up, down) = (at(h), at(-h));
+                up.iter()
+                    .zip(&down)
+                    .map(|((hu, vu), (hd, vd))| {
+                        let diff = |a: &[f64], b: &[f64]| -> Vec<f64> {
+                            a.iter().zip(b).map(|(a, b)| (a - b) / (2.0 * h)).collect()
+                        };
+                        (diff(hu, hd), diff(vu, vd))
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(Self {
+            group,
+            noise,
+            speed_weight,
+            m,
+            flights,
+            sensitivity,
+        })
+    }
+
+    /// How the logged heights and speeds of each flight move when its altimeter reads
+    /// `height_noise` and its speed `speed_noise` (per flight, on its samples) with the loop
+    /// acting on the altimeter's reading and on `speed_fed_back` (0 to 1) of the speed's
+    /// error: the loop's response plus each reading's error itself, as logged.
+    pub(super) fn data_change(
+        &self,
+        height_noise: &[Vec<f64>],
+        speed_noise: &[Vec<f64>],
+        speed_fed_back: f64,
+    ) -> Vec<(Vec<f64>, Vec<f64>)> {
+        self.flights
+            .iter()
+            .zip(self.group)
+            .zip(height_noise.iter().zip(speed_noise))
+            .map(|((f, p), (nh, nv))| {
+                let acted: Vec<f64> = nv.iter().map(|v| speed_fed_back * v).collect();
+                let (h, v) = f
+                    .physics
+                    .simulate_with_noise(&p.exp.time, &f.r, p.kp, nh, &acted);
+                (
+                    (0..h.len()).map(|k| h[k] - f.clean.0[k] + nh[k]).collect(),
+                    (0..v.len()).map(|k| v[k] - f.clean.1[k] + nv[k]).collect(),
+                )
+            })
+            .collect()
+    }
+
+    /// The prediction errors' change at θ̂ for a change of the data: the fit's residuals are
+    /// weight·(model − data), heights of every flight first, then the speeds.
+    fn residual_change(
+        &self,
+        change: &[(Vec<f64>, Vec<f64>)],
+        out: &mut [f64],
+    ) -> Result<(), String> {
+        let mut i = 0;
+        for (p, (dh, _)) in self.group.iter().zip(change) {
+            for (k, w) in p.exp.weight.iter().enumerate() {
+                if *w > 0.0 {
+                    *out.get_mut(i).ok_or("more output errors than the fit's")? = -w * dh[k];
+                    i += 1;
+                }
+            }
+        }
+        if let Some(w) = self.speed_weight {
+            for (p, (_, dv)) in self.group.iter().zip(change) {
+                if p.speed.is_some() {
+                    for d in dv {
+                        *out.get_mut(i).ok_or("more output errors than the fit's")? = -w * d;
+                        i += 1;
+                    }
+                }
+            }
+        }
+        if i != out.len() {
+            return Err(format!("{i} output errors against the fit's {}", out.len()));
+        }
+        self.noise.whiten(out);
+        Ok(())
+    }
+
+    /// The Gauss–Newton step from θ̂ for a change of the data, −(JᵀJ)⁻¹Jᵀ·L·δr.
+    pub(super) fn step(&self, change: &[(Vec<f64>, Vec<f64>)]) -> Result<Vec<f64>, String> {
+        let mut dr = vec![0.0; self.m.ncols()];
+        self.residual_change(change, &mut dr)?;
+        Ok((0..self.m.nrows())
+            .map(|i| -(0..dr.len()).map(|k| self.m[(i, k)] * dr[k]).sum::<f64>())
+            .collect())
+    }
+
+    /// The covariance of the step over `draws` draws of white noise at the levels read off the
+    /// fit (signs ±σ, not normals: the step is linear in the noise, so its covariance depends
+    /// on the noise's second moments alone, and ±σ spreads those least).
+    fn covariance(&self, draws: usize, speed_fed_back: f64) -> Result<Mat<f64>, String> {
+        let n = self.m.ncols();
+        let mut dr = Mat::<f64>::zeros(n, draws);
+        for draw in 0..draws {
+            let (nh, nv) = self.noise_draw(draw as u64, 1.0, 1.0);
+            let change = self.data_change(&nh, &nv, speed_fed_back);
+            self.residual_change(&change, dr.col_as_slice_mut(draw))?;
+        }
+        let steps = &self.m * &dr;
+        Ok(&steps * steps.transpose() * faer::Scale(1.0 / draws as f64))
+    }
+}
+
+impl FedBackMap<'_> {
+    /// The fit's output errors' sum of squares over the logged heights (the rows the
+    /// heights-only `problem` has).
+    fn heights_sse(&self, problem: &loop_sim::LoopProblem, theta: &[f64]) -> f64 {
+        use crate::identify::lm::Residuals;
+        let mut r = vec![0.0; problem.len()];
+        problem.eval(theta, &mut r);
+        r.iter().map(|v| v * v).sum()
+    }
+
+    /// The data's change from the fitted loop's noise-free response, as [`Self::data_change`]
+    /// lays it out (zeros for a speed not logged).
+    fn observed_change(&self) -> Vec<(Vec<f64>, Vec<f64>)> {
+        self.flights
+            .iter()
+            .map(|f| {
+                let v = if f.observed.1.is_empty() {
+                    vec![0.0; f.observed.0.len()]
+                } else {
+                    f.observed.1.clone()
+                };
+                (f.observed.0.clone(), v)
+            })
+            .collect()
+    }
+
+    /// One draw of each flight's altimeter and speed noise at the levels read off the fit,
+    /// scaled by `h` and `v`.
+    fn noise_draw(&self, draw: u64, h: f64, v: f64) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+        let mut rng = Rng::new(0x11ea_b007 ^ draw.wrapping_mul(0x9E37_79B9));
+        self.flights
+            .iter()
+            .zip(self.group)
+            .map(|(f, p)| {
+                let len = p.exp.time.len();
+                (
+                    rng.signs(len, h * f.sigma_h),
+                    rng.signs(len, v * f.sigma_v.unwrap_or(0.0)),
+                )
+            })
+            .unzip()
+    }
+
+    /// The regression coefficient of the heights' change on the loop's response to the speed
+    /// change fed back in full: about 1 where the loop acts on the logged speed's error, about
+    /// 0 where it does not (each biased by the noise's other paths, which the draws calibrate
+    /// in [`Self::speed_fed_back`]). None without a logged speed.
+    fn speed_regression(&self, change: &[(Vec<f64>, Vec<f64>)]) -> Option<f64> {
+        let zeros: Vec<Vec<f64>> = self
+            .group
+            .iter()
+            .map(|p| vec![0.0; p.exp.time.len()])
+            .collect();
+        let speeds: Vec<Vec<f64>> = self
+            .group
+            .iter()
+            .zip(change)
+            .map(|(p, (_, dv))| {
+                if p.speed.is_some() {
+                    dv.clone()
+                } else {
+                    vec![0.0; dv.len()]
+                }
+            })
+            .collect();
+        let response = self.data_change(&zeros, &speeds, 1.0);
+        let (mut num, mut den) = (0.0, 0.0);
+        for ((p, (dh, _)), (rh, _)) in self.group.iter().zip(change).zip(&response) {
+            for ((w, d), r) in p.exp.weight.iter().zip(dh).zip(rh) {
+                num += w * w * d * r;
+                den += w * w * r * r;
+            }
+        }
+        (den > 0.0 && num.is_finite()).then(|| num / den)
+    }
+
+    /// The data's change from the refitted loop's response: a refit takes the Gauss–Newton
+    /// step δθ ([`Self::step`]) and absorbs S·δθ of the change (S the response's derivatives),
+    /// as the fit's own residuals have lost what its parameters could absorb.
+    fn refitted(
+        &self,
+        change: &[(Vec<f64>, Vec<f64>)],
+    ) -> Result<Vec<(Vec<f64>, Vec<f64>)>, String> {
+        let step = self.step(change)?;
+        Ok(change
+            .iter()
+            .enumerate()
+            .map(|(e, (dh, dv))| {
+                let mut dh = dh.clone();
+                let mut dv = dv.clone();
+                for (d, s) in step.iter().zip(&self.sensitivity) {
+                    let (sh, sv) = &s[e];
+                    dh.iter_mut().zip(sh).for_each(|(x, y)| *x -= d * y);
+                    dv.iter_mut().zip(sv).for_each(|(x, y)| *x -= d * y);
+                }
+                (dh, dv)
+            })
+            .collect())
+    }
+
+    /// The heights' sum of squares of a data change, over the rows the fit weighs.
+    fn change_heights_sse(&self, change: &[(Vec<f64>, Vec<f64>)]) -> f64 {
+        self.group
+            .iter()
+            .zip(change)
+            .map(|(p, (dh, _))| {
+                p.exp
+                    .weight
+                    .iter()
+                    .zip(dh)
+                    .filter(|(w, _)| **w > 0.0)
+                    .map(|(w, d)| (w * d).powi(2))
+                    .sum::<f64>()
+            })
+            .sum()
+    }
+
+    /// Whether the loop acts on the logged speed's error, β = 1 (the drone's own estimate
+    /// is logged, as the lab report's loop has it), or not, β = 0 (the logged speed is a
+    /// separate reading and the loop acts on another). The signature that tells the two
+    /// apart is the heights' regression on the loop's response to the logged speed's errors
+    /// ([`Self::speed_regression`]): that response follows each speed error after the loop's
+    /// delay where the loop acts on it, and not at all where it does not. The heights' sum of
+    /// squares, larger by the speed noise's share where the loop acts on it, is not used: it
+    /// rests on the noise levels being read exactly and on nothing else disturbing the
+    /// flight, while the regression is a ratio, free of both. The coefficient's distribution
+    /// under each hypothesis comes from draws of both noises through the fitted loop, each
+    /// refitted ([`Self::refitted`]: the fit's own residuals have lost what its parameters
+    /// absorb), the same draws for both hypotheses. The data's coefficient is scored by each
+    /// hypothesis's normal likelihood. β = 1, the wider choice, unless the evidence against
+    /// it is strong, a likelihood ratio above 20 (a flight whose loop does act on the logged
+    /// speed reads above that about 3 % of the time at kp 1). Then the loop may still act on
+    /// part of the logged error (a reading that adds its own noise to the one the loop uses):
+    /// β² is the heights' sum of squares in excess of what the altimeter's noise explains,
+    /// over the speed's share, within 0 and 1 (so a flight whose residuals exceed what even
+    /// the whole speed error fed back explains keeps β = 1). `heights_sse` is the fit's own sum of squares over the heights,
+    /// `observed` the data's change from the fitted loop's noise-free response.
+    fn speed_fed_back(
+        &self,
+        heights_sse: f64,
+        observed: &[(Vec<f64>, Vec<f64>)],
+    ) -> Result<SpeedChoice, String> {
+        const DRAWS: u64 = 32;
+        let mut draws: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+        let mut sse = [0.0; 2];
+        for draw in 0..DRAWS {
+            let (nh, nv) = self.noise_draw(1_000 + draw, 1.0, 1.0);
+            for (beta, out) in draws.iter_mut().enumerate() {
+                let change = self.refitted(&self.data_change(&nh, &nv, beta as f64))?;
+                sse[beta] += self.change_heights_sse(&change) / DRAWS as f64;
+                out.extend(self.speed_regression(&change));
+            }
+        }
+        if !sse.iter().all(|s| s.is_finite()) {
+            return Err("the noise's response is not finite".into());
+        }
+        let acts = |likelihood_ratio: Option<f64>| SpeedChoice {
+            fed_back: 1.0,
+            likelihood_ratio,
+            explained: heights_sse / sse[1],
+        };
+        let Some(c) = self.speed_regression(observed) else {
+            return Ok(acts(None));
+        };
+        if draws[0].len() < 4 || draws[1].len() < 4 || !(heights_sse > 0.0) {
+            return Ok(acts(None));
+        }
+        let log_likelihood = |d: &[f64]| -> f64 {
+            let n = d.len() as f64;
+            let m = d.iter().sum::<f64>() / n;
+            let sd = (d.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0))
+                .sqrt()
+                .max(1e-12);
+            -sd.ln() - 0.5 * ((c - m) / sd).powi(2)
+        };
+        let ratio = (log_likelihood(&draws[0]) - log_likelihood(&draws[1])).exp();
+        if ratio > STRONG_EVIDENCE && sse[1] > sse[0] {
+            // Not the whole logged error: the share the loop does act on is read off the
+            // heights' residuals in excess of the altimeter's noise fed back (all of the
+            // excess counted as speed noise fed back, the wider reading).
+            let share = ((heights_sse - sse[0]) / (sse[1] - sse[0])).clamp(0.0, 1.0);
+            Ok(SpeedChoice {
+                fed_back: share.sqrt(),
+                likelihood_ratio: Some(ratio),
+                explained: heights_sse / (sse[0] + share * (sse[1] - sse[0])),
+            })
+        } else {
+            Ok(acts(Some(ratio)))
+        }
+    }
+}
+
+/// [`FedBackMap::speed_fed_back`]'s choice.
+struct SpeedChoice {
+    fed_back: f64,
+    /// The data's likelihood with the loop not acting on the logged speed over that with it
+    /// acting (None: no logged speed, or too few draws to tell).
+    likelihood_ratio: Option<f64>,
+    explained: f64,
+}
+
+/// The parametric bootstrap above, linearised: each draw's refit is replaced by the
+/// Gauss–Newton step it would take from θ̂, δθ = −(JᵀJ)⁻¹Jᵀ·L·δr, with J the prediction errors'
+/// Jacobian at θ̂, L the fit's noise model and δr the output errors the draw's noise leaves at
+/// θ̂ (the fitted loop's response to white altimeter and speed noise fed back through the
+/// controller, plus the noise itself where it is measured). The covariance of δθ over the
+/// draws is what the fit's own intervals miss when the residuals are the loop's response to its
+/// measurement noise, which no finite AR model whitens. One simulation per draw and flight, a
+/// fraction of a fit, so every loop fit with a noise model has it. The noise levels are the
+/// bootstrap's (first differences of the residuals, by their median absolute deviation).
+pub(super) fn fed_back_covariance(
+    problem: &loop_sim::LoopProblem,
+    group: &[Prepared],
+    lm: &LmReport,
+    noise: &NoiseModel,
+    speed_weight: Option<f64>,
+) -> Result<FedBack, String> {
+    let map = FedBackMap::new(problem, group, lm, noise, speed_weight)?;
+    let heights_sse = map.heights_sse(problem, &lm.theta);
+    let observed = map.observed_change();
+    let choice = map.speed_fed_back(heights_sse, &observed)?;
+    Ok(FedBack {
+        covariance: map.covariance(LINEAR_DRAWS, choice.fed_back)?,
+        sigma_h: map.flights[0].sigma_h,
+        sigma_v: map.flights[0].sigma_v,
+        speed_fed_back: choice.fed_back,
+        speed_likelihood_ratio: choice.likelihood_ratio,
+        explained: choice.explained,
+        draws: LINEAR_DRAWS,
+    })
 }

@@ -599,7 +599,7 @@ impl<'a> LoopProblem<'a> {
     }
 
     /// Simulated heights (offset included) and vertical speeds of every experiment.
-    fn simulate_states(&self, th: &[f64]) -> Vec<(Vec<f64>, Vec<f64>)> {
+    pub(super) fn simulate_states(&self, th: &[f64]) -> Vec<(Vec<f64>, Vec<f64>)> {
         self.exps
             .iter()
             .enumerate()

@@ -246,14 +246,14 @@ fn method_text(s: HeightStructure, delay: DelayOption) -> String {
     format!("{what}; delay {delay}; output error by bounded Levenberg-Marquardt (Clarabel QP steps) from an SVF least-squares start")
 }
 
-/// The loop structures: θ = [m, kd (one or per flight), T? (one or per flight), τ (with
-/// `lag`), h0 per experiment].
-fn fit_loop(
-    group: &[Prepared],
+/// The loop's problem over `group`, its prediction-error fit, and the weight it gave the
+/// measured speeds (None: heights only).
+fn loop_estimate<'a>(
+    group: &'a [Prepared],
     opts: &HeightOptions,
     settings: &LmSettings,
     lag: bool,
-) -> Result<HeightFit, IdentifyError> {
+) -> Result<(loop_sim::LoopProblem<'a>, PemReport, Option<f64>), IdentifyError> {
     let problem =
         loop_sim::LoopProblem::new(group.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay)
             .sharing(opts.share())
@@ -263,13 +263,26 @@ fn fit_loop(
     let white = opts.noise == NoiseKind::White;
     let heights_only = noise::minimize(&problem, &theta0, &lower, &upper, settings, white);
     let (pem, speed_weight) = refit_with_speeds(&problem, group, heights_only, settings, white);
+    Ok((problem, pem, speed_weight))
+}
+
+/// The loop structures: θ = [m, kd (one or per flight), T? (one or per flight), τ (with
+/// `lag`), h0 per experiment].
+fn fit_loop(
+    group: &[Prepared],
+    opts: &HeightOptions,
+    settings: &LmSettings,
+    lag: bool,
+) -> Result<HeightFit, IdentifyError> {
+    let (problem, pem, speed_weight) = loop_estimate(group, opts, settings, lag)?;
     let lm = &pem.lm;
     let first = problem.physics(&lm.theta, 0);
     let (mass, kd, delay) = (first.mass, first.kd, first.delay);
     let simulation = problem.simulate_all(&lm.theta);
     let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
     let fit_percent = tf_fit::joint_fit_percent(&exps, &simulation);
-    let se = interval_errors(lm, &pem.noise, opts.noise);
+    let mut se = interval_errors(lm, &pem.noise, opts.noise);
+    let fed_back = widen_to_fed_back(&problem, group, &pem, speed_weight, opts.noise, &mut se);
     let params = params_of(&problem.names(), lm, &se);
     let kp = group[0].kp;
     let phys = Physical {
@@ -319,12 +332,102 @@ fn fit_loop(
     }
     fit.noise_model = pem.noise.describe();
     fit.correlation = stats::correlation(&lm.jacobian, lm.sse);
+    match fed_back {
+        Some(Ok((text, correlation))) => {
+            fit.method.push_str(&text);
+            if let Some(c) = correlation {
+                fit.correlation = c;
+            }
+        }
+        Some(Err(why)) => fit.method.push_str(&format!(
+            "; intervals: the prediction errors' alone (the fed-back noise's could not be had: {why})"
+        )),
+        None => {}
+    }
     if let Some(w) = speed_weight {
         fit.method.push_str(&format!(
             "; the measured vertical speed fitted beside the height, weighted sigma_h/sigma_v = {w:.4}"
         ));
     }
     Ok(fit)
+}
+
+/// With a noise model, each standard error widened to the loop's own measurement noise fed
+/// back through its controller ([`bootstrap::fed_back_covariance`]) where that is larger: the
+/// method's text, and the correlations to report when any error was widened (the fed-back
+/// covariance's, so that a test on several parameters at once, the plant's premise, sees the
+/// same world as each interval). None for plain output error (`white`, `nlparci`'s intervals
+/// as MATLAB reports them) and after a failed fit.
+/// A likelihood ratio (at least 1) as a reader takes it in.
+fn odds(r: f64) -> String {
+    if r < 10.0 {
+        format!("{r:.1}")
+    } else if r < 1e6 {
+        format!("{r:.0}")
+    } else {
+        "over a million".into()
+    }
+}
+
+#[allow(clippy::type_complexity)]
+fn widen_to_fed_back(
+    problem: &loop_sim::LoopProblem,
+    group: &[Prepared],
+    pem: &PemReport,
+    speed_weight: Option<f64>,
+    kind: NoiseKind,
+    se: &mut [f64],
+) -> Option<Result<(String, Option<Vec<Vec<f64>>>), String>> {
+    if kind == NoiseKind::White || matches!(pem.lm.status, FitStatus::Failed { .. }) {
+        return None;
+    }
+    let fb = match bootstrap::fed_back_covariance(problem, group, &pem.lm, &pem.noise, speed_weight)
+    {
+        Ok(fb) => fb,
+        Err(why) => return Some(Err(why)),
+    };
+    let sd = stats::std_errors_of(Some(&fb.covariance), se.len());
+    let mut widened = false;
+    for (s, d) in se.iter_mut().zip(&sd) {
+        if d.is_finite() && *d > *s {
+            *s = *d;
+            widened = true;
+        }
+    }
+    let text = format!(
+        "; intervals: the larger of the prediction errors' and those of the loop's own measurement noise fed back through its controller (a parametric bootstrap linearised at the estimate, {} draws; altimeter sigma {:.2e} m{}; the noise explains the heights' residuals to a ratio {:.2}){}",
+        fb.draws,
+        fb.sigma_h,
+        fb.sigma_v.map_or(String::new(), |s| format!(
+            ", speed sigma {s:.2e} m/s, {}",
+            match (fb.speed_fed_back < 1.0, fb.speed_likelihood_ratio) {
+                (true, Some(r)) => format!(
+                    "of whose variance the loop is taken to act on {:.0} % (the heights do not follow the logged speed's errors in full: likelihood ratio {} to 1; the share is the heights' residuals in excess of what the altimeter's noise fed back explains)",
+                    100.0 * fb.speed_fed_back.powi(2),
+                    odds(r)
+                ),
+                (_, Some(r)) if r < 1.0 => format!(
+                    "which the loop is taken to act on (the heights' regression on the logged speed's errors favours it, likelihood ratio {} to 1)",
+                    odds(1.0 / r)
+                ),
+                (_, Some(r)) if r > bootstrap::STRONG_EVIDENCE => format!(
+                    "which the loop is taken to act on: the heights do not follow the logged speed's errors in full (likelihood ratio {} to 1), but their residuals exceed what the altimeter's noise explains by at least the speed's share",
+                    odds(r)
+                ),
+                (_, Some(r)) => format!(
+                    "which the loop is taken to act on, the wider choice (the evidence against it, a likelihood ratio of {} to 1, is not strong)",
+                    odds(r)
+                ),
+                (_, None) => "which the loop is taken to act on, the wider choice".to_string(),
+            }
+        )),
+        fb.explained,
+        if widened { "" } else { ": the prediction errors' were the larger" }
+    );
+    let correlation = widened
+        .then(|| stats::correlation_of(&fb.covariance))
+        .filter(|c| !c.is_empty());
+    Some(Ok((text, correlation)))
 }
 
 /// The loop's start: m and kd of the theory structure fitted to the first log without delay
@@ -420,4 +523,258 @@ pub(super) fn interval_errors(lm: &LmReport, noise: &NoiseModel, kind: NoiseKind
         .zip(&robust)
         .map(|(a, b)| a.max(*b))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::identify::lm;
+    use crate::identify::noise::Whitened;
+    use crate::synth::{flight_log, FlightTruth, Rng};
+
+    /// A whole simulated flight at `kp` (noise inside the loop, held samples, speeds logged),
+    /// prepared as the default fit would window it.
+    fn prepared(kp: f64, seed: u64) -> (Vec<Prepared>, HeightOptions) {
+        let truth = FlightTruth::lab(kp, crate::montecarlo::step_for(kp), seed);
+        let csv = flight_log(&truth).to_csv();
+        let log = FlightLog::from_csv("flight.csv", csv.as_bytes(), "t").expect("valid");
+        let opts = HeightOptions {
+            kp: vec![kp],
+            structure: HeightStructure::Loop,
+            ..Default::default()
+        };
+        let (group, _) = prepare(&log, &opts, kp).expect("a step is found");
+        (group, opts)
+    }
+
+    #[test]
+    fn the_fed_back_step_is_the_refit_on_the_moved_data() {
+        // The linearised bootstrap's step against the fit itself run again on the data moved
+        // by one draw of noise fed back (the noise model held, as in the step): to first
+        // order they are the same move. The difference is second order in the move (its size
+        // relative to θ is about 1 % here), and each fit stops at its tolerance: the steps
+        // must agree within 10 % of their size, and not merely in sign.
+        let (group, opts) = prepared(1.0, 7);
+        let settings = LmSettings::default();
+        let (problem, pem, speed_weight) =
+            loop_estimate(&group, &opts, &settings, false).expect("fits");
+        let map = bootstrap::FedBackMap::new(&problem, &group, &pem.lm, &pem.noise, speed_weight)
+            .expect("a map");
+        let mut rng = Rng::new(3);
+        let len = group[0].exp.time.len();
+        let nh = vec![(0..len).map(|_| 0.005 * rng.normal()).collect::<Vec<_>>()];
+        let nv = vec![(0..len).map(|_| 0.02 * rng.normal()).collect::<Vec<_>>()];
+        let change = map.data_change(&nh, &nv, 1.0);
+        let step = map.step(&change).expect("a step");
+        let moved: Vec<Prepared> = group
+            .iter()
+            .zip(&change)
+            .map(|(p, (dh, dv))| Prepared {
+                exp: Experiment {
+                    output: p.exp.output.iter().zip(dh).map(|(y, d)| y + d).collect(),
+                    ..p.exp.clone()
+                },
+                data: p.data.clone(),
+                kp: p.kp,
+                saturation: p.saturation.clone(),
+                speed: p
+                    .speed
+                    .as_ref()
+                    .map(|v| v.iter().zip(dv).map(|(a, d)| a + d).collect()),
+                command: None,
+            })
+            .collect();
+        let refit = |gs: &[Prepared]| {
+            let speeds: Vec<Option<&[f64]>> = gs.iter().map(|p| p.speed.as_deref()).collect();
+            let inner =
+                loop_sim::LoopProblem::new(gs.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay)
+                    .with_speeds(speeds, speed_weight.expect("speeds are fitted"));
+            let (lower, upper) = inner.bounds();
+            let w = Whitened {
+                inner: &inner,
+                noise: &pem.noise,
+            };
+            lm::minimize(&w, &pem.lm.theta, &lower, &upper, &settings).theta
+        };
+        let (base, after) = (refit(&group), refit(&moved));
+        let size: f64 = step.iter().map(|d| d * d).sum::<f64>().sqrt();
+        let scale: Vec<f64> = pem.lm.theta.iter().map(|t| t.abs().max(1e-3)).collect();
+        let rel = |v: &[f64]| -> f64 {
+            v.iter()
+                .zip(&scale)
+                .map(|(d, s)| (d / s).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let moved_by: Vec<f64> = after.iter().zip(&base).map(|(a, b)| a - b).collect();
+        let off: Vec<f64> = moved_by.iter().zip(&step).map(|(a, b)| a - b).collect();
+        assert!(size > 0.0 && rel(&moved_by) > 1e-3, "{moved_by:?}");
+        assert!(
+            rel(&off) < 0.1 * rel(&moved_by),
+            "step {step:?} against the refit's move {moved_by:?}"
+        );
+    }
+
+    /// The share of the speed reading's error the loop acts on, and the heights' ratio of
+    /// observed to explained sum of squares, for a fit of `group`.
+    fn fed_back_share(group: &[Prepared], opts: &HeightOptions) -> (f64, f64) {
+        let settings = LmSettings::default();
+        let (problem, pem, speed_weight) =
+            loop_estimate(group, opts, &settings, false).expect("fits");
+        let fb = bootstrap::fed_back_covariance(&problem, group, &pem.lm, &pem.noise, speed_weight)
+            .expect("a covariance");
+        (fb.speed_fed_back, fb.explained)
+    }
+
+    #[test]
+    fn the_share_of_the_speed_noise_the_loop_acts_on_is_read_off_the_heights() {
+        // Three kinds of log against their truth. (1) The lab's loop acting on the logged
+        // speed (the whole error fed back): 20 flights at kp 0.5 to 3 must keep all of it;
+        // the test's false rate is about 3 % a flight at kp 1 (less at higher kp, where the
+        // evidence is weaker and the wider choice stands), so at most 1 of 20 may read less.
+        let mut short = 0;
+        for kp in [0.5, 1.0, 2.0, 3.0] {
+            for seed in 0..5 {
+                let (group, opts) = prepared(kp, 100 + seed);
+                let (beta, _) = fed_back_share(&group, &opts);
+                if beta < 1.0 {
+                    short += 1;
+                }
+            }
+        }
+        assert!(
+            short <= 1,
+            "{short} of 20 flights read less than the whole speed error fed back"
+        );
+        // (2) A second speed reading logged (0.05 m/s of its own noise over the loop's 0.02):
+        // the loop acts on 0.02²/(0.02² + 0.05²) = 14 % of the logged error's variance. Where
+        // the evidence is read as strong (about 3 flights in 5 at these noise levels), the
+        // share must be that within the heights' sum of squares' scatter, which the excess
+        // over the altimeter's share magnifies (0.05 to 0.30); and at least 5 of 15 flights
+        // must tell.
+        let mut told = 0;
+        for kp in [0.5, 1.0, 2.0] {
+            for seed in 0..5 {
+                let truth = FlightTruth::lab(kp, crate::montecarlo::step_for(kp), 300 + seed);
+                let mut table = flight_log(&truth);
+                crate::synth::LogFault::SecondSpeedReading.apply(&mut table, truth.dt, 900 + seed);
+                let csv = table.to_csv();
+                let log = FlightLog::from_csv("flight.csv", csv.as_bytes(), "t").expect("valid");
+                let opts = HeightOptions {
+                    kp: vec![kp],
+                    structure: HeightStructure::Loop,
+                    ..Default::default()
+                };
+                let (group, _) = prepare(&log, &opts, kp).expect("a step");
+                let (beta, _) = fed_back_share(&group, &opts);
+                if beta < 1.0 {
+                    told += 1;
+                    assert!(
+                        (0.05..=0.30).contains(&(beta * beta)),
+                        "kp {kp} seed {seed}: share {}",
+                        beta * beta
+                    );
+                }
+            }
+        }
+        assert!(
+            told >= 5,
+            "only {told} of 15 flights with a second speed reading tell"
+        );
+        // (3) data/height_kp1.0.csv: its loop acts on the true speed and its vz is a separate
+        // reading, none of whose error is fed back: at most 5 % of the variance.
+        let name = "height_kp1.0.csv";
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("data")
+            .join(name);
+        let bytes = std::fs::read(&path).expect("data/height_kp1.0.csv");
+        let log = FlightLog::from_csv(name, &bytes, "t").expect("valid");
+        let opts = HeightOptions {
+            kp: vec![1.0],
+            structure: HeightStructure::Loop,
+            ..Default::default()
+        };
+        let (group, _) = prepare(&log, &opts, 1.0).expect("a step");
+        let (beta, _) = fed_back_share(&group, &opts);
+        assert!(beta * beta <= 0.05, "{name}: share {}", beta * beta);
+    }
+
+    #[test]
+    fn a_reading_moves_the_logged_value_at_once_and_the_loop_only_after_its_delay() {
+        // An altimeter reading off by 1 at sample k is logged as it is read (+1 at k), and the
+        // loop, whose command acts T = 0.1 s later, has not moved yet; after the delay the
+        // loop pulls the height the other way (it believes it is too high). A speed reading
+        // off by 1 is likewise logged as read.
+        let (group, opts) = prepared(1.0, 5);
+        let settings = LmSettings::default();
+        let (problem, pem, speed_weight) =
+            loop_estimate(&group, &opts, &settings, false).expect("fits");
+        let map = bootstrap::FedBackMap::new(&problem, &group, &pem.lm, &pem.noise, speed_weight)
+            .expect("a map");
+        let exp = &group[0].exp;
+        let len = exp.time.len();
+        let k = len / 3;
+        let mut unit = vec![0.0; len];
+        unit[k] = 1.0;
+        let zero = vec![0.0; len];
+        let change = map.data_change(&[unit.clone()], &[zero.clone()], 1.0);
+        let (dh, dv) = &change[0];
+        assert!(dh[..k].iter().chain(&dv[..=k]).all(|d| *d == 0.0));
+        assert!((dh[k] - 1.0).abs() < 1e-12, "{}", dh[k]);
+        let later = (k..len)
+            .find(|&j| exp.time[j] > exp.time[k] + 0.3)
+            .expect("samples after");
+        assert!(
+            dh[later] < 0.0 && dv[later] < 0.0,
+            "{} {}",
+            dh[later],
+            dv[later]
+        );
+        let change = map.data_change(&[zero], &[unit], 1.0);
+        assert!((change[0].1[k] - 1.0).abs() < 1e-12 && change[0].0[k] == 0.0);
+    }
+
+    #[test]
+    fn the_fed_back_covariance_is_that_of_every_noise_sample_at_once() {
+        // The covariance from 200 draws of signs against the exact one: the step is linear in
+        // the noise, so Σ = Σ_k σ_h² s_k s_kᵀ + σ_v² u_k u_kᵀ over unit impulses at each sample
+        // k of the altimeter (s_k) and of the speed (u_k). The draws' variances scatter by
+        // √(2/200) = 10 % (1 σ; less for signs than for normals): within 35 % (3.5 σ).
+        let (group, opts) = prepared(2.0, 11);
+        let settings = LmSettings::default();
+        let (problem, pem, speed_weight) =
+            loop_estimate(&group, &opts, &settings, false).expect("fits");
+        let fb =
+            bootstrap::fed_back_covariance(&problem, &group, &pem.lm, &pem.noise, speed_weight)
+                .expect("a covariance");
+        let map = bootstrap::FedBackMap::new(&problem, &group, &pem.lm, &pem.noise, speed_weight)
+            .expect("a map");
+        let len = group[0].exp.time.len();
+        let p = pem.lm.theta.len();
+        let mut exact = vec![vec![0.0; p]; p];
+        for (sigma, speed) in [(fb.sigma_h, false), (fb.sigma_v.expect("speeds"), true)] {
+            for k in 0..len {
+                let mut unit = vec![0.0; len];
+                unit[k] = 1.0;
+                let zero = vec![0.0; len];
+                let (nh, nv) = if speed { (zero, unit) } else { (unit, zero) };
+                let s = map
+                    .step(&map.data_change(&[nh], &[nv], fb.speed_fed_back))
+                    .expect("a step");
+                for a in 0..p {
+                    for b in 0..p {
+                        exact[a][b] += sigma * sigma * s[a] * s[b];
+                    }
+                }
+            }
+        }
+        for a in 0..p {
+            let (drawn, truth) = (fb.covariance[(a, a)], exact[a][a]);
+            assert!(truth > 0.0, "parameter {a}: {truth}");
+            assert!(
+                (drawn / truth - 1.0).abs() < 0.35,
+                "parameter {a}: {drawn:e} against {truth:e}"
+            );
+        }
+    }
 }
