@@ -94,10 +94,11 @@ fn the_step_band_of_a_loop_model_covers_the_true_response() {
         eprintln!("kp {kp}: the true step inside the band over 90 % of samples in {covered}/{flights} flights");
         results.push((kp, covered));
     }
-    // Measured while this was built: 24, 26, 26 and 28 of 30 at kp 0.5, 1, 2 and 3 (the aim,
-    // 27 of 30, is met at kp 3 only). The bound is that measurement on these seeds, so a
-    // change that narrows the bands fails.
-    assert!(results.iter().all(|(_, c)| *c >= 24), "{results:?} of 30");
+    // The aim is the band over 90 % of the samples in 9 flights of 10: 27 of 30. With the
+    // loop's intervals taking its own noise fed back (coverage 92–99 %) it is met at every kp
+    // (measured 29, 30, 29 and 30 of 30; before, with the prediction errors' intervals alone,
+    // 24, 26, 26 and 28).
+    assert!(results.iter().all(|(_, c)| *c >= 27), "{results:?} of 30");
 }
 
 #[test]

@@ -1,7 +1,8 @@
 //! The parametric bootstrap of the loop structure's intervals (`bootstrap: N`) against the
-//! simulator's truth: whole flights with the noise inside the loop, where the prediction-error
-//! intervals are too narrow (kd at kp 0.5 covered 71 % over 100 flights, README). A reduced
-//! Monte Carlo; `cargo run --release --example coverage` gives the full one (94-98 %).
+//! simulator's truth and against the default intervals' linearised form of it: whole flights
+//! with the noise inside the loop, where the prediction-error intervals alone are too narrow
+//! (kd at kp 0.5 covered 71 % over 100 flights, README). A reduced Monte Carlo; `cargo run
+//! --release --example coverage` gives the full one.
 
 use quadid::identify::height::HeightStructure;
 use quadid::identify::{fit_height, HeightFit, HeightOptions};

@@ -68,15 +68,14 @@ fn a_mass_that_grows_with_kp_is_found_inconsistent() {
 
 #[test]
 fn one_physics_at_every_kp_is_mostly_found_consistent() {
-    // The test is only as good as the per-flight intervals, whose coverage over simulated
-    // flights is 84-94 % (README): with one physics at every kp it rejected 11 of 30 sets
-    // while this was built (mass 5, delay 5, kd 2), not the 1 % it would with honest
-    // intervals. The bound here is that measured rate on these seeds, so a change that makes
-    // it worse fails; making it 1 % waits on the intervals.
+    // The test is only as good as the per-flight intervals. With the prediction errors'
+    // alone (coverage 84-94 %) it rejected 11 of 30 sets of one physics; with the loop's own
+    // noise fed back in them (coverage 92-99 %, README) it rejects none of these 20. At the
+    // test's 1 %, 3 or more of 20 has a chance of 0.1 %: at most 2.
     let (any, mass) = rejections([0.42; 4]);
-    assert!(any <= 8, "{any}/20 sets of one physics called inconsistent");
+    assert!(any <= 2, "{any}/20 sets of one physics called inconsistent");
     assert!(
-        mass <= 4,
+        mass <= 2,
         "{mass}/20 sets of one mass called inconsistent on the mass"
     );
 }

@@ -1,9 +1,10 @@
-//! Intervals of the closed-loop fit from a parametric bootstrap (`bootstrap: N`, opt-in).
+//! Intervals of the closed-loop fit from a parametric bootstrap: in full (`bootstrap: N`,
+//! opt-in, [`widen`]) and linearised at the estimate (every loop fit, [`fed_back_covariance`]).
 //!
 //! With the noise inside the loop (the controller acts on the measured height and speed) the
 //! loop's output errors are the loop's response to that noise, which no finite AR noise model
-//! whitens, and the prediction-error intervals are too narrow (README: coverage 71–94 %). The
-//! bootstrap flies the fitted loop again, N times, on the window's own time grid and reference,
+//! whitens, and the prediction-error intervals alone are too narrow (README: coverage 71–94 %
+//! over simulated flights; 92–99 % with the linearised bootstrap). The full bootstrap flies the fitted loop again, N times, on the window's own time grid and reference,
 //! with white measurement noise fed back through the controller as on the drone, holds the
 //! logged samples the log held, refits each flight with the same options, and takes the spread
 //! of the refitted parameters. Each physical parameter's standard error becomes the larger of

@@ -7,8 +7,8 @@
 //! E − 1 degrees of freedom (Cochran's Q, the test of homogeneity of a meta-analysis). The flights
 //! are `consistent` when no parameter's p-value falls below 0.01/k for the k parameters tested
 //! (Bonferroni, so the whole verdict is at 1 %). The errors are the fits' own, whose coverage
-//! over simulated flights is 84–94 % (README), so the test rejects a true common value somewhat
-//! more often than 1 %; the tests measure how often.
+//! over simulated flights is 92–99 % for the loop (README), so the test rejects a true common
+//! value about as often as 1 %; the tests measure how often.
 
 use super::super::stats::chi2_sf;
 use super::super::Param;
