@@ -217,7 +217,15 @@ fn a_soak_of_mixed_and_hostile_traffic_keeps_the_server_responsive_and_flat() {
         .enable_all()
         .build()
         .expect("runtime");
-    let health = health_runtime.block_on(async { reqwest::Client::new() });
+    // Like the probes' client it drops idle connections after 1 s: the checks at the end come
+    // after the wait for the probes' connections to be cut, long enough for the server's 2 s
+    // keep-alive to cut this one under the next request.
+    let health = health_runtime.block_on(async {
+        reqwest::Client::builder()
+            .pool_idle_timeout(Duration::from_secs(1))
+            .build()
+            .expect("client")
+    });
     let get = |path: String| {
         let health = health.clone();
         let url = format!("{base}{path}");
