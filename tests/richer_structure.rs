@@ -134,10 +134,12 @@ fn an_inner_gain_that_differs_per_flight_is_what_share_m_is_for() {
         "kd rejected when shared in {kd_rejected}/{SETS}; per-flight kd covered {covered}/{}; mass consistent {mass_consistent}/{SETS}",
         4 * SETS
     );
-    // 6/6, 19/24 (the intervals' coverage is 84-94 %, README) and 5/6 while this was built.
+    // Measured: 6/6, 23/24 and 6/6 (with the prediction errors' intervals alone, whose
+    // coverage was 84-94 %: 19/24 and 5/6). At 95 % coverage 19 or fewer of 24 has a chance
+    // of 0.7 %; at the consistency test's 1 %, two sets of six rejected 0.15 %.
     assert!(kd_rejected >= 5, "{kd_rejected}/{SETS}");
-    assert!(covered >= 16, "{covered}/{}", 4 * SETS);
-    assert!(mass_consistent >= 4, "{mass_consistent}/{SETS}");
+    assert!(covered >= 20, "{covered}/{}", 4 * SETS);
+    assert!(mass_consistent >= 5, "{mass_consistent}/{SETS}");
 }
 
 #[test]
