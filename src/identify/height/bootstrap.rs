@@ -4,8 +4,9 @@
 //! With the noise inside the loop (the controller acts on the measured height and speed) the
 //! loop's output errors are the loop's response to that noise, which no finite AR noise model
 //! whitens, and the prediction-error intervals alone are too narrow (README: coverage 71–94 %
-//! over simulated flights; 92–99 % with the linearised bootstrap). The full bootstrap flies the fitted loop again, N times, on the window's own time grid and reference,
-//! with white measurement noise fed back through the controller as on the drone, holds the
+//! over simulated flights; 92–99 % with the linearised bootstrap). The full bootstrap flies the
+//! fitted loop again, N times, on the window's own time grid and reference, with white
+//! measurement noise fed back through the controller as on the drone, holds the
 //! logged samples the log held, refits each flight with the same options, and takes the spread
 //! of the refitted parameters. Each physical parameter's standard error becomes the larger of
 //! the fit's own and that spread. The noise levels come from the fit's residuals: σ of the
@@ -88,20 +89,7 @@ pub(super) fn widen(
                 output[k] = output[k - 1];
             }
         }
-        let flown = Prepared {
-            exp: Experiment {
-                output,
-                ..exp.clone()
-            },
-            data: p.data.clone(),
-            kp: p.kp,
-            saturation: p.saturation.clone(),
-            speed: p
-                .speed
-                .as_ref()
-                .map(|_| (0..n).map(|k| v[k] + nv[k]).collect()),
-            command: None,
-        };
+        let flown = p.with_data(output, || (0..n).map(|k| v[k] + nv[k]).collect());
         let Ok(refit) = fit_structure(
             std::slice::from_ref(&flown),
             HeightStructure::Loop,
@@ -454,6 +442,18 @@ impl FedBackMap<'_> {
             .collect())
     }
 
+    /// The mean heights' sum of squares over `draws` draws of the altimeter's noise fed back,
+    /// each refitted: what the noise explains of the fit's own.
+    fn heights_draws_sse(&self, draws: u64) -> Result<f64, String> {
+        let mut sse = 0.0;
+        for draw in 0..draws {
+            let (nh, nv) = self.noise_draw(1_000 + draw, 1.0, 1.0);
+            let change = self.refitted(&self.data_change(&nh, &nv, 1.0))?;
+            sse += self.change_heights_sse(&change) / draws as f64;
+        }
+        Ok(sse)
+    }
+
     /// The heights' sum of squares of a data change, over the rows the fit weighs.
     fn change_heights_sse(&self, change: &[(Vec<f64>, Vec<f64>)]) -> f64 {
         self.group
@@ -473,30 +473,40 @@ impl FedBackMap<'_> {
 
     /// Whether the loop acts on the logged speed's error, β = 1 (the drone's own estimate
     /// is logged, as the lab report's loop has it), or not, β = 0 (the logged speed is a
-    /// separate reading and the loop acts on another). The signature that tells the two
-    /// apart is the heights' regression on the loop's response to the logged speed's errors
+    /// separate reading and the loop acts on another), or on part of it. What decides is the
+    /// heights' regression on the loop's response to the logged speed's errors
     /// ([`Self::speed_regression`]): that response follows each speed error after the loop's
     /// delay where the loop acts on it, and not at all where it does not. The heights' sum of
-    /// squares, larger by the speed noise's share where the loop acts on it, is not used: it
-    /// rests on the noise levels being read exactly and on nothing else disturbing the
+    /// squares, larger by the speed noise's share where the loop acts on it, does not decide:
+    /// it rests on the noise levels being read exactly and on nothing else disturbing the
     /// flight, while the regression is a ratio, free of both. The coefficient's distribution
     /// under each hypothesis comes from draws of both noises through the fitted loop, each
     /// refitted ([`Self::refitted`]: the fit's own residuals have lost what its parameters
     /// absorb), the same draws for both hypotheses. The data's coefficient is scored by each
     /// hypothesis's normal likelihood. β = 1, the wider choice, unless the evidence against
-    /// it is strong, a likelihood ratio above 20 (a flight whose loop does act on the logged
-    /// speed reads above that about 3 % of the time at kp 1). Then the loop may still act on
-    /// part of the logged error (a reading that adds its own noise to the one the loop uses):
-    /// β² is the heights' sum of squares in excess of what the altimeter's noise explains,
-    /// over the speed's share, within 0 and 1 (so a flight whose residuals exceed what even
-    /// the whole speed error fed back explains keeps β = 1). `heights_sse` is the fit's own sum of squares over the heights,
-    /// `observed` the data's change from the fitted loop's noise-free response.
+    /// it is strong, a likelihood ratio above [`STRONG_EVIDENCE`] (a flight whose loop does
+    /// act on the logged speed reads above that about 3 % of the time at kp 1). Then the loop
+    /// may still act on part of the logged error (a reading that adds its own noise to the one
+    /// the loop uses), and the sum of squares gives the part: β² is the heights' sum of
+    /// squares in excess of what the altimeter's noise explains, over the speed's share,
+    /// within 0 and 1 (so a flight whose residuals exceed what even the whole speed error fed
+    /// back explains keeps β = 1). `heights_sse` is the fit's own sum of squares over the
+    /// heights, `observed` the data's change from the fitted loop's noise-free response.
     fn speed_fed_back(
         &self,
         heights_sse: f64,
         observed: &[(Vec<f64>, Vec<f64>)],
     ) -> Result<SpeedChoice, String> {
         const DRAWS: u64 = 32;
+        if self.flights.iter().all(|f| f.sigma_v.is_none()) {
+            // No speed logged (or none whose noise can be read): nothing to choose, and no
+            // speed noise to feed back.
+            return Ok(SpeedChoice {
+                fed_back: 1.0,
+                likelihood_ratio: None,
+                explained: heights_sse / self.heights_draws_sse(DRAWS)?,
+            });
+        }
         let mut draws: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
         let mut sse = [0.0; 2];
         for draw in 0..DRAWS {
@@ -561,7 +571,9 @@ struct SpeedChoice {
 /// θ̂ (the fitted loop's response to white altimeter and speed noise fed back through the
 /// controller, plus the noise itself where it is measured). The covariance of δθ over the
 /// draws is what the fit's own intervals miss when the residuals are the loop's response to its
-/// measurement noise, which no finite AR model whitens. One simulation per draw and flight, a
+/// measurement noise, which no finite AR model whitens. About 340 simulations per flight (one a
+/// draw, 128 for the share of the speed's error the loop acts on where a speed is logged, 32
+/// otherwise, and the sensitivities), a
 /// fraction of a fit, so every loop fit with a noise model has it. The noise levels are the
 /// bootstrap's (first differences of the residuals, by their median absolute deviation).
 pub(super) fn fed_back_covariance(

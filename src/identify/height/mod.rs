@@ -561,6 +561,24 @@ struct Prepared {
     command: Option<Vec<f64>>,
 }
 
+impl Prepared {
+    /// The same experiment with other data: `output` for the heights and, where a speed is
+    /// logged, `speed` for it; no command (what a refit of the loop on simulated data needs).
+    fn with_data(&self, output: Vec<f64>, speed: impl FnOnce() -> Vec<f64>) -> Self {
+        Prepared {
+            exp: Experiment {
+                output,
+                ..self.exp.clone()
+            },
+            data: self.data.clone(),
+            kp: self.kp,
+            saturation: self.saturation.clone(),
+            speed: self.speed.as_ref().map(|_| speed()),
+            command: None,
+        }
+    }
+}
+
 fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {
     if matches!(
         opts.initial,

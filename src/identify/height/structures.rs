@@ -352,12 +352,6 @@ fn fit_loop(
     Ok(fit)
 }
 
-/// With a noise model, each standard error widened to the loop's own measurement noise fed
-/// back through its controller ([`bootstrap::fed_back_covariance`]) where that is larger: the
-/// method's text, and the correlations to report when any error was widened (the fed-back
-/// covariance's, so that a test on several parameters at once, the plant's premise, sees the
-/// same world as each interval). None for plain output error (`white`, `nlparci`'s intervals
-/// as MATLAB reports them) and after a failed fit.
 /// A likelihood ratio (at least 1) as a reader takes it in.
 fn odds(r: f64) -> String {
     if r < 10.0 {
@@ -369,6 +363,12 @@ fn odds(r: f64) -> String {
     }
 }
 
+/// With a noise model, each standard error widened to the loop's own measurement noise fed
+/// back through its controller ([`bootstrap::fed_back_covariance`]) where that is larger: the
+/// method's text, and the correlations to report when any error was widened (the fed-back
+/// covariance's, so that a test on several parameters at once, the plant's premise, sees the
+/// same world as each interval). None for plain output error (`white`, `nlparci`'s intervals
+/// as MATLAB reports them) and after a failed fit.
 #[allow(clippy::type_complexity)]
 fn widen_to_fed_back(
     problem: &loop_sim::LoopProblem,
@@ -569,19 +569,12 @@ mod tests {
         let moved: Vec<Prepared> = group
             .iter()
             .zip(&change)
-            .map(|(p, (dh, dv))| Prepared {
-                exp: Experiment {
-                    output: p.exp.output.iter().zip(dh).map(|(y, d)| y + d).collect(),
-                    ..p.exp.clone()
-                },
-                data: p.data.clone(),
-                kp: p.kp,
-                saturation: p.saturation.clone(),
-                speed: p
-                    .speed
-                    .as_ref()
-                    .map(|v| v.iter().zip(dv).map(|(a, d)| a + d).collect()),
-                command: None,
+            .map(|(p, (dh, dv))| {
+                let output = p.exp.output.iter().zip(dh).map(|(y, d)| y + d).collect();
+                p.with_data(output, || {
+                    let v = p.speed.as_ref().expect("a logged speed");
+                    v.iter().zip(dv).map(|(a, d)| a + d).collect()
+                })
             })
             .collect();
         let refit = |gs: &[Prepared]| {
