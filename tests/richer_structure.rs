@@ -56,10 +56,12 @@ fn a_lag_of_the_speed_loop_is_found_where_there_is_one_and_not_where_there_is_no
     // With a 0.15 s lag the lagged loop lowered the AIC by 40 to 100 in 6 of 6 sets while this
     // was built; without one it raised it by 0.2 to 2.2 (one parameter more, nothing gained)
     // in 6 of 6. The margin is the structure choice's own (10).
-    let (mut found, mut false_alarms) = (0, 0);
+    let (mut found, mut false_alarms, mut mass_covered) = (0, 0, 0);
     for seed in 0..SETS {
         let (delta, lagged) = lag_against_loop(&flights(seed, |_, t| t.lag_s = 0.15));
         found += usize::from(delta < -10.0);
+        let m = lagged.ci95["mass_kg"];
+        mass_covered += usize::from(m[0] <= 0.42 && 0.42 <= m[1]);
         // The lag and the delay trade off, and with the height noise fed back through the
         // loop the fit settles on a somewhat longer lag and shorter delay (0.16 to 0.21 s and
         // 0.055 to 0.09 s, truth 0.15 and 0.1; README): measured to within that.
@@ -72,7 +74,9 @@ fn a_lag_of_the_speed_loop_is_found_where_there_is_one_and_not_where_there_is_no
         false_alarms += usize::from(delta < -10.0);
         assert!(lagged.lag_s < 0.1, "seed {seed}: tau {}", lagged.lag_s);
     }
-    eprintln!("lag found in {found}/{SETS} sets, claimed without one in {false_alarms}/{SETS}");
+    // The lagged loop's mass is biased along the lag-delay ridge (README): its interval's
+    // coverage is printed for the README, not held.
+    eprintln!("lag found in {found}/{SETS} sets, claimed without one in {false_alarms}/{SETS}; the lagged loop's mass interval held 0.42 kg in {mass_covered}/{SETS}");
     assert!(found >= 5, "found in {found}/{SETS}");
     assert!(false_alarms <= 1, "claimed in {false_alarms}/{SETS}");
 }
