@@ -240,15 +240,16 @@ pub fn refine(
             if next.is_white() && noise.is_white() {
                 break;
             }
-            noise = next;
             let w = Whitened {
                 inner: problem,
-                noise: &noise,
+                noise: &next,
             };
             let refit = lm::minimize(&w, &lm.theta, lower, upper, settings);
             if matches!(refit.status, super::FitStatus::Failed { .. }) {
+                // The noise model stays the one the kept fit (and its Jacobian) was whitened by.
                 break;
             }
+            noise = next;
             lm = refit;
         }
     }

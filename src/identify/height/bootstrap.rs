@@ -21,7 +21,7 @@ use crate::synth::Rng;
 use faer::Mat;
 
 /// σ of white noise from the first differences of `e` over pairs whose both samples count
-/// (weight > 0): median |Δe| / (0.6745·√2).
+/// (weight > 0): median |Δe| / (0.6745·√2); None with fewer than 10 pairs or a median of 0.
 fn difference_sigma(e: &[f64], weight: &[f64]) -> Option<f64> {
     let mut d: Vec<f64> = (1..e.len())
         .filter(|&k| weight[k] > 0.0 && weight[k - 1] > 0.0)
@@ -33,7 +33,9 @@ fn difference_sigma(e: &[f64], weight: &[f64]) -> Option<f64> {
     }
     d.sort_by(f64::total_cmp);
     let median = d[d.len() / 2];
-    Some(median / (0.6745 * std::f64::consts::SQRT_2))
+    // A median difference of 0 (a quantised or held reading that mostly repeats) reads no
+    // noise at all: no level to draw at.
+    (median > 0.0).then(|| median / (0.6745 * std::f64::consts::SQRT_2))
 }
 
 /// The bootstrap of a single-window loop fit: its physical parameters' standard errors widened
@@ -90,12 +92,9 @@ pub(super) fn widen(
             }
         }
         let flown = p.with_data(output, || (0..n).map(|k| v[k] + nv[k]).collect());
-        let Ok(refit) = fit_structure(
-            std::slice::from_ref(&flown),
-            HeightStructure::Loop,
-            &one,
-            settings,
-        ) else {
+        let Ok(refit) =
+            super::structures::fit_loop_estimate(std::slice::from_ref(&flown), &one, settings)
+        else {
             continue;
         };
         if matches!(refit.status, FitStatus::Failed { .. }) {
@@ -123,7 +122,7 @@ pub(super) fn widen(
         }
     }
     fit.method.push_str(&format!(
-        "; intervals: the larger of the prediction errors' and the spread of {used} refits of the loop flown again with the noise fed back (parametric bootstrap; altimeter sigma {:.2e} m{})",
+        "; bootstrap: each interval then the larger of the above and the spread of {used} refits of the loop flown again with the noise fed back (the parametric bootstrap in full; altimeter sigma {:.2e} m{})",
         sigma_h,
         sigma_v.map_or(String::new(), |s| format!(", speed sigma {s:.2e} m/s"))
     ));
@@ -148,8 +147,11 @@ pub(super) struct FedBack {
     pub speed_fed_back: f64,
     /// The evidence for that choice ([`SpeedChoice::likelihood_ratio`]).
     pub speed_likelihood_ratio: Option<f64>,
+    /// [`SpeedChoice::residuals_exceed`].
+    pub residuals_exceed: bool,
     /// The heights' observed sum of squares over the one the noise explains (about 1 when
-    /// the noise fed back is all there is, above where slower disturbances add to it).
+    /// the noise fed back is all there is, above where slower disturbances add to it; with a
+    /// share of the speed's error read off it, over the altimeter's noise alone).
     pub explained: f64,
     pub draws: usize,
 }
@@ -259,7 +261,7 @@ impl<'a> FedBackMap<'a> {
 
     /// How the logged heights and speeds of each flight move when its altimeter reads
     /// `height_noise` and its speed `speed_noise` (per flight, on its samples) with the loop
-    /// acting on the altimeter's reading and on `speed_fed_back` (0 to 1) of the speed's
+    /// acting on the altimeter's reading and on `speed_fed_back` (0 to 1) times the speed's
     /// error: the loop's response plus each reading's error itself, as logged.
     pub(super) fn data_change(
         &self,
@@ -267,15 +269,29 @@ impl<'a> FedBackMap<'a> {
         speed_noise: &[Vec<f64>],
         speed_fed_back: f64,
     ) -> Vec<(Vec<f64>, Vec<f64>)> {
+        let acted: Vec<Vec<f64>> = speed_noise
+            .iter()
+            .map(|nv| nv.iter().map(|v| speed_fed_back * v).collect())
+            .collect();
+        self.flown(height_noise, speed_noise, &acted)
+    }
+
+    /// [`Self::data_change`] with the speed error the loop acts on given apart from the one
+    /// logged.
+    fn flown(
+        &self,
+        height_noise: &[Vec<f64>],
+        speed_noise: &[Vec<f64>],
+        acted: &[Vec<f64>],
+    ) -> Vec<(Vec<f64>, Vec<f64>)> {
         self.flights
             .iter()
             .zip(self.group)
-            .zip(height_noise.iter().zip(speed_noise))
-            .map(|((f, p), (nh, nv))| {
-                let acted: Vec<f64> = nv.iter().map(|v| speed_fed_back * v).collect();
+            .zip(height_noise.iter().zip(speed_noise).zip(acted))
+            .map(|((f, p), ((nh, nv), acted))| {
                 let (h, v) = f
                     .physics
-                    .simulate_with_noise(&p.exp.time, &f.r, p.kp, nh, &acted);
+                    .simulate_with_noise(&p.exp.time, &f.r, p.kp, nh, acted);
                 (
                     (0..h.len()).map(|k| h[k] - f.clean.0[k] + nh[k]).collect(),
                     (0..v.len()).map(|k| v[k] - f.clean.1[k] + nv[k]).collect(),
@@ -328,13 +344,29 @@ impl<'a> FedBackMap<'a> {
 
     /// The covariance of the step over `draws` draws of white noise at the levels read off the
     /// fit (signs ±σ, not normals: the step is linear in the noise, so its covariance depends
-    /// on the noise's second moments alone, and ±σ spreads those least).
+    /// on the noise's second moments alone, and ±σ spreads those least). With the loop acting
+    /// on a share β² of the logged speed error's variance, that error is the sum of the part
+    /// the loop acts on and an independent part of its own (a second reading's): the acted
+    /// part is β²·n + β·√(1 − β²)·z, with n the logged error and z an independent draw, whose
+    /// variance is β²σ² and whose covariance with n is β²σ² too.
     fn covariance(&self, draws: usize, speed_fed_back: f64) -> Result<Mat<f64>, String> {
         let n = self.m.ncols();
         let mut dr = Mat::<f64>::zeros(n, draws);
+        let b2 = speed_fed_back * speed_fed_back;
+        let own = speed_fed_back * (1.0 - b2).max(0.0).sqrt();
         for draw in 0..draws {
             let (nh, nv) = self.noise_draw(draw as u64, 1.0, 1.0);
-            let change = self.data_change(&nh, &nv, speed_fed_back);
+            let change = if own > 0.0 {
+                let (_, z) = self.noise_draw(10_000 + draw as u64, 0.0, 1.0);
+                let acted: Vec<Vec<f64>> = nv
+                    .iter()
+                    .zip(&z)
+                    .map(|(nv, z)| nv.iter().zip(z).map(|(n, z)| b2 * n + own * z).collect())
+                    .collect();
+                self.flown(&nh, &nv, &acted)
+            } else {
+                self.data_change(&nh, &nv, speed_fed_back)
+            };
             self.residual_change(&change, dr.col_as_slice_mut(draw))?;
         }
         let steps = &self.m * &dr;
@@ -343,15 +375,6 @@ impl<'a> FedBackMap<'a> {
 }
 
 impl FedBackMap<'_> {
-    /// The fit's output errors' sum of squares over the logged heights (the rows the
-    /// heights-only `problem` has).
-    fn heights_sse(&self, problem: &loop_sim::LoopProblem, theta: &[f64]) -> f64 {
-        use crate::identify::lm::Residuals;
-        let mut r = vec![0.0; problem.len()];
-        problem.eval(theta, &mut r);
-        r.iter().map(|v| v * v).sum()
-    }
-
     /// The data's change from the fitted loop's noise-free response, as [`Self::data_change`]
     /// lays it out (zeros for a speed not logged).
     fn observed_change(&self) -> Vec<(Vec<f64>, Vec<f64>)> {
@@ -479,7 +502,9 @@ impl FedBackMap<'_> {
     /// delay where the loop acts on it, and not at all where it does not. The heights' sum of
     /// squares, larger by the speed noise's share where the loop acts on it, does not decide:
     /// it rests on the noise levels being read exactly and on nothing else disturbing the
-    /// flight, while the regression is a ratio, free of both. The coefficient's distribution
+    /// flight, while the regression, a ratio, is free of their overall scale (its reference
+    /// distributions still rest on the levels' ratio, and slow disturbances of the true
+    /// speed are in neither). The coefficient's distribution
     /// under each hypothesis comes from draws of both noises through the fitted loop, each
     /// refitted ([`Self::refitted`]: the fit's own residuals have lost what its parameters
     /// absorb), the same draws for both hypotheses. The data's coefficient is scored by each
@@ -505,6 +530,7 @@ impl FedBackMap<'_> {
                 fed_back: 1.0,
                 likelihood_ratio: None,
                 explained: heights_sse / self.heights_draws_sse(DRAWS)?,
+                residuals_exceed: false,
             });
         }
         let mut draws: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
@@ -524,6 +550,7 @@ impl FedBackMap<'_> {
             fed_back: 1.0,
             likelihood_ratio,
             explained: heights_sse / sse[1],
+            residuals_exceed: false,
         };
         let Some(c) = self.speed_regression(observed) else {
             return Ok(acts(None));
@@ -543,12 +570,19 @@ impl FedBackMap<'_> {
         if ratio > STRONG_EVIDENCE && sse[1] > sse[0] {
             // Not the whole logged error: the share the loop does act on is read off the
             // heights' residuals in excess of the altimeter's noise fed back (all of the
-            // excess counted as speed noise fed back, the wider reading).
+            // excess counted as speed noise fed back, the wider reading). Where a share is
+            // read the noise explains the residuals exactly by construction, so the ratio
+            // reported is that to the altimeter's noise alone.
             let share = ((heights_sse - sse[0]) / (sse[1] - sse[0])).clamp(0.0, 1.0);
             Ok(SpeedChoice {
                 fed_back: share.sqrt(),
                 likelihood_ratio: Some(ratio),
-                explained: heights_sse / (sse[0] + share * (sse[1] - sse[0])),
+                explained: if share < 1.0 {
+                    heights_sse / sse[0]
+                } else {
+                    heights_sse / sse[1]
+                },
+                residuals_exceed: share >= 1.0,
             })
         } else {
             Ok(acts(Some(ratio)))
@@ -562,7 +596,12 @@ struct SpeedChoice {
     /// The data's likelihood with the loop not acting on the logged speed over that with it
     /// acting (None: no logged speed, or too few draws to tell).
     likelihood_ratio: Option<f64>,
+    /// The heights' observed sum of squares over the one the noise explains (with a share
+    /// read off it, over the altimeter's noise alone).
     explained: f64,
+    /// The evidence was strong but the heights' residuals exceed what even the whole speed
+    /// error fed back explains, so all of it was kept.
+    residuals_exceed: bool,
 }
 
 /// The parametric bootstrap above, linearised: each draw's refit is replaced by the
@@ -584,8 +623,8 @@ pub(super) fn fed_back_covariance(
     speed_weight: Option<f64>,
 ) -> Result<FedBack, String> {
     let map = FedBackMap::new(problem, group, lm, noise, speed_weight)?;
-    let heights_sse = map.heights_sse(problem, &lm.theta);
     let observed = map.observed_change();
+    let heights_sse = map.change_heights_sse(&observed);
     let choice = map.speed_fed_back(heights_sse, &observed)?;
     Ok(FedBack {
         covariance: map.covariance(LINEAR_DRAWS, choice.fed_back)?,
@@ -593,6 +632,7 @@ pub(super) fn fed_back_covariance(
         sigma_v: map.flights[0].sigma_v,
         speed_fed_back: choice.fed_back,
         speed_likelihood_ratio: choice.likelihood_ratio,
+        residuals_exceed: choice.residuals_exceed,
         explained: choice.explained,
         draws: LINEAR_DRAWS,
     })

@@ -39,8 +39,8 @@ pub(super) fn fit_structure(
     settings: &LmSettings,
 ) -> Result<HeightFit, IdentifyError> {
     match s {
-        HeightStructure::Loop => fit_loop(group, opts, settings, false),
-        HeightStructure::LoopLag => fit_loop(group, opts, settings, true),
+        HeightStructure::Loop => fit_loop(group, opts, settings, false, true),
+        HeightStructure::LoopLag => fit_loop(group, opts, settings, true, true),
         HeightStructure::Plant => super::plant::fit_plant(group, opts, settings),
         _ => fit_rational(group, s, opts, settings),
     }
@@ -266,13 +266,26 @@ fn loop_estimate<'a>(
     Ok((problem, pem, speed_weight))
 }
 
+/// The loop structure's estimate with the prediction errors' intervals alone, for the full
+/// bootstrap's refits, which need the estimate only (each would otherwise pay for the
+/// fed-back intervals it throws away).
+pub(super) fn fit_loop_estimate(
+    group: &[Prepared],
+    opts: &HeightOptions,
+    settings: &LmSettings,
+) -> Result<HeightFit, IdentifyError> {
+    fit_loop(group, opts, settings, false, false)
+}
+
 /// The loop structures: θ = [m, kd (one or per flight), T? (one or per flight), τ (with
-/// `lag`), h0 per experiment].
+/// `lag`), h0 per experiment]; with `fed_back`, their intervals widened to the loop's own
+/// noise fed back ([`widen_to_fed_back`]).
 fn fit_loop(
     group: &[Prepared],
     opts: &HeightOptions,
     settings: &LmSettings,
     lag: bool,
+    fed_back: bool,
 ) -> Result<HeightFit, IdentifyError> {
     let (problem, pem, speed_weight) = loop_estimate(group, opts, settings, lag)?;
     let lm = &pem.lm;
@@ -282,7 +295,11 @@ fn fit_loop(
     let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
     let fit_percent = tf_fit::joint_fit_percent(&exps, &simulation);
     let mut se = interval_errors(lm, &pem.noise, opts.noise);
-    let fed_back = widen_to_fed_back(&problem, group, &pem, speed_weight, opts.noise, &mut se);
+    let fed_back = if fed_back {
+        widen_to_fed_back(&problem, group, &pem, speed_weight, opts.noise, &mut se)
+    } else {
+        None
+    };
     let params = params_of(&problem.names(), lm, &se);
     let kp = group[0].kp;
     let phys = Physical {
@@ -354,7 +371,9 @@ fn fit_loop(
 
 /// A likelihood ratio (at least 1) as a reader takes it in.
 fn odds(r: f64) -> String {
-    if r < 10.0 {
+    if r.is_nan() {
+        "undetermined".into()
+    } else if r < 10.0 {
         format!("{r:.1}")
     } else if r < 1e6 {
         format!("{r:.0}")
@@ -395,7 +414,7 @@ fn widen_to_fed_back(
         }
     }
     let text = format!(
-        "; intervals: the larger of the prediction errors' and those of the loop's own measurement noise fed back through its controller (a parametric bootstrap linearised at the estimate, {} draws; altimeter sigma {:.2e} m{}; the noise explains the heights' residuals to a ratio {:.2}){}",
+        "; intervals: the larger of the prediction errors' and those of the loop's own measurement noise fed back through its controller (a parametric bootstrap linearised at the estimate, {} draws; altimeter sigma {:.2e} m{}; the heights' residuals' sum of squares is {:.2} times {}, above 1 where slower disturbances these intervals do not cover add to it){}",
         fb.draws,
         fb.sigma_h,
         fb.sigma_v.map_or(String::new(), |s| format!(
@@ -410,8 +429,12 @@ fn widen_to_fed_back(
                     "which the loop is taken to act on (the heights' regression on the logged speed's errors favours it, likelihood ratio {} to 1)",
                     odds(1.0 / r)
                 ),
-                (_, Some(r)) if r > bootstrap::STRONG_EVIDENCE => format!(
+                (_, Some(r)) if fb.residuals_exceed => format!(
                     "which the loop is taken to act on: the heights do not follow the logged speed's errors in full (likelihood ratio {} to 1), but their residuals exceed what the altimeter's noise explains by at least the speed's share",
+                    odds(r)
+                ),
+                (_, Some(r)) if r > bootstrap::STRONG_EVIDENCE => format!(
+                    "which the loop is taken to act on: the heights do not follow the logged speed's errors in full (likelihood ratio {} to 1), but that speed's noise fed back does not move the heights' sum of squares, so no share can be read",
                     odds(r)
                 ),
                 (_, Some(r)) => format!(
@@ -422,6 +445,11 @@ fn widen_to_fed_back(
             }
         )),
         fb.explained,
+        if fb.speed_fed_back < 1.0 && fb.speed_likelihood_ratio.is_some() {
+            "what the altimeter's noise fed back alone explains (the speed's share was read off the excess)"
+        } else {
+            "what that noise explains"
+        },
         if widened { "" } else { ": the prediction errors' were the larger" }
     );
     let correlation = widened
