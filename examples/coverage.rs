@@ -8,7 +8,7 @@
 
 use quadid::identify::height::HeightStructure;
 use quadid::identify::NoiseKind;
-use quadid::montecarlo::height_coverage_with;
+use quadid::montecarlo::height_coverage_of;
 
 fn main() {
     let flights: usize = std::env::args()
@@ -21,6 +21,12 @@ fn main() {
     let only = std::env::var("COVERAGE_ONLY").ok();
     for (structure, noise, bootstrap, label) in [
         (HeightStructure::Loop, NoiseKind::Ar, 0, "loop, Ar"),
+        (
+            HeightStructure::Loop,
+            NoiseKind::Ar,
+            0,
+            "loop, Ar, heights only",
+        ),
         (HeightStructure::Loop, NoiseKind::White, 0, "loop, White"),
         (HeightStructure::Plant, NoiseKind::Ar, 0, "plant"),
         (HeightStructure::Best, NoiseKind::Ar, 0, "default (best)"),
@@ -34,7 +40,16 @@ fn main() {
         if only.as_deref().is_some_and(|o| o != label) {
             continue;
         }
-        for r in height_coverage_with(&kps, flights, structure, noise, bootstrap, 10_000) {
+        let heights_only = label.ends_with("heights only");
+        for r in height_coverage_of(
+            &kps,
+            flights,
+            structure,
+            noise,
+            bootstrap,
+            10_000,
+            heights_only,
+        ) {
             println!(
                 "| {} | {} | {} | {:.1} % | {:+.2} % | {:.2} % | {:.2} % | {:.2} % | {:.2} |",
                 label,

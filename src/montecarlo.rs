@@ -71,6 +71,20 @@ pub fn height_coverage_with(
     bootstrap: usize,
     seed0: u64,
 ) -> Vec<CoverageRow> {
+    height_coverage_of(kps, flights, structure, noise, bootstrap, seed0, false)
+}
+
+/// [`height_coverage_with`] on the same flights with, when `heights_only`, the command and
+/// the speed left out of the logs (as the real kit's logs are: t, h_ref and h alone).
+pub fn height_coverage_of(
+    kps: &[f64],
+    flights: usize,
+    structure: HeightStructure,
+    noise: NoiseKind,
+    bootstrap: usize,
+    seed0: u64,
+    heights_only: bool,
+) -> Vec<CoverageRow> {
     let mut rows = Vec::new();
     for (ik, &kp) in kps.iter().enumerate() {
         let names = ["mass_kg", "kd", "delay_s"];
@@ -80,7 +94,12 @@ pub fn height_coverage_with(
         for f in 0..flights {
             let seed = seed0 + 1000 * ik as u64 + f as u64;
             let truth = FlightTruth::lab(kp, step_for(kp), seed);
-            let log = log_of(&flight_log(&truth), "flight.csv");
+            let mut table = flight_log(&truth);
+            if heights_only {
+                table.names.truncate(3);
+                table.columns.truncate(3);
+            }
+            let log = log_of(&table, "flight.csv");
             let opts = HeightOptions {
                 kp: vec![kp],
                 structure,
