@@ -59,23 +59,12 @@ pub fn height_coverage(
     noise: NoiseKind,
     seed0: u64,
 ) -> Vec<CoverageRow> {
-    height_coverage_with(kps, flights, structure, noise, 0, seed0)
+    height_coverage_of(kps, flights, structure, noise, 0, seed0, false)
 }
 
-/// [`height_coverage`] with `bootstrap` refits widening each loop fit's intervals.
-pub fn height_coverage_with(
-    kps: &[f64],
-    flights: usize,
-    structure: HeightStructure,
-    noise: NoiseKind,
-    bootstrap: usize,
-    seed0: u64,
-) -> Vec<CoverageRow> {
-    height_coverage_of(kps, flights, structure, noise, bootstrap, seed0, false)
-}
-
-/// [`height_coverage_with`] on the same flights with, when `heights_only`, the command and
-/// the speed left out of the logs (as the real kit's logs are: t, h_ref and h alone).
+/// [`height_coverage`] with `bootstrap` refits widening each loop fit's intervals and, when
+/// `heights_only`, the command and the speed left out of the logs (as the real kit's logs
+/// are: t, h_ref and h alone).
 pub fn height_coverage_of(
     kps: &[f64],
     flights: usize,

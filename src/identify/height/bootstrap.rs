@@ -38,6 +38,14 @@ fn difference_sigma(e: &[f64], weight: &[f64]) -> Option<f64> {
     (median > 0.0).then(|| median / (0.6745 * std::f64::consts::SQRT_2))
 }
 
+/// A logged speed's errors from a model's speed, and the σ of its white noise read off them
+/// (every sample counts).
+fn speed_noise(speed: &[f64], model: &[f64]) -> (Vec<f64>, Option<f64>) {
+    let e: Vec<f64> = speed.iter().zip(model).map(|(a, b)| a - b).collect();
+    let sigma = difference_sigma(&e, &vec![1.0; e.len()]);
+    (e, sigma)
+}
+
 /// The bootstrap of a single-window loop fit: its physical parameters' standard errors widened
 /// to the spread of `runs` refits, and what was done added to its method. The reason, and the
 /// fit unchanged, where the noise cannot be read off or too few refits succeeded.
@@ -57,10 +65,10 @@ pub(super) fn widen(
     let r0 = exp.input[0];
     let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
     let (_, model_speed) = physics.simulate(&exp.time, &r, p.kp);
-    let sigma_v = p.speed.as_ref().and_then(|v| {
-        let e: Vec<f64> = v.iter().zip(&model_speed).map(|(a, b)| a - b).collect();
-        difference_sigma(&e, &vec![1.0; e.len()])
-    });
+    let sigma_v = p
+        .speed
+        .as_deref()
+        .and_then(|v| speed_noise(v, &model_speed).1);
     let h0 = sim[0];
     let names: Vec<String> = fit
         .params
@@ -156,6 +164,9 @@ pub(super) struct FedBack {
     pub draws: usize,
 }
 
+/// Each flight's change of its logged heights and speeds, on its samples.
+type Changes = Vec<(Vec<f64>, Vec<f64>)>;
+
 /// One flight of a [`FedBackMap`]: its fitted loop, reference, noise-free response and noise.
 struct Flight {
     physics: loop_sim::LoopPhysics,
@@ -211,15 +222,10 @@ impl<'a> FedBackMap<'a> {
                 .collect();
             let sigma_h = difference_sigma(&residual, &exp.weight)
                 .ok_or("too few samples to read the noise off")?;
-            let speed_residual: Vec<f64> = p
+            let (speed_residual, sigma_v) = p
                 .speed
-                .as_ref()
-                .map(|v| v.iter().zip(&clean.1).map(|(a, b)| a - b).collect())
-                .unwrap_or_default();
-            let sigma_v = p
-                .speed
-                .as_ref()
-                .and_then(|_| difference_sigma(&speed_residual, &vec![1.0; speed_residual.len()]));
+                .as_deref()
+                .map_or((Vec::new(), None), |v| speed_noise(v, &clean.1));
             flights.push(Flight {
                 physics,
                 r,
@@ -268,7 +274,7 @@ impl<'a> FedBackMap<'a> {
         height_noise: &[Vec<f64>],
         speed_noise: &[Vec<f64>],
         speed_fed_back: f64,
-    ) -> Vec<(Vec<f64>, Vec<f64>)> {
+    ) -> Changes {
         let acted: Vec<Vec<f64>> = speed_noise
             .iter()
             .map(|nv| nv.iter().map(|v| speed_fed_back * v).collect())
@@ -283,7 +289,7 @@ impl<'a> FedBackMap<'a> {
         height_noise: &[Vec<f64>],
         speed_noise: &[Vec<f64>],
         acted: &[Vec<f64>],
-    ) -> Vec<(Vec<f64>, Vec<f64>)> {
+    ) -> Changes {
         self.flights
             .iter()
             .zip(self.group)
@@ -377,7 +383,7 @@ impl<'a> FedBackMap<'a> {
 impl FedBackMap<'_> {
     /// The data's change from the fitted loop's noise-free response, as [`Self::data_change`]
     /// lays it out (zeros for a speed not logged).
-    fn observed_change(&self) -> Vec<(Vec<f64>, Vec<f64>)> {
+    fn observed_change(&self) -> Changes {
         self.flights
             .iter()
             .map(|f| {
@@ -444,10 +450,7 @@ impl FedBackMap<'_> {
     /// The data's change from the refitted loop's response: a refit takes the Gauss–Newton
     /// step δθ ([`Self::step`]) and absorbs S·δθ of the change (S the response's derivatives),
     /// as the fit's own residuals have lost what its parameters could absorb.
-    fn refitted(
-        &self,
-        change: &[(Vec<f64>, Vec<f64>)],
-    ) -> Result<Vec<(Vec<f64>, Vec<f64>)>, String> {
+    fn refitted(&self, change: &[(Vec<f64>, Vec<f64>)]) -> Result<Changes, String> {
         let step = self.step(change)?;
         Ok(change
             .iter()
@@ -555,7 +558,7 @@ impl FedBackMap<'_> {
         let Some(c) = self.speed_regression(observed) else {
             return Ok(acts(None));
         };
-        if draws[0].len() < 4 || draws[1].len() < 4 || !(heights_sse > 0.0) {
+        if draws[0].len() < 4 || draws[1].len() < 4 || heights_sse.is_nan() || heights_sse <= 0.0 {
             return Ok(acts(None));
         }
         let log_likelihood = |d: &[f64]| -> f64 {
