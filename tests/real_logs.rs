@@ -229,22 +229,40 @@ fn the_four_flights_share_their_mass_and_a_lag_of_the_speed_loop_not_their_kd() 
             aic.insert((structure.as_str(), share), (f.aic, c.consistent, f));
         }
     }
-    // Sharing everything, the report's loop is rejected (kd and delay differ between flights),
-    // and the lag it is offered lowers the AIC by more than the margin but leaves kd
-    // disagreeing: not the explanation on its own.
+    // Sharing everything, the report's loop is rejected: the delay differs between flights
+    // (p about 1e-5). The lag it is offered lowers the AIC by more than the margin and its
+    // flights are consistent at the 1 % verdict; kd's homogeneity is rejected at 5 % (p about
+    // 0.03), not at 1 %. With intervals that account for the speed noise these logs leave out
+    // (its level read off the heights) that verdict turned on kd's p-value moving between
+    // 0.003 and 0.03, so it is printed and not asserted; the rejection at 5 % is.
     let (_, consistent, all) = &aic[&("loop", "m,kd,delay")];
     assert!(!consistent);
+    let delay = all
+        .consistency
+        .as_ref()
+        .and_then(|c| c.tests.iter().find(|t| t.parameter == "delay_s"))
+        .expect("the delay is tested");
+    assert!(delay.p_value < 1e-4, "{delay:?}");
     let richer = all
         .consistency
         .as_ref()
         .and_then(|c| c.richer.as_ref())
         .expect("the lag is offered");
     eprintln!("offered: {}", richer.summary);
-    assert!(
-        richer.delta_aic < -10.0 && !richer.supported,
-        "{}",
-        richer.summary
-    );
+    assert!(richer.delta_aic < -10.0, "{}", richer.summary);
+    for share in ["m,kd", "m,kd,delay"] {
+        let c = aic[&("loop_lag", share)]
+            .2
+            .consistency
+            .as_ref()
+            .expect("tested");
+        let kd = c
+            .tests
+            .iter()
+            .find(|t| t.parameter == "kd")
+            .expect("kd is tested");
+        assert!(kd.p_value < 0.05, "{share}: {kd:?}");
+    }
     // kd and the delay per flight, one mass and one lag: the lowest AIC of all eight, and
     // consistent flights.
     let (best, consistent, f) = &aic[&("loop_lag", "m")];

@@ -13,8 +13,11 @@
 //! altimeter from the first differences of the height residuals (where the loop's response to
 //! its noise is slow, a difference is the noise's own), the speed's likewise; both by the
 //! median absolute deviation, so a few outliers do not set them. Its world is that noise alone:
-//! residuals driven by slower disturbances (gusts, the drone's own dynamics, as on the real kit
-//! flights) read a small σ, and the intervals stay as they were (README).
+//! residuals driven by slower disturbances (gusts, the drone's own dynamics) read a small σ, and
+//! the intervals stay as they were (README). Where no speed is logged (the kit's logs: t, h_ref
+//! and h), the linearised bootstrap reads the speed noise's level off the heights instead, by
+//! the shape of its response ([`FedBackMap::read_speed_off_heights`]); the full one, whose
+//! refits are its check, draws at the level the fit reports.
 
 use super::*;
 use crate::synth::Rng;
@@ -65,10 +68,23 @@ pub(super) fn widen(
     let r0 = exp.input[0];
     let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
     let (_, model_speed) = physics.simulate(&exp.time, &r, p.kp);
-    let sigma_v = p
-        .speed
-        .as_deref()
-        .and_then(|v| speed_noise(v, &model_speed).1);
+    let one = HeightOptions {
+        bootstrap: 0,
+        structure: HeightStructure::Loop,
+        ..opts.clone()
+    };
+    let sigma_v = match p.speed.as_deref() {
+        Some(v) => speed_noise(v, &model_speed).1,
+        // No speed logged: its noise's level as the linearised bootstrap reads it off the
+        // heights, so that the refits check the same world.
+        None => {
+            let group = std::slice::from_ref(p);
+            let (problem, pem, speed_weight) =
+                super::structures::loop_estimate(group, &one, settings, false)
+                    .map_err(|e| e.to_string())?;
+            FedBackMap::new(&problem, group, &pem.lm, &pem.noise, speed_weight)?.flights[0].sigma_v
+        }
+    };
     let h0 = sim[0];
     let names: Vec<String> = fit
         .params
@@ -76,11 +92,6 @@ pub(super) fn widen(
         .filter(|q| !q.is_nuisance())
         .map(|q| q.name.clone())
         .collect();
-    let one = HeightOptions {
-        bootstrap: 0,
-        structure: HeightStructure::Loop,
-        ..opts.clone()
-    };
     let mut draws: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
     let n = exp.time.len();
     for run in 0..runs {
@@ -132,7 +143,14 @@ pub(super) fn widen(
     fit.method.push_str(&format!(
         "; bootstrap: each interval then the larger of the above and the spread of {used} refits of the loop flown again with the noise fed back (the parametric bootstrap in full; altimeter sigma {:.2e} m{})",
         sigma_h,
-        sigma_v.map_or(String::new(), |s| format!(", speed sigma {s:.2e} m/s"))
+        sigma_v.map_or(String::new(), |s| format!(
+            ", speed sigma {s:.2e} m/s{}",
+            if p.speed.is_none() {
+                " read off the heights"
+            } else {
+                ""
+            }
+        ))
     ));
     Ok(())
 }
@@ -150,6 +168,15 @@ pub(super) struct FedBack {
     pub covariance: Mat<f64>,
     pub sigma_h: f64,
     pub sigma_v: Option<f64>,
+    /// `sigma_v` was read off the heights, no speed being logged
+    /// ([`FedBackMap::read_speed_off_heights`]).
+    pub speed_from_heights: bool,
+    /// The fewest degrees of freedom of a speed level read off the heights, over the flights
+    /// (see [`FedBackMap::read_speed_off_heights`]).
+    pub speed_dof: Option<f64>,
+    /// With `speed_dof`, each parameter's fed-back variance's degrees of freedom
+    /// ([`fed_back_covariance`]).
+    pub dof: Option<Vec<f64>>,
     /// The share of the logged speed's error the loop is taken to act on, as the factor the
     /// draws scale it by (1 all of it; [`FedBackMap::speed_fed_back`]).
     pub speed_fed_back: f64,
@@ -177,6 +204,12 @@ struct Flight {
     observed: (Vec<f64>, Vec<f64>),
     sigma_h: f64,
     sigma_v: Option<f64>,
+    /// `sigma_v` was read off the heights ([`FedBackMap::read_speed_off_heights`]): no speed
+    /// is logged.
+    speed_from_heights: bool,
+    /// The degrees of freedom of `sigma_v`² read off the heights (None where it is logged, or
+    /// where none could be read).
+    speed_dof: Option<f64>,
 }
 
 /// The linear map from measurement noise fed back through a fitted loop to the Gauss–Newton
@@ -233,6 +266,8 @@ impl<'a> FedBackMap<'a> {
                 observed: (residual, speed_residual),
                 sigma_h,
                 sigma_v,
+                speed_from_heights: false,
+                speed_dof: None,
             });
         }
         let sensitivity = (0..theta.len())
@@ -255,14 +290,18 @@ impl<'a> FedBackMap<'a> {
                     .collect()
             })
             .collect();
-        Ok(Self {
+        let mut map = Self {
             group,
             noise,
             speed_weight,
             m,
             flights,
             sensitivity,
-        })
+        };
+        if group.iter().any(|p| p.speed.is_none()) {
+            map.read_speed_off_heights()?;
+        }
+        Ok(map)
     }
 
     /// How the logged heights and speeds of each flight move when its altimeter reads
@@ -378,9 +417,165 @@ impl<'a> FedBackMap<'a> {
         let steps = &self.m * &dr;
         Ok(&steps * steps.transpose() * faer::Scale(1.0 / draws as f64))
     }
+
+    /// Each parameter's variance from flight `e`'s speed noise alone, at its level, over
+    /// `draws` draws (the loop acting on all of it).
+    fn speed_variances(&self, draws: usize, e: usize) -> Result<Vec<f64>, String> {
+        let mut dr = Mat::<f64>::zeros(self.m.ncols(), draws);
+        let zeros: Vec<Vec<f64>> = self
+            .group
+            .iter()
+            .map(|p| vec![0.0; p.exp.time.len()])
+            .collect();
+        for draw in 0..draws {
+            let (_, mut nv) = self.noise_draw(20_000 + draw as u64, 0.0, 1.0);
+            for (i, v) in nv.iter_mut().enumerate() {
+                if i != e {
+                    v.fill(0.0);
+                }
+            }
+            let change = self.data_change(&zeros, &nv, 1.0);
+            self.residual_change(&change, dr.col_as_slice_mut(draw))?;
+        }
+        let steps = &self.m * &dr;
+        Ok((0..steps.nrows())
+            .map(|i| (0..draws).map(|j| steps[(i, j)].powi(2)).sum::<f64>() / draws as f64)
+            .collect())
+    }
+}
+
+/// A flight's heights change's autocovariance at lags 1 to `lags`, over the pairs of samples
+/// the fit both weighs.
+fn autocovariance(dh: &[f64], weight: &[f64], lags: usize) -> Vec<f64> {
+    (1..=lags)
+        .map(|l| {
+            let (mut sum, mut count) = (0.0, 0usize);
+            for k in l..dh.len() {
+                if weight[k] > 0.0 && weight[k - l] > 0.0 {
+                    sum += weight[k] * dh[k] * weight[k - l] * dh[k - l];
+                    count += 1;
+                }
+            }
+            if count > 0 {
+                sum / count as f64
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// The least squares of d ≈ a·v over a ≥ 0: the variance a of a component of shape v in the
+/// autocovariances d.
+fn shape_variance(d: &[f64], v: &[f64]) -> f64 {
+    let vv: f64 = v.iter().map(|x| x * x).sum();
+    let dv: f64 = d.iter().zip(v).map(|(a, b)| a * b).sum();
+    if vv > 0.0 {
+        (dv / vv).max(0.0)
+    } else {
+        0.0
+    }
 }
 
 impl FedBackMap<'_> {
+    /// The level of the speed noise the loop acts on, for each flight whose speed is not
+    /// logged (t, h_ref and h alone, as the kit logs them), read off its heights' residuals.
+    /// The controller's speed noise reaches the heights only through the loop, as white force
+    /// noise does: a smooth component whose autocovariance has the shape of the fitted loop's
+    /// response to white speed noise, refitted (the fit's residuals have lost what its
+    /// parameters absorb). The heights' autocovariances at lags 1 to L (lag 0 holds the
+    /// altimeter's white noise, whose level is read apart), less the altimeter's noise fed
+    /// back, are fitted as that shape times σ_v² (least squares, σ_v² ≥ 0). L is three times
+    /// the lag where the shape falls under a tenth of its start, at least 10 and at most a
+    /// third of the samples. The shapes come from 32 draws of each noise through the fitted
+    /// loop. Slower disturbances (a drift, gusts, the drone's unmodelled dynamics) are read as
+    /// speed noise too where their autocovariance overlaps the shape: the wider reading. (A
+    /// constant beside the shape, for them, was tried: held ≥ 0 it takes the long lags'
+    /// positive scatter and not their negative, and read the level 15–30 % low on simulated
+    /// flights.) Each reading's degrees of freedom come from reading each draw's heights
+    /// flown at the levels read, a parametric bootstrap of the estimator.
+    fn read_speed_off_heights(&mut self) -> Result<(), String> {
+        const DRAWS: u64 = 32;
+        let lags: Vec<usize> = self.group.iter().map(|p| p.exp.time.len() / 3).collect();
+        let mut alt: Vec<Vec<f64>> = lags.iter().map(|&l| vec![0.0; l]).collect();
+        let mut speed = alt.clone();
+        let zeros: Vec<Vec<f64>> = self
+            .group
+            .iter()
+            .map(|p| vec![0.0; p.exp.time.len()])
+            .collect();
+        // Each draw's refitted heights change, altimeter and speed apart, per flight.
+        let mut kept: Vec<Vec<(Vec<f64>, Vec<f64>)>> = vec![Vec::new(); self.group.len()];
+        for draw in 0..DRAWS {
+            let (nh, _) = self.noise_draw(3_000 + draw, 1.0, 0.0);
+            let mut rng = Rng::new(0x5bee_d0ff ^ draw.wrapping_mul(0x9E37_79B9));
+            let unit: Vec<Vec<f64>> = self
+                .group
+                .iter()
+                .map(|p| rng.signs(p.exp.time.len(), 1.0))
+                .collect();
+            let a = self.refitted(&self.data_change(&nh, &zeros, 1.0))?;
+            let v = self.refitted(&self.data_change(&zeros, &unit, 1.0))?;
+            for (e, p) in self.group.iter().enumerate() {
+                let w = &p.exp.weight;
+                for (sum, x) in alt[e].iter_mut().zip(autocovariance(&a[e].0, w, lags[e])) {
+                    *sum += x / DRAWS as f64;
+                }
+                for (sum, x) in speed[e].iter_mut().zip(autocovariance(&v[e].0, w, lags[e])) {
+                    *sum += x / DRAWS as f64;
+                }
+            }
+            for (e, (a, v)) in a.into_iter().zip(v).enumerate() {
+                kept[e].push((a.0, v.0));
+            }
+        }
+        for (e, p) in self.group.iter().enumerate() {
+            if p.speed.is_some() || speed[e].is_empty() {
+                continue;
+            }
+            let start = speed[e][0];
+            let fall = speed[e]
+                .iter()
+                .position(|&x| x < 0.1 * start)
+                .unwrap_or(speed[e].len());
+            let l = (3 * fall).clamp(10, speed[e].len());
+            let w = &p.exp.weight;
+            let read = |heights: &[f64]| -> f64 {
+                let d: Vec<f64> = autocovariance(heights, w, l)
+                    .iter()
+                    .zip(&alt[e])
+                    .map(|(o, a)| o - a)
+                    .collect();
+                shape_variance(&d, &speed[e][..l])
+            };
+            let variance = read(&self.flights[e].observed.0);
+            if !variance.is_finite() {
+                return Err("the heights' autocovariance is not finite".into());
+            }
+            // The reading's own scatter: the same reading of each draw's heights flown at the
+            // levels read (the altimeter's and this one), a parametric bootstrap of the
+            // estimator; its degrees of freedom 2·(σ_v²)²/var(σ̂_v²), as of a χ² variance.
+            let sigma = variance.sqrt();
+            let again: Vec<f64> = kept[e]
+                .iter()
+                .map(|(a, v)| {
+                    let x: Vec<f64> = a.iter().zip(v).map(|(a, v)| a + sigma * v).collect();
+                    read(&x)
+                })
+                .collect();
+            let mean = again.iter().sum::<f64>() / again.len() as f64;
+            let spread =
+                again.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (again.len() - 1) as f64;
+            let f = &mut self.flights[e];
+            f.sigma_v = (variance > 0.0).then_some(sigma);
+            f.speed_from_heights = true;
+            f.speed_dof = (variance > 0.0 && spread > 0.0)
+                .then(|| 2.0 * variance * variance / spread)
+                .filter(|d| d.is_finite());
+        }
+        Ok(())
+    }
+
     /// The data's change from the fitted loop's noise-free response, as [`Self::data_change`]
     /// lays it out (zeros for a speed not logged).
     fn observed_change(&self) -> Changes {
@@ -526,7 +721,11 @@ impl FedBackMap<'_> {
         observed: &[(Vec<f64>, Vec<f64>)],
     ) -> Result<SpeedChoice, String> {
         const DRAWS: u64 = 32;
-        if self.flights.iter().all(|f| f.sigma_v.is_none()) {
+        if self
+            .flights
+            .iter()
+            .all(|f| f.sigma_v.is_none() || f.speed_from_heights)
+        {
             // No speed logged (or none whose noise can be read): nothing to choose, and no
             // speed noise to feed back.
             return Ok(SpeedChoice {
@@ -614,10 +813,11 @@ struct SpeedChoice {
 /// controller, plus the noise itself where it is measured). The covariance of δθ over the
 /// draws is what the fit's own intervals miss when the residuals are the loop's response to its
 /// measurement noise, which no finite AR model whitens. About 340 simulations per flight (one a
-/// draw, 128 for the share of the speed's error the loop acts on where a speed is logged, 32
-/// otherwise, and the sensitivities), a
-/// fraction of a fit, so every loop fit with a noise model has it. The noise levels are the
-/// bootstrap's (first differences of the residuals, by their median absolute deviation).
+/// draw, 128 for the share of the speed's error the loop acts on where a speed is logged, 96
+/// otherwise, and the sensitivities), a fraction of a fit, so every loop fit with a noise model
+/// has it. The noise levels are the bootstrap's (first differences of the residuals, by their
+/// median absolute deviation), but for a speed not logged, whose level is read off the heights
+/// ([`FedBackMap::read_speed_off_heights`]).
 pub(super) fn fed_back_covariance(
     problem: &loop_sim::LoopProblem,
     group: &[Prepared],
@@ -629,10 +829,45 @@ pub(super) fn fed_back_covariance(
     let observed = map.observed_change();
     let heights_sse = map.change_heights_sse(&observed);
     let choice = map.speed_fed_back(heights_sse, &observed)?;
+    let covariance = map.covariance(LINEAR_DRAWS, choice.fed_back)?;
+    // Where speed levels were read off the heights, each is uncertain (its own degrees of
+    // freedom ν_e), and so is the variance resting on it: by Welch–Satterthwaite, a
+    // parameter's variance V has ν = V² / Σ_e V_e²/ν_e, V_e the part flight e's speed noise
+    // carries (100 draws of it alone), the altimeter's part taken as known (its level is read
+    // off every sample's difference).
+    let mut spoken: Vec<(Vec<f64>, f64)> = Vec::new();
+    for (e, f) in map.flights.iter().enumerate() {
+        if let Some(nu) = f.speed_dof {
+            spoken.push((map.speed_variances(100, e)?, nu));
+        }
+    }
+    let dof = (!spoken.is_empty()).then(|| {
+        (0..covariance.nrows())
+            .map(|i| {
+                let total = covariance[(i, i)];
+                let sum: f64 = spoken
+                    .iter()
+                    .map(|(v, nu)| v[i].min(total).powi(2) / nu)
+                    .sum();
+                if sum > 0.0 {
+                    total * total / sum
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .collect()
+    });
     Ok(FedBack {
-        covariance: map.covariance(LINEAR_DRAWS, choice.fed_back)?,
+        covariance,
         sigma_h: map.flights[0].sigma_h,
         sigma_v: map.flights[0].sigma_v,
+        speed_from_heights: map.flights[0].speed_from_heights,
+        speed_dof: map
+            .flights
+            .iter()
+            .filter_map(|f| f.speed_dof)
+            .min_by(f64::total_cmp),
+        dof,
         speed_fed_back: choice.fed_back,
         speed_likelihood_ratio: choice.likelihood_ratio,
         residuals_exceed: choice.residuals_exceed,

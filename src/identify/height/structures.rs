@@ -248,7 +248,7 @@ fn method_text(s: HeightStructure, delay: DelayOption) -> String {
 
 /// The loop's problem over `group`, its prediction-error fit, and the weight it gave the
 /// measured speeds (None: heights only).
-fn loop_estimate<'a>(
+pub(super) fn loop_estimate<'a>(
     group: &'a [Prepared],
     opts: &HeightOptions,
     settings: &LmSettings,
@@ -300,7 +300,15 @@ fn fit_loop(
     } else {
         None
     };
-    let params = params_of(&problem.names(), lm, &se);
+    let mut params = params_of(&problem.names(), lm, &se);
+    if let Some(Ok(FedBackWidening { t, widened, .. })) = &fed_back {
+        for ((q, t), _) in params.iter_mut().zip(t).zip(widened).filter(|(_, w)| **w) {
+            let base = (q.ci95[1] - q.value) / q.std_error;
+            if let Some(t) = t.filter(|t| *t > base || !base.is_finite()) {
+                *q = Param::new(&q.name, q.value, q.std_error, t);
+            }
+        }
+    }
     let kp = group[0].kp;
     let phys = Physical {
         kp_over_m: kp / mass,
@@ -350,7 +358,9 @@ fn fit_loop(
     fit.noise_model = pem.noise.describe();
     fit.correlation = stats::correlation(&lm.jacobian, lm.sse);
     match fed_back {
-        Some(Ok((text, correlation))) => {
+        Some(Ok(FedBackWidening {
+            text, correlation, ..
+        })) => {
             fit.method.push_str(&text);
             if let Some(c) = correlation {
                 fit.correlation = c;
@@ -388,7 +398,6 @@ fn odds(r: f64) -> String {
 /// covariance's, so that a test on several parameters at once, the plant's premise, sees the
 /// same world as each interval). None for plain output error (`white`, `nlparci`'s intervals
 /// as MATLAB reports them) and after a failed fit.
-#[allow(clippy::type_complexity)]
 fn widen_to_fed_back(
     problem: &loop_sim::LoopProblem,
     group: &[Prepared],
@@ -396,7 +405,7 @@ fn widen_to_fed_back(
     speed_weight: Option<f64>,
     kind: NoiseKind,
     se: &mut [f64],
-) -> Option<Result<(String, Option<Vec<Vec<f64>>>), String>> {
+) -> Option<Result<FedBackWidening, String>> {
     if kind == NoiseKind::White || matches!(pem.lm.status, FitStatus::Failed { .. }) {
         return None;
     }
@@ -406,20 +415,42 @@ fn widen_to_fed_back(
         Err(why) => return Some(Err(why)),
     };
     let sd = stats::std_errors_of(Some(&fb.covariance), se.len());
-    let mut widened = false;
-    for (s, d) in se.iter_mut().zip(&sd) {
-        if d.is_finite() && *d > *s {
-            *s = *d;
-            widened = true;
-        }
-    }
+    let widened: Vec<bool> = se
+        .iter_mut()
+        .zip(&sd)
+        .map(|(s, d)| {
+            let wider = d.is_finite() && *d > *s;
+            if wider {
+                *s = *d;
+            }
+            wider
+        })
+        .collect();
+    // A speed level read off the heights is itself uncertain, with few degrees of freedom
+    // where the loop is slow: an interval that rests on it takes Student's t at its
+    // variance's degrees of freedom.
+    let t: Vec<Option<f64>> = match &fb.dof {
+        Some(dof) => dof
+            .iter()
+            .map(|nu| (*nu < 1e6).then(|| stats::t_quantile_975(nu.floor().max(1.0) as usize)))
+            .collect(),
+        None => vec![None; se.len()],
+    };
+    let any = widened.iter().any(|w| *w);
+    let fewest = widened
+        .iter()
+        .zip(&t)
+        .filter(|(w, _)| **w)
+        .filter_map(|(_, t)| *t)
+        .max_by(f64::total_cmp);
     let text = format!(
-        "; intervals: the larger of the prediction errors' and those of the loop's own measurement noise fed back through its controller (a parametric bootstrap linearised at the estimate, {} draws; altimeter sigma {:.2e} m{}; the heights' residuals' sum of squares is {:.2} times {}, above 1 where slower disturbances these intervals do not cover add to it){}",
+        "; intervals: the larger of the prediction errors' and those of the loop's own measurement noise fed back through its controller (a parametric bootstrap linearised at the estimate, {} draws; altimeter sigma {:.2e} m{}; the heights' residuals' sum of squares is {:.2} times {}, above 1 where slower disturbances these intervals do not cover add to it){}{}",
         fb.draws,
         fb.sigma_h,
         fb.sigma_v.map_or(String::new(), |s| format!(
             ", speed sigma {s:.2e} m/s, {}",
             match (fb.speed_fed_back < 1.0, fb.speed_likelihood_ratio) {
+                _ if fb.speed_from_heights => "read off the heights, no speed being logged (the part of their residuals' autocovariance shaped as the fitted loop's response to white speed noise, beside a constant for slower disturbances), which the loop is taken to act on".to_string(),
                 (true, Some(r)) => format!(
                     "of whose variance the loop is taken to act on {:.0} % (the heights do not follow the logged speed's errors in full: likelihood ratio {} to 1; the share is the heights' residuals in excess of what the altimeter's noise fed back explains)",
                     100.0 * fb.speed_fed_back.powi(2),
@@ -450,12 +481,37 @@ fn widen_to_fed_back(
         } else {
             "what that noise explains"
         },
-        if widened { "" } else { ": the prediction errors' were the larger" }
+        match fewest {
+            Some(t) => format!(
+                "; the intervals it widens at Student's t (up to {t:.2}) of their variance's degrees of freedom, the speed level read off the heights having {:.1}",
+                fb.speed_dof.unwrap_or(f64::NAN)
+            ),
+            None => String::new(),
+        },
+        if any { "" } else { ": the prediction errors' were the larger" }
     );
-    let correlation = widened
+    let correlation = any
         .then(|| stats::correlation_of(&fb.covariance))
         .filter(|c| !c.is_empty());
-    Some(Ok((text, correlation)))
+    Some(Ok(FedBackWidening {
+        text,
+        correlation,
+        t,
+        widened,
+    }))
+}
+
+/// What [`widen_to_fed_back`] gives a loop fit.
+struct FedBackWidening {
+    /// The method's text.
+    text: String,
+    /// The correlations to report when any error was widened.
+    correlation: Option<Vec<Vec<f64>>>,
+    /// Student's t for each interval, where a widened one rests on a level read off the
+    /// heights.
+    t: Vec<Option<f64>>,
+    /// Which errors the fed-back covariance widened.
+    widened: Vec<bool>,
 }
 
 /// The loop's start: m and kd of the theory structure fitted to the first log without delay
@@ -718,6 +774,76 @@ mod tests {
         let (group, _) = prepare(&log, &opts, 1.0).expect("a step");
         let (beta, _) = fed_back_share(&group, &opts);
         assert!(beta * beta <= 0.05, "{name}: share {}", beta * beta);
+    }
+
+    #[test]
+    fn the_speed_noise_level_is_read_off_the_heights_where_no_speed_is_logged() {
+        // Logs of t, h_ref and h alone (the kit's), flown by the lab's loop acting on a speed
+        // reading with 0.02 m/s of white noise, 4 flights at each of kp 0.5, 1, 2 and 3. One
+        // reading's scatter is large (its degrees of freedom 5 to 20, so σ̂_v² scatters by 30
+        // to 60 %), and over the 16 its rms must be the truth within 25 %: the rms's own
+        // scatter is about 12 % (2 of those), and 24 other flights at kp 0.5 read 17 % low.
+        // Each flight's degrees of freedom are reported, and no parameter's variance has fewer
+        // than the fewest of its flights' levels. Flown again with a clean speed reading, the level
+        // read must be under a quarter of the lab's on at least 7 of the 8 flights at kp 1
+        // and 2 (the altimeter's noise fed back, shaped otherwise, is what remains).
+        let bare = |truth: &FlightTruth| {
+            let mut table = flight_log(truth);
+            table.names.truncate(3);
+            table.columns.truncate(3);
+            let log =
+                FlightLog::from_csv("flight.csv", table.to_csv().as_bytes(), "t").expect("valid");
+            let opts = HeightOptions {
+                kp: vec![truth.kp],
+                structure: HeightStructure::Loop,
+                ..Default::default()
+            };
+            let (group, _) = prepare(&log, &opts, truth.kp).expect("a step");
+            let settings = LmSettings::default();
+            let (problem, pem, speed_weight) =
+                loop_estimate(&group, &opts, &settings, false).expect("fits");
+            assert!(speed_weight.is_none());
+            bootstrap::fed_back_covariance(&problem, &group, &pem.lm, &pem.noise, speed_weight)
+                .expect("a covariance")
+        };
+        let mut squares = Vec::new();
+        for kp in [0.5, 1.0, 2.0, 3.0] {
+            for seed in 0..4 {
+                let truth = FlightTruth::lab(kp, crate::montecarlo::step_for(kp), 1_700 + seed);
+                let fb = bare(&truth);
+                assert!(fb.speed_from_heights);
+                let sigma = fb.sigma_v.unwrap_or(0.0);
+                let dof = fb.speed_dof.expect("degrees of freedom");
+                assert!(dof.is_finite() && dof > 0.0, "kp {kp}: {dof}");
+                assert!(fb
+                    .dof
+                    .as_ref()
+                    .is_some_and(|d| d.iter().all(|v| *v >= dof * 0.999)));
+                squares.push(sigma * sigma);
+            }
+        }
+        let rms = (squares.iter().sum::<f64>() / squares.len() as f64).sqrt();
+        eprintln!(
+            "read off the heights: rms {rms:.4} m/s over {} flights",
+            squares.len()
+        );
+        assert!(
+            (rms / 0.02 - 1.0).abs() < 0.25,
+            "rms {rms} over {squares:?}"
+        );
+        let mut quiet = 0;
+        for kp in [1.0, 2.0] {
+            for seed in 0..4 {
+                let mut truth = FlightTruth::lab(kp, crate::montecarlo::step_for(kp), 1_800 + seed);
+                truth.speed_noise_std_m_s = 0.0;
+                let sigma = bare(&truth).sigma_v.unwrap_or(0.0);
+                eprintln!("clean speed, kp {kp}: {sigma:.4}");
+                if sigma < 0.005 {
+                    quiet += 1;
+                }
+            }
+        }
+        assert!(quiet >= 7, "{quiet} of 8");
     }
 
     #[test]
