@@ -36,11 +36,17 @@ fn main() {
             40,
             "loop, Ar, bootstrap 40",
         ),
+        (
+            HeightStructure::Loop,
+            NoiseKind::Ar,
+            40,
+            "loop, Ar, heights only, bootstrap 40",
+        ),
     ] {
         if only.as_deref().is_some_and(|o| o != label) {
             continue;
         }
-        let heights_only = label.ends_with("heights only");
+        let heights_only = label.contains("heights only");
         for r in height_coverage_of(
             &kps,
             flights,
