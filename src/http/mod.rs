@@ -304,7 +304,6 @@ impl AppState {
                 .map_err(|e| AppError::Internal(e.to_string()))?;
             let task = tokio::task::spawn_blocking(move || {
                 let _permit = permit;
-                priority::background();
                 budget::within(Budget::of(fit_limit).with_stop(stop), work)
             });
             task.await
@@ -333,12 +332,9 @@ impl AppState {
         T: Send + 'static,
         F: FnOnce() -> T + Send + 'static,
     {
-        tokio::task::spawn_blocking(|| {
-            priority::background();
-            work()
-        })
-        .await
-        .map_err(|e| AppError::Internal(format!("parsing failed: {e}")))
+        tokio::task::spawn_blocking(work)
+            .await
+            .map_err(|e| AppError::Internal(format!("parsing failed: {e}")))
     }
 }
 
@@ -430,44 +426,6 @@ pub fn run(addr: SocketAddr, db: String) -> Result<(), Box<dyn std::error::Error
     })
 }
 
-/// The scheduling priority of the blocking pool's threads. Fits and parsing run there, and on
-/// a CPU they saturate the runtime's own threads, which answer every request (`/healthz` among
-/// them), wait their turn behind them: a 10 ms fit slice delays a 50 µs answer. Each blocking
-/// thread lowers itself to nice 10 the first time it runs such work (Linux applies nice per
-/// thread), so the scheduler serves the runtime's threads first and the fits take what is left.
-/// A thread's nice cannot be raised back without privilege, so it stays lowered for the other
-/// blocking work the pool gives it (file reads, the allocator's trim): all of it background.
-mod priority {
-    use std::cell::Cell;
-
-    /// The nice of a thread running fits and parsing.
-    pub const NICE: i32 = 10;
-
-    thread_local! {
-        static LOWERED: Cell<bool> = const { Cell::new(false) };
-    }
-
-    /// Lowers the calling thread to [`NICE`] (never raises it), once per thread. Elsewhere
-    /// than Linux, nothing.
-    pub fn background() {
-        LOWERED.with(|done| {
-            if done.replace(true) {
-                return;
-            }
-            #[cfg(target_os = "linux")]
-            // SAFETY: gettid and setpriority take and return plain integers; a failure (a
-            // sandbox that forbids it) leaves the priority as it was.
-            unsafe {
-                let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-                // A server started at a lower priority still (under nice 19) stays there.
-                if libc::getpriority(libc::PRIO_PROCESS, tid) < NICE {
-                    libc::setpriority(libc::PRIO_PROCESS, tid, NICE);
-                }
-            }
-        });
-    }
-}
-
 /// What the allocator keeps. glibc's malloc gives each thread that allocates its own arena (up
 /// to 8 per core) and returns freed memory to the system only from the top of each: a service
 /// whose requests allocate and free megabytes (uploads, fits) on many blocking-pool threads
@@ -554,32 +512,7 @@ pub async fn shutdown_signal() {
 
 #[cfg(test)]
 mod tests {
-    use super::{is_origin, priority, redacted};
-
-    #[cfg(target_os = "linux")]
-    #[test]
-    fn blocking_work_runs_below_the_runtime_threads_priority() {
-        // The nice of the calling thread alone (Linux keeps it per thread), read back through
-        // getpriority on its thread id: a thread that ran blocking work is at NICE, and one
-        // that did not (this test's own) is where it started.
-        fn nice() -> i32 {
-            // SAFETY: plain integer syscalls.
-            unsafe {
-                let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-                libc::getpriority(libc::PRIO_PROCESS, tid)
-            }
-        }
-        let before = nice();
-        let lowered = std::thread::spawn(|| {
-            priority::background();
-            priority::background();
-            nice()
-        })
-        .join()
-        .expect("the thread ran");
-        assert_eq!(lowered, priority::NICE.max(before));
-        assert_eq!(nice(), before);
-    }
+    use super::{is_origin, redacted};
 
     #[test]
     fn origins_are_scheme_host_and_port_only() {
