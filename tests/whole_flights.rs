@@ -220,3 +220,60 @@ fn intervals_cover_the_truth_on_logs_without_the_speed() {
         assert!(r.mean_std_error <= 1.6 * r.rmse, "{r:?}");
     }
 }
+
+/// Such a fit says where its intervals' level comes from and, its linearisation being short at
+/// slow loops, points to the full bootstrap; with the bootstrap asked for, the refits draw at
+/// the level read off the heights and the warning goes.
+#[test]
+fn a_fit_of_a_log_without_the_speed_says_where_its_speed_noise_level_comes_from() {
+    let truth = FlightTruth::lab(0.5, step_for(0.5), 42);
+    let mut table = flight_log(&truth);
+    table.names.truncate(3);
+    table.columns.truncate(3);
+    let log = FlightLog::from_csv("bare.csv", table.to_csv().as_bytes(), "t").expect("valid CSV");
+    let opts = HeightOptions {
+        kp: vec![0.5],
+        structure: HeightStructure::Loop,
+        ..Default::default()
+    };
+    let fit = identify::fit_height(std::slice::from_ref(&log), &opts)
+        .expect("fits")
+        .remove(0);
+    assert!(
+        fit.method.contains("read off the heights"),
+        "{}",
+        fit.method
+    );
+    assert!(
+        fit.warnings.iter().any(|w| w.contains("--bootstrap 40")),
+        "{:?}",
+        fit.warnings
+    );
+    let checked = identify::fit_height(
+        &[log],
+        &HeightOptions {
+            bootstrap: 40,
+            ..opts
+        },
+    )
+    .expect("fits")
+    .remove(0);
+    assert!(
+        checked.method.contains("in full; altimeter sigma")
+            && checked.method.contains("m/s read off the heights)"),
+        "{}",
+        checked.method
+    );
+    assert!(checked.warnings.is_empty(), "{:?}", checked.warnings);
+    // The full bootstrap only widens.
+    let (a, b) = (
+        fit.param("mass_kg").unwrap(),
+        checked.param("mass_kg").unwrap(),
+    );
+    assert!(
+        b.std_error >= a.std_error,
+        "{} {}",
+        b.std_error,
+        a.std_error
+    );
+}
