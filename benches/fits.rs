@@ -85,6 +85,28 @@ fn height_plant_whole_flight(b: divan::Bencher) {
     whole_flight(b, HeightStructure::Plant);
 }
 
+/// The loop on a whole flight logged as the kit logs it (t, h_ref and h alone), sampled at
+/// 65 ms (about 310 samples in its window) and at 5 ms (about 4 000): the speed noise's level
+/// is read off the heights.
+#[divan::bench(args = [0.065, 0.005])]
+fn height_loop_whole_flight_heights_only(b: divan::Bencher, dt: f64) {
+    use quadid::synth::{flight_log, FlightTruth};
+    let truth = FlightTruth {
+        dt,
+        ..FlightTruth::lab(1.0, 0.5, 7)
+    };
+    let mut table = flight_log(&truth);
+    table.names.truncate(3);
+    table.columns.truncate(3);
+    let l = FlightLog::from_csv("bare.csv", table.to_csv().as_bytes(), "t").expect("valid");
+    let o = HeightOptions {
+        kp: vec![1.0],
+        structure: HeightStructure::Loop,
+        ..Default::default()
+    };
+    b.bench(|| identify::fit_height(std::slice::from_ref(&l), &o).expect("fits"));
+}
+
 /// A height step of 0.5 m at kp 1 in `samples` samples: the sample data's flight (5 s before
 /// the step, 20 s after it) sampled finer, so the cost can be read against the record's length.
 fn height_record(samples: usize) -> FlightLog {

@@ -444,11 +444,11 @@ impl<'a> FedBackMap<'a> {
     }
 }
 
-/// A flight's heights change's autocovariance at lags 1 to `lags`, over the pairs of samples
-/// the fit both weighs.
-fn autocovariance(dh: &[f64], weight: &[f64], lags: usize) -> Vec<f64> {
-    (1..=lags)
-        .map(|l| {
+/// A flight's heights change's autocovariance at each of `lags`, over the pairs of samples the
+/// fit both weighs.
+fn autocovariance(dh: &[f64], weight: &[f64], lags: &[usize]) -> Vec<f64> {
+    lags.iter()
+        .map(|&l| {
             let (mut sum, mut count) = (0.0, 0usize);
             for k in l..dh.len() {
                 if weight[k] > 0.0 && weight[k - l] > 0.0 {
@@ -464,6 +464,18 @@ fn autocovariance(dh: &[f64], weight: &[f64], lags: usize) -> Vec<f64> {
         })
         .collect()
 }
+
+/// The lags [`FedBackMap::read_speed_off_heights`] looks at over a window of `n` samples: from 1
+/// to a third of the window, at most [`SHAPE_LAGS`] of them evenly strided, so that the cost is
+/// linear in the window's length.
+fn shape_lags(n: usize) -> Vec<usize> {
+    let last = n / 3;
+    let stride = last.div_ceil(SHAPE_LAGS).max(1);
+    (1..=last).step_by(stride).collect()
+}
+
+/// At most this many lags of the heights' autocovariance are read ([`shape_lags`]).
+const SHAPE_LAGS: usize = 128;
 
 /// The least squares of d ≈ a·v over a ≥ 0: the variance a of a component of shape v in the
 /// autocovariances d.
@@ -486,8 +498,9 @@ impl FedBackMap<'_> {
     /// parameters absorb). The heights' autocovariances at lags 1 to L (lag 0 holds the
     /// altimeter's white noise, whose level is read apart), less the altimeter's noise fed
     /// back, are fitted as that shape times σ_v² (least squares, σ_v² ≥ 0). L is three times
-    /// the lag where the shape falls under a tenth of its start, at least 10 and at most a
-    /// third of the samples. The shapes come from 32 draws of each noise through the fitted
+    /// the lag where the shape falls under a tenth of its start, at least 10 lags and at most a
+    /// third of the samples, read at most 128 lags ([`shape_lags`]: strided over long windows,
+    /// where the shape is smooth from lag to lag). The shapes come from 32 draws of each noise through the fitted
     /// loop. Slower disturbances (a drift, gusts, the drone's unmodelled dynamics) are read as
     /// speed noise too where their autocovariance overlaps the shape: the wider reading. (A
     /// constant beside the shape, for them, was tried: held ≥ 0 it takes the long lags'
@@ -496,8 +509,12 @@ impl FedBackMap<'_> {
     /// flown at the levels read, a parametric bootstrap of the estimator.
     fn read_speed_off_heights(&mut self) -> Result<(), String> {
         const DRAWS: u64 = 32;
-        let lags: Vec<usize> = self.group.iter().map(|p| p.exp.time.len() / 3).collect();
-        let mut alt: Vec<Vec<f64>> = lags.iter().map(|&l| vec![0.0; l]).collect();
+        let lags: Vec<Vec<usize>> = self
+            .group
+            .iter()
+            .map(|p| shape_lags(p.exp.time.len()))
+            .collect();
+        let mut alt: Vec<Vec<f64>> = lags.iter().map(|l| vec![0.0; l.len()]).collect();
         let mut speed = alt.clone();
         let zeros: Vec<Vec<f64>> = self
             .group
@@ -518,10 +535,13 @@ impl FedBackMap<'_> {
             let v = self.refitted(&self.data_change(&zeros, &unit, 1.0))?;
             for (e, p) in self.group.iter().enumerate() {
                 let w = &p.exp.weight;
-                for (sum, x) in alt[e].iter_mut().zip(autocovariance(&a[e].0, w, lags[e])) {
+                for (sum, x) in alt[e].iter_mut().zip(autocovariance(&a[e].0, w, &lags[e])) {
                     *sum += x / DRAWS as f64;
                 }
-                for (sum, x) in speed[e].iter_mut().zip(autocovariance(&v[e].0, w, lags[e])) {
+                for (sum, x) in speed[e]
+                    .iter_mut()
+                    .zip(autocovariance(&v[e].0, w, &lags[e]))
+                {
                     *sum += x / DRAWS as f64;
                 }
             }
@@ -538,10 +558,10 @@ impl FedBackMap<'_> {
                 .iter()
                 .position(|&x| x < 0.1 * start)
                 .unwrap_or(speed[e].len());
-            let l = (3 * fall).clamp(10, speed[e].len());
+            let l = (3 * fall).clamp(10.min(speed[e].len()), speed[e].len());
             let w = &p.exp.weight;
             let read = |heights: &[f64]| -> f64 {
-                let d: Vec<f64> = autocovariance(heights, w, l)
+                let d: Vec<f64> = autocovariance(heights, w, &lags[e][..l])
                     .iter()
                     .zip(&alt[e])
                     .map(|(o, a)| o - a)
