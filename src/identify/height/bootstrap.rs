@@ -833,9 +833,10 @@ struct SpeedChoice {
 /// controller, plus the noise itself where it is measured). The covariance of δθ over the
 /// draws is what the fit's own intervals miss when the residuals are the loop's response to its
 /// measurement noise, which no finite AR model whitens. About 340 simulations per flight (one a
-/// draw, 128 for the share of the speed's error the loop acts on where a speed is logged, 96
-/// otherwise, and the sensitivities), a fraction of a fit, so every loop fit with a noise model
-/// has it. The noise levels are the bootstrap's (first differences of the residuals, by their
+/// draw, 128 for the share of the speed's error the loop acts on where a speed is logged, and
+/// the sensitivities; without a logged speed about 400: 64 to read its level off the heights,
+/// 32 for the ratio explained, 100 for the level's degrees of freedom), a fraction of a fit, so
+/// every loop fit with a noise model has it. The noise levels are the bootstrap's (first differences of the residuals, by their
 /// median absolute deviation), but for a speed not logged, whose level is read off the heights
 /// ([`FedBackMap::read_speed_off_heights`]).
 pub(super) fn fed_back_covariance(
@@ -855,17 +856,17 @@ pub(super) fn fed_back_covariance(
     // parameter's variance V has ν = V² / Σ_e V_e²/ν_e, V_e the part flight e's speed noise
     // carries (100 draws of it alone), the altimeter's part taken as known (its level is read
     // off every sample's difference).
-    let mut spoken: Vec<(Vec<f64>, f64)> = Vec::new();
+    let mut levels_read: Vec<(Vec<f64>, f64)> = Vec::new();
     for (e, f) in map.flights.iter().enumerate() {
         if let Some(nu) = f.speed_dof {
-            spoken.push((map.speed_variances(100, e)?, nu));
+            levels_read.push((map.speed_variances(100, e)?, nu));
         }
     }
-    let dof = (!spoken.is_empty()).then(|| {
+    let dof = (!levels_read.is_empty()).then(|| {
         (0..covariance.nrows())
             .map(|i| {
                 let total = covariance[(i, i)];
-                let sum: f64 = spoken
+                let sum: f64 = levels_read
                     .iter()
                     .map(|(v, nu)| v[i].min(total).powi(2) / nu)
                     .sum();
