@@ -437,7 +437,7 @@ fn widen_to_fed_back(
         None => vec![None; se.len()],
     };
     let any = widened.iter().any(|w| *w);
-    let fewest = widened
+    let largest_t = widened
         .iter()
         .zip(&t)
         .filter(|(w, _)| **w)
@@ -450,7 +450,7 @@ fn widen_to_fed_back(
         fb.sigma_v.map_or(String::new(), |s| format!(
             ", speed sigma {s:.2e} m/s, {}",
             match (fb.speed_fed_back < 1.0, fb.speed_likelihood_ratio) {
-                _ if fb.speed_from_heights => "read off the heights, no speed being logged (the part of their residuals' autocovariance shaped as the fitted loop's response to white speed noise, beside a constant for slower disturbances), which the loop is taken to act on".to_string(),
+                _ if fb.speed_from_heights => "read off the heights, no speed being logged (the part of their residuals' autocovariance shaped as the fitted loop's response to white speed noise; slower disturbances of that shape count as it too, the wider reading), which the loop is taken to act on".to_string(),
                 (true, Some(r)) => format!(
                     "of whose variance the loop is taken to act on {:.0} % (the heights do not follow the logged speed's errors in full: likelihood ratio {} to 1; the share is the heights' residuals in excess of what the altimeter's noise fed back explains)",
                     100.0 * fb.speed_fed_back.powi(2),
@@ -481,7 +481,7 @@ fn widen_to_fed_back(
         } else {
             "what that noise explains"
         },
-        match fewest {
+        match largest_t {
             Some(t) => format!(
                 "; the intervals it widens at Student's t (up to {t:.2}) of their variance's degrees of freedom, the speed level read off the heights having {:.1}",
                 fb.speed_dof.unwrap_or(f64::NAN)
