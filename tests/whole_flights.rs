@@ -195,10 +195,11 @@ fn intervals_cover_the_truth_over_many_flights_and_the_mass_is_efficient() {
 
 /// The same on logs without the command and the speed (t, h_ref and h, as the kit's logs are),
 /// where the level of the speed noise the loop acts on is read off the heights: at kp 0.5 and 2
-/// (the full run's worst and a fast loop), 24 flights each, the same bounds. Before that level
-/// was read these intervals covered kd in 63 % of flights at kp 0.5 (README), which fails the
-/// bound with near certainty. No Cramér–Rao bound: the module's is that of logs with the speed,
-/// which these are not.
+/// (the full run's worst and a fast loop), 24 flights each. The full run measured 90–95 % here
+/// (README: the mass at the slow loops 90 %), so the bound is 19 of 24 (79 %), which a true 90 %
+/// misses with probability 3 % (binomial); before that level was read these intervals covered
+/// kd in 63 % of flights at kp 0.5, which passes it with probability 7 %. No Cramér–Rao bound:
+/// the module's is that of logs with the speed, which these are not.
 #[test]
 fn intervals_cover_the_truth_on_logs_without_the_speed() {
     let rows = quadid::montecarlo::height_coverage_of(
@@ -216,7 +217,7 @@ fn intervals_cover_the_truth_on_logs_without_the_speed() {
             r.kp, r.parameter, r.coverage, r.bias, r.rmse, r.mean_std_error
         );
         assert!(r.flights >= 23, "{r:?}");
-        assert!(r.coverage >= 20.0 / 24.0, "{r:?}");
+        assert!(r.coverage >= 19.0 / 24.0, "{r:?}");
         assert!(r.mean_std_error <= 1.6 * r.rmse, "{r:?}");
     }
 }
