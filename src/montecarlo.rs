@@ -10,7 +10,8 @@
 //! auto- and cross-covariances of the height and speed errors by lag, pooled over the flights
 //! and over the whole sampling grid (the logs are simulated again without held samples, which
 //! leaves every random draw as it was), then evaluated at the lags between the samples the fit
-//! uses.
+//! uses. For logs without the speed (`heights_only`) J and Σ are the heights' alone: the bound
+//! of what those logs hold.
 
 use crate::identify::height::loop_sim::{simulate_loop_states, LoopProblem};
 use crate::identify::height::HeightStructure;
@@ -109,7 +110,7 @@ pub fn height_coverage_of(
             truth0.get_or_insert(truth);
         }
         let Some(truth) = truth0 else { continue };
-        let crb = cramer_rao(&crb_flights);
+        let crb = cramer_rao(&crb_flights, heights_only);
         let values = [truth.mass_kg, truth.kd, truth.delay_s];
         for i in 0..3 {
             let e = &est[i];
@@ -161,7 +162,7 @@ fn window_of(table: &Table, window: [f64; 2]) -> (Experiment, Vec<f64>) {
 
 /// Standard deviations of m, kd and T at the bound (module docs), from the flights and the
 /// windows their fits used.
-fn cramer_rao(flights: &[(FlightTruth, [f64; 2])]) -> Option<[f64; 3]> {
+fn cramer_rao(flights: &[(FlightTruth, [f64; 2])], heights_only: bool) -> Option<[f64; 3]> {
     const LAGS: usize = 60;
     // Pooled auto- and cross-covariances of the height and speed errors at the truth.
     let mut acc = vec![[0.0f64; 4]; LAGS + 1];
@@ -215,8 +216,12 @@ fn cramer_rao(flights: &[(FlightTruth, [f64; 2])]) -> Option<[f64; 3]> {
         let used: Vec<usize> = (0..exp.time.len())
             .filter(|&k| exp.weight[k] > 0.0)
             .collect();
-        let p = LoopProblem::new(vec![(exp, truth.kp)], DelayOption::Estimate)
-            .with_speeds(vec![Some(v.as_slice())], 1.0);
+        let p = LoopProblem::new(vec![(exp, truth.kp)], DelayOption::Estimate);
+        let p = if heights_only {
+            p
+        } else {
+            p.with_speeds(vec![Some(v.as_slice())], 1.0)
+        };
         let theta = [truth.mass_kg, truth.kd, truth.delay_s, exp.input[0]];
         let mut r = vec![0.0; p.len()];
         p.eval(&theta, &mut r);
@@ -228,9 +233,9 @@ fn cramer_rao(flights: &[(FlightTruth, [f64; 2])]) -> Option<[f64; 3]> {
             &[1e-3, 0.0, 0.0, -inf],
             &[1e3, 1e4, 1.0, inf],
         );
-        // Rows: the used heights, then every speed.
+        // Rows: the used heights, then every speed (none for logs without it).
         let nh = used.len();
-        let nv = v.len();
+        let nv = if heights_only { 0 } else { v.len() };
         let idx = |row: usize| {
             if row < nh {
                 (0usize, used[row])

@@ -198,8 +198,8 @@ fn intervals_cover_the_truth_over_many_flights_and_the_mass_is_efficient() {
 /// (the full run's worst and a fast loop), 24 flights each. The full run measured 90–95 % here
 /// (README: the mass at the slow loops 90 %), so the bound is 19 of 24 (79 %), which a true 90 %
 /// misses with probability 3 % (binomial); before that level was read these intervals covered
-/// kd in 63 % of flights at kp 0.5, which passes it with probability 7 %. No Cramér–Rao bound:
-/// the module's is that of logs with the speed, which these are not.
+/// kd in 63 % of flights at kp 0.5, which passes it with probability 7 %. The mass RMSE is held
+/// to 2× the Cramér–Rao bound of the heights alone (the full run: 0.9–1.1×).
 #[test]
 fn intervals_cover_the_truth_on_logs_without_the_speed() {
     let rows = quadid::montecarlo::height_coverage_of(
@@ -213,12 +213,15 @@ fn intervals_cover_the_truth_on_logs_without_the_speed() {
     );
     for r in &rows {
         eprintln!(
-            "kp {} {}: coverage {:.2}, bias {:+.4}, rmse {:.4}, mean se {:.4}",
-            r.kp, r.parameter, r.coverage, r.bias, r.rmse, r.mean_std_error
+            "kp {} {}: coverage {:.2}, bias {:+.4}, rmse {:.4}, mean se {:.4}, crb {:.4}",
+            r.kp, r.parameter, r.coverage, r.bias, r.rmse, r.mean_std_error, r.crb
         );
         assert!(r.flights >= 23, "{r:?}");
         assert!(r.coverage >= 19.0 / 24.0, "{r:?}");
         assert!(r.mean_std_error <= 1.6 * r.rmse, "{r:?}");
+        if r.parameter == "mass_kg" {
+            assert!(r.rmse <= 2.0 * r.crb, "{r:?}");
+        }
     }
 }
 
