@@ -199,7 +199,7 @@ fn intervals_cover_the_truth_over_many_flights_and_the_mass_is_efficient() {
 /// (README: the mass at the slow loops 90 %), so the bound is 19 of 24 (79 %), which a true 90 %
 /// misses with probability 3 % (binomial); before that level was read these intervals covered
 /// kd in 63 % of flights at kp 0.5, which passes it with probability 7 %. The mass RMSE is held
-/// to 2× the Cramér–Rao bound of the heights alone (the full run: 0.9–1.1×).
+/// to 2× the Cramér–Rao bound of the heights alone (the full run: 1.0–1.2×).
 #[test]
 fn intervals_cover_the_truth_on_logs_without_the_speed() {
     let rows = quadid::montecarlo::height_coverage_of(
