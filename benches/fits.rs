@@ -95,9 +95,7 @@ fn height_loop_whole_flight_heights_only(b: divan::Bencher, dt: f64) {
         dt,
         ..FlightTruth::lab(1.0, 0.5, 7)
     };
-    let mut table = flight_log(&truth);
-    table.names.truncate(3);
-    table.columns.truncate(3);
+    let table = flight_log(&truth).heights_only();
     let l = FlightLog::from_csv("bare.csv", table.to_csv().as_bytes(), "t").expect("valid");
     let o = HeightOptions {
         kp: vec![1.0],

@@ -84,11 +84,12 @@ pub fn height_coverage_of(
         for f in 0..flights {
             let seed = seed0 + 1000 * ik as u64 + f as u64;
             let truth = FlightTruth::lab(kp, step_for(kp), seed);
-            let mut table = flight_log(&truth);
-            if heights_only {
-                table.names.truncate(3);
-                table.columns.truncate(3);
-            }
+            let table = flight_log(&truth);
+            let table = if heights_only {
+                table.heights_only()
+            } else {
+                table
+            };
             let log = log_of(&table, "flight.csv");
             let opts = HeightOptions {
                 kp: vec![kp],

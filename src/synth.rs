@@ -77,6 +77,14 @@ pub struct Table {
 }
 
 impl Table {
+    /// A [`flight_log`]'s table with only t, h_ref and h kept, as the kit's logs are: the
+    /// command and the measured speed left out.
+    pub fn heights_only(mut self) -> Self {
+        self.names.truncate(3);
+        self.columns.truncate(3);
+        self
+    }
+
     pub fn to_csv(&self) -> String {
         let mut s = self.names.join(",");
         s.push('\n');

@@ -233,6 +233,12 @@ impl Param {
             std_error,
         }
     }
+
+    /// The multiplier of its interval, (upper − value)/se: the t it was made with (not finite
+    /// for a standard error of 0).
+    pub fn t(&self) -> f64 {
+        (self.ci95[1] - self.value) / self.std_error
+    }
 }
 
 /// Signals of one experiment, ready to fit: times, input, output and weights of equal length.

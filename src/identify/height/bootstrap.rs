@@ -134,7 +134,7 @@ pub(super) fn widen(
         let sd = (d.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (d.len() - 1) as f64).sqrt();
         if let Some(q) = fit.params.iter_mut().find(|q| &q.name == name) {
             if sd.is_finite() && sd > q.std_error {
-                let t = (q.ci95[1] - q.value) / q.std_error;
+                let t = q.t();
                 *q = Param::new(name, q.value, sd, if t.is_finite() { t } else { 1.96 });
                 fit.ci95.insert(name.clone(), q.ci95);
             }
@@ -418,15 +418,19 @@ impl<'a> FedBackMap<'a> {
         Ok(&steps * steps.transpose() * faer::Scale(1.0 / draws as f64))
     }
 
+    /// No noise at all on any flight's samples: a reading left as it was.
+    fn silence(&self) -> Vec<Vec<f64>> {
+        self.group
+            .iter()
+            .map(|p| vec![0.0; p.exp.time.len()])
+            .collect()
+    }
+
     /// Each parameter's variance from flight `e`'s speed noise alone, at its level, over
     /// `draws` draws (the loop acting on all of it).
     fn speed_variances(&self, draws: usize, e: usize) -> Result<Vec<f64>, String> {
         let mut dr = Mat::<f64>::zeros(self.m.ncols(), draws);
-        let zeros: Vec<Vec<f64>> = self
-            .group
-            .iter()
-            .map(|p| vec![0.0; p.exp.time.len()])
-            .collect();
+        let zeros = self.silence();
         for draw in 0..draws {
             let (_, mut nv) = self.noise_draw(20_000 + draw as u64, 0.0, 1.0);
             for (i, v) in nv.iter_mut().enumerate() {
@@ -516,11 +520,7 @@ impl FedBackMap<'_> {
             .collect();
         let mut alt: Vec<Vec<f64>> = lags.iter().map(|l| vec![0.0; l.len()]).collect();
         let mut speed = alt.clone();
-        let zeros: Vec<Vec<f64>> = self
-            .group
-            .iter()
-            .map(|p| vec![0.0; p.exp.time.len()])
-            .collect();
+        let zeros = self.silence();
         // Each draw's refitted heights change, altimeter and speed apart, per flight.
         let mut kept: Vec<Vec<(Vec<f64>, Vec<f64>)>> = vec![Vec::new(); self.group.len()];
         for draw in 0..DRAWS {
@@ -634,11 +634,7 @@ impl FedBackMap<'_> {
     /// 0 where it does not (each biased by the noise's other paths, which the draws calibrate
     /// in [`Self::speed_fed_back`]). None without a logged speed.
     fn speed_regression(&self, change: &[(Vec<f64>, Vec<f64>)]) -> Option<f64> {
-        let zeros: Vec<Vec<f64>> = self
-            .group
-            .iter()
-            .map(|p| vec![0.0; p.exp.time.len()])
-            .collect();
+        let zeros = self.silence();
         let speeds: Vec<Vec<f64>> = self
             .group
             .iter()

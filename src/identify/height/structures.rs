@@ -303,7 +303,7 @@ fn fit_loop(
     let mut params = params_of(&problem.names(), lm, &se);
     if let Some(Ok(FedBackWidening { t, widened, .. })) = &fed_back {
         for ((q, t), _) in params.iter_mut().zip(t).zip(widened).filter(|(_, w)| **w) {
-            let base = (q.ci95[1] - q.value) / q.std_error;
+            let base = q.t();
             if let Some(t) = t.filter(|t| *t > base || !base.is_finite()) {
                 *q = Param::new(&q.name, q.value, q.std_error, t);
             }
@@ -788,9 +788,7 @@ mod tests {
         // read must be under a quarter of the lab's on at least 7 of the 8 flights at kp 1
         // and 2 (the altimeter's noise fed back, shaped otherwise, is what remains).
         let bare = |truth: &FlightTruth| {
-            let mut table = flight_log(truth);
-            table.names.truncate(3);
-            table.columns.truncate(3);
+            let table = flight_log(truth).heights_only();
             let log =
                 FlightLog::from_csv("flight.csv", table.to_csv().as_bytes(), "t").expect("valid");
             let opts = HeightOptions {
