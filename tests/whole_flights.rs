@@ -179,13 +179,20 @@ fn a_given_window_still_overrides_the_segments() {
 #[test]
 fn intervals_cover_the_truth_over_many_flights_and_the_mass_is_efficient() {
     let rows = height_coverage(&[1.0, 3.0], 24, HeightStructure::Loop, NoiseKind::Ar, 500);
-    for r in &rows {
+    check_24_flights(&rows, 20);
+}
+
+/// The reduced Monte Carlos' bounds over 24 flights per kp: at least 23 fitted, each interval
+/// covering the truth in at least `covered` of them, the mean standard error at most 1.6× the
+/// RMSE, and the mass RMSE at most 2× its Cramér–Rao bound.
+fn check_24_flights(rows: &[quadid::montecarlo::CoverageRow], covered: usize) {
+    for r in rows {
         eprintln!(
             "kp {} {}: coverage {:.2}, bias {:+.4}, rmse {:.4}, mean se {:.4}, crb {:.4}",
             r.kp, r.parameter, r.coverage, r.bias, r.rmse, r.mean_std_error, r.crb
         );
         assert!(r.flights >= 23, "{r:?}");
-        assert!(r.coverage >= 20.0 / 24.0, "{r:?}");
+        assert!(r.coverage >= covered as f64 / 24.0, "{r:?}");
         assert!(r.mean_std_error <= 1.6 * r.rmse, "{r:?}");
         if r.parameter == "mass_kg" {
             assert!(r.rmse <= 2.0 * r.crb, "{r:?}");
@@ -211,18 +218,7 @@ fn intervals_cover_the_truth_on_logs_without_the_speed() {
         700,
         true,
     );
-    for r in &rows {
-        eprintln!(
-            "kp {} {}: coverage {:.2}, bias {:+.4}, rmse {:.4}, mean se {:.4}, crb {:.4}",
-            r.kp, r.parameter, r.coverage, r.bias, r.rmse, r.mean_std_error, r.crb
-        );
-        assert!(r.flights >= 23, "{r:?}");
-        assert!(r.coverage >= 19.0 / 24.0, "{r:?}");
-        assert!(r.mean_std_error <= 1.6 * r.rmse, "{r:?}");
-        if r.parameter == "mass_kg" {
-            assert!(r.rmse <= 2.0 * r.crb, "{r:?}");
-        }
-    }
+    check_24_flights(&rows, 19);
 }
 
 /// Such a fit says where its intervals' level comes from and, its linearisation being short at
@@ -231,9 +227,7 @@ fn intervals_cover_the_truth_on_logs_without_the_speed() {
 #[test]
 fn a_fit_of_a_log_without_the_speed_says_where_its_speed_noise_level_comes_from() {
     let truth = FlightTruth::lab(0.5, step_for(0.5), 42);
-    let mut table = flight_log(&truth);
-    table.names.truncate(3);
-    table.columns.truncate(3);
+    let table = flight_log(&truth).heights_only();
     let log = FlightLog::from_csv("bare.csv", table.to_csv().as_bytes(), "t").expect("valid CSV");
     let opts = HeightOptions {
         kp: vec![0.5],
