@@ -1148,7 +1148,7 @@ components:
         structure: { type: string, enum: [free, theory, loop, loop_lag, plant, best], default: best, description: "loop_lag: the loop with a first-order lag of the drone's speed loop; plant: the drone's dynamics fitted to the logged command (vz_ref) and speed (vz); best never chooses loop_lag, and takes plant in place of the closed-loop structures where the log records vz_ref and vz and the data bear the premise out (structure_choice says why or why not)" }
         joint: { type: boolean, default: false }
         share: { type: string, enum: [m, "m,kd", "m,delay", "m,kd,delay"], default: m, description: "with joint: what the flights share (the mass always); the rest is fitted per flight" }
-        bootstrap: { oneOf: [{ type: integer, minimum: 0, maximum: 1000 }, { type: string, enum: [auto] }], default: auto, description: "refits of a parametric bootstrap that widen a single flight's loop-structure intervals to their spread (the loop flown again with the noise fed back); 0: none; auto: 40 for a single flight's loop fit of a log without a speed column (whose linearised intervals run short at slow loops), none elsewhere" }
+        bootstrap: { type: integer, minimum: 0, maximum: 1000, default: 0, description: "refits of a parametric bootstrap that widen a single flight's loop-structure intervals to their spread (the loop flown again with the noise fed back); 0: none" }
         vz_max: { type: number, default: 1 }
         vz: { type: string, minLength: 1 }
         vz_ref: { type: string, minLength: 1 }

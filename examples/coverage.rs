@@ -6,7 +6,7 @@
 //!
 //!     cargo run --release --example coverage [FLIGHTS]
 
-use quadid::identify::height::{Bootstrap, HeightStructure};
+use quadid::identify::height::HeightStructure;
 use quadid::identify::NoiseKind;
 use quadid::montecarlo::height_coverage_of;
 
@@ -19,31 +19,28 @@ fn main() {
     println!("| fit | kp | parameter | coverage | bias | RMSE | mean se | CRB | RMSE/CRB |");
     println!("|---|---|---|---|---|---|---|---|---|");
     let only = std::env::var("COVERAGE_ONLY").ok();
-    // The default: the full bootstrap where the linearised intervals run short (heights-only
-    // logs), none elsewhere.
-    const AUTO: Bootstrap = Bootstrap::Auto;
     for (structure, noise, bootstrap, label) in [
-        (HeightStructure::Loop, NoiseKind::Ar, AUTO, "loop, Ar"),
+        (HeightStructure::Loop, NoiseKind::Ar, 0, "loop, Ar"),
         (
             HeightStructure::Loop,
             NoiseKind::Ar,
-            AUTO,
+            0,
             "loop, Ar, heights only",
         ),
+        (HeightStructure::Loop, NoiseKind::White, 0, "loop, White"),
+        (HeightStructure::Plant, NoiseKind::Ar, 0, "plant"),
+        (HeightStructure::Best, NoiseKind::Ar, 0, "default (best)"),
         (
             HeightStructure::Loop,
             NoiseKind::Ar,
-            Bootstrap::Refits(0),
-            "loop, Ar, heights only, bootstrap 0",
-        ),
-        (HeightStructure::Loop, NoiseKind::White, AUTO, "loop, White"),
-        (HeightStructure::Plant, NoiseKind::Ar, AUTO, "plant"),
-        (HeightStructure::Best, NoiseKind::Ar, AUTO, "default (best)"),
-        (
-            HeightStructure::Loop,
-            NoiseKind::Ar,
-            Bootstrap::Refits(40),
+            40,
             "loop, Ar, bootstrap 40",
+        ),
+        (
+            HeightStructure::Loop,
+            NoiseKind::Ar,
+            40,
+            "loop, Ar, heights only, bootstrap 40",
         ),
     ] {
         if only.as_deref().is_some_and(|o| o != label) {

@@ -14,7 +14,7 @@
 //! of what those logs hold.
 
 use crate::identify::height::loop_sim::{simulate_loop_states, LoopProblem};
-use crate::identify::height::{Bootstrap, HeightStructure};
+use crate::identify::height::HeightStructure;
 use crate::identify::lm::{jacobian, Residuals};
 use crate::identify::{self, DelayOption, Experiment, HeightOptions, NoiseKind};
 use crate::log::FlightLog;
@@ -60,19 +60,10 @@ pub fn height_coverage(
     noise: NoiseKind,
     seed0: u64,
 ) -> Vec<CoverageRow> {
-    height_coverage_of(
-        kps,
-        flights,
-        structure,
-        noise,
-        Bootstrap::Auto,
-        seed0,
-        false,
-    )
+    height_coverage_of(kps, flights, structure, noise, 0, seed0, false)
 }
 
-/// [`height_coverage`] with `bootstrap` (the default `auto`, or refits) widening each loop
-/// fit's intervals and, when
+/// [`height_coverage`] with `bootstrap` refits widening each loop fit's intervals and, when
 /// `heights_only`, the command and the speed left out of the logs (as the real kit's logs
 /// are: t, h_ref and h alone).
 pub fn height_coverage_of(
@@ -80,7 +71,7 @@ pub fn height_coverage_of(
     flights: usize,
     structure: HeightStructure,
     noise: NoiseKind,
-    bootstrap: Bootstrap,
+    bootstrap: usize,
     seed0: u64,
     heights_only: bool,
 ) -> Vec<CoverageRow> {

@@ -4,7 +4,7 @@
 //! (kd at kp 0.5 covered 71 % over 100 flights, README). A reduced Monte Carlo; `cargo run
 //! --release --example coverage` gives the full one.
 
-use quadid::identify::height::{Bootstrap, HeightStructure};
+use quadid::identify::height::HeightStructure;
 use quadid::identify::{fit_height, HeightFit, HeightOptions};
 use quadid::log::FlightLog;
 use quadid::montecarlo::step_for;
@@ -18,7 +18,7 @@ fn fit(log: &FlightLog, kp: f64, structure: HeightStructure, bootstrap: usize) -
     let opts = HeightOptions {
         kp: vec![kp],
         structure,
-        bootstrap: Bootstrap::Refits(bootstrap),
+        bootstrap,
         ..Default::default()
     };
     fit_height(std::slice::from_ref(log), &opts)
@@ -95,87 +95,9 @@ fn the_bootstrap_is_reproducible_and_says_where_it_does_not_apply() {
     );
     let too_many = HeightOptions {
         kp: vec![1.0],
-        bootstrap: Bootstrap::Refits(1001),
+        bootstrap: 1001,
         ..Default::default()
     };
     let e = fit_height(std::slice::from_ref(&log), &too_many).expect_err("over the limit");
     assert!(e.to_string().contains("at most 1000"), "{e}");
-}
-
-/// `auto`, the default, takes the full bootstrap (40 refits) where the linearised intervals are
-/// known to run short, a single flight's loop fit of a log without the speed, and none where
-/// they hold: the same flight with its speed logged, and the joint fit.
-#[test]
-fn auto_takes_the_full_bootstrap_only_where_the_linearised_intervals_run_short() {
-    let truth = FlightTruth::lab(0.5, step_for(0.5), 91);
-    let with_speed = log_of(&truth);
-    let bare = FlightLog::from_csv(
-        "bare.csv",
-        flight_log(&truth).heights_only().to_csv().as_bytes(),
-        "t",
-    )
-    .expect("valid");
-    let of = |log: &FlightLog, bootstrap: Bootstrap, joint: bool| {
-        let logs = if joint {
-            vec![log.clone(), log.clone()]
-        } else {
-            vec![log.clone()]
-        };
-        let opts = HeightOptions {
-            kp: vec![0.5],
-            structure: HeightStructure::Loop,
-            joint,
-            bootstrap,
-            ..Default::default()
-        };
-        fit_height(&logs, &opts).expect("fits").remove(0)
-    };
-    let auto = of(&with_speed, Bootstrap::Auto, false);
-    assert_eq!(
-        auto.params,
-        of(&with_speed, Bootstrap::Refits(0), false).params
-    );
-    assert!(!auto.method.contains("bootstrap auto"), "{}", auto.method);
-    assert!(auto.warnings.is_empty(), "{:?}", auto.warnings);
-    let auto = of(&bare, Bootstrap::Auto, false);
-    assert_eq!(auto.params, of(&bare, Bootstrap::Refits(40), false).params);
-    assert!(
-        auto.method.contains("(bootstrap auto: 40 refits"),
-        "{}",
-        auto.method
-    );
-    let joint = of(&bare, Bootstrap::Auto, true);
-    assert_eq!(joint.params, of(&bare, Bootstrap::Refits(0), true).params);
-    assert!(
-        !joint.method.contains("bootstrap auto") && !joint.method.contains("no bootstrap"),
-        "{}",
-        joint.method
-    );
-}
-
-/// The option as JSON and on the command line: `"auto"` or a count, anything else refused by
-/// name.
-#[test]
-fn the_bootstrap_option_reads_auto_or_a_count() {
-    let read = |j: &str| serde_json::from_str::<Bootstrap>(j);
-    assert_eq!(read("\"auto\"").unwrap(), Bootstrap::Auto);
-    assert_eq!(read("12").unwrap(), Bootstrap::Refits(12));
-    for bad in ["-1", "1.5", "\"many\"", "null", "[]"] {
-        let e = read(bad).expect_err(bad).to_string();
-        assert!(
-            e.contains("bootstrap: expected a count of refits"),
-            "{bad}: {e}"
-        );
-    }
-    assert_eq!(serde_json::to_string(&Bootstrap::Auto).unwrap(), "\"auto\"");
-    assert_eq!(serde_json::to_string(&Bootstrap::Refits(40)).unwrap(), "40");
-    assert_eq!("auto".parse::<Bootstrap>().unwrap(), Bootstrap::Auto);
-    assert_eq!("7".parse::<Bootstrap>().unwrap(), Bootstrap::Refits(7));
-    assert!("seven"
-        .parse::<Bootstrap>()
-        .unwrap_err()
-        .contains("'seven'"));
-    // Unset in a stored or posted options object, it is the default.
-    let o: HeightOptions = serde_json::from_str(r#"{"kp": 1.0}"#).unwrap();
-    assert_eq!(o.bootstrap, Bootstrap::Auto);
 }

@@ -305,8 +305,7 @@ async fn a_models_long_arrays_come_only_when_asked_for() {
     assert_eq!(both["result"]["readings"].as_array().map(Vec::len), Some(4));
 }
 
-/// `bootstrap` in a height fit's body widens the loop's intervals, and is bounded; `auto`, the
-/// default, is stored as given.
+/// `bootstrap` in a height fit's body widens the loop's intervals, and is bounded.
 #[tokio::test]
 async fn a_height_fit_takes_a_bootstrap_and_bounds_it() {
     let app = spawn_app().await;
@@ -334,26 +333,4 @@ async fn a_height_fit_takes_a_bootstrap_and_bounds_it() {
         "{message}"
     );
     assert!(message.contains("bootstrap"), "{message}");
-    // `auto`, the default, is stored as given; on this log, which has its speed, it takes none.
-    let model = fit(
-        &app,
-        "/api/fits/height",
-        json!({"log_id": log_id, "kp": 1.0, "structure": "loop"}),
-    )
-    .await;
-    assert_eq!(model["settings"]["bootstrap"], "auto");
-    let method = model["method"].as_str().expect("method");
-    assert!(!method.contains("bootstrap auto"), "{method}");
-    let r = app
-        .post_json(
-            "/api/fits/height",
-            &json!({"log_id": log_id, "kp": 1.0, "bootstrap": "many"}),
-        )
-        .await;
-    let (status, _, message) = error_of(r).await;
-    assert_eq!(status, 400, "{message}");
-    assert!(
-        message.contains("bootstrap: expected a count of refits (0 to 1000) or \"auto\""),
-        "{message}"
-    );
 }

@@ -5,9 +5,7 @@
 //! cover it.
 
 use quadid::identify::{
-    self,
-    height::{Bootstrap, HeightStructure},
-    FitStatus, HeightOptions, NoiseKind, SegmentChoice,
+    self, height::HeightStructure, FitStatus, HeightOptions, NoiseKind, SegmentChoice,
 };
 use quadid::log::FlightLog;
 use quadid::montecarlo::{height_coverage, step_for};
@@ -216,16 +214,16 @@ fn intervals_cover_the_truth_on_logs_without_the_speed() {
         24,
         HeightStructure::Loop,
         NoiseKind::Ar,
-        Bootstrap::Auto,
+        0,
         700,
         true,
     );
     check_24_flights(&rows, 19);
 }
 
-/// Such a fit says where its intervals' level comes from. Its linearisation being short at slow
-/// loops, the default (`bootstrap: auto`) takes the full bootstrap, drawing at the level read off
-/// the heights; asked to keep the linearised intervals alone (`bootstrap: 0`), it warns.
+/// Such a fit says where its intervals' level comes from and, its linearisation being short at
+/// slow loops, points to the full bootstrap; with the bootstrap asked for, the refits draw at
+/// the level read off the heights and the warning goes.
 #[test]
 fn a_fit_of_a_log_without_the_speed_says_where_its_speed_noise_level_comes_from() {
     let truth = FlightTruth::lab(0.5, step_for(0.5), 42);
@@ -234,7 +232,6 @@ fn a_fit_of_a_log_without_the_speed_says_where_its_speed_noise_level_comes_from(
     let opts = HeightOptions {
         kp: vec![0.5],
         structure: HeightStructure::Loop,
-        bootstrap: Bootstrap::Refits(0),
         ..Default::default()
     };
     let fit = identify::fit_height(std::slice::from_ref(&log), &opts)
@@ -246,16 +243,14 @@ fn a_fit_of_a_log_without_the_speed_says_where_its_speed_noise_level_comes_from(
         fit.method
     );
     assert!(
-        fit.warnings
-            .iter()
-            .any(|w| w.contains("linearised (bootstrap 0)") && w.contains("bootstrap auto or 40")),
+        fit.warnings.iter().any(|w| w.contains("--bootstrap 40")),
         "{:?}",
         fit.warnings
     );
     let checked = identify::fit_height(
         &[log],
         &HeightOptions {
-            bootstrap: Bootstrap::Auto,
+            bootstrap: 40,
             ..opts
         },
     )
@@ -263,10 +258,7 @@ fn a_fit_of_a_log_without_the_speed_says_where_its_speed_noise_level_comes_from(
     .remove(0);
     assert!(
         checked.method.contains("in full; altimeter sigma")
-            && checked.method.contains("m/s read off the heights)")
-            && checked
-                .method
-                .contains("(bootstrap auto: 40 refits, as no speed is logged"),
+            && checked.method.contains("m/s read off the heights)"),
         "{}",
         checked.method
     );

@@ -73,10 +73,9 @@ pub struct HeightArgs {
     #[arg(long, default_value = "m")]
     share: identify::height::Share,
     /// Widen the loop structure's intervals to the spread of N refits of the loop flown again
-    /// with the noise fed back (a parametric bootstrap): auto (the default) takes 40 for a
-    /// single flight's loop fit of a log without a speed column and none elsewhere; 0: none.
-    #[arg(long, default_value = "auto")]
-    bootstrap: identify::height::Bootstrap,
+    /// with the noise fed back (a parametric bootstrap; 0, the default: none).
+    #[arg(long, default_value_t = 0)]
+    bootstrap: usize,
     /// Vertical-speed reference limit, m/s.
     #[arg(long, default_value_t = 1.0)]
     vz_max: f64,

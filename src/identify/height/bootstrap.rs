@@ -69,7 +69,7 @@ pub(super) fn widen(
     let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
     let (_, model_speed) = physics.simulate(&exp.time, &r, p.kp);
     let one = HeightOptions {
-        bootstrap: Bootstrap::Refits(0),
+        bootstrap: 0,
         structure: HeightStructure::Loop,
         ..opts.clone()
     };

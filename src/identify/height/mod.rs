@@ -123,93 +123,14 @@ pub struct HeightOptions {
     /// when the log has one, else kp·(h_ref − h)).
     pub vz_ref: Option<String>,
     pub max_iterations: usize,
-    /// Refits of a parametric bootstrap widening the loop structure's intervals (`auto`, the
-    /// default: [`Bootstrap::AUTO_REFITS`] where the linearised intervals are known to run
-    /// short, none elsewhere; see [`bootstrap`]). Results stored before `auto` existed left
-    /// the field out when it was 0, and read back as `auto`: their method says what was done.
-    pub bootstrap: Bootstrap,
+    /// Refits of a parametric bootstrap widening the loop structure's intervals (0, the
+    /// default: none; see [`bootstrap`]).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub bootstrap: usize,
 }
 
 /// The most bootstrap refits one fit may ask for.
 pub const MAX_BOOTSTRAP: usize = 1000;
-
-/// How many refits of the full parametric bootstrap widen a loop fit's intervals: `auto` or a
-/// count (JSON `"auto"` or a number; 0 keeps the linearised intervals alone).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Bootstrap {
-    /// [`Bootstrap::AUTO_REFITS`] refits for a single flight's loop fit with the AR noise model
-    /// of a log without a speed column, whose linearised intervals cover the mass in about
-    /// 90 % of simulated flights at slow loops (README); none elsewhere, where they cover
-    /// 92-99 %.
-    #[default]
-    Auto,
-    Refits(usize),
-}
-
-impl Bootstrap {
-    /// The refits `auto` takes where it takes any: 40 brought the mass at kp 0.5 from 90 % to
-    /// 95 % coverage on heights-only logs (README), for about 0.1 s per fit.
-    pub const AUTO_REFITS: usize = 40;
-
-    /// The refits asked for, `None` for `auto`.
-    pub fn refits(self) -> Option<usize> {
-        match self {
-            Bootstrap::Auto => None,
-            Bootstrap::Refits(n) => Some(n),
-        }
-    }
-}
-
-impl std::fmt::Display for Bootstrap {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Bootstrap::Auto => f.write_str("auto"),
-            Bootstrap::Refits(n) => write!(f, "{n}"),
-        }
-    }
-}
-
-impl std::str::FromStr for Bootstrap {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s.trim() {
-            "auto" => Ok(Bootstrap::Auto),
-            n => n.parse().map(Bootstrap::Refits).map_err(|_| {
-                format!("expected a count of refits (0 to {MAX_BOOTSTRAP}) or auto, got '{s}'")
-            }),
-        }
-    }
-}
-
-impl Serialize for Bootstrap {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        match self {
-            Bootstrap::Auto => s.serialize_str("auto"),
-            Bootstrap::Refits(n) => s.serialize_u64(*n as u64),
-        }
-    }
-}
-
-impl<'de> Deserialize<'de> for Bootstrap {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        #[derive(Deserialize)]
-        #[serde(untagged)]
-        enum Given {
-            Refits(u64),
-            Word(String),
-        }
-        let bad = || {
-            serde::de::Error::custom(format!(
-                "bootstrap: expected a count of refits (0 to {MAX_BOOTSTRAP}) or \"auto\""
-            ))
-        };
-        match Given::deserialize(d).map_err(|_| bad())? {
-            Given::Refits(n) => usize::try_from(n).map(Bootstrap::Refits).map_err(|_| bad()),
-            Given::Word(w) if w == "auto" => Ok(Bootstrap::Auto),
-            Given::Word(_) => Err(bad()),
-        }
-    }
-}
 
 /// A number or a list of numbers, as a list.
 fn one_or_many<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
@@ -261,7 +182,7 @@ impl Default for HeightOptions {
             vz: None,
             vz_ref: None,
             max_iterations: LmSettings::default().max_iterations,
-            bootstrap: Bootstrap::Auto,
+            bootstrap: 0,
         }
     }
 }
@@ -580,7 +501,7 @@ fn flights_consistency(
     let alone = HeightOptions {
         joint: false,
         structure: joint.structure,
-        bootstrap: Bootstrap::Refits(0),
+        bootstrap: 0,
         ..opts.clone()
     };
     let shared = shared_names(&alone);
@@ -671,10 +592,13 @@ fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {
             ),
         });
     }
-    if let Some(n) = opts.bootstrap.refits().filter(|&n| n > MAX_BOOTSTRAP) {
+    if opts.bootstrap > MAX_BOOTSTRAP {
         return Err(IdentifyError::InvalidOption {
             name: "bootstrap",
-            message: format!("at most {MAX_BOOTSTRAP} bootstrap refits, got {n}"),
+            message: format!(
+                "at most {MAX_BOOTSTRAP} bootstrap refits, got {}",
+                opts.bootstrap
+            ),
         });
     }
     if !(opts.vz_max.is_finite() && opts.vz_max > 0.0) {
@@ -1036,42 +960,29 @@ fn fit_group(group: Vec<Prepared>, opts: &HeightOptions) -> Result<HeightFit, Id
     } else {
         chosen.structure_choice = format!("{} as asked", name(chosen.structure));
     }
-    let single_loop = match (chosen.structure, group.as_slice()) {
-        (HeightStructure::Loop, [one]) => Some(one),
-        _ => None,
-    };
-    // README: over 300 simulated flights per kp the linearised intervals of logs without the
-    // speed covered the mass in 90 % at kp 0.5 and 1 (92-95 % elsewhere), the full bootstrap
-    // in 95 %.
-    let short =
-        single_loop.is_some_and(|one| one.speed.is_none() && opts.noise != NoiseKind::White);
-    let refits = match opts.bootstrap {
-        Bootstrap::Refits(n) => n,
-        Bootstrap::Auto if short => Bootstrap::AUTO_REFITS,
-        Bootstrap::Auto => 0,
-    };
-    if refits > 0 {
-        let why_not = match (single_loop, chosen.structure) {
-            (Some(one), _) => bootstrap::widen(&mut chosen, one, opts, &settings, refits).err(),
-            (None, HeightStructure::Loop) => {
-                Some("it applies to a single flight's loop fit".into())
+    if opts.bootstrap > 0 {
+        let why_not = match (chosen.structure, group.as_slice()) {
+            (HeightStructure::Loop, [one]) => {
+                bootstrap::widen(&mut chosen, one, opts, &settings, opts.bootstrap).err()
             }
-            (None, s) => Some(format!(
+            (HeightStructure::Loop, _) => Some("it applies to a single flight's loop fit".into()),
+            (s, _) => Some(format!(
                 "it applies to the loop structure, and this fit is {}",
                 name(s)
             )),
         };
-        match why_not {
-            Some(why) => chosen.method.push_str(&format!("; no bootstrap: {why}")),
-            None if opts.bootstrap == Bootstrap::Auto => chosen.method.push_str(&format!(
-                " (bootstrap auto: {refits} refits, as no speed is logged and the linearised intervals of such logs run short at slow loops; bootstrap 0 leaves them linearised)"
-            )),
-            None => {}
+        if let Some(why) = why_not {
+            chosen.method.push_str(&format!("; no bootstrap: {why}"));
         }
-    } else if short {
-        chosen.warnings.push(
-            "no speed is logged: the intervals rest on the speed noise's level read off the heights, and linearised (bootstrap 0) they cover the mass in about 90 % of simulated flights at slow loops (kp 1 and below); bootstrap auto or 40 computes them in full (92-99 %)".into(),
-        );
+    } else if let (HeightStructure::Loop, [one]) = (chosen.structure, group.as_slice()) {
+        if one.speed.is_none() && opts.noise != NoiseKind::White {
+            // README: over 300 simulated flights per kp the linearised intervals on such logs
+            // covered the mass in 90 % at kp 0.5 and 1 (92-95 % elsewhere), the full bootstrap
+            // in 95 %.
+            chosen.warnings.push(
+                "no speed is logged: the intervals rest on the speed noise's level read off the heights, and linearised they cover the mass in about 90 % of simulated flights at slow loops (kp 1 and below); bootstrap 40 (--bootstrap 40) computes them in full (92-99 %)".into(),
+            );
+        }
     }
     Ok(chosen)
 }
