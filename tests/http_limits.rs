@@ -135,7 +135,9 @@ async fn a_fit_past_the_compute_deadline_is_a_503_and_stores_nothing() {
     let app = spawn_in(
         dir,
         Config {
-            compute_timeout: Duration::from_millis(1),
+            // No time at all: a small tf fit can finish within 1 ms on a release build, but no
+            // fit finishes before the first poll of the task it was just handed to.
+            compute_timeout: Duration::ZERO,
             workers: 1,
             ..Config::default()
         },
