@@ -202,11 +202,11 @@ fn check_24_flights(rows: &[quadid::montecarlo::CoverageRow], covered: usize) {
 
 /// The same on logs without the command and the speed (t, h_ref and h, as the kit's logs are),
 /// where the level of the speed noise the loop acts on is read off the heights: at kp 0.5 and 2
-/// (the full run's worst and a fast loop), 24 flights each. The full run measured 90–95 % here
-/// (README: the mass at the slow loops 90 %), so the bound is 19 of 24 (79 %), which a true 90 %
-/// misses with probability 3 % (binomial); before that level was read these intervals covered
-/// kd in 63 % of flights at kp 0.5, which passes it with probability 7 %. The mass RMSE is held
-/// to 2× the Cramér–Rao bound of the heights alone (the full run: 1.0–1.2×).
+/// (the slowest loop and a fast one), 24 flights each. The full run measured 91.7–96.3 % here
+/// (README, 300 flights per kp: the mass at kp 1 the lowest), so the bound is 19 of 24 (79 %),
+/// which a true 91.7 % misses with probability 1.2 % (binomial); before that level was read these
+/// intervals covered kd in 63 % of flights at kp 0.5, which passes it with probability 7 %. The
+/// mass RMSE is held to 2× the Cramér–Rao bound of the heights alone (the full run: 1.0–1.2×).
 #[test]
 fn intervals_cover_the_truth_on_logs_without_the_speed() {
     let rows = quadid::montecarlo::height_coverage_of(
@@ -221,9 +221,8 @@ fn intervals_cover_the_truth_on_logs_without_the_speed() {
     check_24_flights(&rows, 19);
 }
 
-/// Such a fit says where its intervals' level comes from and, its linearisation being short at
-/// slow loops, points to the full bootstrap; with the bootstrap asked for, the refits draw at
-/// the level read off the heights and the warning goes.
+/// Such a fit says where its intervals' level comes from; with the full bootstrap asked for, the
+/// refits draw at the level read off the heights.
 #[test]
 fn a_fit_of_a_log_without_the_speed_says_where_its_speed_noise_level_comes_from() {
     let truth = FlightTruth::lab(0.5, step_for(0.5), 42);
@@ -241,11 +240,6 @@ fn a_fit_of_a_log_without_the_speed_says_where_its_speed_noise_level_comes_from(
         fit.method.contains("read off the heights"),
         "{}",
         fit.method
-    );
-    assert!(
-        fit.warnings.iter().any(|w| w.contains("--bootstrap 40")),
-        "{:?}",
-        fit.warnings
     );
     let checked = identify::fit_height(
         &[log],

@@ -974,15 +974,6 @@ fn fit_group(group: Vec<Prepared>, opts: &HeightOptions) -> Result<HeightFit, Id
         if let Some(why) = why_not {
             chosen.method.push_str(&format!("; no bootstrap: {why}"));
         }
-    } else if let (HeightStructure::Loop, [one]) = (chosen.structure, group.as_slice()) {
-        if one.speed.is_none() && opts.noise != NoiseKind::White {
-            // README: over 300 simulated flights per kp the linearised intervals on such logs
-            // covered the mass in 90 % at kp 0.5 and 1 (92-95 % elsewhere), the full bootstrap
-            // in 95 %.
-            chosen.warnings.push(
-                "no speed is logged: the intervals rest on the speed noise's level read off the heights, and linearised they cover the mass in about 90 % of simulated flights at slow loops (kp 1 and below); bootstrap 40 (--bootstrap 40) computes them in full (92-99 %)".into(),
-            );
-        }
     }
     Ok(chosen)
 }

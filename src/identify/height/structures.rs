@@ -359,9 +359,13 @@ fn fit_loop(
     fit.correlation = stats::correlation(&lm.jacobian, lm.sse);
     match fed_back {
         Some(Ok(FedBackWidening {
-            text, correlation, ..
+            text,
+            correlation,
+            warning,
+            ..
         })) => {
             fit.method.push_str(&text);
+            fit.warnings.extend(warning);
             if let Some(c) = correlation {
                 fit.correlation = c;
             }
@@ -493,11 +497,20 @@ fn widen_to_fed_back(
     let correlation = any
         .then(|| stats::correlation_of(&fb.covariance))
         .filter(|c| !c.is_empty());
+    // Under 2 degrees of freedom (t above 4.3) the level is barely read, and an interval
+    // resting on it is wide for that reason alone: the fit says so, and what would narrow it.
+    let warning = largest_t.filter(|t| *t > stats::t_quantile_975(2)).map(|t| {
+        format!(
+            "the speed noise's level read off the heights is barely determined ({:.1} degrees of freedom), so the intervals it widens take Student's t of {t:.2}: a log with the measured speed (vz), a longer step, or a joint fit of several flights (--joint) reads it better",
+            fb.speed_dof.unwrap_or(f64::NAN)
+        )
+    });
     Some(Ok(FedBackWidening {
         text,
         correlation,
         t,
         widened,
+        warning,
     }))
 }
 
@@ -512,6 +525,8 @@ struct FedBackWidening {
     t: Vec<Option<f64>>,
     /// Which errors the fed-back covariance widened.
     widened: Vec<bool>,
+    /// What the fit warns of when that level is barely read.
+    warning: Option<String>,
 }
 
 /// The loop's start: m and kd of the theory structure fitted to the first log without delay
@@ -780,9 +795,11 @@ mod tests {
     fn the_speed_noise_level_is_read_off_the_heights_where_no_speed_is_logged() {
         // Logs of t, h_ref and h alone (the kit's), flown by the lab's loop acting on a speed
         // reading with 0.02 m/s of white noise, 4 flights at each of kp 0.5, 1, 2 and 3. One
-        // reading's scatter is large (its degrees of freedom 5 to 20, so σ̂_v² scatters by 30
-        // to 60 %), and over the 16 its rms must be the truth within 25 %: the rms's own
-        // scatter is about 12 % (2 of those), and 24 other flights at kp 0.5 read 17 % low.
+        // reading's scatter is large (its degrees of freedom about 4 to 12, so σ̂_v² scatters
+        // by 40 to 70 %), and over the 16 its rms must be the truth within 25 %: the rms's own
+        // scatter is about 12 % (2 of those). Over 100 flights per kp the mean level read is
+        // 0.0197, 0.0199 and 0.0209 m/s at kp 0.5, 1 and 2 (from 32 shape draws it was 0.0172
+        // to 0.0212, moving with their seeds).
         // Each flight's degrees of freedom are reported, and no parameter's variance has fewer
         // than the fewest of its flights' levels. Flown again with a clean speed reading, the level
         // read must be under a quarter of the lab's on at least 7 of the 8 flights at kp 1
