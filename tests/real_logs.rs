@@ -115,6 +115,15 @@ fn height_fits_of_the_real_flights_beat_the_published_models_on_the_same_samples
             "{file}: default (AR noise model) {:?} {:.2} % (mass {:.3} kg [{:.3}, {:.3}], kd {:.3}, delay {:.3} s); {}",
             pem.structure, pem.fit_percent, pem.mass_kg, pem.ci95["mass_kg"][0], pem.ci95["mass_kg"][1], pem.kd, pem.delay_s, pem.structure_choice
         );
+        // These logs have no speed column, so the default's intervals rest on the speed
+        // noise's level read off the heights. At kp 0.5 (a slow loop over a 23 s window) that
+        // reading has under 1 degree of freedom (Student's t 12.7), and the fit says so; at
+        // kp 1 and faster it has 3 to 9, and nothing to warn of.
+        let barely = pem
+            .warnings
+            .iter()
+            .any(|w| w.contains("speed noise's level read off the heights is barely determined"));
+        assert_eq!(barely, kp == 0.5, "{file}: {:?}", pem.warnings);
         let fit = fit_height(&[log.clone()], &opts).expect("fits").remove(0);
         assert_eq!(fit.status, FitStatus::Converged, "{file}");
         let (exp, _) = quadid::identify::experiment::select(
