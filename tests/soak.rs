@@ -254,6 +254,7 @@ fn a_soak_of_mixed_and_hostile_traffic_keeps_the_server_responsive_and_flat() {
     let mut worst = Duration::ZERO;
     let mut latencies = Vec::new();
     let mut warm = None;
+    let mut timeline: Vec<u64> = Vec::new();
     let mut probe_rounds = 0;
     let mut next_probe = Instant::now();
     while start.elapsed() < run {
@@ -266,6 +267,11 @@ fn a_soak_of_mixed_and_hostile_traffic_keeps_the_server_responsive_and_flat() {
         // pool and the clients' connections open and no probe's yet.
         if warm.is_none() && start.elapsed() >= run / 4 {
             warm = Some(rss_and_fds(pid));
+        }
+        // The resident memory every tenth of the run, to tell growth that levels off (caches
+        // filling) from growth that goes on.
+        if start.elapsed() >= run * timeline.len() as u32 / 10 {
+            timeline.push(rss_and_fds(pid).0 / 1024);
         }
         if warm.is_some() && Instant::now() >= next_probe {
             runtime.block_on(probes(&monitor, &host, &base, model, probe_rounds));
@@ -296,6 +302,7 @@ fn a_soak_of_mixed_and_hostile_traffic_keeps_the_server_responsive_and_flat() {
          RSS {rss_warm} KiB after the warm-up, {rss_end} KiB at the end; open files {fds_warm} -> {fds_end}",
         requests.load(Ordering::Relaxed)
     );
+    println!("soak RSS every tenth of the run (MiB): {timeline:?}");
     assert!(
         worst <= Duration::from_millis(health_ms),
         "/healthz took {worst:?} (bound {health_ms} ms)"

@@ -432,12 +432,16 @@ pub fn run(addr: SocketAddr, db: String) -> Result<(), Box<dyn std::error::Error
 /// keeps growing its resident memory though nothing is live. Two arenas and a periodic trim
 /// halve that growth over a 10-minute soak; it is not flat yet (README: the soak figures).
 mod memory {
-    /// At most two malloc arenas: set before the runtime starts its threads.
+    /// At most two malloc arenas, and blocks of 256 KiB or more always mapped apart (glibc
+    /// otherwise raises that threshold to each large block freed, up to 32 MiB, and serves the
+    /// next ones from the arenas, where they fragment): set before the runtime starts its
+    /// threads.
     pub fn cap_arenas() {
         #[cfg(all(target_os = "linux", target_env = "gnu"))]
         // SAFETY: mallopt only sets an allocator parameter; called before other threads exist.
         unsafe {
             libc::mallopt(libc::M_ARENA_MAX, 2);
+            libc::mallopt(libc::M_MMAP_THRESHOLD, 256 << 10);
         }
     }
 
