@@ -504,8 +504,8 @@ impl FedBackMap<'_> {
     /// back, are fitted as that shape times σ_v² (least squares, σ_v² ≥ 0). L is three times
     /// the lag where the shape falls under a tenth of its start, at least 10 lags and at most a
     /// third of the samples, read at most 128 lags ([`shape_lags`]: strided over long windows,
-    /// where the shape is smooth from lag to lag). The shapes come from 128 draws of each noise through the fitted
-    /// loop. Slower disturbances (a drift, gusts, the drone's unmodelled dynamics) are read as
+    /// where the shape is smooth from lag to lag). The shapes come from 128 draws of each noise
+    /// through the fitted loop. Slower disturbances (a drift, gusts, the drone's unmodelled dynamics) are read as
     /// speed noise too where their autocovariance overlaps the shape: the wider reading. (A
     /// constant beside the shape, for them, was tried: held ≥ 0 it takes the long lags'
     /// positive scatter and not their negative, and read the level 15–30 % low on simulated
