@@ -505,8 +505,9 @@ impl FedBackMap<'_> {
     /// the lag where the shape falls under a tenth of its start, at least 10 lags and at most a
     /// third of the samples, read at most 128 lags ([`shape_lags`]: strided over long windows,
     /// where the shape is smooth from lag to lag). The shapes come from 128 draws of each noise
-    /// through the fitted loop. Slower disturbances (a drift, gusts, the drone's unmodelled dynamics) are read as
-    /// speed noise too where their autocovariance overlaps the shape: the wider reading. (A
+    /// through the fitted loop. Slower disturbances (a drift, gusts, the drone's unmodelled
+    /// dynamics) are read as speed noise too where their autocovariance overlaps the shape: the
+    /// wider reading. (A
     /// constant beside the shape, for them, was tried: held ≥ 0 it takes the long lags'
     /// positive scatter and not their negative, and read the level 15–30 % low on simulated
     /// flights.) Each reading's degrees of freedom come from reading the heights of 32 further
@@ -544,15 +545,11 @@ impl FedBackMap<'_> {
         for draw in 0..SHAPE_DRAWS {
             let (a, v) = draw_pair(3_000, draw)?;
             for (e, p) in self.group.iter().enumerate() {
-                let w = &p.exp.weight;
-                for (sum, x) in alt[e].iter_mut().zip(autocovariance(&a[e].0, w, &lags[e])) {
-                    *sum += x / SHAPE_DRAWS as f64;
-                }
-                for (sum, x) in speed[e]
-                    .iter_mut()
-                    .zip(autocovariance(&v[e].0, w, &lags[e]))
-                {
-                    *sum += x / SHAPE_DRAWS as f64;
+                for (mean, heights) in [(&mut alt[e], &a[e].0), (&mut speed[e], &v[e].0)] {
+                    let acv = autocovariance(heights, &p.exp.weight, &lags[e]);
+                    for (sum, x) in mean.iter_mut().zip(acv) {
+                        *sum += x / SHAPE_DRAWS as f64;
+                    }
                 }
             }
         }
