@@ -2,6 +2,14 @@
 
 use clap::Parser;
 
+/// mimalloc serves the binary's Rust allocations: with its per-thread free lists a request's
+/// many small allocations (headers, JSON, a fit's vectors) cost less than with glibc's malloc,
+/// whose arenas the runtime's threads share (README: Benchmarks). SQLite's own allocations stay
+/// with glibc.
+#[cfg(feature = "mimalloc")]
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> std::process::ExitCode {
     let cli = quadid::cli::Cli::parse();
     if !cli.command.is_service() {
@@ -19,6 +27,40 @@ fn main() -> std::process::ExitCode {
         Err(e) => {
             eprintln!("error: {e}");
             std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// mimalloc's options, set before its first allocation (a static constructor that runs before
+/// mimalloc's own and before Rust's `main`). Its defaults on Linux commit each arena eagerly and
+/// return freed pages to the system a second after they are freed; under a service's steady
+/// load that keeps the peak resident (a 150 s soak: 144 to 231 MiB, against 53 to 83 MiB with
+/// glibc's malloc). Committed on demand and purged at once, it stays near glibc's (54 to 79 MiB)
+/// at a quarter more requests served and half the `/healthz` p99 (README: Hardening). A
+/// `MIMALLOC_*` variable in the environment still overrides either.
+#[cfg(all(feature = "mimalloc", target_os = "linux"))]
+mod allocator_options {
+    /// `mi_option_arena_eager_commit` and `mi_option_purge_delay` in mimalloc's `mi_option_e`
+    /// (include/mimalloc.h), which the Rust bindings do not name.
+    const ARENA_EAGER_COMMIT: libmimalloc_sys::mi_option_t = 4;
+    const PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+    #[used]
+    #[link_section = ".init_array.00101"]
+    static SET: extern "C" fn() = set;
+
+    extern "C" fn set() {
+        for (option, var) in [
+            (ARENA_EAGER_COMMIT, c"MIMALLOC_ARENA_EAGER_COMMIT"),
+            (PURGE_DELAY, c"MIMALLOC_PURGE_DELAY"),
+        ] {
+            // SAFETY: getenv reads the environment without allocating (no allocation may
+            // happen here, before the allocator is set up); mi_option_set only stores the value.
+            unsafe {
+                if libc::getenv(var.as_ptr()).is_null() {
+                    libmimalloc_sys::mi_option_set(option, 0);
+                }
+            }
         }
     }
 }

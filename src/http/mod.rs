@@ -426,11 +426,12 @@ pub fn run(addr: SocketAddr, db: String) -> Result<(), Box<dyn std::error::Error
     })
 }
 
-/// What the allocator keeps. glibc's malloc gives each thread that allocates its own arena (up
-/// to 8 per core) and returns freed memory to the system only from the top of each: a service
-/// whose requests allocate and free megabytes (uploads, fits) on many blocking-pool threads
-/// keeps growing its resident memory though nothing is live. Two arenas and a periodic trim
-/// halve that growth over a 10-minute soak; it is not flat yet (README: the soak figures).
+/// What glibc's allocator keeps. The `quadid` binary allocates through mimalloc (src/main.rs),
+/// but SQLite's C code, and a program that embeds this server with the system allocator, go to
+/// glibc's malloc. That gives each thread that allocates its own arena (up to 8 per core) and
+/// returns freed memory to the system only from the top of each: a service whose requests
+/// allocate and free megabytes (uploads, fits) on many blocking-pool threads keeps growing its
+/// resident memory though nothing is live. Two arenas and a periodic trim halve that growth.
 mod memory {
     /// At most two malloc arenas, and blocks of 256 KiB or more always mapped apart (glibc
     /// otherwise raises that threshold to each large block freed, up to 32 MiB, and serves the
