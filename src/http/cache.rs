@@ -11,11 +11,12 @@
 //! leaves out the result's long arrays, so it is a few KB, and the models themselves (whose
 //! arrays can be megabytes) are not kept.
 
+use crate::log::FlightLog;
 use crate::store::Db;
 use axum::body::Bytes;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::RwLock;
+use std::sync::{Arc, RwLock};
 use std::time::Duration;
 use tokio::sync::watch;
 
@@ -141,6 +142,75 @@ pub async fn watch_commits(state: super::AppState, mut stop: watch::Receiver<boo
     }
 }
 
+/// The most bytes of parsed logs kept ([`LogCache`]).
+const LOG_BUDGET_BYTES: usize = 64 << 20;
+
+/// Stored logs as parsed, so that fitting, simulating or comparing on a log that was read
+/// before skips reading its bytes from the database and parsing them again. A stored log's
+/// bytes never change, so an entry is keyed by what its parse depends on (the bytes' SHA-256,
+/// the name its format is told by, the time column) and needs no invalidation: on PostgreSQL
+/// and beside other processes it is as valid as on one SQLite file. Bounded in bytes like the
+/// model cache; a log whose columns alone are over a quarter of the budget is not kept.
+pub struct LogCache {
+    entries: RwLock<LogEntries>,
+}
+
+#[derive(Default)]
+struct LogEntries {
+    by_key: HashMap<LogKey, Arc<FlightLog>>,
+    bytes: usize,
+}
+
+/// What a stored log's parse depends on.
+#[derive(Clone, PartialEq, Eq, Hash)]
+pub struct LogKey {
+    pub sha256: String,
+    pub name: String,
+    pub time_column: String,
+}
+
+impl LogCache {
+    pub fn new() -> Self {
+        Self {
+            entries: RwLock::new(LogEntries::default()),
+        }
+    }
+
+    pub fn get(&self, key: &LogKey) -> Option<Arc<FlightLog>> {
+        let entries = self.entries.read().unwrap_or_else(|e| e.into_inner());
+        entries.by_key.get(key).cloned()
+    }
+
+    /// Keeps `log` under `key`, unless it is too large to be worth a quarter of the budget.
+    pub fn put(&self, key: LogKey, log: Arc<FlightLog>) {
+        let size = footprint(&log);
+        if size > LOG_BUDGET_BYTES / 4 {
+            return;
+        }
+        let mut entries = self.entries.write().unwrap_or_else(|e| e.into_inner());
+        if entries.by_key.contains_key(&key) {
+            return;
+        }
+        if entries.bytes + size > LOG_BUDGET_BYTES {
+            *entries = LogEntries::default();
+        }
+        entries.bytes += size;
+        entries.by_key.insert(key, log);
+    }
+}
+
+impl Default for LogCache {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// The bytes a parsed log holds: its samples and its names.
+fn footprint(log: &FlightLog) -> usize {
+    let names: usize = log.column_names().iter().map(|n| n.len()).sum();
+    (log.len() * (1 + log.column_names().len())) * std::mem::size_of::<f64>() + names + 64
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -197,5 +267,59 @@ mod tests {
         };
         off.put(1, 0, Bytes::from_static(b"x"));
         assert_eq!(off.get(1), None);
+    }
+
+    fn parsed(rows: usize) -> Arc<FlightLog> {
+        let mut csv = String::from("t,h\n");
+        for k in 0..rows {
+            csv.push_str(&format!("{},{}\n", k as f64 * 0.01, k));
+        }
+        Arc::new(FlightLog::from_csv("a.csv", csv.as_bytes(), "t").expect("valid"))
+    }
+
+    fn key(sha: &str) -> LogKey {
+        LogKey {
+            sha256: sha.into(),
+            name: "a.csv".into(),
+            time_column: "t".into(),
+        }
+    }
+
+    #[test]
+    fn a_parsed_log_is_found_by_its_bytes_name_and_time_column_only() {
+        let c = LogCache::new();
+        let log = parsed(10);
+        c.put(key("aa"), log.clone());
+        assert!(Arc::ptr_eq(&c.get(&key("aa")).expect("kept"), &log));
+        assert!(c.get(&key("bb")).is_none());
+        let other_time = LogKey {
+            time_column: "h".into(),
+            ..key("aa")
+        };
+        assert!(c.get(&other_time).is_none());
+        let other_name = LogKey {
+            name: "a.mat".into(),
+            ..key("aa")
+        };
+        assert!(c.get(&other_name).is_none());
+    }
+
+    #[test]
+    fn parsed_logs_kept_stay_within_their_budget() {
+        let c = LogCache::new();
+        // 2 columns of 8 bytes: a log of this many rows is just under a quarter of the budget.
+        let rows = LOG_BUDGET_BYTES / 4 / 16 - 64;
+        let log = parsed(rows);
+        assert!(footprint(&log) <= LOG_BUDGET_BYTES / 4);
+        for i in 0..9 {
+            c.put(key(&format!("{i}")), log.clone());
+            let entries = c.entries.read().expect("lock");
+            assert!(entries.bytes <= LOG_BUDGET_BYTES, "{} bytes kept", entries.bytes);
+            assert_eq!(entries.bytes, entries.by_key.len() * footprint(&log));
+        }
+        assert!(c.get(&key("8")).is_some());
+        let huge = parsed(LOG_BUDGET_BYTES / 4 / 16 + 64);
+        c.put(key("huge"), huge);
+        assert!(c.get(&key("huge")).is_none());
     }
 }

@@ -1,5 +1,6 @@
 //! `/api/logs`: uploading flight logs, listing and reading them, their data, deleting them.
 
+use super::cache::LogKey;
 use super::error::AppError;
 use super::extract::{Path, Query};
 use super::limits::check_points;
@@ -28,8 +29,18 @@ impl From<LogError> for AppError {
 /// were uploaded before.
 pub async fn create_log(State(state): State<AppState>, req: Request) -> AppResult<Response> {
     let upload = read_upload(&state, req).await?;
-    let new = parse_upload(&state, upload).await?;
+    let (new, parsed) = parse_upload(&state, upload).await?;
     let (log, is_new) = store::logs::insert(&state.db, &new).await?;
+    // The first fit of a log just uploaded need not parse it again. (Keyed by what it was
+    // parsed with: bytes stored before under another name keep their own key.)
+    state.logs.put(
+        LogKey {
+            sha256: new.sha256.clone(),
+            name: new.name.clone(),
+            time_column: new.time_column.clone(),
+        },
+        std::sync::Arc::new(parsed),
+    );
     if is_new {
         Ok(created(&format!("/api/logs/{}", log.id), &log))
     } else {
@@ -38,7 +49,8 @@ pub async fn create_log(State(state): State<AppState>, req: Request) -> AppResul
 }
 
 /// Validates an upload: the file parses as a flight log and the metadata names its columns.
-async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<NewLog> {
+/// The log to store, and its parsed data.
+async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<(NewLog, FlightLog)> {
     let meta = parse_meta(&upload.fields)?;
     let is_mat = upload.bytes.starts_with(b"MATLAB");
     let name = upload.fields.name.clone().filter(|n| !n.trim().is_empty());
@@ -79,7 +91,7 @@ async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<NewLog> {
                 .map_err(|e| AppError::invalid(e.code(), format!("columns: {role}: {e}")))?;
         }
     }
-    Ok(NewLog {
+    let new = NewLog {
         name: log.name().to_string(),
         sha256,
         format: if is_mat { "mat" } else { "csv" },
@@ -91,7 +103,8 @@ async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<NewLog> {
         sample_time: log.sample_time(),
         duration: log.duration(),
         meta,
-    })
+    };
+    Ok((new, log))
 }
 
 /// Uploads at least this large are hashed beside their parsing, not after it.
@@ -130,15 +143,25 @@ pub async fn load_log(state: &AppState, id: i64) -> AppResult<StoredLog> {
         })
 }
 
-/// A stored log, re-parsed from its bytes (parsing is fast; the bytes are the record).
+/// A stored log and its parsed data: from the cache of parsed logs when these bytes were
+/// parsed before under this name and time column, else read and parsed again (parsing is
+/// fast; the bytes are the record).
 pub async fn load_flight_log(state: &AppState, id: i64) -> AppResult<(StoredLog, FlightLog)> {
-    let (log, bytes) =
-        store::logs::get_with_bytes(&state.db, id)
-            .await?
-            .ok_or(AppError::NotFound {
-                resource: "log",
-                id,
-            })?;
+    let log = load_log(state, id).await?;
+    let key = LogKey {
+        sha256: log.sha256.clone(),
+        name: log.name.clone(),
+        time_column: log.time_column.clone(),
+    };
+    if let Some(parsed) = state.logs.get(&key) {
+        return Ok((log, FlightLog::clone(&parsed)));
+    }
+    let bytes = store::logs::get_bytes(&state.db, id)
+        .await?
+        .ok_or(AppError::NotFound {
+            resource: "log",
+            id,
+        })?;
     let (name, time) = (log.name.clone(), log.time_column.clone());
     let parsed = state
         .blocking(move || FlightLog::from_bytes(&name, &bytes, &time))
@@ -146,7 +169,9 @@ pub async fn load_flight_log(state: &AppState, id: i64) -> AppResult<(StoredLog,
     // It parsed when it was stored, so failing now is the server's fault, not the client's.
     let parsed =
         parsed.map_err(|e| AppError::Internal(format!("stored log {id} no longer parses: {e}")))?;
-    Ok((log, parsed))
+    let parsed = std::sync::Arc::new(parsed);
+    state.logs.put(key, parsed.clone());
+    Ok((log, FlightLog::clone(&parsed)))
 }
 
 pub async fn get_log(

@@ -217,6 +217,8 @@ pub struct Shared {
     pub config: Config,
     /// Stored models' representations as last read (on SQLite; see [`cache`]).
     models: Arc<cache::ModelCache>,
+    /// Stored logs as parsed (see [`cache::LogCache`]).
+    pub logs: Arc<cache::LogCache>,
     compute: Arc<Semaphore>,
     /// Wakes this instance's idle job workers when a job is queued here.
     jobs_wake: Arc<Notify>,
@@ -241,6 +243,7 @@ impl AppState {
         let db = db.into();
         Self(Arc::new(Shared {
             models: Arc::new(cache::ModelCache::for_db(&db)),
+            logs: Arc::new(cache::LogCache::new()),
             db,
             config,
             compute,
@@ -254,6 +257,7 @@ impl AppState {
             db: self.db.clone(),
             config,
             models: self.models.clone(),
+            logs: self.logs.clone(),
             compute: self.compute.clone(),
             jobs_wake: self.jobs_wake.clone(),
         }))

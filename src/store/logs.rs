@@ -175,11 +175,16 @@ pub async fn get_with_bytes(db: &Db, id: i64) -> Result<Option<(StoredLog, Vec<u
     let Some(log) = get(db, id).await? else {
         return Ok(None);
     };
+    Ok(get_bytes(db, id).await?.map(|b| (log, b)))
+}
+
+/// A log's raw bytes alone.
+pub async fn get_bytes(db: &Db, id: i64) -> Result<Option<Vec<u8>>, sqlx::Error> {
     let bytes: Option<(Vec<u8>,)> = on_db!(db, p => sqlx::query_as("SELECT bytes FROM logs WHERE id = $1")
         .bind(id)
         .fetch_optional(p)
         .await)?;
-    Ok(bytes.map(|(b,)| (log, b)))
+    Ok(bytes.map(|(b,)| b))
 }
 
 /// One page of the logs in id order (oldest first), optionally those of one drone only.
