@@ -4,7 +4,7 @@
 use super::error::AppError;
 use super::extract::{Path, Query};
 use super::limits::{check_grid, check_points, grid_points, over_limit};
-use super::models::load_model;
+use super::models::{load_model, load_tf};
 use super::respond::{negotiate, Table};
 use super::{AppResult, AppState};
 use crate::identify::bands::{self, Band, BandError};
@@ -153,6 +153,21 @@ fn omega(q: &BodeQuery) -> AppResult<Vec<f64>> {
     Ok(w)
 }
 
+/// Model `id`'s transfer function, and its fit result when a band at a confidence level is
+/// asked for (the band needs the parameters' covariance; the curve alone does not).
+async fn tf_and_fit(
+    state: &AppState,
+    id: i64,
+    ci: Option<f64>,
+) -> AppResult<(crate::model::TransferFunction, Option<crate::identify::Fit>)> {
+    if ci.is_some() {
+        let model = load_model(state, id).await?;
+        Ok((model.tf, Some(model.fit)))
+    } else {
+        Ok((load_tf(state, id).await?, None))
+    }
+}
+
 /// `GET /api/models/{id}/bode`.
 pub async fn get_bode(
     State(state): State<AppState>,
@@ -160,14 +175,15 @@ pub async fn get_bode(
     Query(q): Query<BodeQuery>,
     headers: HeaderMap,
 ) -> AppResult<Response> {
-    let model = load_model(&state, id).await?;
     let w = omega(&q)?;
     check_band(q.ci, w.len())?;
-    let (tf, fit, ci) = (model.tf, model.fit, q.ci);
+    let (tf, fit) = tf_and_fit(&state, id, q.ci).await?;
+    let ci = q.ci;
     let (response, band) = state
         .compute(move || {
             let band = ci
-                .map(|level| bands::bode_band(&fit, &w, level))
+                .zip(fit)
+                .map(|(level, fit)| bands::bode_band(&fit, &w, level))
                 .transpose();
             (tf.frequency_response(&w), band)
         })
@@ -217,7 +233,7 @@ struct Poles {
 
 /// `GET /api/models/{id}/poles`.
 pub async fn get_poles(State(state): State<AppState>, Path(id): Path<i64>) -> AppResult<Response> {
-    let tf = load_model(&state, id).await?.tf;
+    let tf = load_tf(&state, id).await?;
     let poles = tf.poles();
     let out = Poles {
         model_id: id,
@@ -257,19 +273,19 @@ pub async fn get_step(
     Query(q): Query<StepQuery>,
     headers: HeaderMap,
 ) -> AppResult<Response> {
-    let model = load_model(&state, id).await?;
-    let tf = model.tf;
+    let (tf, fit) = tf_and_fit(&state, id, q.ci).await?;
     let t_end = q.t_end.unwrap_or_else(|| settling_horizon(&tf));
     let dt = q.dt.unwrap_or(t_end / 1000.0);
     check_grid(t_end, dt)?;
     check_band(q.ci, grid_points(t_end, dt) as usize)?;
     let steady = Some(tf.dc_gain()).filter(|g| g.is_finite());
-    let (fit, level) = (model.fit, q.ci);
+    let level = q.ci;
     let (response, band) = state
         .compute(move || {
             let time = time_grid(t_end, dt);
             let band = level
-                .map(|l| bands::response_band(&fit, &time, &vec![1.0; time.len()], l))
+                .zip(fit)
+                .map(|(l, fit)| bands::response_band(&fit, &time, &vec![1.0; time.len()], l))
                 .transpose();
             (step_response(&tf, &time), band)
         })

@@ -6,6 +6,7 @@ use super::page::{listing, PageRequest};
 use super::respond::created;
 use super::{AppError, AppResult, AppState};
 use crate::identify::{FitSettings, TheorySpec};
+use crate::model::TransferFunction;
 use crate::store::{self, ModelFilter, ModelPatch, NewModel, StoredModel};
 use axum::body::Bytes;
 use axum::extract::State;
@@ -108,6 +109,16 @@ impl Serialize for ModelView {
 /// The model with this id, or a 404 naming it.
 pub async fn load_model(state: &AppState, id: i64) -> AppResult<StoredModel> {
     store::models::get(&state.db, id)
+        .await?
+        .ok_or(AppError::NotFound {
+            resource: "model",
+            id,
+        })
+}
+
+/// The transfer function of the model with this id, or a 404 naming it.
+pub async fn load_tf(state: &AppState, id: i64) -> AppResult<TransferFunction> {
+    store::models::get_tf(&state.db, id)
         .await?
         .ok_or(AppError::NotFound {
             resource: "model",

@@ -367,6 +367,16 @@ pub async fn get(db: &Db, id: i64) -> Result<Option<StoredModel>, sqlx::Error> {
     Ok(Some(model))
 }
 
+/// Model `id`'s transfer function alone, if there is such a model: what a step response, a
+/// Bode plot or the poles need, without decoding the fit result beside it.
+pub async fn get_tf(db: &Db, id: i64) -> Result<Option<TransferFunction>, sqlx::Error> {
+    let tf: Option<(String,)> = on_db!(db, p => sqlx::query_as("SELECT tf FROM models WHERE id = $1")
+        .bind(id)
+        .fetch_optional(p)
+        .await)?;
+    tf.map(|(text,)| from_json("models.tf", &text)).transpose()
+}
+
 /// The filter of [`list`], written once for the page and for its sources.
 macro_rules! model_filter {
     () => {
