@@ -75,9 +75,27 @@ pub fn negotiate<T: Serialize>(
         );
         response
     } else {
-        (status, axum::Json(json)).into_response()
+        // These answers are tables of numbers, tens of KB as JSON: a buffer that starts that
+        // large is not copied over and over as it grows from axum's 128 bytes.
+        let mut body = Vec::with_capacity(TABLE_JSON_CAPACITY);
+        match serde_json::to_writer(&mut body, json) {
+            Ok(()) => (
+                status,
+                [(
+                    header::CONTENT_TYPE,
+                    HeaderValue::from_static("application/json"),
+                )],
+                body,
+            )
+                .into_response(),
+            // What axum::Json does with a value that cannot be written as JSON.
+            Err(_) => (status, axum::Json(json)).into_response(),
+        }
     }
 }
+
+/// The first capacity of a table's JSON: a 1 001-point simulation's three columns.
+const TABLE_JSON_CAPACITY: usize = 64 << 10;
 
 /// 201 Created with a `Location` header and the new resource as JSON.
 pub fn created<T: Serialize>(location: &str, body: &T) -> Response {
