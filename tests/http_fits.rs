@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{error_of, height_log_csv, spawn_app, TestApp};
+use common::{error_of, height_log_csv, spawn_app, spawn_in, TestApp};
 use quadid::model::pitch::PitchModel;
 use quadid::simulate::{forced_response, time_grid};
 use serde_json::{json, Value};
@@ -83,6 +83,33 @@ async fn a_tf_fit_recovers_the_height_loop() {
         "{den:?}"
     );
     assert_eq!(model["settings"]["poles"], 2);
+}
+
+/// The server keeps the logs it parsed (by their bytes, name and time column): a fit on the
+/// log as kept gives the model a fit on it parsed afresh from its stored bytes gives, after a
+/// restart with nothing kept. The same bytes uploaded again under another name are the log
+/// stored first (one row per content), and a fit on it still names that log's name, not the
+/// name the new upload was parsed under.
+#[tokio::test]
+async fn a_fit_on_a_log_as_kept_is_the_fit_on_its_bytes_parsed_again() {
+    let app = spawn_app().await;
+    let csv = height_log_csv(5);
+    let id = app.upload_ok("kept.csv", &csv, &[]).await;
+    let body = json!({"log_id": id, "input": "h_ref", "output": "h", "poles": 2, "zeros": 0});
+    let kept = fit(&app, "/api/fits/tf", body.clone()).await;
+    let again = fit(&app, "/api/fits/tf", body.clone()).await;
+    let app = spawn_in(app.stop().await, Default::default()).await;
+    let r = app.upload("other.csv", &csv, &[]).await;
+    assert_eq!(r.status(), 200);
+    let log: Value = r.json().await.expect("json");
+    assert_eq!((&log["id"], &log["name"]), (&json!(id), &json!("kept.csv")));
+    let parsed = fit(&app, "/api/fits/tf", body).await;
+    assert_eq!(parsed["result"]["data"][0]["name"], "kept.csv");
+    for model in [&again, &parsed] {
+        assert_eq!(model["tf"], kept["tf"]);
+        assert_eq!(model["result"], kept["result"]);
+        assert_eq!(model["sources"], kept["sources"]);
+    }
 }
 
 #[tokio::test]

@@ -218,7 +218,7 @@ pub struct Shared {
     /// Stored models' representations as last read (on SQLite; see [`cache`]).
     models: Arc<cache::ModelCache>,
     /// Stored logs as parsed (see [`cache::LogCache`]).
-    pub logs: Arc<cache::LogCache>,
+    logs: Arc<cache::LogCache>,
     compute: Arc<Semaphore>,
     /// Wakes this instance's idle job workers when a job is queued here.
     jobs_wake: Arc<Notify>,
