@@ -314,7 +314,11 @@ mod tests {
         for i in 0..9 {
             c.put(key(&format!("{i}")), log.clone());
             let entries = c.entries.read().expect("lock");
-            assert!(entries.bytes <= LOG_BUDGET_BYTES, "{} bytes kept", entries.bytes);
+            assert!(
+                entries.bytes <= LOG_BUDGET_BYTES,
+                "{} bytes kept",
+                entries.bytes
+            );
             assert_eq!(entries.bytes, entries.by_key.len() * footprint(&log));
         }
         assert!(c.get(&key("8")).is_some());
