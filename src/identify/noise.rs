@@ -66,16 +66,30 @@ impl NoiseModel {
     /// A(q)·e in place, block by block (zero before each block's first sample).
     pub fn whiten(&self, e: &mut [f64]) {
         let mut start = 0;
+        let mut past = Vec::new();
         for (len, a) in self.blocks.iter().zip(&self.ar) {
             let block = &mut e[start..start + len];
-            // Backwards, so every e[k − i] read is still the unfiltered value; the first p
-            // samples see only the history the block has.
-            for k in (0..block.len()).rev() {
-                let past = &block[k.saturating_sub(a.len())..k];
-                let v: f64 = a.iter().zip(past.iter().rev()).map(|(ai, e)| ai * e).sum();
-                block[k] += v;
-            }
             start += len;
+            if a.is_empty() {
+                continue;
+            }
+            // past[k] = Σᵢ aᵢ·e[k − i], lag by lag over the whole block (a loop the compiler
+            // vectorises), the terms added in the order of i; the first p samples see only
+            // the history the block has.
+            past.clear();
+            past.resize(block.len(), 0.0);
+            for (i, &ai) in a.iter().enumerate() {
+                let lag = i + 1;
+                if lag >= block.len() {
+                    break;
+                }
+                for (p, e) in past[lag..].iter_mut().zip(&block[..block.len() - lag]) {
+                    *p += ai * e;
+                }
+            }
+            for (e, p) in block.iter_mut().zip(&past) {
+                *e += p;
+            }
         }
     }
 

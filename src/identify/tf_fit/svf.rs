@@ -198,27 +198,81 @@ fn filter_bank(
     let mut b = vec![0.0; n];
     b[0] = 1.0;
     let held = crate::simulate::HeldStep::new(n, &a, &b, dt, delay, x.len());
-    let v = held.delayed(x.iter().copied());
-    let gain = lambda.powi(n as i32);
+    let bank = Bank {
+        v: held.delayed(x.iter().copied()),
+        held,
+        den: &den[1..],
+        gain: lambda.powi(n as i32),
+    };
     let mut out = vec![vec![0.0; x.len()]; count];
-    let (mut z, mut next) = (vec![0.0; n], vec![0.0; n]);
-    for k in 0..x.len() {
-        for (i, o) in out.iter_mut().enumerate() {
-            o[k] = gain
-                * if i < n {
-                    z[n - 1 - i]
-                } else {
-                    held.now(&v, k) - (0..n).map(|j| den[j + 1] * z[j]).sum::<f64>()
-                };
-        }
-        for r in 0..n {
-            next[r] = (0..n).map(|c| held.phi[r * n + c] * z[c]).sum::<f64>()
-                + held.g1[r] * v[k]
-                + held.g2[r] * v[k + 1];
-        }
-        std::mem::swap(&mut z, &mut next);
+    // The filter's order known at compile time for the orders the fits allow (up to 8).
+    match n {
+        1 => bank.run::<1>(&mut out),
+        2 => bank.run::<2>(&mut out),
+        3 => bank.run::<3>(&mut out),
+        4 => bank.run::<4>(&mut out),
+        5 => bank.run::<5>(&mut out),
+        6 => bank.run::<6>(&mut out),
+        7 => bank.run::<7>(&mut out),
+        8 => bank.run::<8>(&mut out),
+        _ => bank.run_dyn(n, &mut out),
     }
     Some(out)
+}
+
+/// The filter of [`filter_bank`] on a uniform grid: its discretised update, the delayed input
+/// and the denominator's coefficients after the leading 1.
+struct Bank<'a> {
+    held: crate::simulate::HeldStep,
+    v: Vec<f64>,
+    den: &'a [f64],
+    gain: f64,
+}
+
+impl Bank<'_> {
+    /// Output i at sample k: the state x_{n−1−i} (sⁱ·w), or for i = n, sⁿ·w.
+    fn run<const N: usize>(&self, out: &mut [Vec<f64>]) {
+        let h = &self.held;
+        let phi: [[f64; N]; N] = std::array::from_fn(|r| std::array::from_fn(|c| h.phi[r * N + c]));
+        let g1: [f64; N] = std::array::from_fn(|r| h.g1[r]);
+        let g2: [f64; N] = std::array::from_fn(|r| h.g2[r]);
+        let den: [f64; N] = std::array::from_fn(|j| self.den[j]);
+        let dot = |a: &[f64; N], b: &[f64; N]| (0..N).map(|j| a[j] * b[j]).sum::<f64>();
+        let mut z = [0.0; N];
+        for k in 0..out.first().map_or(0, Vec::len) {
+            for (i, o) in out.iter_mut().enumerate() {
+                o[k] = self.gain
+                    * if i < N {
+                        z[N - 1 - i]
+                    } else {
+                        h.now(&self.v, k) - dot(&den, &z)
+                    };
+            }
+            let (u1, u2) = (self.v[k], self.v[k + 1]);
+            z = std::array::from_fn(|r| dot(&phi[r], &z) + g1[r] * u1 + g2[r] * u2);
+        }
+    }
+
+    fn run_dyn(&self, n: usize, out: &mut [Vec<f64>]) {
+        let h = &self.held;
+        let (mut z, mut next) = (vec![0.0; n], vec![0.0; n]);
+        for k in 0..out.first().map_or(0, Vec::len) {
+            for (i, o) in out.iter_mut().enumerate() {
+                o[k] = self.gain
+                    * if i < n {
+                        z[n - 1 - i]
+                    } else {
+                        h.now(&self.v, k) - (0..n).map(|j| self.den[j] * z[j]).sum::<f64>()
+                    };
+            }
+            for r in 0..n {
+                next[r] = (0..n).map(|c| h.phi[r * n + c] * z[c]).sum::<f64>()
+                    + h.g1[r] * self.v[k]
+                    + h.g2[r] * self.v[k + 1];
+            }
+            std::mem::swap(&mut z, &mut next);
+        }
+    }
 }
 
 /// sⁱ λⁿ/(s + λ)ⁿ applied to a signal (with a delay), by exact simulation.
