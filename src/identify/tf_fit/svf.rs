@@ -265,8 +265,8 @@ impl Bank<'_> {
                         h.now(&self.v, k) - (0..n).map(|j| self.den[j] * z[j]).sum::<f64>()
                     };
             }
-            for r in 0..n {
-                next[r] = (0..n).map(|c| h.phi[r * n + c] * z[c]).sum::<f64>()
+            for (r, next) in next.iter_mut().enumerate() {
+                *next = (0..n).map(|c| h.phi[r * n + c] * z[c]).sum::<f64>()
                     + h.g1[r] * self.v[k]
                     + h.g2[r] * self.v[k + 1];
             }
