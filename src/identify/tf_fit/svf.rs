@@ -173,7 +173,7 @@ pub(super) fn push_initial(p: &OutputError, theta: &mut Vec<f64>) {
 /// sⁱ·λⁿ/(s + λ)ⁿ applied to a signal (with a delay) for i = 0 … count − 1 (count ≤ n + 1).
 /// On a uniform grid one simulation of the filter's n states gives them all: in the
 /// realisation of [`StateSpace::from_tf`], with w = x/(s + λ)ⁿ, the state x_{n−1−i} is sⁱ·w
-/// and sⁿ·w = x − Σⱼ aⱼ·x_{j−1}. Otherwise each is simulated on its own.
+/// and sⁿ·w = x − Σⱼ aⱼ·x_{j−1}. Otherwise (or above the 8th order) each is simulated on its own.
 fn filter_bank(
     time: &[f64],
     x: &[f64],
@@ -182,10 +182,13 @@ fn filter_bank(
     lambda: f64,
     delay: f64,
 ) -> Option<Vec<Vec<f64>>> {
-    let Some(dt) = crate::simulate::uniform_step(time) else {
-        return (0..count)
+    let general = || {
+        (0..count)
             .map(|i| filtered(time, x, i, n, lambda, delay))
-            .collect();
+            .collect()
+    };
+    let Some(dt) = crate::simulate::uniform_step(time) else {
+        return general();
     };
     let den = poly::from_roots(&vec![faer::c64::new(-lambda, 0.0); n]);
     let mut a = vec![0.0; n * n];
@@ -215,7 +218,7 @@ fn filter_bank(
         6 => bank.run::<6>(&mut out),
         7 => bank.run::<7>(&mut out),
         8 => bank.run::<8>(&mut out),
-        _ => bank.run_dyn(n, &mut out),
+        _ => return general(),
     }
     Some(out)
 }
@@ -252,27 +255,6 @@ impl Bank<'_> {
             z = std::array::from_fn(|r| dot(&phi[r], &z) + g1[r] * u1 + g2[r] * u2);
         }
     }
-
-    fn run_dyn(&self, n: usize, out: &mut [Vec<f64>]) {
-        let h = &self.held;
-        let (mut z, mut next) = (vec![0.0; n], vec![0.0; n]);
-        for k in 0..out.first().map_or(0, Vec::len) {
-            for (i, o) in out.iter_mut().enumerate() {
-                o[k] = self.gain
-                    * if i < n {
-                        z[n - 1 - i]
-                    } else {
-                        h.now(&self.v, k) - (0..n).map(|j| self.den[j] * z[j]).sum::<f64>()
-                    };
-            }
-            for (r, next) in next.iter_mut().enumerate() {
-                *next = (0..n).map(|c| h.phi[r * n + c] * z[c]).sum::<f64>()
-                    + h.g1[r] * self.v[k]
-                    + h.g2[r] * self.v[k + 1];
-            }
-            std::mem::swap(&mut z, &mut next);
-        }
-    }
 }
 
 /// sⁱ λⁿ/(s + λ)ⁿ applied to a signal (with a delay), by exact simulation.
@@ -303,7 +285,8 @@ mod tests {
             .iter()
             .map(|&t| if t > 0.4 { 1.0 } else { 0.0 } + 0.3 * (2.1 * t).sin())
             .collect();
-        for n in 1..=4 {
+        // Every order the fits allow, each its own compiled size.
+        for n in 1..=8 {
             for delay in [0.0, 0.06, 0.071] {
                 let bank = filter_bank(&t, &x, n + 1, n, 7.0, delay).expect("uniform");
                 for (i, got) in bank.iter().enumerate() {
