@@ -333,6 +333,39 @@ mod tests {
     }
 
     #[test]
+    fn whitening_is_the_filter_written_out_even_where_the_order_passes_the_block() {
+        let m = NoiseModel {
+            blocks: vec![9, 3, 1, 5],
+            ar: vec![
+                vec![-0.9, 0.3, 0.11, -0.05],
+                vec![0.5, -0.25, 0.2, 0.1],
+                vec![0.7],
+                vec![],
+            ],
+        };
+        let e: Vec<f64> = (0..18)
+            .map(|k| (1.3 * k as f64).sin() + 0.1 * k as f64)
+            .collect();
+        let mut got = e.clone();
+        m.whiten(&mut got);
+        // e'[k] = e[k] + Σᵢ aᵢ·e[k − i] over the lags inside the block, summed in the order of i.
+        let mut want = Vec::new();
+        let mut start = 0;
+        for (len, a) in m.blocks.iter().zip(&m.ar) {
+            let block = &e[start..start + len];
+            for k in 0..*len {
+                let mut past = 0.0;
+                for (i, ai) in a.iter().enumerate().take(k) {
+                    past += ai * block[k - 1 - i];
+                }
+                want.push(block[k] + past);
+            }
+            start += len;
+        }
+        assert_eq!(got, want);
+    }
+
+    #[test]
     fn whitening_stays_inside_each_block() {
         let m = NoiseModel {
             blocks: vec![3, 2],
