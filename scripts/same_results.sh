@@ -1,8 +1,16 @@
 #!/bin/bash
 # Runs again, on a fresh server, the fits whose results quadid 0.1 stored in
 # tests/fixtures/models_0.1.json, and compares every result, setting, system and window with
-# them: "differences: 0" says a change left the numbers and the API JSON as they were.
+# them. The results' JSON has changed shape since 0.1 (typed results), so against those
+# fixtures every result differs; to check that a change leaves the numbers alone, run it once
+# before the change and keep its models, then once after it with them as the baseline:
+#
+#   scripts/same_results.sh && cp ${TMPDIR:-/tmp}/quadid-same.json before.json   # old build
+#   scripts/same_results.sh before.json                                          # new build
+#
+# which compares every field of every model but its id and creation time: "differences: 0".
 # Needs target/debug/quadid (cargo build) and curl.
+baseline="${1:+$(realpath "$1")}"
 cd "$(dirname "$0")/.."
 rm -f ${TMPDIR:-/tmp}/quadid-same.db*
 target/debug/quadid serve --addr 127.0.0.1:18556 --db ${TMPDIR:-/tmp}/quadid-same.db > ${TMPDIR:-/tmp}/quadid-same.log 2>&1 &
@@ -28,10 +36,30 @@ post /api/fits/height '{"log_ids": [1,4], "each": true}'
 post /api/fits/height '{"log_ids": [1,4], "kp":[1.0,2.4], "joint": true}'
 curl -s "$B/api/models?limit=100" > ${TMPDIR:-/tmp}/quadid-same.json
 kill $PID
-python3 - "${TMPDIR:-/tmp}/quadid-same.json" <<'PY'
+python3 - "${TMPDIR:-/tmp}/quadid-same.json" "$baseline" <<'PY'
 import json, sys
-old=json.load(open('tests/fixtures/models_0.1.json'))
 new=json.load(open(sys.argv[1]))['models']
+if sys.argv[2]:
+    old=json.load(open(sys.argv[2]))['models']
+    assert len(old)==len(new), (len(old),len(new))
+    bad=0
+    def compare(o, n, path):
+        global bad
+        if isinstance(o, dict) and isinstance(n, dict):
+            for k in sorted(set(o) | set(n)):
+                if path or k not in ('id', 'created_at'):
+                    compare(o.get(k), n.get(k), f'{path}.{k}' if path else k)
+        elif isinstance(o, list) and isinstance(n, list) and len(o) == len(n):
+            for i, (a, b) in enumerate(zip(o, n)):
+                compare(a, b, f'{path}[{i}]')
+        elif o != n:
+            bad += 1
+            if bad <= 20: print(path, o, n)
+    for o,n in zip(old,new):
+        compare(o, n, '')
+    print('models compared:',len(old),'differences:',bad)
+    sys.exit(0)
+old=json.load(open('tests/fixtures/models_0.1.json'))
 assert len(old)==len(new), (len(old),len(new))
 bad=0
 for o,n in zip(old,new):
