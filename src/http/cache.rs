@@ -151,6 +151,7 @@ const LOG_BUDGET_BYTES: usize = 64 << 20;
 /// the name its format is told by, the time column) and needs no invalidation: on PostgreSQL
 /// and beside other processes it is as valid as on one SQLite file. Bounded in bytes like the
 /// model cache; a log whose columns alone are over a quarter of the budget is not kept.
+#[derive(Default)]
 pub struct LogCache {
     entries: RwLock<LogEntries>,
 }
@@ -170,12 +171,6 @@ pub struct LogKey {
 }
 
 impl LogCache {
-    pub fn new() -> Self {
-        Self {
-            entries: RwLock::new(LogEntries::default()),
-        }
-    }
-
     pub fn get(&self, key: &LogKey) -> Option<Arc<FlightLog>> {
         let entries = self.entries.read().unwrap_or_else(|e| e.into_inner());
         entries.by_key.get(key).cloned()
@@ -199,16 +194,11 @@ impl LogCache {
     }
 }
 
-impl Default for LogCache {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
 /// The bytes a parsed log holds: its samples and its names.
 fn footprint(log: &FlightLog) -> usize {
-    let names: usize = log.column_names().iter().map(|n| n.len()).sum();
-    (log.len() * (1 + log.column_names().len())) * std::mem::size_of::<f64>() + names + 64
+    let names = log.column_names();
+    let name_bytes: usize = names.iter().map(|n| n.len()).sum();
+    (log.len() * (1 + names.len())) * std::mem::size_of::<f64>() + name_bytes + 64
 }
 
 #[cfg(test)]
@@ -287,7 +277,7 @@ mod tests {
 
     #[test]
     fn a_parsed_log_is_found_by_its_bytes_name_and_time_column_only() {
-        let c = LogCache::new();
+        let c = LogCache::default();
         let log = parsed(10);
         c.put(key("aa"), log.clone());
         assert!(Arc::ptr_eq(&c.get(&key("aa")).expect("kept"), &log));
@@ -306,7 +296,7 @@ mod tests {
 
     #[test]
     fn parsed_logs_kept_stay_within_their_budget() {
-        let c = LogCache::new();
+        let c = LogCache::default();
         // 2 columns of 8 bytes: a log of this many rows is just under a quarter of the budget.
         let rows = LOG_BUDGET_BYTES / 4 / 16 - 64;
         let log = parsed(rows);

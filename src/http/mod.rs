@@ -243,7 +243,7 @@ impl AppState {
         let db = db.into();
         Self(Arc::new(Shared {
             models: Arc::new(cache::ModelCache::for_db(&db)),
-            logs: Arc::new(cache::LogCache::new()),
+            logs: Arc::default(),
             db,
             config,
             compute,
