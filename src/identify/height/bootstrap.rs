@@ -507,11 +507,10 @@ impl FedBackMap<'_> {
     /// where the shape is smooth from lag to lag). The shapes come from 128 draws of each noise
     /// through the fitted loop. Slower disturbances (a drift, gusts, the drone's unmodelled
     /// dynamics) are read as speed noise too where their autocovariance overlaps the shape: the
-    /// wider reading. (A
-    /// constant beside the shape, for them, was tried: held ≥ 0 it takes the long lags'
-    /// positive scatter and not their negative, and read the level 15–30 % low on simulated
-    /// flights.) Each reading's degrees of freedom come from reading the heights of 32 further
-    /// draws flown at the levels read, a parametric bootstrap of the estimator.
+    /// wider reading. (A constant beside the shape, for them, was tried: held ≥ 0 it takes the
+    /// long lags' positive scatter and not their negative, and read the level 15–30 % low on
+    /// simulated flights.) Each reading's degrees of freedom come from reading the heights of
+    /// 32 further draws flown at the levels read, a parametric bootstrap of the estimator.
     fn read_speed_off_heights(&mut self) -> Result<(), String> {
         // The shapes are common to every flight's reading, so their Monte Carlo error is a
         // bias: from 32 draws the level read over 100 simulated flights per kp moved by ±10 %
