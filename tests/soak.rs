@@ -254,7 +254,7 @@ fn a_soak_of_mixed_and_hostile_traffic_keeps_the_server_responsive_and_flat() {
     let mut worst = Duration::ZERO;
     let mut latencies = Vec::new();
     let mut warm = None;
-    let mut timeline: Vec<u64> = Vec::new();
+    let mut timeline: Vec<(usize, u64)> = Vec::new();
     let mut probe_rounds = 0;
     let mut next_probe = Instant::now();
     while start.elapsed() < run {
@@ -268,11 +268,11 @@ fn a_soak_of_mixed_and_hostile_traffic_keeps_the_server_responsive_and_flat() {
         if warm.is_none() && start.elapsed() >= run / 4 {
             warm = Some(rss_and_fds(pid));
         }
-        // The resident memory every tenth of the run, to tell growth that levels off (caches
-        // filling) from growth that goes on.
-        if start.elapsed() >= run * timeline.len() as u32 / 10 {
-            timeline.push(rss_and_fds(pid).0 / 1024);
-        }
+        // The resident memory at every tick, summed up by tenths of the run (below) to tell
+        // growth that levels off (caches filling) from growth that goes on; one reading alone
+        // may fall on an upload or a fit in flight.
+        let tenth = (start.elapsed().as_secs_f64() * 10.0 / run.as_secs_f64()) as usize;
+        timeline.push((tenth.min(9), rss_and_fds(pid).0 / 1024));
         if warm.is_some() && Instant::now() >= next_probe {
             runtime.block_on(probes(&monitor, &host, &base, model, probe_rounds));
             probe_rounds += 1;
@@ -302,7 +302,24 @@ fn a_soak_of_mixed_and_hostile_traffic_keeps_the_server_responsive_and_flat() {
          RSS {rss_warm} KiB after the warm-up, {rss_end} KiB at the end; open files {fds_warm} -> {fds_end}",
         requests.load(Ordering::Relaxed)
     );
-    println!("soak RSS every tenth of the run (MiB): {timeline:?}");
+    let tenths: Vec<String> = (0..10)
+        .map(|k| {
+            let mut mib: Vec<u64> = timeline
+                .iter()
+                .filter(|(t, _)| *t == k)
+                .map(|(_, m)| *m)
+                .collect();
+            mib.sort_unstable();
+            match (mib.get(mib.len() / 2), mib.last()) {
+                (Some(median), Some(max)) => format!("{median} ({max})"),
+                _ => "-".into(),
+            }
+        })
+        .collect();
+    println!(
+        "soak RSS by tenths of the run, median (max) MiB: {}",
+        tenths.join(", ")
+    );
     assert!(
         worst <= Duration::from_millis(health_ms),
         "/healthz took {worst:?} (bound {health_ms} ms)"

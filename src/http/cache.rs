@@ -20,14 +20,17 @@ use std::sync::{Arc, RwLock};
 use std::time::Duration;
 use tokio::sync::watch;
 
-/// The most bytes of representations kept; one that would pass it empties the cache first.
-const BUDGET_BYTES: usize = 32 << 20;
+/// The most bytes of representations kept by default (`QUADID_MODEL_CACHE_MB`); one that
+/// would pass the budget empties the cache first.
+pub const BUDGET_BYTES: usize = 32 << 20;
 
 /// How often the watcher asks SQLite whether another connection committed.
 pub const WATCH_EVERY: Duration = Duration::from_millis(5);
 
 pub struct ModelCache {
     enabled: bool,
+    /// The most bytes kept.
+    budget: usize,
     generation: AtomicU64,
     entries: RwLock<Entries>,
 }
@@ -40,10 +43,12 @@ struct Entries {
 }
 
 impl ModelCache {
-    /// A cache for `db`: on for SQLite, off (never holding anything) for PostgreSQL.
-    pub fn for_db(db: &Db) -> Self {
+    /// A cache for `db` of at most `budget` bytes: on for SQLite, off (never holding anything)
+    /// for PostgreSQL or a budget of 0.
+    pub fn for_db(db: &Db, budget: usize) -> Self {
         Self {
-            enabled: matches!(db, Db::Sqlite(_)),
+            enabled: matches!(db, Db::Sqlite(_)) && budget > 0,
+            budget,
             generation: AtomicU64::new(0),
             entries: RwLock::new(Entries::default()),
         }
@@ -72,14 +77,14 @@ impl ModelCache {
     /// has started a newer generation since (the body may predate it), or when the body alone
     /// is over the budget.
     pub fn put(&self, id: i64, generation: u64, body: Bytes) {
-        if !self.enabled || generation != self.generation() || body.len() > BUDGET_BYTES {
+        if !self.enabled || generation != self.generation() || body.len() > self.budget {
             return;
         }
         let mut entries = self.entries.write().unwrap_or_else(|e| e.into_inner());
         if let Some((_, old)) = entries.by_id.remove(&id) {
             entries.bytes -= old.len();
         }
-        if entries.bytes + body.len() > BUDGET_BYTES {
+        if entries.bytes + body.len() > self.budget {
             *entries = Entries::default();
         }
         entries.bytes += body.len();
@@ -142,18 +147,25 @@ pub async fn watch_commits(state: super::AppState, mut stop: watch::Receiver<boo
     }
 }
 
-/// The most bytes of parsed logs kept ([`LogCache`]).
-const LOG_BUDGET_BYTES: usize = 64 << 20;
+/// The most bytes of parsed logs kept ([`LogCache`]) by default (`QUADID_LOG_CACHE_MB`).
+pub const LOG_BUDGET_BYTES: usize = 64 << 20;
 
 /// Stored logs as parsed, so that fitting, simulating or comparing on a log that was read
 /// before skips reading its bytes from the database and parsing them again. A stored log's
 /// bytes never change, so an entry is keyed by what its parse depends on (the bytes' SHA-256,
 /// the name its format is told by, the time column) and needs no invalidation: on PostgreSQL
 /// and beside other processes it is as valid as on one SQLite file. Bounded in bytes like the
-/// model cache; a log whose columns alone are over a quarter of the budget is not kept.
-#[derive(Default)]
+/// model cache; a log whose columns alone are over a quarter of the budget is not kept, and a
+/// budget of 0 keeps nothing.
 pub struct LogCache {
+    budget: usize,
     entries: RwLock<LogEntries>,
+}
+
+impl Default for LogCache {
+    fn default() -> Self {
+        Self::with_budget(LOG_BUDGET_BYTES)
+    }
 }
 
 #[derive(Default)]
@@ -171,6 +183,14 @@ pub struct LogKey {
 }
 
 impl LogCache {
+    /// A cache of at most `budget` bytes of parsed logs.
+    pub fn with_budget(budget: usize) -> Self {
+        Self {
+            budget,
+            entries: RwLock::default(),
+        }
+    }
+
     pub fn get(&self, key: &LogKey) -> Option<Arc<FlightLog>> {
         let entries = self.entries.read().unwrap_or_else(|e| e.into_inner());
         entries.by_key.get(key).cloned()
@@ -179,14 +199,14 @@ impl LogCache {
     /// Keeps `log` under `key`, unless it is too large to be worth a quarter of the budget.
     pub fn put(&self, key: LogKey, log: Arc<FlightLog>) {
         let size = footprint(&log);
-        if size > LOG_BUDGET_BYTES / 4 {
+        if size > self.budget / 4 {
             return;
         }
         let mut entries = self.entries.write().unwrap_or_else(|e| e.into_inner());
         if entries.by_key.contains_key(&key) {
             return;
         }
-        if entries.bytes + size > LOG_BUDGET_BYTES {
+        if entries.bytes + size > self.budget {
             *entries = LogEntries::default();
         }
         entries.bytes += size;
@@ -208,6 +228,7 @@ mod tests {
     fn cache() -> ModelCache {
         ModelCache {
             enabled: true,
+            budget: BUDGET_BYTES,
             generation: AtomicU64::new(0),
             entries: RwLock::new(Entries::default()),
         }
@@ -315,5 +336,8 @@ mod tests {
         let huge = parsed(LOG_BUDGET_BYTES / 4 / 16 + 64);
         c.put(key("huge"), huge);
         assert!(c.get(&key("huge")).is_none());
+        let off = LogCache::with_budget(0);
+        off.put(key("aa"), parsed(10));
+        assert!(off.get(&key("aa")).is_none());
     }
 }

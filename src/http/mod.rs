@@ -92,6 +92,16 @@ pub struct Config {
     /// Origins whose pages may call the API from a browser (CORS: they are answered with
     /// `Access-Control-Allow-Origin`, and may write as `allowed_origins` may). Empty: CORS off.
     pub cors_origins: Vec<String>,
+    /// The most bytes of stored models' representations kept (0: none; SQLite only).
+    pub model_cache_bytes: usize,
+    /// The most bytes of parsed logs kept (0: none).
+    pub log_cache_bytes: usize,
+    /// The async runtime's threads, which answer requests (`quadid serve` only): three per
+    /// CPU by default. Beside CPU-bound fits, uploads and a busy database on the same cores, a
+    /// runtime with a thread per CPU has no thread waiting for the next request when every one
+    /// is busy, and a short request (`/healthz`) waits for the scheduler to hand one back;
+    /// with spare threads one is always parked on the sockets (README: Hardening, the soak).
+    pub runtime_threads: usize,
 }
 
 impl Default for Config {
@@ -115,6 +125,9 @@ impl Default for Config {
             allowed_hosts: None,
             allowed_origins: Vec::new(),
             cors_origins: Vec::new(),
+            model_cache_bytes: cache::BUDGET_BYTES,
+            log_cache_bytes: cache::LOG_BUDGET_BYTES,
+            runtime_threads: 3 * cpus,
         }
     }
 }
@@ -123,12 +136,18 @@ impl Config {
     /// The defaults, overridden by `QUADID_TOKEN` (empty means none), `QUADID_BODY_LIMIT`
     /// (bytes), `QUADID_WORKERS`, `QUADID_JOB_WORKERS`, `QUADID_JOB_LEASE_MS`,
     /// `QUADID_JOB_POLL_MS`, the test-only `QUADID_JOB_HOLD_MS`, `QUADID_COMPUTE_TIMEOUT`,
-    /// `QUADID_FIT_TIME_LIMIT`, `QUADID_HEADER_TIMEOUT`, `QUADID_BODY_TIMEOUT` (seconds), `QUADID_MAX_CONNECTIONS`, and
-    /// the comma-separated `QUADID_ALLOWED_HOSTS`, `QUADID_ALLOWED_ORIGINS` and
-    /// `QUADID_CORS_ORIGINS`; a value that does
-    /// not parse is an error, not ignored.
+    /// `QUADID_FIT_TIME_LIMIT`, `QUADID_HEADER_TIMEOUT`, `QUADID_BODY_TIMEOUT` (seconds),
+    /// `QUADID_MAX_CONNECTIONS`, `QUADID_RUNTIME_THREADS`, `QUADID_MODEL_CACHE_MB` and
+    /// `QUADID_LOG_CACHE_MB` (MiB, 0 for none), and the comma-separated
+    /// `QUADID_ALLOWED_HOSTS`, `QUADID_ALLOWED_ORIGINS` and `QUADID_CORS_ORIGINS`; a value
+    /// that does not parse is an error, not ignored.
     pub fn from_env() -> Result<Self, String> {
-        let var = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
+        Self::from_vars(|name| std::env::var(name).ok())
+    }
+
+    /// [`from_env`](Self::from_env) with the variables looked up by `lookup`.
+    pub fn from_vars(lookup: impl Fn(&str) -> Option<String>) -> Result<Self, String> {
+        let var = |name: &str| lookup(name).filter(|v| !v.trim().is_empty());
         let number = |name: &str, default: usize| match var(name) {
             None => Ok(default),
             Some(v) => v
@@ -155,6 +174,18 @@ impl Config {
                     .filter(|h| !h.is_empty())
                     .collect::<Vec<_>>()
             })
+        };
+        let mebibytes = |name: &str, default: usize| match var(name) {
+            None => Ok(default),
+            Some(v) => v
+                .trim()
+                .parse::<usize>()
+                .ok()
+                .filter(|n| *n <= 1 << 20)
+                .map(|n| n << 20)
+                .ok_or(format!(
+                    "{name}={v:?} is not a number of MiB (0 to 1048576)"
+                )),
         };
         let defaults = Self::default();
         let ms = |name: &str, default: Duration| {
@@ -189,6 +220,9 @@ impl Config {
             allowed_hosts: list("QUADID_ALLOWED_HOSTS"),
             allowed_origins: list("QUADID_ALLOWED_ORIGINS").unwrap_or_default(),
             cors_origins,
+            model_cache_bytes: mebibytes("QUADID_MODEL_CACHE_MB", defaults.model_cache_bytes)?,
+            log_cache_bytes: mebibytes("QUADID_LOG_CACHE_MB", defaults.log_cache_bytes)?,
+            runtime_threads: number("QUADID_RUNTIME_THREADS", defaults.runtime_threads)?,
         })
     }
 }
@@ -242,8 +276,8 @@ impl AppState {
         let compute = Arc::new(Semaphore::new(config.workers.max(1)));
         let db = db.into();
         Self(Arc::new(Shared {
-            models: Arc::new(cache::ModelCache::for_db(&db)),
-            logs: Arc::default(),
+            models: Arc::new(cache::ModelCache::for_db(&db, config.model_cache_bytes)),
+            logs: Arc::new(cache::LogCache::with_budget(config.log_cache_bytes)),
             db,
             config,
             compute,
@@ -414,12 +448,13 @@ pub fn database_url(arg: Option<String>) -> String {
 pub fn run(addr: SocketAddr, db: String) -> Result<(), Box<dyn std::error::Error>> {
     init_tracing();
     memory::cap_arenas();
+    let config = Config::from_env()?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(config.runtime_threads)
         .enable_all()
         .build()?;
     runtime.block_on(async move {
         tokio::spawn(memory::trim_periodically());
-        let config = Config::from_env()?;
         let pool = Db::connect(&db, 8).await?;
         let listener = TcpListener::bind(addr).await?;
         let local = listener.local_addr()?;
@@ -521,7 +556,7 @@ pub async fn shutdown_signal() {
 
 #[cfg(test)]
 mod tests {
-    use super::{is_origin, redacted};
+    use super::{cache, is_origin, redacted, Config};
 
     #[test]
     fn origins_are_scheme_host_and_port_only() {
@@ -552,5 +587,44 @@ mod tests {
         );
         assert_eq!(redacted("postgres://db/quadid"), "postgres://db/quadid");
         assert_eq!(redacted("quadid.db"), "quadid.db");
+    }
+
+    fn config_of(vars: &[(&str, &str)]) -> Result<Config, String> {
+        Config::from_vars(|name| {
+            vars.iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, v)| v.to_string())
+        })
+    }
+
+    #[test]
+    fn the_configuration_takes_its_settings_and_names_a_bad_one() {
+        let defaults = config_of(&[]).expect("defaults");
+        assert_eq!(defaults.model_cache_bytes, cache::BUDGET_BYTES);
+        assert_eq!(defaults.log_cache_bytes, cache::LOG_BUDGET_BYTES);
+        assert_eq!(defaults.runtime_threads, 3 * defaults.workers);
+        let set = config_of(&[
+            ("QUADID_LOG_CACHE_MB", "0"),
+            ("QUADID_MODEL_CACHE_MB", " 8 "),
+            ("QUADID_RUNTIME_THREADS", "5"),
+            ("QUADID_WORKERS", "3"),
+            ("QUADID_TOKEN", ""),
+        ])
+        .expect("valid");
+        assert_eq!(set.log_cache_bytes, 0);
+        assert_eq!(set.model_cache_bytes, 8 << 20);
+        assert_eq!(set.runtime_threads, 5);
+        assert_eq!(set.workers, 3);
+        assert_eq!(set.token, None, "an empty token is none");
+        for (name, bad) in [
+            ("QUADID_LOG_CACHE_MB", "-1"),
+            ("QUADID_MODEL_CACHE_MB", "2000000"),
+            ("QUADID_RUNTIME_THREADS", "0"),
+            ("QUADID_WORKERS", "two"),
+            ("QUADID_COMPUTE_TIMEOUT", "inf"),
+        ] {
+            let e = config_of(&[(name, bad)]).expect_err(name);
+            assert!(e.contains(name) && e.contains(bad), "{e}");
+        }
     }
 }
