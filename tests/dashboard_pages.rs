@@ -449,3 +449,62 @@ async fn a_joint_fit_page_shows_its_flights_their_test_and_the_richer_structure(
     assert!(html.contains("The richer structure: loop_lag"));
     assert!(html.contains("id=\"richer-consistency-tests\""));
 }
+
+/// A small log of its own (distinct bytes each `k`).
+fn small_log(k: usize) -> String {
+    let mut csv = String::from("t,h_ref,h\n");
+    for i in 0..10 {
+        csv.push_str(&format!(
+            "{},1,{}\n",
+            i as f64 * 0.1,
+            (k * 10 + i) as f64 * 1e-3
+        ));
+    }
+    csv
+}
+
+#[tokio::test]
+async fn pages_list_the_newest_models_and_logs_and_say_that_there_are_more() {
+    use quadid::dashboard::RECENT;
+    let app = spawn_app().await;
+    // The oldest model and log, fitted on each other.
+    let log = app
+        .upload_ok("height_kp1.0.csv", SAMPLE, &[("kp", "1.0")])
+        .await;
+    let fit = json!({"log_id": log, "input": "h_ref", "output": "h", "poles": 2, "zeros": 0});
+    let r = app.post_json("/api/fits/tf", &fit).await;
+    assert_eq!(r.status(), 201);
+    let oldest = r.json::<Value>().await.expect("json")["models"][0]["id"]
+        .as_i64()
+        .expect("id");
+    let html = page(&app, "/").await.1;
+    assert!(!html.contains("id=\"models-cut\"") && !html.contains("id=\"logs-cut\""));
+    for k in 0..RECENT {
+        app.upload_ok(&format!("small-{k}.csv"), &small_log(k), &[])
+            .await;
+        theory_model(&app, &format!("theory {k}")).await;
+    }
+    let (status, html) = page(&app, "/").await;
+    assert_eq!(status, 200);
+    assert_eq!(html.matches("<tr data-model=\"").count(), RECENT);
+    assert_eq!(html.matches("<tr data-log=\"").count(), RECENT);
+    assert!(html.contains("id=\"models-cut\"") && html.contains("id=\"logs-cut\""));
+    // The newest are shown, the oldest left out.
+    assert!(html.contains(&format!("theory {}", RECENT - 1)));
+    assert!(!html.contains(&format!("<tr data-model=\"{oldest}\"")));
+    assert!(!html.contains(&format!("<tr data-log=\"{log}\"")));
+    // Filtering on the oldest log still finds its model, and keeps the log chosen.
+    let (_, filtered) = page(&app, &format!("/?log={log}")).await;
+    assert_eq!(filtered.matches("<tr data-model=\"").count(), 1);
+    assert!(filtered.contains(&format!("<tr data-model=\"{oldest}\"")));
+    assert!(filtered.contains(&format!("<option value=\"{log}\" selected>")));
+    assert!(!filtered.contains("id=\"models-cut\""));
+    // The oldest model's page offers to compare it on its own log, both chosen, beside the
+    // newest others.
+    let (status, html) = page(&app, &format!("/models/{oldest}")).await;
+    assert_eq!(status, 200);
+    let form = &html[html.find("id=\"compare-form\"").expect("the compare form")..];
+    assert!(form.contains(&format!("<option value=\"{log}\" selected>")));
+    assert!(form.contains(&format!("value=\"{oldest}\" checked>")));
+    assert_eq!(form.matches("name=\"models\"").count(), RECENT + 1);
+}

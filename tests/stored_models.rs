@@ -146,3 +146,47 @@ async fn rows_written_by_quadid_0_1_read_back_as_typed_fits() {
     }
     db.close().await;
 }
+
+#[tokio::test]
+async fn the_newest_models_are_the_last_of_the_whole_list_and_the_kinds_each_once() {
+    let engine = suite_engine();
+    let Some(test_db) = fresh_db(engine).await else {
+        eprintln!("skipped: QUADID_TEST_POSTGRES is not set");
+        return;
+    };
+    let db = Db::connect(&test_db.url, 2)
+        .await
+        .expect("opens and migrates");
+    for row in &fixture() {
+        insert_old(&db, row).await;
+    }
+    let ids = |models: &[store::StoredModel]| models.iter().map(|m| m.id).collect::<Vec<_>>();
+    let all = store::models::list(&db, &ModelFilter::default(), Page::ALL)
+        .await
+        .expect("lists");
+    assert!(all.len() >= 5, "the fixture has models of several kinds");
+    for limit in [0, 1, 3, all.len(), all.len() + 5] {
+        let newest = store::models::newest(&db, &ModelFilter::default(), limit)
+            .await
+            .expect("reads");
+        let tail = &all[all.len().saturating_sub(limit)..];
+        assert_eq!(ids(&newest), ids(tail), "the newest {limit}");
+        // Sources and tags go with their own models.
+        for (n, t) in newest.iter().zip(tail) {
+            assert_eq!(n.sources.len(), t.sources.len(), "model {}", n.id);
+        }
+    }
+    let kind = all[0].kind().as_str().to_string();
+    let of_kind = ModelFilter {
+        kind: Some(kind.clone()),
+        ..Default::default()
+    };
+    let listed = store::models::list(&db, &of_kind, Page::ALL).await.unwrap();
+    let newest = store::models::newest(&db, &of_kind, 1).await.unwrap();
+    assert_eq!(ids(&newest), ids(&listed[listed.len() - 1..]), "{kind}");
+    let mut kinds: Vec<String> = all.iter().map(|m| m.kind().as_str().to_string()).collect();
+    kinds.sort();
+    kinds.dedup();
+    assert_eq!(store::models::kinds(&db).await.expect("kinds"), kinds);
+    db.close().await;
+}

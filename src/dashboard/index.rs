@@ -4,6 +4,7 @@
 
 use super::html::{drone_link, page, percent, Html};
 use super::summary;
+use super::RECENT;
 use crate::store::jobs::{Job, JobStatus};
 use crate::store::{ModelFilter, StoredLog, StoredModel};
 
@@ -17,11 +18,16 @@ const FITS: [(&str, &str); 5] = [
 ];
 
 pub struct IndexData {
-    /// The models the filter lets through, newest first.
+    /// The newest models the filter lets through, newest first.
     pub models: Vec<StoredModel>,
+    /// Whether older ones were left out.
+    pub more_models: bool,
     /// Every kind stored, for the filter's choices.
     pub kinds: Vec<String>,
+    /// The newest logs, newest first.
     pub logs: Vec<StoredLog>,
+    /// Whether older ones were left out.
+    pub more_logs: bool,
     /// Queued and running fit jobs and the most recent ones, newest first.
     pub jobs: Vec<Job>,
     pub filter: ModelFilter,
@@ -36,7 +42,7 @@ pub fn render(d: &IndexData) -> String {
     body.raw("</div>");
     models_section(&mut body, d);
     jobs_section(&mut body, &d.jobs);
-    logs_section(&mut body, &d.logs);
+    logs_section(&mut body, &d.logs, d.more_logs);
     page("models and logs", d.token_required, body)
 }
 
@@ -94,7 +100,13 @@ fn models_section(h: &mut Html, d: &IndexData) {
     for m in &d.models {
         model_row(h, m);
     }
-    h.raw("</tbody></table><label>compare the ticked models on log <select name=\"log\">");
+    h.raw("</tbody></table>");
+    if d.more_models {
+        h.raw("<p class=\"note\" id=\"models-cut\">The newest ")
+            .int(RECENT as i64)
+            .raw(" shown: narrow them with the filters above, or page through them all with <code>GET /api/models</code>.</p>");
+    }
+    h.raw("<label>compare the ticked models on log <select name=\"log\">");
     log_options(h, &d.logs);
     h.raw("</select></label> <button type=\"submit\">Compare</button></form></section>");
 }
@@ -110,6 +122,18 @@ fn filter_form(h: &mut Html, d: &IndexData) {
             .raw("</option>");
     }
     h.raw("</select></label><label>log <select name=\"log\"><option value=\"\">any</option>");
+    // A log filtered on that is older than the logs listed.
+    if let Some(id) = d
+        .filter
+        .log
+        .filter(|id| !d.logs.iter().any(|l| l.id == *id))
+    {
+        h.raw("<option value=\"")
+            .int(id)
+            .raw("\" selected>")
+            .int(id)
+            .raw("</option>");
+    }
     for log in &d.logs {
         h.raw("<option value=\"")
             .int(log.id)
@@ -257,11 +281,16 @@ fn job_logs(request: &serde_json::Value) -> Vec<i64> {
         .collect()
 }
 
-fn logs_section(h: &mut Html, logs: &[StoredLog]) {
+fn logs_section(h: &mut Html, logs: &[StoredLog], more: bool) {
     h.raw("<section><h2>Logs</h2>");
     if logs.is_empty() {
         h.raw("<p class=\"empty\">No logs yet: upload one above (data/height_kp1.0.csv is a sample).</p></section>");
         return;
+    }
+    if more {
+        h.raw("<p class=\"note\" id=\"logs-cut\">The newest ")
+            .int(RECENT as i64)
+            .raw(" shown; <code>GET /api/logs</code> pages through them all.</p>");
     }
     h.raw("<table id=\"logs\"><thead><tr><th>id</th><th>name</th><th>format</th><th>samples</th><th>sample time</th>")
         .raw("<th>duration</th><th>kp</th><th>drone</th><th>columns</th><th>notes</th><th>created</th><th></th></tr></thead><tbody>");

@@ -15,9 +15,10 @@ pub struct PageData {
     pub model: StoredModel,
     /// The model's source logs that still exist, parsed.
     pub logs: Vec<FlightLog>,
-    /// All stored models and logs, for the compare form.
-    pub all_models: Vec<StoredModel>,
-    pub all_logs: Vec<StoredLog>,
+    /// The newest stored models and logs, newest first, for the compare form (the model and
+    /// its own log are offered there whether or not they are among them).
+    pub recent_models: Vec<StoredModel>,
+    pub recent_logs: Vec<StoredLog>,
     pub token_required: bool,
 }
 
@@ -492,34 +493,42 @@ fn system_rows(
 }
 
 fn compare_form(h: &mut Html, d: &PageData) {
-    let own = d.model.sources.iter().find_map(|s| s.log_id);
+    let own = d.model.sources.iter().find(|s| s.log_id.is_some());
+    let own_id = own.and_then(|s| s.log_id);
     h.raw("<section><h2>Compare with other models on a log</h2><form action=\"/compare\" method=\"get\" id=\"compare-form\">");
     h.raw("<label>log <select name=\"log\">");
-    for log in &d.all_logs {
-        h.raw("<option value=\"")
-            .int(log.id)
-            .raw(if Some(log.id) == own {
-                "\" selected>"
-            } else {
-                "\">"
-            });
-        h.int(log.id).raw(": ").text(&log.name).raw("</option>");
+    // The model's own log, first when it is older than the logs listed.
+    if let Some(own) = own.filter(|s| !d.recent_logs.iter().any(|l| Some(l.id) == s.log_id)) {
+        log_option(h, own_id.unwrap_or_default(), &own.name, true);
+    }
+    for log in &d.recent_logs {
+        log_option(h, log.id, &log.name, Some(log.id) == own_id);
     }
     h.raw("</select></label><fieldset><legend>models</legend>");
-    for other in &d.all_models {
-        h.raw("<label class=\"check\"><input type=\"checkbox\" name=\"models\" value=\"")
-            .int(other.id);
-        h.raw(if other.id == d.model.id {
-            "\" checked> "
-        } else {
-            "\"> "
-        });
-        h.int(other.id)
-            .raw(": ")
-            .text(&other.name)
-            .raw(" (")
-            .text(other.kind().as_str())
-            .raw(")</label>");
+    if !d.recent_models.iter().any(|o| o.id == d.model.id) {
+        model_check(h, &d.model, true);
+    }
+    for other in &d.recent_models {
+        model_check(h, other, other.id == d.model.id);
     }
     h.raw("</fieldset><button type=\"submit\">Compare</button></form></section>");
+}
+
+fn log_option(h: &mut Html, id: i64, name: &str, selected: bool) {
+    h.raw("<option value=\"")
+        .int(id)
+        .raw(if selected { "\" selected>" } else { "\">" });
+    h.int(id).raw(": ").text(name).raw("</option>");
+}
+
+fn model_check(h: &mut Html, m: &StoredModel, checked: bool) {
+    h.raw("<label class=\"check\"><input type=\"checkbox\" name=\"models\" value=\"")
+        .int(m.id);
+    h.raw(if checked { "\" checked> " } else { "\"> " });
+    h.int(m.id)
+        .raw(": ")
+        .text(&m.name)
+        .raw(" (")
+        .text(m.kind().as_str())
+        .raw(")</label>");
 }

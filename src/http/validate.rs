@@ -114,8 +114,9 @@ pub(super) async fn drone_matrix(state: &AppState, drone: String) -> AppResult<C
         drone: Some(drone.clone()),
         ..Default::default()
     };
-    let models = store::models::list(&state.db, &filter, store::Page::ALL).await?;
-    let stored = store::logs::list(&state.db, Some(&drone), store::Page::ALL).await?;
+    // One more than the matrix shows of each, for it to tell that there were more.
+    let models = store::models::newest(&state.db, &filter, matrix::MAX_SIDE + 1).await?;
+    let stored = store::logs::newest(&state.db, Some(&drone), matrix::MAX_SIDE + 1).await?;
     let skip = stored.len().saturating_sub(matrix::MAX_SIDE);
     let mut logs = Vec::with_capacity(stored.len() - skip);
     for s in stored.into_iter().skip(skip) {

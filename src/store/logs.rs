@@ -202,6 +202,25 @@ pub async fn list(db: &Db, drone: Option<&str>, page: Page) -> Result<Vec<Stored
     rows.into_iter().map(LogRow::into_log).collect()
 }
 
+/// The newest `limit` logs (of `drone`, when given), in id order (oldest first).
+pub async fn newest(
+    db: &Db,
+    drone: Option<&str>,
+    limit: usize,
+) -> Result<Vec<StoredLog>, sqlx::Error> {
+    let rows: Vec<LogRow> = on_db!(db, p => sqlx::query_as(concat!(
+        "SELECT ",
+        log_columns!(),
+        " FROM logs WHERE id IN (SELECT id FROM logs WHERE ($1 IS NULL OR drone = $1) \
+         ORDER BY id DESC LIMIT $2) ORDER BY id"
+    ))
+    .bind(drone)
+    .bind(i64::try_from(limit).unwrap_or(i64::MAX))
+    .fetch_all(p)
+    .await)?;
+    rows.into_iter().map(LogRow::into_log).collect()
+}
+
 /// Deletes a log; false when there was none. Models fitted on it keep its name and sha256.
 pub async fn delete(db: &Db, id: i64) -> Result<bool, sqlx::Error> {
     retrying!(async {

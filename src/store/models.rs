@@ -377,13 +377,59 @@ pub async fn get_tf(db: &Db, id: i64) -> Result<Option<TransferFunction>, sqlx::
     tf.map(|(text,)| from_json("models.tf", &text)).transpose()
 }
 
-/// The filter of [`list`], written once for the page and for its sources.
-macro_rules! model_filter {
+/// The conditions of [`list`] and [`newest`], written once for the page and for its sources.
+macro_rules! model_conditions {
     () => {
         "($1 IS NULL OR kind = $1) AND ($2 IS NULL OR drone = $2) \
          AND ($3 IS NULL OR id IN (SELECT model_id FROM model_logs WHERE log_id = $3)) \
          AND ($6 IS NULL OR id IN (SELECT model_id FROM model_tags WHERE tag = $6)) \
-         AND id > $4 ORDER BY id LIMIT $5"
+         AND id > $4"
+    };
+}
+
+/// [`list`]'s page: the first `$5` ids after `$4`.
+macro_rules! model_filter {
+    () => {
+        concat!(model_conditions!(), " ORDER BY id LIMIT $5")
+    };
+}
+
+/// [`newest`]'s page: the last `$5` ids, in id order.
+macro_rules! model_filter_newest {
+    () => {
+        concat!(
+            "id IN (SELECT id FROM models WHERE ",
+            model_conditions!(),
+            " ORDER BY id DESC LIMIT $5) ORDER BY id"
+        )
+    };
+}
+
+/// The three statements that read a page of models: the rows, their sources, their tags.
+macro_rules! page_statements {
+    ($filter:ident) => {
+        [
+            concat!(
+                "SELECT ",
+                model_columns!(),
+                " FROM models WHERE ",
+                $filter!()
+            ),
+            // The page again as a subquery keeps the sources to one statement on both
+            // engines, with no list of ids to bind.
+            concat!(
+                "SELECT model_id, log_id, log_name, log_sha256 FROM model_logs \
+                 WHERE model_id IN (SELECT id FROM models WHERE ",
+                $filter!(),
+                ") ORDER BY model_id, position"
+            ),
+            concat!(
+                "SELECT model_id, tag FROM model_tags \
+                 WHERE model_id IN (SELECT id FROM models WHERE ",
+                $filter!(),
+                ") ORDER BY model_id, tag"
+            ),
+        ]
     };
 }
 
@@ -393,8 +439,39 @@ pub async fn list(
     filter: &ModelFilter,
     page: Page,
 ) -> Result<Vec<StoredModel>, sqlx::Error> {
+    read_page(db, filter, page, page_statements!(model_filter)).await
+}
+
+/// The newest `limit` models matching `filter`, in id order (oldest first): what a page that
+/// shows the recent models reads, in time and memory bounded by `limit` however many are
+/// stored.
+pub async fn newest(
+    db: &Db,
+    filter: &ModelFilter,
+    limit: usize,
+) -> Result<Vec<StoredModel>, sqlx::Error> {
+    let page = Page {
+        after: 0,
+        limit: i64::try_from(limit).unwrap_or(i64::MAX),
+    };
+    read_page(db, filter, page, page_statements!(model_filter_newest)).await
+}
+
+/// The kinds of model stored, each once, in order.
+pub async fn kinds(db: &Db) -> Result<Vec<String>, sqlx::Error> {
+    on_db!(db, p => sqlx::query_scalar("SELECT DISTINCT kind FROM models ORDER BY kind")
+        .fetch_all(p)
+        .await)
+}
+
+async fn read_page(
+    db: &Db,
+    filter: &ModelFilter,
+    page: Page,
+    [models, sources, tags]: [&'static str; 3],
+) -> Result<Vec<StoredModel>, sqlx::Error> {
     let (rows, sources, tags): (Vec<ModelRow>, Vec<SourceRow>, Vec<TagRow>) = on_db!(db, p => {
-        let rows = sqlx::query_as(concat!("SELECT ", model_columns!(), " FROM models WHERE ", model_filter!()))
+        let rows = sqlx::query_as(models)
             .bind(&filter.kind)
             .bind(&filter.drone)
             .bind(filter.log)
@@ -403,36 +480,24 @@ pub async fn list(
             .bind(&filter.tag)
             .fetch_all(p)
             .await?;
-        // The page again as a subquery keeps the sources to one statement on both engines,
-        // with no list of ids to bind.
-        let sources = sqlx::query_as(concat!(
-            "SELECT model_id, log_id, log_name, log_sha256 FROM model_logs \
-             WHERE model_id IN (SELECT id FROM models WHERE ",
-            model_filter!(),
-            ") ORDER BY model_id, position"
-        ))
-        .bind(&filter.kind)
-        .bind(&filter.drone)
-        .bind(filter.log)
-        .bind(page.after)
-        .bind(page.limit)
-        .bind(&filter.tag)
-        .fetch_all(p)
-        .await?;
-        let tags = sqlx::query_as(concat!(
-            "SELECT model_id, tag FROM model_tags \
-             WHERE model_id IN (SELECT id FROM models WHERE ",
-            model_filter!(),
-            ") ORDER BY model_id, tag"
-        ))
-        .bind(&filter.kind)
-        .bind(&filter.drone)
-        .bind(filter.log)
-        .bind(page.after)
-        .bind(page.limit)
-        .bind(&filter.tag)
-        .fetch_all(p)
-        .await?;
+        let sources = sqlx::query_as(sources)
+            .bind(&filter.kind)
+            .bind(&filter.drone)
+            .bind(filter.log)
+            .bind(page.after)
+            .bind(page.limit)
+            .bind(&filter.tag)
+            .fetch_all(p)
+            .await?;
+        let tags = sqlx::query_as(tags)
+            .bind(&filter.kind)
+            .bind(&filter.drone)
+            .bind(filter.log)
+            .bind(page.after)
+            .bind(page.limit)
+            .bind(&filter.tag)
+            .fetch_all(p)
+            .await?;
         (rows, sources, tags)
     });
     join(rows, sources, tags)

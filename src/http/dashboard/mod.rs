@@ -15,7 +15,7 @@ use super::extract::Path;
 use super::logs::load_flight_log;
 use super::models::{load_model, Include, ModelView};
 use super::{AppResult, AppState};
-use crate::dashboard::{compare, downloads, index, model_page};
+use crate::dashboard::{compare, downloads, index, model_page, RECENT};
 use crate::log::FlightLog;
 use crate::store::{self, ModelFilter, StoredModel};
 use axum::extract::{RawQuery, State};
@@ -67,6 +67,15 @@ fn download(body: String, content_type: &'static str, id: i64, ext: &str) -> Res
     response
 }
 
+/// Rows read oldest first (one more than [`RECENT`] at most), newest first and cut to
+/// [`RECENT`], with whether any were cut.
+fn newest_first<T>(mut rows: Vec<T>) -> (Vec<T>, bool) {
+    rows.reverse();
+    let more = rows.len() > RECENT;
+    rows.truncate(RECENT);
+    (rows, more)
+}
+
 /// `GET /`.
 pub async fn index(State(state): State<AppState>, RawQuery(raw): RawQuery) -> AppResult<Response> {
     let q = PageQuery::parse(raw.as_deref());
@@ -76,19 +85,17 @@ pub async fn index(State(state): State<AppState>, RawQuery(raw): RawQuery) -> Ap
         drone: q.get("drone").map(str::to_string),
         tag: q.get("tag").map(str::to_string),
     };
-    let all = store::models::list(&state.db, &ModelFilter::default(), store::Page::ALL).await?;
-    let mut kinds: Vec<String> = all.iter().map(|m| m.kind().to_string()).collect();
-    kinds.sort();
-    kinds.dedup();
-    let mut models = store::models::list(&state.db, &filter, store::Page::ALL).await?;
-    models.reverse();
-    let mut logs = store::logs::list(&state.db, None, store::Page::ALL).await?;
-    logs.reverse();
+    let kinds = store::models::kinds(&state.db).await?;
+    let (models, more_models) =
+        newest_first(store::models::newest(&state.db, &filter, RECENT + 1).await?);
+    let (logs, more_logs) = newest_first(store::logs::newest(&state.db, None, RECENT + 1).await?);
     let jobs = store::jobs::recent(&state.db, 20).await?;
     let data = index::IndexData {
         models,
+        more_models,
         kinds,
         logs,
+        more_logs,
         jobs,
         filter,
         token_required: state.config.token.is_some(),
@@ -117,16 +124,14 @@ async fn source_logs(state: &AppState, model: &StoredModel) -> Vec<FlightLog> {
 pub async fn model_page(State(state): State<AppState>, Path(id): Path<i64>) -> AppResult<Response> {
     let model = load_model(&state, id).await?;
     let logs = source_logs(&state, &model).await;
-    let mut all_models =
-        store::models::list(&state.db, &ModelFilter::default(), store::Page::ALL).await?;
-    all_models.reverse();
-    let mut all_logs = store::logs::list(&state.db, None, store::Page::ALL).await?;
-    all_logs.reverse();
+    let (recent_models, _) =
+        newest_first(store::models::newest(&state.db, &ModelFilter::default(), RECENT).await?);
+    let (recent_logs, _) = newest_first(store::logs::newest(&state.db, None, RECENT).await?);
     let data = model_page::PageData {
         model,
         logs,
-        all_models,
-        all_logs,
+        recent_models,
+        recent_logs,
         token_required: state.config.token.is_some(),
     };
     Ok(page_response(
