@@ -7,10 +7,11 @@
 //! `QUADID_SOAK_SECS` sets the length (default 20 s here; `scripts/soak.sh` runs 10 minutes on
 //! a release build) and `QUADID_SOAK_HEALTH_MS` the slowest /healthz answer allowed (default
 //! 1 000 ms for a debug build sharing 2 cores with the test's own clients; the script asks
-//! 50 ms of the release build). Checked: /healthz answered throughout within that bound, the
-//! resident memory after the run within 1.5× (plus 16 MiB) of the baseline, the open files back
-//! to the baseline (give or take 4) once the probes' connections are cut,
-//! and every acknowledged upload and model there at the end. Linux only (/proc).
+//! 50 ms of the release build). Checked: /healthz answered throughout within that bound; the
+//! resident memory after the run within 1.5× (plus 16 MiB) of the baseline, beside what the
+//! caches may hold (their budgets, read from the same variables as the server's); the open
+//! files back to the baseline (give or take 4) once the probes' connections are cut; and every
+//! acknowledged upload and model there at the end. Linux only (/proc).
 #![cfg(all(feature = "server", target_os = "linux"))]
 
 mod common;
@@ -324,9 +325,13 @@ fn a_soak_of_mixed_and_hostile_traffic_keeps_the_server_responsive_and_flat() {
         worst <= Duration::from_millis(health_ms),
         "/healthz took {worst:?} (bound {health_ms} ms)"
     );
+    // The caches fill up to their budgets by design (the parsed logs' in saw teeth: full, it
+    // is emptied), so the bound allows them on top of the baseline's half.
+    let caches_kib =
+        (env_number("QUADID_LOG_CACHE_MB", 64) + env_number("QUADID_MODEL_CACHE_MB", 32)) * 1024;
     assert!(
-        rss_end <= rss_warm * 3 / 2 + 16 * 1024,
-        "memory grew: {rss_warm} -> {rss_end} KiB"
+        rss_end <= rss_warm * 3 / 2 + 16 * 1024 + caches_kib,
+        "memory grew: {rss_warm} -> {rss_end} KiB (caches {caches_kib} KiB)"
     );
     assert!(
         fds_end <= fds_warm + 4,

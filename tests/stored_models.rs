@@ -48,6 +48,19 @@ async fn insert_old(db: &Db, row: &Value) {
     .expect("a quadid 0.1 row inserts");
 }
 
+/// A fresh database of the suite's engine with the fixture's rows in it (the first part is
+/// kept for as long as the database is used), or none when that engine is not set up.
+async fn fixture_db() -> Option<(common::TestDb, Db)> {
+    let test_db = fresh_db(suite_engine()).await?;
+    let db = Db::connect(&test_db.url, 2)
+        .await
+        .expect("opens and migrates");
+    for row in &fixture() {
+        insert_old(&db, row).await;
+    }
+    Some((test_db, db))
+}
+
 async fn set_column(db: &Db, sql: &'static str, id: i64) {
     match db {
         Db::Sqlite(p) => sqlx::query(sql).bind(id).execute(p).await.map(drop),
@@ -59,17 +72,11 @@ async fn set_column(db: &Db, sql: &'static str, id: i64) {
 #[tokio::test]
 async fn rows_written_by_quadid_0_1_read_back_as_typed_fits() {
     let engine = suite_engine();
-    let Some(test_db) = fresh_db(engine).await else {
+    let Some((_test_db, db)) = fixture_db().await else {
         eprintln!("skipped: QUADID_TEST_POSTGRES is not set");
         return;
     };
-    let db = Db::connect(&test_db.url, 2)
-        .await
-        .expect("opens and migrates");
     let rows = fixture();
-    for row in &rows {
-        insert_old(&db, row).await;
-    }
     let models = store::models::list(&db, &ModelFilter::default(), Page::ALL)
         .await
         .expect("every row decodes");
@@ -149,17 +156,10 @@ async fn rows_written_by_quadid_0_1_read_back_as_typed_fits() {
 
 #[tokio::test]
 async fn the_newest_models_are_the_last_of_the_whole_list_and_the_kinds_each_once() {
-    let engine = suite_engine();
-    let Some(test_db) = fresh_db(engine).await else {
+    let Some((_test_db, db)) = fixture_db().await else {
         eprintln!("skipped: QUADID_TEST_POSTGRES is not set");
         return;
     };
-    let db = Db::connect(&test_db.url, 2)
-        .await
-        .expect("opens and migrates");
-    for row in &fixture() {
-        insert_old(&db, row).await;
-    }
     let ids = |models: &[store::StoredModel]| models.iter().map(|m| m.id).collect::<Vec<_>>();
     let all = store::models::list(&db, &ModelFilter::default(), Page::ALL)
         .await

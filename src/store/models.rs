@@ -470,34 +470,22 @@ async fn read_page(
     page: Page,
     [models, sources, tags]: [&'static str; 3],
 ) -> Result<Vec<StoredModel>, sqlx::Error> {
+    // The same parameters to each of the three statements.
+    macro_rules! bound {
+        ($sql:expr) => {
+            sqlx::query_as($sql)
+                .bind(&filter.kind)
+                .bind(&filter.drone)
+                .bind(filter.log)
+                .bind(page.after)
+                .bind(page.limit)
+                .bind(&filter.tag)
+        };
+    }
     let (rows, sources, tags): (Vec<ModelRow>, Vec<SourceRow>, Vec<TagRow>) = on_db!(db, p => {
-        let rows = sqlx::query_as(models)
-            .bind(&filter.kind)
-            .bind(&filter.drone)
-            .bind(filter.log)
-            .bind(page.after)
-            .bind(page.limit)
-            .bind(&filter.tag)
-            .fetch_all(p)
-            .await?;
-        let sources = sqlx::query_as(sources)
-            .bind(&filter.kind)
-            .bind(&filter.drone)
-            .bind(filter.log)
-            .bind(page.after)
-            .bind(page.limit)
-            .bind(&filter.tag)
-            .fetch_all(p)
-            .await?;
-        let tags = sqlx::query_as(tags)
-            .bind(&filter.kind)
-            .bind(&filter.drone)
-            .bind(filter.log)
-            .bind(page.after)
-            .bind(page.limit)
-            .bind(&filter.tag)
-            .fetch_all(p)
-            .await?;
+        let rows = bound!(models).fetch_all(p).await?;
+        let sources = bound!(sources).fetch_all(p).await?;
+        let tags = bound!(tags).fetch_all(p).await?;
         (rows, sources, tags)
     });
     join(rows, sources, tags)
