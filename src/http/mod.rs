@@ -96,11 +96,11 @@ pub struct Config {
     pub model_cache_bytes: usize,
     /// The most bytes of parsed logs kept (0: none).
     pub log_cache_bytes: usize,
-    /// The async runtime's threads, which answer requests (`quadid serve` only): three per
-    /// CPU by default. Beside CPU-bound fits, uploads and a busy database on the same cores, a
+    /// The async runtime's threads, which answer requests (`quadid serve` only): two per CPU
+    /// by default. Beside CPU-bound fits, uploads and a busy database on the same cores, a
     /// runtime with a thread per CPU has no thread waiting for the next request when every one
     /// is busy, and a short request (`/healthz`) waits for the scheduler to hand one back;
-    /// with spare threads one is always parked on the sockets (README: Hardening, the soak).
+    /// with spare threads one is usually parked on the sockets (README: Hardening, the soak).
     pub runtime_threads: usize,
 }
 
@@ -127,7 +127,7 @@ impl Default for Config {
             cors_origins: Vec::new(),
             model_cache_bytes: cache::BUDGET_BYTES,
             log_cache_bytes: cache::LOG_BUDGET_BYTES,
-            runtime_threads: 3 * cpus,
+            runtime_threads: 2 * cpus,
         }
     }
 }
@@ -602,7 +602,7 @@ mod tests {
         let defaults = config_of(&[]).expect("defaults");
         assert_eq!(defaults.model_cache_bytes, cache::BUDGET_BYTES);
         assert_eq!(defaults.log_cache_bytes, cache::LOG_BUDGET_BYTES);
-        assert_eq!(defaults.runtime_threads, 3 * defaults.workers);
+        assert_eq!(defaults.runtime_threads, 2 * defaults.workers);
         let set = config_of(&[
             ("QUADID_LOG_CACHE_MB", "0"),
             ("QUADID_MODEL_CACHE_MB", " 8 "),
