@@ -394,42 +394,28 @@ macro_rules! model_filter {
     };
 }
 
-/// [`newest`]'s page: the last `$5` ids, in id order.
-macro_rules! model_filter_newest {
+/// The lowest id among the last `$5` that `model_conditions!` lets through: where
+/// [`newest`]'s page starts.
+macro_rules! oldest_of_newest {
     () => {
         concat!(
-            "id IN (SELECT id FROM models WHERE ",
+            "SELECT min(id) FROM (SELECT id FROM models WHERE ",
             model_conditions!(),
-            " ORDER BY id DESC LIMIT $5) ORDER BY id"
+            " ORDER BY id DESC LIMIT $5) AS newest"
         )
     };
 }
 
-/// The three statements that read a page of models: the rows, their sources, their tags.
-macro_rules! page_statements {
-    ($filter:ident) => {
-        [
-            concat!(
-                "SELECT ",
-                model_columns!(),
-                " FROM models WHERE ",
-                $filter!()
-            ),
-            // The page again as a subquery keeps the sources to one statement on both
-            // engines, with no list of ids to bind.
-            concat!(
-                "SELECT model_id, log_id, log_name, log_sha256 FROM model_logs \
-                 WHERE model_id IN (SELECT id FROM models WHERE ",
-                $filter!(),
-                ") ORDER BY model_id, position"
-            ),
-            concat!(
-                "SELECT model_id, tag FROM model_tags \
-                 WHERE model_id IN (SELECT id FROM models WHERE ",
-                $filter!(),
-                ") ORDER BY model_id, tag"
-            ),
-        ]
+/// The same parameters to each statement of a page: the filter's, and the page's.
+macro_rules! bound {
+    ($query:expr, $filter:expr, $page:expr) => {
+        $query
+            .bind(&$filter.kind)
+            .bind(&$filter.drone)
+            .bind($filter.log)
+            .bind($page.after)
+            .bind($page.limit)
+            .bind(&$filter.tag)
     };
 }
 
@@ -439,12 +425,49 @@ pub async fn list(
     filter: &ModelFilter,
     page: Page,
 ) -> Result<Vec<StoredModel>, sqlx::Error> {
-    read_page(db, filter, page, page_statements!(model_filter)).await
+    let (rows, sources, tags): (Vec<ModelRow>, Vec<SourceRow>, Vec<TagRow>) = on_db!(db, p => {
+        let rows = bound!(
+            sqlx::query_as(concat!("SELECT ", model_columns!(), " FROM models WHERE ", model_filter!())),
+            filter,
+            page
+        )
+        .fetch_all(p)
+        .await?;
+        // The page again as a subquery keeps the sources to one statement on both engines,
+        // with no list of ids to bind.
+        let sources = bound!(
+            sqlx::query_as(concat!(
+                "SELECT model_id, log_id, log_name, log_sha256 FROM model_logs \
+                 WHERE model_id IN (SELECT id FROM models WHERE ",
+                model_filter!(),
+                ") ORDER BY model_id, position"
+            )),
+            filter,
+            page
+        )
+        .fetch_all(p)
+        .await?;
+        let tags = bound!(
+            sqlx::query_as(concat!(
+                "SELECT model_id, tag FROM model_tags \
+                 WHERE model_id IN (SELECT id FROM models WHERE ",
+                model_filter!(),
+                ") ORDER BY model_id, tag"
+            )),
+            filter,
+            page
+        )
+        .fetch_all(p)
+        .await?;
+        (rows, sources, tags)
+    });
+    join(rows, sources, tags)
 }
 
 /// The newest `limit` models matching `filter`, in id order (oldest first): what a page that
 /// shows the recent models reads, in time and memory bounded by `limit` however many are
-/// stored.
+/// stored. It is [`list`]'s page from the oldest of them, so that a model stored meanwhile
+/// (a newer id) changes nothing, and one deleted meanwhile is replaced by the next newer.
 pub async fn newest(
     db: &Db,
     filter: &ModelFilter,
@@ -454,7 +477,23 @@ pub async fn newest(
         after: 0,
         limit: i64::try_from(limit).unwrap_or(i64::MAX),
     };
-    read_page(db, filter, page, page_statements!(model_filter_newest)).await
+    let oldest: Option<i64> = on_db!(db, p => bound!(
+        sqlx::query_scalar(oldest_of_newest!()),
+        filter,
+        page
+    )
+    .fetch_one(p)
+    .await)?;
+    match oldest {
+        Some(id) => {
+            let from = Page {
+                after: id - 1,
+                ..page
+            };
+            list(db, filter, from).await
+        }
+        None => Ok(Vec::new()),
+    }
 }
 
 /// The kinds of model stored, each once, in order.
@@ -462,33 +501,6 @@ pub async fn kinds(db: &Db) -> Result<Vec<String>, sqlx::Error> {
     on_db!(db, p => sqlx::query_scalar("SELECT DISTINCT kind FROM models ORDER BY kind")
         .fetch_all(p)
         .await)
-}
-
-async fn read_page(
-    db: &Db,
-    filter: &ModelFilter,
-    page: Page,
-    [models, sources, tags]: [&'static str; 3],
-) -> Result<Vec<StoredModel>, sqlx::Error> {
-    // The same parameters to each of the three statements.
-    macro_rules! bound {
-        ($sql:expr) => {
-            sqlx::query_as($sql)
-                .bind(&filter.kind)
-                .bind(&filter.drone)
-                .bind(filter.log)
-                .bind(page.after)
-                .bind(page.limit)
-                .bind(&filter.tag)
-        };
-    }
-    let (rows, sources, tags): (Vec<ModelRow>, Vec<SourceRow>, Vec<TagRow>) = on_db!(db, p => {
-        let rows = bound!(models).fetch_all(p).await?;
-        let sources = bound!(sources).fetch_all(p).await?;
-        let tags = bound!(tags).fetch_all(p).await?;
-        (rows, sources, tags)
-    });
-    join(rows, sources, tags)
 }
 
 /// Changes the name, notes and/or tags (a list replaces them); `None` when there is no such
