@@ -104,6 +104,14 @@ pub fn path_segment(value: &str) -> String {
     out
 }
 
+/// A `<select>`'s option for a stored log: "ID: name", chosen or not.
+pub fn log_option(h: &mut Html, id: i64, name: &str, selected: bool) {
+    h.raw("<option value=\"")
+        .int(id)
+        .raw(if selected { "\" selected>" } else { "\">" });
+    h.int(id).raw(": ").text(name).raw("</option>");
+}
+
 /// A link to a drone's cross-validation page.
 pub fn drone_link(h: &mut Html, drone: &str) {
     h.raw("<a class=\"drone\" href=\"/drones/")

@@ -2,7 +2,7 @@
 //! filters by kind, log and drone; the fit jobs queued, running and recent; the stored logs;
 //! and the forms to upload a log, fit it and compare models on a log.
 
-use super::html::{drone_link, page, percent, Html};
+use super::html::{drone_link, log_option, page, percent, Html};
 use super::summary;
 use super::RECENT;
 use crate::store::jobs::{Job, JobStatus};
@@ -135,14 +135,7 @@ fn filter_form(h: &mut Html, d: &IndexData) {
             .raw("</option>");
     }
     for log in &d.logs {
-        h.raw("<option value=\"")
-            .int(log.id)
-            .raw(if d.filter.log == Some(log.id) {
-                "\" selected>"
-            } else {
-                "\">"
-            });
-        h.int(log.id).raw(": ").text(&log.name).raw("</option>");
+        log_option(h, log.id, &log.name, d.filter.log == Some(log.id));
     }
     h.raw("</select></label><label>drone <input name=\"drone\" value=\"")
         .text(d.filter.drone.as_deref().unwrap_or(""))
@@ -189,13 +182,7 @@ fn model_row(h: &mut Html, m: &StoredModel) {
 /// A `<select>`'s options, one per stored log: "ID: name".
 fn log_options(h: &mut Html, logs: &[StoredLog]) {
     for log in logs {
-        h.raw("<option value=\"")
-            .int(log.id)
-            .raw("\">")
-            .int(log.id)
-            .raw(": ")
-            .text(&log.name)
-            .raw("</option>");
+        log_option(h, log.id, &log.name, false);
     }
 }
 

@@ -2,7 +2,7 @@
 //! their 95 % intervals, the lab's figures, the theoretical model beside it, and the forms to
 //! rename, delete, download and compare it.
 
-use super::html::{drone_link, page, percent, sig, Html};
+use super::html::{drone_link, log_option, page, percent, sig, Html};
 use super::plots;
 use super::summary::{self, Theory};
 use crate::identify::FitStatus;
@@ -512,13 +512,6 @@ fn compare_form(h: &mut Html, d: &PageData) {
         model_check(h, other, other.id == d.model.id);
     }
     h.raw("</fieldset><button type=\"submit\">Compare</button></form></section>");
-}
-
-fn log_option(h: &mut Html, id: i64, name: &str, selected: bool) {
-    h.raw("<option value=\"")
-        .int(id)
-        .raw(if selected { "\" selected>" } else { "\">" });
-    h.int(id).raw(": ").text(name).raw("</option>");
 }
 
 fn model_check(h: &mut Html, m: &StoredModel, checked: bool) {
