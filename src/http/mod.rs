@@ -148,24 +148,24 @@ impl Config {
     /// [`from_env`](Self::from_env) with the variables looked up by `lookup`.
     pub fn from_vars(lookup: impl Fn(&str) -> Option<String>) -> Result<Self, String> {
         let var = |name: &str| lookup(name).filter(|v| !v.trim().is_empty());
-        let number = |name: &str, default: usize| match var(name) {
-            None => Ok(default),
-            Some(v) => v
-                .trim()
-                .parse::<usize>()
-                .ok()
-                .filter(|n| *n > 0)
-                .ok_or(format!("{name}={v:?} is not a positive integer")),
+        let number = |name: &str, default: usize| {
+            setting(name, var(name), default, "a positive integer", |v| {
+                v.parse::<usize>().ok().filter(|n| *n > 0)
+            })
         };
-        let seconds = |name: &str, default: Duration| match var(name) {
-            None => Ok(default),
-            Some(v) => v
-                .trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|s| s.is_finite() && *s > 0.0 && *s < 1e9)
-                .map(Duration::from_secs_f64)
-                .ok_or(format!("{name}={v:?} is not a positive number of seconds")),
+        let seconds = |name: &str, default: Duration| {
+            setting(
+                name,
+                var(name),
+                default,
+                "a positive number of seconds",
+                |v| {
+                    v.parse::<f64>()
+                        .ok()
+                        .filter(|s| s.is_finite() && *s > 0.0 && *s < 1e9)
+                        .map(Duration::from_secs_f64)
+                },
+            )
         };
         let list = |name: &str| {
             var(name).map(|v| {
@@ -175,17 +175,19 @@ impl Config {
                     .collect::<Vec<_>>()
             })
         };
-        let mebibytes = |name: &str, default: usize| match var(name) {
-            None => Ok(default),
-            Some(v) => v
-                .trim()
-                .parse::<usize>()
-                .ok()
-                .filter(|n| *n <= 1 << 20)
-                .map(|n| n << 20)
-                .ok_or(format!(
-                    "{name}={v:?} is not a number of MiB (0 to 1048576)"
-                )),
+        let mebibytes = |name: &str, default: usize| {
+            setting(
+                name,
+                var(name),
+                default,
+                "a number of MiB (0 to 1048576)",
+                |v| {
+                    v.parse::<usize>()
+                        .ok()
+                        .filter(|n| *n <= 1 << 20)
+                        .map(|n| n << 20)
+                },
+            )
         };
         let defaults = Self::default();
         let ms = |name: &str, default: Duration| {
@@ -224,6 +226,21 @@ impl Config {
             log_cache_bytes: mebibytes("QUADID_LOG_CACHE_MB", defaults.log_cache_bytes)?,
             runtime_threads: number("QUADID_RUNTIME_THREADS", defaults.runtime_threads)?,
         })
+    }
+}
+
+/// Variable `name`'s `value` read by `read` (trimmed), `default` when unset, or an error that
+/// names the variable, the value and `what` it must be.
+fn setting<T>(
+    name: &str,
+    value: Option<String>,
+    default: T,
+    what: &str,
+    read: impl Fn(&str) -> Option<T>,
+) -> Result<T, String> {
+    match value {
+        None => Ok(default),
+        Some(v) => read(v.trim()).ok_or(format!("{name}={v:?} is not {what}")),
     }
 }
 
