@@ -4,6 +4,13 @@
 // Each target uses one of these.
 #![allow(dead_code)]
 
+use quadid::api::limits::{MAX_IDS, MAX_POINTS, MAX_TAGS, MAX_TAG_CHARS};
+use quadid::api::{
+    self, CompareRequest, FitBody, ModelPatch, RequestError, SimulateRequest, TheoryRequest,
+    ValidateRequest,
+};
+use quadid::identify::pitch::PitchPlanOptions;
+use quadid::identify::plan::PlanOptions;
 use quadid::identify::{
     Fit, FitKind, FitSettings, FrequencyTable, HeightOptions, PitchSineOptions, PitchTableOptions,
     PitchTimeOptions, TfOptions, TheorySpec,
@@ -74,5 +81,74 @@ pub fn stored_json(bytes: &[u8]) {
     let _ = serde_json::from_str::<PitchTableOptions>(text);
     if let Ok(spec) = serde_json::from_str::<TheorySpec>(text) {
         let _ = spec.build();
+    }
+}
+
+/// A refusal says what is wrong.
+fn refused(e: RequestError) {
+    assert!(!e.code.is_empty() && !e.message.is_empty(), "{e:?}");
+}
+
+/// Every route's JSON body read as the service reads it ([`quadid::api`]): decoded into its
+/// request type and checked. A refusal names what is wrong; what passes is within the limits
+/// (ids, tags, a generated signal's points), so the route never allocates past them.
+pub fn request_body(bytes: &[u8]) {
+    match api::decode::<CompareRequest>(bytes).and_then(|r| r.check().map(|()| r)) {
+        Ok(r) => assert!(!r.model_ids.is_empty() && r.model_ids.len() <= MAX_IDS),
+        Err(e) => refused(e),
+    }
+    match api::decode::<SimulateRequest>(bytes).and_then(|r| r.generated()) {
+        Ok(Some((t, u))) => assert!(t.len() <= MAX_POINTS && u.len() <= MAX_POINTS),
+        Ok(None) => {}
+        Err(e) => refused(e),
+    }
+    match api::decode::<ValidateRequest>(bytes).and_then(|r| r.check()) {
+        Ok((ids, lags)) => assert!(!ids.is_empty() && ids.len() <= MAX_IDS && lags > 0),
+        Err(e) => refused(e),
+    }
+    match api::decode::<ModelPatch>(bytes).and_then(ModelPatch::checked) {
+        Ok(p) => {
+            let tags = p.tags.unwrap_or_default();
+            assert!(tags.len() <= MAX_TAGS && tags.windows(2).all(|w| w[0] < w[1]));
+            assert!(tags
+                .iter()
+                .all(|t| !t.is_empty() && t.chars().count() <= MAX_TAG_CHARS));
+        }
+        Err(e) => refused(e),
+    }
+    // The fit routes, the theory route and the plan route read a JSON object first.
+    let body = match api::decode::<serde_json::Value>(bytes) {
+        Ok(body) => body,
+        Err(e) => return refused(e),
+    };
+    match FitBody::parse(body.clone()) {
+        Ok(fit) => {
+            assert!(fit.log_ids.len() <= MAX_IDS);
+            let options = [
+                fit.options::<HeightOptions>().err(),
+                fit.options::<TfOptions>().err(),
+                fit.options::<PitchSineOptions>().err(),
+                fit.options::<PitchTimeOptions>().err(),
+                fit.options::<PitchTableOptions>().err(),
+            ];
+            options.into_iter().flatten().for_each(refused);
+        }
+        Err(e) => refused(e),
+    }
+    match TheoryRequest::parse(body.clone()) {
+        Ok(t) => {
+            let _ = t.theory.build();
+        }
+        Err(e) => refused(e),
+    }
+    if let Ok(o) = serde_json::from_value::<PlanOptions>(body.clone()) {
+        if let Err(e) = quadid::identify::plan::check(&o) {
+            assert!(!e.is_empty());
+        }
+    }
+    if let Ok(o) = serde_json::from_value::<PitchPlanOptions>(body) {
+        if let Err(e) = quadid::identify::pitch::plan::check(&o) {
+            assert!(!e.is_empty());
+        }
     }
 }

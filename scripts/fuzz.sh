@@ -13,7 +13,7 @@ cd "$(dirname "$0")/../fuzz"
 runs="${1:-10000000}"
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(csv mat schedule frequency_table stored_json)
+[ ${#targets[@]} -gt 0 ] || targets=(csv mat schedule frequency_table stored_json request_body)
 # With cargo-fuzz (installed from crates.io if missing), or else the same instrumented build by
 # hand: the libFuzzer flags cargo-fuzz passes, for the host target only so that build scripts
 # stay uninstrumented.

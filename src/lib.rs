@@ -17,6 +17,8 @@
 //! - [`synth`]: the simulator behind the sample logs of `data/`, with their ground truth.
 //! - [`montecarlo`]: coverage of the height fits' intervals over many simulated flights, and the
 //!   Cramér–Rao bound they are held against.
+//! - [`api`]: the service's request bodies, decoded and checked (ids, ranges, the size of a
+//!   generated signal) before anything is allocated, so the fuzzers try what a request meets.
 //! - [`plot`]: line and marker plots as SVG text (nice ticks, log axes, legends), for the
 //!   dashboard's figures.
 //!
@@ -33,6 +35,7 @@
 //!
 //! Nothing in the core imports the shell.
 
+pub mod api;
 #[cfg(feature = "cli")]
 pub mod cli;
 #[cfg(feature = "server")]

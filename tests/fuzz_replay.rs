@@ -5,7 +5,7 @@
 #[path = "../fuzz/checks.rs"]
 mod checks;
 
-use checks::{csv, frequency_table, mat, schedule, stored_json};
+use checks::{csv, frequency_table, mat, request_body, schedule, stored_json};
 use std::path::{Path, PathBuf};
 
 fn inputs(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
@@ -137,4 +137,78 @@ fn frequency_tables_and_their_mutations_never_panic() {
 #[test]
 fn stored_results_settings_and_options_and_their_mutations_never_panic() {
     replay_and_mutate("stored_json", stored_json, 0, 300);
+}
+
+#[test]
+fn request_bodies_and_their_mutations_never_panic_and_stay_within_the_limits() {
+    replay_and_mutate("request_body", request_body, 0, 300);
+}
+
+/// The request corpus starts the fuzzer inside each route's accepting path: every seed is a
+/// body its route takes, named by its route.
+#[test]
+fn each_request_seed_is_a_body_its_route_accepts() {
+    use quadid::api::{self, CompareRequest, FitBody, ModelPatch, SimulateRequest};
+    use quadid::api::{TheoryRequest, ValidateRequest};
+    use quadid::identify::{pitch::PitchPlanOptions, plan::PlanOptions, TfOptions};
+    use quadid::identify::{HeightOptions, PitchSineOptions, PitchTableOptions, PitchTimeOptions};
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus/request_body");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).expect("the request corpus") {
+        let path = entry.unwrap().path();
+        let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+        let bytes = std::fs::read(&path).unwrap();
+        let body = || api::decode::<serde_json::Value>(&bytes).unwrap();
+        let fit = || FitBody::parse(body()).unwrap();
+        let said = |e: &dyn std::fmt::Display| e.to_string();
+        let decoded: Result<(), String> = match name.as_str() {
+            "compare" => api::decode::<CompareRequest>(&bytes)
+                .and_then(|r| r.check())
+                .map_err(|e| said(&e)),
+            n if n.starts_with("simulate") => api::decode::<SimulateRequest>(&bytes)
+                .and_then(|r| r.generated())
+                .map(drop)
+                .map_err(|e| said(&e)),
+            "validate" => api::decode::<ValidateRequest>(&bytes)
+                .and_then(|r| r.check())
+                .map(drop)
+                .map_err(|e| said(&e)),
+            "patch" => api::decode::<ModelPatch>(&bytes)
+                .and_then(ModelPatch::checked)
+                .map(drop)
+                .map_err(|e| said(&e)),
+            n if n.starts_with("theory") => TheoryRequest::parse(body())
+                .map_err(|e| said(&e))
+                .and_then(|t| t.theory.build().map(drop).map_err(|e| said(&e))),
+            "fit_height" => fit()
+                .options::<HeightOptions>()
+                .map(drop)
+                .map_err(|e| said(&e)),
+            "fit_tf" => fit().options::<TfOptions>().map(drop).map_err(|e| said(&e)),
+            "fit_pitch_sine" => fit()
+                .options::<PitchSineOptions>()
+                .map(drop)
+                .map_err(|e| said(&e)),
+            n if n.starts_with("fit_pitch_table") => fit()
+                .options::<PitchTableOptions>()
+                .map(drop)
+                .map_err(|e| said(&e)),
+            "fit_pitch_time" => fit()
+                .options::<PitchTimeOptions>()
+                .map(drop)
+                .map_err(|e| said(&e)),
+            "plan_height" => serde_json::from_value::<PlanOptions>(body())
+                .map_err(|e| said(&e))
+                .and_then(|o| quadid::identify::plan::check(&o)),
+            "plan_pitch" => serde_json::from_value::<PitchPlanOptions>(body())
+                .map_err(|e| said(&e))
+                .and_then(|o| quadid::identify::pitch::plan::check(&o)),
+            other => panic!("{other}: name a request seed by its route"),
+        };
+        if let Err(e) = decoded {
+            panic!("{}: not a body its route accepts: {e}", path.display());
+        }
+        seen += 1;
+    }
+    assert!(seen >= 12, "only {seen} request seeds");
 }

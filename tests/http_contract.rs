@@ -203,9 +203,9 @@ fn ids_have_int64_bounds_and_id_lists_a_size_limit() {
     assert_eq!(id["maximum"], i64::MAX);
     let compare = &spec["paths"]["/api/compare"]["post"]["requestBody"]["content"]
         ["application/json"]["schema"]["properties"]["model_ids"];
-    assert_eq!(compare["maxItems"], quadid::http::limits::MAX_IDS);
+    assert_eq!(compare["maxItems"], quadid::api::limits::MAX_IDS);
     let fit = &spec["components"]["schemas"]["HeightFitRequest"]["properties"]["log_ids"];
-    assert_eq!(fit["maxItems"], quadid::http::limits::MAX_IDS);
+    assert_eq!(fit["maxItems"], quadid::api::limits::MAX_IDS);
 }
 
 /// What every route can answer before its handler runs is documented on every operation.

@@ -3,10 +3,10 @@
 
 use super::error::AppError;
 use super::extract::{Path, Query};
-use super::limits::{check_grid, check_points, grid_points, over_limit};
 use super::models::{load_model, load_tf};
 use super::respond::{negotiate, Table};
 use super::{AppResult, AppState};
+use crate::api::limits::{check_band, check_grid, check_points, grid_points};
 use crate::identify::bands::{self, Band, BandError};
 use crate::model::tf::{pairs, PoleDamping};
 use crate::model::FrequencyResponse;
@@ -56,21 +56,6 @@ pub(super) struct BandInfo {
     level: f64,
     method: &'static str,
     failed_draws: usize,
-}
-
-/// The most samples a band is computed over (each band is about 400 responses).
-pub(super) const MAX_BAND_POINTS: usize = 20_000;
-
-/// A band of `points` samples at `level` is asked for: its size within bounds.
-pub(super) fn check_band(level: Option<f64>, points: usize) -> AppResult<()> {
-    if level.is_some() && points > MAX_BAND_POINTS {
-        return Err(over_limit(
-            "points with ci",
-            format!("{points} points"),
-            MAX_BAND_POINTS,
-        ));
-    }
-    Ok(())
 }
 
 pub(super) fn band_error(e: BandError) -> AppError {

@@ -3,7 +3,6 @@
 
 use super::error::AppError;
 use super::extract::Json;
-use super::limits::check_ids;
 use super::logs::load_flight_log;
 use super::models::load_model;
 use super::respond::{negotiate, Table};
@@ -11,22 +10,13 @@ use super::simulate::{
     fit_percent, log_signals, own_selection, respond_from, LogSignals, OwnSelection,
 };
 use super::{AppResult, AppState};
+use crate::api::CompareRequest;
 use crate::dashboard::side_by_side::{parameter_rows, step_metrics, ParameterRow, StepMetrics};
 use crate::store::StoredModel;
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;
-use serde::{Deserialize, Serialize};
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CompareRequest {
-    log_id: i64,
-    model_ids: Vec<i64>,
-    input: Option<String>,
-    output: Option<String>,
-    window: Option<[f64; 2]>,
-}
+use serde::Serialize;
 
 #[derive(Serialize)]
 struct Comparison {
@@ -58,11 +48,7 @@ pub async fn compare_models(
     headers: HeaderMap,
     Json(req): Json<CompareRequest>,
 ) -> AppResult<Response> {
-    if req.model_ids.is_empty() {
-        let message = "model_ids must name at least one model";
-        return Err(AppError::invalid("no_models", message));
-    }
-    check_ids("model_ids", &req.model_ids)?;
+    req.check()?;
     let (stored, log) = load_flight_log(&state, req.log_id).await?;
     let mut compared = Vec::with_capacity(req.model_ids.len());
     for &id in &req.model_ids {

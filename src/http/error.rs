@@ -139,6 +139,12 @@ impl IntoResponse for AppError {
     }
 }
 
+impl From<crate::api::RequestError> for AppError {
+    fn from(e: crate::api::RequestError) -> Self {
+        Self::invalid(e.code, e.message)
+    }
+}
+
 impl From<ModelError> for AppError {
     fn from(e: ModelError) -> Self {
         Self::invalid("invalid_model", e.to_string())

@@ -60,8 +60,7 @@ fn is_json(content_type: &str) -> bool {
 impl<T: DeserializeOwned> FromRequest<AppState> for Json<T> {
     type Rejection = AppError;
 
-    /// Every JSON body of the API is an object: an array is refused here, since serde would
-    /// otherwise read one into a struct field by field.
+    /// The body is buffered within the limits, then read by [`crate::api::decode`].
     async fn from_request(req: Request, state: &AppState) -> Result<Self, AppError> {
         let found = content_type(req.headers());
         let limit = state.config.body_limit;
@@ -80,42 +79,8 @@ impl<T: DeserializeOwned> FromRequest<AppState> for Json<T> {
                 limit,
             )
         })?;
-        let first = bytes.iter().find(|b| !b.is_ascii_whitespace());
-        if first.is_some_and(|b| *b != b'{') {
-            let message = "the body must be a JSON object";
-            return Err(AppError::invalid("invalid_json", message));
-        }
-        match axum::Json::<T>::from_bytes(&bytes) {
-            Ok(axum::Json(value)) => Ok(Self(value)),
-            Err(e) => integral_floats_as_integers(&bytes)
-                .map(Self)
-                .ok_or_else(|| rejection(e.status(), e.body_text(), "invalid_json", found, limit)),
-        }
+        Ok(Self(crate::api::decode(&bytes)?))
     }
-}
-
-/// JSON Schema counts `3.0` as an integer, serde does not: a body that failed to read is read
-/// again with every integral number written as an integer (floats take integers too, so
-/// nothing else changes). `None` if that does not help, and the first error stands.
-fn integral_floats_as_integers<T: DeserializeOwned>(bytes: &[u8]) -> Option<T> {
-    fn fix(v: &mut serde_json::Value) -> bool {
-        match v {
-            serde_json::Value::Number(n) if !(n.is_i64() || n.is_u64()) => {
-                let Some(x) = n.as_f64() else { return false };
-                if x.fract() == 0.0 && x.abs() < 9.0e15 {
-                    *v = serde_json::Value::from(x as i64);
-                    return true;
-                }
-                false
-            }
-            serde_json::Value::Array(items) => items.iter_mut().fold(false, |a, i| fix(i) | a),
-            serde_json::Value::Object(map) => map.values_mut().fold(false, |a, i| fix(i) | a),
-            _ => false,
-        }
-    }
-    let mut value: serde_json::Value = serde_json::from_slice(bytes).ok()?;
-    fix(&mut value).then_some(())?;
-    serde_json::from_value(value).ok()
 }
 
 impl<T: DeserializeOwned + Send> FromRequestParts<AppState> for Query<T> {

@@ -10,10 +10,10 @@
 
 use super::error::AppError;
 use super::extract::Json;
-use super::limits::{check_ids, over_limit, MAX_IDS, MAX_ITERATIONS, MAX_ORDER};
 use super::logs::{load_flight_log, load_log};
 use super::models::store_models;
 use super::{AppResult, AppState};
+use crate::api;
 use crate::identify::budget::Spent;
 use crate::identify::from_meta::FromLogMeta;
 pub use crate::identify::FitKind;
@@ -27,7 +27,7 @@ use axum::extract::State;
 use axum::response::Response;
 use serde::de::DeserializeOwned;
 use serde::Deserialize;
-use serde_json::{Map, Value};
+use serde_json::Value;
 use std::collections::BTreeSet;
 
 impl From<IdentifyError> for AppError {
@@ -74,65 +74,6 @@ impl IntoFit for TfFit {
     }
 }
 
-/// A log id as JSON writes it: an integer, or a float with no fraction (`3.0`), which JSON
-/// Schema counts as an integer too.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct LogId(pub i64);
-
-impl<'de> Deserialize<'de> for LogId {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let v = Value::deserialize(d)?;
-        v.as_i64()
-            .or_else(|| {
-                let x = v.as_f64()?;
-                (x.fract() == 0.0 && x.abs() < 9.0e15).then_some(x as i64)
-            })
-            .map(LogId)
-            .ok_or_else(|| serde::de::Error::custom(format!("expected an integer id, got {v}")))
-    }
-}
-
-/// What every fit route takes beside the fit's own options.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Envelope {
-    log_id: Option<LogId>,
-    log_ids: Option<Vec<LogId>>,
-    name: Option<String>,
-    notes: Option<String>,
-    /// Read by the route before the request is parsed (see [`fit_route`]).
-    #[serde(rename = "async")]
-    _queue: Option<bool>,
-    each: Option<bool>,
-    table: Option<InlineTable>,
-    table_csv: Option<String>,
-}
-
-/// The fields of [`Envelope`], by which a body is split from the fit's options.
-const ENVELOPE: [&str; 8] = [
-    "log_id",
-    "log_ids",
-    "name",
-    "notes",
-    "async",
-    "each",
-    "table",
-    "table_csv",
-];
-
-/// A frequency table given inline, named `inline table` unless it says otherwise.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct InlineTable {
-    #[serde(default = "inline_table")]
-    name: String,
-    points: Vec<identify::pitch::FreqPoint>,
-}
-
-fn inline_table() -> String {
-    "inline table".into()
-}
-
 /// A fit request: the data, the model's name and notes, how to run it, and the fit's options
 /// `O` with the names the request set itself.
 #[derive(Debug)]
@@ -141,17 +82,15 @@ struct FitRequest<O> {
     name: Option<String>,
     notes: Option<String>,
     each: bool,
-    table: Option<InlineTable>,
+    table: Option<api::InlineTable>,
     table_csv: Option<String>,
     options: O,
     given: BTreeSet<String>,
 }
 
-/// The options of a fit route: bounded by the service's limits and recorded as the model's
-/// settings.
-trait RouteOptions: DeserializeOwned + Clone + Send + 'static {
-    /// The iterations and model orders asked for, checked against the limits.
-    fn check_limits(&self) -> AppResult<()>;
+/// The options of a fit route: bounded by the service's limits (see [`api::FitLimits`]) and
+/// recorded as the model's settings.
+trait RouteOptions: DeserializeOwned + api::FitLimits + Clone + Send + 'static {
     fn settings(self) -> FitSettings;
     /// The options of log `index` of `count` fitted one by one (`each`).
     fn for_log(&self, _index: usize, _count: usize) -> Self {
@@ -159,24 +98,7 @@ trait RouteOptions: DeserializeOwned + Clone + Send + 'static {
     }
 }
 
-fn check_iterations(n: usize) -> AppResult<()> {
-    match n > MAX_ITERATIONS {
-        true => Err(over_limit("max_iterations", n, MAX_ITERATIONS)),
-        false => Ok(()),
-    }
-}
-
 impl RouteOptions for HeightOptions {
-    fn check_limits(&self) -> AppResult<()> {
-        if self.kp.len() > MAX_IDS {
-            return Err(over_limit(
-                "kp",
-                format!("{} values", self.kp.len()),
-                MAX_IDS,
-            ));
-        }
-        check_iterations(self.max_iterations)
-    }
     fn settings(self) -> FitSettings {
         FitSettings::Height(self)
     }
@@ -191,41 +113,24 @@ impl RouteOptions for HeightOptions {
 }
 
 impl RouteOptions for TfOptions {
-    fn check_limits(&self) -> AppResult<()> {
-        for (key, n) in [("poles", self.poles), ("zeros", self.zeros)] {
-            if n > MAX_ORDER {
-                return Err(over_limit(key, n, MAX_ORDER));
-            }
-        }
-        check_iterations(self.max_iterations)
-    }
     fn settings(self) -> FitSettings {
         FitSettings::Tf(self)
     }
 }
 
 impl RouteOptions for PitchSineOptions {
-    fn check_limits(&self) -> AppResult<()> {
-        check_iterations(self.max_iterations)
-    }
     fn settings(self) -> FitSettings {
         FitSettings::PitchSine(self)
     }
 }
 
 impl RouteOptions for PitchTimeOptions {
-    fn check_limits(&self) -> AppResult<()> {
-        check_iterations(self.max_iterations)
-    }
     fn settings(self) -> FitSettings {
         FitSettings::PitchTime(self)
     }
 }
 
 impl RouteOptions for PitchTableOptions {
-    fn check_limits(&self) -> AppResult<()> {
-        check_iterations(self.max_iterations)
-    }
     fn settings(self) -> FitSettings {
         FitSettings::PitchTable(self)
     }
@@ -236,39 +141,20 @@ fn invalid_body(message: impl Into<String>) -> AppError {
 }
 
 impl<O: RouteOptions> FitRequest<O> {
-    /// Reads a body: the envelope's fields, then the rest as the fit's options (unknown ones
-    /// refused by name), then the limits.
+    /// Reads a body (see [`api::FitBody`]): the envelope's fields, then the rest as the fit's
+    /// options, unknown ones refused by name, within the limits.
     fn parse(body: Value) -> AppResult<Self> {
-        let Value::Object(body) = body else {
-            return Err(invalid_body(
-                "the body must be a JSON object of fit options",
-            ));
-        };
-        let (envelope, options): (Map<String, Value>, Map<String, Value>) = body
-            .into_iter()
-            .filter(|(_, v)| !v.is_null())
-            .partition(|(k, _)| ENVELOPE.contains(&k.as_str()));
-        let e: Envelope = serde_json::from_value(Value::Object(envelope))
-            .map_err(|e| invalid_body(e.to_string()))?;
-        let given = options.keys().cloned().collect();
-        let options: O = serde_json::from_value(Value::Object(options))
-            .map_err(|e| AppError::invalid("invalid_option", e.to_string()))?;
-        let mut log_ids: Vec<i64> = e.log_ids.unwrap_or_default().iter().map(|i| i.0).collect();
-        if let Some(id) = e.log_id {
-            log_ids.insert(0, id.0);
-        }
-        check_ids("log_ids", &log_ids)?;
-        options.check_limits()?;
-        let text = |t: Option<String>| t.filter(|t| !t.trim().is_empty());
+        let body = api::FitBody::parse(body)?;
+        let options = body.options()?;
         Ok(FitRequest {
-            log_ids,
-            name: text(e.name),
-            notes: text(e.notes),
-            each: e.each.unwrap_or(false),
-            table: e.table,
-            table_csv: e.table_csv,
+            given: body.given(),
+            log_ids: body.log_ids,
+            name: body.name,
+            notes: body.notes,
+            each: body.each,
+            table: body.table,
+            table_csv: body.table_csv,
             options,
-            given,
         })
     }
 }

@@ -3,11 +3,11 @@
 use super::cache::LogKey;
 use super::error::AppError;
 use super::extract::{Path, Query};
-use super::limits::check_points;
 use super::page::{listing, PageRequest};
 use super::respond::{created, negotiate, Table};
 use super::upload::{parse_meta, read_upload, Upload};
 use super::{AppResult, AppState};
+use crate::api::limits::check_points;
 use crate::log::{FlightLog, LogError};
 use crate::store::{self, NewLog, StoredLog};
 use axum::extract::{Request, State};

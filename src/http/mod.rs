@@ -17,7 +17,6 @@ mod fits;
 mod guard;
 mod health;
 mod jobs;
-pub mod limits;
 mod logs;
 mod middleware;
 mod models;

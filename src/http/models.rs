@@ -5,15 +5,16 @@ use super::extract::{Json, Path, Query};
 use super::page::{listing, PageRequest};
 use super::respond::created;
 use super::{AppError, AppResult, AppState};
-use crate::identify::{FitSettings, TheorySpec};
+use crate::api::{ModelPatch, TheoryRequest};
+use crate::identify::FitSettings;
 use crate::model::TransferFunction;
-use crate::store::{self, ModelFilter, ModelPatch, NewModel, StoredModel};
+use crate::store::{self, ModelFilter, NewModel, StoredModel};
 use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
-use serde_json::{Map, Value};
+use serde_json::Value;
 
 /// A stored model as the API shows it: the record plus a MATLAB expression of its system.
 /// Its result's long arrays (the simulated output of every window, how each sine point was
@@ -250,17 +251,9 @@ fn json_body(body: Bytes) -> Response {
 pub async fn update_model(
     State(state): State<AppState>,
     Path(id): Path<i64>,
-    Json(mut patch): Json<ModelPatch>,
+    Json(patch): Json<ModelPatch>,
 ) -> AppResult<Response> {
-    if patch.name.as_deref().is_some_and(|n| n.trim().is_empty()) {
-        return Err(AppError::invalid(
-            "invalid_name",
-            "a model's name cannot be blank",
-        ));
-    }
-    if let Some(tags) = patch.tags.take() {
-        patch.tags = Some(normalise_tags(tags)?);
-    }
+    let patch = patch.checked()?;
     let patched = store::models::patch(&state.db, id, &patch).await;
     state.models.invalidate();
     let model = patched?.ok_or(AppError::NotFound {
@@ -268,32 +261,6 @@ pub async fn update_model(
         id,
     })?;
     Ok(axum::Json(ModelView::from(model)).into_response())
-}
-
-/// The most tags a model takes, and the longest tag.
-const MAX_TAGS: usize = 16;
-const MAX_TAG_CHARS: usize = 40;
-
-/// Tags trimmed, sorted and without repeats; a blank, over-long or control-character tag is
-/// a 400 naming it.
-fn normalise_tags(tags: Vec<String>) -> AppResult<Vec<String>> {
-    let bad = |m: String| AppError::invalid("invalid_tag", m);
-    if tags.len() > MAX_TAGS {
-        return Err(bad(format!("tags: at most {MAX_TAGS}, got {}", tags.len())));
-    }
-    let mut out: Vec<String> = Vec::with_capacity(tags.len());
-    for t in tags {
-        let t = t.trim().to_string();
-        if t.is_empty() || t.chars().count() > MAX_TAG_CHARS || t.chars().any(char::is_control) {
-            return Err(bad(format!(
-                "tags: each must be 1 to {MAX_TAG_CHARS} characters without control characters, got {t:?}"
-            )));
-        }
-        out.push(t);
-    }
-    out.sort();
-    out.dedup();
-    Ok(out)
 }
 
 pub async fn delete_model(
@@ -317,27 +284,12 @@ pub async fn create_theory_model(
     State(state): State<AppState>,
     Json(body): Json<Value>,
 ) -> AppResult<Response> {
-    /// What the request says of the model beside the system it describes.
-    #[derive(Deserialize)]
-    struct About {
-        name: Option<String>,
-        notes: Option<String>,
-        drone: Option<String>,
-    }
-    let Value::Object(body) = body else {
-        return Err(AppError::invalid(
-            "invalid_body",
-            "the body must be a JSON object",
-        ));
-    };
-    let (about, system): (Map<String, Value>, Map<String, Value>) = body
-        .into_iter()
-        .partition(|(k, _)| ["name", "notes", "drone"].contains(&k.as_str()));
-    let invalid = |e: serde_json::Error| AppError::invalid("invalid_body", e.to_string());
-    let about: About = serde_json::from_value(Value::Object(about)).map_err(invalid)?;
-    let text = |t: Option<String>| t.filter(|t| !t.trim().is_empty());
-    let (name, notes, drone) = (text(about.name), text(about.notes), text(about.drone));
-    let theory: TheorySpec = serde_json::from_value(Value::Object(system)).map_err(invalid)?;
+    let TheoryRequest {
+        name,
+        notes,
+        drone,
+        theory,
+    } = TheoryRequest::parse(body)?;
     let (fit, default_name) = theory.build()?;
     let model = NewModel {
         name: name.unwrap_or(default_name),

@@ -1,83 +1,26 @@
 //! Simulation on request: a stored model's response to a step, pulse, sinusoid, an input series
 //! or a stored log's input (then compared with the log's output).
 
-use super::analysis::{band_error, check_band, ResponseBand};
+use super::analysis::{band_error, ResponseBand};
 use super::error::AppError;
 use super::extract::{Json, Path};
-use super::limits::{check_grid, check_points};
 use super::logs::load_flight_log;
 use super::models::load_model;
 use super::respond::{negotiate, Table};
 use super::{AppResult, AppState};
+use crate::api::limits::{check_band, check_points};
+use crate::api::{Input, LogInput, SimulateRequest};
 use crate::identify::bands;
 use crate::identify::experiment::{InputSignal, Selection};
 use crate::log::FlightLog;
 use crate::model::TransferFunction;
-use crate::simulate::{forced_response, from_rest, pulse_input, sine_input, time_grid};
+use crate::simulate::{forced_response, from_rest};
 use crate::store::StoredLog;
 use crate::store::StoredModel;
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;
-use serde::{Deserialize, Serialize};
-
-fn one() -> f64 {
-    1.0
-}
-
-/// The input signal of a simulation.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
-enum Input {
-    Step {
-        #[serde(default = "one")]
-        amplitude: f64,
-        #[serde(default)]
-        start: f64,
-    },
-    Pulse {
-        #[serde(default = "one")]
-        amplitude: f64,
-        #[serde(default)]
-        start: f64,
-        width: f64,
-    },
-    Sine {
-        #[serde(default = "one")]
-        amplitude: f64,
-        omega: f64,
-        #[serde(default)]
-        phase: f64,
-    },
-    Series {
-        time: Vec<f64>,
-        values: Vec<f64>,
-    },
-    Log(LogInput),
-}
-
-/// A stored log's signals; the columns default to the log's mapping (`input`, `output`) and
-/// the input to its reference schedule.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct LogInput {
-    log_id: i64,
-    input: Option<String>,
-    output: Option<String>,
-    window: Option<[f64; 2]>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SimulateRequest {
-    input: Input,
-    /// End of the time grid in seconds (generated inputs only; default 10).
-    t_end: Option<f64>,
-    /// Step of the time grid in seconds (generated inputs only; default t_end / 1000).
-    dt: Option<f64>,
-    /// A confidence level (%): the band of the response beside it (`lower`, `upper`).
-    ci: Option<f64>,
-}
+use serde::Serialize;
 
 #[derive(Serialize)]
 struct Simulation {
@@ -100,46 +43,6 @@ struct LogComparison {
     fit_percent: Option<f64>,
 }
 
-/// A time grid from 0 to `t_end` by `dt`, checked and bounded.
-fn grid(t_end: Option<f64>, dt: Option<f64>) -> AppResult<Vec<f64>> {
-    let t_end = t_end.unwrap_or(10.0);
-    let dt = dt.unwrap_or(t_end / 1000.0);
-    check_grid(t_end, dt)?;
-    Ok(time_grid(t_end, dt))
-}
-
-/// Time and input of a generated signal.
-fn generated(
-    input: &Input,
-    t_end: Option<f64>,
-    dt: Option<f64>,
-) -> AppResult<(Vec<f64>, Vec<f64>)> {
-    if let Input::Series { time, values } = input {
-        check_points("input.time", time.len())?;
-        check_points("input.values", values.len())?;
-        return Ok((time.clone(), values.clone()));
-    }
-    let t = grid(t_end, dt)?;
-    let u = match *input {
-        Input::Step { amplitude, start } => t
-            .iter()
-            .map(|&x| if x >= start { amplitude } else { 0.0 })
-            .collect(),
-        Input::Pulse {
-            amplitude,
-            start,
-            width,
-        } => pulse_input(&t, start, width, amplitude),
-        Input::Sine {
-            amplitude,
-            omega,
-            phase,
-        } => sine_input(&t, amplitude, omega, phase),
-        Input::Series { .. } | Input::Log(_) => unreachable!("handled above and by the caller"),
-    };
-    Ok((t, u))
-}
-
 /// `POST /api/models/{id}/simulate`.
 pub async fn simulate_model(
     State(state): State<AppState>,
@@ -150,8 +53,8 @@ pub async fn simulate_model(
     let model = load_model(&state, id).await?;
     let mut sim = match &req.input {
         Input::Log(spec) => simulate_on_log(&state, id, &model, spec).await?,
-        other => {
-            let (time, input) = generated(other, req.t_end, req.dt)?;
+        _ => {
+            let (time, input) = req.generated()?.expect("a log's input is the arm above");
             let tf = model.tf.clone();
             let r = state
                 .compute(move || forced_response(&tf, &time, &input, None))

@@ -3,34 +3,17 @@
 
 use super::error::AppError;
 use super::extract::{Json, Path};
-use super::fits::LogId;
-use super::limits::check_ids;
 use super::logs::load_flight_log;
 use super::models::load_model;
 use super::{AppResult, AppState};
+use crate::api::ValidateRequest;
 use crate::dashboard::validation::{self as matrix, CrossValidation};
 use crate::identify::pitch::{plan_pitch, PitchPlan, PitchPlanOptions};
 use crate::identify::plan::{self, Plan, PlanOptions};
 use crate::identify::{self, Fit, ValidateOptions, Validation};
-use crate::log::ReferenceSchedule;
 use crate::store::{self, ModelFilter};
 use axum::extract::State;
-use serde::{Deserialize, Serialize};
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ValidateRequest {
-    log_id: Option<LogId>,
-    log_ids: Option<Vec<LogId>>,
-    /// The gain the logs were flown with; default each log's own (its metadata), else the
-    /// model's.
-    kp: Option<f64>,
-    window: Option<[f64; 2]>,
-    input: Option<String>,
-    output: Option<String>,
-    reference: Option<ReferenceSchedule>,
-    lags: Option<usize>,
-}
+use serde::Serialize;
 
 #[derive(Serialize)]
 pub struct LogValidation {
@@ -47,38 +30,13 @@ pub struct ValidationReport {
     validations: Vec<LogValidation>,
 }
 
-/// The most lags the correlation tests take.
-const MAX_LAGS: usize = 200;
-
 /// `POST /api/models/{id}/validate`.
 pub async fn validate_model(
     State(state): State<AppState>,
     Path(id): Path<i64>,
     Json(req): Json<ValidateRequest>,
 ) -> AppResult<axum::Json<ValidationReport>> {
-    // log_id first, then log_ids, as the fit routes take them.
-    let mut ids: Vec<i64> = req.log_id.iter().map(|i| i.0).collect();
-    ids.extend(req.log_ids.iter().flatten().map(|i| i.0));
-    if ids.is_empty() {
-        return Err(AppError::invalid(
-            "no_logs",
-            "name the logs to validate on with log_id or log_ids",
-        ));
-    }
-    check_ids("log_ids", &ids)?;
-    let lags = req.lags.unwrap_or(identify::validate::DEFAULT_LAGS);
-    if lags == 0 || lags > MAX_LAGS {
-        return Err(AppError::invalid(
-            "invalid_option",
-            format!("lags: must be 1 to {MAX_LAGS}, got {lags}"),
-        ));
-    }
-    if let Some(kp) = req.kp.filter(|k| !(k.is_finite() && *k > 0.0)) {
-        return Err(AppError::invalid(
-            "invalid_option",
-            format!("kp: must be finite and > 0, got {kp}"),
-        ));
-    }
+    let (ids, lags) = req.check()?;
     let model = load_model(&state, id).await?;
     let mut validations = Vec::with_capacity(ids.len());
     for log_id in ids {

@@ -196,7 +196,9 @@ pub(crate) fn round(v: f64) -> f64 {
     (v * 1e4).round() / 1e4 + 0.0
 }
 
-fn check(o: &PlanOptions) -> Result<(), String> {
+/// The limits a plan is asked within, checked before anything is computed: the message
+/// names the option.
+pub fn check(o: &PlanOptions) -> Result<(), String> {
     if o.kps.is_empty() || o.kps.len() > 50 {
         return Err(format!("kps: give 1 to 50 gains, got {}", o.kps.len()));
     }

@@ -115,15 +115,7 @@ pub struct ModelFilter {
     pub tag: Option<String>,
 }
 
-/// The fields a client may change after creation.
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ModelPatch {
-    pub name: Option<String>,
-    pub notes: Option<String>,
-    /// Replaces the model's tags.
-    pub tags: Option<Vec<String>>,
-}
+pub use crate::api::ModelPatch;
 
 /// A row as stored. `method`, `fit_percent`, `status` and `window` are written from the fit
 /// for SQL to filter and sort on, and read back from the fit itself.

@@ -169,7 +169,7 @@ pub async fn compare_page(
             "tick at least one model: /compare?log=ID&models=1,2",
         ));
     }
-    super::limits::check_ids("models", &ids)?;
+    crate::api::limits::check_ids("models", &ids)?;
     let (stored, flight) = load_flight_log(&state, log_id).await?;
     let mut models = Vec::with_capacity(ids.len());
     for id in ids {

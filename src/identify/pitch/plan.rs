@@ -245,7 +245,9 @@ pub fn plan_pitch(f: &PitchFit, opts: &PitchPlanOptions) -> Result<PitchPlan, Id
     })
 }
 
-fn check(o: &PitchPlanOptions) -> Result<(), String> {
+/// The limits a plan is asked within, checked before anything is computed: the message
+/// names the option.
+pub fn check(o: &PitchPlanOptions) -> Result<(), String> {
     if o.frequencies.is_empty() || o.frequencies.len() > 50 {
         return Err(format!(
             "frequencies: give 1 to 50, got {}",
