@@ -7,7 +7,7 @@
 use quadid::api::limits::{MAX_IDS, MAX_POINTS, MAX_TAGS, MAX_TAG_CHARS};
 use quadid::api::{
     self, CompareRequest, FitBody, ModelPatch, RequestError, SimulateRequest, TheoryRequest,
-    ValidateRequest,
+    UploadFields, ValidateRequest,
 };
 use quadid::identify::pitch::PitchPlanOptions;
 use quadid::identify::plan::PlanOptions;
@@ -90,9 +90,28 @@ fn refused(e: RequestError) {
 }
 
 /// Every route's JSON body read as the service reads it ([`quadid::api`]): decoded into its
-/// request type and checked. A refusal names what is wrong; what passes is within the limits
+/// request type and checked; and an upload's metadata fields. A refusal names what is wrong; what passes is within the limits
 /// (ids, tags, a generated signal's points), so the route never allocates past them.
 pub fn request_body(bytes: &[u8]) {
+    // An upload's metadata: the bytes as every text field at once, then as the column mapping.
+    if let Ok(text) = std::str::from_utf8(bytes) {
+        let field = Some(text.to_string());
+        let fields = UploadFields {
+            name: field.clone(),
+            drone: field.clone(),
+            kp: field.clone(),
+            notes: field.clone(),
+            time: field.clone(),
+            columns: field.clone(),
+            reference: field,
+        };
+        if let Err(e) = api::parse_meta(&fields) {
+            refused(e);
+        }
+        if let Err(e) = api::parse_mapping(text) {
+            refused(e);
+        }
+    }
     match api::decode::<CompareRequest>(bytes).and_then(|r| r.check().map(|()| r)) {
         Ok(r) => assert!(!r.model_ids.is_empty() && r.model_ids.len() <= MAX_IDS),
         Err(e) => refused(e),

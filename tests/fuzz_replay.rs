@@ -203,6 +203,18 @@ fn each_request_seed_is_a_body_its_route_accepts() {
             "plan_pitch" => serde_json::from_value::<PitchPlanOptions>(body())
                 .map_err(|e| said(&e))
                 .and_then(|o| quadid::identify::pitch::plan::check(&o)),
+            n if n.starts_with("upload_columns") => {
+                let text = std::str::from_utf8(&bytes).unwrap();
+                api::parse_mapping(text).map(drop).map_err(|e| said(&e))
+            }
+            "upload_reference" => {
+                let reference = Some(String::from_utf8(bytes.clone()).unwrap());
+                let fields = api::UploadFields {
+                    reference,
+                    ..Default::default()
+                };
+                api::parse_meta(&fields).map(drop).map_err(|e| said(&e))
+            }
             other => panic!("{other}: name a request seed by its route"),
         };
         if let Err(e) = decoded {

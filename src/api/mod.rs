@@ -5,9 +5,13 @@
 //! The routes of `http` read their bodies through [`decode`] and these types and nothing else,
 //! and the fuzz target `request_body` (replayed on stable by `tests/fuzz_replay.rs`) feeds
 //! arbitrary bytes through the same functions: what the fuzzer tries is what a client's request
-//! meets. What needs the store (does the log exist, which columns it has) stays with the routes.
+//! meets. An upload's metadata fields are read here too ([`parse_meta`]). What needs the store
+//! (does the log exist, which columns it has) stays with the routes.
 
 pub mod limits;
+mod upload;
+
+pub use upload::{parse_mapping, parse_meta, UploadFields};
 
 use crate::identify::pitch::FreqPoint;
 use crate::identify::{
