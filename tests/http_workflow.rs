@@ -390,7 +390,8 @@ async fn the_contract_is_served_as_json() {
 /// once: a rename through the API, its log's deletion, its own deletion, and a write to the
 /// database by another connection (as another process would make it), which the server sees
 /// within one poll of SQLite's `data_version` (every 5 ms; the test allows 5 s for a loaded
-/// machine). Also on PostgreSQL, where nothing is kept.
+/// machine); its transfer function, kept for its responses, goes with it. Also on PostgreSQL,
+/// where nothing is kept.
 #[tokio::test]
 async fn a_kept_model_shows_every_change_to_it() {
     let app = spawn_app().await;
@@ -458,7 +459,15 @@ async fn a_kept_model_shows_every_change_to_it() {
     assert!(seen["sources"][0]["log_id"].is_null(), "{seen}");
     assert_eq!(seen["sources"][0]["name"], "kept.csv");
 
+    // Its transfer function is kept too: the step response is the same from the cache, and
+    // gone with the model.
+    let step = format!("{path}/step?t_end=5&dt=0.01");
+    let first_step = app.get_json(&step).await;
+    assert_eq!(first_step["time"].as_array().map(Vec::len), Some(501));
+    assert_eq!(app.get_json(&step).await, first_step);
     let r = app.client.delete(app.url(&path)).send().await;
     assert_eq!(r.expect("delete").status(), 204);
     assert_eq!(app.get(&path).await.status(), 404);
+    assert_eq!(app.get(&step).await.status(), 404);
+    assert_eq!(app.get(&format!("{path}/bode")).await.status(), 404);
 }

@@ -153,6 +153,13 @@ async fn tf_and_fit(
     }
 }
 
+/// The steps of work of `tf`'s time response over `points` samples, for
+/// [`AppState::compute_sized`]: one state update (a square of the order) per sample.
+pub(super) fn response_steps(tf: &crate::model::TransferFunction, points: usize) -> usize {
+    let states = tf.den().len();
+    points.saturating_mul(states * states)
+}
+
 /// `GET /api/models/{id}/bode`.
 pub async fn get_bode(
     State(state): State<AppState>,
@@ -164,8 +171,12 @@ pub async fn get_bode(
     check_band(q.ci, w.len())?;
     let (tf, fit) = tf_and_fit(&state, id, q.ci).await?;
     let ci = q.ci;
+    let steps = match ci {
+        None => w.len() * (tf.num().len() + tf.den().len()),
+        Some(_) => usize::MAX,
+    };
     let (response, band) = state
-        .compute(move || {
+        .compute_sized(steps, move || {
             let band = ci
                 .zip(fit)
                 .map(|(level, fit)| bands::bode_band(&fit, &w, level))
@@ -265,8 +276,12 @@ pub async fn get_step(
     check_band(q.ci, grid_points(t_end, dt) as usize)?;
     let steady = Some(tf.dc_gain()).filter(|g| g.is_finite());
     let level = q.ci;
+    let steps = match level {
+        None => response_steps(&tf, grid_points(t_end, dt) as usize),
+        Some(_) => usize::MAX,
+    };
     let (response, band) = state
-        .compute(move || {
+        .compute_sized(steps, move || {
             let time = time_grid(t_end, dt);
             let band = level
                 .zip(fit)

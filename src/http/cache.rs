@@ -9,9 +9,12 @@
 //! ([`WATCH_EVERY`]). On PostgreSQL, where several instances share the database and none sees
 //! another's writes, the cache is off. What is kept is bounded in bytes: a representation
 //! leaves out the result's long arrays, so it is a few KB, and the models themselves (whose
-//! arrays can be megabytes) are not kept.
+//! arrays can be megabytes) are not kept. Beside each representation, the model's transfer
+//! function is kept under the same rules (a model's system never changes once stored), so a
+//! step response, a Bode plot or a simulation starts from it without a round trip either.
 
 use crate::log::FlightLog;
+use crate::model::TransferFunction;
 use crate::store::Db;
 use axum::body::Bytes;
 use std::collections::HashMap;
@@ -35,11 +38,28 @@ pub struct ModelCache {
     entries: RwLock<Entries>,
 }
 
-/// The representations kept, each with the generation it was read in, and their bytes.
+/// The representations and transfer functions kept, each with the generation it was read
+/// in, and their bytes.
 #[derive(Default)]
 struct Entries {
     by_id: HashMap<i64, (u64, Bytes)>,
+    tfs: HashMap<i64, (u64, TransferFunction)>,
     bytes: usize,
+}
+
+/// What a kept transfer function holds, in bytes.
+fn tf_bytes(tf: &TransferFunction) -> usize {
+    std::mem::size_of::<TransferFunction>() + 8 * (tf.num().len() + tf.den().len())
+}
+
+impl Entries {
+    /// Room for `bytes` more within `budget`: everything is let go when they would pass it.
+    fn make_room(&mut self, bytes: usize, budget: usize) {
+        if self.bytes + bytes > budget {
+            *self = Entries::default();
+        }
+        self.bytes += bytes;
+    }
 }
 
 impl ModelCache {
@@ -84,11 +104,37 @@ impl ModelCache {
         if let Some((_, old)) = entries.by_id.remove(&id) {
             entries.bytes -= old.len();
         }
-        if entries.bytes + body.len() > self.budget {
-            *entries = Entries::default();
-        }
-        entries.bytes += body.len();
+        entries.make_room(body.len(), self.budget);
         entries.by_id.insert(id, (generation, body));
+    }
+
+    /// Model `id`'s transfer function, if it was kept in the current generation.
+    pub fn get_tf(&self, id: i64) -> Option<TransferFunction> {
+        if !self.enabled {
+            return None;
+        }
+        let now = self.generation();
+        let entries = self.entries.read().unwrap_or_else(|e| e.into_inner());
+        entries
+            .tfs
+            .get(&id)
+            .filter(|(generation, _)| *generation == now)
+            .map(|(_, tf)| tf.clone())
+    }
+
+    /// Keeps model `id`'s transfer function, read in `generation`, as [`put`](Self::put) keeps
+    /// a representation.
+    pub fn put_tf(&self, id: i64, generation: u64, tf: &TransferFunction) {
+        let bytes = tf_bytes(tf);
+        if !self.enabled || generation != self.generation() || bytes > self.budget {
+            return;
+        }
+        let mut entries = self.entries.write().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, old)) = entries.tfs.remove(&id) {
+            entries.bytes -= tf_bytes(&old);
+        }
+        entries.make_room(bytes, self.budget);
+        entries.tfs.insert(id, (generation, tf.clone()));
     }
 
     /// Starts a new generation: everything kept so far is read again, and let go.
@@ -101,11 +147,8 @@ impl ModelCache {
 
     /// Whether nothing is kept (then nothing can be stale).
     fn is_empty(&self) -> bool {
-        self.entries
-            .read()
-            .unwrap_or_else(|e| e.into_inner())
-            .by_id
-            .is_empty()
+        let entries = self.entries.read().unwrap_or_else(|e| e.into_inner());
+        entries.by_id.is_empty() && entries.tfs.is_empty()
     }
 }
 
@@ -243,6 +286,25 @@ mod tests {
         assert_eq!(c.get(2), None);
         c.invalidate();
         assert_eq!(c.get(1), None);
+        assert!(c.is_empty());
+    }
+
+    #[test]
+    fn a_transfer_function_is_kept_as_a_body_is_and_counted_in_the_same_budget() {
+        let c = cache();
+        let tf = TransferFunction::with_delay(vec![2.0], vec![1.0, 3.0, 2.0], 0.1).expect("proper");
+        let g = c.generation();
+        c.put_tf(1, g, &tf);
+        c.put_tf(1, g, &tf);
+        assert_eq!(c.get_tf(1), Some(tf.clone()));
+        assert_eq!(c.get_tf(2), None);
+        assert_eq!(c.entries.read().expect("lock").bytes, tf_bytes(&tf));
+        c.put(1, g, Bytes::from_static(b"one"));
+        assert_eq!(c.entries.read().expect("lock").bytes, tf_bytes(&tf) + 3);
+        // Read before a write, not kept after it; a write lets everything go.
+        c.invalidate();
+        c.put_tf(2, g, &tf);
+        assert_eq!((c.get_tf(1), c.get_tf(2)), (None, None));
         assert!(c.is_empty());
     }
 

@@ -379,6 +379,23 @@ impl AppState {
             })
     }
 
+    /// [`compute`](Self::compute) for work whose size is known before it starts: at most
+    /// [`INLINE_WORK`] steps (a response on a grid of points, each step one state update or one
+    /// frequency evaluated) runs on the request's own thread, since handing it to the compute
+    /// pool and back costs more than the work; more goes to the pool. A panic is a 500 either
+    /// way.
+    pub async fn compute_sized<T, F>(&self, steps: usize, work: F) -> AppResult<T>
+    where
+        T: Send + 'static,
+        F: FnOnce() -> T + Send + 'static,
+    {
+        if steps > INLINE_WORK {
+            return self.compute(work).await;
+        }
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(work))
+            .map_err(|_| AppError::Internal("computation failed: it panicked".into()))
+    }
+
     /// Runs short blocking work (parsing and hashing an upload) off the async runtime without
     /// queueing it behind the fits.
     pub async fn blocking<T, F>(&self, work: F) -> AppResult<T>
@@ -391,6 +408,11 @@ impl AppState {
             .map_err(|e| AppError::Internal(format!("parsing failed: {e}")))
     }
 }
+
+/// The most steps of work [`AppState::compute_sized`] runs on a request's thread: about
+/// 0.2 ms, the cost of a 10 000-point response of a 4th-order system. A 1 001-point step
+/// response of a 2nd-order loop is about 9 000.
+pub const INLINE_WORK: usize = 250_000;
 
 /// The service's router with all its layers.
 pub fn app(state: AppState) -> Router {

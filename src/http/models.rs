@@ -118,13 +118,20 @@ pub async fn load_model(state: &AppState, id: i64) -> AppResult<StoredModel> {
 }
 
 /// The transfer function of the model with this id, or a 404 naming it.
+/// Kept in the model cache once read (see [`super::cache`]).
 pub async fn load_tf(state: &AppState, id: i64) -> AppResult<TransferFunction> {
-    store::models::get_tf(&state.db, id)
+    if let Some(tf) = state.models.get_tf(id) {
+        return Ok(tf);
+    }
+    let generation = state.models.generation();
+    let tf = store::models::get_tf(&state.db, id)
         .await?
         .ok_or(AppError::NotFound {
             resource: "model",
             id,
-        })
+        })?;
+    state.models.put_tf(id, generation, &tf);
+    Ok(tf)
 }
 
 /// Maps a foreign-key failure on insert: a source log was deleted while the model was built.

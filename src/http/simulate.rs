@@ -1,7 +1,7 @@
 //! Simulation on request: a stored model's response to a step, pulse, sinusoid, an input series
 //! or a stored log's input (then compared with the log's output).
 
-use super::analysis::{band_error, ResponseBand};
+use super::analysis::{band_error, response_steps, ResponseBand};
 use super::error::AppError;
 use super::extract::{Json, Path};
 use super::logs::load_flight_log;
@@ -56,8 +56,9 @@ pub async fn simulate_model(
         _ => {
             let (time, input) = req.generated()?.expect("a log's input is the arm above");
             let tf = model.tf.clone();
+            let steps = response_steps(&tf, time.len());
             let r = state
-                .compute(move || forced_response(&tf, &time, &input, None))
+                .compute_sized(steps, move || forced_response(&tf, &time, &input, None))
                 .await??;
             Simulation {
                 model_id: id,
