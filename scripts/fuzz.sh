@@ -5,7 +5,8 @@
 #
 # Each target starts from its committed corpus and regression inputs (fuzz/corpus/T,
 # fuzz/regressions/T), plus the lab's real MAT files in ../shared/data read in place; what the
-# fuzzer finds new goes to fuzz/work/T (not committed). A crash stops the run and leaves its
+# fuzzer finds new goes to fuzz/work/T (not committed), its whole output (progress lines with the
+# executions so far) to fuzz/work/T.log. A crash stops the run and leaves its
 # input in fuzz/artifacts/T: add it to fuzz/regressions/T with the fix, and `cargo test --test
 # fuzz_replay` keeps replaying it on stable.
 set -euo pipefail
@@ -37,9 +38,9 @@ for t in "${targets[@]}"; do
         -artifact_prefix="artifacts/$t/" -print_final_stats=1)
     start=$(date +%s)
     if command -v cargo-fuzz >/dev/null; then
-        cargo +nightly fuzz run "$t" "work/$t" "corpus/$t" "regressions/$t" "${extra[@]}" -- "${flags[@]}" 2>&1 | tail -n 25
+        cargo +nightly fuzz run "$t" "work/$t" "corpus/$t" "regressions/$t" "${extra[@]}" -- "${flags[@]}" 2>&1 | tee "work/$t.log" | tail -n 25
     else
-        "target/$host/release/$t" "work/$t" "corpus/$t" "regressions/$t" "${extra[@]}" "${flags[@]}" 2>&1 | tail -n 25
+        "target/$host/release/$t" "work/$t" "corpus/$t" "regressions/$t" "${extra[@]}" "${flags[@]}" 2>&1 | tee "work/$t.log" | tail -n 25
     fi
     echo "$t: $runs runs in $(( $(date +%s) - start )) s"
 done

@@ -1,9 +1,10 @@
 //! `/api/fits/*`: the identification fits on stored logs (or an inline frequency table), run on
 //! the bounded compute pool, each result stored as a model with its provenance.
 //!
-//! A request body is one typed [`FitRequest`]: the data (`log_id`, `log_ids`, or a table), the
-//! stored model's `name` and `notes`, how to run (`async`, `each`), and the fit's own options,
-//! the CLI's under the same names, each refused by name when it is unknown or out of range.
+//! A request body is one typed [`FitRequest`], read through [`crate::api::FitBody`]: the data
+//! (`log_id`, `log_ids`, or a table), the stored model's `name` and `notes`, how to run
+//! (`async`, `each`), and the fit's own options, the CLI's under the same names, each refused
+//! by name when it is unknown or out of range.
 //! Options the body leaves out are taken from the logs' metadata where it has them (`input`,
 //! `output` from the column mapping, `reference`, `kp`: see [`FromLogMeta`]), then from the
 //! fit's own defaults.
