@@ -51,10 +51,11 @@ pub async fn simulate_model(
     Json(req): Json<SimulateRequest>,
 ) -> AppResult<Response> {
     let model = load_model(&state, id).await?;
-    let mut sim = match &req.input {
-        Input::Log(spec) => simulate_on_log(&state, id, &model, spec).await?,
-        _ => {
-            let (time, input) = req.generated()?.expect("a log's input is the arm above");
+    // A generated input is checked and made from the request alone; a log's comes from the store.
+    let mut sim = match (&req.input, req.generated()?) {
+        (Input::Log(spec), _) => simulate_on_log(&state, id, &model, spec).await?,
+        (_, None) => return Err(AppError::Internal("no input was generated".into())),
+        (_, Some((time, input))) => {
             let tf = model.tf.clone();
             let steps = response_steps(&tf, time.len());
             let r = state
