@@ -5,7 +5,7 @@ use super::analysis::{band_error, response_steps, ResponseBand};
 use super::error::AppError;
 use super::extract::{Json, Path};
 use super::logs::load_flight_log;
-use super::models::load_model;
+use super::models::{load_model, load_tf};
 use super::respond::{negotiate, Table};
 use super::{AppResult, AppState};
 use crate::api::limits::{check_band, check_points};
@@ -50,13 +50,26 @@ pub async fn simulate_model(
     headers: HeaderMap,
     Json(req): Json<SimulateRequest>,
 ) -> AppResult<Response> {
-    let model = load_model(&state, id).await?;
+    // The whole stored model (its fit) is read only where it is needed, on a log's input (the
+    // model's own selection on that log) and for a band; otherwise its transfer function, which
+    // the model cache keeps.
+    let model = match matches!(req.input, Input::Log(_)) || req.ci.is_some() {
+        true => Some(load_model(&state, id).await?),
+        false => None,
+    };
+    let unread = || AppError::Internal("the stored model was not read".into());
     // A generated input is checked and made from the request alone; a log's comes from the store.
     let mut sim = match (&req.input, req.generated()?) {
-        (Input::Log(spec), _) => simulate_on_log(&state, id, &model, spec).await?,
+        (Input::Log(spec), _) => {
+            let model = model.as_ref().ok_or_else(unread)?;
+            simulate_on_log(&state, id, model, spec).await?
+        }
         (_, None) => return Err(AppError::Internal("no input was generated".into())),
         (_, Some((time, input))) => {
-            let tf = model.tf.clone();
+            let tf = match &model {
+                Some(m) => m.tf.clone(),
+                None => load_tf(&state, id).await?,
+            };
             let steps = response_steps(&tf, time.len());
             let r = state
                 .compute_sized(steps, move || forced_response(&tf, &time, &input, None))
@@ -81,7 +94,8 @@ pub async fn simulate_model(
         } else {
             0.0
         };
-        let (fit, time, input) = (model.fit, sim.time.clone(), sim.input.clone());
+        let fit = model.ok_or_else(unread)?.fit;
+        let (time, input) = (sim.time.clone(), sim.input.clone());
         let band = state
             .compute(move || {
                 let u0 = if from_rest {
