@@ -47,9 +47,36 @@ struct Entries {
     bytes: usize,
 }
 
-/// What a kept transfer function holds, in bytes.
-fn tf_bytes(tf: &TransferFunction) -> usize {
-    std::mem::size_of::<TransferFunction>() + 8 * (tf.num().len() + tf.den().len())
+/// What the cache keeps of a model (its representation, its transfer function): its size
+/// and where it is kept.
+trait Kept: Clone {
+    fn bytes(&self) -> usize;
+    fn of(entries: &Entries) -> &HashMap<i64, (u64, Self)>;
+    fn of_mut(entries: &mut Entries) -> &mut HashMap<i64, (u64, Self)>;
+}
+
+impl Kept for Bytes {
+    fn bytes(&self) -> usize {
+        self.len()
+    }
+    fn of(entries: &Entries) -> &HashMap<i64, (u64, Self)> {
+        &entries.by_id
+    }
+    fn of_mut(entries: &mut Entries) -> &mut HashMap<i64, (u64, Self)> {
+        &mut entries.by_id
+    }
+}
+
+impl Kept for TransferFunction {
+    fn bytes(&self) -> usize {
+        std::mem::size_of::<TransferFunction>() + 8 * (self.num().len() + self.den().len())
+    }
+    fn of(entries: &Entries) -> &HashMap<i64, (u64, Self)> {
+        &entries.tfs
+    }
+    fn of_mut(entries: &mut Entries) -> &mut HashMap<i64, (u64, Self)> {
+        &mut entries.tfs
+    }
 }
 
 impl Entries {
@@ -81,60 +108,50 @@ impl ModelCache {
 
     /// Model `id`'s representation, if it was kept in the current generation.
     pub fn get(&self, id: i64) -> Option<Bytes> {
-        if !self.enabled {
-            return None;
-        }
-        let now = self.generation();
-        let entries = self.entries.read().unwrap_or_else(|e| e.into_inner());
-        entries
-            .by_id
-            .get(&id)
-            .filter(|(generation, _)| *generation == now)
-            .map(|(_, body)| body.clone())
+        self.lookup(id)
     }
 
     /// Keeps `body` as model `id`'s representation, read in `generation`; nothing when a write
     /// has started a newer generation since (the body may predate it), or when the body alone
     /// is over the budget.
     pub fn put(&self, id: i64, generation: u64, body: Bytes) {
-        if !self.enabled || generation != self.generation() || body.len() > self.budget {
-            return;
-        }
-        let mut entries = self.entries.write().unwrap_or_else(|e| e.into_inner());
-        if let Some((_, old)) = entries.by_id.remove(&id) {
-            entries.bytes -= old.len();
-        }
-        entries.make_room(body.len(), self.budget);
-        entries.by_id.insert(id, (generation, body));
+        self.keep(id, generation, body)
     }
 
     /// Model `id`'s transfer function, if it was kept in the current generation.
     pub fn get_tf(&self, id: i64) -> Option<TransferFunction> {
-        if !self.enabled {
-            return None;
-        }
-        let now = self.generation();
-        let entries = self.entries.read().unwrap_or_else(|e| e.into_inner());
-        entries
-            .tfs
-            .get(&id)
-            .filter(|(generation, _)| *generation == now)
-            .map(|(_, tf)| tf.clone())
+        self.lookup(id)
     }
 
     /// Keeps model `id`'s transfer function, read in `generation`, as [`put`](Self::put) keeps
     /// a representation.
     pub fn put_tf(&self, id: i64, generation: u64, tf: &TransferFunction) {
-        let bytes = tf_bytes(tf);
+        self.keep(id, generation, tf.clone())
+    }
+
+    fn lookup<T: Kept>(&self, id: i64) -> Option<T> {
+        if !self.enabled {
+            return None;
+        }
+        let now = self.generation();
+        let entries = self.entries.read().unwrap_or_else(|e| e.into_inner());
+        T::of(&entries)
+            .get(&id)
+            .filter(|(generation, _)| *generation == now)
+            .map(|(_, value)| value.clone())
+    }
+
+    fn keep<T: Kept>(&self, id: i64, generation: u64, value: T) {
+        let bytes = value.bytes();
         if !self.enabled || generation != self.generation() || bytes > self.budget {
             return;
         }
         let mut entries = self.entries.write().unwrap_or_else(|e| e.into_inner());
-        if let Some((_, old)) = entries.tfs.remove(&id) {
-            entries.bytes -= tf_bytes(&old);
+        if let Some((_, old)) = T::of_mut(&mut entries).remove(&id) {
+            entries.bytes -= old.bytes();
         }
         entries.make_room(bytes, self.budget);
-        entries.tfs.insert(id, (generation, tf.clone()));
+        T::of_mut(&mut entries).insert(id, (generation, value));
     }
 
     /// Starts a new generation: everything kept so far is read again, and let go.
@@ -298,9 +315,9 @@ mod tests {
         c.put_tf(1, g, &tf);
         assert_eq!(c.get_tf(1), Some(tf.clone()));
         assert_eq!(c.get_tf(2), None);
-        assert_eq!(c.entries.read().expect("lock").bytes, tf_bytes(&tf));
+        assert_eq!(c.entries.read().expect("lock").bytes, tf.bytes());
         c.put(1, g, Bytes::from_static(b"one"));
-        assert_eq!(c.entries.read().expect("lock").bytes, tf_bytes(&tf) + 3);
+        assert_eq!(c.entries.read().expect("lock").bytes, tf.bytes() + 3);
         // Read before a write, not kept after it; a write lets everything go.
         c.invalidate();
         c.put_tf(2, g, &tf);
