@@ -454,36 +454,50 @@ impl SimulateRequest {
     /// series as given), checked and bounded before it is made; `None` for a log's input,
     /// which the store holds.
     pub fn generated(&self) -> Result<Option<Signal>, RequestError> {
-        if let Input::Series { time, values } = &self.input {
-            check_points("input.time", time.len())?;
-            check_points("input.values", values.len())?;
-            return Ok(Some((time.clone(), values.clone())));
-        }
-        if let Input::Log(_) = self.input {
-            return Ok(None);
-        }
-        let t_end = self.t_end.unwrap_or(10.0);
-        let dt = self.dt.unwrap_or(t_end / 1000.0);
-        check_grid(t_end, dt)?;
-        let t = time_grid(t_end, dt);
-        let u = match self.input {
-            Input::Step { amplitude, start } => t
-                .iter()
-                .map(|&x| if x >= start { amplitude } else { 0.0 })
-                .collect(),
+        // The grid of the step, pulse and sinusoid, bounded before it is made.
+        let grid = || {
+            let t_end = self.t_end.unwrap_or(10.0);
+            let dt = self.dt.unwrap_or(t_end / 1000.0);
+            check_grid(t_end, dt).map(|()| time_grid(t_end, dt))
+        };
+        let signal = match self.input {
+            Input::Log(_) => return Ok(None),
+            Input::Series {
+                ref time,
+                ref values,
+            } => {
+                check_points("input.time", time.len())?;
+                check_points("input.values", values.len())?;
+                (time.clone(), values.clone())
+            }
+            Input::Step { amplitude, start } => {
+                let t = grid()?;
+                let u = t
+                    .iter()
+                    .map(|&x| if x >= start { amplitude } else { 0.0 })
+                    .collect();
+                (t, u)
+            }
             Input::Pulse {
                 amplitude,
                 start,
                 width,
-            } => pulse_input(&t, start, width, amplitude),
+            } => {
+                let t = grid()?;
+                let u = pulse_input(&t, start, width, amplitude);
+                (t, u)
+            }
             Input::Sine {
                 amplitude,
                 omega,
                 phase,
-            } => sine_input(&t, amplitude, omega, phase),
-            Input::Series { .. } | Input::Log(_) => return Ok(None),
+            } => {
+                let t = grid()?;
+                let u = sine_input(&t, amplitude, omega, phase);
+                (t, u)
+            }
         };
-        Ok(Some((t, u)))
+        Ok(Some(signal))
     }
 }
 
