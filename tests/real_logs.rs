@@ -124,6 +124,14 @@ fn height_fits_of_the_real_flights_beat_the_published_models_on_the_same_samples
             .iter()
             .any(|w| w.contains("speed noise's level read off the heights is barely determined"));
         assert_eq!(barely, kp == 0.5, "{file}: {:?}", pem.warnings);
+        // However barely the level is read, the mass's interval holds only masses: drawn on
+        // the log scale it is positive (at kp 0.5 the linear one, 0.5 ± 0.93 kg, crossed 0),
+        // and it still holds the estimate.
+        let [lo, hi] = pem.ci95["mass_kg"];
+        assert!(
+            0.0 < lo && lo < pem.mass_kg && pem.mass_kg < hi,
+            "{file}: {lo} {hi}"
+        );
         let fit = fit_height(&[log.clone()], &opts).expect("fits").remove(0);
         assert_eq!(fit.status, FitStatus::Converged, "{file}");
         let (exp, _) = quadid::identify::experiment::select(

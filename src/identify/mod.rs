@@ -204,6 +204,27 @@ impl std::str::FromStr for NoiseKind {
     }
 }
 
+/// How a [`Param`]'s 95 % interval is drawn about its value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scale {
+    /// value ± t·se, as `nlparci`.
+    #[default]
+    Linear,
+    /// value·exp(±t·se/value): the same delta method on log(value), for a quantity positive by
+    /// its physics (the mass). The interval stays positive however wide it is (a slow loop over
+    /// a short window can leave t·se above the value), and it is the image of the interval of
+    /// the log, so it is the same whether the loop is read as m or as kp/m; to first order in
+    /// se/value it is the linear one.
+    Log,
+}
+
+impl Scale {
+    fn is_linear(&self) -> bool {
+        *self == Scale::Linear
+    }
+}
+
 /// One estimated quantity with its 95 % interval.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Param {
@@ -211,6 +232,9 @@ pub struct Param {
     pub value: f64,
     pub ci95: [f64; 2],
     pub std_error: f64,
+    /// How `ci95` is drawn (absent: linear).
+    #[serde(default, skip_serializing_if = "Scale::is_linear")]
+    pub scale: Scale,
 }
 
 impl Param {
@@ -225,19 +249,51 @@ impl Param {
     /// A value with its standard error; the 95 % interval is value ± t·se, t the 0.975
     /// quantile of Student's t for the fit's degrees of freedom (as `nlparci`).
     pub fn new(name: &str, value: f64, std_error: f64, t: f64) -> Self {
+        Self::on(Scale::Linear, name, value, std_error, t)
+    }
+
+    /// A quantity positive by its physics, its interval on the log scale ([`Scale::Log`]);
+    /// the linear one where the value is not positive and finite (a bound's 0, a failed fit).
+    pub fn positive(name: &str, value: f64, std_error: f64, t: f64) -> Self {
+        Self::on(Scale::Log, name, value, std_error, t)
+    }
+
+    fn on(scale: Scale, name: &str, value: f64, std_error: f64, t: f64) -> Self {
         let half_width = t * std_error;
+        let scale = if value > 0.0 && value.is_finite() {
+            scale
+        } else {
+            Scale::Linear
+        };
+        let ci95 = match scale {
+            Scale::Linear => [value - half_width, value + half_width],
+            Scale::Log => {
+                let r = (half_width / value).exp();
+                [value / r, value * r]
+            }
+        };
         Self {
             name: name.into(),
             value,
-            ci95: [value - half_width, value + half_width],
+            ci95,
             std_error,
+            scale,
         }
     }
 
-    /// The multiplier of its interval, (upper − value)/se: the t it was made with (not finite
-    /// for a standard error of 0).
+    /// The same quantity with another standard error and multiplier, on its own scale.
+    pub fn with_error(&self, std_error: f64, t: f64) -> Self {
+        Self::on(self.scale, &self.name, self.value, std_error, t)
+    }
+
+    /// The multiplier of its interval, the t it was made with: (upper − value)/se on the
+    /// linear scale, value·ln(upper/value)/se on the log (not finite for a standard error of
+    /// 0).
     pub fn t(&self) -> f64 {
-        (self.ci95[1] - self.value) / self.std_error
+        match self.scale {
+            Scale::Linear => (self.ci95[1] - self.value) / self.std_error,
+            Scale::Log => self.value * (self.ci95[1] / self.value).ln() / self.std_error,
+        }
     }
 }
 
@@ -381,5 +437,62 @@ impl<'de> Deserialize<'de> for DelayOption {
                 "delay: expected a string or a number, got {other}"
             ))),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_positive_quantity_s_interval_is_the_image_of_its_log_s() {
+        // m = 0.5 kg, se 0.073, t 12.7 (a level barely read): linear 0.5 ± 0.927 crosses 0.
+        let lin = Param::new("mass_kg", 0.5, 0.073, 12.7);
+        assert!(lin.ci95[0] < 0.0);
+        let p = Param::positive("mass_kg", 0.5, 0.073, 12.7);
+        assert_eq!(p.scale, Scale::Log);
+        // ln m ± t·se/m, mapped back: positive, and geometric about the value.
+        let x: f64 = 12.7 * 0.073 / 0.5;
+        assert!((p.ci95[0] - 0.5 * (-x).exp()).abs() < 1e-15);
+        assert!((p.ci95[1] - 0.5 * x.exp()).abs() < 1e-14);
+        assert!((p.ci95[0] * p.ci95[1] - 0.25).abs() < 1e-14);
+        assert!(p.ci95[0] > 0.0);
+        // The multiplier it was made with, on either scale.
+        assert!((p.t() - 12.7).abs() < 1e-12);
+        assert!((lin.t() - 12.7).abs() < 1e-12);
+        // Another error keeps the scale.
+        let w = p.with_error(0.01, 2.0);
+        assert_eq!(w.scale, Scale::Log);
+        assert!((w.t() - 2.0).abs() < 1e-12);
+        // To first order in se/m the two agree: at se/m = 1e-4 within (t·se/m)²/2 of the value.
+        let (a, b) = (
+            Param::positive("m", 0.42, 0.42e-4, 1.96),
+            Param::new("m", 0.42, 0.42e-4, 1.96),
+        );
+        for i in 0..2 {
+            assert!((a.ci95[i] - b.ci95[i]).abs() <= 0.42 * (1.96e-4f64).powi(2));
+        }
+        // No log of a value that is not positive: the linear interval.
+        assert_eq!(Param::positive("m", 0.0, 0.1, 2.0).scale, Scale::Linear);
+        assert_eq!(
+            Param::positive("m", f64::NAN, 0.1, 2.0).scale,
+            Scale::Linear
+        );
+    }
+
+    #[test]
+    fn the_scale_is_written_only_where_it_is_not_linear() {
+        let lin = serde_json::to_value(Param::new("kd", 0.3, 0.01, 2.0)).unwrap();
+        assert!(lin.get("scale").is_none(), "{lin}");
+        let log = Param::positive("mass_kg", 0.42, 0.01, 2.0);
+        let v = serde_json::to_value(&log).unwrap();
+        assert_eq!(v["scale"], "log");
+        assert_eq!(serde_json::from_value::<Param>(v).unwrap(), log);
+        // A parameter stored before scales were written reads as linear.
+        let old: Param = serde_json::from_value(
+            serde_json::json!({"name": "kd", "value": 0.3, "ci95": [0.28, 0.32], "std_error": 0.01}),
+        )
+        .unwrap();
+        assert_eq!(old.scale, Scale::Linear);
     }
 }

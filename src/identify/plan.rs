@@ -19,7 +19,7 @@
 use super::fit::Fit;
 use super::height::{loop_sim, HeightFit};
 use super::noise::NoiseModel;
-use super::{DelayPlacement, IdentifyError};
+use super::{DelayPlacement, IdentifyError, Param};
 use faer::linalg::solvers::Solve;
 use faer::Mat;
 use serde::{Deserialize, Serialize};
@@ -161,11 +161,7 @@ pub fn plan(fit: &Fit, opts: &PlanOptions) -> Result<Plan, IdentifyError> {
         });
         let Some(after) = invert(&post) else { continue };
         let hw = half_widths(&after);
-        let predicted_ci95 = names
-            .iter()
-            .zip(theta.iter().zip(&hw))
-            .map(|(n, (v, h))| (n.to_string(), [v - h, v + h]))
-            .collect();
+        let predicted_ci95 = intervals(&names, &theta, &hw);
         experiments.push(Proposal {
             kp,
             step_m: step,
@@ -181,11 +177,7 @@ pub fn plan(fit: &Fit, opts: &PlanOptions) -> Result<Plan, IdentifyError> {
     }
     experiments.sort_by(|a, b| a.mass_shrink.total_cmp(&b.mass_shrink));
     Ok(Plan {
-        present_ci95: names
-            .iter()
-            .zip(theta.iter().zip(&present))
-            .map(|(n, (v, h))| (n.to_string(), [v - h, v + h]))
-            .collect(),
+        present_ci95: intervals(&names, &theta, &present),
         experiments,
         method: "Fisher information of the sampled loop's step response (central-difference sensitivities, whitened by the fit's noise model, rest level profiled out), the noise scale calibrated on the fit's own experiment, combined with the model's present covariance; ranked by the predicted mass half-width".into(),
     })
@@ -290,6 +282,23 @@ pub(crate) fn invert(a: &Mat<f64>) -> Option<Mat<f64>> {
     (0..n)
         .all(|i| inv[(i, i)].is_finite() && inv[(i, i)] > 0.0)
         .then_some(inv)
+}
+
+/// Each parameter's interval of half-width `hw` (on the linear scale) about its value, on the
+/// scale the fit draws it: the mass's on the log ([`Param::positive`]).
+fn intervals(names: &[&str], theta: &[f64], hw: &[f64]) -> BTreeMap<String, [f64; 2]> {
+    names
+        .iter()
+        .zip(theta.iter().zip(hw))
+        .map(|(n, (v, h))| {
+            let ci = if *n == "mass_kg" {
+                Param::positive(n, *v, *h, 1.0).ci95
+            } else {
+                [v - h, v + h]
+            };
+            (n.to_string(), ci)
+        })
+        .collect()
 }
 
 fn half_widths(cov: &Mat<f64>) -> Vec<f64> {

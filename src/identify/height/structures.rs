@@ -124,7 +124,7 @@ fn mass_and_kd(
     grad_kd[ib0.unwrap_or(ia0)] += -a1 * kp / (b0 * b0);
     let mut params = tf_fit::theta_params(names, &est.lm);
     let t = t_quantile_975(dof);
-    params.push(Param::new(
+    params.push(Param::positive(
         "mass_kg",
         mass,
         derived_std_error(cov.as_ref(), &grad_m),
@@ -243,7 +243,7 @@ fn method_text(s: HeightStructure, delay: DelayOption) -> String {
         HeightStructure::LoopLag => "physical loop with the speed loop's lag, m s^2 (tau s + 1) H = e^(-sT)(kp(Href-H) - kd s H), controller at the log's sample times",
         _ => "physical loop m s^2 H = e^(-sT)(kp(Href-H) - kd s H), controller at the log's sample times",
     };
-    format!("{what}; delay {delay}; output error by bounded Levenberg-Marquardt (Clarabel QP steps) from an SVF least-squares start")
+    format!("{what}; delay {delay}; output error by bounded Levenberg-Marquardt (Clarabel QP steps) from an SVF least-squares start; the mass's 95 % interval on the log scale, m exp(+-t se/m), positive however wide")
 }
 
 /// The loop's problem over `group`, its prediction-error fit, and the weight it gave the
@@ -305,7 +305,7 @@ fn fit_loop(
         for ((q, t), _) in params.iter_mut().zip(t).zip(widened).filter(|(_, w)| **w) {
             let base = q.t();
             if let Some(t) = t.filter(|t| *t > base || !base.is_finite()) {
-                *q = Param::new(&q.name, q.value, q.std_error, t);
+                *q = q.with_error(q.std_error, t);
             }
         }
     }
@@ -596,14 +596,20 @@ fn refit_with_speeds(
 }
 
 /// The fitted parameters by name with their errors and 95 % intervals (Student's t for the
-/// fit's degrees of freedom).
+/// fit's degrees of freedom); the mass's on the log scale ([`Param::positive`]).
 pub(super) fn params_of(names: &[String], lm: &LmReport, se: &[f64]) -> Vec<Param> {
     let t = t_quantile_975(lm.residuals.len().saturating_sub(lm.theta.len()));
     names
         .iter()
         .zip(&lm.theta)
         .zip(se)
-        .map(|((n, v), s)| Param::new(n, *v, *s, t))
+        .map(|((n, v), s)| {
+            if n == "mass_kg" {
+                Param::positive(n, *v, *s, t)
+            } else {
+                Param::new(n, *v, *s, t)
+            }
+        })
         .collect()
 }
 
