@@ -419,17 +419,6 @@ fn widen_to_fed_back(
         Err(why) => return Some(Err(why)),
     };
     let sd = stats::std_errors_of(Some(&fb.covariance), se.len());
-    let widened: Vec<bool> = se
-        .iter_mut()
-        .zip(&sd)
-        .map(|(s, d)| {
-            let wider = d.is_finite() && *d > *s;
-            if wider {
-                *s = *d;
-            }
-            wider
-        })
-        .collect();
     // A speed level read off the heights is itself uncertain, with few degrees of freedom
     // where the loop is slow: an interval that rests on it takes Student's t at its
     // variance's degrees of freedom.
@@ -440,6 +429,23 @@ fn widen_to_fed_back(
             .collect(),
         None => vec![None; se.len()],
     };
+    // Each interval is the wider of the prediction errors' (at the fit's t) and the fed-back
+    // spread's (at its own t): comparing the standard errors alone kept the prediction
+    // errors' narrower interval wherever a level read low made the spread a little smaller,
+    // and with it a t that ignores the level's uncertainty.
+    let base = stats::t_quantile_975(pem.lm.residuals.len().saturating_sub(pem.lm.theta.len()));
+    let widened: Vec<bool> = se
+        .iter_mut()
+        .zip(&sd)
+        .zip(&t)
+        .map(|((s, d), t)| {
+            let wider = fed_back_is_wider(*s, base, *d, *t);
+            if wider {
+                *s = *d;
+            }
+            wider
+        })
+        .collect();
     let any = widened.iter().any(|w| *w);
     let largest_t = widened
         .iter()
@@ -512,6 +518,12 @@ fn widen_to_fed_back(
         widened,
         warning,
     }))
+}
+
+/// Whether the fed-back spread `d` at its own t (`t`, None for the fit's `base`; never under
+/// it) gives a wider interval than the prediction errors' `se` at the fit's t.
+fn fed_back_is_wider(se: f64, base: f64, d: f64, t: Option<f64>) -> bool {
+    d.is_finite() && t.unwrap_or(base).max(base) * d > base * se
 }
 
 /// What [`widen_to_fed_back`] gives a loop fit.
@@ -900,6 +912,19 @@ mod tests {
         );
         let change = map.data_change(&[zero], &[unit], 1.0);
         assert!((change[0].1[k] - 1.0).abs() < 1e-12 && change[0].0[k] == 0.0);
+    }
+
+    #[test]
+    fn the_wider_interval_is_kept_not_the_larger_standard_error() {
+        // A spread 5 % under the prediction errors' at t 2.45 (a level read with 4 degrees of
+        // freedom) is the wider interval: 2.45·0.95 = 2.33 > 1.97.
+        assert!(fed_back_is_wider(1.0, 1.97, 0.95, Some(2.45)));
+        assert!(!fed_back_is_wider(1.0, 1.97, 0.95, None));
+        assert!(fed_back_is_wider(1.0, 1.97, 1.01, None));
+        // A t under the fit's own is not taken, and a spread that is not finite never is.
+        assert!(!fed_back_is_wider(1.0, 1.97, 0.99, Some(1.5)));
+        assert!(!fed_back_is_wider(1.0, 1.97, f64::NAN, Some(3.0)));
+        assert!(!fed_back_is_wider(1.0, 1.97, f64::INFINITY, Some(3.0)));
     }
 
     #[test]
