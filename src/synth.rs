@@ -49,6 +49,31 @@ impl Rng {
         let (u1, u2) = (self.uniform().max(1e-300), self.uniform());
         (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
     }
+
+    /// A χ² draw with `dof` degrees of freedom (any positive real): twice a Gamma(dof/2, 1)
+    /// draw by Marsaglia and Tsang's method (ACM TOMS 26, 2000), a shape under 1 raised to it
+    /// by Gamma(a) = Gamma(a + 1)·U^(1/a).
+    pub fn chi_square(&mut self, dof: f64) -> f64 {
+        let a = 0.5 * dof;
+        let (shape, boost) = if a < 1.0 {
+            (a + 1.0, self.uniform().max(1e-300).powf(1.0 / a))
+        } else {
+            (a, 1.0)
+        };
+        let d = shape - 1.0 / 3.0;
+        let c = 1.0 / (9.0 * d).sqrt();
+        loop {
+            let x = self.normal();
+            let v = (1.0 + c * x).powi(3);
+            if v <= 0.0 {
+                continue;
+            }
+            let u = self.uniform().max(1e-300);
+            if u < 1.0 - 0.0331 * x.powi(4) || u.ln() < 0.5 * x * x + d * (1.0 - v + v.ln()) {
+                return 2.0 * d * v * boost;
+            }
+        }
+    }
 }
 
 /// The ground truth of a height log.

@@ -117,8 +117,9 @@ fn height_fits_of_the_real_flights_beat_the_published_models_on_the_same_samples
         );
         // These logs have no speed column, so the default's intervals rest on the speed
         // noise's level read off the heights. At kp 0.5 (a slow loop over a 23 s window) that
-        // reading has under 1 degree of freedom (Student's t 12.7), and the fit says so; at
-        // kp 1 and faster it has 3 to 9, and nothing to warn of.
+        // reading has under 1 degree of freedom (the intervals' multiplier is above Student's t
+        // of 2, 4.3), and the fit says so; at kp 1 and faster it has 3 to 9, and nothing to
+        // warn of.
         let barely = pem
             .warnings
             .iter()

@@ -174,9 +174,9 @@ pub(super) struct FedBack {
     /// The fewest degrees of freedom of a speed level read off the heights, over the flights
     /// (see [`FedBackMap::read_speed_off_heights`]).
     pub speed_dof: Option<f64>,
-    /// With `speed_dof`, each parameter's fed-back variance's degrees of freedom
-    /// ([`fed_back_covariance`]).
-    pub dof: Option<Vec<f64>>,
+    /// With `speed_dof`, each parameter's interval multiplier in place of 1.96, for the levels'
+    /// own uncertainty ([`pivot_multiplier`]).
+    pub t: Option<Vec<f64>>,
     /// The share of the logged speed's error the loop is taken to act on, as the factor the
     /// draws scale it by (1 all of it; [`FedBackMap::speed_fed_back`]).
     pub speed_fed_back: f64,
@@ -862,29 +862,35 @@ pub(super) fn fed_back_covariance(
     let choice = map.speed_fed_back(heights_sse, &observed)?;
     let covariance = map.covariance(LINEAR_DRAWS, choice.fed_back)?;
     // Where speed levels were read off the heights, each is uncertain (its own degrees of
-    // freedom ν_e), and so is the variance resting on it: by Welch–Satterthwaite, a
-    // parameter's variance V has ν = V² / Σ_e V_e²/ν_e, V_e the part flight e's speed noise
-    // carries (100 draws of it alone), the altimeter's part taken as known (its level is read
-    // off every sample's difference).
+    // freedom ν_e), and so is the variance resting on it: V = V_rest + Σ_e V_e, V_e the part
+    // flight e's speed noise carries (100 draws of it alone), the altimeter's part taken as
+    // known (its level is read off every sample's difference).
     let mut levels_read: Vec<(Vec<f64>, f64)> = Vec::new();
     for (e, f) in map.flights.iter().enumerate() {
         if let Some(nu) = f.speed_dof {
             levels_read.push((map.speed_variances(100, e)?, nu));
         }
     }
-    let dof = (!levels_read.is_empty()).then(|| {
+    let t = (!levels_read.is_empty()).then(|| {
+        // A level read with under 1 degree of freedom is taken to have 1, as Student's t was
+        // (12.7 where it carries all of a variance): below it ν/χ²(ν)'s tail leaves no finite
+        // interval, and the fit warns that the level is barely read.
+        let nus: Vec<f64> = levels_read.iter().map(|(_, nu)| nu.max(1.0)).collect();
+        let pivot = Pivot::new(&nus, 0x9e7_a11ed);
         (0..covariance.nrows())
             .map(|i| {
                 let total = covariance[(i, i)];
-                let sum: f64 = levels_read
+                let shares: Vec<f64> = levels_read
                     .iter()
-                    .map(|(v, nu)| v[i].min(total).powi(2) / nu)
-                    .sum();
-                if sum > 0.0 {
-                    total * total / sum
-                } else {
-                    f64::INFINITY
-                }
+                    .map(|(v, _)| {
+                        if total > 0.0 {
+                            v[i].min(total) / total
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect();
+                pivot.multiplier(&shares)
             })
             .collect()
     });
@@ -898,11 +904,218 @@ pub(super) fn fed_back_covariance(
             .iter()
             .filter_map(|f| f.speed_dof)
             .min_by(f64::total_cmp),
-        dof,
+        t,
         speed_fed_back: choice.fed_back,
         speed_likelihood_ratio: choice.likelihood_ratio,
         residuals_exceed: choice.residuals_exceed,
         explained: choice.explained,
         draws: LINEAR_DRAWS,
     })
+}
+
+/// Nodes of [`Pivot`]'s quadrature over one level's χ², and draws of each where there are
+/// several.
+const PIVOT_NODES: usize = 600;
+const PIVOT_DRAWS: usize = 20_000;
+
+/// The generalized pivotal quantity of an interval whose variance rests on levels read with few
+/// degrees of freedom (Weerahandi, *JASA* 88, 1993; Krishnamoorthy and Mathew, 2009, ch. 1): a
+/// parameter's estimated variance V̂ = V_rest + Σ_e V̂_e, V̂_e the part resting on level e, whose
+/// reading has ν_e degrees of freedom, so that V_e = V̂_e·ν_e/χ²(ν_e) given the reading. The
+/// interval's multiplier h is the 95 % quantile of |Z|·√W, W = V/V̂: the root of
+/// E[erf(h/√(2W))] = 0.95, Z integrated exactly and W over χ²(ν_e). With one level (a flight's
+/// fit) the expectation is a quadrature over ln χ² (the trapezoid rule on a smooth integrand,
+/// within 10⁻⁵ of Student's t where that is exact), with several (a joint fit) a mean over draws of each χ², the same draws
+/// for every parameter. With one level carrying all the variance the multiplier is Student's t
+/// with ν_e degrees of freedom (the identity tested below); with none, 1.96. Welch–Satterthwaite's
+/// t, which matches only the first two moments of V̂ and was used before, left the mass's
+/// interval too narrow on the flights whose level was read low (README).
+struct Pivot {
+    /// The weight of each point of the expectation (summing to 1).
+    weights: Vec<f64>,
+    /// ν_e/χ²(ν_e) at each point, per level.
+    inflation: Vec<Vec<f64>>,
+}
+
+impl Pivot {
+    fn new(nus: &[f64], seed: u64) -> Self {
+        if let [nu] = nus {
+            return Self::quadrature(*nu);
+        }
+        let mut rng = Rng::new(seed);
+        let inflation = nus
+            .iter()
+            .map(|&nu| {
+                (0..PIVOT_DRAWS)
+                    .map(|_| nu / rng.chi_square(nu).max(1e-300))
+                    .collect()
+            })
+            .collect();
+        Self {
+            weights: vec![1.0 / PIVOT_DRAWS as f64; PIVOT_DRAWS],
+            inflation,
+        }
+    }
+
+    /// The trapezoid rule over y = ln x, x ~ χ²(ν), from x = 10⁻³⁰ (where the density in y,
+    /// x^(ν/2)·e^(−x/2), has fallen under 10⁻⁷ for ν ≥ 1) to ν + 60·√(2ν) + 60.
+    fn quadrature(nu: f64) -> Self {
+        let (lo, hi) = ((1e-30f64).ln(), (nu + 60.0 * (2.0 * nu).sqrt() + 60.0).ln());
+        let dy = (hi - lo) / (PIVOT_NODES - 1) as f64;
+        let k = 0.5 * nu;
+        let ln_norm = -k * std::f64::consts::LN_2 - crate::identify::stats::ln_gamma(k);
+        let (mut weights, mut inflation) = (Vec::new(), Vec::new());
+        for j in 0..PIVOT_NODES {
+            let y = lo + j as f64 * dy;
+            let x = y.exp();
+            // The density of y: f(x)·x = x^k·e^(−x/2) / (2^k Γ(k)).
+            let w = (ln_norm + k * y - 0.5 * x).exp() * dy;
+            if w > 1e-300 {
+                weights.push(w);
+                inflation.push(nu / x);
+            }
+        }
+        let total: f64 = weights.iter().sum();
+        weights.iter_mut().for_each(|w| *w /= total);
+        Self {
+            weights,
+            inflation: vec![inflation],
+        }
+    }
+
+    /// The multiplier for a parameter whose variance has the share `shares[e]` (0 to 1, in
+    /// all at most 1) resting on level e.
+    fn multiplier(&self, shares: &[f64]) -> f64 {
+        if self.weights.is_empty() || shares.iter().all(|s| *s <= 0.0) {
+            return Z_975;
+        }
+        let rest = (1.0 - shares.iter().sum::<f64>()).max(0.0);
+        // 1/√(2W) at each point.
+        let scale: Vec<f64> = (0..self.weights.len())
+            .map(|k| {
+                let w = rest
+                    + shares
+                        .iter()
+                        .zip(&self.inflation)
+                        .map(|(s, inf)| s * inf[k])
+                        .sum::<f64>();
+                1.0 / (2.0 * w).sqrt()
+            })
+            .collect();
+        // Newton from below on F(h) = E erf(h·scale) − 0.95, increasing and concave in h > 0,
+        // so each step stays under the root and the steps shrink to it.
+        let mut h = 0.5;
+        for _ in 0..100 {
+            let (mut f, mut df) = (-0.95, 0.0);
+            for (w, c) in self.weights.iter().zip(&scale) {
+                let x = h * c;
+                f += w * (1.0 - erfc(x));
+                df += w * c * (-x * x).exp();
+            }
+            df *= std::f64::consts::FRAC_2_SQRT_PI;
+            if !(df > 0.0) {
+                break;
+            }
+            let step = -f / df;
+            h += step;
+            if step.abs() <= 1e-10 * h {
+                break;
+            }
+        }
+        h
+    }
+}
+
+/// The standard normal's 97.5 % quantile.
+const Z_975: f64 = 1.959_963_984_540_054;
+
+/// The complementary error function for x ≥ 0, to a relative 1.2·10⁻⁷ (Press et al.,
+/// *Numerical Recipes*, 2nd ed., §6.2, erfcc's Chebyshev fit).
+fn erfc(x: f64) -> f64 {
+    let t = 1.0 / (1.0 + 0.5 * x);
+    let poly = -x * x - 1.265_512_23
+        + t * (1.000_023_68
+            + t * (0.374_091_96
+                + t * (0.096_784_18
+                    + t * (-0.186_288_06
+                        + t * (0.278_868_07
+                            + t * (-1.135_203_98
+                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
+    t * poly.exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_pivot_is_student_s_t_where_one_level_carries_all_and_normal_where_none_does() {
+        // One level: the quadrature, exact to 10⁻⁵.
+        for (nu, t) in [
+            (1.0, 12.706_204_736),
+            (2.0, 4.302_652_730),
+            (4.0, 2.776_445_105),
+            (10.0, 2.228_138_852),
+        ] {
+            let m = Pivot::new(&[nu], 7).multiplier(&[1.0]);
+            assert!((m / t - 1.0).abs() < 1e-5, "nu {nu}: {m} against t {t}");
+        }
+        let p = Pivot::new(&[4.0], 7);
+        assert_eq!(p.multiplier(&[0.0]), Z_975);
+        // A level of very many degrees of freedom is known: the normal's quantile.
+        let known = Pivot::new(&[1e6], 7).multiplier(&[1.0]);
+        assert!((known / Z_975 - 1.0).abs() < 1e-3, "{known}");
+        // Several levels: the draws, within 3 % of t where one of them carries all (their
+        // Monte Carlo error about 1 % at ν = 4), and the quadrature where it is alone.
+        let both = Pivot::new(&[4.0, 10.0], 7);
+        assert!((both.multiplier(&[1.0, 0.0]) / 2.776_445_105 - 1.0).abs() < 0.03);
+        assert!((both.multiplier(&[0.0, 1.0]) / 2.228_138_852 - 1.0).abs() < 0.03);
+        // Between the two, and growing with the share.
+        let (a, b) = (p.multiplier(&[0.3]), p.multiplier(&[0.7]));
+        assert!(1.9 < a && a < b && b < 2.9, "{a} {b}");
+        // Two levels of 4 degrees of freedom with half each are better read than one with all.
+        let two = Pivot::new(&[4.0, 4.0], 7).multiplier(&[0.5, 0.5]);
+        assert!(two < 2.776 && two > 1.96, "{two}");
+    }
+
+    #[test]
+    fn erfc_is_the_normal_s_tail() {
+        // 2·(1 − Φ(x√2)) at known quantiles: erfc(1.959964/√2) = 0.05, erfc(2.575829/√2) =
+        // 0.01, erfc(0) = 1; and erfc(1) = 0.157299207050285.
+        let r = std::f64::consts::SQRT_2;
+        for (x, v) in [
+            (0.0, 1.0),
+            (Z_975 / r, 0.05),
+            (2.575_829_303_548_901 / r, 0.01),
+            (1.0, 0.157_299_207_050_285),
+        ] {
+            assert!(
+                (erfc(x) / v - 1.0).abs() < 2e-7,
+                "{x}: {} against {v}",
+                erfc(x)
+            );
+        }
+    }
+
+    #[test]
+    fn chi_square_draws_have_its_mean_and_variance() {
+        // Mean ν and variance 2ν; over 40 000 draws the mean's error is √(2ν/40 000), the
+        // variance's about √(8/40 000)·2ν·√(1 + 6/ν)... held within 5 σ of each.
+        for nu in [0.3, 1.0, 2.5, 7.0] {
+            let mut rng = Rng::new(3);
+            let x: Vec<f64> = (0..40_000).map(|_| rng.chi_square(nu)).collect();
+            let n = x.len() as f64;
+            let mean = x.iter().sum::<f64>() / n;
+            let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            assert!(x.iter().all(|v| *v > 0.0 && v.is_finite()));
+            let se_mean = (2.0 * nu / n).sqrt();
+            assert!((mean - nu).abs() < 5.0 * se_mean, "nu {nu}: mean {mean}");
+            // Var of the sample variance: (μ4 − σ⁴)/n with μ4 = σ⁴(3 + 12/ν) for χ².
+            let se_var = (2.0 * nu).powi(2) * ((2.0 + 12.0 / nu) / n).sqrt();
+            assert!(
+                (var - 2.0 * nu).abs() < 5.0 * se_var,
+                "nu {nu}: variance {var}"
+            );
+        }
+    }
 }

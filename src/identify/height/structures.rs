@@ -420,13 +420,10 @@ fn widen_to_fed_back(
     };
     let sd = stats::std_errors_of(Some(&fb.covariance), se.len());
     // A speed level read off the heights is itself uncertain, with few degrees of freedom
-    // where the loop is slow: an interval that rests on it takes Student's t at its
-    // variance's degrees of freedom.
-    let t: Vec<Option<f64>> = match &fb.dof {
-        Some(dof) => dof
-            .iter()
-            .map(|nu| (*nu < 1e6).then(|| stats::t_quantile_975(nu.floor().max(1.0) as usize)))
-            .collect(),
+    // where the loop is slow: an interval that rests on it takes the multiplier of the
+    // generalized pivot over that reading ([`bootstrap::FedBack::t`]).
+    let t: Vec<Option<f64>> = match &fb.t {
+        Some(t) => t.iter().map(|t| t.is_finite().then_some(*t)).collect(),
         None => vec![None; se.len()],
     };
     // Each interval is the wider of the prediction errors' (at the fit's t) and the fed-back
@@ -493,7 +490,7 @@ fn widen_to_fed_back(
         },
         match largest_t {
             Some(t) => format!(
-                "; the intervals it widens at Student's t (up to {t:.2}) of their variance's degrees of freedom, the speed level read off the heights having {:.1}",
+                "; the intervals it widens at the multiplier (up to {t:.2}, in place of 1.96) of a generalized pivot over the reading of the speed level off the heights, which has {:.1} degrees of freedom",
                 fb.speed_dof.unwrap_or(f64::NAN)
             ),
             None => String::new(),
@@ -503,11 +500,12 @@ fn widen_to_fed_back(
     let correlation = any
         .then(|| stats::correlation_of(&fb.covariance))
         .filter(|c| !c.is_empty());
-    // Under 2 degrees of freedom (t above 4.3) the level is barely read, and an interval
-    // resting on it is wide for that reason alone: the fit says so, and what would narrow it.
+    // A multiplier above Student's t of 2 degrees of freedom (4.3): the level is barely read,
+    // and an interval resting on it is wide for that reason alone: the fit says so, and what
+    // would narrow it.
     let warning = largest_t.filter(|t| *t > stats::t_quantile_975(2)).map(|t| {
         format!(
-            "the speed noise's level read off the heights is barely determined ({:.1} degrees of freedom), so the intervals it widens take Student's t of {t:.2}: a log with the measured speed (vz), a longer step, or a joint fit of several flights (--joint) reads it better",
+            "the speed noise's level read off the heights is barely determined ({:.1} degrees of freedom), so the intervals it widens take a multiplier of {t:.2} in place of 1.96: a log with the measured speed (vz), a longer step, or a joint fit of several flights (--joint) reads it better",
             fb.speed_dof.unwrap_or(f64::NAN)
         )
     });
@@ -818,8 +816,8 @@ mod tests {
         // scatter is about 12 % (2 of those). Over 100 flights per kp the mean level read is
         // 0.0197, 0.0199 and 0.0209 m/s at kp 0.5, 1 and 2 (from 32 shape draws it was 0.0172
         // to 0.0212, moving with their seeds).
-        // Each flight's degrees of freedom are reported, and no parameter's variance has fewer
-        // than the fewest of its flights' levels. Flown again with a clean speed reading, the level
+        // Each flight's degrees of freedom are reported, and every parameter's multiplier lies
+        // between 1.96 and the t of the fewest of its flights' levels. Flown again with a clean speed reading, the level
         // read must be under a quarter of the lab's on at least 7 of the 8 flights at kp 1
         // and 2 (the altimeter's noise fed back, shaped otherwise, is what remains).
         let bare = |truth: &FlightTruth| {
@@ -848,10 +846,16 @@ mod tests {
                 let sigma = fb.sigma_v.unwrap_or(0.0);
                 let dof = fb.speed_dof.expect("degrees of freedom");
                 assert!(dof.is_finite() && dof > 0.0, "kp {kp}: {dof}");
-                assert!(fb
-                    .dof
-                    .as_ref()
-                    .is_some_and(|d| d.iter().all(|v| *v >= dof * 0.999)));
+                // A multiplier is Student's t of the level's degrees of freedom where the level
+                // carries all of a variance, and nearer 1.96 the less it carries (within the
+                // pivot's Monte Carlo error, 3 %; t of the whole degrees below is the larger).
+                let most = stats::t_quantile_975(dof.floor().max(1.0) as usize);
+                assert!(
+                    fb.t.as_ref()
+                        .is_some_and(|t| t.iter().all(|m| *m > 1.96 * 0.97 && *m < most * 1.03)),
+                    "kp {kp}: {:?} against {most}",
+                    fb.t
+                );
                 squares.push(sigma * sigma);
             }
         }
