@@ -4,11 +4,14 @@
 //! MATLAB reports them), by the plant structure on the logged command, and by the default
 //! (`best`, which takes the plant where the data bear its premise out).
 //!
-//!     cargo run --release --example coverage [FLIGHTS]
+//! The last two rows are the joint fit of one flight at each kp, sharing the mass, over the
+//! same flights in sets.
+//!
+//!     [COVERAGE_ONLY=LABEL] [SEED0=N] cargo run --release --example coverage [FLIGHTS]
 
 use quadid::identify::height::HeightStructure;
 use quadid::identify::NoiseKind;
-use quadid::montecarlo::height_coverage_of;
+use quadid::montecarlo::{height_coverage_of, joint_mass_coverage};
 
 fn main() {
     let flights: usize = std::env::args()
@@ -19,6 +22,11 @@ fn main() {
     println!("| fit | kp | parameter | coverage | bias | RMSE | mean se | CRB | RMSE/CRB |");
     println!("|---|---|---|---|---|---|---|---|---|");
     let only = std::env::var("COVERAGE_ONLY").ok();
+    // Other flights: SEED0 moves every row's seeds (10 000 by default, the README's tables).
+    let seed0: u64 = std::env::var("SEED0")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10_000);
     for (structure, noise, bootstrap, label) in [
         (HeightStructure::Loop, NoiseKind::Ar, 0, "loop, Ar"),
         (
@@ -53,13 +61,35 @@ fn main() {
             structure,
             noise,
             bootstrap,
-            10_000,
+            seed0,
             heights_only,
         ) {
             println!(
                 "| {} | {} | {} | {:.1} % | {:+.2} % | {:.2} % | {:.2} % | {:.2} % | {:.2} |",
                 label,
                 r.kp,
+                r.parameter,
+                100.0 * r.coverage,
+                100.0 * r.bias / r.truth,
+                100.0 * r.rmse / r.truth,
+                100.0 * r.mean_std_error / r.truth,
+                100.0 * r.crb / r.truth,
+                r.rmse / r.crb
+            );
+        }
+    }
+    // The joint fit of one flight at each kp, sharing the mass: the flights above, in sets.
+    for (heights_only, label) in [
+        (false, "joint loop, Ar"),
+        (true, "joint loop, Ar, heights only"),
+    ] {
+        if only.as_deref().is_some_and(|o| o != label) {
+            continue;
+        }
+        if let Some(r) = joint_mass_coverage(&kps, flights, seed0, heights_only) {
+            println!(
+                "| {} | 0.5, 1, 2, 3 | {} | {:.1} % | {:+.2} % | {:.2} % | {:.2} % | {:.2} % | {:.2} |",
+                label,
                 r.parameter,
                 100.0 * r.coverage,
                 100.0 * r.bias / r.truth,

@@ -141,6 +141,83 @@ pub fn height_coverage_of(
     rows
 }
 
+/// The joint loop fit's shared mass over `sets` sets of one flight at each kp (the flights of
+/// [`height_coverage_of`] with the same `seed0`: set s is its flight s at every kp), sharing m
+/// alone (the default), with the command and speed left out when `heights_only`. One row, its
+/// `kp` the first of `kps`; its bound combines the flights' (m is shared and the rest is per
+/// flight, so the joint information about m is the sum of the flights' own).
+pub fn joint_mass_coverage(
+    kps: &[f64],
+    sets: usize,
+    seed0: u64,
+    heights_only: bool,
+) -> Option<CoverageRow> {
+    let mut est = Vec::new();
+    let mut per_kp: Vec<Vec<(FlightTruth, [f64; 2])>> = vec![Vec::new(); kps.len()];
+    let mut truth0 = None;
+    for set in 0..sets {
+        let truths: Vec<FlightTruth> = kps
+            .iter()
+            .enumerate()
+            .map(|(ik, &kp)| {
+                FlightTruth::lab(kp, step_for(kp), seed0 + 1000 * ik as u64 + set as u64)
+            })
+            .collect();
+        let logs: Vec<FlightLog> = truths
+            .iter()
+            .map(|t| {
+                let table = flight_log(t);
+                let table = if heights_only {
+                    table.heights_only()
+                } else {
+                    table
+                };
+                log_of(&table, "flight.csv")
+            })
+            .collect();
+        let opts = HeightOptions {
+            kp: kps.to_vec(),
+            structure: HeightStructure::Loop,
+            joint: true,
+            ..Default::default()
+        };
+        let Ok(mut fits) = identify::fit_height(&logs, &opts) else {
+            continue;
+        };
+        let fit = fits.remove(0);
+        let Some(p) = fit.param("mass_kg") else {
+            continue;
+        };
+        est.push((p.value, p.ci95, p.std_error));
+        for ((flights, t), w) in per_kp.iter_mut().zip(&truths).zip(&fit.window) {
+            flights.push((t.clone(), *w));
+        }
+        truth0.get_or_insert(truths[0].clone());
+    }
+    let truth = truth0?;
+    let information: f64 = per_kp
+        .iter()
+        .map(|f| cramer_rao(f, heights_only).map_or(0.0, |c| c[0].powi(-2)))
+        .sum();
+    let n = est.len() as f64;
+    let m = truth.mass_kg;
+    Some(CoverageRow {
+        kp: kps[0],
+        flights: est.len(),
+        parameter: "mass_kg".into(),
+        truth: m,
+        coverage: est
+            .iter()
+            .filter(|(_, ci, _)| ci[0] <= m && m <= ci[1])
+            .count() as f64
+            / n,
+        bias: est.iter().map(|(v, _, _)| v - m).sum::<f64>() / n,
+        rmse: (est.iter().map(|(v, _, _)| (v - m).powi(2)).sum::<f64>() / n).sqrt(),
+        mean_std_error: est.iter().map(|(_, _, s)| s).sum::<f64>() / n,
+        crb: information.powf(-0.5),
+    })
+}
+
 /// The experiment and measured speeds of a flight's window, as the fit selects them.
 fn window_of(table: &Table, window: [f64; 2]) -> (Experiment, Vec<f64>) {
     let t = &table.columns[0];
