@@ -175,7 +175,7 @@ pub(super) struct FedBack {
     /// (see [`FedBackMap::read_speed_off_heights`]).
     pub speed_dof: Option<f64>,
     /// With `speed_dof`, each parameter's interval multiplier in place of 1.96, for the levels'
-    /// own uncertainty ([`pivot_multiplier`]).
+    /// own uncertainty ([`Pivot`]).
     pub t: Option<Vec<f64>>,
     /// The share of the logged speed's error the loop is taken to act on, as the factor the
     /// draws scale it by (1 all of it; [`FedBackMap::speed_fed_back`]).
@@ -925,11 +925,12 @@ const PIVOT_DRAWS: usize = 20_000;
 /// interval's multiplier h is the 95 % quantile of |Z|·√W, W = V/V̂: the root of
 /// E[erf(h/√(2W))] = 0.95, Z integrated exactly and W over χ²(ν_e). With one level (a flight's
 /// fit) the expectation is a quadrature over ln χ² (the trapezoid rule on a smooth integrand,
-/// within 10⁻⁵ of Student's t where that is exact), with several (a joint fit) a mean over draws of each χ², the same draws
-/// for every parameter. With one level carrying all the variance the multiplier is Student's t
-/// with ν_e degrees of freedom (the identity tested below); with none, 1.96. Welch–Satterthwaite's
-/// t, which matches only the first two moments of V̂ and was used before, left the mass's
-/// interval too narrow on the flights whose level was read low (README).
+/// within 10⁻⁵ of Student's t where that is exact); with several (a joint fit) it is a mean
+/// over draws of each χ², the same draws for every parameter. With one level carrying all the
+/// variance the multiplier is Student's t with ν_e degrees of freedom (the identity tested
+/// below); with none, 1.96. Welch–Satterthwaite's t, which matches only the first two moments
+/// of V̂ and was used before, left the mass's interval too narrow on the flights whose level was
+/// read low (README).
 struct Pivot {
     /// The weight of each point of the expectation (summing to 1).
     weights: Vec<f64>,
@@ -1099,8 +1100,8 @@ mod tests {
 
     #[test]
     fn chi_square_draws_have_its_mean_and_variance() {
-        // Mean ν and variance 2ν; over 40 000 draws the mean's error is √(2ν/40 000), the
-        // variance's about √(8/40 000)·2ν·√(1 + 6/ν)... held within 5 σ of each.
+        // Mean ν and variance 2ν. Over n = 40 000 draws the mean's error is √(2ν/n) and the
+        // sample variance's √((μ₄ − σ⁴)/n), μ₄ = σ⁴(3 + 12/ν) for χ²: held within 5 of each.
         for nu in [0.3, 1.0, 2.5, 7.0] {
             let mut rng = Rng::new(3);
             let x: Vec<f64> = (0..40_000).map(|_| rng.chi_square(nu)).collect();
@@ -1110,7 +1111,6 @@ mod tests {
             assert!(x.iter().all(|v| *v > 0.0 && v.is_finite()));
             let se_mean = (2.0 * nu / n).sqrt();
             assert!((mean - nu).abs() < 5.0 * se_mean, "nu {nu}: mean {mean}");
-            // Var of the sample variance: (μ4 − σ⁴)/n with μ4 = σ⁴(3 + 12/ν) for χ².
             let se_var = (2.0 * nu).powi(2) * ((2.0 + 12.0 / nu) / n).sqrt();
             assert!(
                 (var - 2.0 * nu).abs() < 5.0 * se_var,
