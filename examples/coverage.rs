@@ -11,7 +11,7 @@
 
 use quadid::identify::height::HeightStructure;
 use quadid::identify::NoiseKind;
-use quadid::montecarlo::{height_coverage_of, joint_mass_coverage};
+use quadid::montecarlo::{height_coverage_of, joint_mass_coverage, CoverageRow};
 
 fn main() {
     let flights: usize = std::env::args()
@@ -64,18 +64,7 @@ fn main() {
             seed0,
             heights_only,
         ) {
-            println!(
-                "| {} | {} | {} | {:.1} % | {:+.2} % | {:.2} % | {:.2} % | {:.2} % | {:.2} |",
-                label,
-                r.kp,
-                r.parameter,
-                100.0 * r.coverage,
-                100.0 * r.bias / r.truth,
-                100.0 * r.rmse / r.truth,
-                100.0 * r.mean_std_error / r.truth,
-                100.0 * r.crb / r.truth,
-                r.rmse / r.crb
-            );
+            print_row(label, &r.kp.to_string(), &r);
         }
     }
     // The joint fit of one flight at each kp, sharing the mass: the flights above, in sets.
@@ -87,17 +76,21 @@ fn main() {
             continue;
         }
         if let Some(r) = joint_mass_coverage(&kps, flights, seed0, heights_only) {
-            println!(
-                "| {} | 0.5, 1, 2, 3 | {} | {:.1} % | {:+.2} % | {:.2} % | {:.2} % | {:.2} % | {:.2} |",
-                label,
-                r.parameter,
-                100.0 * r.coverage,
-                100.0 * r.bias / r.truth,
-                100.0 * r.rmse / r.truth,
-                100.0 * r.mean_std_error / r.truth,
-                100.0 * r.crb / r.truth,
-                r.rmse / r.crb
-            );
+            print_row(label, "0.5, 1, 2, 3", &r);
         }
     }
+}
+
+/// One row of the table, the figures relative to the truth.
+fn print_row(label: &str, kp: &str, r: &CoverageRow) {
+    println!(
+        "| {label} | {kp} | {} | {:.1} % | {:+.2} % | {:.2} % | {:.2} % | {:.2} % | {:.2} |",
+        r.parameter,
+        100.0 * r.coverage,
+        100.0 * r.bias / r.truth,
+        100.0 * r.rmse / r.truth,
+        100.0 * r.mean_std_error / r.truth,
+        100.0 * r.crb / r.truth,
+        r.rmse / r.crb
+    );
 }
