@@ -1099,7 +1099,7 @@ components:
         matlab: { type: string }
         fit_percent: { type: [number, "null"] }
         status: { type: [string, "null"], description: "converged, iteration_limit, no_progress, time_limit (the fit time limit ran out first: the best estimate so far) or failed: REASON; null for theory models" }
-        result: { description: "the fit report (without its long arrays unless ?include= asks for them: see omitted), or the theory's derived quantities" }
+        result: { description: "the fit report (without its long arrays unless ?include= asks for them: see omitted), or the theory's derived quantities. Each of its params is {name, value, std_error, ci95: [low, high]}, and scale: log where the 95 % interval is value·exp(±t·std_error/value) (the mass), absent where it is value ± t·std_error" }
         settings: { type: object, description: "the options the model was built with" }
         window: { description: "the data windows used" }
         sources:
