@@ -202,10 +202,11 @@ fn check_24_flights(rows: &[quadid::montecarlo::CoverageRow], covered: usize) {
 
 /// The same on logs without the command and the speed (t, h_ref and h, as the kit's logs are),
 /// where the level of the speed noise the loop acts on is read off the heights: at kp 0.5 and 2
-/// (the slowest loop and a fast one), 24 flights each. The full run measured 91.7–96.3 % here
-/// (README, 300 flights per kp: the mass at kp 1 the lowest), so the bound is 19 of 24 (79 %),
-/// which a true 91.7 % misses with probability 1.2 % (binomial); before that level was read these
-/// intervals covered kd in 63 % of flights at kp 0.5, which passes it with probability 7 %. The
+/// (the slowest loop and a fast one), 24 flights each. The full run measured 93.7–96.7 % here
+/// (README, 300 flights per kp), and on other flights down to 90.7 % (the mass at kp 0.5), so
+/// the bound is 19 of 24 (79 %), which a true 90.7 % misses with probability 2.0 % (binomial);
+/// before that level was read these intervals covered kd in 63 % of flights at kp 0.5, which
+/// passes it with probability 7 %. The
 /// mass RMSE is held to 2× the Cramér–Rao bound of the heights alone (the full run: 1.0–1.2×).
 #[test]
 fn intervals_cover_the_truth_on_logs_without_the_speed() {
