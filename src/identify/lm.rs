@@ -64,6 +64,14 @@ pub struct LmReport {
     pub status: FitStatus,
 }
 
+impl LmReport {
+    /// The 95 % intervals' multiplier, as `nlparci` takes it: Student's t at the fit's
+    /// residual degrees of freedom (residuals less parameters).
+    pub fn t_975(&self) -> f64 {
+        super::stats::t_quantile_975(self.residuals.len().saturating_sub(self.theta.len()))
+    }
+}
+
 /// Minimises ‖r(θ)‖² from `theta0` within the bounds.
 pub fn minimize(
     problem: &impl Residuals,

@@ -281,6 +281,17 @@ impl Param {
         }
     }
 
+    /// A quantity as the fits name it, on the scale its physics asks for: the mass
+    /// (`mass_kg`, positive) on the log ([`Self::positive`]), every other linear.
+    pub fn of(name: &str, value: f64, std_error: f64, t: f64) -> Self {
+        let scale = if name == "mass_kg" {
+            Scale::Log
+        } else {
+            Scale::Linear
+        };
+        Self::on(scale, name, value, std_error, t)
+    }
+
     /// The same quantity with another standard error and multiplier, on its own scale.
     pub fn with_error(&self, std_error: f64, t: f64) -> Self {
         Self::on(self.scale, &self.name, self.value, std_error, t)

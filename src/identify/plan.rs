@@ -285,19 +285,12 @@ pub(crate) fn invert(a: &Mat<f64>) -> Option<Mat<f64>> {
 }
 
 /// Each parameter's interval of half-width `hw` (on the linear scale) about its value, on the
-/// scale the fit draws it: the mass's on the log ([`Param::positive`]).
+/// scale the fit draws it ([`Param::of`]: the mass's on the log).
 fn intervals(names: &[&str], theta: &[f64], hw: &[f64]) -> BTreeMap<String, [f64; 2]> {
     names
         .iter()
         .zip(theta.iter().zip(hw))
-        .map(|(n, (v, h))| {
-            let ci = if *n == "mass_kg" {
-                Param::positive(n, *v, *h, 1.0).ci95
-            } else {
-                [v - h, v + h]
-            };
-            (n.to_string(), ci)
-        })
+        .map(|(n, (v, h))| (n.to_string(), Param::of(n, *v, *h, 1.0).ci95))
         .collect()
 }
 

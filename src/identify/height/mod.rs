@@ -22,7 +22,7 @@
 use super::experiment::{self, DataRef, InputSignal, Saturation};
 use super::lm::{LmReport, LmSettings};
 use super::noise::{self, NoiseModel, PemReport};
-use super::stats::{self, derived_std_error, t_quantile_975};
+use super::stats::{self, derived_std_error};
 use super::tf_fit::{self, Structure};
 use super::{
     DelayOption, DelayPlacement, Experiment, FitKind, FitStatus, IdentifyError, InitialCondition,

@@ -430,7 +430,7 @@ pub(super) fn fit_checked(
     // rest) cannot narrow the intervals.
     let white = NoiseModel::white(problem.blocks());
     let se = structures::interval_errors(&lm, &white, NoiseKind::Ar);
-    let params = structures::params_of(&problem.names(), &lm, &se);
+    let params = tf_fit::params_with(&problem.names(), &lm, &se);
     let (mass, kd, delay) = (lm.theta[0], lm.theta[1], problem.delay_of(&lm.theta));
     // What the model does on the logs: the closed loop run on each window's reference, as the
     // loop structure simulates it (so fit % compares with the other structures').

@@ -116,21 +116,20 @@ fn mass_and_kd(
     let a1 = th[ia1];
     let mass = kp / b0;
     let cov = stats::covariance(&est.lm.jacobian, est.lm.sse);
-    let dof = est.lm.residuals.len().saturating_sub(th.len());
     let mut grad_m = vec![0.0; th.len()];
     grad_m[ib0.unwrap_or(ia0)] = -kp / (b0 * b0);
     let mut grad_kd = vec![0.0; th.len()];
     grad_kd[ia1] = kp / b0;
     grad_kd[ib0.unwrap_or(ia0)] += -a1 * kp / (b0 * b0);
     let mut params = tf_fit::theta_params(names, &est.lm);
-    let t = t_quantile_975(dof);
-    params.push(Param::positive(
+    let t = est.lm.t_975();
+    params.push(Param::of(
         "mass_kg",
         mass,
         derived_std_error(cov.as_ref(), &grad_m),
         t,
     ));
-    params.push(Param::new(
+    params.push(Param::of(
         "kd",
         a1 * mass,
         derived_std_error(cov.as_ref(), &grad_kd),
@@ -300,7 +299,7 @@ fn fit_loop(
     } else {
         None
     };
-    let mut params = params_of(&problem.names(), lm, &se);
+    let mut params = tf_fit::params_with(&problem.names(), lm, &se);
     if let Some(Ok(FedBackWidening { t, widened, .. })) = &fed_back {
         for ((q, t), _) in params.iter_mut().zip(t).zip(widened).filter(|(_, w)| **w) {
             let base = q.t();
@@ -430,7 +429,7 @@ fn widen_to_fed_back(
     // spread's (at its own t): comparing the standard errors alone kept the prediction
     // errors' narrower interval wherever a level read low made the spread a little smaller,
     // and with it a t that ignores the level's uncertainty.
-    let base = stats::t_quantile_975(pem.lm.residuals.len().saturating_sub(pem.lm.theta.len()));
+    let base = pem.lm.t_975();
     let widened: Vec<bool> = se
         .iter_mut()
         .zip(&sd)
@@ -603,24 +602,6 @@ fn refit_with_speeds(
         noise::minimize(&with, &first.lm.theta, &lower, &upper, settings, white),
         Some(weight),
     )
-}
-
-/// The fitted parameters by name with their errors and 95 % intervals (Student's t for the
-/// fit's degrees of freedom); the mass's on the log scale ([`Param::positive`]).
-pub(super) fn params_of(names: &[String], lm: &LmReport, se: &[f64]) -> Vec<Param> {
-    let t = t_quantile_975(lm.residuals.len().saturating_sub(lm.theta.len()));
-    names
-        .iter()
-        .zip(&lm.theta)
-        .zip(se)
-        .map(|((n, v), s)| {
-            if n == "mass_kg" {
-                Param::positive(n, *v, *s, t)
-            } else {
-                Param::new(n, *v, *s, t)
-            }
-        })
-        .collect()
 }
 
 /// Standard errors of θ: with the noise model, the larger of the prediction errors' classical

@@ -5,7 +5,7 @@
 use super::experiment::{self, DataRef};
 use super::lm::{LmReport, LmSettings, Residuals};
 use super::noise::{self, NoiseModel};
-use super::stats::{self, t_quantile_975};
+use super::stats;
 use super::{
     qp, DelayOption, Experiment, FitKind, FitStatus, IdentifyError, InitialCondition, NoiseKind,
     Param,
@@ -477,14 +477,18 @@ fn max_delay(exps: &[Experiment]) -> f64 {
 
 /// Intervals for θ and the names of its entries.
 pub fn theta_params(names: &[String], lm: &LmReport) -> Vec<Param> {
-    let se = stats::standard_errors(&lm.jacobian, lm.sse);
-    let dof = lm.residuals.len().saturating_sub(lm.theta.len());
-    let t = t_quantile_975(dof);
+    params_with(names, lm, &stats::standard_errors(&lm.jacobian, lm.sse))
+}
+
+/// θ's entries by name with the standard errors `se` and 95 % intervals at the fit's t
+/// ([`LmReport::t_975`]), each on its quantity's scale ([`Param::of`]).
+pub fn params_with(names: &[String], lm: &LmReport, se: &[f64]) -> Vec<Param> {
+    let t = lm.t_975();
     names
         .iter()
         .zip(&lm.theta)
-        .zip(&se)
-        .map(|((n, v), s)| Param::new(n, *v, *s, t))
+        .zip(se)
+        .map(|((n, v), s)| Param::of(n, *v, *s, t))
         .collect()
 }
 
