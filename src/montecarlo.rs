@@ -51,6 +51,30 @@ fn log_of(t: &Table, name: &str) -> FlightLog {
     FlightLog::from_csv(name, csv.as_bytes(), "t").expect("simulated logs are valid")
 }
 
+impl CoverageRow {
+    /// The figures of `estimates` (each value, 95 % interval and standard error) against the
+    /// `truth`, with the bound `crb`.
+    fn of(kp: f64, parameter: &str, truth: f64, estimates: &[Estimate], crb: f64) -> Self {
+        let n = estimates.len().max(1) as f64;
+        let mean = |f: &dyn Fn(&Estimate) -> f64| estimates.iter().map(f).sum::<f64>() / n;
+        let covers = |(_, ci, _): &Estimate| ci[0] <= truth && truth <= ci[1];
+        Self {
+            kp,
+            flights: estimates.len(),
+            parameter: parameter.into(),
+            truth,
+            coverage: estimates.iter().filter(|e| covers(e)).count() as f64 / n,
+            bias: mean(&|(v, _, _)| v - truth),
+            rmse: mean(&|(v, _, _)| (v - truth).powi(2)).sqrt(),
+            mean_std_error: mean(&|(_, _, s)| *s),
+            crb,
+        }
+    }
+}
+
+/// One fit's estimate of a parameter: its value, 95 % interval and standard error.
+type Estimate = (f64, [f64; 2], f64);
+
 /// Fits `structure` (default settings otherwise) to `flights` flights at each kp, with
 /// the given noise model, and gathers the figures for m, kd and the delay.
 pub fn height_coverage(
@@ -78,7 +102,7 @@ pub fn height_coverage_of(
     let mut rows = Vec::new();
     for (ik, &kp) in kps.iter().enumerate() {
         let names = ["mass_kg", "kd", "delay_s"];
-        let mut est: Vec<Vec<(f64, [f64; 2], f64)>> = vec![Vec::new(); 3];
+        let mut est: Vec<Vec<Estimate>> = vec![Vec::new(); 3];
         let mut crb_flights = Vec::new();
         let mut truth0 = None;
         for f in 0..flights {
@@ -114,28 +138,8 @@ pub fn height_coverage_of(
         let crb = cramer_rao(&crb_flights, heights_only);
         let values = [truth.mass_kg, truth.kd, truth.delay_s];
         for i in 0..3 {
-            let e = &est[i];
-            let n = e.len().max(1) as f64;
-            rows.push(CoverageRow {
-                kp,
-                flights: e.len(),
-                parameter: names[i].into(),
-                truth: values[i],
-                coverage: e
-                    .iter()
-                    .filter(|(_, ci, _)| ci[0] <= values[i] && values[i] <= ci[1])
-                    .count() as f64
-                    / n,
-                bias: e.iter().map(|(v, _, _)| v - values[i]).sum::<f64>() / n,
-                rmse: (e
-                    .iter()
-                    .map(|(v, _, _)| (v - values[i]).powi(2))
-                    .sum::<f64>()
-                    / n)
-                    .sqrt(),
-                mean_std_error: e.iter().map(|(_, _, s)| s).sum::<f64>() / n,
-                crb: crb.as_ref().map_or(f64::NAN, |c| c[i]),
-            });
+            let bound = crb.as_ref().map_or(f64::NAN, |c| c[i]);
+            rows.push(CoverageRow::of(kp, names[i], values[i], &est[i], bound));
         }
     }
     rows
@@ -199,23 +203,13 @@ pub fn joint_mass_coverage(
         .iter()
         .map(|f| cramer_rao(f, heights_only).map_or(0.0, |c| c[0].powi(-2)))
         .sum();
-    let n = est.len() as f64;
-    let m = truth.mass_kg;
-    Some(CoverageRow {
-        kp: kps[0],
-        flights: est.len(),
-        parameter: "mass_kg".into(),
-        truth: m,
-        coverage: est
-            .iter()
-            .filter(|(_, ci, _)| ci[0] <= m && m <= ci[1])
-            .count() as f64
-            / n,
-        bias: est.iter().map(|(v, _, _)| v - m).sum::<f64>() / n,
-        rmse: (est.iter().map(|(v, _, _)| (v - m).powi(2)).sum::<f64>() / n).sqrt(),
-        mean_std_error: est.iter().map(|(_, _, s)| s).sum::<f64>() / n,
-        crb: information.powf(-0.5),
-    })
+    Some(CoverageRow::of(
+        kps[0],
+        "mass_kg",
+        truth.mass_kg,
+        &est,
+        information.powf(-0.5),
+    ))
 }
 
 /// The experiment and measured speeds of a flight's window, as the fit selects them.
