@@ -38,7 +38,21 @@ impl LoopPhysics {
     /// Heights and vertical speeds at `time` under outer gain `kp`, for a reference `r`
     /// (deviations from rest).
     pub fn simulate(&self, time: &[f64], r: &[f64], kp: f64) -> (Vec<f64>, Vec<f64>) {
-        simulate_states(time, r, *self, kp, None)
+        simulate_states(time, r, *self, kp, None, [0.0; 2])
+    }
+
+    /// As [`simulate`](Self::simulate), with the loop not at rest at `time[0]`: its height
+    /// `start[0]` off the level it rests at and its speed `start[1]`, the command in flight
+    /// through the delay (and the lagged thrust) the one that state calls for under a reference
+    /// at rest.
+    pub fn simulate_from(
+        &self,
+        time: &[f64],
+        r: &[f64],
+        kp: f64,
+        start: [f64; 2],
+    ) -> (Vec<f64>, Vec<f64>) {
+        simulate_states(time, r, *self, kp, None, start)
     }
 
     /// As [`simulate`](Self::simulate), with the controller acting on measurements: the height
@@ -52,7 +66,14 @@ impl LoopPhysics {
         height_noise: &[f64],
         speed_noise: &[f64],
     ) -> (Vec<f64>, Vec<f64>) {
-        simulate_states(time, r, *self, kp, Some((height_noise, speed_noise)))
+        simulate_states(
+            time,
+            r,
+            *self,
+            kp,
+            Some((height_noise, speed_noise)),
+            [0.0; 2],
+        )
     }
 
     /// H/Href with e^(−sT) replaced by its [3/3] Padé approximant P = Pn/Pd:
@@ -85,7 +106,7 @@ pub fn simulate_loop_states(
     kp: f64,
     delay: f64,
 ) -> (Vec<f64>, Vec<f64>) {
-    simulate_states(time, r, LoopPhysics::new(m, kd, delay), kp, None)
+    simulate_states(time, r, LoopPhysics::new(m, kd, delay), kp, None, [0.0; 2])
 }
 
 /// The motion over `dt` under a thrust that starts at `fa` and approaches `fc` with time
@@ -142,23 +163,24 @@ impl Scalar for f64 {
     }
 }
 
-/// A value with its derivatives with respect to the mass, kd and the delay (forward mode).
+/// A value with its derivatives with respect to N variables (forward mode): the mass, kd and
+/// the delay, and with a fitted start the height and speed the window starts at.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Dual {
+pub(crate) struct Dual<const N: usize> {
     pub v: f64,
-    pub d: [f64; 3],
+    pub d: [f64; N],
 }
 
-impl Dual {
-    /// The `i`th of the three variables at `v`.
+impl<const N: usize> Dual<N> {
+    /// The `i`th of the N variables at `v`.
     fn variable(v: f64, i: usize) -> Self {
-        let mut d = [0.0; 3];
+        let mut d = [0.0; N];
         d[i] = 1.0;
         Self { v, d }
     }
 }
 
-impl std::ops::Add for Dual {
+impl<const N: usize> std::ops::Add for Dual<N> {
     type Output = Self;
     fn add(self, o: Self) -> Self {
         Self {
@@ -168,7 +190,7 @@ impl std::ops::Add for Dual {
     }
 }
 
-impl std::ops::Sub for Dual {
+impl<const N: usize> std::ops::Sub for Dual<N> {
     type Output = Self;
     fn sub(self, o: Self) -> Self {
         Self {
@@ -178,7 +200,7 @@ impl std::ops::Sub for Dual {
     }
 }
 
-impl std::ops::Mul for Dual {
+impl<const N: usize> std::ops::Mul for Dual<N> {
     type Output = Self;
     fn mul(self, o: Self) -> Self {
         Self {
@@ -188,7 +210,7 @@ impl std::ops::Mul for Dual {
     }
 }
 
-impl std::ops::Div for Dual {
+impl<const N: usize> std::ops::Div for Dual<N> {
     type Output = Self;
     fn div(self, o: Self) -> Self {
         let q = self.v / o.v;
@@ -199,9 +221,9 @@ impl std::ops::Div for Dual {
     }
 }
 
-impl Scalar for Dual {
+impl<const N: usize> Scalar for Dual<N> {
     fn constant(v: f64) -> Self {
-        Self { v, d: [0.0; 3] }
+        Self { v, d: [0.0; N] }
     }
     fn value(self) -> f64 {
         self.v
@@ -228,29 +250,35 @@ fn simulate_states(
     p: LoopPhysics,
     kp: f64,
     noise: Option<(&[f64], &[f64])>,
+    start: [f64; 2],
 ) -> (Vec<f64>, Vec<f64>) {
-    run_loop(time, r, [p.mass, p.kd, p.delay, p.lag], kp, noise)
+    run_loop(time, r, [p.mass, p.kd, p.delay, p.lag], kp, noise, start)
 }
 
 /// The event-driven simulation (module docs) in any [`Scalar`], for the physics
-/// [mass, kd, delay, lag].
+/// [mass, kd, delay, lag], from the height and speed `start` (deviations from rest). Until
+/// the first sample's command reaches the vehicle, the one in effect (and the lagged thrust) is
+/// what the start calls for under a reference at rest, −(kp·h + kd·v): the history the window
+/// does not hold is taken as that (all 0 from rest).
 fn run_loop<S: Scalar>(
     time: &[f64],
     r: &[f64],
     [mass, kd, delay, lag]: [S; 4],
     kp: f64,
     noise: Option<(&[f64], &[f64])>,
+    [h_start, v_start]: [S; 2],
 ) -> (Vec<S>, Vec<S>) {
     let n = time.len();
     let zero = S::constant(0.0);
     let mut out = Vec::with_capacity(n);
     let mut speeds = Vec::with_capacity(n);
-    let (mut h, mut v, mut tc) = (zero, zero, S::constant(time[0]));
+    let (mut h, mut v, mut tc) = (h_start, v_start, S::constant(time[0]));
     let mut force = vec![zero; n];
-    // The commanded force (per unit mass) in effect, and the thrust following it.
-    let (mut command, mut thrust) = (zero, zero);
-    let (mut k, mut j) = (0, 0);
     let kp = S::constant(kp);
+    // The commanded force (per unit mass) in effect, and the thrust following it.
+    let mut command = zero - (kp * h + kd * v) / mass;
+    let mut thrust = command;
+    let (mut k, mut j) = (0, 0);
     while k < n || j < k {
         // Next event: a sample (k) or a switch (j); at a tie the sample comes first so that
         // with T = 0 the command computed at t_k acts from t_k on.
@@ -364,12 +392,15 @@ impl<'de> serde::Deserialize<'de> for Share {
 
 /// The output-error problem of the loop over one or more experiments (each with its kp):
 /// θ = [m, kd (one, or one per flight), T (if estimated: one, or one per flight), τ (the
-/// lagged loop), h0 per experiment].
+/// lagged loop), h0 per experiment, and with a fitted start x0[e] = [height off h0, speed] at
+/// each experiment's first sample].
 pub struct LoopProblem<'a> {
     exps: Vec<(&'a Experiment, f64)>,
     delay: DelayOption,
     share: Share,
     lag: bool,
+    /// Each experiment's state at its first sample fitted (else the loop rests there).
+    free_start: bool,
     /// Measured vertical speeds per experiment (on its samples) and the weight of their
     /// residuals beside the heights'; a weight of 0 fits the heights alone.
     speeds: Vec<Option<&'a [f64]>>,
@@ -385,6 +416,7 @@ impl<'a> LoopProblem<'a> {
             delay,
             share: Share::ALL,
             lag: false,
+            free_start: false,
             speeds,
             speed_weight: 0.0,
         }
@@ -402,6 +434,18 @@ impl<'a> LoopProblem<'a> {
         self
     }
 
+    /// The same problem with each experiment's height and speed at its first sample fitted
+    /// (`true`) rather than taken at rest.
+    pub fn with_free_start(mut self, free: bool) -> Self {
+        self.free_start = free;
+        self
+    }
+
+    /// Whether the state at each experiment's first sample is fitted.
+    pub fn free_start(&self) -> bool {
+        self.free_start
+    }
+
     /// The same problem with measured speeds fitted beside the heights, weighted by `weight`
     /// (σ_h/σ_v, so both kinds of residual count by their noise).
     pub fn with_speeds(mut self, speeds: Vec<Option<&'a [f64]>>, weight: f64) -> Self {
@@ -410,11 +454,13 @@ impl<'a> LoopProblem<'a> {
         self
     }
 
-    /// A problem like this one (sharing, lag) over the same experiments, without speeds.
+    /// A problem like this one (sharing, lag, start) over the same experiments, without
+    /// speeds.
     pub fn like(&self) -> Self {
         Self::new(self.exps.clone(), self.delay)
             .sharing(self.share)
             .with_lag(self.lag)
+            .with_free_start(self.free_start)
     }
 
     /// RMS of simulated minus measured speed over the experiments that have speeds.
@@ -475,6 +521,17 @@ impl<'a> LoopProblem<'a> {
         self.lag_index() + usize::from(self.lag)
     }
 
+    /// θ's entry of experiment `e`'s height at its first sample (its speed is the next one).
+    fn start_index(&self, e: usize) -> Option<usize> {
+        self.free_start
+            .then(|| self.offset_index() + self.exps.len() + 2 * e)
+    }
+
+    /// Experiment `e`'s height (off its rest level) and speed at its first sample.
+    pub fn start(&self, th: &[f64], e: usize) -> [f64; 2] {
+        self.start_index(e).map_or([0.0; 2], |i| [th[i], th[i + 1]])
+    }
+
     /// θ's entries for experiment `e`'s kd and delay (none when the delay is not estimated).
     fn kd_and_delay_index(&self, e: usize) -> (usize, Option<usize>) {
         let kd = 1 + if self.kd_per_flight() { e } else { 0 };
@@ -519,6 +576,11 @@ impl<'a> LoopProblem<'a> {
             n.push("lag_s".into());
         }
         n.extend((0..self.exps.len()).map(|e| format!("h0[{e}]")));
+        if self.free_start {
+            for e in 0..self.exps.len() {
+                n.extend([format!("x0[{e}][0]"), format!("x0[{e}][1]")]);
+            }
+        }
         n
     }
 
@@ -534,8 +596,9 @@ impl<'a> LoopProblem<'a> {
             lo.push(0.0);
             hi.push(2.0);
         }
-        lo.extend(self.exps.iter().map(|_| f64::NEG_INFINITY));
-        hi.extend(self.exps.iter().map(|_| f64::INFINITY));
+        let free = self.exps.len() * if self.free_start { 3 } else { 1 };
+        lo.extend(vec![f64::NEG_INFINITY; free]);
+        hi.extend(vec![f64::INFINITY; free]);
         (lo, hi)
     }
 
@@ -559,6 +622,9 @@ impl<'a> LoopProblem<'a> {
                 th.push(lag);
             }
             th.extend(offsets.iter().copied());
+            if self.free_start {
+                th.extend(vec![0.0; 2 * self.exps.len()]);
+            }
             th
         };
         let delays: Vec<f64> = if self.estimates_delay() {
@@ -607,7 +673,9 @@ impl<'a> LoopProblem<'a> {
                 let r0 = exp.input[0];
                 let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
                 let h0 = th[self.offset_index() + e];
-                let (h, v) = self.physics(th, e).simulate(&exp.time, &r, *kp);
+                let (h, v) =
+                    self.physics(th, e)
+                        .simulate_from(&exp.time, &r, *kp, self.start(th, e));
                 (h.into_iter().map(|h| h + h0).collect(), v)
             })
             .collect()
@@ -654,13 +722,31 @@ impl Residuals for LoopProblem<'_> {
     }
 
     /// Forward mode through the event-driven simulation: every height and speed carries its
-    /// derivatives with respect to the mass, kd and the delay ([`Dual`]); a switch time moves
-    /// with the delay, a sample time does not. The lagged loop is left to central differences
-    /// (its lag's bound at 0 is where the motion's formula changes).
+    /// derivatives with respect to the mass, kd and the delay, and with a fitted start to the
+    /// start's height and speed ([`Dual`]); a switch time moves with the delay, a sample time
+    /// does not. The lagged loop is left to central differences (its lag's bound at 0 is where
+    /// the motion's formula changes).
     fn eval_jacobian(&self, th: &[f64], out: &mut [f64], jac: &mut faer::Mat<f64>) -> Option<bool> {
         if self.lag {
             return None;
         }
+        Some(if self.free_start {
+            self.forward_jacobian::<5>(th, out, jac)
+        } else {
+            self.forward_jacobian::<3>(th, out, jac)
+        })
+    }
+}
+
+impl LoopProblem<'_> {
+    /// [`Residuals::eval_jacobian`] with N = 3 variables per experiment (mass, kd, delay), or
+    /// 5 with the start's height and speed.
+    fn forward_jacobian<const N: usize>(
+        &self,
+        th: &[f64],
+        out: &mut [f64],
+        jac: &mut faer::Mat<f64>,
+    ) -> bool {
         jac.fill(0.0);
         let mut sims = Vec::with_capacity(self.exps.len());
         for (e, (exp, kp)) in self.exps.iter().enumerate() {
@@ -668,18 +754,28 @@ impl Residuals for LoopProblem<'_> {
             let r0 = exp.input[0];
             let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
             let vars = [
-                Dual::variable(p.mass, 0),
+                Dual::<N>::variable(p.mass, 0),
                 Dual::variable(p.kd, 1),
                 Dual::variable(p.delay, 2),
                 Dual::constant(0.0),
             ];
-            sims.push(run_loop(&exp.time, &r, vars, *kp, None));
+            let start = match self.start(th, e) {
+                [h, v] if N == 5 => [Dual::variable(h, 3), Dual::variable(v, 4)],
+                [h, v] => [Dual::constant(h), Dual::constant(v)],
+            };
+            sims.push(run_loop(&exp.time, &r, vars, *kp, None, start));
         }
-        // θ's column of each of the three variables in experiment e (none for a delay that is
+        // θ's column of each of the N variables in experiment e (none for a delay that is
         // not estimated).
-        let columns = |e: usize| -> [Option<usize>; 3] {
+        let columns = |e: usize| -> [Option<usize>; N] {
             let (kd, delay) = self.kd_and_delay_index(e);
-            [Some(0), Some(kd), delay]
+            let start = self.start_index(e);
+            std::array::from_fn(|i| match i {
+                0 => Some(0),
+                1 => Some(kd),
+                2 => delay,
+                _ => start.map(|s| s + i - 3),
+            })
         };
         let mut row = 0;
         for (e, ((exp, _), (h, _))) in self.exps.iter().zip(&sims).enumerate() {
@@ -712,7 +808,7 @@ impl Residuals for LoopProblem<'_> {
                 }
             }
         }
-        Some(out.iter().all(|v| v.is_finite()))
+        out.iter().all(|v| v.is_finite())
     }
 }
 
@@ -749,14 +845,25 @@ mod tests {
             .iter()
             .map(|e| e.time.iter().map(|t| 0.02 * t.sin()).collect())
             .collect();
-        for (share, delay) in [
-            (Share::ALL, DelayOption::Estimate),
-            ("m".parse::<Share>().expect("valid"), DelayOption::Estimate),
-            (Share::ALL, DelayOption::Fixed(0.1)),
-            (Share::ALL, DelayOption::None),
+        for (share, delay, free_start) in [
+            (Share::ALL, DelayOption::Estimate, false),
+            (
+                "m".parse::<Share>().expect("valid"),
+                DelayOption::Estimate,
+                false,
+            ),
+            (Share::ALL, DelayOption::Fixed(0.1), false),
+            (Share::ALL, DelayOption::None, false),
+            (Share::ALL, DelayOption::Estimate, true),
+            (
+                "m".parse::<Share>().expect("valid"),
+                DelayOption::Estimate,
+                true,
+            ),
         ] {
             let problem = LoopProblem::new(vec![(&exps[0], 1.0), (&exps[1], 2.0)], delay)
                 .sharing(share)
+                .with_free_start(free_start)
                 .with_speeds(speeds.iter().map(|v| Some(v.as_slice())).collect(), 0.3);
             let (lo, _) = problem.bounds();
             let th: Vec<f64> = (0..lo.len())
@@ -768,9 +875,40 @@ mod tests {
                 })
                 .collect();
             let direct = |th: &[f64], out: &mut [f64]| problem.eval(th, out);
-            let label = format!("{share} {delay:?}");
+            let label = format!("{share} {delay:?} free start {free_start}");
             lm::assert_jacobian_matches_differences(&problem, &direct, &th, 1e-12, &label);
         }
+    }
+
+    #[test]
+    fn from_a_start_off_rest_the_loop_returns_to_rest_as_its_free_response() {
+        // Without a delay and with fast sampling the loop is m h'' = -kp h - kd h' (report eq.
+        // 41 with the reference at rest), whose free response from (h0, v0) is closed form:
+        // h = e^(-zeta wn t) (h0 cos wd t + (v0 + zeta wn h0)/wd sin wd t). The held command
+        // costs O(dt) (as in the test below), so 1 ms gives 1e-3 of the start.
+        let (m, kd, kp): (f64, f64, f64) = (0.42, 0.9, 1.2);
+        let (wn, zeta) = ((kp / m).sqrt(), kd / (2.0 * (kp * m).sqrt()));
+        let wd = wn * (1.0 - zeta * zeta).sqrt();
+        let time = time_grid(8.0, 0.001);
+        let r = vec![0.0; time.len()];
+        let (h0, v0) = (0.05, -0.08);
+        let (h, _) = LoopPhysics::new(m, kd, 0.0).simulate_from(&time, &r, kp, [h0, v0]);
+        for (t, h) in time.iter().zip(&h) {
+            let exact = (-zeta * wn * t).exp()
+                * (h0 * (wd * t).cos() + (v0 + zeta * wn * h0) / wd * (wd * t).sin());
+            assert!(
+                (h - exact).abs() < 1e-3 * h0.abs().max(v0.abs()),
+                "t {t}: {h} vs {exact}"
+            );
+        }
+        // A delay holds the start's command through it: the motion under it is the start's
+        // own constant force, -(kp h0 + kd v0)/m.
+        let (h, v) = LoopPhysics::new(m, kd, 0.2).simulate_from(&time, &r, kp, [h0, v0]);
+        let a = -(kp * h0 + kd * v0) / m;
+        let k = 150; // 0.15 s, inside the delay
+        let t = time[k];
+        assert!((h[k] - (h0 + v0 * t + 0.5 * a * t * t)).abs() < 1e-12);
+        assert!((v[k] - (v0 + a * t)).abs() < 1e-12);
     }
 
     #[test]
