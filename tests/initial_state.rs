@@ -223,3 +223,89 @@ fn a_record_that_starts_in_hover_is_not_fitted_from_zero_and_says_why() {
     );
     assert!(zero.fit_percent < rest.fit_percent);
 }
+
+/// A height record cut while the loop is still moving: the drone 8 cm above the level it
+/// settles at and sinking at 15 cm/s when the log starts, a 0.3 m step at 2 s (the report's
+/// loop, m 0.42 kg, kd 0.9, kp 1, a 0.1 s delay inside; 65 ms samples, 3 mm altimeter noise
+/// outside the loop, no speed logged). `auto` must find the start, and the physics with it.
+///
+/// Tolerances: the noise is white and outside the loop, so the fit's own 95 % intervals are
+/// exact to first order: the truth must lie inside the chosen fit's, and the start's estimates
+/// within 4 of their standard errors (a 1-in-15 000 miss for one normal estimate). From rest
+/// the same record must pin the mass far worse, or it would not test the choice.
+#[test]
+fn a_height_record_that_starts_in_motion_is_fitted_from_its_estimated_start() {
+    use quadid::identify::height::loop_sim::LoopPhysics;
+    use quadid::identify::height::HeightStructure;
+    use quadid::identify::{fit_height, HeightOptions};
+    let (m, kd, kp, delay) = (0.42, 0.9, 1.0, 0.1);
+    let start = [0.08, -0.15];
+    let t: Vec<f64> = (0..216).map(|k| k as f64 * 0.065).collect();
+    let r: Vec<f64> = t.iter().map(|&t| if t >= 2.0 { 0.3 } else { 0.0 }).collect();
+    let (h, _) = LoopPhysics::new(m, kd, delay).simulate_from(&t, &r, kp, start);
+    let h_ref: Vec<f64> = r.iter().map(|r| 1.0 + r).collect();
+    let mut rng = Rng::new(11);
+    let h: Vec<f64> = h.iter().map(|h| 1.0 + h + 0.003 * rng.normal()).collect();
+    let log = FlightLog::new(
+        "cut_in_motion.csv",
+        t.clone(),
+        vec![("h_ref".into(), h_ref), ("h".into(), h)],
+    )
+    .expect("valid log");
+    let fit = |initial| {
+        let opts = HeightOptions {
+            kp: vec![kp],
+            structure: HeightStructure::Loop,
+            window: Some([t[0], t[t.len() - 1]]),
+            initial,
+            ..HeightOptions::default()
+        };
+        fit_height(std::slice::from_ref(&log), &opts)
+            .expect("fits")
+            .remove(0)
+    };
+    let auto = fit(InitialCondition::Auto);
+    let rest = fit(InitialCondition::Rest);
+    eprintln!(
+        "auto: {} | m {:.4} {:?}; rest: m {:.4} {:?}",
+        auto.initial_choice, auto.mass_kg, auto.ci95["mass_kg"], rest.mass_kg, rest.ci95["mass_kg"]
+    );
+    assert_eq!(auto.initial, InitialCondition::Estimate, "{}", auto.initial_choice);
+    assert!(auto.initial_choice.starts_with("auto: estimate"));
+    for (name, truth) in [("mass_kg", m), ("kd", kd), ("delay_s", delay)] {
+        let [lo, hi] = auto.ci95[name];
+        assert!(lo <= truth && truth <= hi, "{name}: {truth} outside {lo} .. {hi}");
+    }
+    for (i, truth) in start.iter().enumerate() {
+        let p = auto.param(&format!("x0[0][{i}]")).expect("the start is a parameter");
+        assert!(
+            (p.value - truth).abs() < 4.0 * p.std_error,
+            "x0[0][{i}]: {} ± {} against {truth}",
+            p.value,
+            p.std_error
+        );
+    }
+    // From rest the start's transient is read as noise: the mass is lost in an interval
+    // over ten times as wide.
+    let width = |f: &identify::HeightFit| f.ci95["mass_kg"][1] - f.ci95["mass_kg"][0];
+    assert!(width(&rest) > 10.0 * width(&auto), "{} vs {}", width(&rest), width(&auto));
+    assert_eq!(rest.initial, InitialCondition::Rest);
+    // Validated on its own record, the model is run from the start fitted there again (as
+    // compare estimates an initial condition): its fit % is at least the fit's own, which
+    // minimised the prediction errors rather than the simulated output's, and close to it.
+    let own = auto.fit_percent;
+    let checked = identify::validate(
+        &identify::Fit::Height(auto),
+        &log,
+        &identify::ValidateOptions {
+            window: Some([t[0], t[t.len() - 1]]),
+            ..Default::default()
+        },
+    )
+    .expect("validates");
+    assert!(
+        checked.fit_percent >= own - 1e-6 && checked.fit_percent < own + 1.0,
+        "validated {} against the fit's {own}",
+        checked.fit_percent
+    );
+}

@@ -323,6 +323,7 @@ fn height(a: HeightArgs) -> CliResult {
                 ("saturated", fit.saturated.to_string()),
                 ("status", fit.status.to_string()),
                 ("structure choice", fit.structure_choice.clone()),
+                ("initial", fit.initial_choice.clone()),
                 ("noise model", fit.noise_model.clone()),
             ];
             if fit.structure == HeightStructure::LoopLag {

@@ -395,6 +395,9 @@ impl Fit {
         match self {
             Fit::Height(f) => {
                 out.push(("structure", f.structure_choice.as_str()));
+                if !f.initial_choice.is_empty() {
+                    out.push(("initial state", f.initial_choice.as_str()));
+                }
                 out.push(("noise model", f.noise_model.as_str()));
             }
             Fit::PitchTime(f) | Fit::Tf(f) => {

@@ -165,10 +165,13 @@ enum Simulator {
     FromRest(TransferFunction),
     /// A rational model from the zero state (the system at 0 before the log).
     FromZero(TransferFunction),
-    /// The physical loop with its delay inside, the controller sampled at the log's times.
+    /// The physical loop with its delay inside, the controller sampled at the log's times;
+    /// with `free_start`, from the height and speed at the window's first sample that fit the
+    /// window best (its fit estimated them), else from rest.
     Loop {
         physics: loop_sim::LoopPhysics,
         kp: f64,
+        free_start: bool,
     },
 }
 
@@ -189,12 +192,66 @@ impl Simulator {
             Simulator::FromZero(tf) => Ok(forced_response(tf, &exp.time, &exp.input, None)
                 .map_err(sim_err)?
                 .output),
-            Simulator::Loop { physics, kp } => {
+            Simulator::Loop { physics, kp, .. } => {
                 let r: Vec<f64> = exp.input.iter().map(|v| v - u0).collect();
                 Ok(physics.simulate(&exp.time, &r, *kp).0)
             }
         }
     }
+
+    /// The responses fitted on the validation window beside its rest level: for a loop
+    /// whose fit estimated its start, the loop's free responses from a unit height and from
+    /// a unit speed at the first sample (as `compare` estimates an initial condition); none
+    /// otherwise.
+    fn free_responses(&self, exp: &Experiment) -> Vec<Vec<f64>> {
+        match self {
+            Simulator::Loop {
+                physics,
+                kp,
+                free_start: true,
+            } => {
+                let rest = vec![0.0; exp.time.len()];
+                [[1.0, 0.0], [0.0, 1.0]]
+                    .into_iter()
+                    .map(|start| physics.simulate_from(&exp.time, &rest, *kp, start).0)
+                    .collect()
+            }
+            _ => Vec::new(),
+        }
+    }
+}
+
+/// The rest level and the weights of `free` (the start's responses) that fit the measured
+/// samples of `exp` best beside the simulated deviations `dev`: weighted linear least squares,
+/// the rest level alone where the start's responses cannot be told from it.
+fn rest_and_start(exp: &Experiment, dev: &[f64], free: &[Vec<f64>]) -> (f64, Vec<f64>) {
+    let rows: Vec<usize> = (0..exp.time.len())
+        .filter(|&k| exp.weight[k] > 0.0)
+        .collect();
+    let level = || {
+        let (mut s, mut n) = (0.0, 0.0);
+        for &k in &rows {
+            s += exp.weight[k] * (exp.output[k] - dev[k]);
+            n += exp.weight[k];
+        }
+        s / n
+    };
+    if free.is_empty() {
+        return (level(), Vec::new());
+    }
+    let x = faer::Mat::from_fn(rows.len(), 1 + free.len(), |i, j| {
+        let k = rows[i];
+        exp.weight[k] * if j == 0 { 1.0 } else { free[j - 1][k] }
+    });
+    let Some(inv) = stats::jtj_inverse(&x) else {
+        return (level(), vec![0.0; free.len()]);
+    };
+    let y = faer::Mat::from_fn(rows.len(), 1, |i, _| {
+        let k = rows[i];
+        exp.weight[k] * (exp.output[k] - dev[k])
+    });
+    let b = &inv * (x.transpose() * &y);
+    (b[(0, 0)], (1..=free.len()).map(|j| b[(j, 0)]).collect())
 }
 
 /// What one model needs to run on a log: its simulator, the signals and windows to use.
@@ -233,14 +290,13 @@ pub fn validate(
         }
         .experiment(log)?;
         let dev = plan.sim.run(&exp)?;
-        // The rest level: the least-squares offset over the measured samples.
-        let (mut s, mut n) = (0.0, 0.0);
-        for k in 0..exp.time.len() {
-            s += exp.weight[k] * (exp.output[k] - dev[k]);
-            n += exp.weight[k];
-        }
-        let rest = s / n;
-        let simulated: Vec<f64> = dev.iter().map(|d| d + rest).collect();
+        // The rest level (and the start, where the fit estimated one): least squares over the
+        // measured samples.
+        let free = plan.sim.free_responses(&exp);
+        let (rest, start) = rest_and_start(&exp, &dev, &free);
+        let simulated: Vec<f64> = (0..dev.len())
+            .map(|k| dev[k] + rest + free.iter().zip(&start).map(|(f, s)| s * f[k]).sum::<f64>())
+            .collect();
         let fresh: Vec<usize> = (0..exp.time.len())
             .filter(|&k| exp.weight[k] > 0.0)
             .collect();
@@ -533,12 +589,23 @@ fn plan(fit: &Fit, log: &FlightLog, opts: &ValidateOptions) -> Result<Plan, Iden
                             notes.push(format!("with {physics} the loop is unstable at kp = {kp}"));
                         }
                     }
+                    // The plant's fit starts its own integrator from a fitted state, not the
+                    // loop's: its closed loop runs from rest.
+                    let free_start = f.initial == InitialCondition::Estimate
+                        && matches!(
+                            f.structure,
+                            HeightStructure::Loop | HeightStructure::LoopLag
+                        );
+                    if free_start {
+                        notes.push("the fit estimated each window's start (height and speed at its first sample): on this log they are fitted again beside the rest level, as compare estimates an initial condition".into());
+                    }
                     Simulator::Loop {
                         physics: loop_sim::LoopPhysics {
                             delay: f.delay_s,
                             ..f.loop_physics()
                         },
                         kp,
+                        free_start,
                     }
                 }
                 (_, HeightStructure::Theory) => {

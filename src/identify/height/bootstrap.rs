@@ -68,9 +68,11 @@ pub(super) fn widen(
     let r0 = exp.input[0];
     let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
     let (_, model_speed) = physics.simulate(&exp.time, &r, p.kp);
+    // The refits start as the fit did (auto would choose again on every refit).
     let one = HeightOptions {
         bootstrap: 0,
         structure: HeightStructure::Loop,
+        initial: fit.initial,
         ..opts.clone()
     };
     let sigma_v = match p.speed.as_deref() {
@@ -246,7 +248,7 @@ impl<'a> FedBackMap<'a> {
             let physics = problem.physics(theta, e);
             let r0 = exp.input[0];
             let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
-            let clean = physics.simulate(&exp.time, &r, p.kp);
+            let clean = physics.simulate_from(&exp.time, &r, p.kp, problem.start(theta, e));
             let residual: Vec<f64> = exp
                 .output
                 .iter()

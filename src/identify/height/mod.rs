@@ -111,8 +111,12 @@ pub struct HeightOptions {
     /// The noise model behind the intervals and the structure choice: `ar` (default) or
     /// `white` (plain output error, `nlparci`'s intervals).
     pub noise: NoiseKind,
-    /// The state at the first sample: `rest` or `auto` (which is rest here: every window the
-    /// segment finder gives starts in at least 1 s of rest before its step).
+    /// The state at each window's first sample: `rest`, `estimate` (the loop structures fit
+    /// the height and speed the window starts at, `x0[e]`; `free` and `theory` their model's
+    /// state) or `auto` (the default: the loop structures fit both and estimate it where that
+    /// lowers the prediction errors' AIC by more than 2, every other fit takes rest; see
+    /// [`HeightFit::initial_choice`]). `zero` does not apply: a height window starts in the
+    /// rest before its step, not on the ground.
     pub initial: InitialCondition,
     /// The vertical-speed reference limit, m/s.
     pub vz_max: f64,
@@ -247,6 +251,13 @@ pub struct HeightFit {
     /// Why this structure was reported.
     #[serde(default)]
     pub structure_choice: String,
+    /// The state each window's first sample was taken in (`rest` or `estimate`, never
+    /// `auto`); results written before the choice existed started at rest.
+    #[serde(default = "at_rest")]
+    pub initial: InitialCondition,
+    /// Why (empty in results written before the choice existed).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub initial_choice: String,
     pub method: String,
     pub settings: HeightOptions,
     pub data: Vec<DataRef>,
@@ -579,17 +590,15 @@ impl Prepared {
     }
 }
 
+fn at_rest() -> InitialCondition {
+    InitialCondition::Rest
+}
+
 fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {
-    if matches!(
-        opts.initial,
-        InitialCondition::Zero | InitialCondition::Estimate
-    ) {
+    if opts.initial == InitialCondition::Zero {
         return Err(IdentifyError::InvalidOption {
             name: "initial",
-            message: format!(
-                "height fits start in the rest before a step (the segment finder keeps only steps with 1 s of rest before them): use rest or auto, not {}",
-                opts.initial.as_str()
-            ),
+            message: "a height window starts in the air, in the rest before its step, not at 0 on the ground: use rest, estimate or auto, not zero".into(),
         });
     }
     if opts.bootstrap > MAX_BOOTSTRAP {

@@ -472,6 +472,8 @@ pub(super) fn fit_checked(
         simulation,
         DelayPlacement::InLoop,
     );
+    fit.initial = InitialCondition::Estimate;
+    fit.initial_choice = "estimate: the plant is fitted on the logged command and speed, from each window's fitted height and speed at its first sample (h0[e], v0[e]), whatever was asked".into();
     // Validation runs the closed loop on other logs, whose output errors carry the noise fed
     // back through the loop: the model keeps the AR model of its own closed-loop output errors
     // to turn them into prediction errors there (its intervals are the plant's).

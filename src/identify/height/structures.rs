@@ -54,7 +54,21 @@ fn fit_rational(
     settings: &LmSettings,
 ) -> Result<HeightFit, IdentifyError> {
     let exps: Vec<Experiment> = group.iter().map(|p| p.exp.clone()).collect();
-    let est = tf_fit::estimate(&exps, &rational_structure(s, opts), settings)?;
+    let (initial, why) = match opts.initial {
+        InitialCondition::Estimate => (
+            InitialCondition::Estimate,
+            "estimate, as asked: the model's state at each window's first sample fitted (x0[e])",
+        ),
+        InitialCondition::Rest => (
+            InitialCondition::Rest,
+            "rest, as asked: the model at rest at each window's first input",
+        ),
+        _ => (
+            InitialCondition::Rest,
+            "auto: rest, the model at rest at each window's first input (every window the segment finder keeps starts in 1 s of rest before its step)",
+        ),
+    };
+    let est = tf_fit::estimate(&exps, &rational_structure(s, opts, initial), settings)?;
     let (phys, params, correlation) =
         mass_and_kd(&est, s, group[0].kp, &names(s, opts.delay, exps.len()));
     let errors = Errors {
@@ -77,12 +91,18 @@ fn fit_rational(
         DelayPlacement::Output,
     );
     fit.correlation = correlation;
+    fit.initial = initial;
+    fit.initial_choice = why.into();
     Ok(fit)
 }
 
 /// The free or theory structure as a transfer-function fit: two poles, no zero, the delay on
 /// the output.
-fn rational_structure(s: HeightStructure, opts: &HeightOptions) -> Structure {
+fn rational_structure(
+    s: HeightStructure,
+    opts: &HeightOptions,
+    initial: InitialCondition,
+) -> Structure {
     Structure {
         poles: 2,
         zeros: 0,
@@ -91,8 +111,7 @@ fn rational_structure(s: HeightStructure, opts: &HeightOptions) -> Structure {
         // b0 = kp/m: a negative value would be a negative mass.
         nonnegative_gain: true,
         noise: opts.noise,
-        // Every segment starts in the rest before its step (see `segments`).
-        initial: crate::identify::InitialCondition::Rest,
+        initial,
     }
 }
 
@@ -226,6 +245,8 @@ pub(super) fn assemble(
         iterations: lm.iterations,
         alternatives: Vec::new(),
         structure_choice: String::new(),
+        initial: InitialCondition::Rest,
+        initial_choice: String::new(),
         method: method_text(s, opts.delay),
         settings: opts.clone(),
         data: group.iter().map(|p| p.data.clone()).collect(),
@@ -253,16 +274,90 @@ pub(super) fn loop_estimate<'a>(
     settings: &LmSettings,
     lag: bool,
 ) -> Result<(loop_sim::LoopProblem<'a>, PemReport, Option<f64>), IdentifyError> {
-    let problem =
-        loop_sim::LoopProblem::new(group.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay)
-            .sharing(opts.share())
-            .with_lag(lag);
-    let theta0 = loop_start(&problem, group, opts, settings)?;
-    let (lower, upper) = problem.bounds();
-    let white = opts.noise == NoiseKind::White;
-    let heights_only = noise::minimize(&problem, &theta0, &lower, &upper, settings, white);
-    let (pem, speed_weight) = refit_with_speeds(&problem, group, heights_only, settings, white);
-    Ok((problem, pem, speed_weight))
+    loop_estimate_started(group, opts, settings, lag).map(|(p, pem, w, _)| (p, pem, w))
+}
+
+/// A loop fit: its problem, its prediction-error fit, the weight it gave the measured speeds.
+type LoopEstimate<'a> = (loop_sim::LoopProblem<'a>, PemReport, Option<f64>);
+
+/// [`loop_estimate`] with the state its windows start in (`rest` or `estimate`) and why.
+///
+/// `auto` fits both and keeps rest unless the fitted start lowers the AIC of the heights'
+/// prediction errors (their noise model's parameters counted) by more than 2. With the noise
+/// inside the loop the drone is never quite at rest when a window starts; taken at rest, the
+/// start's transient is read as noise, and the level of the speed's noise that the
+/// heights-only intervals rest on comes out too low. Over 600 simulated whole flights per kp
+/// (`examples/coverage.rs`, "loop, Ar, heights only") the mass intervals covered 93.2 % at kp
+/// 0.5 and 1 from rest (90.7 and 92.3 % on 300 other flights), and 95.2 and 94.7 % (94.0 and
+/// 93.3 %) with `auto`; fitting the start always covered 96.3 and 96.7 %, and wider than it
+/// needs with the speed logged (up to 98 %).
+///
+/// The criterion is not the simulated output's AIC, which the transfer-function fits use
+/// ([`tf_fit`]'s `choose_initial`, for records that start mid-run): here the output errors are
+/// the loop's coloured noise, over which a white-noise AIC over-counts the start's two
+/// parameters (on three of the four real flights of `tests/real_logs.rs` it chose the start,
+/// by 14 to 45, with the start's estimates within one standard error of rest; the prediction
+/// errors' AIC keeps rest on all four, by 0.6 to 4.2).
+fn loop_estimate_started<'a>(
+    group: &'a [Prepared],
+    opts: &HeightOptions,
+    settings: &LmSettings,
+    lag: bool,
+) -> Result<
+    (
+        loop_sim::LoopProblem<'a>,
+        PemReport,
+        Option<f64>,
+        (InitialCondition, String),
+    ),
+    IdentifyError,
+> {
+    let one = |free_start: bool| -> Result<LoopEstimate<'a>, IdentifyError> {
+        let problem =
+            loop_sim::LoopProblem::new(group.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay)
+                .sharing(opts.share())
+                .with_lag(lag)
+                .with_free_start(free_start);
+        let theta0 = loop_start(&problem, group, opts, settings)?;
+        let (lower, upper) = problem.bounds();
+        let white = opts.noise == NoiseKind::White;
+        let heights_only = noise::minimize(&problem, &theta0, &lower, &upper, settings, white);
+        let (pem, speed_weight) = refit_with_speeds(&problem, group, heights_only, settings, white);
+        Ok((problem, pem, speed_weight))
+    };
+    match opts.initial {
+        InitialCondition::Rest => one(false).map(|(p, pem, w)| {
+            let why = "rest, as asked: the loop at rest at each window's first sample";
+            (p, pem, w, (InitialCondition::Rest, why.into()))
+        }),
+        InitialCondition::Estimate => one(true).map(|(p, pem, w)| {
+            let why = "estimate, as asked: each window's height off its rest level and speed at its first sample fitted (x0[e][0], x0[e][1])";
+            (p, pem, w, (InitialCondition::Estimate, why.into()))
+        }),
+        _ => {
+            let rest = one(false)?;
+            let started = one(true)?;
+            let pem_aic = |(problem, pem, _): &LoopEstimate| {
+                if matches!(pem.lm.status, FitStatus::Failed { .. }) {
+                    return f64::INFINITY;
+                }
+                let e = height_errors(problem, pem, &pem.lm.theta);
+                aic(e.sse, e.n, pem.lm.theta.len() + e.noise.parameters())
+            };
+            let (a_rest, a_started) = (pem_aic(&rest), pem_aic(&started));
+            let pick_started = a_started < a_rest - 2.0;
+            let why = format!(
+                "auto: {} (AIC of the heights' prediction errors: rest {a_rest:.1}, estimate {a_started:.1}; estimate, each window's height off its rest level and speed at its first sample fitted (x0[e][0], x0[e][1]), only where it lowers the AIC by more than 2)",
+                if pick_started { "estimate" } else { "rest" }
+            );
+            let ((p, pem, w), initial) = if pick_started {
+                (started, InitialCondition::Estimate)
+            } else {
+                (rest, InitialCondition::Rest)
+            };
+            Ok((p, pem, w, (initial, why)))
+        }
+    }
 }
 
 /// The loop structure's estimate with the prediction errors' intervals alone, for the full
@@ -286,7 +381,7 @@ fn fit_loop(
     lag: bool,
     fed_back: bool,
 ) -> Result<HeightFit, IdentifyError> {
-    let (problem, pem, speed_weight) = loop_estimate(group, opts, settings, lag)?;
+    let (problem, pem, speed_weight, started) = loop_estimate_started(group, opts, settings, lag)?;
     let lm = &pem.lm;
     let first = problem.physics(&lm.theta, 0);
     let (mass, kd, delay) = (first.mass, first.kd, first.delay);
@@ -336,6 +431,10 @@ fn fit_loop(
         DelayPlacement::InLoop,
     );
     fit.lag_s = first.lag;
+    (fit.initial, fit.initial_choice) = started;
+    if fit.initial == InitialCondition::Estimate {
+        fit.method.push_str("; each window's start fitted: its height off the rest level and its speed at the first sample, the command in flight through the delay the one they call for");
+    }
     if lag {
         // To first order a small lag acts as a delay of the same length, so near τ = 0 the
         // two cannot be told apart and the intervals widen or stop being finite.
