@@ -22,6 +22,7 @@ fn main() {
     println!("| fit | kp | parameter | coverage | bias | RMSE | mean se | CRB | RMSE/CRB |");
     println!("|---|---|---|---|---|---|---|---|---|");
     let only = std::env::var("COVERAGE_ONLY").ok();
+    let mut notes = Vec::new();
     // Other flights: SEED0 moves every row's seeds (10 000 by default, the README's tables).
     let seed0: u64 = std::env::var("SEED0")
         .ok()
@@ -55,7 +56,7 @@ fn main() {
             continue;
         }
         let heights_only = label.contains("heights only");
-        for r in height_coverage_of(
+        let rows = height_coverage_of(
             &kps,
             flights,
             structure,
@@ -63,8 +64,16 @@ fn main() {
             bootstrap,
             seed0,
             heights_only,
-        ) {
-            print_row(label, &r.kp.to_string(), &r);
+        );
+        for r in &rows {
+            print_row(label, &r.kp.to_string(), r);
+        }
+        // One line a kp, below the table: how often `--initial auto` took the start.
+        for r in rows.iter().filter(|r| r.parameter == "mass_kg") {
+            notes.push(format!(
+                "{label}, kp {}: the start estimated on {} of {} flights",
+                r.kp, r.started, r.flights
+            ));
         }
     }
     // The joint fit of one flight at each kp, sharing the mass: the flights above, in sets.
@@ -77,7 +86,15 @@ fn main() {
         }
         if let Some(r) = joint_mass_coverage(&kps, flights, seed0, heights_only) {
             print_row(label, "0.5, 1, 2, 3", &r);
+            notes.push(format!(
+                "{label}: the start estimated on {} of {} sets",
+                r.started, r.flights
+            ));
         }
+    }
+    println!();
+    for n in notes {
+        println!("{n}");
     }
 }
 

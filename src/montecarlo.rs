@@ -38,6 +38,9 @@ pub struct CoverageRow {
     pub mean_std_error: f64,
     /// The Cramér–Rao bound on the standard deviation (module docs).
     pub crb: f64,
+    /// How many of the fits estimated their windows' start (`initial: estimate`) rather than
+    /// taking the loop at rest there.
+    pub started: usize,
 }
 
 /// The step flown at each kp: the largest under the 1 m/s speed limit with a 20 % margin,
@@ -68,6 +71,7 @@ impl CoverageRow {
             rmse: mean(&|(v, _, _)| (v - truth).powi(2)).sqrt(),
             mean_std_error: mean(&|(_, _, s)| *s),
             crb,
+            started: 0,
         }
     }
 }
@@ -105,6 +109,7 @@ pub fn height_coverage_of(
         let mut est: Vec<Vec<Estimate>> = vec![Vec::new(); 3];
         let mut crb_flights = Vec::new();
         let mut truth0 = None;
+        let mut started = 0;
         for f in 0..flights {
             let seed = seed0 + 1000 * ik as u64 + f as u64;
             let truth = FlightTruth::lab(kp, step_for(kp), seed);
@@ -126,6 +131,7 @@ pub fn height_coverage_of(
                 continue;
             };
             let fit = fits.remove(0);
+            started += usize::from(fit.initial == identify::InitialCondition::Estimate);
             for (i, n) in names.iter().enumerate() {
                 if let Some(p) = fit.param(n) {
                     est[i].push((p.value, p.ci95, p.std_error));
@@ -139,7 +145,10 @@ pub fn height_coverage_of(
         let values = [truth.mass_kg, truth.kd, truth.delay_s];
         for i in 0..3 {
             let bound = crb.as_ref().map_or(f64::NAN, |c| c[i]);
-            rows.push(CoverageRow::of(kp, names[i], values[i], &est[i], bound));
+            rows.push(CoverageRow {
+                started,
+                ..CoverageRow::of(kp, names[i], values[i], &est[i], bound)
+            });
         }
     }
     rows
@@ -159,6 +168,7 @@ pub fn joint_mass_coverage(
     let mut est = Vec::new();
     let mut per_kp: Vec<Vec<(FlightTruth, [f64; 2])>> = vec![Vec::new(); kps.len()];
     let mut truth0 = None;
+    let mut started = 0;
     for set in 0..sets {
         let truths: Vec<FlightTruth> = kps
             .iter()
@@ -192,6 +202,7 @@ pub fn joint_mass_coverage(
         let Some(p) = fit.param("mass_kg") else {
             continue;
         };
+        started += usize::from(fit.initial == identify::InitialCondition::Estimate);
         est.push((p.value, p.ci95, p.std_error));
         for ((flights, t), w) in per_kp.iter_mut().zip(&truths).zip(&fit.window) {
             flights.push((t.clone(), *w));
@@ -203,13 +214,16 @@ pub fn joint_mass_coverage(
         .iter()
         .map(|f| cramer_rao(f, heights_only).map_or(0.0, |c| c[0].powi(-2)))
         .sum();
-    Some(CoverageRow::of(
-        kps[0],
-        "mass_kg",
-        truth.mass_kg,
-        &est,
-        information.powf(-0.5),
-    ))
+    Some(CoverageRow {
+        started,
+        ..CoverageRow::of(
+            kps[0],
+            "mass_kg",
+            truth.mass_kg,
+            &est,
+            information.powf(-0.5),
+        )
+    })
 }
 
 /// The experiment and measured speeds of a flight's window, as the fit selects them.

@@ -241,7 +241,10 @@ fn a_height_record_that_starts_in_motion_is_fitted_from_its_estimated_start() {
     let (m, kd, kp, delay) = (0.42, 0.9, 1.0, 0.1);
     let start = [0.08, -0.15];
     let t: Vec<f64> = (0..216).map(|k| k as f64 * 0.065).collect();
-    let r: Vec<f64> = t.iter().map(|&t| if t >= 2.0 { 0.3 } else { 0.0 }).collect();
+    let r: Vec<f64> = t
+        .iter()
+        .map(|&t| if t >= 2.0 { 0.3 } else { 0.0 })
+        .collect();
     let (h, _) = LoopPhysics::new(m, kd, delay).simulate_from(&t, &r, kp, start);
     let h_ref: Vec<f64> = r.iter().map(|r| 1.0 + r).collect();
     let mut rng = Rng::new(11);
@@ -270,14 +273,24 @@ fn a_height_record_that_starts_in_motion_is_fitted_from_its_estimated_start() {
         "auto: {} | m {:.4} {:?}; rest: m {:.4} {:?}",
         auto.initial_choice, auto.mass_kg, auto.ci95["mass_kg"], rest.mass_kg, rest.ci95["mass_kg"]
     );
-    assert_eq!(auto.initial, InitialCondition::Estimate, "{}", auto.initial_choice);
+    assert_eq!(
+        auto.initial,
+        InitialCondition::Estimate,
+        "{}",
+        auto.initial_choice
+    );
     assert!(auto.initial_choice.starts_with("auto: estimate"));
     for (name, truth) in [("mass_kg", m), ("kd", kd), ("delay_s", delay)] {
         let [lo, hi] = auto.ci95[name];
-        assert!(lo <= truth && truth <= hi, "{name}: {truth} outside {lo} .. {hi}");
+        assert!(
+            lo <= truth && truth <= hi,
+            "{name}: {truth} outside {lo} .. {hi}"
+        );
     }
     for (i, truth) in start.iter().enumerate() {
-        let p = auto.param(&format!("x0[0][{i}]")).expect("the start is a parameter");
+        let p = auto
+            .param(&format!("x0[0][{i}]"))
+            .expect("the start is a parameter");
         assert!(
             (p.value - truth).abs() < 4.0 * p.std_error,
             "x0[0][{i}]: {} ± {} against {truth}",
@@ -288,7 +301,12 @@ fn a_height_record_that_starts_in_motion_is_fitted_from_its_estimated_start() {
     // From rest the start's transient is read as noise: the mass is lost in an interval
     // over ten times as wide.
     let width = |f: &identify::HeightFit| f.ci95["mass_kg"][1] - f.ci95["mass_kg"][0];
-    assert!(width(&rest) > 10.0 * width(&auto), "{} vs {}", width(&rest), width(&auto));
+    assert!(
+        width(&rest) > 10.0 * width(&auto),
+        "{} vs {}",
+        width(&rest),
+        width(&auto)
+    );
     assert_eq!(rest.initial, InitialCondition::Rest);
     // Validated on its own record, the model is run from the start fitted there again (as
     // compare estimates an initial condition): its fit % is at least the fit's own, which

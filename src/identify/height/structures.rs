@@ -312,13 +312,22 @@ fn loop_estimate_started<'a>(
     ),
     IdentifyError,
 > {
-    let one = |free_start: bool| -> Result<LoopEstimate<'a>, IdentifyError> {
+    // `from`: the fit from rest, whose estimate (the start at rest) the fit of the start
+    // starts from, so that it never fits worse than the rest it contains.
+    let one = |free_start: bool, from: Option<&[f64]>| -> Result<LoopEstimate<'a>, IdentifyError> {
         let problem =
             loop_sim::LoopProblem::new(group.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay)
                 .sharing(opts.share())
                 .with_lag(lag)
                 .with_free_start(free_start);
-        let theta0 = loop_start(&problem, group, opts, settings)?;
+        let theta0 = match from {
+            Some(rest) => {
+                let mut th = rest.to_vec();
+                th.extend(vec![0.0; 2 * group.len()]);
+                th
+            }
+            None => loop_start(&problem, group, opts, settings)?,
+        };
         let (lower, upper) = problem.bounds();
         let white = opts.noise == NoiseKind::White;
         let heights_only = noise::minimize(&problem, &theta0, &lower, &upper, settings, white);
@@ -326,17 +335,17 @@ fn loop_estimate_started<'a>(
         Ok((problem, pem, speed_weight))
     };
     match opts.initial {
-        InitialCondition::Rest => one(false).map(|(p, pem, w)| {
+        InitialCondition::Rest => one(false, None).map(|(p, pem, w)| {
             let why = "rest, as asked: the loop at rest at each window's first sample";
             (p, pem, w, (InitialCondition::Rest, why.into()))
         }),
-        InitialCondition::Estimate => one(true).map(|(p, pem, w)| {
+        InitialCondition::Estimate => one(true, None).map(|(p, pem, w)| {
             let why = "estimate, as asked: each window's height off its rest level and speed at its first sample fitted (x0[e][0], x0[e][1])";
             (p, pem, w, (InitialCondition::Estimate, why.into()))
         }),
         _ => {
-            let rest = one(false)?;
-            let started = one(true)?;
+            let rest = one(false, None)?;
+            let started = one(true, Some(&rest.1.lm.theta))?;
             let pem_aic = |(problem, pem, _): &LoopEstimate| {
                 if matches!(pem.lm.status, FitStatus::Failed { .. }) {
                     return f64::INFINITY;
