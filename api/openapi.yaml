@@ -1156,7 +1156,7 @@ components:
         each: { type: boolean, default: false, description: "fit every log of log_ids on its own (a kp list gives each its kp)" }
         segments: { type: string, enum: [longest, all], default: longest, description: "without a window: the longest clean step, or all clean steps jointly" }
         noise: { type: string, enum: [ar, white], default: ar, description: "noise model behind the intervals and the structure choice" }
-        initial: { type: string, enum: [rest, estimate, auto], default: auto, description: "the state at each window's first sample: rest; estimate (the loop structures fit its height and speed, x0[e]; free and theory their model's state); auto (the loop structures estimate it where that lowers the prediction errors' AIC by more than 2, the others take rest; the result's initial_choice says which and why)" }
+        initial: { type: string, enum: [rest, estimate, auto], default: auto, description: "the state at each window's first sample: rest; estimate (the loop structures fit its height and speed, x0[e]; free and theory their model's state); auto (the loop structures estimate it where that lowers the prediction errors' AIC by more than 2, the others take rest; the result's initial_choice says which and why, and its initial is estimate where the start was fitted, absent at rest)" }
       examples:
         - { log_id: 1, kp: 1.0, delay: estimate }
 

@@ -252,8 +252,9 @@ pub struct HeightFit {
     #[serde(default)]
     pub structure_choice: String,
     /// The state each window's first sample was taken in (`rest` or `estimate`, never
-    /// `auto`); results written before the choice existed started at rest.
-    #[serde(default = "at_rest")]
+    /// `auto`); `rest` is absent from the JSON, as in results written before the choice
+    /// existed, which all started at rest.
+    #[serde(default = "at_rest", skip_serializing_if = "is_at_rest")]
     pub initial: InitialCondition,
     /// Why (empty in results written before the choice existed).
     #[serde(default, skip_serializing_if = "String::is_empty")]
@@ -592,6 +593,10 @@ impl Prepared {
 
 fn at_rest() -> InitialCondition {
     InitialCondition::Rest
+}
+
+fn is_at_rest(i: &InitialCondition) -> bool {
+    *i == InitialCondition::Rest
 }
 
 fn gains(opts: &HeightOptions, logs: usize) -> Result<Vec<f64>, IdentifyError> {

@@ -266,19 +266,19 @@ fn method_text(s: HeightStructure, delay: DelayOption) -> String {
     format!("{what}; delay {delay}; output error by bounded Levenberg-Marquardt (Clarabel QP steps) from an SVF least-squares start; the mass's 95 % interval on the log scale, m exp(+-t se/m), positive however wide")
 }
 
-/// The loop's problem over `group`, its prediction-error fit, and the weight it gave the
-/// measured speeds (None: heights only).
+/// A loop fit: its problem, its prediction-error fit, and the weight it gave the measured
+/// speeds (None: heights only).
+type LoopEstimate<'a> = (loop_sim::LoopProblem<'a>, PemReport, Option<f64>);
+
+/// The loop's fit over `group` (see [`loop_estimate_started`] for its start).
 pub(super) fn loop_estimate<'a>(
     group: &'a [Prepared],
     opts: &HeightOptions,
     settings: &LmSettings,
     lag: bool,
-) -> Result<(loop_sim::LoopProblem<'a>, PemReport, Option<f64>), IdentifyError> {
-    loop_estimate_started(group, opts, settings, lag).map(|(p, pem, w, _)| (p, pem, w))
+) -> Result<LoopEstimate<'a>, IdentifyError> {
+    loop_estimate_started(group, opts, settings, lag).map(|(fit, _)| fit)
 }
-
-/// A loop fit: its problem, its prediction-error fit, the weight it gave the measured speeds.
-type LoopEstimate<'a> = (loop_sim::LoopProblem<'a>, PemReport, Option<f64>);
 
 /// [`loop_estimate`] with the state its windows start in (`rest` or `estimate`) and why.
 ///
@@ -303,15 +303,7 @@ fn loop_estimate_started<'a>(
     opts: &HeightOptions,
     settings: &LmSettings,
     lag: bool,
-) -> Result<
-    (
-        loop_sim::LoopProblem<'a>,
-        PemReport,
-        Option<f64>,
-        (InitialCondition, String),
-    ),
-    IdentifyError,
-> {
+) -> Result<(LoopEstimate<'a>, (InitialCondition, String)), IdentifyError> {
     // `from`: the fit from rest, whose estimate (the start at rest) the fit of the start
     // starts from, so that it never fits worse than the rest it contains.
     let one = |free_start: bool, from: Option<&[f64]>| -> Result<LoopEstimate<'a>, IdentifyError> {
@@ -335,13 +327,13 @@ fn loop_estimate_started<'a>(
         Ok((problem, pem, speed_weight))
     };
     match opts.initial {
-        InitialCondition::Rest => one(false, None).map(|(p, pem, w)| {
+        InitialCondition::Rest => one(false, None).map(|fit| {
             let why = "rest, as asked: the loop at rest at each window's first sample";
-            (p, pem, w, (InitialCondition::Rest, why.into()))
+            (fit, (InitialCondition::Rest, why.into()))
         }),
-        InitialCondition::Estimate => one(true, None).map(|(p, pem, w)| {
+        InitialCondition::Estimate => one(true, None).map(|fit| {
             let why = "estimate, as asked: each window's height off its rest level and speed at its first sample fitted (x0[e][0], x0[e][1])";
-            (p, pem, w, (InitialCondition::Estimate, why.into()))
+            (fit, (InitialCondition::Estimate, why.into()))
         }),
         _ => {
             let rest = one(false, None)?;
@@ -359,12 +351,12 @@ fn loop_estimate_started<'a>(
                 "auto: {} (AIC of the heights' prediction errors: rest {a_rest:.1}, estimate {a_started:.1}; estimate, each window's height off its rest level and speed at its first sample fitted (x0[e][0], x0[e][1]), only where it lowers the AIC by more than 2)",
                 if pick_started { "estimate" } else { "rest" }
             );
-            let ((p, pem, w), initial) = if pick_started {
+            let (fit, initial) = if pick_started {
                 (started, InitialCondition::Estimate)
             } else {
                 (rest, InitialCondition::Rest)
             };
-            Ok((p, pem, w, (initial, why)))
+            Ok((fit, (initial, why)))
         }
     }
 }
@@ -390,7 +382,8 @@ fn fit_loop(
     lag: bool,
     fed_back: bool,
 ) -> Result<HeightFit, IdentifyError> {
-    let (problem, pem, speed_weight, started) = loop_estimate_started(group, opts, settings, lag)?;
+    let ((problem, pem, speed_weight), started) =
+        loop_estimate_started(group, opts, settings, lag)?;
     let lm = &pem.lm;
     let first = problem.physics(&lm.theta, 0);
     let (mass, kd, delay) = (first.mass, first.kd, first.delay);
