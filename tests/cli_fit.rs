@@ -211,3 +211,84 @@ fn the_real_mat_logs_fit_from_the_command_line() {
     assert_eq!(f["fit_percent"].as_f64().expect("fit"), lib.fit_percent);
     assert_eq!(f["mass_kg"].as_f64().expect("mass"), lib.mass_kg);
 }
+
+#[test]
+fn a_height_fit_takes_its_start_as_asked_and_refuses_zero_with_the_reason() {
+    let (code, _, err) = quadid(&[
+        "fit",
+        "height",
+        "data/height_kp1.0.csv",
+        "--kp",
+        "1",
+        "--initial",
+        "zero",
+    ]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("initial") && err.contains("not zero"),
+        "the error names the option and the value: {err}"
+    );
+    let (code, out, err) = quadid(&[
+        "fit",
+        "height",
+        "data/height_kp1.0.csv",
+        "--kp",
+        "1",
+        "--structure",
+        "loop",
+        "--initial",
+        "estimate",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let fit = &lines(&out)[0];
+    assert_eq!(fit["initial"], "estimate");
+    assert!(fit["initial_choice"]
+        .as_str()
+        .is_some_and(|c| c.starts_with("estimate, as asked")));
+    let names: Vec<&str> = fit["params"]
+        .as_array()
+        .expect("params")
+        .iter()
+        .filter_map(|p| p["name"].as_str())
+        .collect();
+    assert!(
+        names.contains(&"x0[0][0]") && names.contains(&"x0[0][1]"),
+        "{names:?}"
+    );
+    // The sample log starts in the rest before its step (its simulator flies it from rest
+    // with the noise outside the loop), so the start fitted there is rest within its
+    // intervals, and the mass is the truth's 0.42 kg within its own.
+    for p in fit["params"].as_array().expect("params") {
+        let name = p["name"].as_str().unwrap_or_default();
+        let [lo, hi] = [
+            p["ci95"][0].as_f64().unwrap(),
+            p["ci95"][1].as_f64().unwrap(),
+        ];
+        if name.starts_with("x0[") {
+            assert!(lo <= 0.0 && 0.0 <= hi, "{name}: {lo} .. {hi}");
+        }
+        if name == "mass_kg" {
+            assert!(lo <= 0.42 && 0.42 <= hi, "mass {lo} .. {hi}");
+        }
+    }
+    // Asked for rest, the result leaves `initial` out, as results written before it did.
+    let (code, out, err) = quadid(&[
+        "fit",
+        "height",
+        "data/height_kp1.0.csv",
+        "--kp",
+        "1",
+        "--structure",
+        "loop",
+        "--initial",
+        "rest",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let fit = &lines(&out)[0];
+    assert!(fit.get("initial").is_none());
+    assert!(fit["initial_choice"]
+        .as_str()
+        .is_some_and(|c| c.starts_with("rest, as asked")));
+}

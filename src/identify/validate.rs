@@ -4,7 +4,8 @@
 //! (a height model: the clean step the segment finder keeps at that log's kp), and judged by
 //! - its simulated **fit %** (MATLAB's `compare`: 100·(1 − ‖y − ŷ‖/‖y − mean y‖)), with the
 //!   rest level of each window the one quantity fitted on the validation data (a least-squares
-//!   offset, as `compare` estimates the initial condition);
+//!   offset, as `compare` estimates the initial condition), and beside it the height and speed
+//!   the window starts at for a loop model whose fit estimated its start;
 //! - the **whiteness** of the residuals: their autocorrelation ρₑ(τ), τ = 1..L (L = 25), with
 //!   the 99 % band ±2.576/√N of a white sequence. The residuals are the one-step prediction
 //!   errors through the fit's own noise model (its AR polynomial A(q)·(y − ŷ), as `resid`
