@@ -191,8 +191,8 @@ fn a_joint_fit_of_the_four_flights_gives_one_mass_with_its_interval() {
     let f = &fits[0];
     let [lo, hi] = f.ci95["mass_kg"];
     eprintln!(
-        "joint: mass {:.4} kg (95 %: {lo:.4} .. {hi:.4}), kd {:.4}, delay {:.3} s, fit {:.2} %",
-        f.mass_kg, f.kd, f.delay_s, f.fit_percent
+        "joint: mass {:.4} kg (95 %: {lo:.4} .. {hi:.4}), kd {:.4}, delay {:.3} s, fit {:.2} %; initial {}",
+        f.mass_kg, f.kd, f.delay_s, f.fit_percent, f.initial_choice
     );
     assert_eq!(f.status, FitStatus::Converged);
     assert_eq!(f.window.len(), 4);

@@ -399,8 +399,8 @@ pub struct LoopProblem<'a> {
     delay: DelayOption,
     share: Share,
     lag: bool,
-    /// Each experiment's state at its first sample fitted (else the loop rests there).
-    free_start: bool,
+    /// Per experiment: its state at its first sample fitted (else the loop rests there).
+    starts: Vec<bool>,
     /// Measured vertical speeds per experiment (on its samples) and the weight of their
     /// residuals beside the heights'; a weight of 0 fits the heights alone.
     speeds: Vec<Option<&'a [f64]>>,
@@ -411,12 +411,13 @@ impl<'a> LoopProblem<'a> {
     /// The report's loop, every physical parameter shared.
     pub fn new(exps: Vec<(&'a Experiment, f64)>, delay: DelayOption) -> Self {
         let speeds = vec![None; exps.len()];
+        let starts = vec![false; exps.len()];
         Self {
             exps,
             delay,
             share: Share::ALL,
             lag: false,
-            free_start: false,
+            starts,
             speeds,
             speed_weight: 0.0,
         }
@@ -434,16 +435,21 @@ impl<'a> LoopProblem<'a> {
         self
     }
 
-    /// The same problem with each experiment's height and speed at its first sample fitted
-    /// (`true`) rather than taken at rest.
-    pub fn with_free_start(mut self, free: bool) -> Self {
-        self.free_start = free;
+    /// The same problem with the height and speed at the first sample fitted, rather than
+    /// taken at rest, for the experiments `starts` names (one flag an experiment).
+    pub fn with_starts(mut self, starts: Vec<bool>) -> Self {
+        assert_eq!(starts.len(), self.exps.len(), "one flag an experiment");
+        self.starts = starts;
         self
     }
 
-    /// Whether the state at each experiment's first sample is fitted.
-    pub fn free_start(&self) -> bool {
-        self.free_start
+    /// Per experiment, whether the state at its first sample is fitted.
+    pub fn starts(&self) -> &[bool] {
+        &self.starts
+    }
+
+    fn any_start(&self) -> bool {
+        self.starts.iter().any(|s| *s)
     }
 
     /// The same problem with measured speeds fitted beside the heights, weighted by `weight`
@@ -460,7 +466,7 @@ impl<'a> LoopProblem<'a> {
         Self::new(self.exps.clone(), self.delay)
             .sharing(self.share)
             .with_lag(self.lag)
-            .with_free_start(self.free_start)
+            .with_starts(self.starts.clone())
     }
 
     /// RMS of simulated minus measured speed over the experiments that have speeds.
@@ -523,8 +529,13 @@ impl<'a> LoopProblem<'a> {
 
     /// θ's entry of experiment `e`'s height at its first sample (its speed is the next one).
     fn start_index(&self, e: usize) -> Option<usize> {
-        self.free_start
-            .then(|| self.offset_index() + self.exps.len() + 2 * e)
+        let before = self.starts[..e].iter().filter(|s| **s).count();
+        self.starts[e].then(|| self.offset_index() + self.exps.len() + 2 * before)
+    }
+
+    /// How many of θ's entries are starts.
+    fn start_count(&self) -> usize {
+        2 * self.starts.iter().filter(|s| **s).count()
     }
 
     /// Experiment `e`'s height (off its rest level) and speed at its first sample.
@@ -576,10 +587,8 @@ impl<'a> LoopProblem<'a> {
             n.push("lag_s".into());
         }
         n.extend((0..self.exps.len()).map(|e| format!("h0[{e}]")));
-        if self.free_start {
-            for e in 0..self.exps.len() {
-                n.extend([format!("x0[{e}][0]"), format!("x0[{e}][1]")]);
-            }
+        for e in (0..self.exps.len()).filter(|e| self.starts[*e]) {
+            n.extend([format!("x0[{e}][0]"), format!("x0[{e}][1]")]);
         }
         n
     }
@@ -596,7 +605,7 @@ impl<'a> LoopProblem<'a> {
             lo.push(0.0);
             hi.push(2.0);
         }
-        let free = self.exps.len() * if self.free_start { 3 } else { 1 };
+        let free = self.exps.len() + self.start_count();
         lo.extend(vec![f64::NEG_INFINITY; free]);
         hi.extend(vec![f64::INFINITY; free]);
         (lo, hi)
@@ -622,9 +631,7 @@ impl<'a> LoopProblem<'a> {
                 th.push(lag);
             }
             th.extend(offsets.iter().copied());
-            if self.free_start {
-                th.extend(vec![0.0; 2 * self.exps.len()]);
-            }
+            th.extend(vec![0.0; self.start_count()]);
             th
         };
         let delays: Vec<f64> = if self.estimates_delay() {
@@ -730,7 +737,7 @@ impl Residuals for LoopProblem<'_> {
         if self.lag {
             return None;
         }
-        Some(if self.free_start {
+        Some(if self.any_start() {
             self.forward_jacobian::<5>(th, out, jac)
         } else {
             self.forward_jacobian::<3>(th, out, jac)
@@ -760,7 +767,7 @@ impl LoopProblem<'_> {
                 Dual::constant(0.0),
             ];
             let start = match self.start(th, e) {
-                [h, v] if N == 5 => [Dual::variable(h, 3), Dual::variable(v, 4)],
+                [h, v] if N == 5 && self.starts[e] => [Dual::variable(h, 3), Dual::variable(v, 4)],
                 [h, v] => [Dual::constant(h), Dual::constant(v)],
             };
             sims.push(run_loop(&exp.time, &r, vars, *kp, None, start));
@@ -845,25 +852,19 @@ mod tests {
             .iter()
             .map(|e| e.time.iter().map(|t| 0.02 * t.sin()).collect())
             .collect();
-        for (share, delay, free_start) in [
-            (Share::ALL, DelayOption::Estimate, false),
-            (
-                "m".parse::<Share>().expect("valid"),
-                DelayOption::Estimate,
-                false,
-            ),
-            (Share::ALL, DelayOption::Fixed(0.1), false),
-            (Share::ALL, DelayOption::None, false),
-            (Share::ALL, DelayOption::Estimate, true),
-            (
-                "m".parse::<Share>().expect("valid"),
-                DelayOption::Estimate,
-                true,
-            ),
+        let m = || "m".parse::<Share>().expect("valid");
+        for (share, delay, starts) in [
+            (Share::ALL, DelayOption::Estimate, [false, false]),
+            (m(), DelayOption::Estimate, [false, false]),
+            (Share::ALL, DelayOption::Fixed(0.1), [false, false]),
+            (Share::ALL, DelayOption::None, [false, false]),
+            (Share::ALL, DelayOption::Estimate, [true, true]),
+            (m(), DelayOption::Estimate, [true, true]),
+            (m(), DelayOption::Estimate, [false, true]),
         ] {
             let problem = LoopProblem::new(vec![(&exps[0], 1.0), (&exps[1], 2.0)], delay)
                 .sharing(share)
-                .with_free_start(free_start)
+                .with_starts(starts.to_vec())
                 .with_speeds(speeds.iter().map(|v| Some(v.as_slice())).collect(), 0.3);
             let (lo, _) = problem.bounds();
             let th: Vec<f64> = (0..lo.len())
@@ -875,7 +876,7 @@ mod tests {
                 })
                 .collect();
             let direct = |th: &[f64], out: &mut [f64]| problem.eval(th, out);
-            let label = format!("{share} {delay:?} free start {free_start}");
+            let label = format!("{share} {delay:?} starts {starts:?}");
             lm::assert_jacobian_matches_differences(&problem, &direct, &th, 1e-12, &label);
         }
     }

@@ -283,7 +283,10 @@ pub(super) fn loop_estimate<'a>(
 /// [`loop_estimate`] with the state its windows start in (`rest` or `estimate`) and why.
 ///
 /// `auto` fits both and keeps rest unless the fitted start lowers the AIC of the heights'
-/// prediction errors (their noise model's parameters counted) by more than 2. With the noise
+/// prediction errors (their noise model's parameters counted) by more than 2, window by window
+/// in a joint fit ([`window_aics`]), which is then fitted once more with the start where it
+/// pays (all or none covered the joint heights-only mass 90 % on 100 sets of simulated
+/// flights, `SEED0=50000`; window by window, 94 %). With the noise
 /// inside the loop the drone is never quite at rest when a window starts; taken at rest, the
 /// start's transient is read as noise, and the level of the speed's noise that the
 /// heights-only intervals rest on comes out too low. Over 600 simulated whole flights per kp
@@ -304,18 +307,20 @@ fn loop_estimate_started<'a>(
     settings: &LmSettings,
     lag: bool,
 ) -> Result<(LoopEstimate<'a>, (InitialCondition, String)), IdentifyError> {
-    // `from`: the fit from rest, whose estimate (the start at rest) the fit of the start
-    // starts from, so that it never fits worse than the rest it contains.
-    let one = |free_start: bool, from: Option<&[f64]>| -> Result<LoopEstimate<'a>, IdentifyError> {
+    // `from`: the fit from rest, whose estimate (the start at rest) a fit of the start starts
+    // from, so that it never fits worse than the rest it contains.
+    let one = |starts: Vec<bool>,
+               from: Option<&[f64]>|
+     -> Result<LoopEstimate<'a>, IdentifyError> {
         let problem =
             loop_sim::LoopProblem::new(group.iter().map(|p| (&p.exp, p.kp)).collect(), opts.delay)
                 .sharing(opts.share())
                 .with_lag(lag)
-                .with_free_start(free_start);
+                .with_starts(starts);
         let theta0 = match from {
             Some(rest) => {
                 let mut th = rest.to_vec();
-                th.extend(vec![0.0; 2 * group.len()]);
+                th.resize(problem.bounds().0.len(), 0.0);
                 th
             }
             None => loop_start(&problem, group, opts, settings)?,
@@ -326,39 +331,93 @@ fn loop_estimate_started<'a>(
         let (pem, speed_weight) = refit_with_speeds(&problem, group, heights_only, settings, white);
         Ok((problem, pem, speed_weight))
     };
+    let n = group.len();
     match opts.initial {
-        InitialCondition::Rest => one(false, None).map(|fit| {
+        InitialCondition::Rest => one(vec![false; n], None).map(|fit| {
             let why = "rest, as asked: the loop at rest at each window's first sample";
             (fit, (InitialCondition::Rest, why.into()))
         }),
-        InitialCondition::Estimate => one(true, None).map(|fit| {
+        InitialCondition::Estimate => one(vec![true; n], None).map(|fit| {
             let why = "estimate, as asked: each window's height off its rest level and speed at its first sample fitted (x0[e][0], x0[e][1])";
             (fit, (InitialCondition::Estimate, why.into()))
         }),
         _ => {
-            let rest = one(false, None)?;
-            let started = one(true, Some(&rest.1.lm.theta))?;
-            let pem_aic = |(problem, pem, _): &LoopEstimate| {
-                if matches!(pem.lm.status, FitStatus::Failed { .. }) {
-                    return f64::INFINITY;
-                }
-                let e = height_errors(problem, pem, &pem.lm.theta);
-                aic(e.sse, e.n, pem.lm.theta.len() + e.noise.parameters())
+            let rest = one(vec![false; n], None)?;
+            let all = one(vec![true; n], Some(&rest.1.lm.theta))?;
+            let (at_rest, started) = (window_aics(&rest), window_aics(&all));
+            let starts: Vec<bool> = match (&at_rest, &started) {
+                (Some(r), Some(a)) => r.iter().zip(a).map(|(r, a)| *a < *r - 2.0).collect(),
+                _ => vec![false; n],
             };
-            let (a_rest, a_started) = (pem_aic(&rest), pem_aic(&started));
-            let pick_started = a_started < a_rest - 2.0;
+            let figures = match (&at_rest, &started) {
+                (Some(r), Some(a)) if n == 1 => format!("rest {:.1}, estimate {:.1}", r[0], a[0]),
+                (Some(r), Some(a)) => r
+                    .iter()
+                    .zip(a)
+                    .enumerate()
+                    .map(|(e, (r, a))| format!("window {e}: rest {r:.1}, estimate {a:.1}"))
+                    .collect::<Vec<_>>()
+                    .join("; "),
+                _ => "a fit failed".into(),
+            };
+            let chosen = match starts.iter().filter(|s| **s).count() {
+                0 => "rest".to_string(),
+                k if k == n => "estimate".to_string(),
+                _ => format!(
+                    "estimate for window {} and rest for the others",
+                    (0..n)
+                        .filter(|e| starts[*e])
+                        .map(|e| e.to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            };
             let why = format!(
-                "auto: {} (AIC of the heights' prediction errors: rest {a_rest:.1}, estimate {a_started:.1}; estimate, each window's height off its rest level and speed at its first sample fitted (x0[e][0], x0[e][1]), only where it lowers the AIC by more than 2)",
-                if pick_started { "estimate" } else { "rest" }
+                "auto: {chosen} (AIC of the heights' prediction errors: {figures}; a window's height off its rest level and speed at its first sample, x0[e][0] and x0[e][1], fitted only where that lowers its AIC by more than 2)"
             );
-            let (fit, initial) = if pick_started {
-                (started, InitialCondition::Estimate)
+            let initial = if starts.iter().any(|s| *s) {
+                InitialCondition::Estimate
             } else {
-                (rest, InitialCondition::Rest)
+                InitialCondition::Rest
+            };
+            let fit = match starts.iter().filter(|s| **s).count() {
+                0 => rest,
+                k if k == n => all,
+                _ => one(starts, Some(&rest.1.lm.theta))?,
             };
             Ok((fit, (initial, why)))
         }
     }
+}
+
+/// The AIC of each window's heights' prediction errors, its noise model and its start (when
+/// fitted) counted: n ln(SSE/n) + 2 (AR order + 2 for a start). The parameters the windows
+/// share cancel between two fits of the same windows. None for a failed fit.
+fn window_aics((problem, pem, _): &LoopEstimate) -> Option<Vec<f64>> {
+    if matches!(pem.lm.status, FitStatus::Failed { .. }) {
+        return None;
+    }
+    let mut raw = vec![0.0; problem.len()];
+    problem.eval(&pem.lm.theta, &mut raw);
+    let blocks = problem.blocks();
+    let noise = NoiseModel {
+        ar: pem.noise.ar[..blocks.len()].to_vec(),
+        blocks: blocks.clone(),
+    };
+    noise.whiten(&mut raw);
+    let mut at = 0;
+    Some(
+        blocks
+            .iter()
+            .enumerate()
+            .map(|(e, &len)| {
+                let sse: f64 = raw[at..at + len].iter().map(|r| r * r).sum();
+                at += len;
+                let params = noise.ar[e].len() + 2 * usize::from(problem.starts()[e]);
+                aic(sse, len, params)
+            })
+            .collect(),
+    )
 }
 
 /// The loop structure's estimate with the prediction errors' intervals alone, for the full
