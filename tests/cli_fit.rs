@@ -214,32 +214,27 @@ fn the_real_mat_logs_fit_from_the_command_line() {
 
 #[test]
 fn a_height_fit_takes_its_start_as_asked_and_refuses_zero_with_the_reason() {
-    let (code, _, err) = quadid(&[
-        "fit",
-        "height",
-        "data/height_kp1.0.csv",
-        "--kp",
-        "1",
-        "--initial",
-        "zero",
-    ]);
+    let loop_fit = |initial: &str| {
+        quadid(&[
+            "fit",
+            "height",
+            "data/height_kp1.0.csv",
+            "--kp",
+            "1",
+            "--structure",
+            "loop",
+            "--initial",
+            initial,
+            "--json",
+        ])
+    };
+    let (code, _, err) = loop_fit("zero");
     assert_ne!(code, 0);
     assert!(
         err.contains("initial") && err.contains("not zero"),
         "the error names the option and the value: {err}"
     );
-    let (code, out, err) = quadid(&[
-        "fit",
-        "height",
-        "data/height_kp1.0.csv",
-        "--kp",
-        "1",
-        "--structure",
-        "loop",
-        "--initial",
-        "estimate",
-        "--json",
-    ]);
+    let (code, out, err) = loop_fit("estimate");
     assert_eq!(code, 0, "{err}");
     let fit = &lines(&out)[0];
     assert_eq!(fit["initial"], "estimate");
@@ -261,10 +256,8 @@ fn a_height_fit_takes_its_start_as_asked_and_refuses_zero_with_the_reason() {
     // intervals, and the mass is the truth's 0.42 kg within its own.
     for p in fit["params"].as_array().expect("params") {
         let name = p["name"].as_str().unwrap_or_default();
-        let [lo, hi] = [
-            p["ci95"][0].as_f64().unwrap(),
-            p["ci95"][1].as_f64().unwrap(),
-        ];
+        let interval = |i: usize| p["ci95"][i].as_f64().expect("a bound");
+        let (lo, hi) = (interval(0), interval(1));
         if name.starts_with("x0[") {
             assert!(lo <= 0.0 && 0.0 <= hi, "{name}: {lo} .. {hi}");
         }
@@ -273,18 +266,7 @@ fn a_height_fit_takes_its_start_as_asked_and_refuses_zero_with_the_reason() {
         }
     }
     // Asked for rest, the result leaves `initial` out, as results written before it did.
-    let (code, out, err) = quadid(&[
-        "fit",
-        "height",
-        "data/height_kp1.0.csv",
-        "--kp",
-        "1",
-        "--structure",
-        "loop",
-        "--initial",
-        "rest",
-        "--json",
-    ]);
+    let (code, out, err) = loop_fit("rest");
     assert_eq!(code, 0, "{err}");
     let fit = &lines(&out)[0];
     assert!(fit.get("initial").is_none());
