@@ -204,6 +204,9 @@ struct Flight {
     physics: loop_sim::LoopPhysics,
     r: Vec<f64>,
     clean: (Vec<f64>, Vec<f64>),
+    /// The height and speed the fit started the window at (0 at rest): the noise is flown
+    /// from there, as `clean` is, so that their difference is the noise's response alone.
+    start: [f64; 2],
     /// The data's change from the fitted loop's response (data − model), heights and speeds
     /// (empty without a logged speed).
     observed: (Vec<f64>, Vec<f64>),
@@ -251,7 +254,8 @@ impl<'a> FedBackMap<'a> {
             let physics = problem.physics(theta, e);
             let r0 = exp.input[0];
             let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
-            let clean = physics.simulate_from(&exp.time, &r, p.kp, problem.start(theta, e));
+            let start = problem.start(theta, e);
+            let clean = physics.simulate_from(&exp.time, &r, p.kp, start);
             let residual: Vec<f64> = exp
                 .output
                 .iter()
@@ -268,6 +272,7 @@ impl<'a> FedBackMap<'a> {
                 physics,
                 r,
                 clean,
+                start,
                 observed: (residual, speed_residual),
                 sigma_h,
                 sigma_v,
@@ -339,9 +344,9 @@ impl<'a> FedBackMap<'a> {
             .zip(self.group)
             .zip(height_noise.iter().zip(speed_noise).zip(acted))
             .map(|((f, p), ((nh, nv), acted))| {
-                let (h, v) = f
-                    .physics
-                    .simulate_with_noise(&p.exp.time, &f.r, p.kp, nh, acted);
+                let (h, v) =
+                    f.physics
+                        .simulate_with_noise_from(&p.exp.time, &f.r, p.kp, f.start, nh, acted);
                 (
                     (0..h.len()).map(|k| h[k] - f.clean.0[k] + nh[k]).collect(),
                     (0..v.len()).map(|k| v[k] - f.clean.1[k] + nv[k]).collect(),

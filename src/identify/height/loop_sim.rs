@@ -66,14 +66,21 @@ impl LoopPhysics {
         height_noise: &[f64],
         speed_noise: &[f64],
     ) -> (Vec<f64>, Vec<f64>) {
-        simulate_states(
-            time,
-            r,
-            *self,
-            kp,
-            Some((height_noise, speed_noise)),
-            [0.0; 2],
-        )
+        self.simulate_with_noise_from(time, r, kp, [0.0; 2], height_noise, speed_noise)
+    }
+
+    /// [`simulate_with_noise`](Self::simulate_with_noise) from `start`, as
+    /// [`simulate_from`](Self::simulate_from) takes it.
+    pub fn simulate_with_noise_from(
+        &self,
+        time: &[f64],
+        r: &[f64],
+        kp: f64,
+        start: [f64; 2],
+        height_noise: &[f64],
+        speed_noise: &[f64],
+    ) -> (Vec<f64>, Vec<f64>) {
+        simulate_states(time, r, *self, kp, Some((height_noise, speed_noise)), start)
     }
 
     /// H/Href with e^(−sT) replaced by its [3/3] Padé approximant P = Pn/Pd:
