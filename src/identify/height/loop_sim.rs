@@ -920,6 +920,38 @@ mod tests {
     }
 
     #[test]
+    fn noise_flown_from_a_start_adds_its_response_from_rest_to_the_start_s() {
+        // The loop is linear, so a flight from a start under a step and noise is the noiseless
+        // flight from that start plus the noise's response from rest: the fed-back bootstrap's
+        // draws (bootstrap.rs) rest on that, flown from the fitted start as their clean
+        // response is. The simulations are the same sums in another order: 1e-12.
+        let physics = LoopPhysics::new(0.42, 0.9, 0.1);
+        let time = time_grid(6.0, 0.03);
+        let n = time.len();
+        let r: Vec<f64> = time
+            .iter()
+            .map(|t| if *t >= 1.0 { 0.5 } else { 0.0 })
+            .collect();
+        let nh: Vec<f64> = (0..n)
+            .map(|k| 0.005 * ((k * 7919) % 13) as f64 - 0.03)
+            .collect();
+        let nv: Vec<f64> = (0..n)
+            .map(|k| 0.02 * ((k * 104_729) % 11) as f64 - 0.1)
+            .collect();
+        let start = [0.04, -0.07];
+        let (h, v) = physics.simulate_with_noise_from(&time, &r, 1.2, start, &nh, &nv);
+        let (hs, vs) = physics.simulate_from(&time, &r, 1.2, start);
+        let (hn, vn) = physics.simulate_with_noise(&time, &vec![0.0; n], 1.2, &nh, &nv);
+        for k in 0..n {
+            assert!((h[k] - hs[k] - hn[k]).abs() < 1e-12, "height at {k}");
+            assert!((v[k] - vs[k] - vn[k]).abs() < 1e-12, "speed at {k}");
+        }
+        // And the start matters: from rest the same flight differs by the start's response.
+        let (h0, _) = physics.simulate_with_noise(&time, &r, 1.2, &nh, &nv);
+        assert!((h[0] - h0[0] - start[0]).abs() < 1e-12);
+    }
+
+    #[test]
     fn without_delay_and_with_fast_sampling_the_loop_is_equation_41() {
         // The controller is sampled (held over dt), so the match to the continuous closed loop
         // is O(dt): 1 ms sampling keeps the difference below 2e-3 of the step.
