@@ -189,6 +189,8 @@ pub(super) struct FedBack {
     pub speed_likelihood_ratio: Option<f64>,
     /// [`SpeedChoice::residuals_exceed`].
     pub residuals_exceed: bool,
+    /// [`SpeedChoice::beyond_noise`].
+    pub beyond_noise: bool,
     /// The heights' observed sum of squares over the one the noise explains (about 1 when
     /// the noise fed back is all there is, above where slower disturbances add to it; with a
     /// share of the speed's error read off it, over the altimeter's noise alone).
@@ -773,15 +775,22 @@ impl FedBackMap<'_> {
                 likelihood_ratio: None,
                 explained: heights_sse / self.heights_draws_sse(DRAWS)?,
                 residuals_exceed: false,
+                beyond_noise: false,
             });
         }
         let mut draws: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
         let mut sse = [0.0; 2];
+        // The heights' sum of squares of each draw with the loop acting on all of the speed.
+        let mut acting_sse = Vec::with_capacity(DRAWS as usize);
         for draw in 0..DRAWS {
             let (nh, nv) = self.noise_draw(1_000 + draw, 1.0, 1.0);
             for (beta, out) in draws.iter_mut().enumerate() {
                 let change = self.refitted(&self.data_change(&nh, &nv, beta as f64))?;
-                sse[beta] += self.change_heights_sse(&change) / DRAWS as f64;
+                let one = self.change_heights_sse(&change);
+                sse[beta] += one / DRAWS as f64;
+                if beta == 1 {
+                    acting_sse.push(one);
+                }
                 out.extend(self.speed_regression(&change));
             }
         }
@@ -793,6 +802,7 @@ impl FedBackMap<'_> {
             likelihood_ratio,
             explained: heights_sse / sse[1],
             residuals_exceed: false,
+            beyond_noise: above_every_draw(heights_sse, &acting_sse),
         };
         let Some(c) = self.speed_regression(observed) else {
             return Ok(acts(None));
@@ -825,6 +835,7 @@ impl FedBackMap<'_> {
                     heights_sse / sse[1]
                 },
                 residuals_exceed: share >= 1.0,
+                beyond_noise: share >= 1.0 && above_every_draw(heights_sse, &acting_sse),
             })
         } else {
             Ok(acts(Some(ratio)))
@@ -844,6 +855,18 @@ struct SpeedChoice {
     /// The evidence was strong but the heights' residuals exceed what even the whole speed
     /// error fed back explains, so all of it was kept.
     residuals_exceed: bool,
+    /// The heights' sum of squares is above that of every draw of the noise fed back (32: a
+    /// Monte Carlo p-value of 1/33 were the levels known; read off the residuals, on 1 200
+    /// simulated flights whose noise is all there is it fired on 8 %): something the draws do
+    /// not hold (wind, a slower disturbance) adds to the residuals, and the fed-back
+    /// intervals alone would not cover it. Never with a share of the speed read off the
+    /// residuals' excess, which the noise then explains by construction.
+    beyond_noise: bool,
+}
+
+/// Whether `observed` is above every one of `draws`.
+fn above_every_draw(observed: f64, draws: &[f64]) -> bool {
+    !draws.is_empty() && draws.iter().all(|d| observed > *d)
 }
 
 /// The parametric bootstrap above, linearised: each draw's refit is replaced by the
@@ -918,6 +941,7 @@ pub(super) fn fed_back_covariance(
         speed_fed_back: choice.fed_back,
         speed_likelihood_ratio: choice.likelihood_ratio,
         residuals_exceed: choice.residuals_exceed,
+        beyond_noise: choice.beyond_noise,
         explained: choice.explained,
         draws: LINEAR_DRAWS,
     })

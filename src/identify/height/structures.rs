@@ -585,21 +585,34 @@ fn widen_to_fed_back(
         Some(t) => t.iter().map(|t| t.is_finite().then_some(*t)).collect(),
         None => vec![None; se.len()],
     };
-    // Each interval is the wider of the prediction errors' (at the fit's t) and the fed-back
-    // spread's (at its own t): comparing the standard errors alone kept the prediction
-    // errors' narrower interval wherever a level read low made the spread a little smaller,
-    // and with it a t that ignores the level's uncertainty.
+    // Where both noise levels are read off their own signals (a speed logged) and the
+    // heights' residuals are no larger than the draws of that noise make them, the noise fed
+    // back is all the residuals hold, and its spread is each estimate's: the prediction
+    // errors' (which take the residuals for an AR process, which they are not) as a floor
+    // made kd's interval wider than it needs (on 300 simulated flights per kp, twice, it
+    // covered 97.7 and 97.0 %, 97.7 and 98.3 % at kp 0.5 and 1; with this rule 97.0 and 96.0 %,
+    // 97.0 and 98.0 %, and the other parameters within 93.3-97.3 % either way; README). Where a
+    // level is read off the heights, or the residuals hold more than the noise, each interval
+    // is the wider of the prediction errors' (at the fit's t) and the fed-back spread's (at
+    // its own t): comparing the standard errors alone kept the prediction errors' narrower
+    // interval wherever a level read low made the spread a little smaller, and with it a t
+    // that ignores the level's uncertainty.
+    let spread_alone = !fb.speed_from_heights && !fb.beyond_noise;
     let base = pem.lm.t_975();
     let widened: Vec<bool> = se
         .iter_mut()
         .zip(&sd)
         .zip(&t)
         .map(|((s, d), t)| {
-            let wider = fed_back_is_wider(*s, base, *d, *t);
-            if wider {
+            let taken = if spread_alone {
+                d.is_finite()
+            } else {
+                fed_back_is_wider(*s, base, *d, *t)
+            };
+            if taken {
                 *s = *d;
             }
-            wider
+            taken
         })
         .collect();
     let any = widened.iter().any(|w| *w);
@@ -610,7 +623,12 @@ fn widen_to_fed_back(
         .filter_map(|(_, t)| *t)
         .max_by(f64::total_cmp);
     let text = format!(
-        "; intervals: the larger of the prediction errors' and those of the loop's own measurement noise fed back through its controller (a parametric bootstrap linearised at the estimate, {} draws; altimeter sigma {:.2e} m{}; the heights' residuals' sum of squares is {:.2} times {}, above 1 where slower disturbances these intervals do not cover add to it){}{}",
+        "; intervals: {} the loop's own measurement noise fed back through its controller (a parametric bootstrap linearised at the estimate, {} draws; altimeter sigma {:.2e} m{}; the heights' residuals' sum of squares is {:.2} times {}, above 1 where slower disturbances these intervals do not cover add to it{}){}{}",
+        if spread_alone {
+            "those of"
+        } else {
+            "the larger of the prediction errors' and those of"
+        },
         fb.draws,
         fb.sigma_h,
         fb.sigma_v.map_or(String::new(), |s| format!(
@@ -647,6 +665,11 @@ fn widen_to_fed_back(
         } else {
             "what that noise explains"
         },
+        if fb.beyond_noise {
+            ", and above every draw of it, so the prediction errors' intervals are kept where wider"
+        } else {
+            ""
+        },
         match largest_t {
             Some(t) => format!(
                 "; the intervals it widens at the multiplier (up to {t:.2}, in place of 1.96) of a generalized pivot over the reading of the speed level off the heights, which has {:.1} degrees of freedom",
@@ -654,7 +677,11 @@ fn widen_to_fed_back(
             ),
             None => String::new(),
         },
-        if any { "" } else { ": the prediction errors' were the larger" }
+        if any || spread_alone {
+            ""
+        } else {
+            ": the prediction errors' were the larger"
+        }
     );
     let correlation = any
         .then(|| stats::correlation_of(&fb.covariance))
@@ -1070,6 +1097,57 @@ mod tests {
         assert!(!fed_back_is_wider(1.0, 1.97, 0.99, Some(1.5)));
         assert!(!fed_back_is_wider(1.0, 1.97, f64::NAN, Some(3.0)));
         assert!(!fed_back_is_wider(1.0, 1.97, f64::INFINITY, Some(3.0)));
+    }
+
+    #[test]
+    fn a_disturbance_the_noise_does_not_hold_keeps_the_prediction_errors_floor() {
+        // With the speed logged, both noise levels are read off their own signals: where the
+        // heights' residuals are no larger than the noise's draws make them, every physical
+        // interval is the fed-back spread's alone, smaller than the prediction errors' or not.
+        // A slow wave on the logged heights (15 mm at 0.5 rad/s, three times the altimeter's
+        // noise, not fed back) is more than that noise holds: the residuals' sum of squares
+        // is then above every draw's, and the prediction errors' intervals are kept where wider.
+        let settings = LmSettings::default();
+        // A flight (seed 2) on which the prediction errors' interval is the wider for one of
+        // the physical parameters, as on about one flight in four at kp 1.
+        let (group, opts) = prepared(1.0, 2);
+        let widen = |group: &[Prepared]| {
+            let (problem, pem, speed_weight) =
+                loop_estimate(group, &opts, &settings, false).expect("fits");
+            let fb =
+                bootstrap::fed_back_covariance(&problem, group, &pem.lm, &pem.noise, speed_weight)
+                    .expect("a covariance");
+            let spread = stats::std_errors_of(Some(&fb.covariance), pem.lm.theta.len());
+            let own = interval_errors(&pem.lm, &pem.noise, NoiseKind::Ar);
+            let mut se = own.clone();
+            let w = widen_to_fed_back(&problem, group, &pem, speed_weight, NoiseKind::Ar, &mut se)
+                .expect("a noise model")
+                .expect("widened");
+            (fb, spread, own, se, w)
+        };
+        let (fb, spread, own, se, w) = widen(&group);
+        assert!(!fb.beyond_noise, "explained {}", fb.explained);
+        assert!(
+            w.text.contains("intervals: those of the loop"),
+            "{}",
+            w.text
+        );
+        // m, kd and the delay: at least one of them is one the prediction errors' made wider.
+        assert!((0..3).any(|i| own[i] > spread[i]), "{own:?} {spread:?}");
+        for i in 0..3 {
+            assert_eq!(se[i], spread[i], "parameter {i}");
+        }
+        let p = &group[0];
+        let waved: Vec<f64> = (p.exp.time.iter().zip(&p.exp.output))
+            .map(|(t, h)| h + 0.015 * (0.5 * t).sin())
+            .collect();
+        let disturbed = [p.with_data(waved, || p.speed.clone().expect("speeds"))];
+        let (fb, spread, own, se, w) = widen(&disturbed);
+        assert!(fb.beyond_noise, "explained {}", fb.explained);
+        assert!(w.text.contains("above every draw"), "{}", w.text);
+        for i in 0..3 {
+            assert_eq!(se[i], own[i].max(spread[i]), "parameter {i}");
+        }
     }
 
     #[test]
