@@ -317,15 +317,15 @@ fn loop_estimate_started<'a>(
                 .sharing(opts.share())
                 .with_lag(lag)
                 .with_starts(starts);
+        let (lower, upper) = problem.bounds();
         let theta0 = match from {
             Some(rest) => {
                 let mut th = rest.to_vec();
-                th.resize(problem.bounds().0.len(), 0.0);
+                th.resize(lower.len(), 0.0);
                 th
             }
             None => loop_start(&problem, group, opts, settings)?,
         };
-        let (lower, upper) = problem.bounds();
         let white = opts.noise == NoiseKind::White;
         let heights_only = noise::minimize(&problem, &theta0, &lower, &upper, settings, white);
         let (pem, speed_weight) = refit_with_speeds(&problem, group, heights_only, settings, white);
@@ -360,7 +360,8 @@ fn loop_estimate_started<'a>(
                     .join("; "),
                 _ => "a fit failed".into(),
             };
-            let chosen = match starts.iter().filter(|s| **s).count() {
+            let taken = starts.iter().filter(|s| **s).count();
+            let chosen = match taken {
                 0 => "rest".to_string(),
                 k if k == n => "estimate".to_string(),
                 _ => format!(
@@ -375,12 +376,12 @@ fn loop_estimate_started<'a>(
             let why = format!(
                 "auto: {chosen} (AIC of the heights' prediction errors: {figures}; a window's height off its rest level and speed at its first sample, x0[e][0] and x0[e][1], fitted only where that lowers its AIC by more than 2)"
             );
-            let initial = if starts.iter().any(|s| *s) {
+            let initial = if taken > 0 {
                 InitialCondition::Estimate
             } else {
                 InitialCondition::Rest
             };
-            let fit = match starts.iter().filter(|s| **s).count() {
+            let fit = match taken {
                 0 => rest,
                 k if k == n => all,
                 _ => one(starts, Some(&rest.1.lm.theta))?,
@@ -397,17 +398,11 @@ fn window_aics((problem, pem, _): &LoopEstimate) -> Option<Vec<f64>> {
     if matches!(pem.lm.status, FitStatus::Failed { .. }) {
         return None;
     }
-    let mut raw = vec![0.0; problem.len()];
-    problem.eval(&pem.lm.theta, &mut raw);
-    let blocks = problem.blocks();
-    let noise = NoiseModel {
-        ar: pem.noise.ar[..blocks.len()].to_vec(),
-        blocks: blocks.clone(),
-    };
-    noise.whiten(&mut raw);
+    let (_, raw, noise) = heights_prediction_errors(problem, pem, &pem.lm.theta);
     let mut at = 0;
     Some(
-        blocks
+        noise
+            .blocks
             .iter()
             .enumerate()
             .map(|(e, &len)| {
@@ -746,21 +741,32 @@ fn loop_start(
 /// Fit %, RMS and AIC of the heights alone, comparable with the other structures: the
 /// heights' blocks come first in the residuals, with their own noise models.
 fn height_errors(problem: &loop_sim::LoopProblem, pem: &PemReport, theta: &[f64]) -> Errors {
-    let mut raw = vec![0.0; problem.len()];
-    problem.eval(theta, &mut raw);
-    let heights_blocks = problem.blocks();
-    let noise_h = NoiseModel {
-        ar: pem.noise.ar[..heights_blocks.len()].to_vec(),
-        blocks: heights_blocks,
-    };
-    let raw_sse: f64 = raw.iter().map(|r| r * r).sum();
-    noise_h.whiten(&mut raw);
+    let (raw_sse, whitened, noise) = heights_prediction_errors(problem, pem, theta);
     Errors {
         raw_sse,
-        sse: raw.iter().map(|r| r * r).sum(),
+        sse: whitened.iter().map(|r| r * r).sum(),
         n: problem.len(),
-        noise: noise_h,
+        noise,
     }
+}
+
+/// The heights' output errors' sum of squares at θ, their prediction errors (whitened by the
+/// fit's noise model of the heights, its first blocks) and that noise model.
+fn heights_prediction_errors(
+    problem: &loop_sim::LoopProblem,
+    pem: &PemReport,
+    theta: &[f64],
+) -> (f64, Vec<f64>, NoiseModel) {
+    let mut raw = vec![0.0; problem.len()];
+    problem.eval(theta, &mut raw);
+    let blocks = problem.blocks();
+    let noise = NoiseModel {
+        ar: pem.noise.ar[..blocks.len()].to_vec(),
+        blocks,
+    };
+    let raw_sse: f64 = raw.iter().map(|r| r * r).sum();
+    noise.whiten(&mut raw);
+    (raw_sse, raw, noise)
 }
 
 /// When the logs hold a measured vertical speed, fits again with it beside the height: the
