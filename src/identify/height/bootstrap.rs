@@ -176,6 +176,8 @@ pub(super) struct FedBack {
     /// `sigma_v` was read off the heights, no speed being logged
     /// ([`FedBackMap::read_speed_off_heights`]).
     pub speed_from_heights: bool,
+    /// Some flight's speed level was read off its heights (in a joint fit, not only the first).
+    pub any_speed_from_heights: bool,
     /// The fewest degrees of freedom of a speed level read off the heights, over the flights
     /// (see [`FedBackMap::read_speed_off_heights`]).
     pub speed_dof: Option<f64>,
@@ -932,6 +934,7 @@ pub(super) fn fed_back_covariance(
         sigma_h: map.flights[0].sigma_h,
         sigma_v: map.flights[0].sigma_v,
         speed_from_heights: map.flights[0].speed_from_heights,
+        any_speed_from_heights: map.flights.iter().any(|f| f.speed_from_heights),
         speed_dof: map
             .flights
             .iter()

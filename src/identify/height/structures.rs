@@ -592,7 +592,7 @@ fn widen_to_fed_back(
     // its own t): comparing the standard errors alone kept the prediction errors' narrower
     // interval wherever a level read low made the spread a little smaller, and with it a t
     // that ignores the level's uncertainty.
-    let spread_alone = !fb.speed_from_heights && !fb.beyond_noise;
+    let spread_alone = !fb.any_speed_from_heights && !fb.beyond_noise;
     let base = pem.lm.t_975();
     let widened: Vec<bool> = se
         .iter_mut()
