@@ -7,11 +7,14 @@
 //! The last two rows are the joint fit of one flight at each kp, sharing the mass, over the
 //! same flights in sets.
 //!
-//!     [COVERAGE_ONLY=LABEL] [SEED0=N] cargo run --release --example coverage [FLIGHTS]
+//!     [COVERAGE_ONLY=LABEL] [SEED0=N] [GUST=N[,TAU]] cargo run --release --example coverage [FLIGHTS]
+//!
+//! `GUST` flies the single flights with a gust force of that standard deviation (N) and
+//! correlation time (s, 1 by default), which no fit models.
 
 use quadid::identify::height::HeightStructure;
 use quadid::identify::NoiseKind;
-use quadid::montecarlo::{height_coverage_of, joint_mass_coverage, CoverageRow};
+use quadid::montecarlo::{height_coverage_of, joint_mass_coverage, CoverageRow, World};
 
 fn main() {
     let flights: usize = std::env::args()
@@ -22,6 +25,23 @@ fn main() {
     println!("| fit | kp | parameter | coverage | bias | RMSE | mean se | CRB | RMSE/CRB |");
     println!("|---|---|---|---|---|---|---|---|---|");
     let only = std::env::var("COVERAGE_ONLY").ok();
+    let gust: (f64, f64) = std::env::var("GUST").ok().map_or((0.0, 1.0), |g| {
+        let mut parts = g.split(',').map(|x| x.trim().parse::<f64>());
+        match (parts.next(), parts.next()) {
+            (Some(Ok(n)), None) => (n, 1.0),
+            (Some(Ok(n)), Some(Ok(tau))) => (n, tau),
+            _ => {
+                eprintln!("GUST is N or N,TAU (newtons, seconds), not {g:?}");
+                std::process::exit(2)
+            }
+        }
+    });
+    if gust.0 > 0.0 {
+        println!(
+            "(single flights with a gust force of {} N, correlation time {} s; the CRB counts them in the noise spectrum)",
+            gust.0, gust.1
+        );
+    }
     let mut notes = Vec::new();
     // Other flights: SEED0 moves every row's seeds (10 000 by default, the README's tables).
     let seed0: u64 = std::env::var("SEED0")
@@ -55,16 +75,12 @@ fn main() {
         if only.as_deref().is_some_and(|o| o != label) {
             continue;
         }
-        let heights_only = label.contains("heights only");
-        let rows = height_coverage_of(
-            &kps,
-            flights,
-            structure,
-            noise,
-            bootstrap,
-            seed0,
-            heights_only,
-        );
+        let world = World {
+            heights_only: label.contains("heights only"),
+            gust_std_n: gust.0,
+            gust_tau_s: gust.1,
+        };
+        let rows = height_coverage_of(&kps, flights, structure, noise, bootstrap, seed0, world);
         for r in &rows {
             print_row(label, &r.kp.to_string(), r);
         }

@@ -88,12 +88,36 @@ pub fn height_coverage(
     noise: NoiseKind,
     seed0: u64,
 ) -> Vec<CoverageRow> {
-    height_coverage_of(kps, flights, structure, noise, 0, seed0, false)
+    height_coverage_of(kps, flights, structure, noise, 0, seed0, World::LAB)
 }
 
-/// [`height_coverage`] with `bootstrap` refits widening each loop fit's intervals and, when
-/// `heights_only`, the command and the speed left out of the logs (as the real kit's logs
-/// are: t, h_ref and h alone).
+/// What the simulated flights of [`height_coverage_of`] log and what else acts on them.
+#[derive(Debug, Clone, Copy)]
+pub struct World {
+    /// The command and the speed left out of the logs (as the real kit's logs are: t, h_ref
+    /// and h alone).
+    pub heights_only: bool,
+    /// A gust force (N, its standard deviation) of correlation time `gust_tau_s`, which no
+    /// fit models: 0 for the lab's world, white measurement noise fed back and nothing else.
+    pub gust_std_n: f64,
+    pub gust_tau_s: f64,
+}
+
+impl World {
+    /// The lab's flights, the speed logged, no gusts.
+    pub const LAB: Self = Self {
+        heights_only: false,
+        gust_std_n: 0.0,
+        gust_tau_s: 1.0,
+    };
+    /// The kit's logs: heights alone, no gusts.
+    pub const HEIGHTS_ONLY: Self = Self {
+        heights_only: true,
+        ..Self::LAB
+    };
+}
+
+/// [`height_coverage`] with `bootstrap` refits widening each loop fit's intervals, in `world`.
 pub fn height_coverage_of(
     kps: &[f64],
     flights: usize,
@@ -101,8 +125,9 @@ pub fn height_coverage_of(
     noise: NoiseKind,
     bootstrap: usize,
     seed0: u64,
-    heights_only: bool,
+    world: World,
 ) -> Vec<CoverageRow> {
+    let heights_only = world.heights_only;
     let mut rows = Vec::new();
     for (ik, &kp) in kps.iter().enumerate() {
         let names = ["mass_kg", "kd", "delay_s"];
@@ -112,7 +137,11 @@ pub fn height_coverage_of(
         let mut started = 0;
         for f in 0..flights {
             let seed = seed0 + 1000 * ik as u64 + f as u64;
-            let truth = FlightTruth::lab(kp, step_for(kp), seed);
+            let truth = FlightTruth {
+                gust_std_n: world.gust_std_n,
+                gust_tau_s: world.gust_tau_s,
+                ..FlightTruth::lab(kp, step_for(kp), seed)
+            };
             let table = flight_log(&truth);
             let table = if heights_only {
                 table.heights_only()

@@ -217,7 +217,7 @@ fn intervals_cover_the_truth_on_logs_without_the_speed() {
         NoiseKind::Ar,
         0,
         700,
-        true,
+        quadid::montecarlo::World::HEIGHTS_ONLY,
     );
     check_24_flights(&rows, 19);
 }
