@@ -178,9 +178,12 @@ pub(super) struct FedBack {
     pub speed_from_heights: bool,
     /// Some flight's speed level was read off its heights (in a joint fit, not only the first).
     pub any_speed_from_heights: bool,
-    /// The fewest degrees of freedom of a speed level read off the heights, over the flights
-    /// (see [`FedBackMap::read_speed_off_heights`]).
+    /// The fewest degrees of freedom of a level read off the heights (a speed not logged or a
+    /// disturbance), over the flights (see [`FedBackMap::read_speed_off_heights`]).
     pub speed_dof: Option<f64>,
+    /// The largest level (m/s) of a disturbance read off a flight's heights beside its logged
+    /// speed ([`FedBackMap::read_disturbance_off_heights`]).
+    pub disturbance: Option<f64>,
     /// With `speed_dof`, each parameter's interval multiplier in place of 1.96, for the levels'
     /// own uncertainty ([`Pivot`]).
     pub t: Option<Vec<f64>>,
@@ -222,6 +225,25 @@ struct Flight {
     /// The degrees of freedom of `sigma_v`² read off the heights (None where it is logged, or
     /// where none could be read).
     speed_dof: Option<f64>,
+    /// With a speed logged, the level (m/s) of a disturbance the loop acts on as it does on
+    /// speed noise but the logged speed does not hold, read off the heights' residuals in
+    /// excess of both noises fed back ([`FedBackMap::read_disturbance_off_heights`]), and the
+    /// degrees of freedom of its square. None where it was not read (the residuals no larger
+    /// than the noise's draws make them) or read as 0.
+    disturbance: Option<(f64, Option<f64>)>,
+}
+
+/// The autocovariance shapes a level is read off the heights by, for every flight of a map
+/// ([`FedBackMap::level_shapes`]).
+struct LevelShapes {
+    lags: Vec<Vec<usize>>,
+    /// The mean autocovariance of the refitted heights' change from the altimeter's noise at
+    /// its level, and from unit white speed noise the loop acts on, per flight.
+    alt: Vec<Vec<f64>>,
+    speed: Vec<Vec<f64>>,
+    /// Draws apart from those, per flight: the heights' change from the altimeter's noise and
+    /// from unit speed noise, for the reading's own scatter.
+    kept: Vec<Vec<(Vec<f64>, Vec<f64>)>>,
 }
 
 /// The linear map from measurement noise fed back through a fitted loop to the Gauss–Newton
@@ -282,6 +304,7 @@ impl<'a> FedBackMap<'a> {
                 sigma_v,
                 speed_from_heights: false,
                 speed_dof: None,
+                disturbance: None,
             });
         }
         let sensitivity = (0..theta.len())
@@ -337,7 +360,7 @@ impl<'a> FedBackMap<'a> {
 
     /// [`Self::data_change`] with the speed error the loop acts on given apart from the one
     /// logged.
-    fn flown(
+    pub(super) fn flown(
         &self,
         height_noise: &[Vec<f64>],
         speed_noise: &[Vec<f64>],
@@ -407,21 +430,36 @@ impl<'a> FedBackMap<'a> {
     /// on a share β² of the logged speed error's variance, that error is the sum of the part
     /// the loop acts on and an independent part of its own (a second reading's): the acted
     /// part is β²·n + β·√(1 − β²)·z, with n the logged error and z an independent draw, whose
-    /// variance is β²σ² and whose covariance with n is β²σ² too.
+    /// variance is β²σ² and whose covariance with n is β²σ² too. A flight's disturbance read
+    /// off its heights ([`Flight::disturbance`]) is flown beside it: white noise at its level
+    /// that the loop acts on and the logged speed does not hold.
     fn covariance(&self, draws: usize, speed_fed_back: f64) -> Result<Mat<f64>, String> {
         let n = self.m.ncols();
         let mut dr = Mat::<f64>::zeros(n, draws);
         let b2 = speed_fed_back * speed_fed_back;
         let own = speed_fed_back * (1.0 - b2).max(0.0).sqrt();
+        let disturbed = self.flights.iter().any(|f| f.disturbance.is_some());
         for draw in 0..draws {
             let (nh, nv) = self.noise_draw(draw as u64, 1.0, 1.0);
-            let change = if own > 0.0 {
+            let change = if own > 0.0 || disturbed {
                 let (_, z) = self.noise_draw(10_000 + draw as u64, 0.0, 1.0);
-                let acted: Vec<Vec<f64>> = nv
+                let mut acted: Vec<Vec<f64>> = nv
                     .iter()
                     .zip(&z)
-                    .map(|(nv, z)| nv.iter().zip(z).map(|(n, z)| b2 * n + own * z).collect())
+                    .map(|(nv, z)| {
+                        nv.iter()
+                            .zip(z)
+                            .map(|(n, z)| {
+                                if own > 0.0 {
+                                    b2 * n + own * z
+                                } else {
+                                    speed_fed_back * n
+                                }
+                            })
+                            .collect()
+                    })
                     .collect();
+                self.add_disturbance(40_000 + draw as u64, &mut acted);
                 self.flown(&nh, &nv, &acted)
             } else {
                 self.data_change(&nh, &nv, speed_fed_back)
@@ -430,6 +468,42 @@ impl<'a> FedBackMap<'a> {
         }
         let steps = &self.m * &dr;
         Ok(&steps * steps.transpose() * faer::Scale(1.0 / draws as f64))
+    }
+
+    /// Each flight's disturbance read off its heights, drawn (`draw`) at its level into the
+    /// speed error its loop acts on.
+    fn add_disturbance(&self, draw: u64, acted: &mut [Vec<f64>]) {
+        let mut rng = Rng::new(0xd157_0b0e ^ draw.wrapping_mul(0x9E37_79B9));
+        for ((f, p), acted) in self.flights.iter().zip(self.group).zip(acted) {
+            let signs = rng.signs(p.exp.time.len(), 1.0);
+            if let Some((sigma, _)) = f.disturbance {
+                for (a, z) in acted.iter_mut().zip(signs) {
+                    *a += sigma * z;
+                }
+            }
+        }
+    }
+
+    /// Each parameter's variance from flight `e`'s disturbance read off its heights alone,
+    /// over `draws` draws (zeros without one).
+    fn disturbance_variances(&self, draws: usize, e: usize) -> Result<Vec<f64>, String> {
+        let mut dr = Mat::<f64>::zeros(self.m.ncols(), draws);
+        let zeros = self.silence();
+        for draw in 0..draws {
+            let mut acted = self.silence();
+            self.add_disturbance(50_000 + draw as u64, &mut acted);
+            for (i, a) in acted.iter_mut().enumerate() {
+                if i != e {
+                    a.fill(0.0);
+                }
+            }
+            let change = self.flown(&zeros, &zeros, &acted);
+            self.residual_change(&change, dr.col_as_slice_mut(draw))?;
+        }
+        let steps = &self.m * &dr;
+        Ok((0..steps.nrows())
+            .map(|i| (0..draws).map(|j| steps[(i, j)].powi(2)).sum::<f64>() / draws as f64)
+            .collect())
     }
 
     /// No noise at all on any flight's samples: a reading left as it was.
@@ -526,6 +600,50 @@ impl FedBackMap<'_> {
     /// simulated flights.) Each reading's degrees of freedom come from reading the heights of
     /// 32 further draws flown at the levels read, a parametric bootstrap of the estimator.
     fn read_speed_off_heights(&mut self) -> Result<(), String> {
+        let shapes = self.level_shapes()?;
+        for e in 0..self.group.len() {
+            if self.group[e].speed.is_some() {
+                continue;
+            }
+            let Some((variance, dof)) = self.read_level(&shapes, e, 0.0)? else {
+                continue;
+            };
+            let f = &mut self.flights[e];
+            f.sigma_v = (variance > 0.0).then_some(variance.sqrt());
+            f.speed_from_heights = true;
+            f.speed_dof = dof;
+        }
+        Ok(())
+    }
+
+    /// With a speed logged, a disturbance the logged speed does not hold (a gust, a slower
+    /// drift of the drone's own loop) reaches the heights through the loop as speed noise
+    /// does, with the same shape: its level is read off the heights' residuals as a speed not
+    /// logged is ([`Self::read_speed_off_heights`]), less the logged speed's own noise fed
+    /// back, and flown beside it as noise the loop acts on but the logged speed does not hold.
+    /// Read only where the heights' residuals are above every draw of the noise fed back
+    /// ([`SpeedChoice::beyond_noise`]): over 300 simulated flights per kp with a gust force of
+    /// 0.01 N (1 s) and the speed logged, the intervals without it covered kd 75–85 % and the
+    /// mass 84–89 % (README).
+    fn read_disturbance_off_heights(&mut self) -> Result<(), String> {
+        let shapes = self.level_shapes()?;
+        for e in 0..self.group.len() {
+            let Some(sigma_v) = self.flights[e].sigma_v else {
+                continue;
+            };
+            if self.group[e].speed.is_none() || self.flights[e].speed_from_heights {
+                continue;
+            }
+            let Some((variance, dof)) = self.read_level(&shapes, e, sigma_v * sigma_v)? else {
+                continue;
+            };
+            self.flights[e].disturbance = (variance > 0.0).then(|| (variance.sqrt(), dof));
+        }
+        Ok(())
+    }
+
+    /// The shapes [`Self::read_level`] reads a level by.
+    fn level_shapes(&self) -> Result<LevelShapes, String> {
         // The shapes are common to every flight's reading, so their Monte Carlo error is a
         // bias: from 32 draws the level read over 100 simulated flights per kp moved by ±10 %
         // with the draws' seeds (0.0172-0.0212 m/s for 0.02), from 128 by under 1 %
@@ -577,51 +695,69 @@ impl FedBackMap<'_> {
                 kept[e].push((a.0, v.0));
             }
         }
-        for (e, p) in self.group.iter().enumerate() {
-            if p.speed.is_some() || speed[e].is_empty() {
-                continue;
-            }
-            let start = speed[e][0];
-            let fall = speed[e]
-                .iter()
-                .position(|&x| x < 0.1 * start)
-                .unwrap_or(speed[e].len());
-            let l = (3 * fall).clamp(10.min(speed[e].len()), speed[e].len());
-            let w = &p.exp.weight;
-            let read = |heights: &[f64]| -> f64 {
-                let d: Vec<f64> = autocovariance(heights, w, &lags[e][..l])
-                    .iter()
-                    .zip(&alt[e])
-                    .map(|(o, a)| o - a)
-                    .collect();
-                shape_variance(&d, &speed[e][..l])
-            };
-            let variance = read(&self.flights[e].observed.0);
-            if !variance.is_finite() {
-                return Err("the heights' autocovariance is not finite".into());
-            }
-            // The reading's own scatter: the same reading of each (independent) draw's heights
-            // flown at the levels read (the altimeter's and this one), a parametric bootstrap of
-            // the estimator; its degrees of freedom 2·(σ_v²)²/var(σ̂_v²), as of a χ² variance.
-            let sigma = variance.sqrt();
-            let again: Vec<f64> = kept[e]
-                .iter()
-                .map(|(a, v)| {
-                    let x: Vec<f64> = a.iter().zip(v).map(|(a, v)| a + sigma * v).collect();
-                    read(&x)
-                })
-                .collect();
-            let mean = again.iter().sum::<f64>() / again.len() as f64;
-            let spread =
-                again.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (again.len() - 1) as f64;
-            let f = &mut self.flights[e];
-            f.sigma_v = (variance > 0.0).then_some(sigma);
-            f.speed_from_heights = true;
-            f.speed_dof = (variance > 0.0 && spread > 0.0)
-                .then(|| 2.0 * variance * variance / spread)
-                .filter(|d| d.is_finite());
+        Ok(LevelShapes {
+            lags,
+            alt,
+            speed,
+            kept,
+        })
+    }
+
+    /// The variance of white speed noise, beyond `known` (that of the logged speed's own
+    /// noise, 0 where none is logged), whose refitted response's autocovariance best accounts
+    /// for flight `e`'s heights' residuals' autocovariance less the altimeter's noise fed
+    /// back, at lags 1 to three times the lag where that shape has fallen to a tenth (least
+    /// squares, the variance ≥ 0); with the degrees of freedom of that reading, 2·V²/var(V̂),
+    /// from re-reading draws flown at the levels read (a parametric bootstrap of the
+    /// estimator). None where the flight has no shape to read by.
+    fn read_level(
+        &self,
+        shapes: &LevelShapes,
+        e: usize,
+        known: f64,
+    ) -> Result<Option<(f64, Option<f64>)>, String> {
+        let (lags, alt, speed) = (&shapes.lags[e], &shapes.alt[e], &shapes.speed[e]);
+        if speed.is_empty() {
+            return Ok(None);
         }
-        Ok(())
+        let start = speed[0];
+        let fall = speed
+            .iter()
+            .position(|&x| x < 0.1 * start)
+            .unwrap_or(speed.len());
+        let l = (3 * fall).clamp(10.min(speed.len()), speed.len());
+        let w = &self.group[e].exp.weight;
+        let read = |heights: &[f64]| -> f64 {
+            let d: Vec<f64> = autocovariance(heights, w, &lags[..l])
+                .iter()
+                .zip(alt)
+                .map(|(o, a)| o - a)
+                .collect();
+            shape_variance(&d, &speed[..l]) - known
+        };
+        let variance = read(&self.flights[e].observed.0);
+        if !variance.is_finite() {
+            return Err("the heights' autocovariance is not finite".into());
+        }
+        let variance = variance.max(0.0);
+        // The reading's own scatter: the same reading of each (independent) draw's heights
+        // flown at the levels read (the altimeter's and this one), a parametric bootstrap of
+        // the estimator; its degrees of freedom 2·(σ_v²)²/var(σ̂_v²), as of a χ² variance.
+        let sigma = (known + variance).sqrt();
+        let again: Vec<f64> = shapes.kept[e]
+            .iter()
+            .map(|(a, v)| {
+                let x: Vec<f64> = a.iter().zip(v).map(|(a, v)| a + sigma * v).collect();
+                read(&x)
+            })
+            .collect();
+        let mean = again.iter().sum::<f64>() / again.len() as f64;
+        let spread =
+            again.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (again.len() - 1) as f64;
+        let dof = (variance > 0.0 && spread > 0.0)
+            .then(|| 2.0 * variance * variance / spread)
+            .filter(|d| d.is_finite());
+        Ok(Some((variance, dof)))
     }
 
     /// The data's change from the fitted loop's noise-free response, as [`Self::data_change`]
@@ -891,10 +1027,13 @@ pub(super) fn fed_back_covariance(
     noise: &NoiseModel,
     speed_weight: Option<f64>,
 ) -> Result<FedBack, String> {
-    let map = FedBackMap::new(problem, group, lm, noise, speed_weight)?;
+    let mut map = FedBackMap::new(problem, group, lm, noise, speed_weight)?;
     let observed = map.observed_change();
     let heights_sse = map.change_heights_sse(&observed);
     let choice = map.speed_fed_back(heights_sse, &observed)?;
+    if choice.beyond_noise && choice.fed_back >= 1.0 {
+        map.read_disturbance_off_heights()?;
+    }
     let covariance = map.covariance(LINEAR_DRAWS, choice.fed_back)?;
     // Where speed levels were read off the heights, each is uncertain (its own degrees of
     // freedom ν_e), and so is the variance resting on it: V = V_rest + Σ_e V_e, V_e the part
@@ -904,6 +1043,9 @@ pub(super) fn fed_back_covariance(
     for (e, f) in map.flights.iter().enumerate() {
         if let Some(nu) = f.speed_dof {
             levels_read.push((map.speed_variances(100, e)?, nu));
+        }
+        if let Some((_, Some(nu))) = f.disturbance {
+            levels_read.push((map.disturbance_variances(100, e)?, nu));
         }
     }
     let t = (!levels_read.is_empty()).then(|| {
@@ -938,8 +1080,14 @@ pub(super) fn fed_back_covariance(
         speed_dof: map
             .flights
             .iter()
-            .filter_map(|f| f.speed_dof)
+            .flat_map(|f| [f.speed_dof, f.disturbance.and_then(|d| d.1)])
+            .flatten()
             .min_by(f64::total_cmp),
+        disturbance: map
+            .flights
+            .iter()
+            .filter_map(|f| f.disturbance.map(|d| d.0))
+            .max_by(f64::total_cmp),
         t,
         speed_fed_back: choice.fed_back,
         speed_likelihood_ratio: choice.likelihood_ratio,

@@ -660,14 +660,16 @@ fn widen_to_fed_back(
         } else {
             "what that noise explains"
         },
-        if fb.beyond_noise {
-            ", and above every draw of it, so the prediction errors' intervals are kept where wider"
-        } else {
-            ""
+        match (fb.beyond_noise, fb.disturbance) {
+            (true, Some(d)) => format!(
+                ", and above every draw of it: a disturbance the logged speed does not hold (wind, a slower drift) is read off the heights' excess as speed noise the loop acts on, sigma up to {d:.2e} m/s, and flown beside it; the prediction errors' intervals are kept where wider"
+            ),
+            (true, None) => ", and above every draw of it, so the prediction errors' intervals are kept where wider".to_string(),
+            _ => String::new(),
         },
         match largest_t {
             Some(t) => format!(
-                "; the intervals it widens at the multiplier (up to {t:.2}, in place of 1.96) of a generalized pivot over the reading of the speed level off the heights, which has {:.1} degrees of freedom",
+                "; the intervals it widens at the multiplier (up to {t:.2}, in place of 1.96) of a generalized pivot over the reading of the level off the heights, which has {:.1} degrees of freedom",
                 fb.speed_dof.unwrap_or(f64::NAN)
             ),
             None => String::new(),
@@ -1151,6 +1153,17 @@ mod tests {
         let (fb, spread, own, se, w) = widen(&disturbed);
         assert!(fb.beyond_noise, "explained {}", fb.explained);
         assert!(w.text.contains("above every draw"), "{}", w.text);
+        // The excess is read off the heights as a disturbance the loop acts on: its level is
+        // of the order of what the wave adds (the heights' residual variance doubled, at the
+        // loop's speed scale, so well above 0), and it is flown beside the noise.
+        let d = fb.disturbance.expect("a disturbance read");
+        assert!(d > 0.0 && d.is_finite(), "{d}");
+        assert!(
+            w.text
+                .contains("a disturbance the logged speed does not hold"),
+            "{}",
+            w.text
+        );
         for i in 0..3 {
             assert_eq!(se[i], own[i].max(spread[i]), "parameter {i}");
         }
@@ -1159,8 +1172,9 @@ mod tests {
     #[test]
     fn the_fed_back_covariance_is_that_of_every_noise_sample_at_once() {
         // The covariance from 200 draws of signs against the exact one: the step is linear in
-        // the noise, so Σ = Σ_k σ_h² s_k s_kᵀ + σ_v² u_k u_kᵀ over unit impulses at each sample
-        // k of the altimeter (s_k) and of the speed (u_k). The draws' variances scatter by
+        // the noise, so Σ = Σ_k σ_h² s_k s_kᵀ + σ_v² u_k u_kᵀ (+ σ_x² d_k d_kᵀ) over unit
+        // impulses at each sample k of the altimeter (s_k), of the speed (u_k) and of a
+        // disturbance read off the heights (d_k), when one was. The draws' variances scatter by
         // √(2/200) = 10 % (1 σ; less for signs than for normals): within 35 % (3.5 σ).
         let (group, opts) = prepared(2.0, 11);
         let settings = LmSettings::default();
@@ -1174,15 +1188,24 @@ mod tests {
         let len = group[0].exp.time.len();
         let p = pem.lm.theta.len();
         let mut exact = vec![vec![0.0; p]; p];
-        for (sigma, speed) in [(fb.sigma_h, false), (fb.sigma_v.expect("speeds"), true)] {
+        // Where the residuals held more than the noise, a disturbance read off the heights is
+        // flown too: noise at its level the loop acts on and the logged speed does not hold.
+        let channels = [
+            (fb.sigma_h, 0),
+            (fb.sigma_v.expect("speeds"), 1),
+            (fb.disturbance.unwrap_or(0.0), 2),
+        ];
+        for (sigma, channel) in channels {
             for k in 0..len {
                 let mut unit = vec![0.0; len];
                 unit[k] = 1.0;
                 let zero = vec![0.0; len];
-                let (nh, nv) = if speed { (zero, unit) } else { (unit, zero) };
-                let s = map
-                    .step(&map.data_change(&[nh], &[nv], fb.speed_fed_back))
-                    .expect("a step");
+                let change = match channel {
+                    0 => map.data_change(&[unit], &[zero], fb.speed_fed_back),
+                    1 => map.data_change(&[zero], &[unit], fb.speed_fed_back),
+                    _ => map.flown(&[zero.clone()], &[zero], &[unit]),
+                };
+                let s = map.step(&change).expect("a step");
                 for a in 0..p {
                     for b in 0..p {
                         exact[a][b] += sigma * sigma * s[a] * s[b];
