@@ -687,10 +687,16 @@ fn widen_to_fed_back(
     // and an interval resting on it is wide for that reason alone: the fit says so, and what
     // would narrow it.
     let warning = largest_t.filter(|t| *t > stats::t_quantile_975(2)).map(|t| {
-        format!(
-            "the speed noise's level read off the heights is barely determined ({:.1} degrees of freedom), so the intervals it widens take a multiplier of {t:.2} in place of 1.96: a log with the measured speed (vz), a longer step, or a joint fit of several flights (--joint) reads it better",
-            fb.speed_dof.unwrap_or(f64::NAN)
-        )
+        let dof = fb.speed_dof.unwrap_or(f64::NAN);
+        if fb.any_speed_from_heights {
+            format!(
+                "the speed noise's level read off the heights is barely determined ({dof:.1} degrees of freedom), so the intervals it widens take a multiplier of {t:.2} in place of 1.96: a log with the measured speed (vz), a longer step, or a joint fit of several flights (--joint) reads it better"
+            )
+        } else {
+            format!(
+                "the level of a disturbance the logged speed does not hold, read off the heights' excess, is barely determined ({dof:.1} degrees of freedom), so the intervals it widens take a multiplier of {t:.2} in place of 1.96: a longer step, a calmer flight, or a joint fit of several flights (--joint) reads it better"
+            )
+        }
     });
     Some(Ok(FedBackWidening {
         text,
