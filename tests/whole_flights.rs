@@ -270,3 +270,41 @@ fn a_fit_of_a_log_without_the_speed_says_where_its_speed_noise_level_comes_from(
         a.std_error
     );
 }
+
+/// With a gust force on the flights (0.01 N, 1 s correlation: a disturbance the logged speed
+/// does not hold and no fit models) the residuals exceed the noise, and the excess is read off
+/// the heights as a disturbance the loop acts on. Over 300 flights per kp the mass was then
+/// covered 94.0–97.3 % (96.7 % at kp 1), and 84–89 % (84.0 % at kp 1) before it was read
+/// (README). Here 36 flights at kp 1: at least 31 covered (86 %), which a true 96.7 % misses
+/// with probability 0.1 % and a true 84 % passes with probability 47 % (binomial): a reduced
+/// check of the reading, not of the figure. kd, the least covered under a gust (93 % at kp 1),
+/// and the delay are held to 29 and 31 of 36 (a true 93 % misses 29 with probability 0.3 %).
+#[test]
+fn a_gust_the_logged_speed_does_not_hold_is_read_off_the_heights() {
+    let world = quadid::montecarlo::World {
+        gust_std_n: 0.01,
+        gust_tau_s: 1.0,
+        ..quadid::montecarlo::World::LAB
+    };
+    let rows = quadid::montecarlo::height_coverage_of(
+        &[1.0],
+        36,
+        HeightStructure::Loop,
+        NoiseKind::Ar,
+        0,
+        900,
+        world,
+    );
+    for r in &rows {
+        eprintln!(
+            "kp {} {}: coverage {:.2}, rmse {:.4}, mean se {:.4}",
+            r.kp, r.parameter, r.coverage, r.rmse, r.mean_std_error
+        );
+        assert!(r.flights >= 35, "{r:?}");
+        let bound = match r.parameter.as_str() {
+            "kd" => 29.0,
+            _ => 31.0,
+        };
+        assert!(r.coverage >= bound / 36.0, "{r:?}");
+    }
+}
