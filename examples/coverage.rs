@@ -9,7 +9,7 @@
 //!
 //!     [COVERAGE_ONLY=LABEL] [SEED0=N] [GUST=N[,TAU]] cargo run --release --example coverage [FLIGHTS]
 //!
-//! `GUST` flies the single flights with a gust force of that standard deviation (N) and
+//! `GUST` flies the flights (single and in sets) with a gust force of that standard deviation (N) and
 //! correlation time (s, 1 by default), which no fit models.
 
 use quadid::identify::height::HeightStructure;
@@ -38,7 +38,7 @@ fn main() {
     });
     if gust.0 > 0.0 {
         println!(
-            "(single flights with a gust force of {} N, correlation time {} s; the CRB counts them in the noise spectrum)",
+            "(flights with a gust force of {} N, correlation time {} s; the CRB counts them in the noise spectrum)",
             gust.0, gust.1
         );
     }
@@ -100,7 +100,12 @@ fn main() {
         if only.as_deref().is_some_and(|o| o != label) {
             continue;
         }
-        if let Some(r) = joint_mass_coverage(&kps, flights, seed0, heights_only) {
+        let world = World {
+            heights_only,
+            gust_std_n: gust.0,
+            gust_tau_s: gust.1,
+        };
+        if let Some(r) = joint_mass_coverage(&kps, flights, seed0, world) {
             print_row(label, "0.5, 1, 2, 3", &r);
             notes.push(format!(
                 "{label}: the start estimated on {} of {} sets",

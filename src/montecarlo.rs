@@ -185,15 +185,16 @@ pub fn height_coverage_of(
 
 /// The joint loop fit's shared mass over `sets` sets of one flight at each kp (the flights of
 /// [`height_coverage_of`] with the same `seed0`: set s is its flight s at every kp), sharing m
-/// alone (the default), with the command and speed left out when `heights_only`. One row, its
+/// alone (the default), in `world` (the command and speed left out, a gust). One row, its
 /// `kp` the first of `kps`; its bound combines the flights' (m is shared and the rest is per
 /// flight, so the joint information about m is the sum of the flights' own).
 pub fn joint_mass_coverage(
     kps: &[f64],
     sets: usize,
     seed0: u64,
-    heights_only: bool,
+    world: World,
 ) -> Option<CoverageRow> {
+    let heights_only = world.heights_only;
     let mut est = Vec::new();
     let mut per_kp: Vec<Vec<(FlightTruth, [f64; 2])>> = vec![Vec::new(); kps.len()];
     let mut truth0 = None;
@@ -202,8 +203,10 @@ pub fn joint_mass_coverage(
         let truths: Vec<FlightTruth> = kps
             .iter()
             .enumerate()
-            .map(|(ik, &kp)| {
-                FlightTruth::lab(kp, step_for(kp), seed0 + 1000 * ik as u64 + set as u64)
+            .map(|(ik, &kp)| FlightTruth {
+                gust_std_n: world.gust_std_n,
+                gust_tau_s: world.gust_tau_s,
+                ..FlightTruth::lab(kp, step_for(kp), seed0 + 1000 * ik as u64 + set as u64)
             })
             .collect();
         let logs: Vec<FlightLog> = truths
