@@ -273,7 +273,6 @@ impl<'a> FedBackMap<'a> {
         let theta = &lm.theta;
         let inv = stats::jtj_inverse(&lm.jacobian).ok_or("the fit's Jacobian is singular")?;
         let m = &inv * lm.jacobian.transpose();
-        let heights = problem.simulate_all(theta);
         let mut flights = Vec::with_capacity(group.len());
         for (e, p) in group.iter().enumerate() {
             let exp = &p.exp;
@@ -282,11 +281,13 @@ impl<'a> FedBackMap<'a> {
             let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
             let start = problem.start(theta, e);
             let clean = physics.simulate_from(&exp.time, &r, p.kp, start);
+            // The fitted heights are the clean response about the window's rest level.
+            let h0 = problem.offset(theta, e);
             let residual: Vec<f64> = exp
                 .output
                 .iter()
-                .zip(&heights[e])
-                .map(|(y, s)| y - s)
+                .zip(&clean.0)
+                .map(|(y, h)| y - (h + h0))
                 .collect();
             let sigma_h = difference_sigma(&residual, &exp.weight)
                 .ok_or("too few samples to read the noise off")?;

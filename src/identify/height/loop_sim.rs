@@ -534,6 +534,11 @@ impl<'a> LoopProblem<'a> {
         self.lag_index() + usize::from(self.lag)
     }
 
+    /// Experiment `e`'s rest level in θ: the height its response is simulated about.
+    pub(super) fn offset(&self, th: &[f64], e: usize) -> f64 {
+        th[self.offset_index() + e]
+    }
+
     /// θ's entry of experiment `e`'s height at its first sample (its speed is the next one).
     fn start_index(&self, e: usize) -> Option<usize> {
         let before = self.starts[..e].iter().filter(|s| **s).count();
@@ -686,7 +691,7 @@ impl<'a> LoopProblem<'a> {
             .map(|(e, (exp, kp))| {
                 let r0 = exp.input[0];
                 let r: Vec<f64> = exp.input.iter().map(|v| v - r0).collect();
-                let h0 = th[self.offset_index() + e];
+                let h0 = self.offset(th, e);
                 let (h, v) =
                     self.physics(th, e)
                         .simulate_from(&exp.time, &r, *kp, self.start(th, e));
