@@ -439,32 +439,21 @@ impl<'a> FedBackMap<'a> {
         let mut dr = Mat::<f64>::zeros(n, draws);
         let b2 = speed_fed_back * speed_fed_back;
         let own = speed_fed_back * (1.0 - b2).max(0.0).sqrt();
-        let disturbed = self.flights.iter().any(|f| f.disturbance.is_some());
         for draw in 0..draws {
             let (nh, nv) = self.noise_draw(draw as u64, 1.0, 1.0);
-            let change = if own > 0.0 || disturbed {
+            let mut acted: Vec<Vec<f64>> = if own > 0.0 {
                 let (_, z) = self.noise_draw(10_000 + draw as u64, 0.0, 1.0);
-                let mut acted: Vec<Vec<f64>> = nv
-                    .iter()
+                nv.iter()
                     .zip(&z)
-                    .map(|(nv, z)| {
-                        nv.iter()
-                            .zip(z)
-                            .map(|(n, z)| {
-                                if own > 0.0 {
-                                    b2 * n + own * z
-                                } else {
-                                    speed_fed_back * n
-                                }
-                            })
-                            .collect()
-                    })
-                    .collect();
-                self.add_disturbance(40_000 + draw as u64, &mut acted);
-                self.flown(&nh, &nv, &acted)
+                    .map(|(nv, z)| nv.iter().zip(z).map(|(n, z)| b2 * n + own * z).collect())
+                    .collect()
             } else {
-                self.data_change(&nh, &nv, speed_fed_back)
+                nv.iter()
+                    .map(|nv| nv.iter().map(|n| speed_fed_back * n).collect())
+                    .collect()
             };
+            self.add_disturbance(40_000 + draw as u64, &mut acted);
+            let change = self.flown(&nh, &nv, &acted);
             self.residual_change(&change, dr.col_as_slice_mut(draw))?;
         }
         let steps = &self.m * &dr;
@@ -474,6 +463,9 @@ impl<'a> FedBackMap<'a> {
     /// Each flight's disturbance read off its heights, drawn (`draw`) at its level into the
     /// speed error its loop acts on.
     fn add_disturbance(&self, draw: u64, acted: &mut [Vec<f64>]) {
+        if self.flights.iter().all(|f| f.disturbance.is_none()) {
+            return;
+        }
         let mut rng = Rng::new(0xd157_0b0e ^ draw.wrapping_mul(0x9E37_79B9));
         for ((f, p), acted) in self.flights.iter().zip(self.group).zip(acted) {
             let signs = rng.signs(p.exp.time.len(), 1.0);
@@ -501,10 +493,17 @@ impl<'a> FedBackMap<'a> {
             let change = self.flown(&zeros, &zeros, &acted);
             self.residual_change(&change, dr.col_as_slice_mut(draw))?;
         }
-        let steps = &self.m * &dr;
-        Ok((0..steps.nrows())
+        Ok(self.step_variances(&dr))
+    }
+
+    /// Each parameter's mean square step over the draws whose residual changes are `dr`'s
+    /// columns (each draw's Gauss–Newton step, `m` times its column).
+    fn step_variances(&self, dr: &Mat<f64>) -> Vec<f64> {
+        let steps = &self.m * dr;
+        let draws = dr.ncols();
+        (0..steps.nrows())
             .map(|i| (0..draws).map(|j| steps[(i, j)].powi(2)).sum::<f64>() / draws as f64)
-            .collect())
+            .collect()
     }
 
     /// No noise at all on any flight's samples: a reading left as it was.
@@ -530,10 +529,7 @@ impl<'a> FedBackMap<'a> {
             let change = self.data_change(&zeros, &nv, 1.0);
             self.residual_change(&change, dr.col_as_slice_mut(draw))?;
         }
-        let steps = &self.m * &dr;
-        Ok((0..steps.nrows())
-            .map(|i| (0..draws).map(|j| steps[(i, j)].powi(2)).sum::<f64>() / draws as f64)
-            .collect())
+        Ok(self.step_variances(&dr))
     }
 }
 
