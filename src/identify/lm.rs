@@ -86,18 +86,30 @@ pub fn minimize(
         .map(|(t, (l, u))| t.clamp(*l, *u))
         .collect();
     let mut r = vec![0.0; problem.len()];
-    if !problem.eval(&theta, &mut r) {
+    let (ok, jac) = eval_with_jacobian(problem, &theta, &mut r, true);
+    if !ok {
         // Nothing was evaluated: infinite residuals keep this from ever looking like a good fit.
         r.iter_mut().for_each(|v| *v = f64::INFINITY);
         let failed = FitStatus::Failed {
             reason: "the initial estimate cannot be simulated".into(),
         };
-        return report(problem, theta, r, 0, failed, lower, upper);
+        let at = Point {
+            sse: f64::INFINITY,
+            theta,
+            r,
+            jac: None,
+            closed_form: false,
+            first_trial_taken: false,
+        };
+        return report(problem, at, 0, failed, lower, upper);
     }
     let mut at = Point {
         sse: sum_sq(&r),
         theta,
         r,
+        closed_form: jac.is_some(),
+        jac,
+        first_trial_taken: true,
     };
     let mut mu = settings.initial_damping;
     let mut trial = vec![0.0; at.r.len()];
@@ -105,25 +117,18 @@ pub fn minimize(
         if super::budget::spent() {
             // The fit's time is up: the best point so far, said to be no more than that.
             let status = FitStatus::TimeLimit;
-            return report(problem, at.theta, at.r, it - 1, status, lower, upper);
+            return report(problem, at, it - 1, status, lower, upper);
         }
-        let jac = jacobian(problem, &at.theta, &at.r, lower, upper);
+        let jac = match at.jac.take() {
+            Some(jac) => jac,
+            None => jacobian(problem, &at.theta, &at.r, lower, upper),
+        };
         let bounds = (lower, upper);
         match damped_search(
             problem, &jac, &mut at, &mut mu, &mut trial, settings, bounds,
         ) {
             Some(false) => {}
-            Some(true) => {
-                return report(
-                    problem,
-                    at.theta,
-                    at.r,
-                    it,
-                    FitStatus::Converged,
-                    lower,
-                    upper,
-                )
-            }
+            Some(true) => return report(problem, at, it, FitStatus::Converged, lower, upper),
             None => {
                 // No damping lowers the cost. That is convergence if even the Gauss–Newton
                 // step predicts no real decrease (a bounded stationary point to working
@@ -133,33 +138,59 @@ pub fn minimize(
                     Some(p) if p <= 1e-8 * at.sse.max(f64::MIN_POSITIVE) => FitStatus::Converged,
                     _ => FitStatus::NoProgress,
                 };
-                return report(problem, at.theta, at.r, it, status, lower, upper);
+                at.jac = Some(jac);
+                return report(problem, at, it, status, lower, upper);
             }
         }
     }
     let limit = settings.max_iterations;
-    report(
-        problem,
-        at.theta,
-        at.r,
-        limit,
-        FitStatus::IterationLimit,
-        lower,
-        upper,
-    )
+    report(problem, at, limit, FitStatus::IterationLimit, lower, upper)
 }
 
-/// Where the loop stands: the parameters, their residuals and cost.
+/// Where the loop stands: the parameters, their residuals and cost, and the Jacobian there
+/// when it came with the residuals.
 struct Point {
     theta: Vec<f64>,
     r: Vec<f64>,
     sse: f64,
+    jac: Option<Mat<f64>>,
+    /// Whether the problem gave its Jacobian in closed form at the start (without it, a
+    /// Jacobian is central differences and never evaluated on speculation).
+    closed_form: bool,
+    /// Whether the last search took its first trial (and so whether the next evaluates its
+    /// first trial with the Jacobian).
+    first_trial_taken: bool,
+}
+
+/// The residuals at θ into `out` and, when `with_jacobian` and the problem has its Jacobian
+/// in closed form, that Jacobian from the same pass (the residuals are then the ones it
+/// computed with it). The Jacobian is `None` where the problem has none in closed form or it
+/// could not be had at θ, and [`jacobian`] is left to work it out if it is needed.
+fn eval_with_jacobian(
+    problem: &impl Residuals,
+    theta: &[f64],
+    out: &mut [f64],
+    with_jacobian: bool,
+) -> (bool, Option<Mat<f64>>) {
+    if with_jacobian {
+        let mut jac = Mat::<f64>::zeros(out.len(), theta.len());
+        if problem.eval_jacobian(theta, out, &mut jac) == Some(true) {
+            return (true, Some(jac));
+        }
+    }
+    (problem.eval(theta, out), None)
 }
 
 /// One iteration's search over the damping μ (raised ×10 when the QP has no step, ×4 when the
 /// step does not lower the cost, lowered ÷3 when it does): the first step that lowers the cost
 /// is taken. `Some(converged)` once a step is taken (converged when the step or the gain was
 /// within the tolerance), `None` when no damping in 12 tries lowers the cost.
+///
+/// A step is usually taken at its first damping, and then the next iteration needs the
+/// Jacobian there: the first trial of each search is evaluated with its Jacobian (one pass of
+/// the sensitivities instead of a pass for the residuals and another for the Jacobian) where
+/// the last search took its first trial; a search that had to raise the damping evaluates its
+/// next first trial alone, so a struggling fit does not pay for Jacobians it throws away.
 fn damped_search(
     problem: &impl Residuals,
     jac: &Mat<f64>,
@@ -169,13 +200,15 @@ fn damped_search(
     settings: &LmSettings,
     (lower, upper): (&[f64], &[f64]),
 ) -> Option<bool> {
-    for _ in 0..12 {
+    for attempt in 0..12 {
         let Some(step) = damped_step(jac, &at.r, &at.theta, *mu, lower, upper) else {
             *mu *= 10.0;
             continue;
         };
         let cand: Vec<f64> = at.theta.iter().zip(&step).map(|(t, d)| t + d).collect();
-        if problem.eval(&cand, trial) && sum_sq(trial) < at.sse {
+        let speculate = attempt == 0 && at.first_trial_taken && at.closed_form;
+        let (ok, cand_jac) = eval_with_jacobian(problem, &cand, trial, speculate);
+        if ok && sum_sq(trial) < at.sse {
             let new_sse = sum_sq(trial);
             let small_step = step
                 .iter()
@@ -185,6 +218,8 @@ fn damped_search(
             at.theta = cand;
             std::mem::swap(&mut at.r, trial);
             at.sse = new_sse;
+            at.jac = cand_jac;
+            at.first_trial_taken = attempt == 0;
             *mu = (*mu / 3.0).max(1e-12);
             return Some(small_step || small_gain);
         }
@@ -193,16 +228,18 @@ fn damped_search(
     None
 }
 
+/// The report at the point reached, with the Jacobian there (the one its residuals came with,
+/// when they did).
 fn report(
     problem: &impl Residuals,
-    theta: Vec<f64>,
-    r: Vec<f64>,
+    at: Point,
     iterations: usize,
     status: FitStatus,
     lower: &[f64],
     upper: &[f64],
 ) -> LmReport {
-    let jacobian = jacobian(problem, &theta, &r, lower, upper);
+    let Point { theta, r, jac, .. } = at;
+    let jacobian = jac.unwrap_or_else(|| jacobian(problem, &theta, &r, lower, upper));
     LmReport {
         sse: sum_sq(&r),
         theta,
@@ -229,7 +266,26 @@ fn predicted_decrease(
 }
 
 fn sum_sq(r: &[f64]) -> f64 {
-    r.iter().map(|v| v * v).sum()
+    dot(r, r)
+}
+
+/// Σ aᵢbᵢ in four running sums, so that the loop vectorises (the order of the additions, and
+/// so the last bits, differ from one running sum's).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    let mut acc = [0.0; 4];
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// The bounded damped Gauss–Newton step, or None if the QP fails.
@@ -242,7 +298,16 @@ fn damped_step(
     upper: &[f64],
 ) -> Option<Vec<f64>> {
     let p = theta.len();
-    let jtj = jac.transpose() * jac;
+    // JᵀJ and Jᵀr from the columns (a handful of long dot products).
+    let cols: Vec<&[f64]> = (0..p).map(|j| jac.col_as_slice(j)).collect();
+    let mut jtj = Mat::<f64>::zeros(p, p);
+    for i in 0..p {
+        for j in 0..=i {
+            let v = dot(cols[i], cols[j]);
+            jtj[(i, j)] = v;
+            jtj[(j, i)] = v;
+        }
+    }
     let hessian = Mat::from_fn(p, p, |i, j| {
         let damp = if i == j {
             mu * jtj[(i, i)].max(1e-12)
@@ -251,9 +316,7 @@ fn damped_step(
         };
         2.0 * (jtj[(i, j)] + damp)
     });
-    let gradient: Vec<f64> = (0..p)
-        .map(|j| 2.0 * (0..r.len()).map(|i| jac[(i, j)] * r[i]).sum::<f64>())
-        .collect();
+    let gradient: Vec<f64> = cols.iter().map(|c| 2.0 * dot(c, r)).collect();
     let lo: Vec<f64> = lower.iter().zip(theta).map(|(l, t)| l - t).collect();
     let hi: Vec<f64> = upper.iter().zip(theta).map(|(u, t)| u - t).collect();
     // Scaled to unit diagonal, so that both of BoxQp's ways see a well-conditioned problem:

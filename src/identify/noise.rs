@@ -243,14 +243,24 @@ pub fn refine(
     let blocks = problem.blocks();
     let failed = matches!(oe.status, super::FitStatus::Failed { .. });
     let mut noise = NoiseModel::white(blocks.clone());
+    // The output errors at the kept θ: the output-error fit's own residuals until a refit
+    // (whose residuals are whitened) replaces it.
+    let mut raw = (!failed).then(|| oe.residuals.clone());
     let mut lm = oe;
     if !white && !failed {
         for _ in 0..2 {
-            let mut raw = vec![0.0; problem.len()];
-            if !problem.eval(&lm.theta, &mut raw) {
-                break;
-            }
-            let next = NoiseModel::fit(&raw, &blocks);
+            let raw_now = match raw.take() {
+                Some(r) => r,
+                None => {
+                    let mut r = vec![0.0; problem.len()];
+                    if !problem.eval(&lm.theta, &mut r) {
+                        break;
+                    }
+                    r
+                }
+            };
+            let next = NoiseModel::fit(&raw_now, &blocks);
+            raw = Some(raw_now);
             if next.is_white() && noise.is_white() {
                 break;
             }
@@ -265,12 +275,16 @@ pub fn refine(
             }
             noise = next;
             lm = refit;
+            raw = None;
         }
     }
-    let mut raw = vec![0.0; problem.len()];
-    if !problem.eval(&lm.theta, &mut raw) {
-        raw.iter_mut().for_each(|v| *v = f64::INFINITY);
-    }
+    let raw = raw.unwrap_or_else(|| {
+        let mut r = vec![0.0; problem.len()];
+        if !problem.eval(&lm.theta, &mut r) {
+            r.iter_mut().for_each(|v| *v = f64::INFINITY);
+        }
+        r
+    });
     let raw_sse = raw.iter().map(|v| v * v).sum();
     PemReport {
         lm,
