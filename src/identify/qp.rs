@@ -144,13 +144,27 @@ pub fn bounded_least_squares(
     upper: &[f64],
     ineq: &[(Vec<f64>, f64)],
 ) -> Result<Vec<f64>, QpError> {
-    let n = a.ncols();
+    let gram = a.transpose() * a;
+    let atb: Vec<f64> = (0..a.ncols())
+        .map(|j| (0..a.nrows()).map(|i| a[(i, j)] * b[i]).sum::<f64>())
+        .collect();
+    bounded_least_squares_gram(&gram, &atb, lower, upper, ineq)
+}
+
+/// [`bounded_least_squares`] from the normal equations: `gram` = AᵀA and `atb` = Aᵀb, for a
+/// caller that accumulates them as it makes the rows rather than storing A. Column j's norm is
+/// √(AᵀA)ⱼⱼ, so the scaling is the same.
+pub fn bounded_least_squares_gram(
+    gram: &Mat<f64>,
+    atb: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    ineq: &[(Vec<f64>, f64)],
+) -> Result<Vec<f64>, QpError> {
+    let n = gram.ncols();
     let scale: Vec<f64> = (0..n)
         .map(|j| {
-            let norm = (0..a.nrows())
-                .map(|i| a[(i, j)].powi(2))
-                .sum::<f64>()
-                .sqrt();
+            let norm = gram[(j, j)].max(0.0).sqrt();
             if norm > 0.0 {
                 1.0 / norm
             } else {
@@ -158,12 +172,9 @@ pub fn bounded_least_squares(
             }
         })
         .collect();
-    let scaled = Mat::from_fn(a.nrows(), n, |i, j| a[(i, j)] * scale[j]);
     // ‖A S z − b‖² = zᵀ(SᵀAᵀA S)z − 2 bᵀ A S z + const: H = 2 SᵀAᵀAS, g = −2 SᵀAᵀb.
-    let hessian = scaled.transpose() * &scaled * faer::Scale(2.0);
-    let gradient: Vec<f64> = (0..n)
-        .map(|j| -2.0 * (0..a.nrows()).map(|i| scaled[(i, j)] * b[i]).sum::<f64>())
-        .collect();
+    let hessian = Mat::from_fn(n, n, |i, j| 2.0 * gram[(i, j)] * scale[i] * scale[j]);
+    let gradient: Vec<f64> = (0..n).map(|j| -2.0 * atb[j] * scale[j]).collect();
     let lo: Vec<f64> = lower.iter().zip(&scale).map(|(l, s)| l / s).collect();
     let hi: Vec<f64> = upper.iter().zip(&scale).map(|(u, s)| u / s).collect();
     let ineq_z: Vec<(Vec<f64>, f64)> = ineq

@@ -26,20 +26,22 @@ pub(super) fn initial_estimate(p: &OutputError) -> Vec<f64> {
         (a, b) => a.or(b),
     };
     // The filter bandwidth first (at the first delay of the grid), then the delay with it:
-    // 4 + 11 least-squares problems rather than 4 × 11.
+    // a few + 11 least-squares problems rather than a few × 11. The bandwidths are tried from
+    // the lowest up, as long as each gives a better start than the one below it: the output
+    // error falls as the filter comes down towards the dynamics and the noise it passes
+    // shrinks, and rises again below them.
     let mut best: Option<(f64, Vec<f64>)> = None;
     let mut best_lambda = None;
-    for lambda in bandwidths(p.exps, nyquist) {
+    for lambda in bandwidths(p.exps, nyquist).into_iter().rev() {
         // The filtered outputs do not depend on the delay: once per bandwidth.
         let Some(outputs) = filtered_outputs(p, lambda) else {
             continue;
         };
         let cand = score(svf_estimate(p, lambda, delays[0], &outputs));
-        if cand
-            .as_ref()
-            .is_some_and(|c| best.as_ref().is_none_or(|b| c.0 < b.0))
-        {
-            best_lambda = Some((lambda, outputs));
+        match (&cand, &best) {
+            (Some(c), Some(b)) if c.0 >= b.0 => break,
+            (Some(_), _) => best_lambda = Some((lambda, outputs)),
+            (None, _) => {}
         }
         best = better(best, cand);
     }
@@ -118,37 +120,47 @@ fn svf_estimate(
     let l = p.layout;
     let n = l.na;
     let width = l.nb + n;
-    // Regressor rows, weighted, flat (one allocation for all samples), and the targets.
-    let (mut rows, mut target) = (Vec::new(), Vec::new());
+    // The normal equations, accumulated row by row (the rows themselves are not kept).
+    let mut gram = vec![0.0; width * width];
+    let mut atb = vec![0.0; width];
+    let mut row = vec![0.0; width];
     for (exp, yf) in p.exps.iter().zip(outputs) {
         let u0 = if at_rest(p) { exp.input[0] } else { 0.0 };
         let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
         let uf = filter_bank(&exp.time, &du, l.nb.max(1), n, lambda, delay)?;
         for k in 0..exp.time.len() {
             let w = exp.weight[k];
+            if w == 0.0 {
+                continue;
+            }
             // sⁿy = −Σ aᵢ sⁿ⁻ⁱ y + Σ bⱼ s^(m−j) u, with unit-DC models putting a_n on (u − y).
             for j in 0..l.nb {
-                rows.push(w * uf[l.nb - 1 - j][k]);
+                row[j] = w * uf[l.nb - 1 - j][k];
             }
             for i in 1..=n {
                 let mut v = -yf[n - i][k];
                 if p.structure.unit_dc_gain && i == n {
                     v += uf[0][k];
                 }
-                rows.push(w * v);
+                row[l.nb + i - 1] = w * v;
             }
-            target.push(w * yf[n][k]);
+            let target = w * yf[n][k];
+            for i in 0..width {
+                atb[i] += row[i] * target;
+                for j in 0..=i {
+                    gram[i * width + j] += row[i] * row[j];
+                }
+            }
         }
     }
-    let a = Mat::from_fn(target.len(), width, |i, j| rows[i * width + j]);
-    let b = target;
+    let gram = Mat::from_fn(width, width, |i, j| gram[i.max(j) * width + i.min(j)]);
     let inf = f64::INFINITY;
     let mut lower = vec![-inf; l.nb + n];
     let upper = vec![inf; l.nb + n];
     for v in &mut lower[l.nb..] {
         *v = 1e-6;
     }
-    let x = qp::bounded_least_squares(&a, &b, &lower, &upper, &[]).ok()?;
+    let x = qp::bounded_least_squares_gram(&gram, &atb, &lower, &upper, &[]).ok()?;
     let mut theta = x;
     if l.delay.is_some() {
         theta.push(delay);
