@@ -326,8 +326,12 @@ impl Experiment {
     /// The median sample time.
     pub fn sample_time(&self) -> f64 {
         let mut d: Vec<f64> = self.time.windows(2).map(|w| w[1] - w[0]).collect();
-        d.sort_by(f64::total_cmp);
-        d.get(d.len() / 2).copied().unwrap_or(f64::NAN)
+        if d.is_empty() {
+            return f64::NAN;
+        }
+        // The element a sort would put in the middle, found without sorting.
+        let mid = d.len() / 2;
+        *d.select_nth_unstable_by(mid, f64::total_cmp).1
     }
 }
 
