@@ -289,6 +289,208 @@ pub(super) fn filtered(
 mod tests {
     use super::*;
     use crate::simulate::time_grid;
+    use crate::synth::Rng;
+
+    /// A record of `g` driven by steps of random level held 0.5–2.5 s, with white noise.
+    fn record(g: &TransferFunction, span: f64, dt: f64, noise: f64, seed: u64) -> Experiment {
+        let mut rng = Rng::new(seed);
+        let time = time_grid(span, dt);
+        let (mut level, mut next) = (0.0, 0.5);
+        let input: Vec<f64> = time
+            .iter()
+            .map(|&t| {
+                if t >= next {
+                    level = 2.0 * rng.uniform() - 1.0;
+                    next = t + 0.5 + 2.0 * rng.uniform();
+                }
+                level
+            })
+            .collect();
+        let clean = forced_response(g, &time, &input, None)
+            .expect("simulates")
+            .output;
+        let output = clean.iter().map(|y| y + noise * rng.normal()).collect();
+        Experiment {
+            weight: vec![1.0; time.len()],
+            time,
+            input,
+            output,
+        }
+    }
+
+    /// Each bandwidth of the ladder with the cost its fit ends at, started from that
+    /// bandwidth's best estimate over the delay grid (bandwidths that give no start or no fit
+    /// left out).
+    fn ladder_fits(exps: &[Experiment], s: &Structure) -> Vec<(f64, f64)> {
+        let p = OutputError {
+            exps,
+            structure: *s,
+            layout: Layout::new(s, exps.len()),
+        };
+        let delays: Vec<f64> = match s.delay {
+            DelayOption::Estimate => (0..=10)
+                .map(|k| k as f64 * max_delay(exps).min(0.5) / 10.0)
+                .collect(),
+            _ => vec![0.0],
+        };
+        let mut r = vec![0.0; p.len()];
+        let nyquist = std::f64::consts::PI / exps[0].sample_time();
+        bandwidths(exps, nyquist)
+            .into_iter()
+            .filter_map(|lambda| {
+                let outputs = filtered_outputs(&p, lambda)?;
+                let start = delays
+                    .iter()
+                    .filter_map(|&d| svf_estimate(&p, lambda, d, &outputs))
+                    .filter_map(|th| {
+                        p.eval(&th, &mut r)
+                            .then(|| (r.iter().map(|v| v * v).sum::<f64>(), th))
+                    })
+                    .min_by(|a, b| a.0.total_cmp(&b.0))?
+                    .1;
+                let fit = estimate_from(exps, s, &LmSettings::default(), Some(start)).ok()?;
+                let failed = matches!(fit.lm.status, FitStatus::Failed { .. });
+                (!failed).then_some((lambda, fit.lm.sse))
+            })
+            .collect()
+    }
+
+    /// The bandwidths are walked from the lowest up and the walk stops at the first that does
+    /// worse. On records unlike the sample data (dynamics from 0.5 to 20 rad/s, sampled from
+    /// near their Nyquist frequency to 250 times faster, one to four poles, lightly damped
+    /// pairs, zeros, a delay estimated, noise), the fit from the walk's start reaches the
+    /// lowest cost of the fits started from each bandwidth of the whole ladder (each at its
+    /// best delay of the grid).
+    /// The tolerance, 1e-6 of the cost, is far above the LM's own (1e-10) and far below what
+    /// another local minimum would differ by.
+    #[test]
+    fn the_walked_bandwidth_starts_the_fit_where_the_best_of_the_whole_ladder_ends() {
+        let tf = |num: Vec<f64>, den: Vec<f64>, delay: f64| {
+            TransferFunction::with_delay(num, den, delay).expect("valid")
+        };
+        let cases = [
+            // (model, span, dt, noise, poles, zeros, delay)
+            (
+                tf(vec![4.0], vec![1.0, 1.6, 4.0], 0.0),
+                20.0,
+                0.02,
+                0.02,
+                2,
+                0,
+                DelayOption::None,
+            ),
+            (
+                tf(vec![0.25], vec![1.0, 0.7, 0.25], 0.0),
+                40.0,
+                0.008,
+                0.01,
+                2,
+                0,
+                DelayOption::None,
+            ),
+            (
+                tf(vec![400.0], vec![1.0, 16.0, 400.0], 0.0),
+                12.0,
+                0.03,
+                0.02,
+                2,
+                0,
+                DelayOption::None,
+            ),
+            (
+                tf(
+                    vec![4.5, 9.0],
+                    poly::mul(&[1.0, 1.0], &[1.0, 2.0, 9.0]),
+                    0.0,
+                ),
+                20.0,
+                0.05,
+                0.01,
+                3,
+                1,
+                DelayOption::None,
+            ),
+            (
+                tf(vec![1.0], vec![1.0, 0.5], 0.3),
+                30.0,
+                0.05,
+                0.02,
+                1,
+                0,
+                DelayOption::Estimate,
+            ),
+            (
+                tf(vec![4.0], vec![1.0, 0.2, 4.0], 0.0),
+                30.0,
+                0.05,
+                0.05,
+                2,
+                0,
+                DelayOption::None,
+            ),
+            (
+                tf(vec![25.0], vec![1.0, 0.5, 25.0], 0.25),
+                30.0,
+                0.05,
+                0.05,
+                2,
+                0,
+                DelayOption::Estimate,
+            ),
+            (
+                tf(
+                    vec![36.0],
+                    poly::mul(&[1.0, 0.2, 1.0], &[1.0, 0.6, 36.0]),
+                    0.0,
+                ),
+                40.0,
+                0.03,
+                0.02,
+                4,
+                0,
+                DelayOption::None,
+            ),
+            (
+                tf(
+                    vec![-1.0, 2.0],
+                    poly::mul(&[1.0, 3.0], &[1.0, 0.4, 1.0]),
+                    0.4,
+                ),
+                30.0,
+                0.05,
+                0.05,
+                3,
+                1,
+                DelayOption::Estimate,
+            ),
+        ];
+        let settings = LmSettings::default();
+        for (i, (g, span, dt, noise, poles, zeros, delay)) in cases.into_iter().enumerate() {
+            let exp = record(&g, span, dt, noise, 40 + i as u64);
+            let s = Structure {
+                poles,
+                zeros,
+                delay,
+                unit_dc_gain: false,
+                nonnegative_gain: false,
+                noise: NoiseKind::White,
+                initial: InitialCondition::Rest,
+            };
+            let exps = std::slice::from_ref(&exp);
+            let walked = estimate_from(exps, &s, &settings, None).expect("fits");
+            let ends = ladder_fits(exps, &s);
+            let best_of_ladder = ends.iter().fold(f64::INFINITY, |a, e| a.min(e.1));
+            assert!(
+                best_of_ladder.is_finite(),
+                "case {i}: no bandwidth gave a fit"
+            );
+            assert!(
+                walked.lm.sse <= best_of_ladder * (1.0 + 1e-6),
+                "case {i}: the walk's fit ends at {} against {best_of_ladder}; each bandwidth's: {ends:?}",
+                walked.lm.sse
+            );
+        }
+    }
 
     #[test]
     fn the_filter_bank_gives_each_filtered_derivative_as_its_own_simulation_does() {
@@ -313,5 +515,54 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Sixty random second-order records (ωn 0.5–20 rad/s, ζ 0.03–0.53, 0.2–1.2 × the step
+    /// that puts 0.3/ωn in a sample (at most 50 ms), every other one with a delay of up to
+    /// 0.3 s estimated, noise up to 0.1): some bandwidths of the ladder start the fit in a
+    /// worse minimum (the lowest on some records, the highest on others), and the walk's
+    /// start never does.
+    #[test]
+    fn on_random_records_the_walk_never_starts_in_a_worse_minimum_than_the_ladder_has() {
+        let settings = LmSettings::default();
+        let mut rng = Rng::new(7);
+        let mut traps = 0;
+        for case in 0..60 {
+            let wn = 0.5 * 40f64.powf(rng.uniform());
+            let zeta = 0.03 + 0.5 * rng.uniform();
+            let dt = (0.3 / wn).min(0.05) * (0.2 + rng.uniform());
+            let delay = if case % 2 == 0 {
+                0.0
+            } else {
+                0.3 * rng.uniform()
+            };
+            let den = vec![1.0, 2.0 * zeta * wn, wn * wn];
+            let g = TransferFunction::with_delay(vec![wn * wn], den, delay).expect("valid");
+            let exp = record(&g, 30.0, dt, 0.1 * rng.uniform(), case);
+            let s = Structure {
+                poles: 2,
+                zeros: 0,
+                delay: match delay > 0.0 {
+                    true => DelayOption::Estimate,
+                    false => DelayOption::None,
+                },
+                unit_dc_gain: false,
+                nonnegative_gain: false,
+                noise: NoiseKind::White,
+                initial: InitialCondition::Rest,
+            };
+            let exps = std::slice::from_ref(&exp);
+            let walked = estimate_from(exps, &s, &settings, None).expect("fits");
+            let ends = ladder_fits(exps, &s);
+            let best = ends.iter().fold(f64::INFINITY, |a, e| a.min(e.1));
+            traps += usize::from(ends.iter().any(|e| e.1 > best * (1.0 + 1e-6)));
+            assert!(
+                walked.lm.sse <= best * (1.0 + 1e-6),
+                "case {case} (wn {wn:.2}, zeta {zeta:.2}, dt {dt:.4}, delay {delay:.2}): the walk's fit ends at {} against {best}; each bandwidth's: {ends:?}",
+                walked.lm.sse
+            );
+        }
+        // The check has teeth: 9 of these 60 have a bandwidth that leads elsewhere.
+        assert!(traps >= 5, "only {traps} records with a trap in the ladder");
     }
 }
