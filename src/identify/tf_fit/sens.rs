@@ -182,13 +182,7 @@ fn run<const N: usize>(
     );
     let estimate = p.structure.initial == InitialCondition::Estimate;
     let unit_dc = p.structure.unit_dc_gain;
-    let rows = out.len();
-    // The Jacobian by columns, written into `jac` at the end.
-    let mut cols = if want {
-        vec![0.0; rows * l.len()]
-    } else {
-        Vec::new()
-    };
+    let mut jac = jac;
     let mut row = 0;
     for (e, (exp, &dt)) in p.exps.iter().zip(steps).enumerate() {
         let len = exp.time.len();
@@ -213,8 +207,9 @@ fn run<const N: usize>(
             let w = exp.weight[k];
             if w > 0.0 {
                 out[row] = w * (yhat - exp.output[k]);
-                if want {
-                    let mut put = |col: usize, value: f64| cols[col * rows + row] = w * value;
+                if let Some(jac) = jac.as_deref_mut() {
+                    let mut put =
+                        |col: usize, value: f64| jac.col_as_slice_mut(col)[row] = w * value;
                     for col in 0..l.nb {
                         let i = N + 1 - l.nb + col;
                         put(col, if i >= 1 { x[i - 1] } else { now - dot(&a, &x) });
@@ -264,13 +259,8 @@ fn run<const N: usize>(
             x = update(&m.phi, &x, &m.gx1, &m.gx2, u1, u2);
         }
     }
-    if let Some(j) = jac {
-        for col in 0..l.len() {
-            j.col_as_slice_mut(col)
-                .copy_from_slice(&cols[col * rows..(col + 1) * rows]);
-        }
-    }
-    out.iter().all(|v| v.is_finite()) && cols.iter().all(|v| v.is_finite())
+    let finite = |v: &[f64]| v.iter().all(|v| v.is_finite());
+    finite(out) && jac.is_none_or(|j| (0..l.len()).all(|c| finite(j.col_as_slice(c))))
 }
 
 #[cfg(test)]

@@ -128,23 +128,26 @@ fn svf_estimate(
         let u0 = if at_rest(p) { exp.input[0] } else { 0.0 };
         let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
         let uf = filter_bank(&exp.time, &du, l.nb.max(1), n, lambda, delay)?;
-        for k in 0..exp.time.len() {
-            let w = exp.weight[k];
+        // Every signal cut to the record's length, so the loop below indexes without checks.
+        let len = exp.time.len();
+        let u_cols: Vec<&[f64]> = (0..l.nb).map(|j| &uf[l.nb - 1 - j][..len]).collect();
+        let y_cols: Vec<&[f64]> = (1..=n).map(|i| &yf[n - i][..len]).collect();
+        let (top, u_dc, weight) = (&yf[n][..len], &uf[0][..len], &exp.weight[..len]);
+        let tied = p.structure.unit_dc_gain;
+        for k in 0..len {
+            let w = weight[k];
             if w == 0.0 {
                 continue;
             }
             // sⁿy = −Σ aᵢ sⁿ⁻ⁱ y + Σ bⱼ s^(m−j) u, with unit-DC models putting a_n on (u − y).
-            for j in 0..l.nb {
-                row[j] = w * uf[l.nb - 1 - j][k];
+            for (r, c) in row.iter_mut().zip(&u_cols) {
+                *r = w * c[k];
             }
-            for i in 1..=n {
-                let mut v = -yf[n - i][k];
-                if p.structure.unit_dc_gain && i == n {
-                    v += uf[0][k];
-                }
-                row[l.nb + i - 1] = w * v;
+            for (i, (r, c)) in row[l.nb..].iter_mut().zip(&y_cols).enumerate() {
+                let dc = if tied && i + 1 == n { u_dc[k] } else { 0.0 };
+                *r = w * (dc - c[k]);
             }
-            let target = w * yf[n][k];
+            let target = w * top[k];
             for i in 0..width {
                 atb[i] += row[i] * target;
                 for j in 0..=i {
