@@ -292,7 +292,7 @@ fn read_plain_rows(
                     continue;
                 }
                 blank = false;
-                match field.parse::<f64>() {
+                match decimal(field.as_bytes()).map_or_else(|| field.parse::<f64>(), Ok) {
                     Ok(x) if x.is_finite() => values.push(x),
                     _ => bad = bad.or(Some(found - 1)),
                 }
@@ -327,6 +327,44 @@ fn read_plain_rows(
         }
     }
     Ok((cols, rows))
+}
+
+/// A plain decimal (an optional sign, digits, an optional point and digits, nothing else) whose
+/// digits make an integer m ≤ 2⁵³ with at most 22 of them after the point: m / 10ᵏ, both
+/// exact in binary, and one IEEE division rounds their quotient correctly, so the value is
+/// the one `str::parse` gives, bit for bit (Clinger's fast path). Anything else (an
+/// exponent, more digits, `inf`, a stray character) is `None`, left to `str::parse`.
+fn decimal(field: &[u8]) -> Option<f64> {
+    const POW10: [f64; 23] = [
+        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+        1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+    ];
+    let (negative, digits) = match field.first()? {
+        b'-' => (true, &field[1..]),
+        b'+' => (false, &field[1..]),
+        _ => (false, field),
+    };
+    let (mut m, mut count, mut after, mut point) = (0u64, 0usize, 0usize, false);
+    for &b in digits {
+        match b {
+            b'0'..=b'9' => {
+                // At most 19 digits keep m in a u64; the bound on m is checked below.
+                count += 1;
+                if count > 19 {
+                    return None;
+                }
+                m = m * 10 + u64::from(b - b'0');
+                after += usize::from(point);
+            }
+            b'.' if !point => point = true,
+            _ => return None,
+        }
+    }
+    if count == 0 || m > 1 << 53 || after >= POW10.len() {
+        return None;
+    }
+    let x = m as f64 / POW10[after];
+    Some(if negative { -x } else { x })
 }
 
 /// The fields of `row` between `delimiter`s (an ASCII byte, so every split falls between
@@ -387,10 +425,11 @@ fn number(file: &str, row: u64, column: &str, field: &[u8]) -> Result<f64, LogEr
     let field = trim(field);
     // The common case parses the bytes as they are; only a bad field is turned into text
     // for its message.
-    if let Some(x) = std::str::from_utf8(field)
-        .ok()
-        .and_then(|t| t.parse::<f64>().ok())
-    {
+    if let Some(x) = decimal(field).or_else(|| {
+        std::str::from_utf8(field)
+            .ok()
+            .and_then(|t| t.parse::<f64>().ok())
+    }) {
         if x.is_finite() {
             return Ok(x);
         }
@@ -452,11 +491,79 @@ fn split_time(
 
 #[cfg(test)]
 mod tests {
-    use super::{parse_in_pieces, pieces};
+    use super::{decimal, parse_in_pieces, pieces};
     use crate::log::{FlightLog, LogError};
 
     fn read(text: &str) -> Result<FlightLog, LogError> {
         FlightLog::from_csv("f.csv", text.as_bytes(), "t")
+    }
+
+    /// The fast path against `str::parse`, the independent truth: wherever it gives a value,
+    /// it is the one `str::parse` gives, bit for bit; and on the plain decimals logs are made of
+    /// it does give one. Random values printed as loggers print them (0 to 17 places, signs,
+    /// tiny and huge magnitudes), random strings of digits, points and signs, and the edges.
+    #[test]
+    fn the_decimal_fast_path_gives_what_str_parse_gives_bit_for_bit() {
+        let mut rng = crate::synth::Rng::new(3);
+        let agree = |t: &str| {
+            if let Some(x) = decimal(t.as_bytes()) {
+                let y: f64 = t
+                    .parse()
+                    .unwrap_or_else(|_| panic!("{t:?}: str::parse refuses it"));
+                assert_eq!(x.to_bits(), y.to_bits(), "{t:?}: {x:e} against {y:e}");
+                true
+            } else {
+                false
+            }
+        };
+        let mut taken = 0;
+        for _ in 0..200_000 {
+            let magnitude = 10f64.powf(12.0 * rng.uniform() - 6.0);
+            let x = (rng.uniform() - 0.5) * magnitude;
+            let places = (rng.bits() % 18) as usize;
+            let t = format!("{x:.places$}");
+            taken += usize::from(agree(&t));
+        }
+        // Every one with at most 15 significant digits and 22 places fits the fast path.
+        assert!(
+            taken > 150_000,
+            "only {taken} of 200 000 taken by the fast path"
+        );
+        let alphabet = b"0123456789.-+e ";
+        for _ in 0..200_000 {
+            let len = 1 + (rng.bits() % 24) as usize;
+            let t: String = (0..len)
+                .map(|_| alphabet[(rng.bits() % alphabet.len() as u64) as usize] as char)
+                .collect();
+            agree(&t);
+        }
+        for t in [
+            "0",
+            "-0",
+            "+0",
+            "-0.0",
+            ".5",
+            "5.",
+            "+.5",
+            "-.5",
+            "9007199254740992",
+            "9007199254740993",
+            "0.1",
+            "0.30000000000000004",
+            "1.0000000000000000000001",
+            "123456789012345678",
+            "0.0000000000000000000001",
+            "4503599627370496.5",
+        ] {
+            agree(t);
+        }
+        for t in [
+            "", "-", "+", ".", "-.", "1.2.3", "1e5", "inf", "nan", "0x10", "1,5", "--1",
+        ] {
+            assert!(decimal(t.as_bytes()).is_none(), "{t:?}");
+        }
+        // Past 2^53 the fast path steps aside rather than round the integer first.
+        assert!(decimal(b"9007199254740993").is_none());
     }
 
     #[test]
