@@ -6,6 +6,12 @@ use quadid::identify::{self, height::HeightStructure, DelayOption, FrequencyTabl
 use quadid::log::FlightLog;
 use std::path::Path;
 
+/// The allocator the `quadid` binary runs on (src/main.rs), so that the figures are the CLI's
+/// and the service's.
+#[cfg(feature = "mimalloc")]
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     divan::main();
 }
