@@ -26,22 +26,24 @@ pub(super) fn initial_estimate(p: &OutputError) -> Vec<f64> {
         (a, b) => a.or(b),
     };
     // The filter bandwidth first (at the first delay of the grid), then the delay with it:
-    // a few + 11 least-squares problems rather than a few × 11. The bandwidths are tried from
-    // the lowest up, as long as each gives a better start than the one below it: the output
-    // error falls as the filter comes down towards the dynamics and the noise it passes
-    // shrinks, and rises again below them.
+    // 4 + 11 least-squares problems rather than 4 × 11. Every bandwidth is tried: the start's
+    // output error need not fall and rise once along them (a record that starts away from
+    // rest, its filters' transients in the estimate, can score best at the highest after a
+    // worse second than first), so a search that stops at the first rise can keep a start
+    // the fit never recovers from.
     let mut best: Option<(f64, Vec<f64>)> = None;
     let mut best_lambda = None;
-    for lambda in bandwidths(p.exps, nyquist).into_iter().rev() {
+    for lambda in bandwidths(p.exps, nyquist) {
         // The filtered outputs do not depend on the delay: once per bandwidth.
         let Some(outputs) = filtered_outputs(p, lambda) else {
             continue;
         };
         let cand = score(svf_estimate(p, lambda, delays[0], &outputs));
-        match (&cand, &best) {
-            (Some(c), Some(b)) if c.0 >= b.0 => break,
-            (Some(_), _) => best_lambda = Some((lambda, outputs)),
-            (None, _) => {}
+        if cand
+            .as_ref()
+            .is_some_and(|c| best.as_ref().is_none_or(|b| c.0 < b.0))
+        {
+            best_lambda = Some((lambda, outputs));
         }
         best = better(best, cand);
     }
@@ -294,8 +296,17 @@ mod tests {
     use crate::simulate::time_grid;
     use crate::synth::Rng;
 
-    /// A record of `g` driven by steps of random level held 0.5–2.5 s, with white noise.
-    fn record(g: &TransferFunction, span: f64, dt: f64, noise: f64, seed: u64) -> Experiment {
+    /// A record of `g` driven by steps of random level held 0.5–2.5 s, with white noise, the
+    /// input and the output `offset` above their levels at rest (a unit-gain `g` resting at
+    /// that input).
+    fn record(
+        g: &TransferFunction,
+        span: f64,
+        dt: f64,
+        noise: f64,
+        seed: u64,
+        offset: f64,
+    ) -> Experiment {
         let mut rng = Rng::new(seed);
         let time = time_grid(span, dt);
         let (mut level, mut next) = (0.0, 0.5);
@@ -312,11 +323,14 @@ mod tests {
         let clean = forced_response(g, &time, &input, None)
             .expect("simulates")
             .output;
-        let output = clean.iter().map(|y| y + noise * rng.normal()).collect();
+        let output = clean
+            .iter()
+            .map(|y| y + offset + noise * rng.normal())
+            .collect();
         Experiment {
             weight: vec![1.0; time.len()],
             time,
-            input,
+            input: input.iter().map(|u| u + offset).collect(),
             output,
         }
     }
@@ -358,16 +372,16 @@ mod tests {
             .collect()
     }
 
-    /// The bandwidths are walked from the lowest up and the walk stops at the first that does
-    /// worse. On records unlike the sample data (dynamics from 0.5 to 20 rad/s, sampled from
+    /// The start is the filter estimate of lowest output error over the ladder of bandwidths.
+    /// On records unlike the sample data (dynamics from 0.5 to 20 rad/s, sampled from
     /// near their Nyquist frequency to 250 times faster, one to four poles, lightly damped
-    /// pairs, zeros, a delay estimated, noise), the fit from the walk's start reaches the
+    /// pairs, zeros, a delay estimated, noise), the fit from that start reaches the
     /// lowest cost of the fits started from each bandwidth of the whole ladder (each at its
     /// best delay of the grid).
     /// The tolerance, 1e-6 of the cost, is far above the LM's own (1e-10) and far below what
     /// another local minimum would differ by.
     #[test]
-    fn the_walked_bandwidth_starts_the_fit_where_the_best_of_the_whole_ladder_ends() {
+    fn the_chosen_bandwidth_starts_the_fit_where_the_best_of_the_whole_ladder_ends() {
         let tf = |num: Vec<f64>, den: Vec<f64>, delay: f64| {
             TransferFunction::with_delay(num, den, delay).expect("valid")
         };
@@ -469,7 +483,7 @@ mod tests {
         ];
         let settings = LmSettings::default();
         for (i, (g, span, dt, noise, poles, zeros, delay)) in cases.into_iter().enumerate() {
-            let exp = record(&g, span, dt, noise, 40 + i as u64);
+            let exp = record(&g, span, dt, noise, 40 + i as u64, 0.0);
             let s = Structure {
                 poles,
                 zeros,
@@ -480,7 +494,7 @@ mod tests {
                 initial: InitialCondition::Rest,
             };
             let exps = std::slice::from_ref(&exp);
-            let walked = estimate_from(exps, &s, &settings, None).expect("fits");
+            let chosen = estimate_from(exps, &s, &settings, None).expect("fits");
             let ends = ladder_fits(exps, &s);
             let best_of_ladder = ends.iter().fold(f64::INFINITY, |a, e| a.min(e.1));
             assert!(
@@ -488,9 +502,9 @@ mod tests {
                 "case {i}: no bandwidth gave a fit"
             );
             assert!(
-                walked.lm.sse <= best_of_ladder * (1.0 + 1e-6),
-                "case {i}: the walk's fit ends at {} against {best_of_ladder}; each bandwidth's: {ends:?}",
-                walked.lm.sse
+                chosen.lm.sse <= best_of_ladder * (1.0 + 1e-6),
+                "case {i}: the chosen start's fit ends at {} against {best_of_ladder}; each bandwidth's: {ends:?}",
+                chosen.lm.sse
             );
         }
     }
@@ -520,13 +534,54 @@ mod tests {
         }
     }
 
+    /// The simulator's sample height flight (data/height_kp1.0.csv: hover at 1 m, a 0.5 m step
+    /// at 5 s) fitted h_ref → h from an estimated initial state, the filters seeing the 1 m
+    /// levels as they are: the start's output error over the bandwidths, lowest first, falls
+    /// to 0.6 rad/s, rises, then drops below all at the highest, so a search that stopped at
+    /// the first rise kept a start from which the fit ran to its iteration limit at a fit near
+    /// 60 %.
+    /// The chosen start's fit ends where the best of the ladder's does (fit 97 %).
+    #[test]
+    fn the_sample_flight_from_an_estimated_state_starts_from_the_best_of_the_ladder() {
+        let csv = crate::synth::height_log(&crate::synth::sample_height_truth()).to_csv();
+        let log = FlightLog::from_csv("height.csv", csv.as_bytes(), "t").expect("valid");
+        let (time, r, h) = (log.time(), log.column("h_ref"), log.column("h"));
+        let exp = Experiment {
+            weight: vec![1.0; time.len()],
+            time: time.to_vec(),
+            input: r.expect("h_ref").to_vec(),
+            output: h.expect("h").to_vec(),
+        };
+        let s = Structure {
+            poles: 2,
+            zeros: 0,
+            delay: DelayOption::None,
+            unit_dc_gain: false,
+            nonnegative_gain: false,
+            noise: NoiseKind::White,
+            initial: InitialCondition::Estimate,
+        };
+        let exps = std::slice::from_ref(&exp);
+        let chosen = estimate_from(exps, &s, &LmSettings::default(), None).expect("fits");
+        let ends = ladder_fits(exps, &s);
+        let best = ends.iter().fold(f64::INFINITY, |a, e| a.min(e.1));
+        assert!(
+            chosen.lm.sse <= best * (1.0 + 1e-6) && chosen.fit_percent > 95.0,
+            "the chosen start's fit ends at {} (fit {:.1} %, {:?}) against {best}; each bandwidth's: {ends:?}",
+            chosen.lm.sse,
+            chosen.fit_percent,
+            chosen.lm.status
+        );
+    }
+
     /// Sixty random second-order records (ωn 0.5–20 rad/s, ζ 0.03–0.53, 0.2–1.2 × the step
     /// that puts 0.3/ωn in a sample (at most 50 ms), every other one with a delay of up to
-    /// 0.3 s estimated, noise up to 0.1): some bandwidths of the ladder start the fit in a
-    /// worse minimum (the lowest on some records, the highest on others), and the walk's
-    /// start never does.
+    /// 0.3 s estimated, noise up to 0.1; every third resting at 1 before its first step and
+    /// fitted with its initial state estimated, the filters then seeing the levels as they
+    /// are): some bandwidths of the ladder start the fit in a worse minimum (the lowest on some
+    /// records, the highest on others), and the chosen start never does.
     #[test]
-    fn on_random_records_the_walk_never_starts_in_a_worse_minimum_than_the_ladder_has() {
+    fn on_random_records_the_chosen_start_is_never_in_a_worse_minimum_than_the_ladder_has() {
         let settings = LmSettings::default();
         let mut rng = Rng::new(7);
         let mut traps = 0;
@@ -541,7 +596,9 @@ mod tests {
             };
             let den = vec![1.0, 2.0 * zeta * wn, wn * wn];
             let g = TransferFunction::with_delay(vec![wn * wn], den, delay).expect("valid");
-            let exp = record(&g, 30.0, dt, 0.1 * rng.uniform(), case);
+            let away = case % 3 == 2;
+            let offset = if away { 1.0 } else { 0.0 };
+            let exp = record(&g, 30.0, dt, 0.1 * rng.uniform(), case, offset);
             let s = Structure {
                 poles: 2,
                 zeros: 0,
@@ -552,20 +609,23 @@ mod tests {
                 unit_dc_gain: false,
                 nonnegative_gain: false,
                 noise: NoiseKind::White,
-                initial: InitialCondition::Rest,
+                initial: match away {
+                    true => InitialCondition::Estimate,
+                    false => InitialCondition::Rest,
+                },
             };
             let exps = std::slice::from_ref(&exp);
-            let walked = estimate_from(exps, &s, &settings, None).expect("fits");
+            let chosen = estimate_from(exps, &s, &settings, None).expect("fits");
             let ends = ladder_fits(exps, &s);
             let best = ends.iter().fold(f64::INFINITY, |a, e| a.min(e.1));
             traps += usize::from(ends.iter().any(|e| e.1 > best * (1.0 + 1e-6)));
             assert!(
-                walked.lm.sse <= best * (1.0 + 1e-6),
-                "case {case} (wn {wn:.2}, zeta {zeta:.2}, dt {dt:.4}, delay {delay:.2}): the walk's fit ends at {} against {best}; each bandwidth's: {ends:?}",
-                walked.lm.sse
+                chosen.lm.sse <= best * (1.0 + 1e-6),
+                "case {case} (wn {wn:.2}, zeta {zeta:.2}, dt {dt:.4}, delay {delay:.2}, resting at {offset}): the chosen start's fit ends at {} against {best}; each bandwidth's: {ends:?}",
+                chosen.lm.sse
             );
         }
-        // The check has teeth: 9 of these 60 have a bandwidth that leads elsewhere.
+        // The check has teeth: 5 of these 60 have a bandwidth that leads elsewhere.
         assert!(traps >= 5, "only {traps} records with a trap in the ladder");
     }
 }
