@@ -258,6 +258,9 @@ pub(super) struct FedBackMap<'a> {
     /// The fitted loop's heights and speeds' derivatives by each parameter, per flight
     /// (central differences), for the data's change left once a refit has taken its step.
     sensitivity: Vec<Vec<(Vec<f64>, Vec<f64>)>>,
+    /// The shapes levels are read off the heights by, once a first reading has made them
+    /// ([`Self::take_shapes`]).
+    shapes: Option<LevelShapes>,
 }
 
 impl<'a> FedBackMap<'a> {
@@ -335,6 +338,7 @@ impl<'a> FedBackMap<'a> {
             m,
             flights,
             sensitivity,
+            shapes: None,
         };
         if group.iter().any(|p| p.speed.is_none()) {
             map.read_speed_off_heights()?;
@@ -597,7 +601,7 @@ impl FedBackMap<'_> {
     /// simulated flights.) Each reading's degrees of freedom come from reading the heights of
     /// 32 further draws flown at the levels read, a parametric bootstrap of the estimator.
     fn read_speed_off_heights(&mut self) -> Result<(), String> {
-        let shapes = self.level_shapes()?;
+        let shapes = self.take_shapes()?;
         for e in 0..self.group.len() {
             if self.group[e].speed.is_some() {
                 continue;
@@ -610,6 +614,7 @@ impl FedBackMap<'_> {
             f.speed_from_heights = true;
             f.speed_dof = dof;
         }
+        self.shapes = Some(shapes);
         Ok(())
     }
 
@@ -623,7 +628,7 @@ impl FedBackMap<'_> {
     /// 0.01 N (1 s) and the speed logged, the intervals without it covered kd 75–85 % and the
     /// mass 84–89 % (README).
     fn read_disturbance_off_heights(&mut self) -> Result<(), String> {
-        let shapes = self.level_shapes()?;
+        let shapes = self.take_shapes()?;
         for e in 0..self.group.len() {
             let Some(sigma_v) = self.flights[e].sigma_v else {
                 continue;
@@ -636,7 +641,19 @@ impl FedBackMap<'_> {
             };
             self.flights[e].disturbance = (variance > 0.0).then(|| (variance.sqrt(), dof));
         }
+        self.shapes = Some(shapes);
         Ok(())
+    }
+
+    /// The shapes of [`Self::level_shapes`], made by the first reading and kept by it for the
+    /// next: they depend on the fit alone, not on the levels read (their draws are of the
+    /// altimeter's noise at its level and of unit speed noise), so a joint fit that reads both
+    /// a speed not logged and a disturbance makes them once.
+    fn take_shapes(&mut self) -> Result<LevelShapes, String> {
+        match self.shapes.take() {
+            Some(shapes) => Ok(shapes),
+            None => self.level_shapes(),
+        }
     }
 
     /// The shapes [`Self::read_level`] reads a level by.
