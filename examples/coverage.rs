@@ -42,6 +42,12 @@ fn main() {
             gust.0, gust.1
         );
     }
+    // The world every row flies in, its logs with the speed or heights alone.
+    let world_of = |heights_only: bool| World {
+        heights_only,
+        gust_std_n: gust.0,
+        gust_tau_s: gust.1,
+    };
     let mut notes = Vec::new();
     // Other flights: SEED0 moves every row's seeds (10 000 by default, the README's tables).
     let seed0: u64 = std::env::var("SEED0")
@@ -75,11 +81,7 @@ fn main() {
         if only.as_deref().is_some_and(|o| o != label) {
             continue;
         }
-        let world = World {
-            heights_only: label.contains("heights only"),
-            gust_std_n: gust.0,
-            gust_tau_s: gust.1,
-        };
+        let world = world_of(label.contains("heights only"));
         let rows = height_coverage_of(&kps, flights, structure, noise, bootstrap, seed0, world);
         for r in &rows {
             print_row(label, &r.kp.to_string(), r);
@@ -100,11 +102,7 @@ fn main() {
         if only.as_deref().is_some_and(|o| o != label) {
             continue;
         }
-        let world = World {
-            heights_only,
-            gust_std_n: gust.0,
-            gust_tau_s: gust.1,
-        };
+        let world = world_of(heights_only);
         if let Some(r) = joint_mass_coverage(&kps, flights, seed0, world) {
             print_row(label, "0.5, 1, 2, 3", &r);
             notes.push(format!(

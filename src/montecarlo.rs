@@ -115,6 +115,26 @@ impl World {
         heights_only: true,
         ..Self::LAB
     };
+
+    /// The lab's flight at `kp` (its step from [`step_for`]) flown in this world.
+    fn truth(&self, kp: f64, seed: u64) -> FlightTruth {
+        FlightTruth {
+            gust_std_n: self.gust_std_n,
+            gust_tau_s: self.gust_tau_s,
+            ..FlightTruth::lab(kp, step_for(kp), seed)
+        }
+    }
+
+    /// The log of `truth`'s flight, with what this world's logs record.
+    fn log(&self, truth: &FlightTruth) -> FlightLog {
+        let table = flight_log(truth);
+        let table = if self.heights_only {
+            table.heights_only()
+        } else {
+            table
+        };
+        log_of(&table, "flight.csv")
+    }
 }
 
 /// [`height_coverage`] with `bootstrap` refits widening each loop fit's intervals, in `world`.
@@ -127,7 +147,6 @@ pub fn height_coverage_of(
     seed0: u64,
     world: World,
 ) -> Vec<CoverageRow> {
-    let heights_only = world.heights_only;
     let mut rows = Vec::new();
     for (ik, &kp) in kps.iter().enumerate() {
         let names = ["mass_kg", "kd", "delay_s"];
@@ -137,18 +156,8 @@ pub fn height_coverage_of(
         let mut started = 0;
         for f in 0..flights {
             let seed = seed0 + 1000 * ik as u64 + f as u64;
-            let truth = FlightTruth {
-                gust_std_n: world.gust_std_n,
-                gust_tau_s: world.gust_tau_s,
-                ..FlightTruth::lab(kp, step_for(kp), seed)
-            };
-            let table = flight_log(&truth);
-            let table = if heights_only {
-                table.heights_only()
-            } else {
-                table
-            };
-            let log = log_of(&table, "flight.csv");
+            let truth = world.truth(kp, seed);
+            let log = world.log(&truth);
             let opts = HeightOptions {
                 kp: vec![kp],
                 structure,
@@ -170,7 +179,7 @@ pub fn height_coverage_of(
             truth0.get_or_insert(truth);
         }
         let Some(truth) = truth0 else { continue };
-        let crb = cramer_rao(&crb_flights, heights_only);
+        let crb = cramer_rao(&crb_flights, world.heights_only);
         let values = [truth.mass_kg, truth.kd, truth.delay_s];
         for i in 0..3 {
             let bound = crb.as_ref().map_or(f64::NAN, |c| c[i]);
@@ -194,7 +203,6 @@ pub fn joint_mass_coverage(
     seed0: u64,
     world: World,
 ) -> Option<CoverageRow> {
-    let heights_only = world.heights_only;
     let mut est = Vec::new();
     let mut per_kp: Vec<Vec<(FlightTruth, [f64; 2])>> = vec![Vec::new(); kps.len()];
     let mut truth0 = None;
@@ -203,24 +211,9 @@ pub fn joint_mass_coverage(
         let truths: Vec<FlightTruth> = kps
             .iter()
             .enumerate()
-            .map(|(ik, &kp)| FlightTruth {
-                gust_std_n: world.gust_std_n,
-                gust_tau_s: world.gust_tau_s,
-                ..FlightTruth::lab(kp, step_for(kp), seed0 + 1000 * ik as u64 + set as u64)
-            })
+            .map(|(ik, &kp)| world.truth(kp, seed0 + 1000 * ik as u64 + set as u64))
             .collect();
-        let logs: Vec<FlightLog> = truths
-            .iter()
-            .map(|t| {
-                let table = flight_log(t);
-                let table = if heights_only {
-                    table.heights_only()
-                } else {
-                    table
-                };
-                log_of(&table, "flight.csv")
-            })
-            .collect();
+        let logs: Vec<FlightLog> = truths.iter().map(|t| world.log(t)).collect();
         let opts = HeightOptions {
             kp: kps.to_vec(),
             structure: HeightStructure::Loop,
@@ -244,7 +237,7 @@ pub fn joint_mass_coverage(
     let truth = truth0?;
     let information: f64 = per_kp
         .iter()
-        .map(|f| cramer_rao(f, heights_only).map_or(0.0, |c| c[0].powi(-2)))
+        .map(|f| cramer_rao(f, world.heights_only).map_or(0.0, |c| c[0].powi(-2)))
         .sum();
     Some(CoverageRow {
         started,
