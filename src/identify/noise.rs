@@ -249,18 +249,14 @@ pub fn refine(
     let mut lm = oe;
     if !white && !failed {
         for _ in 0..2 {
-            let raw_now = match raw.take() {
-                Some(r) => r,
-                None => {
-                    let mut r = vec![0.0; problem.len()];
-                    if !problem.eval(&lm.theta, &mut r) {
-                        break;
-                    }
-                    r
+            if raw.is_none() {
+                let mut r = vec![0.0; problem.len()];
+                if !problem.eval(&lm.theta, &mut r) {
+                    break;
                 }
-            };
-            let next = NoiseModel::fit(&raw_now, &blocks);
-            raw = Some(raw_now);
+                raw = Some(r);
+            }
+            let next = NoiseModel::fit(raw.as_deref().unwrap_or_default(), &blocks);
             if next.is_white() && noise.is_white() {
                 break;
             }
