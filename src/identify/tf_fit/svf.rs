@@ -335,6 +335,45 @@ mod tests {
         }
     }
 
+    /// A structure of these tests: white noise, the gain free.
+    fn structure(
+        poles: usize,
+        zeros: usize,
+        delay: DelayOption,
+        initial: InitialCondition,
+    ) -> Structure {
+        Structure {
+            poles,
+            zeros,
+            delay,
+            unit_dc_gain: false,
+            nonnegative_gain: false,
+            noise: NoiseKind::White,
+            initial,
+        }
+    }
+
+    /// The fit from the chosen start, held to the lowest cost the fits from each bandwidth end
+    /// at (to 1e-6 of it; `case` names the record in a failure), with that lowest cost and
+    /// whether some bandwidth ends in a worse minimum.
+    fn chosen_against_ladder(
+        exps: &[Experiment],
+        s: &Structure,
+        case: &str,
+    ) -> (Estimate, f64, bool) {
+        let chosen = estimate_from(exps, s, &LmSettings::default(), None).expect("fits");
+        let ends = ladder_fits(exps, s);
+        let best = ends.iter().fold(f64::INFINITY, |a, e| a.min(e.1));
+        assert!(
+            chosen.lm.sse <= best * (1.0 + 1e-6),
+            "{case}: the chosen start's fit ends at {} ({:?}) against {best}; each bandwidth's: {ends:?}",
+            chosen.lm.sse,
+            chosen.lm.status
+        );
+        let trap = ends.iter().any(|e| e.1 > best * (1.0 + 1e-6));
+        (chosen, best, trap)
+    }
+
     /// Each bandwidth of the ladder with the cost its fit ends at, started from that
     /// bandwidth's best estimate over the delay grid (bandwidths that give no start or no fit
     /// left out).
@@ -481,31 +520,12 @@ mod tests {
                 DelayOption::Estimate,
             ),
         ];
-        let settings = LmSettings::default();
         for (i, (g, span, dt, noise, poles, zeros, delay)) in cases.into_iter().enumerate() {
             let exp = record(&g, span, dt, noise, 40 + i as u64, 0.0);
-            let s = Structure {
-                poles,
-                zeros,
-                delay,
-                unit_dc_gain: false,
-                nonnegative_gain: false,
-                noise: NoiseKind::White,
-                initial: InitialCondition::Rest,
-            };
-            let exps = std::slice::from_ref(&exp);
-            let chosen = estimate_from(exps, &s, &settings, None).expect("fits");
-            let ends = ladder_fits(exps, &s);
-            let best_of_ladder = ends.iter().fold(f64::INFINITY, |a, e| a.min(e.1));
-            assert!(
-                best_of_ladder.is_finite(),
-                "case {i}: no bandwidth gave a fit"
-            );
-            assert!(
-                chosen.lm.sse <= best_of_ladder * (1.0 + 1e-6),
-                "case {i}: the chosen start's fit ends at {} against {best_of_ladder}; each bandwidth's: {ends:?}",
-                chosen.lm.sse
-            );
+            let s = structure(poles, zeros, delay, InitialCondition::Rest);
+            let case = format!("case {i}");
+            let (_, best, _) = chosen_against_ladder(std::slice::from_ref(&exp), &s, &case);
+            assert!(best.is_finite(), "{case}: no bandwidth gave a fit");
         }
     }
 
@@ -552,26 +572,10 @@ mod tests {
             input: r.expect("h_ref").to_vec(),
             output: h.expect("h").to_vec(),
         };
-        let s = Structure {
-            poles: 2,
-            zeros: 0,
-            delay: DelayOption::None,
-            unit_dc_gain: false,
-            nonnegative_gain: false,
-            noise: NoiseKind::White,
-            initial: InitialCondition::Estimate,
-        };
+        let s = structure(2, 0, DelayOption::None, InitialCondition::Estimate);
         let exps = std::slice::from_ref(&exp);
-        let chosen = estimate_from(exps, &s, &LmSettings::default(), None).expect("fits");
-        let ends = ladder_fits(exps, &s);
-        let best = ends.iter().fold(f64::INFINITY, |a, e| a.min(e.1));
-        assert!(
-            chosen.lm.sse <= best * (1.0 + 1e-6) && chosen.fit_percent > 95.0,
-            "the chosen start's fit ends at {} (fit {:.1} %, {:?}) against {best}; each bandwidth's: {ends:?}",
-            chosen.lm.sse,
-            chosen.fit_percent,
-            chosen.lm.status
-        );
+        let (chosen, _, _) = chosen_against_ladder(exps, &s, "the sample flight");
+        assert!(chosen.fit_percent > 95.0, "fit {:.1} %", chosen.fit_percent);
     }
 
     /// Sixty random second-order records (ωn 0.5–20 rad/s, ζ 0.03–0.53, 0.2–1.2 × the step
@@ -582,7 +586,6 @@ mod tests {
     /// records, the highest on others), and the chosen start never does.
     #[test]
     fn on_random_records_the_chosen_start_is_never_in_a_worse_minimum_than_the_ladder_has() {
-        let settings = LmSettings::default();
         let mut rng = Rng::new(7);
         let mut traps = 0;
         for case in 0..60 {
@@ -599,31 +602,23 @@ mod tests {
             let away = case % 3 == 2;
             let offset = if away { 1.0 } else { 0.0 };
             let exp = record(&g, 30.0, dt, 0.1 * rng.uniform(), case, offset);
-            let s = Structure {
-                poles: 2,
-                zeros: 0,
-                delay: match delay > 0.0 {
+            let s = structure(
+                2,
+                0,
+                match delay > 0.0 {
                     true => DelayOption::Estimate,
                     false => DelayOption::None,
                 },
-                unit_dc_gain: false,
-                nonnegative_gain: false,
-                noise: NoiseKind::White,
-                initial: match away {
+                match away {
                     true => InitialCondition::Estimate,
                     false => InitialCondition::Rest,
                 },
-            };
-            let exps = std::slice::from_ref(&exp);
-            let chosen = estimate_from(exps, &s, &settings, None).expect("fits");
-            let ends = ladder_fits(exps, &s);
-            let best = ends.iter().fold(f64::INFINITY, |a, e| a.min(e.1));
-            traps += usize::from(ends.iter().any(|e| e.1 > best * (1.0 + 1e-6)));
-            assert!(
-                chosen.lm.sse <= best * (1.0 + 1e-6),
-                "case {case} (wn {wn:.2}, zeta {zeta:.2}, dt {dt:.4}, delay {delay:.2}, resting at {offset}): the chosen start's fit ends at {} against {best}; each bandwidth's: {ends:?}",
-                chosen.lm.sse
             );
+            let label = format!(
+                "case {case} (wn {wn:.2}, zeta {zeta:.2}, dt {dt:.4}, delay {delay:.2}, resting at {offset})"
+            );
+            let (_, _, trap) = chosen_against_ladder(std::slice::from_ref(&exp), &s, &label);
+            traps += usize::from(trap);
         }
         // The check has teeth: 5 of these 60 have a bandwidth that leads elsewhere.
         assert!(traps >= 5, "only {traps} records with a trap in the ladder");
