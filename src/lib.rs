@@ -19,6 +19,7 @@
 //!   Cramér–Rao bound they are held against.
 //! - [`api`]: the service's request bodies, decoded and checked (ids, ranges, the size of a
 //!   generated signal) before anything is allocated, so the fuzzers try what a request meets.
+//! - [`par`]: independent work (files, flights) over a few threads, results in input order.
 //! - [`plot`]: line and marker plots as SVG text (nice ticks, log axes, legends), for the
 //!   dashboard's figures.
 //!
@@ -46,6 +47,7 @@ pub mod identify;
 pub mod log;
 pub mod model;
 pub mod montecarlo;
+pub mod par;
 pub mod plot;
 pub mod simulate;
 #[cfg(feature = "server")]

@@ -428,3 +428,46 @@ fn a_measured_vertical_speed_is_fitted_beside_the_height_by_the_loop() {
         width(&alone)
     );
 }
+
+/// The logs fitted each on its own, shared among threads, give the results one thread gives,
+/// in log order, and a log that cannot be fitted is reported as one thread reports it.
+#[test]
+fn logs_fitted_in_parallel_give_what_one_thread_gives() {
+    let names = [
+        "height_kp1.0.csv",
+        "height_kp2.4.csv",
+        "height_kp2.0_saturating.csv",
+    ];
+    let (logs, kps): (Vec<FlightLog>, Vec<f64>) = names
+        .iter()
+        .map(|n| {
+            let (log, truth) = sample(n);
+            (log, truth["kp"].as_f64().expect("kp"))
+        })
+        .unzip();
+    let opts = HeightOptions {
+        kp: kps,
+        ..Default::default()
+    };
+    let one = identify::fit_height(&logs, &opts).expect("fits");
+    for threads in [1, 2, 3, 8] {
+        let each = identify::fit_height_each(&logs, &opts, threads).expect("fits");
+        assert_eq!(
+            serde_json::to_value(&each).expect("JSON"),
+            serde_json::to_value(&one).expect("JSON"),
+            "{threads} threads"
+        );
+    }
+    // The second log without its column: the error one thread gives.
+    let mut broken = logs.clone();
+    let reference = logs[1].column("h_ref").expect("column").to_vec();
+    broken[1] = FlightLog::new(
+        "no_height.csv",
+        logs[1].time().to_vec(),
+        vec![("h_ref".to_string(), reference)],
+    )
+    .expect("valid");
+    let e1 = identify::fit_height(&broken, &opts).expect_err("no height");
+    let e2 = identify::fit_height_each(&broken, &opts, 2).expect_err("no height");
+    assert_eq!(e1.to_string(), e2.to_string());
+}

@@ -189,10 +189,11 @@ fn load(files: &[PathBuf], time: &str) -> Result<Vec<FlightLog>, Box<dyn std::er
     if files.is_empty() {
         return Err("no log file given".into());
     }
-    files
-        .iter()
-        .map(|f| FlightLog::from_path(f, time).map_err(Into::into))
-        .collect()
+    let read = |f: &PathBuf| FlightLog::from_path(f, time);
+    let logs = crate::par::map(files, crate::par::cores(8), read);
+    logs.into_iter()
+        .collect::<Result<_, _>>()
+        .map_err(Into::into)
 }
 
 fn window(w: &Option<Vec<f64>>) -> Result<Option<[f64; 2]>, Box<dyn std::error::Error>> {
@@ -290,7 +291,8 @@ fn height(a: HeightArgs) -> CliResult {
         bootstrap: a.bootstrap,
         ..d
     };
-    for fit in identify::fit_height(&logs, &opts)? {
+    // Logs fitted each on its own share the cores.
+    for fit in identify::fit_height_each(&logs, &opts, crate::par::cores(8))? {
         if a.cols.json {
             print_json(&fit)?;
         } else {

@@ -415,6 +415,30 @@ pub fn fit_height(
         .collect()
 }
 
+/// [`fit_height`] of each log on its own (not `joint`), the logs shared among `threads`
+/// threads: the same results, in log order; where logs fail, the error is the first failing
+/// log's.
+pub fn fit_height_each(
+    logs: &[FlightLog],
+    opts: &HeightOptions,
+    threads: usize,
+) -> Result<Vec<HeightFit>, IdentifyError> {
+    if opts.joint || logs.len() < 2 || threads < 2 {
+        return fit_height(logs, opts);
+    }
+    let opts = &HeightOptions {
+        share: Some(opts.share()),
+        ..opts.clone()
+    };
+    let kps = gains(opts, logs.len())?;
+    let indices: Vec<usize> = (0..logs.len()).collect();
+    let fits = crate::par::map(&indices, threads, |&i| {
+        let (p, s) = prepare(&logs[i], &log_options(opts, i, logs.len())?, kps[i])?;
+        Ok(finish(fit_group(p, opts)?, s))
+    });
+    fits.into_iter().collect()
+}
+
 /// The options of log `i` of `logs`: its own window when `windows` gives one per log.
 fn log_options(
     opts: &HeightOptions,
