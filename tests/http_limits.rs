@@ -130,20 +130,24 @@ async fn a_comparison_of_too_many_models_is_refused() {
 #[tokio::test]
 async fn a_fit_past_the_compute_deadline_is_a_503_and_stores_nothing() {
     let app = spawn_app().await;
-    let id = app.upload_ok("k.csv", &height_log_csv(1), &[]).await;
+    // Ten minutes of flight (9 231 samples): a delay-estimating tf fit of it takes tens of
+    // ms on a release build. The timer fires at its next 1 ms tick, not at once, so the work
+    // must outlast that tick many times over (a 12 s log's fit sometimes finished first).
+    let id = app
+        .upload_ok("k.csv", &height_log_csv_of(600.0, 1), &[])
+        .await;
     let dir = app.stop().await;
     let app = spawn_in(
         dir,
         Config {
-            // No time at all: a small tf fit can finish within 1 ms on a release build, but no
-            // fit finishes before the first poll of the task it was just handed to.
             compute_timeout: Duration::ZERO,
             workers: 1,
             ..Config::default()
         },
     )
     .await;
-    let body = json!({"log_id": id, "input": "h_ref", "output": "h", "poles": 2, "zeros": 0});
+    let body = json!({"log_id": id, "input": "h_ref", "output": "h", "poles": 2, "zeros": 0,
+                      "delay": "estimate"});
     let r = app.post_json("/api/fits/tf", &body).await;
     assert_eq!(r.headers()["retry-after"], "5");
     let (status, code, message) = error_of(r).await;
