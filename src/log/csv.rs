@@ -20,7 +20,7 @@ use std::collections::HashSet;
 /// that read alone, each knowing the line it starts at. The first error in file order is
 /// the one reported, as when read in one piece.
 pub(crate) fn parse(file: &str, bytes: &[u8], time_column: &str) -> Result<RawTable, LogError> {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get().min(8));
+    let cores = crate::par::cores(8);
     parse_in_pieces(file, bytes, time_column, cores, PIECE_BYTES)
 }
 
@@ -37,25 +37,8 @@ fn parse_in_pieces(
         return Err(LogError::Empty { file: file.into() });
     }
     let delimiter = delimiter(bytes);
-    let mut reader = reader(bytes, delimiter);
-    let mut header = ByteRecord::new();
-    let mut lines = LineCounter::default();
-    if next_record(file, bytes, 0, &mut reader, &mut lines, &mut header)?.is_none() {
-        return Err(LogError::Empty { file: file.into() });
-    }
-    if header.len() > MAX_COLUMNS {
-        return Err(LogError::TooManyColumns {
-            file: file.into(),
-            found: header.len(),
-            limit: MAX_COLUMNS,
-        });
-    }
-    let names: Vec<String> = header
-        .iter()
-        .map(|f| String::from_utf8_lossy(trim(f)).into_owned())
-        .collect();
+    let (names, body_start) = header(file, bytes, delimiter)?;
     let time_index = find_time(file, &names, time_column)?;
-    let body_start = (reader.position().byte() as usize).min(bytes.len());
     // Without a quote a record is a line, and the rows are split here without the crate.
     let plain = memchr::memchr(b'"', &bytes[body_start..]).is_none();
     let pieces = pieces(bytes, body_start, if plain { most } else { 1 }, least);
@@ -98,6 +81,62 @@ fn parse_in_pieces(
         rows.extend_from_slice(&more_rows);
     }
     Ok(split_time(file, names, cols, time_index, rows))
+}
+
+/// The header's names (trimmed) and the byte its rows start at: the first record with a
+/// field not blank. A header line without quotes or a lone carriage return is split here (as
+/// the crate would split it); any other goes through the crate.
+fn header(file: &str, bytes: &[u8], delimiter: u8) -> Result<(Vec<String>, usize), LogError> {
+    let (names, body_start) = match plain_header(bytes, delimiter) {
+        Some(found) => found,
+        None => crate_header(file, bytes, delimiter)?,
+    };
+    if names.len() > MAX_COLUMNS {
+        return Err(LogError::TooManyColumns {
+            file: file.into(),
+            found: names.len(),
+            limit: MAX_COLUMNS,
+        });
+    }
+    Ok((names, body_start))
+}
+
+/// [`header`] split by hand: `None` where a line up to the header has a quote or a lone
+/// carriage return, or no line has a field that is not blank (left to the crate).
+fn plain_header(bytes: &[u8], delimiter: u8) -> Option<(Vec<String>, usize)> {
+    let mut from = 0;
+    while from < bytes.len() {
+        let end = memchr::memchr(b'\n', &bytes[from..]).map_or(bytes.len(), |at| from + at);
+        let line = &bytes[from..end];
+        let line = line.strip_suffix(b"\r").unwrap_or(line);
+        if memchr::memchr2(b'"', b'\r', line).is_some() {
+            return None;
+        }
+        let fields = line.split(|&b| b == delimiter);
+        if fields.clone().any(|f| !trim(f).is_empty()) {
+            let names = fields
+                .map(|f| String::from_utf8_lossy(trim(f)).into_owned())
+                .collect();
+            return Some((names, (end + 1).min(bytes.len())));
+        }
+        from = end + 1;
+    }
+    None
+}
+
+/// [`header`] read by the csv crate (quotes, a lone carriage return).
+fn crate_header(file: &str, bytes: &[u8], delimiter: u8) -> Result<(Vec<String>, usize), LogError> {
+    let mut reader = reader(bytes, delimiter);
+    let mut header = ByteRecord::new();
+    let mut lines = LineCounter::default();
+    if next_record(file, bytes, 0, &mut reader, &mut lines, &mut header)?.is_none() {
+        return Err(LogError::Empty { file: file.into() });
+    }
+    let names = header
+        .iter()
+        .map(|f| String::from_utf8_lossy(trim(f)).into_owned())
+        .collect();
+    Ok((names, (reader.position().byte() as usize).min(bytes.len())))
 }
 
 /// Pieces at least this long are worth a thread of their own.
@@ -278,10 +317,24 @@ fn read_plain_rows(
         let ended_by_lf = text.get(from..end).unwrap_or_default();
         from = end + 1;
         let ended_by_lf = ended_by_lf.strip_suffix('\r').unwrap_or(ended_by_lf);
-        // A lone carriage return (an old Mac file) ends a line too.
+        // A lone carriage return (an old Mac file) ends a line too; a line without one is
+        // one row, not split (a split by a predicate would decode every character).
         let lone_cr = carriage_returns && memchr::memchr(b'\r', ended_by_lf.as_bytes()).is_some();
-        for row in ended_by_lf.split(|c| lone_cr && c == '\r') {
+        let one = (!lone_cr).then_some(ended_by_lf);
+        let split = lone_cr.then(|| ended_by_lf.split('\r'));
+        for row in one.into_iter().chain(split.into_iter().flatten()) {
             line += 1;
+            values.clear();
+            // A row of plain decimals (nearly every row) is read in one pass; any other
+            // (blank, ragged, another number's form, a bad field) is read field by field below.
+            if plain_decimals(row.as_bytes(), delimiter, &mut values) && values.len() == names.len()
+            {
+                for (col, &x) in cols.iter_mut().zip(&values) {
+                    col.push(x);
+                }
+                rows.push(line);
+                continue;
+            }
             values.clear();
             let (mut found, mut blank, mut bad) = (0, true, None);
             for field in fields(row, delimiter) {
@@ -335,17 +388,26 @@ fn read_plain_rows(
 /// the one `str::parse` gives, bit for bit (Clinger's fast path). Anything else (an
 /// exponent, more digits, `inf`, a stray character) is `None`, left to `str::parse`.
 fn decimal(field: &[u8]) -> Option<f64> {
+    match decimal_at(field, 0)? {
+        (x, end) if end == field.len() => Some(x),
+        _ => None,
+    }
+}
+
+/// The plain decimal of [`decimal`] that starts at `bytes[from]`, and the index of the first
+/// byte after it (the first that is neither a digit nor the first point).
+fn decimal_at(bytes: &[u8], from: usize) -> Option<(f64, usize)> {
     const POW10: [f64; 23] = [
         1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
         1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
     ];
-    let (negative, digits) = match field.first()? {
-        b'-' => (true, &field[1..]),
-        b'+' => (false, &field[1..]),
-        _ => (false, field),
+    let (negative, mut i) = match bytes.get(from) {
+        Some(b'-') => (true, from + 1),
+        Some(b'+') => (false, from + 1),
+        _ => (false, from),
     };
     let (mut m, mut count, mut after, mut point) = (0u64, 0usize, 0usize, false);
-    for &b in digits {
+    while let Some(&b) = bytes.get(i) {
         match b {
             b'0'..=b'9' => {
                 // At most 19 digits keep m in a u64; the bound on m is checked below.
@@ -357,14 +419,42 @@ fn decimal(field: &[u8]) -> Option<f64> {
                 after += usize::from(point);
             }
             b'.' if !point => point = true,
-            _ => return None,
+            _ => break,
         }
+        i += 1;
     }
     if count == 0 || m > 1 << 53 || after >= POW10.len() {
         return None;
     }
     let x = m as f64 / POW10[after];
-    Some(if negative { -x } else { x })
+    Some((if negative { -x } else { x }, i))
+}
+
+/// The fields of `row`, every one a plain decimal of [`decimal`] (white space around it, not
+/// the delimiter, allowed), pushed onto `values` in one pass: `false` at the first field that
+/// is not (blank, another form), leaving `values` to be cleared. What is pushed is what
+/// [`read_plain_rows`]'s field-by-field reading gives the same fields.
+fn plain_decimals(row: &[u8], delimiter: u8, values: &mut Vec<f64>) -> bool {
+    let space = |b: u8| b != delimiter && b.is_ascii_whitespace();
+    let mut i = 0;
+    loop {
+        while row.get(i).is_some_and(|&b| space(b)) {
+            i += 1;
+        }
+        let Some((x, end)) = decimal_at(row, i) else {
+            return false;
+        };
+        values.push(x);
+        i = end;
+        while row.get(i).is_some_and(|&b| space(b)) {
+            i += 1;
+        }
+        match row.get(i) {
+            None => return true,
+            Some(&b) if b == delimiter => i += 1,
+            Some(_) => return false,
+        }
+    }
 }
 
 /// The fields of `row` between `delimiter`s (an ASCII byte, so every split falls between
@@ -777,7 +867,7 @@ mod tests {
     fn plain_rows_and_the_crate_agree_on_random_edits() {
         let names: Vec<String> = ["t", "h", "u"].map(String::from).to_vec();
         let base = b"0,1.5,2\n0.1, -2e-3 ,3\r\n0.2,4,5\n\n0.3,6,7\n".to_vec();
-        let alphabet = b",\n\r \t1.e-x;";
+        let alphabet = b",\n\r \t1.e-+x;";
         let mut state = 0x2545_f491_4f6c_dd1d_u64;
         let mut next = |n: usize| {
             state ^= state << 13;
@@ -800,6 +890,58 @@ mod tests {
             }
             assert_both_readers_agree(&text, 1, &names);
         }
+    }
+
+    /// A header split by hand names the columns the crate names and starts the rows at the
+    /// same line, over 20 000 random edits of the first lines (blank and padded lines before
+    /// the header, line ends of each kind, empty names).
+    #[test]
+    fn a_plain_header_reads_as_the_crate_reads_it() {
+        let base = b"\n t , h,u \r\n0,1,2\n".to_vec();
+        let alphabet = b",\n\r \tth;";
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = |n: usize| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % n as u64) as usize
+        };
+        let mut split = 0;
+        for _ in 0..20_000 {
+            let mut text = base.clone();
+            for _ in 0..1 + next(3) {
+                let at = next(text.len() + 1);
+                let byte = alphabet[next(alphabet.len())];
+                match next(3) {
+                    0 if at < text.len() => text[at] = byte,
+                    1 if at < text.len() => {
+                        text.remove(at);
+                    }
+                    _ => text.insert(at, byte),
+                }
+            }
+            let Some((names, start)) = super::plain_header(&text, b',') else {
+                continue;
+            };
+            split += 1;
+            let show = String::from_utf8_lossy(&text);
+            let (crate_names, crate_start) =
+                super::crate_header("f.csv", &text, b',').expect("the crate finds it too");
+            assert_eq!(names, crate_names, "{show:?}");
+            // The crate may stop between the CR and the LF of a CRLF end, or after the empty
+            // lines that follow the header: the rows read from either start are the same when
+            // only line ends lie between them (the row reader skips empty lines and counts
+            // lines from the file's start).
+            let (a, b) = (start.min(crate_start), start.max(crate_start));
+            assert!(
+                text[a..b].iter().all(|&c| c == b'\n' || c == b'\r'),
+                "{show:?}: rows start at {start}, the crate's at {crate_start}"
+            );
+        }
+        assert!(
+            split > 10_000,
+            "only {split} of 20 000 headers split by hand"
+        );
     }
 
     #[test]
