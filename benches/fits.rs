@@ -240,3 +240,16 @@ fn csv_760_000_rows(b: divan::Bencher) {
     }
     b.bench(|| FlightLog::from_csv("big.csv", s.as_bytes(), "t").expect("valid"));
 }
+
+/// Parsing and validating the 866-sample height record (five columns): the share of reading
+/// one file in the command line's cost per file (benches/cli_marginal.sh).
+#[divan::bench]
+fn csv_866_rows(b: divan::Bencher) {
+    use quadid::synth::{height_log, sample_height_truth, HeightTruth};
+    let truth = HeightTruth {
+        dt: 25.0 / 866.0,
+        ..sample_height_truth()
+    };
+    let s = height_log(&truth).to_csv();
+    b.bench(|| FlightLog::from_csv("height.csv", s.as_bytes(), "t").expect("valid"));
+}
