@@ -21,6 +21,8 @@ fn main() -> std::process::ExitCode {
         unsafe {
             libc::signal(libc::SIGPIPE, libc::SIG_DFL);
         }
+        #[cfg(all(feature = "mimalloc", target_os = "linux"))]
+        allocator_options::keep_freed_pages();
     }
     match quadid::cli::run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -44,6 +46,19 @@ mod allocator_options {
     /// (include/mimalloc.h), which the Rust bindings do not name.
     const ARENA_EAGER_COMMIT: libmimalloc_sys::mi_option_t = 4;
     const PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+    /// A command that is not the service ends within seconds: the pages it frees are kept for
+    /// its next allocations instead of being returned to the system and faulted in again (a
+    /// tenth of `fit height` over 201 small files went to those page faults and the `madvise`
+    /// calls; README: Benchmarks). `MIMALLOC_PURGE_DELAY` still overrides it.
+    pub fn keep_freed_pages() {
+        // SAFETY: as in `set`; mimalloc reads the delay each time it would purge.
+        unsafe {
+            if libc::getenv(c"MIMALLOC_PURGE_DELAY".as_ptr()).is_null() {
+                libmimalloc_sys::mi_option_set(PURGE_DELAY, -1);
+            }
+        }
+    }
 
     #[used]
     #[link_section = ".init_array.00101"]
