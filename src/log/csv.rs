@@ -327,15 +327,10 @@ fn read_plain_rows(
             values.clear();
             // A row of plain decimals (nearly every row) is read in one pass; any other
             // (blank, ragged, another number's form, a bad field) is read field by field below.
-            if plain_decimals(row.as_bytes(), delimiter, &mut values) && values.len() == names.len()
-            {
-                for (col, &x) in cols.iter_mut().zip(&values) {
-                    col.push(x);
-                }
+            if plain_decimals(row.as_bytes(), delimiter, &mut cols) {
                 rows.push(line);
                 continue;
             }
-            values.clear();
             let (mut found, mut blank, mut bad) = (0, true, None);
             for field in fields(row, delimiter) {
                 let field = field.trim_ascii();
@@ -406,24 +401,32 @@ fn decimal_at(bytes: &[u8], from: usize) -> Option<(f64, usize)> {
         Some(b'+') => (false, from + 1),
         _ => (false, from),
     };
-    let (mut m, mut count, mut after, mut point) = (0u64, 0usize, 0usize, false);
-    while let Some(&b) = bytes.get(i) {
-        match b {
-            b'0'..=b'9' => {
-                // At most 19 digits keep m in a u64; the bound on m is checked below.
-                count += 1;
-                if count > 19 {
-                    return None;
-                }
-                m = m * 10 + u64::from(b - b'0');
-                after += usize::from(point);
-            }
-            b'.' if !point => point = true,
-            _ => break,
-        }
+    // The digits before the point and after it; m wraps past 19 digits, which are refused.
+    let digit = |i: usize| {
+        bytes
+            .get(i)
+            .map(|b| b.wrapping_sub(b'0'))
+            .filter(|&d| d < 10)
+    };
+    let mut m = 0u64;
+    let start = i;
+    while let Some(d) = digit(i) {
+        m = m.wrapping_mul(10).wrapping_add(u64::from(d));
         i += 1;
     }
-    if count == 0 || m > 1 << 53 || after >= POW10.len() {
+    let mut count = i - start;
+    let mut after = 0;
+    if bytes.get(i) == Some(&b'.') {
+        i += 1;
+        let point = i;
+        while let Some(d) = digit(i) {
+            m = m.wrapping_mul(10).wrapping_add(u64::from(d));
+            i += 1;
+        }
+        after = i - point;
+        count += after;
+    }
+    if count == 0 || count > 19 || m > 1 << 53 || after >= POW10.len() {
         return None;
     }
     let x = m as f64 / POW10[after];
@@ -431,30 +434,42 @@ fn decimal_at(bytes: &[u8], from: usize) -> Option<(f64, usize)> {
 }
 
 /// The fields of `row`, every one a plain decimal of [`decimal`] (white space around it, not
-/// the delimiter, allowed), pushed onto `values` in one pass: `false` at the first field that
-/// is not (blank, another form), leaving `values` to be cleared. What is pushed is what
-/// [`read_plain_rows`]'s field-by-field reading gives the same fields.
-fn plain_decimals(row: &[u8], delimiter: u8, values: &mut Vec<f64>) -> bool {
+/// the delimiter, allowed), one per column, pushed onto `cols` in one pass: `false`, with
+/// `cols` as they were, at the first field that is not (blank, another form) or when the
+/// fields are not one per column. What is pushed is what [`read_plain_rows`]'s field-by-field
+/// reading gives the same fields.
+fn plain_decimals(row: &[u8], delimiter: u8, cols: &mut [Vec<f64>]) -> bool {
     let space = |b: u8| b != delimiter && b.is_ascii_whitespace();
     let mut i = 0;
-    loop {
+    let mut k = 0;
+    let whole = loop {
         while row.get(i).is_some_and(|&b| space(b)) {
             i += 1;
         }
-        let Some((x, end)) = decimal_at(row, i) else {
-            return false;
+        let Some(col) = cols.get_mut(k) else {
+            break false;
         };
-        values.push(x);
+        let Some((x, end)) = decimal_at(row, i) else {
+            break false;
+        };
+        col.push(x);
+        k += 1;
         i = end;
         while row.get(i).is_some_and(|&b| space(b)) {
             i += 1;
         }
         match row.get(i) {
-            None => return true,
+            None => break k == cols.len(),
             Some(&b) if b == delimiter => i += 1,
-            Some(_) => return false,
+            Some(_) => break false,
+        }
+    };
+    if !whole {
+        for col in &mut cols[..k] {
+            col.pop();
         }
     }
+    whole
 }
 
 /// The fields of `row` between `delimiter`s (an ASCII byte, so every split falls between
