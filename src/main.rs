@@ -21,8 +21,6 @@ fn main() -> std::process::ExitCode {
         unsafe {
             libc::signal(libc::SIGPIPE, libc::SIG_DFL);
         }
-        #[cfg(all(feature = "mimalloc", target_os = "linux"))]
-        allocator_options::keep_freed_pages();
     }
     match quadid::cli::run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -34,46 +32,54 @@ fn main() -> std::process::ExitCode {
 }
 
 /// mimalloc's options, set before its first allocation (a static constructor that runs before
-/// mimalloc's own and before Rust's `main`). Its defaults on Linux commit each arena eagerly and
-/// return freed pages to the system a second after they are freed; under a service's steady
-/// load that keeps the peak resident (a 150 s soak: 144 to 231 MiB, against 53 to 83 MiB with
-/// glibc's malloc). Committed on demand and purged at once, it stays near glibc's (54 to 79 MiB)
-/// at a quarter more requests served and half the `/healthz` p99 (README: Hardening). A
-/// `MIMALLOC_*` variable in the environment still overrides either.
+/// mimalloc's own and before Rust's `main`), by the command: `serve` or any other.
+///
+/// The service: mimalloc's defaults on Linux commit each arena eagerly and return freed pages
+/// to the system a second after they are freed; under a service's steady load that keeps the
+/// peak resident (a 150 s soak: 144 to 231 MiB, against 53 to 83 MiB with glibc's malloc).
+/// Committed on demand and purged at once, it stays near glibc's (54 to 79 MiB) at a quarter
+/// more requests served and half the `/healthz` p99 (README: Hardening).
+///
+/// Any other command ends within seconds: its arenas are committed eagerly (the default) and
+/// the pages it frees are kept for its next allocations rather than returned and faulted in
+/// again (`fit height` over 201 small files: 15 % less CPU, most of it page faults and
+/// `madvise` calls; README: Benchmarks).
+///
+/// A `MIMALLOC_*` variable in the environment still overrides either.
 #[cfg(all(feature = "mimalloc", target_os = "linux"))]
 mod allocator_options {
+    use std::ffi::{c_char, c_int};
+
     /// `mi_option_arena_eager_commit` and `mi_option_purge_delay` in mimalloc's `mi_option_e`
     /// (include/mimalloc.h), which the Rust bindings do not name.
     const ARENA_EAGER_COMMIT: libmimalloc_sys::mi_option_t = 4;
     const PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 
-    /// A command that is not the service ends within seconds: the pages it frees are kept for
-    /// its next allocations instead of being returned to the system and faulted in again (a
-    /// tenth of `fit height` over 201 small files went to those page faults and the `madvise`
-    /// calls; README: Benchmarks). `MIMALLOC_PURGE_DELAY` still overrides it.
-    pub fn keep_freed_pages() {
-        // SAFETY: as in `set`; mimalloc reads the delay each time it would purge.
-        unsafe {
-            if libc::getenv(c"MIMALLOC_PURGE_DELAY".as_ptr()).is_null() {
-                libmimalloc_sys::mi_option_set(PURGE_DELAY, -1);
-            }
-        }
-    }
-
     #[used]
     #[link_section = ".init_array.00101"]
-    static SET: extern "C" fn() = set;
+    static SET: extern "C" fn(c_int, *const *const c_char) = set;
 
-    extern "C" fn set() {
-        for (option, var) in [
-            (ARENA_EAGER_COMMIT, c"MIMALLOC_ARENA_EAGER_COMMIT"),
-            (PURGE_DELAY, c"MIMALLOC_PURGE_DELAY"),
-        ] {
+    /// glibc calls the functions of `.init_array` with the program's argc and argv (as Rust's
+    /// own runtime relies on to read its arguments on Linux).
+    extern "C" fn set(argc: c_int, argv: *const *const c_char) {
+        // SAFETY: argv holds argc valid C strings; strcmp reads them without allocating.
+        let service = argc > 1
+            && !argv.is_null()
+            && unsafe { libc::strcmp(*argv.add(1), c"serve".as_ptr()) } == 0;
+        let options: &[(_, _, _)] = if service {
+            &[
+                (ARENA_EAGER_COMMIT, c"MIMALLOC_ARENA_EAGER_COMMIT", 0),
+                (PURGE_DELAY, c"MIMALLOC_PURGE_DELAY", 0),
+            ]
+        } else {
+            &[(PURGE_DELAY, c"MIMALLOC_PURGE_DELAY", -1)]
+        };
+        for &(option, var, value) in options {
             // SAFETY: getenv reads the environment without allocating (no allocation may
             // happen here, before the allocator is set up); mi_option_set only stores the value.
             unsafe {
                 if libc::getenv(var.as_ptr()).is_null() {
-                    libmimalloc_sys::mi_option_set(option, 0);
+                    libmimalloc_sys::mi_option_set(option, value);
                 }
             }
         }
