@@ -122,39 +122,44 @@ fn svf_estimate(
     let l = p.layout;
     let n = l.na;
     let width = l.nb + n;
-    // The normal equations, accumulated row by row (the rows themselves are not kept).
+    // The normal equations, summed over the experiments: each experiment's weighted
+    // regressors as columns, their products long dot products.
     let mut gram = vec![0.0; width * width];
     let mut atb = vec![0.0; width];
-    let mut row = vec![0.0; width];
+    let mut cols = vec![Vec::new(); width];
+    let mut target = Vec::new();
     for (exp, yf) in p.exps.iter().zip(outputs) {
         let u0 = if at_rest(p) { exp.input[0] } else { 0.0 };
         let du: Vec<f64> = exp.input.iter().map(|u| u - u0).collect();
         let uf = filter_bank(&exp.time, &du, l.nb.max(1), n, lambda, delay)?;
-        // Every signal cut to the record's length, so the loop below indexes without checks.
         let len = exp.time.len();
-        let u_cols: Vec<&[f64]> = (0..l.nb).map(|j| &uf[l.nb - 1 - j][..len]).collect();
-        let y_cols: Vec<&[f64]> = (1..=n).map(|i| &yf[n - i][..len]).collect();
-        let (top, u_dc, weight) = (&yf[n][..len], &uf[0][..len], &exp.weight[..len]);
+        let weight = &exp.weight[..len];
+        fn weighted(col: &mut Vec<f64>, weight: &[f64], f: impl Fn(usize) -> f64) {
+            col.clear();
+            col.extend(weight.iter().enumerate().map(|(k, w)| w * f(k)));
+        }
+        // sⁿy = −Σ aᵢ sⁿ⁻ⁱ y + Σ bⱼ s^(m−j) u, with unit-DC models putting a_n on (u − y).
+        // A row of weight 0 is a row of zeros: it adds nothing.
         let tied = p.structure.unit_dc_gain;
-        for k in 0..len {
-            let w = weight[k];
-            if w == 0.0 {
-                continue;
+        for (j, col) in cols[..l.nb].iter_mut().enumerate() {
+            let c = &uf[l.nb - 1 - j][..len];
+            weighted(col, weight, |k| c[k]);
+        }
+        for (i, col) in cols[l.nb..].iter_mut().enumerate() {
+            let c = &yf[n - 1 - i][..len];
+            if tied && i + 1 == n {
+                let u_dc = &uf[0][..len];
+                weighted(col, weight, |k| u_dc[k] - c[k]);
+            } else {
+                weighted(col, weight, |k| -c[k]);
             }
-            // sⁿy = −Σ aᵢ sⁿ⁻ⁱ y + Σ bⱼ s^(m−j) u, with unit-DC models putting a_n on (u − y).
-            for (r, c) in row.iter_mut().zip(&u_cols) {
-                *r = w * c[k];
-            }
-            for (i, (r, c)) in row[l.nb..].iter_mut().zip(&y_cols).enumerate() {
-                let dc = if tied && i + 1 == n { u_dc[k] } else { 0.0 };
-                *r = w * (dc - c[k]);
-            }
-            let target = w * top[k];
-            for i in 0..width {
-                atb[i] += row[i] * target;
-                for j in 0..=i {
-                    gram[i * width + j] += row[i] * row[j];
-                }
+        }
+        let top = &yf[n][..len];
+        weighted(&mut target, weight, |k| top[k]);
+        for i in 0..width {
+            atb[i] += crate::identify::lm::dot(&cols[i], &target);
+            for j in 0..=i {
+                gram[i * width + j] += crate::identify::lm::dot(&cols[i], &cols[j]);
             }
         }
     }
