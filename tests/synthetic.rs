@@ -471,3 +471,59 @@ fn logs_fitted_in_parallel_give_what_one_thread_gives() {
     let e2 = identify::fit_height_each(&broken, &opts, 2).expect_err("no height");
     assert_eq!(e1.to_string(), e2.to_string());
 }
+
+/// `fit tf` of logs each on its own, shared among threads: the results one thread gives, in
+/// log order, and a log without the output is refused as one thread refuses it.
+#[test]
+fn tf_fits_in_parallel_give_what_one_thread_gives() {
+    let logs: Vec<FlightLog> = ["height_kp1.0.csv", "height_kp2.4.csv", "pitch_pulse.csv"]
+        .iter()
+        .map(|n| sample(n).0)
+        .collect();
+    let pitch = &logs[2];
+    let names = pitch.column_names();
+    let (input, output) = (names[0].to_string(), names[1].to_string());
+    // The same two column names in every log: the height logs' own under the pitch log's.
+    let logs: Vec<FlightLog> = logs
+        .iter()
+        .take(2)
+        .map(|l| {
+            let cols = [(input.clone(), "h_ref"), (output.clone(), "h")]
+                .into_iter()
+                .map(|(to, from)| (to, l.column(from).expect("column").to_vec()))
+                .collect();
+            FlightLog::new(l.name(), l.time().to_vec(), cols).expect("valid")
+        })
+        .chain([pitch.clone()])
+        .collect();
+    let opts = identify::TfOptions {
+        input: input.clone(),
+        output: output.clone(),
+        poles: 2,
+        zeros: 1,
+        ..Default::default()
+    };
+    let one = identify::fit_tf(&logs, &opts).expect("fits");
+    assert_eq!(one.len(), 3);
+    for threads in [2, 3, 8] {
+        let each = identify::fit_tf_on(&logs, &opts, threads).expect("fits");
+        assert_eq!(
+            serde_json::to_value(&each).expect("JSON"),
+            serde_json::to_value(&one).expect("JSON"),
+            "{threads} threads"
+        );
+    }
+    let mut broken = logs.clone();
+    broken[1] = FlightLog::new(
+        "no_output.csv",
+        logs[1].time().to_vec(),
+        vec![(
+            input.clone(),
+            logs[1].column(&input).expect("column").to_vec(),
+        )],
+    )
+    .expect("valid");
+    let e1 = identify::fit_tf(&broken, &opts).expect_err("no output");
+    let e2 = identify::fit_tf_on(&broken, &opts, 2).expect_err("no output");
+    assert_eq!(e1.to_string(), e2.to_string());
+}

@@ -522,7 +522,8 @@ fn tf(a: TfArgs) -> CliResult {
         initial: a.model.initial,
         ..Default::default()
     };
-    for fit in identify::fit_tf(&logs, &opts)? {
+    // Logs fitted each on its own share the cores.
+    for fit in identify::fit_tf_on(&logs, &opts, crate::par::cores(8))? {
         print_tf(&fit, a.cols.json)?;
     }
     Ok(())

@@ -55,7 +55,7 @@ pub use pitch::{
     fit_pitch_sine, fit_pitch_table, fit_pitch_time, FrequencyTable, PitchFit, PitchSineOptions,
     PitchTableOptions, PitchTimeOptions,
 };
-pub use tf_fit::{fit_tf, TfFit, TfOptions};
+pub use tf_fit::{fit_tf, fit_tf_on, TfFit, TfOptions};
 pub use validate::{validate, ValidateOptions, Validation};
 
 use serde::{Deserialize, Serialize};

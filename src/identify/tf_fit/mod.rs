@@ -643,6 +643,18 @@ impl TfFit {
 
 /// `quadid fit tf`: each log in turn, or all of them jointly (one model, one offset each).
 pub fn fit_tf(logs: &[FlightLog], opts: &TfOptions) -> Result<Vec<TfFit>, IdentifyError> {
+    fit_tf_on(logs, opts, 1)
+}
+
+/// [`fit_tf`] with the logs fitted each on its own shared among `threads` threads (a joint fit
+/// is one problem, on one): the same results in log order. Every log's data is selected
+/// before any fit, so a log that cannot be read is reported first, as by [`fit_tf`]; where fits
+/// fail, the error is the first failing log's.
+pub fn fit_tf_on(
+    logs: &[FlightLog],
+    opts: &TfOptions,
+    threads: usize,
+) -> Result<Vec<TfFit>, IdentifyError> {
     if opts.poles == 0 || opts.poles > 8 || opts.zeros > opts.poles {
         return Err(IdentifyError::InvalidOption {
             name: "poles/zeros",
@@ -680,20 +692,18 @@ pub fn fit_tf(logs: &[FlightLog], opts: &TfOptions) -> Result<Vec<TfFit>, Identi
     } else {
         prepared.into_iter().map(|p| vec![p]).collect()
     };
-    groups
-        .into_iter()
-        .map(|g| {
-            let (exps, refs): (Vec<_>, Vec<_>) = g.into_iter().unzip();
-            let est = estimate(&exps, &s, &settings)?;
-            Ok(TfFit::from_estimate(
-                FitKind::Tf,
-                &est,
-                &s,
-                opts.clone(),
-                refs,
-            ))
-        })
-        .collect()
+    let fit = |g: &Vec<(Experiment, DataRef)>| {
+        let (exps, refs): (Vec<_>, Vec<_>) = g.iter().cloned().unzip();
+        let est = estimate(&exps, &s, &settings)?;
+        Ok(TfFit::from_estimate(
+            FitKind::Tf,
+            &est,
+            &s,
+            opts.clone(),
+            refs,
+        ))
+    };
+    crate::par::map(&groups, threads, fit).into_iter().collect()
 }
 
 #[cfg(test)]
