@@ -25,11 +25,16 @@ fn sample(name: &str) -> (FlightLog, Value) {
 
 /// The log with only its reference and height, as a log without speed columns would be.
 fn heights_only(log: &FlightLog) -> FlightLog {
-    let cols = ["h_ref", "h"]
+    keep("bare.csv", log, &["h_ref", "h"])
+}
+
+/// The log, named `name`, with only the columns named.
+fn keep(name: &str, log: &FlightLog, columns: &[&str]) -> FlightLog {
+    let cols = columns
         .iter()
         .map(|c| (c.to_string(), log.column(c).expect("column").to_vec()))
         .collect();
-    FlightLog::new("bare.csv", log.time().to_vec(), cols).expect("valid")
+    FlightLog::new(name, log.time().to_vec(), cols).expect("valid")
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -460,13 +465,7 @@ fn logs_fitted_in_parallel_give_what_one_thread_gives() {
     }
     // The second log without its column: the error one thread gives.
     let mut broken = logs.clone();
-    let reference = logs[1].column("h_ref").expect("column").to_vec();
-    broken[1] = FlightLog::new(
-        "no_height.csv",
-        logs[1].time().to_vec(),
-        vec![("h_ref".to_string(), reference)],
-    )
-    .expect("valid");
+    broken[1] = keep("no_height.csv", &logs[1], &["h_ref"]);
     let e1 = identify::fit_height(&broken, &opts).expect_err("no height");
     let e2 = identify::fit_height_each(&broken, &opts, 2).expect_err("no height");
     assert_eq!(e1.to_string(), e2.to_string());
@@ -514,15 +513,7 @@ fn tf_fits_in_parallel_give_what_one_thread_gives() {
         );
     }
     let mut broken = logs.clone();
-    broken[1] = FlightLog::new(
-        "no_output.csv",
-        logs[1].time().to_vec(),
-        vec![(
-            input.clone(),
-            logs[1].column(&input).expect("column").to_vec(),
-        )],
-    )
-    .expect("valid");
+    broken[1] = keep("no_output.csv", &logs[1], &[&input]);
     let e1 = identify::fit_tf(&broken, &opts).expect_err("no output");
     let e2 = identify::fit_tf_on(&broken, &opts, 2).expect_err("no output");
     assert_eq!(e1.to_string(), e2.to_string());

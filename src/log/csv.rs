@@ -882,20 +882,40 @@ mod tests {
     fn plain_rows_and_the_crate_agree_on_random_edits() {
         let names: Vec<String> = ["t", "h", "u"].map(String::from).to_vec();
         let base = b"0,1.5,2\n0.1, -2e-3 ,3\r\n0.2,4,5\n\n0.3,6,7\n".to_vec();
-        let alphabet = b",\n\r \t1.e-+x;";
-        let mut state = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = |n: usize| {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state % n as u64) as usize
-        };
+        let mut edits = RandomEdits::new(0x2545_f491_4f6c_dd1d, b",\n\r \t1.e-+x;");
         for _ in 0..20_000 {
-            let mut text = base.clone();
-            for _ in 0..1 + next(3) {
-                let at = next(text.len() + 1);
-                let byte = alphabet[next(alphabet.len())];
-                match next(3) {
+            assert_both_readers_agree(&edits.of(&base), 1, &names);
+        }
+    }
+
+    /// One to three random edits (a byte replaced, removed or inserted) of a text, the bytes
+    /// drawn from an alphabet, by a xorshift generator: the same edits on every run.
+    struct RandomEdits {
+        state: u64,
+        alphabet: &'static [u8],
+    }
+
+    impl RandomEdits {
+        fn new(seed: u64, alphabet: &'static [u8]) -> Self {
+            Self {
+                state: seed,
+                alphabet,
+            }
+        }
+
+        fn next(&mut self, n: usize) -> usize {
+            self.state ^= self.state << 13;
+            self.state ^= self.state >> 7;
+            self.state ^= self.state << 17;
+            (self.state % n as u64) as usize
+        }
+
+        fn of(&mut self, base: &[u8]) -> Vec<u8> {
+            let mut text = base.to_vec();
+            for _ in 0..1 + self.next(3) {
+                let at = self.next(text.len() + 1);
+                let byte = self.alphabet[self.next(self.alphabet.len())];
+                match self.next(3) {
                     0 if at < text.len() => text[at] = byte,
                     1 if at < text.len() => {
                         text.remove(at);
@@ -903,7 +923,7 @@ mod tests {
                     _ => text.insert(at, byte),
                 }
             }
-            assert_both_readers_agree(&text, 1, &names);
+            text
         }
     }
 
@@ -913,28 +933,10 @@ mod tests {
     #[test]
     fn a_plain_header_reads_as_the_crate_reads_it() {
         let base = b"\n t , h,u \r\n0,1,2\n".to_vec();
-        let alphabet = b",\n\r \tth;";
-        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut next = |n: usize| {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state % n as u64) as usize
-        };
+        let mut edits = RandomEdits::new(0x9e37_79b9_7f4a_7c15, b",\n\r \tth;");
         let mut split = 0;
         for _ in 0..20_000 {
-            let mut text = base.clone();
-            for _ in 0..1 + next(3) {
-                let at = next(text.len() + 1);
-                let byte = alphabet[next(alphabet.len())];
-                match next(3) {
-                    0 if at < text.len() => text[at] = byte,
-                    1 if at < text.len() => {
-                        text.remove(at);
-                    }
-                    _ => text.insert(at, byte),
-                }
-            }
+            let text = edits.of(&base);
             let Some((names, start)) = super::plain_header(&text, b',') else {
                 continue;
             };
