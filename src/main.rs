@@ -42,7 +42,7 @@ fn main() -> std::process::ExitCode {
 ///
 /// Any other command ends within seconds: its arenas are committed eagerly (the default) and
 /// the pages it frees are kept for its next allocations rather than returned and faulted in
-/// again (`fit height` over 201 small files: 15 % less CPU, most of it page faults and
+/// again (`fit height` over 201 small files: 106 → 87 ms of CPU, most of it page faults and
 /// `madvise` calls; README: Benchmarks).
 ///
 /// A `MIMALLOC_*` variable in the environment still overrides either.

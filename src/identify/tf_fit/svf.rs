@@ -134,10 +134,6 @@ fn svf_estimate(
         let uf = filter_bank(&exp.time, &du, l.nb.max(1), n, lambda, delay)?;
         let len = exp.time.len();
         let weight = &exp.weight[..len];
-        fn weighted(col: &mut Vec<f64>, weight: &[f64], f: impl Fn(usize) -> f64) {
-            col.clear();
-            col.extend(weight.iter().enumerate().map(|(k, w)| w * f(k)));
-        }
         // sⁿy = −Σ aᵢ sⁿ⁻ⁱ y + Σ bⱼ s^(m−j) u, with unit-DC models putting a_n on (u − y).
         // A row of weight 0 is a row of zeros: it adds nothing.
         let tied = p.structure.unit_dc_gain;
@@ -177,6 +173,12 @@ fn svf_estimate(
     }
     push_initial(p, &mut theta);
     Some(theta)
+}
+
+/// `col` set to wₖ·f(k) for every sample k.
+fn weighted(col: &mut Vec<f64>, weight: &[f64], f: impl Fn(usize) -> f64) {
+    col.clear();
+    col.extend(weight.iter().enumerate().map(|(k, w)| w * f(k)));
 }
 
 /// The initial-condition entries of θ: each experiment's first output (rest), nothing (zero),
