@@ -324,13 +324,13 @@ fn read_plain_rows(
         let split = lone_cr.then(|| ended_by_lf.split('\r'));
         for row in one.into_iter().chain(split.into_iter().flatten()) {
             line += 1;
-            values.clear();
             // A row of plain decimals (nearly every row) is read in one pass; any other
             // (blank, ragged, another number's form, a bad field) is read field by field below.
             if plain_decimals(row.as_bytes(), delimiter, &mut cols) {
                 rows.push(line);
                 continue;
             }
+            values.clear();
             let (mut found, mut blank, mut bad) = (0, true, None);
             for field in fields(row, delimiter) {
                 let field = field.trim_ascii();
