@@ -44,6 +44,20 @@ pub fn map<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> R + 
     done.into_iter().map(|(_, r)| r).collect()
 }
 
+/// [`map`] of items handed over by value: each is moved into `f` on the thread that takes it.
+pub fn map_owned<T: Send, R: Send>(
+    items: Vec<T>,
+    threads: usize,
+    f: impl Fn(T) -> R + Sync,
+) -> Vec<R> {
+    let cells: Vec<Mutex<Option<T>>> = items.into_iter().map(|t| Mutex::new(Some(t))).collect();
+    map(&cells, threads, |cell| {
+        let item = cell.lock().unwrap_or_else(|e| e.into_inner()).take();
+        // `map` hands each index to one thread once, so every cell is still full here.
+        f(item.expect("each item is taken once"))
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -69,6 +83,19 @@ mod tests {
             );
         }
         assert!(map(&[] as &[u64], 4, slow_square).is_empty());
+    }
+
+    #[test]
+    fn owned_items_are_each_moved_once_in_order() {
+        let items: Vec<String> = (0..100).map(|k| format!("item {k}")).collect();
+        for threads in [1, 2, 5] {
+            let lengths = map_owned(items.clone(), threads, |s: String| (s.len(), s));
+            assert_eq!(
+                lengths.into_iter().map(|(_, s)| s).collect::<Vec<_>>(),
+                items,
+                "{threads} threads"
+            );
+        }
     }
 
     #[test]

@@ -416,8 +416,8 @@ pub fn fit_height(
 }
 
 /// [`fit_height`] of each log on its own (not `joint`), the logs shared among `threads`
-/// threads: the same results, in log order; where logs fail, the error is the first failing
-/// log's.
+/// threads: the same results, in log order, and the same error where one fails (every log
+/// prepared, its step found and checked, before any is fitted).
 pub fn fit_height_each(
     logs: &[FlightLog],
     opts: &HeightOptions,
@@ -432,8 +432,11 @@ pub fn fit_height_each(
     };
     let kps = gains(opts, logs.len())?;
     let indices: Vec<usize> = (0..logs.len()).collect();
-    let fits = crate::par::map(&indices, threads, |&i| {
-        let (p, s) = prepare(&logs[i], &log_options(opts, i, logs.len())?, kps[i])?;
+    let prepared = crate::par::map(&indices, threads, |&i| {
+        prepare(&logs[i], &log_options(opts, i, logs.len())?, kps[i])
+    });
+    let prepared = prepared.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let fits = crate::par::map_owned(prepared, threads, |(p, s)| {
         Ok(finish(fit_group(p, opts)?, s))
     });
     fits.into_iter().collect()
