@@ -271,8 +271,6 @@ fn sum_sq(r: &[f64]) -> f64 {
 
 /// Σ aᵢbᵢ in four running sums, so that the loop vectorises (the order of the additions, and
 /// so the last bits, differ from one running sum's).
-/// Σ aₖbₖ over four running sums (the additions of one sum wait on each other; four keep the
-/// FPU busy).
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
     let tail: f64 = ca
