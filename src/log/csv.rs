@@ -114,10 +114,7 @@ fn plain_header(bytes: &[u8], delimiter: u8) -> Option<(Vec<String>, usize)> {
         }
         let fields = line.split(|&b| b == delimiter);
         if fields.clone().any(|f| !trim(f).is_empty()) {
-            let names = fields
-                .map(|f| String::from_utf8_lossy(trim(f)).into_owned())
-                .collect();
-            return Some((names, (end + 1).min(bytes.len())));
+            return Some((names(fields), (end + 1).min(bytes.len())));
         }
         from = end + 1;
     }
@@ -132,11 +129,15 @@ fn crate_header(file: &str, bytes: &[u8], delimiter: u8) -> Result<(Vec<String>,
     if next_record(file, bytes, 0, &mut reader, &mut lines, &mut header)?.is_none() {
         return Err(LogError::Empty { file: file.into() });
     }
-    let names = header
-        .iter()
-        .map(|f| String::from_utf8_lossy(trim(f)).into_owned())
-        .collect();
+    let names = names(header.iter());
     Ok((names, (reader.position().byte() as usize).min(bytes.len())))
+}
+
+/// The header's fields as column names, trimmed.
+fn names<'a>(fields: impl Iterator<Item = &'a [u8]>) -> Vec<String> {
+    fields
+        .map(|f| String::from_utf8_lossy(trim(f)).into_owned())
+        .collect()
 }
 
 /// Pieces at least this long are worth a thread of their own.
@@ -889,25 +890,22 @@ mod tests {
     }
 
     /// One to three random edits (a byte replaced, removed or inserted) of a text, the bytes
-    /// drawn from an alphabet, by a xorshift generator: the same edits on every run.
+    /// drawn from an alphabet, by the seeded generator: the same edits on every run.
     struct RandomEdits {
-        state: u64,
+        rng: crate::synth::Rng,
         alphabet: &'static [u8],
     }
 
     impl RandomEdits {
         fn new(seed: u64, alphabet: &'static [u8]) -> Self {
             Self {
-                state: seed,
+                rng: crate::synth::Rng::new(seed),
                 alphabet,
             }
         }
 
         fn next(&mut self, n: usize) -> usize {
-            self.state ^= self.state << 13;
-            self.state ^= self.state >> 7;
-            self.state ^= self.state << 17;
-            (self.state % n as u64) as usize
+            (self.rng.bits() % n as u64) as usize
         }
 
         fn of(&mut self, base: &[u8]) -> Vec<u8> {
