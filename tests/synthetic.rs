@@ -435,7 +435,8 @@ fn a_measured_vertical_speed_is_fitted_beside_the_height_by_the_loop() {
 }
 
 /// The logs fitted each on its own, shared among threads, give the results one thread gives,
-/// in log order, and a log that cannot be fitted is reported as one thread reports it.
+/// in log order (`fit_height` is `fit_height_on` one thread), and a log that cannot be
+/// fitted is reported as one thread reports it.
 #[test]
 fn logs_fitted_in_parallel_give_what_one_thread_gives() {
     let names = [
@@ -454,21 +455,36 @@ fn logs_fitted_in_parallel_give_what_one_thread_gives() {
         kp: kps,
         ..Default::default()
     };
-    let one = identify::fit_height(&logs, &opts).expect("fits");
-    for threads in [1, 2, 3, 8] {
-        let each = identify::fit_height_each(&logs, &opts, threads).expect("fits");
-        assert_eq!(
-            serde_json::to_value(&each).expect("JSON"),
-            serde_json::to_value(&one).expect("JSON"),
-            "{threads} threads"
-        );
-    }
-    // The second log without its column: the error one thread gives.
+    // The second log without its height: the error one thread gives.
     let mut broken = logs.clone();
     broken[1] = keep("no_height.csv", &logs[1], &["h_ref"]);
-    let e1 = identify::fit_height(&broken, &opts).expect_err("no height");
-    let e2 = identify::fit_height_each(&broken, &opts, 2).expect_err("no height");
-    assert_eq!(e1.to_string(), e2.to_string());
+    same_on_every_thread_count(&logs, &broken, |logs, threads| {
+        identify::fit_height_on(logs, &opts, threads)
+    });
+}
+
+/// `on(logs, threads)` on 2, 3 and 8 threads gives the results (as JSON) it gives on one, and
+/// on `broken` the error it gives on one.
+fn same_on_every_thread_count<T: serde::Serialize, E: std::fmt::Display>(
+    logs: &[FlightLog],
+    broken: &[FlightLog],
+    on: impl Fn(&[FlightLog], usize) -> Result<Vec<T>, E>,
+) {
+    let json = |fits: Result<Vec<T>, E>| match fits {
+        Ok(fits) => serde_json::to_value(&fits).expect("JSON"),
+        Err(e) => panic!("{e}"),
+    };
+    let error = |fits: Result<Vec<T>, E>| match fits {
+        Ok(_) => panic!("the broken logs fitted"),
+        Err(e) => e.to_string(),
+    };
+    let one = json(on(logs, 1));
+    assert_eq!(one.as_array().map(Vec::len), Some(logs.len()));
+    let one_error = error(on(broken, 1));
+    for threads in [2, 3, 8] {
+        assert_eq!(json(on(logs, threads)), one, "{threads} threads");
+        assert_eq!(error(on(broken, threads)), one_error, "{threads} threads");
+    }
 }
 
 /// `fit tf` of logs each on its own, shared among threads: the results one thread gives, in
@@ -502,19 +518,9 @@ fn tf_fits_in_parallel_give_what_one_thread_gives() {
         zeros: 1,
         ..Default::default()
     };
-    let one = identify::fit_tf(&logs, &opts).expect("fits");
-    assert_eq!(one.len(), 3);
-    for threads in [2, 3, 8] {
-        let each = identify::fit_tf_on(&logs, &opts, threads).expect("fits");
-        assert_eq!(
-            serde_json::to_value(&each).expect("JSON"),
-            serde_json::to_value(&one).expect("JSON"),
-            "{threads} threads"
-        );
-    }
     let mut broken = logs.clone();
     broken[1] = keep("no_output.csv", &logs[1], &[&input]);
-    let e1 = identify::fit_tf(&broken, &opts).expect_err("no output");
-    let e2 = identify::fit_tf_on(&broken, &opts, 2).expect_err("no output");
-    assert_eq!(e1.to_string(), e2.to_string());
+    same_on_every_thread_count(&logs, &broken, |logs, threads| {
+        identify::fit_tf_on(logs, &opts, threads)
+    });
 }

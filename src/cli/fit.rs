@@ -292,7 +292,7 @@ fn height(a: HeightArgs) -> CliResult {
         ..d
     };
     // Logs fitted each on its own share the cores.
-    for fit in identify::fit_height_each(&logs, &opts, crate::par::cores(8))? {
+    for fit in identify::fit_height_on(&logs, &opts, crate::par::cores(8))? {
         if a.cols.json {
             print_json(&fit)?;
         } else {

@@ -50,7 +50,7 @@ pub mod tf_fit;
 pub mod validate;
 
 pub use fit::{DelayPlacement, Fit, FitKind, FitSettings, TheorySpec};
-pub use height::{fit_height, fit_height_each, HeightFit, HeightOptions, SegmentChoice};
+pub use height::{fit_height, fit_height_on, HeightFit, HeightOptions, SegmentChoice};
 pub use pitch::{
     fit_pitch_sine, fit_pitch_table, fit_pitch_time, FrequencyTable, PitchFit, PitchSineOptions,
     PitchTableOptions, PitchTimeOptions,

@@ -360,16 +360,29 @@ pub fn fit_height(
     logs: &[FlightLog],
     opts: &HeightOptions,
 ) -> Result<Vec<HeightFit>, IdentifyError> {
+    fit_height_on(logs, opts, 1)
+}
+
+/// [`fit_height`] with the logs shared among `threads` threads: each log prepared (its step
+/// found and checked) and, unless `joint`, fitted on its own on whichever thread is free. The
+/// same results in log order, and the same error: every log is prepared before any is fitted,
+/// and the first failure in log order is the one reported.
+pub fn fit_height_on(
+    logs: &[FlightLog],
+    opts: &HeightOptions,
+    threads: usize,
+) -> Result<Vec<HeightFit>, IdentifyError> {
     // The settings every result carries say what was shared, default or not.
     let opts = &HeightOptions {
         share: Some(opts.share()),
         ..opts.clone()
     };
     let kps = gains(opts, logs.len())?;
-    let mut per_log = Vec::new();
-    for (i, (log, &kp)) in logs.iter().zip(&kps).enumerate() {
-        per_log.push(prepare(log, &log_options(opts, i, logs.len())?, kp)?);
-    }
+    let indices: Vec<usize> = (0..logs.len()).collect();
+    let per_log = crate::par::map(&indices, threads, |&i| {
+        prepare(&logs[i], &log_options(opts, i, logs.len())?, kps[i])
+    });
+    let per_log = per_log.into_iter().collect::<Result<Vec<_>, _>>()?;
     if opts.joint {
         let mut segments = Vec::new();
         let mut prepared = Vec::new();
@@ -409,34 +422,7 @@ pub fn fit_height(
         }
         return Ok(vec![fit]);
     }
-    per_log
-        .into_iter()
-        .map(|(p, s)| Ok(finish(fit_group(p, opts)?, s)))
-        .collect()
-}
-
-/// [`fit_height`] of each log on its own (not `joint`), the logs shared among `threads`
-/// threads: the same results, in log order, and the same error where one fails (every log
-/// prepared, its step found and checked, before any is fitted).
-pub fn fit_height_each(
-    logs: &[FlightLog],
-    opts: &HeightOptions,
-    threads: usize,
-) -> Result<Vec<HeightFit>, IdentifyError> {
-    if opts.joint || logs.len() < 2 || threads < 2 {
-        return fit_height(logs, opts);
-    }
-    let opts = &HeightOptions {
-        share: Some(opts.share()),
-        ..opts.clone()
-    };
-    let kps = gains(opts, logs.len())?;
-    let indices: Vec<usize> = (0..logs.len()).collect();
-    let prepared = crate::par::map(&indices, threads, |&i| {
-        prepare(&logs[i], &log_options(opts, i, logs.len())?, kps[i])
-    });
-    let prepared = prepared.into_iter().collect::<Result<Vec<_>, _>>()?;
-    let fits = crate::par::map_owned(prepared, threads, |(p, s)| {
+    let fits = crate::par::map_owned(per_log, threads, |(p, s)| {
         Ok(finish(fit_group(p, opts)?, s))
     });
     fits.into_iter().collect()

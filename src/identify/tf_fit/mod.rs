@@ -692,8 +692,8 @@ pub fn fit_tf_on(
     } else {
         prepared.into_iter().map(|p| vec![p]).collect()
     };
-    let fit = |g: &Vec<(Experiment, DataRef)>| {
-        let (exps, refs): (Vec<_>, Vec<_>) = g.iter().cloned().unzip();
+    let fit = |g: Vec<(Experiment, DataRef)>| {
+        let (exps, refs): (Vec<_>, Vec<_>) = g.into_iter().unzip();
         let est = estimate(&exps, &s, &settings)?;
         Ok(TfFit::from_estimate(
             FitKind::Tf,
@@ -703,7 +703,9 @@ pub fn fit_tf_on(
             refs,
         ))
     };
-    crate::par::map(&groups, threads, fit).into_iter().collect()
+    crate::par::map_owned(groups, threads, fit)
+        .into_iter()
+        .collect()
 }
 
 #[cfg(test)]
