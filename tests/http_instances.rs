@@ -1,7 +1,8 @@
 //! Several quadid processes on one PostgreSQL database: the real binary twice, on random
 //! loopback ports. The same bytes uploaded through both at once are one log, concurrent fits
-//! through both all succeed, and a job whose instance is killed (-9) is finished, once, by the
-//! other. Skipped (and says so) when `QUADID_TEST_POSTGRES` is not set.
+//! through both all succeed, a change through one shows on the other that kept the model, and
+//! a job whose instance is killed (-9) is finished, once, by the other. Skipped (and says so)
+//! when `QUADID_TEST_POSTGRES` is not set.
 #![cfg(feature = "server")]
 
 mod common;
@@ -173,6 +174,111 @@ async fn two_instances_store_the_same_bytes_once_and_fit_concurrently_without_er
             .expect("json");
         assert_eq!(logs["logs"].as_array().map(Vec::len), Some(9));
     }
+}
+
+/// Each instance keeps the models it has read; a change made through the other reaches it
+/// by PostgreSQL's notification (the triggers of `migrations/postgres`): a rename, a tag, a
+/// deletion of the model's log and of the model itself all show on the instance that kept it,
+/// within the notification's delivery (the test allows 5 s for a loaded machine), and a
+/// model fitted meanwhile through the other (an insert, which is not announced) shows too.
+#[tokio::test]
+async fn a_change_through_one_instance_shows_on_the_other_that_kept_the_model() {
+    let Some((url, _db)) = setup().await else {
+        return;
+    };
+    let instances = Instance::start_all(&url, &[&[], &[]]);
+    let (a, b) = (&instances[0], &instances[1]);
+    let client = reqwest::Client::new();
+    let log: Value = client
+        .post(a.url("/api/logs?name=kept.csv&kp=1.0&columns=input=h_ref,output=h"))
+        .header("content-type", "text/csv")
+        .body(height_log_csv(12))
+        .send()
+        .await
+        .expect("upload")
+        .json()
+        .await
+        .expect("json");
+    let log_id = log["id"].as_i64().expect("log id");
+    let fit = json!({"log_id": log_id, "structure": "theory", "delay": "none"});
+    let fitted = |client: reqwest::Client, base: String| {
+        let fit = fit.clone();
+        async move {
+            let r = client
+                .post(format!("{base}/api/fits/height"))
+                .json(&fit)
+                .send()
+                .await
+                .expect("fit");
+            assert_eq!(r.status(), 201);
+            let body: Value = r.json().await.expect("json");
+            body["models"][0]["id"].as_i64().expect("model id")
+        }
+    };
+    let id = fitted(client.clone(), a.base.clone()).await;
+    let path = format!("/api/models/{id}");
+    let get = |i: &Instance| {
+        let (client, url) = (client.clone(), i.url(&path));
+        async move {
+            let r = client.get(url).send().await.expect("get");
+            let status = r.status().as_u16();
+            (status, r.json::<Value>().await.unwrap_or(Value::Null))
+        }
+    };
+    let first = get(b).await;
+    assert_eq!(first.0, 200);
+    assert_eq!(get(b).await, first, "kept and read alike");
+
+    // Waits until instance B shows what `shows` looks for.
+    let until_b = |what: &'static str, shows: fn(&(u16, Value)) -> bool| {
+        let get = &get;
+        async move {
+            let started = std::time::Instant::now();
+            loop {
+                let seen = get(b).await;
+                if shows(&seen) {
+                    return;
+                }
+                assert!(
+                    started.elapsed() < Duration::from_secs(5),
+                    "{what}: still {seen:?}"
+                );
+                tokio::time::sleep(Duration::from_millis(2)).await;
+            }
+        }
+    };
+    let r = client
+        .patch(a.url(&path))
+        .json(&json!({"name": "renamed", "tags": ["kept"]}))
+        .send()
+        .await
+        .expect("patch");
+    assert_eq!(r.status(), 200);
+    until_b("the rename", |(_, m)| {
+        m["name"] == "renamed" && m["tags"] == json!(["kept"])
+    })
+    .await;
+
+    let other = fitted(client.clone(), a.base.clone()).await;
+    let r = client
+        .get(b.url(&format!("/api/models/{other}")))
+        .send()
+        .await;
+    assert_eq!(r.expect("get").status(), 200, "a model fitted through A");
+
+    let r = client
+        .delete(a.url(&format!("/api/logs/{log_id}")))
+        .send()
+        .await;
+    assert_eq!(r.expect("delete log").status(), 204);
+    until_b("the log's deletion", |(_, m)| {
+        m["sources"][0]["log_id"].is_null() && m["sources"][0]["name"] == "kept.csv"
+    })
+    .await;
+
+    let r = client.delete(a.url(&path)).send().await;
+    assert_eq!(r.expect("delete").status(), 204);
+    until_b("the deletion", |(status, _)| *status == 404).await;
 }
 
 async fn job(client: &reqwest::Client, url: &str) -> Value {

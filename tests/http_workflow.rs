@@ -386,12 +386,12 @@ async fn the_contract_is_served_as_json() {
     assert!(spec["paths"]["/api/logs"].is_object());
 }
 
-/// A model's representation is kept between GETs (on SQLite), and every change to it shows at
-/// once: a rename through the API, its log's deletion, its own deletion, and a write to the
-/// database by another connection (as another process would make it), which the server sees
-/// within one poll of SQLite's `data_version` (every 5 ms; the test allows 5 s for a loaded
-/// machine); its transfer function, kept for its responses, goes with it. Also on PostgreSQL,
-/// where nothing is kept.
+/// A model's representation is kept between GETs, and every change to it shows at once: a
+/// rename through the API, its log's deletion, its own deletion, and a write to the database
+/// by another connection (as another process would make it), which the server hears of within
+/// one poll of SQLite's `data_version` (every 5 ms), or by PostgreSQL's notification (the test
+/// allows 5 s for a loaded machine); its transfer function, kept for its responses, goes with
+/// it.
 #[tokio::test]
 async fn a_kept_model_shows_every_change_to_it() {
     let app = spawn_app().await;

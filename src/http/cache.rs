@@ -4,21 +4,28 @@
 //! Every entry carries the generation it was read in; a write that can change a model's view
 //! (a rename, notes, tags, deleting a model or the log it names) starts a new generation before
 //! it is answered, so the writer's next GET reads the database again. Writes by another process
-//! on the same SQLite file are seen by a watcher of SQLite's `data_version`, which changes
-//! whenever any other connection commits: they invalidate the cache within one poll
-//! ([`WATCH_EVERY`]). On PostgreSQL, where several instances share the database and none sees
-//! another's writes, the cache is off. What is kept is bounded in bytes: a representation
-//! leaves out the result's long arrays, so it is a few KB, and the models themselves (whose
-//! arrays can be megabytes) are not kept. Beside each representation, the model's transfer
-//! function is kept under the same rules (a model's system never changes once stored), so a
-//! step response, a Bode plot or a simulation starts from it without a round trip either.
+//! are heard of by a watcher (`watch_commits`), and let everything kept go:
+//! - on SQLite, whenever the file's `data_version` says another connection committed and the
+//!   database's count of changes to models (`model_changes`, kept by triggers) has moved, so
+//!   that the inserts of fits and uploads, which change no stored model, keep what is kept;
+//!   within one poll ([`WATCH_EVERY`]);
+//! - on PostgreSQL, where several instances share the database, by the notification the same
+//!   triggers send on [`CHANNEL`] at each such commit, heard on a connection of the watcher's
+//!   own. Until it listens, and from the moment its connection is lost until it listens again,
+//!   nothing is kept or answered from the cache.
+//!
+//! What is kept is bounded in bytes: a representation leaves out the result's long arrays, so
+//! it is a few KB, and the models themselves (whose arrays can be megabytes) are not kept.
+//! Beside each representation, the model's transfer function is kept under the same rules (a
+//! model's system never changes once stored), so a step response, a Bode plot or a simulation
+//! starts from it without a round trip either.
 
 use crate::log::FlightLog;
 use crate::model::TransferFunction;
 use crate::store::Db;
 use axum::body::Bytes;
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
 use std::time::Duration;
 use tokio::sync::watch;
@@ -30,8 +37,14 @@ pub const BUDGET_BYTES: usize = 32 << 20;
 /// How often the watcher asks SQLite whether another connection committed.
 pub const WATCH_EVERY: Duration = Duration::from_millis(5);
 
+/// The PostgreSQL channel the triggers of `migrations/postgres` announce changes to models on.
+pub const CHANNEL: &str = "quadid_model_changes";
+
 pub struct ModelCache {
     enabled: bool,
+    /// Whether changes made elsewhere are being heard of: false on PostgreSQL until the
+    /// watcher listens, and while it has lost its connection.
+    live: AtomicBool,
     /// The most bytes kept.
     budget: usize,
     generation: AtomicU64,
@@ -90,11 +103,12 @@ impl Entries {
 }
 
 impl ModelCache {
-    /// A cache for `db` of at most `budget` bytes: on for SQLite, off (never holding anything)
-    /// for PostgreSQL or a budget of 0.
+    /// A cache for `db` of at most `budget` bytes (a budget of 0 keeps nothing). On SQLite it
+    /// keeps from the start; on PostgreSQL from when [`watch_commits`] listens.
     pub fn for_db(db: &Db, budget: usize) -> Self {
         Self {
-            enabled: matches!(db, Db::Sqlite(_)) && budget > 0,
+            enabled: budget > 0,
+            live: AtomicBool::new(matches!(db, Db::Sqlite(_))),
             budget,
             generation: AtomicU64::new(0),
             entries: RwLock::new(Entries::default()),
@@ -130,7 +144,7 @@ impl ModelCache {
     }
 
     fn lookup<T: Kept>(&self, id: i64) -> Option<T> {
-        if !self.enabled {
+        if !self.keeps() {
             return None;
         }
         let now = self.generation();
@@ -143,7 +157,7 @@ impl ModelCache {
 
     fn keep<T: Kept>(&self, id: i64, generation: u64, value: T) {
         let bytes = value.bytes();
-        if !self.enabled || generation != self.generation() || bytes > self.budget {
+        if !self.keeps() || generation != self.generation() || bytes > self.budget {
             return;
         }
         let mut entries = self.entries.write().unwrap_or_else(|e| e.into_inner());
@@ -162,6 +176,22 @@ impl ModelCache {
         }
     }
 
+    fn keeps(&self) -> bool {
+        self.enabled && self.live.load(Ordering::SeqCst)
+    }
+
+    /// Whether changes made elsewhere are heard of. Going live starts a new generation first,
+    /// so that nothing read while they were not (whose generation is older) is kept.
+    fn set_live(&self, live: bool) {
+        if live {
+            self.invalidate();
+            self.live.store(true, Ordering::SeqCst);
+        } else {
+            self.live.store(false, Ordering::SeqCst);
+            self.invalidate();
+        }
+    }
+
     /// Whether nothing is kept (then nothing can be stale).
     fn is_empty(&self) -> bool {
         let entries = self.entries.read().unwrap_or_else(|e| e.into_inner());
@@ -169,18 +199,27 @@ impl ModelCache {
     }
 }
 
-/// Until `stop`, polls SQLite's `data_version` on a connection of its own every
-/// [`WATCH_EVERY`] while anything is kept, and invalidates the state's model cache when
-/// another connection (another process's, or this one's pool) has committed. On PostgreSQL it
-/// returns at once. Should the watch fail (the file gone), the cache is switched off by
-/// invalidating it on every poll.
-pub async fn watch_commits(state: super::AppState, mut stop: watch::Receiver<bool>) {
-    let Db::Sqlite(pool) = &state.db else {
-        return;
-    };
+/// Until `stop`, lets the state's model cache go whenever another connection changes a stored
+/// model: on SQLite by `watch_sqlite`, on PostgreSQL by `listen_postgres`.
+pub async fn watch_commits(state: super::AppState, stop: watch::Receiver<bool>) {
+    match &state.db {
+        Db::Sqlite(pool) => watch_sqlite(&state.models, pool, stop).await,
+        Db::Postgres(pool) => listen_postgres(&state.models, pool, stop).await,
+    }
+}
+
+/// Polls SQLite's `data_version` on a connection of its own every [`WATCH_EVERY`] while
+/// anything is kept, and lets the cache go when another connection (another process's, or
+/// this one's pool) has changed a stored model ([`Seen::changed`]). Should the watch fail (the
+/// file gone), the cache is switched off by invalidating it on every poll.
+async fn watch_sqlite(
+    models: &ModelCache,
+    pool: &sqlx::SqlitePool,
+    mut stop: watch::Receiver<bool>,
+) {
     use sqlx::ConnectOptions;
     let mut own = pool.connect_options().connect().await.ok();
-    let mut last = None;
+    let mut seen = Seen::default();
     let mut tick = tokio::time::interval(WATCH_EVERY);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
@@ -189,21 +228,115 @@ pub async fn watch_commits(state: super::AppState, mut stop: watch::Receiver<boo
             _ = stop.wait_for(|stopped| *stopped) => return,
         }
         // An idle server with nothing kept does not poll. The first poll after a pause
-        // compares with the version before it, so a commit made meanwhile still invalidates.
-        if state.models.is_empty() {
+        // compares with what was seen before it, so a change made meanwhile still
+        // invalidates.
+        if models.is_empty() {
             continue;
         }
-        let version: Option<i64> = match own.as_mut() {
-            Some(conn) => sqlx::query_scalar("PRAGMA data_version")
-                .fetch_one(&mut *conn)
-                .await
-                .ok(),
-            None => None,
+        let changed = match own.as_mut() {
+            Some(conn) => seen.changed(conn).await,
+            None => true,
         };
-        if version.is_none() || version != last {
-            state.models.invalidate();
+        if changed {
+            models.invalidate();
         }
-        last = version;
+    }
+}
+
+/// What the SQLite watcher last saw: the file's `data_version` and the count of changes to
+/// models (`model_changes`, kept by the triggers of `migrations/sqlite`).
+#[derive(Default)]
+struct Seen {
+    version: Option<i64>,
+    count: Option<i64>,
+}
+
+impl Seen {
+    /// Whether a stored model may have changed since the last call: the version moved (some
+    /// other connection committed) and so did the count, or either could not be read. A
+    /// commit of inserts alone (a fit's models, an upload's log) moves the version, not the
+    /// count.
+    async fn changed(&mut self, conn: &mut sqlx::SqliteConnection) -> bool {
+        let version: Option<i64> = sqlx::query_scalar("PRAGMA data_version")
+            .fetch_one(&mut *conn)
+            .await
+            .ok();
+        if version.is_some() && version == self.version {
+            return false;
+        }
+        // The count is read after the version, so a commit between the two is either counted
+        // now or moves the version again for the next call.
+        let count: Option<i64> = sqlx::query_scalar("SELECT count FROM model_changes WHERE id = 1")
+            .fetch_one(&mut *conn)
+            .await
+            .ok();
+        let changed = version.is_none() || count.is_none() || count != self.count;
+        *self = Seen { version, count };
+        changed
+    }
+}
+
+/// Listens on [`CHANNEL`] on a connection of its own (not one of the pool's, which serve
+/// requests) and lets the cache go at each notification. The cache is off until it listens;
+/// when its connection is lost it is switched off again, and back on (everything kept before
+/// let go) once a new connection listens, retried at growing intervals up to 5 s.
+async fn listen_postgres(
+    models: &ModelCache,
+    pool: &sqlx::PgPool,
+    mut stop: watch::Receiver<bool>,
+) {
+    let mut pause = Duration::from_millis(50);
+    loop {
+        models.set_live(false);
+        let subscribe = async {
+            let own = sqlx::postgres::PgPoolOptions::new()
+                .max_connections(1)
+                .max_lifetime(None)
+                .idle_timeout(None)
+                .acquire_timeout(Duration::from_secs(10))
+                .connect_with(pool.connect_options().as_ref().clone())
+                .await?;
+            let mut listener = sqlx::postgres::PgListener::connect_with(&own).await?;
+            // A lost connection is said at once (`Ok(None)`), not mended behind our back.
+            listener.eager_reconnect(false);
+            listener.listen(CHANNEL).await?;
+            Ok::<_, sqlx::Error>(listener)
+        };
+        let subscribed = tokio::select! {
+            subscribed = subscribe => subscribed,
+            _ = stop.wait_for(|stopped| *stopped) => return,
+        };
+        match subscribed {
+            Ok(mut listener) => {
+                models.set_live(true);
+                pause = Duration::from_millis(50);
+                loop {
+                    tokio::select! {
+                        heard = listener.try_recv() => match heard {
+                            Ok(Some(_)) => models.invalidate(),
+                            Ok(None) => {
+                                tracing::warn!("lost the connection that hears of changes to models; the model cache is off until it is back");
+                                break;
+                            }
+                            Err(e) => {
+                                tracing::warn!(error = %e, "hearing of changes to models failed; the model cache is off until it is back");
+                                break;
+                            }
+                        },
+                        _ = stop.wait_for(|stopped| *stopped) => return,
+                    }
+                }
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, "cannot listen for changes to models; the model cache stays off")
+            }
+        }
+        models.set_live(false);
+        tokio::select! {
+            _ = tokio::time::sleep(pause) => {}
+            _ = stop.wait_for(|stopped| *stopped) => return,
+        }
+        pause = (pause * 2).min(Duration::from_secs(5));
     }
 }
 
@@ -288,6 +421,7 @@ mod tests {
     fn cache() -> ModelCache {
         ModelCache {
             enabled: true,
+            live: AtomicBool::new(true),
             budget: BUDGET_BYTES,
             generation: AtomicU64::new(0),
             entries: RwLock::new(Entries::default()),
@@ -357,6 +491,203 @@ mod tests {
         };
         off.put(1, 0, Bytes::from_static(b"x"));
         assert_eq!(off.get(1), None);
+    }
+
+    /// A model row as a script (or another process) would insert it, returning its id.
+    const INSERT_MODEL: &str = "INSERT INTO models (kind, name, method, tf, result, settings, \
+        quadid_version) VALUES ('height', 'a', 'm', '{}', '{}', '{}', '0') RETURNING id";
+
+    /// The SQLite watcher's poll, step by step against writes by another connection: inserts
+    /// (a fit's models, an upload's log) move `data_version` but not the count, so what is
+    /// kept stays; every change to what a representation shows (a model's row, its tags, its
+    /// sources through its log's deletion, its deletion) is counted and lets it go.
+    #[tokio::test]
+    async fn on_sqlite_only_changes_to_stored_models_let_the_cache_go() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let url = dir.path().join("q.db").display().to_string();
+        let Db::Sqlite(pool) = Db::connect(&url, 2).await.expect("open") else {
+            unreachable!("a path is SQLite")
+        };
+        let Db::Sqlite(other) = Db::connect(&url, 1).await.expect("open again") else {
+            unreachable!("a path is SQLite")
+        };
+        let mut conn = pool.acquire().await.expect("connection");
+        let mut seen = Seen::default();
+        assert!(
+            seen.changed(&mut conn).await,
+            "the first poll knows nothing yet"
+        );
+        assert!(!seen.changed(&mut conn).await, "nothing committed");
+
+        let exec = |sql: &'static str| {
+            let other = other.clone();
+            async move {
+                sqlx::query(sql).execute(&other).await.expect(sql);
+            }
+        };
+        let id: i64 = sqlx::query_scalar(INSERT_MODEL)
+            .fetch_one(&other)
+            .await
+            .expect("a model");
+        exec("INSERT INTO logs (name, sha256, format, size, bytes, time_column, columns, samples, \
+              sample_time, duration) VALUES ('l.csv', 'ab', 'csv', 1, x'00', 't', '[]', 1, 0.1, 0.1)")
+        .await;
+        let log: i64 = sqlx::query_scalar("SELECT id FROM logs")
+            .fetch_one(&other)
+            .await
+            .expect("log id");
+        sqlx::query(
+            "INSERT INTO model_logs (model_id, position, log_id, log_name, log_sha256) \
+             VALUES ($1, 0, $2, 'l.csv', 'ab')",
+        )
+        .bind(id)
+        .bind(log)
+        .execute(&other)
+        .await
+        .expect("a source");
+        let before = seen.version;
+        assert!(
+            !seen.changed(&mut conn).await,
+            "inserts change no stored model"
+        );
+        assert_ne!(seen.version, before, "the inserts were seen as commits");
+
+        for (change, sql) in [
+            ("a rename", "UPDATE models SET name = 'b'"),
+            (
+                "a tag",
+                "INSERT INTO model_tags (model_id, tag) SELECT id, 'x' FROM models",
+            ),
+            ("a tag removed", "DELETE FROM model_tags"),
+            ("its log deleted", "DELETE FROM logs"),
+            ("its deletion", "DELETE FROM models"),
+        ] {
+            exec(sql).await;
+            assert!(seen.changed(&mut conn).await, "{change} was missed");
+            assert!(!seen.changed(&mut conn).await, "{change} seen twice");
+        }
+    }
+
+    /// The PostgreSQL watcher against a real server (`QUADID_TEST_POSTGRES`): the cache is
+    /// off until it listens; a model inserted by another connection keeps what is kept, a
+    /// rename by it is heard at once (one notification, one new generation); when the
+    /// listening connection is killed the cache goes off, and it comes back listening.
+    #[tokio::test]
+    async fn on_postgres_changes_to_stored_models_are_heard_and_a_lost_listener_comes_back() {
+        let Some(admin) = std::env::var("QUADID_TEST_POSTGRES")
+            .ok()
+            .filter(|u| !u.trim().is_empty())
+        else {
+            println!("skipped: set QUADID_TEST_POSTGRES to an admin URL to run this test");
+            return;
+        };
+        let admin_pool = sqlx::PgPool::connect(&admin).await.expect("admin");
+        let name = format!(
+            "quadid_cache_{}_{}",
+            std::process::id(),
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .expect("clock")
+                .subsec_nanos()
+        );
+        // The name is made of letters, digits and underscores only: safe to splice.
+        sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE {name}")))
+            .execute(&admin_pool)
+            .await
+            .expect("create a database");
+        let url = match admin.rfind('/') {
+            Some(at) => format!("{}/{name}", &admin[..at]),
+            None => unreachable!("an admin URL names its database"),
+        };
+        let db = Db::connect(&url, 2).await.expect("open");
+        let Db::Postgres(pool) = &db else {
+            unreachable!("a postgres URL")
+        };
+        let cache = Arc::new(ModelCache::for_db(&db, BUDGET_BYTES));
+        assert!(!cache.keeps(), "off until it listens");
+        let (stop, stopped) = watch::channel(false);
+        let watcher = tokio::spawn({
+            let (cache, pool) = (cache.clone(), pool.clone());
+            async move { listen_postgres(&cache, &pool, stopped).await }
+        });
+        let until = |what: &'static str, cond: &dyn Fn() -> bool| {
+            let started = std::time::Instant::now();
+            let ok = loop {
+                if cond() {
+                    break true;
+                }
+                if started.elapsed() > Duration::from_secs(10) {
+                    break false;
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            };
+            assert!(ok, "not {what} after 10 s");
+        };
+        // A blocking wait would stall this test's single runtime thread, which the watcher
+        // runs on: wait on another thread.
+        let wait = |what: &'static str, cond: Box<dyn Fn() -> bool + Send>| {
+            tokio::task::spawn_blocking(move || until(what, &*cond))
+        };
+        let c = cache.clone();
+        wait("listening", Box::new(move || c.keeps()))
+            .await
+            .expect("wait");
+
+        let id: i64 = sqlx::query_scalar(INSERT_MODEL)
+            .fetch_one(pool)
+            .await
+            .expect("a model");
+        let g = cache.generation();
+        cache.put(id, g, Bytes::from_static(b"kept"));
+        sqlx::query(INSERT_MODEL)
+            .execute(pool)
+            .await
+            .expect("another model");
+        sqlx::query("UPDATE models SET name = 'b' WHERE id = $1")
+            .bind(id)
+            .execute(pool)
+            .await
+            .expect("rename");
+        let c = cache.clone();
+        wait("heard", Box::new(move || c.generation() > g))
+            .await
+            .expect("wait");
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        assert_eq!(cache.generation(), g + 1, "the inserts were announced too");
+        assert_eq!(cache.get(id), None);
+
+        let killed: Vec<bool> = sqlx::query_scalar(
+            "SELECT pg_terminate_backend(pid) FROM pg_stat_activity \
+             WHERE datname = current_database() AND query LIKE 'LISTEN%'",
+        )
+        .fetch_all(pool)
+        .await
+        .expect("terminate the listener");
+        assert_eq!(killed, [true]);
+        let g = cache.generation();
+        // Off when the loss is seen (a new generation), on again (another) when it listens.
+        let c = cache.clone();
+        wait(
+            "back",
+            Box::new(move || c.generation() >= g + 2 && c.keeps()),
+        )
+        .await
+        .expect("wait");
+        let g = cache.generation();
+        cache.put(id, g, Bytes::from_static(b"kept"));
+        assert!(cache.get(id).is_some());
+        sqlx::query("DELETE FROM models")
+            .execute(pool)
+            .await
+            .expect("delete");
+        let c = cache.clone();
+        wait("heard again", Box::new(move || c.get(id).is_none()))
+            .await
+            .expect("wait");
+
+        let _ = stop.send(true);
+        watcher.await.expect("the watcher stops");
+        db.close().await;
     }
 
     fn parsed(rows: usize) -> Arc<FlightLog> {

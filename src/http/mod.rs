@@ -265,7 +265,7 @@ pub struct AppState(Arc<Shared>);
 pub struct Shared {
     pub db: Db,
     pub config: Config,
-    /// Stored models' representations as last read (on SQLite; see [`cache`]).
+    /// Stored models' representations as last read (see [`cache`]).
     models: Arc<cache::ModelCache>,
     /// Stored logs as parsed (see [`cache::LogCache`]).
     logs: Arc<cache::LogCache>,
