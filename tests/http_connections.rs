@@ -50,6 +50,49 @@ async fn a_body_declared_over_the_limit_is_413_before_any_of_it_is_sent() {
     assert_eq!(app.count("logs").await, 0);
 }
 
+/// A body sent in chunks with no declared length: read frame by frame and hashed as it
+/// arrives, its SHA-256 that of the whole file; one that passes the limit in its chunks is
+/// 413, and nothing of it is stored.
+#[tokio::test]
+async fn a_chunked_body_is_hashed_as_it_arrives_and_one_over_the_limit_is_413() {
+    use sha2::{Digest, Sha256};
+    let limit = 32 * 1024;
+    let app = spawn_app_with(Config {
+        body_limit: limit,
+        ..Config::default()
+    })
+    .await;
+    let chunked = |body: &[u8]| {
+        let mut request = b"POST /api/logs?name=chunked.csv HTTP/1.1\r\nHost: 127.0.0.1\r\n\
+            Content-Type: text/csv\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n"
+            .to_vec();
+        for piece in body.chunks(1000) {
+            request.extend_from_slice(format!("{:x}\r\n", piece.len()).as_bytes());
+            request.extend_from_slice(piece);
+            request.extend_from_slice(b"\r\n");
+        }
+        request.extend_from_slice(b"0\r\n\r\n");
+        request
+    };
+    let csv = common::height_log_csv(3);
+    assert!(csv.len() < limit && csv.len() > 3000, "{} bytes", csv.len());
+    let answer = exchange(&app, &chunked(csv.as_bytes())).await;
+    assert!(answer.starts_with("HTTP/1.1 201"), "{answer}");
+    let body = &answer[answer.find("\r\n\r\n").expect("a body") + 4..];
+    let log: serde_json::Value = serde_json::from_str(body).expect("json");
+    let sha: String = Sha256::digest(csv.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(log["sha256"], sha.as_str());
+
+    let big = csv.repeat(limit / csv.len() + 1);
+    let answer = exchange(&app, &chunked(big.as_bytes())).await;
+    assert!(answer.starts_with("HTTP/1.1 413"), "{answer}");
+    assert!(answer.contains("payload_too_large"), "{answer}");
+    assert_eq!(app.count("logs").await, 1);
+}
+
 #[tokio::test]
 async fn a_body_that_trickles_in_is_cut_with_a_408() {
     let app = spawn_app_with(short_timeouts()).await;

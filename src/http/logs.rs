@@ -15,7 +15,6 @@ use axum::extract::{Request, State};
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 
 /// The time column of a CSV upload that names none.
 pub const DEFAULT_TIME_COLUMN: &str = "t";
@@ -63,27 +62,12 @@ async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<(NewLog, Fl
         .time
         .clone()
         .unwrap_or_else(|| DEFAULT_TIME_COLUMN.into());
-    let bytes = upload.bytes;
-    // Parsing a long log and hashing it are CPU work: off the async threads, and behind the
-    // same bounded pool as the fits, so a burst of large uploads cannot exhaust memory.
-    // A large file is hashed on a thread of its own while it is parsed.
-    let (log, sha256, bytes) = state
-        .compute(move || {
-            let hash = || hex(&Sha256::digest(&bytes));
-            let (log, sha256) = if bytes.len() >= HASH_BESIDE_BYTES {
-                std::thread::scope(|scope| {
-                    let sha256 = scope.spawn(hash);
-                    let log = FlightLog::from_bytes(&name, &bytes, &time);
-                    let sha256 = sha256
-                        .join()
-                        .unwrap_or_else(|p| std::panic::resume_unwind(p));
-                    (log, sha256)
-                })
-            } else {
-                (FlightLog::from_bytes(&name, &bytes, &time), hash())
-            };
-            (log, sha256, bytes)
-        })
+    let (bytes, sha256) = (upload.bytes, upload.sha256);
+    // Parsing a long log is CPU work: off the async threads, and behind the same bounded pool
+    // as the fits, so a burst of large uploads cannot exhaust memory. (It was hashed as it
+    // arrived.)
+    let (log, bytes) = state
+        .compute(move || (FlightLog::from_bytes(&name, &bytes, &time), bytes))
         .await?;
     let log = log?;
     for (role, column) in &meta.mapping {
@@ -106,13 +90,6 @@ async fn parse_upload(state: &AppState, upload: Upload) -> AppResult<(NewLog, Fl
         meta,
     };
     Ok((new, log))
-}
-
-/// Uploads at least this large are hashed beside their parsing, not after it.
-const HASH_BESIDE_BYTES: usize = 1 << 20;
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 #[derive(Debug, Deserialize)]

@@ -108,15 +108,30 @@ macro_rules! log_columns {
 }
 
 /// Stores `log` unless a log with the same bytes exists; either way returns the stored log and
-/// whether it is new. The uniqueness of sha256 settles two identical uploads racing, on one
-/// instance or several: the second insert waits for the first and then does nothing.
+/// whether it is new. Bytes already stored are found by their hash first, without taking the
+/// write lock or handing the database the bytes; the uniqueness of sha256 settles two
+/// identical uploads racing, on one instance or several: the second insert waits for the
+/// first and then does nothing.
 pub async fn insert(db: &Db, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
+    if let Some(found) = by_sha256(db, &log.sha256).await? {
+        return Ok((found, false));
+    }
     retrying!(async {
         let mut tx = db.begin_write().await?;
         let stored = insert_in(&mut tx, log).await?;
         tx.commit().await?;
         Ok(stored)
     })
+}
+
+/// The stored log with these bytes, if any.
+async fn by_sha256(db: &Db, sha256: &str) -> Result<Option<StoredLog>, sqlx::Error> {
+    let query = concat!("SELECT ", log_columns!(), " FROM logs WHERE sha256 = $1");
+    let row: Option<LogRow> = on_db!(db, p => sqlx::query_as(query)
+        .bind(sha256)
+        .fetch_optional(p)
+        .await)?;
+    row.map(LogRow::into_log).transpose()
 }
 
 async fn insert_in(tx: &mut Tx, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
