@@ -454,7 +454,8 @@ where
     let (stop, stopped) = watch::channel(false);
     let stop = Arc::new(stop);
     let workers = jobs::start_workers(&state, stopped.clone());
-    let watcher = tokio::spawn(cache::watch_commits(state.clone(), stopped));
+    let watcher = tokio::spawn(cache::watch_commits(state.clone(), stopped.clone()));
+    let checkpoints = tokio::spawn(checkpoint_periodically(db.clone(), stopped));
     let on_signal = stop.clone();
     let served = server::run(listener, app(state), &config, async move {
         shutdown.await;
@@ -467,8 +468,32 @@ where
         let _ = worker.await;
     }
     let _ = watcher.await;
+    let _ = checkpoints.await;
     db.close().await;
     served
+}
+
+/// How often the server checkpoints SQLite's WAL (see [`crate::store::open`]).
+pub const CHECKPOINT_EVERY: Duration = Duration::from_millis(500);
+
+/// Until `stop`, copies SQLite's WAL into the database file every [`CHECKPOINT_EVERY`], off
+/// the requests' path: the connections do not checkpoint when they commit. On PostgreSQL it
+/// returns at once.
+async fn checkpoint_periodically(db: Db, mut stop: watch::Receiver<bool>) {
+    if !matches!(db, Db::Sqlite(_)) {
+        return;
+    }
+    let mut tick = tokio::time::interval(CHECKPOINT_EVERY);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tokio::select! {
+            _ = tick.tick() => {}
+            _ = stop.wait_for(|stopped| *stopped) => return,
+        }
+        if let Err(e) = crate::store::checkpoint(&db).await {
+            tracing::warn!(error = %e, "checkpointing the WAL failed; it is tried again");
+        }
+    }
 }
 
 /// The database `quadid serve` uses: `--db`, else `DATABASE_URL`, else `quadid.db`.
@@ -595,6 +620,53 @@ pub async fn shutdown_signal() {
 #[cfg(test)]
 mod tests {
     use super::{cache, is_origin, redacted, Config};
+
+    /// A commit no longer checkpoints: an 8 MB row (2 000 pages, twice SQLite's automatic
+    /// threshold) stays in the WAL, the file unchanged, until the server's task copies it in
+    /// (within a few of its periods; the test allows 10 s for a loaded machine).
+    #[tokio::test]
+    async fn the_wal_is_checkpointed_by_the_servers_task_not_by_the_commit() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("q.db");
+        let db = crate::store::Db::connect(&path.display().to_string(), 2)
+            .await
+            .expect("open");
+        let crate::store::Db::Sqlite(pool) = &db else {
+            unreachable!("a path is SQLite")
+        };
+        let file = || std::fs::metadata(&path).expect("the file").len();
+        let before = file();
+        let blob = vec![7u8; 8 << 20];
+        sqlx::query(
+            "INSERT INTO logs (name, sha256, format, size, bytes, time_column, columns, samples, \
+             sample_time, duration) VALUES ('l.csv', 'ab', 'csv', 1, $1, 't', '[]', 1, 0.1, 0.1)",
+        )
+        .bind(&blob)
+        .execute(pool)
+        .await
+        .expect("insert");
+        assert_eq!(file(), before, "the commit copied the WAL into the file");
+
+        let (stop, stopped) = tokio::sync::watch::channel(false);
+        let task = tokio::spawn(super::checkpoint_periodically(db.clone(), stopped));
+        let started = std::time::Instant::now();
+        while file() < before + blob.len() as u64 {
+            assert!(
+                started.elapsed() < std::time::Duration::from_secs(10),
+                "not checkpointed after 10 s: {} bytes",
+                file()
+            );
+            tokio::time::sleep(super::CHECKPOINT_EVERY / 5).await;
+        }
+        let _ = stop.send(true);
+        task.await.expect("the task stops");
+        let (frames, copied) = crate::store::checkpoint(&db)
+            .await
+            .expect("checkpoint")
+            .expect("SQLite");
+        assert_eq!(frames, copied, "everything in the WAL is in the file");
+        db.close().await;
+    }
 
     #[test]
     fn origins_are_scheme_host_and_port_only() {

@@ -248,13 +248,19 @@ impl Tx {
 /// WAL lets readers run while one writer commits; `synchronous=NORMAL` is durable against a
 /// killed process in WAL mode (only a power cut can lose the last commits, never corrupt).
 pub async fn open(path: &Path, max_connections: u32) -> Result<SqlitePool, sqlx::Error> {
+    // No connection checkpoints the WAL when it commits: SQLite's automatic checkpoint runs
+    // inside the commit that passes 1 000 pages, so one write in every few (every upload of a
+    // large log) waited for the WAL's copy into the file and its fsync (a 64 MB log: 0.2 s to
+    // write, 0.3 s more to checkpoint). `checkpoint` does it instead, from a task of the
+    // server's own, and SQLite does it when the last connection closes.
     let options = SqliteConnectOptions::new()
         .filename(path)
         .create_if_missing(true)
         .journal_mode(SqliteJournalMode::Wal)
         .synchronous(SqliteSynchronous::Normal)
         .busy_timeout(BUSY_TIMEOUT)
-        .foreign_keys(true);
+        .foreign_keys(true)
+        .pragma("wal_autocheckpoint", "0");
     // A connection to a file cannot drop: sqlx's ping before every acquire would only add a
     // round trip to the connection's worker thread (two context switches) to every request.
     let pool = SqlitePoolOptions::new()
@@ -265,6 +271,19 @@ pub async fn open(path: &Path, max_connections: u32) -> Result<SqlitePool, sqlx:
         .await?;
     MIGRATOR.run(&pool).await.map_err(newer_schema)?;
     Ok(pool)
+}
+
+/// Copies what SQLite's WAL holds into the database file as far as no reader still needs it
+/// (a passive checkpoint: it waits for no reader and no writer). Returns the WAL's frames and
+/// how many of them are now in the file. On PostgreSQL, nothing.
+pub async fn checkpoint(db: &Db) -> Result<Option<(i64, i64)>, sqlx::Error> {
+    let Db::Sqlite(pool) = db else {
+        return Ok(None);
+    };
+    let (_busy, frames, copied): (i64, i64, i64) = sqlx::query_as("PRAGMA wal_checkpoint(PASSIVE)")
+        .fetch_one(pool)
+        .await?;
+    Ok(Some((frames, copied)))
 }
 
 /// Connects to PostgreSQL at `url` and applies the pending migrations under sqlx's advisory
