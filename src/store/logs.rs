@@ -108,13 +108,15 @@ macro_rules! log_columns {
 }
 
 /// Stores `log` unless a log with the same bytes exists; either way returns the stored log and
-/// whether it is new. Bytes already stored are found by their hash first, without taking the
-/// write lock or handing the database the bytes; the uniqueness of sha256 settles two
-/// identical uploads racing, on one instance or several: the second insert waits for the
+/// whether it is new. Large bytes already stored are found by their hash first, without
+/// taking the write lock or handing the database the bytes; the uniqueness of sha256 settles
+/// two identical uploads racing, on one instance or several: the second insert waits for the
 /// first and then does nothing.
 pub async fn insert(db: &Db, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
-    if let Some(found) = by_sha256(db, &log.sha256).await? {
-        return Ok((found, false));
+    if log.bytes.len() >= LOOK_FIRST_BYTES {
+        if let Some(found) = by_sha256(db, &log.sha256).await? {
+            return Ok((found, false));
+        }
     }
     retrying!(async {
         let mut tx = db.begin_write().await?;
@@ -123,6 +125,10 @@ pub async fn insert(db: &Db, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Er
         Ok(stored)
     })
 }
+
+/// Logs at least this large are looked for by their hash before they are inserted: below it,
+/// the insert (which does nothing for bytes already stored) costs less than a query more.
+const LOOK_FIRST_BYTES: usize = 1 << 20;
 
 /// The stored log with these bytes, if any.
 async fn by_sha256(db: &Db, sha256: &str) -> Result<Option<StoredLog>, sqlx::Error> {
@@ -134,15 +140,18 @@ async fn by_sha256(db: &Db, sha256: &str) -> Result<Option<StoredLog>, sqlx::Err
     row.map(LogRow::into_log).transpose()
 }
 
+/// Inserts `log` and returns it as stored, in one statement; the log already stored with the
+/// same bytes when there is one.
 async fn insert_in(tx: &mut Tx, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
     let mapping = (!log.meta.mapping.is_empty()).then(|| to_json(&log.meta.mapping));
     on_tx!(tx, conn => {
-        let inserted: Option<(i64,)> = sqlx::query_as(
+        let inserted: Option<LogRow> = sqlx::query_as(concat!(
             "INSERT INTO logs (name, sha256, format, size, bytes, time_column, columns, samples, \
              sample_time, duration, drone, kp, notes, mapping, reference) \
              VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15) \
-             ON CONFLICT (sha256) DO NOTHING RETURNING id",
-        )
+             ON CONFLICT (sha256) DO NOTHING RETURNING ",
+            log_columns!()
+        ))
         .bind(&log.name)
         .bind(&log.sha256)
         .bind(log.format)
@@ -160,6 +169,9 @@ async fn insert_in(tx: &mut Tx, log: &NewLog) -> Result<(StoredLog, bool), sqlx:
         .bind(log.meta.reference.as_ref().map(|s| s.to_string()))
         .fetch_optional(&mut *conn)
         .await?;
+        if let Some(row) = inserted {
+            return Ok((row.into_log()?, true));
+        }
         let row: LogRow = sqlx::query_as(concat!(
             "SELECT ",
             log_columns!(),
@@ -168,7 +180,7 @@ async fn insert_in(tx: &mut Tx, log: &NewLog) -> Result<(StoredLog, bool), sqlx:
         .bind(&log.sha256)
         .fetch_one(&mut *conn)
         .await?;
-        Ok((row.into_log()?, inserted.is_some()))
+        Ok((row.into_log()?, false))
     })
 }
 
