@@ -1,10 +1,13 @@
 //! The `logs` table: uploaded flight logs, their raw bytes and what parsing them found.
 
-use super::{from_json, on_db, on_tx, retrying, to_json, Db, Page, Tx};
+use super::{from_json, on_db, on_tx, retrying, to_json, write_turn, Db, Page, Tx, WriteTurn};
 use crate::log::{LogMeta, ReferenceSchedule};
 use serde::Serialize;
-use sqlx::FromRow;
-use std::collections::BTreeMap;
+use sqlx::{FromRow, SqlitePool};
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use tokio::sync::oneshot;
 
 /// A parsed, validated upload about to be stored.
 #[derive(Debug, Clone)]
@@ -112,11 +115,15 @@ macro_rules! log_columns {
 /// taking the write lock or handing the database the bytes; the uniqueness of sha256 settles
 /// two identical uploads racing, on one instance or several: the second insert waits for the
 /// first and then does nothing.
+///
+/// On SQLite, logs under [`LOOK_FIRST_BYTES`] are inserted in groups ([`insert_grouped`]).
 pub async fn insert(db: &Db, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
     if log.bytes.len() >= LOOK_FIRST_BYTES {
         if let Some(found) = by_sha256(db, &log.sha256).await? {
             return Ok((found, false));
         }
+    } else if let Db::Sqlite(pool) = db {
+        return insert_grouped(pool, log).await;
     }
     retrying!(async {
         let mut tx = db.begin_write().await?;
@@ -129,6 +136,121 @@ pub async fn insert(db: &Db, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Er
 /// Logs at least this large are looked for by their hash before they are inserted: below it,
 /// the insert (which does nothing for bytes already stored) costs less than a query more.
 const LOOK_FIRST_BYTES: usize = 1 << 20;
+
+/// What an insert gives back: the log as stored, and whether it is new.
+type Inserted = Result<(StoredLog, bool), sqlx::Error>;
+
+/// A small log waiting for its insert, and where its result goes.
+struct Waiting {
+    log: NewLog,
+    done: oneshot::Sender<Inserted>,
+}
+
+/// The small logs waiting for their insert into one SQLite file, and whether a writer task is
+/// inserting them.
+#[derive(Default)]
+struct Queue {
+    waiting: Vec<Waiting>,
+    writing: bool,
+}
+
+/// The queue of the SQLite file `path`.
+fn queue(path: &Path) -> Arc<Mutex<Queue>> {
+    static QUEUES: std::sync::LazyLock<Mutex<HashMap<PathBuf, Arc<Mutex<Queue>>>>> =
+        std::sync::LazyLock::new(Default::default);
+    lock(&QUEUES).entry(path.to_path_buf()).or_default().clone()
+}
+
+/// Group commit: the log joins the file's queue, and one writer task (started when the queue
+/// fills from empty, ended when it is empty again) inserts everything waiting, in one
+/// transaction under the file's write turn (a statement each, one commit for all), and gives
+/// each its result once that is committed. Under a burst of uploads the commits, and the
+/// round trips to SQLite's worker thread that begin and commit each, are shared; alone, a log
+/// is inserted as before. A request given up meanwhile does not break off the others' inserts.
+async fn insert_grouped(pool: &SqlitePool, log: &NewLog) -> Inserted {
+    let path = pool.connect_options().get_filename().to_path_buf();
+    let queue = queue(&path);
+    let (done, result) = oneshot::channel();
+    let start_writer = {
+        let mut q = lock(&queue);
+        q.waiting.push(Waiting {
+            log: log.clone(),
+            done,
+        });
+        !std::mem::replace(&mut q.writing, true)
+    };
+    if start_writer {
+        tokio::spawn(write_queue(pool.clone(), path, queue));
+    }
+    result
+        .await
+        .unwrap_or_else(|_| Err(sqlx::Error::WorkerCrashed))
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// The writer task of one file's queue: takes everything waiting, inserts it, and again,
+/// until the queue is empty.
+async fn write_queue(pool: SqlitePool, path: PathBuf, queue: Arc<Mutex<Queue>>) {
+    loop {
+        let batch = {
+            let mut q = lock(&queue);
+            if q.waiting.is_empty() {
+                q.writing = false;
+                return;
+            }
+            std::mem::take(&mut q.waiting)
+        };
+        let turn = write_turn(&path).await;
+        insert_batch(&pool, &path, turn, batch).await;
+    }
+}
+
+/// Inserts `batch` in one transaction under `turn`, and gives each its result once it is
+/// committed. Should the transaction fail (a statement's error, or the commit), each log is
+/// then inserted in a transaction of its own, so one that cannot be stored fails alone.
+async fn insert_batch(pool: &SqlitePool, path: &Path, turn: WriteTurn, batch: Vec<Waiting>) {
+    let mut turn = Some(turn);
+    let together = retrying!(async {
+        let turn = match turn.take() {
+            Some(turn) => turn,
+            None => write_turn(path).await,
+        };
+        let mut tx = Tx::Sqlite(pool.begin_with("BEGIN IMMEDIATE").await?, turn);
+        let mut stored = Vec::with_capacity(batch.len());
+        for waiting in &batch {
+            stored.push(insert_in(&mut tx, &waiting.log).await?);
+        }
+        tx.commit().await?;
+        Ok::<_, sqlx::Error>(stored)
+    });
+    match together {
+        Ok(stored) => {
+            for (waiting, stored) in batch.into_iter().zip(stored) {
+                let _ = waiting.done.send(Ok(stored));
+            }
+        }
+        Err(e) if batch.len() == 1 => {
+            if let Some(waiting) = batch.into_iter().next() {
+                let _ = waiting.done.send(Err(e));
+            }
+        }
+        Err(_) => {
+            for waiting in batch {
+                let alone = retrying!(async {
+                    let turn = write_turn(path).await;
+                    let mut tx = Tx::Sqlite(pool.begin_with("BEGIN IMMEDIATE").await?, turn);
+                    let stored = insert_in(&mut tx, &waiting.log).await?;
+                    tx.commit().await?;
+                    Ok::<_, sqlx::Error>(stored)
+                });
+                let _ = waiting.done.send(alone);
+            }
+        }
+    }
+}
 
 /// The stored log with these bytes, if any.
 async fn by_sha256(db: &Db, sha256: &str) -> Result<Option<StoredLog>, sqlx::Error> {
@@ -259,4 +381,121 @@ pub async fn delete(db: &Db, id: i64) -> Result<bool, sqlx::Error> {
         tx.commit().await?;
         Ok::<_, sqlx::Error>(done > 0)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn log(k: usize, format: &'static str) -> NewLog {
+        NewLog {
+            name: format!("l{k}.csv"),
+            sha256: format!("{k:064x}"),
+            format,
+            bytes: format!("t,h\n0,{k}\n").into_bytes(),
+            time_column: "t".into(),
+            columns: vec!["t".into(), "h".into()],
+            samples: 1,
+            sample_time: 0.01,
+            duration: 0.0,
+            meta: LogMeta::default(),
+        }
+    }
+
+    /// Inserts that wait in the queue go in together, as they would have one by one: ten
+    /// distinct logs all new, each its own id; then, in one batch, each distinct log once (the
+    /// copy inserted beside it finds it, not new), and one the database refuses (a format its
+    /// CHECK does not allow) fails alone, the others stored. The queue is marked as written,
+    /// so that nothing is taken before all have joined, and then its writer is started.
+    #[tokio::test]
+    async fn logs_waiting_in_the_queue_are_inserted_together_and_a_bad_one_fails_alone() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let db = Db::connect(&dir.path().join("q.db").display().to_string(), 4)
+            .await
+            .expect("open");
+        let Db::Sqlite(pool) = &db else {
+            unreachable!("a path is SQLite")
+        };
+        let path = pool.connect_options().get_filename().to_path_buf();
+        let q = queue(&path);
+        let write_when_queued = |n: usize| {
+            let (pool, path, q) = (pool.clone(), path.clone(), q.clone());
+            async move {
+                let started = std::time::Instant::now();
+                while lock(&q).waiting.len() < n {
+                    assert!(
+                        started.elapsed().as_secs() < 10,
+                        "the inserts did not queue"
+                    );
+                    tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+                }
+                tokio::spawn(write_queue(pool, path, q));
+            }
+        };
+        // Ten good logs in one transaction: all new, each its own id.
+        lock(&q).writing = true;
+        let good: Vec<_> = (100..110)
+            .map(|k| {
+                let (db, log) = (db.clone(), log(k, "csv"));
+                tokio::spawn(async move { insert(&db, &log).await })
+            })
+            .collect();
+        write_when_queued(10).await;
+        let mut first = Vec::new();
+        for task in good {
+            let (stored, new) = task.await.expect("task").expect("stored");
+            assert!(new);
+            first.push(stored.id);
+        }
+        first.sort();
+        first.dedup();
+        assert_eq!(first.len(), 10);
+
+        let started = std::time::Instant::now();
+        while lock(&q).writing {
+            assert!(started.elapsed().as_secs() < 10, "the writer did not end");
+            tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+        }
+        lock(&q).writing = true;
+        let mut tasks = Vec::new();
+        for k in 0..20 {
+            for copy in 0..2 {
+                let format = if k == 7 && copy == 0 { "xyz" } else { "csv" };
+                let (db, log) = (db.clone(), log(k, format));
+                tasks.push(tokio::spawn(async move { (k, insert(&db, &log).await) }));
+            }
+        }
+        write_when_queued(40).await;
+        let mut ids: HashMap<String, Vec<(i64, bool)>> = HashMap::new();
+        let mut refused = 0;
+        for task in tasks {
+            match task.await.expect("task") {
+                (_, Ok((stored, new))) => {
+                    ids.entry(stored.sha256).or_default().push((stored.id, new))
+                }
+                (7, Err(e)) => {
+                    refused += 1;
+                    assert!(e.to_string().contains("CHECK"), "{e}");
+                }
+                (k, Err(e)) => panic!("log {k}: {e}"),
+            }
+        }
+        assert_eq!(refused, 1);
+        let stored: i64 = sqlx::query_scalar("SELECT count(*) FROM logs")
+            .fetch_one(pool)
+            .await
+            .expect("count");
+        assert_eq!(stored, 30);
+        assert_eq!(ids.len(), 20);
+        for (sha, mut got) in ids {
+            got.sort_by_key(|(_, new)| !new);
+            let copies = if sha == log(7, "csv").sha256 { 1 } else { 2 };
+            assert_eq!(got.len(), copies, "{sha}: {got:?}");
+            assert!(got[0].1, "{sha}: none of {got:?} was new");
+            assert!(
+                got[1..].iter().all(|&(id, new)| id == got[0].0 && !new),
+                "{sha}: {got:?}"
+            );
+        }
+    }
 }
