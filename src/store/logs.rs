@@ -116,7 +116,7 @@ macro_rules! log_columns {
 /// two identical uploads racing, on one instance or several: the second insert waits for the
 /// first and then does nothing.
 ///
-/// On SQLite, logs under [`LOOK_FIRST_BYTES`] are inserted in groups ([`insert_grouped`]).
+/// On SQLite, logs under `LOOK_FIRST_BYTES` are inserted in groups (`insert_grouped`).
 pub async fn insert(db: &Db, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
     if log.bytes.len() >= LOOK_FIRST_BYTES {
         if let Some(found) = by_sha256(db, &log.sha256).await? {
@@ -194,11 +194,32 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 /// The writer task of one file's queue: takes everything waiting, inserts it, and again,
 /// until the queue is empty.
 async fn write_queue(pool: SqlitePool, path: PathBuf, queue: Arc<Mutex<Queue>>) {
+    /// Should the task end any other way than by finding the queue empty (a panic, the
+    /// runtime shutting down), the logs still waiting are let go (each insert then fails
+    /// rather than waits for ever) and the next log starts a writer again.
+    struct Ended {
+        queue: Arc<Mutex<Queue>>,
+        emptied: bool,
+    }
+    impl Drop for Ended {
+        fn drop(&mut self) {
+            if !self.emptied {
+                let mut q = lock(&self.queue);
+                q.waiting.clear();
+                q.writing = false;
+            }
+        }
+    }
+    let mut ended = Ended {
+        queue: queue.clone(),
+        emptied: false,
+    };
     loop {
         let batch = {
             let mut q = lock(&queue);
             if q.waiting.is_empty() {
                 q.writing = false;
+                ended.emptied = true;
                 return;
             }
             std::mem::take(&mut q.waiting)
