@@ -234,19 +234,7 @@ async fn write_queue(pool: SqlitePool, path: PathBuf, queue: Arc<Mutex<Queue>>) 
 /// then inserted in a transaction of its own, so one that cannot be stored fails alone.
 async fn insert_batch(pool: &SqlitePool, path: &Path, turn: WriteTurn, batch: Vec<Waiting>) {
     let mut turn = Some(turn);
-    let together = retrying!(async {
-        let turn = match turn.take() {
-            Some(turn) => turn,
-            None => write_turn(path).await,
-        };
-        let mut tx = Tx::Sqlite(pool.begin_with("BEGIN IMMEDIATE").await?, turn);
-        let mut stored = Vec::with_capacity(batch.len());
-        for waiting in &batch {
-            stored.push(insert_in(&mut tx, &waiting.log).await?);
-        }
-        tx.commit().await?;
-        Ok::<_, sqlx::Error>(stored)
-    });
+    let together = retrying!(insert_together(pool, path, turn.take(), &batch));
     match together {
         Ok(stored) => {
             for (waiting, stored) in batch.into_iter().zip(stored) {
@@ -260,17 +248,32 @@ async fn insert_batch(pool: &SqlitePool, path: &Path, turn: WriteTurn, batch: Ve
         }
         Err(_) => {
             for waiting in batch {
-                let alone = retrying!(async {
-                    let turn = write_turn(path).await;
-                    let mut tx = Tx::Sqlite(pool.begin_with("BEGIN IMMEDIATE").await?, turn);
-                    let stored = insert_in(&mut tx, &waiting.log).await?;
-                    tx.commit().await?;
-                    Ok::<_, sqlx::Error>(stored)
-                });
-                let _ = waiting.done.send(alone);
+                let alone = std::slice::from_ref(&waiting);
+                let stored = retrying!(insert_together(pool, path, None, alone));
+                let _ = waiting.done.send(stored.map(|mut one| one.remove(0)));
             }
         }
     }
+}
+
+/// The logs of `batch` inserted in one transaction, under `turn` or the file's next.
+async fn insert_together(
+    pool: &SqlitePool,
+    path: &Path,
+    turn: Option<WriteTurn>,
+    batch: &[Waiting],
+) -> Result<Vec<(StoredLog, bool)>, sqlx::Error> {
+    let turn = match turn {
+        Some(turn) => turn,
+        None => write_turn(path).await,
+    };
+    let mut tx = Tx::Sqlite(pool.begin_with("BEGIN IMMEDIATE").await?, turn);
+    let mut stored = Vec::with_capacity(batch.len());
+    for waiting in batch {
+        stored.push(insert_in(&mut tx, &waiting.log).await?);
+    }
+    tx.commit().await?;
+    Ok(stored)
 }
 
 /// The stored log with these bytes, if any.
