@@ -49,13 +49,17 @@ pub async fn checks(State(state): State<AppState>, req: Request, next: Next) -> 
     json_error_shape(&method, &uri, response).await
 }
 
-/// A body whose `Content-Length` is over the limit is refused at once, not after it arrived.
-fn limit_declared_body(limit: usize, headers: &HeaderMap) -> Option<Response> {
-    let declared = headers
+/// The body's length as its `Content-Length` declares it, when it declares one.
+pub(super) fn declared_length(headers: &HeaderMap) -> Option<u64> {
+    headers
         .get(header::CONTENT_LENGTH)
         .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.trim().parse::<u64>().ok());
-    declared
+        .and_then(|v| v.trim().parse::<u64>().ok())
+}
+
+/// A body whose `Content-Length` is over the limit is refused at once, not after it arrived.
+fn limit_declared_body(limit: usize, headers: &HeaderMap) -> Option<Response> {
+    declared_length(headers)
         .is_some_and(|n| n > limit as u64)
         .then(|| AppError::PayloadTooLarge { limit }.into_response())
 }

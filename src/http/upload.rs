@@ -68,16 +68,6 @@ fn hex(bytes: &[u8]) -> String {
     out
 }
 
-/// The body's declared length, when it has one (a hint for the buffer only: the limit is
-/// enforced on the bytes that arrive).
-fn declared_length(req: &Request, limit: usize) -> usize {
-    req.headers()
-        .get(axum::http::header::CONTENT_LENGTH)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.trim().parse::<usize>().ok())
-        .map_or(0, |n| n.min(limit))
-}
-
 /// Reads the body in whichever form it came.
 pub async fn read_upload(state: &AppState, req: Request) -> AppResult<Upload> {
     let found = content_type(req.headers());
@@ -97,7 +87,10 @@ pub async fn read_upload(state: &AppState, req: Request) -> AppResult<Upload> {
             .map_err(|e| body_rejection(e.status(), e.body_text(), found.clone(), limit))?;
         read_multipart(multipart, fields, found, limit).await
     } else if RAW_TYPES.contains(&mime.as_str()) {
-        let mut file = Hashed::with_capacity(declared_length(&req, limit));
+        // The declared length is a hint for the buffer only: the limit is enforced on the
+        // bytes that arrive.
+        let declared = super::guard::declared_length(req.headers()).unwrap_or(0);
+        let mut file = Hashed::with_capacity(declared.min(limit as u64) as usize);
         // Within the limit set by `DefaultBodyLimit`, as `Bytes::from_request` reads it.
         let mut body = req.with_limited_body().into_body();
         while let Some(frame) = body.frame().await {
