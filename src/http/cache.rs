@@ -286,8 +286,8 @@ async fn listen_postgres(
     mut stop: watch::Receiver<bool>,
 ) {
     let mut pause = Duration::from_millis(50);
+    // Off from the start on PostgreSQL (`for_db`), and switched off below after each loss.
     loop {
-        models.set_live(false);
         let subscribe = async {
             let own = sqlx::postgres::PgPoolOptions::new()
                 .max_connections(1)
