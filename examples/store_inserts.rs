@@ -34,7 +34,7 @@ async fn main() {
                     duration: 20.0,
                     meta: LogMeta::default(),
                 };
-                logs::insert(&db, &log).await.expect("insert");
+                logs::insert(&db, log).await.expect("insert");
             }
         });
     }

@@ -30,17 +30,15 @@ impl From<LogError> for AppError {
 pub async fn create_log(State(state): State<AppState>, req: Request) -> AppResult<Response> {
     let upload = read_upload(&state, req).await?;
     let (new, parsed) = parse_upload(&state, upload).await?;
-    let (log, is_new) = store::logs::insert(&state.db, &new).await?;
     // The first fit of a log just uploaded need not parse it again. (Keyed by what it was
     // parsed with: bytes stored before under another name keep their own key.)
-    state.logs.put(
-        LogKey {
-            sha256: new.sha256.clone(),
-            name: new.name.clone(),
-            time_column: new.time_column.clone(),
-        },
-        std::sync::Arc::new(parsed),
-    );
+    let key = LogKey {
+        sha256: new.sha256.clone(),
+        name: new.name.clone(),
+        time_column: new.time_column.clone(),
+    };
+    let (log, is_new) = store::logs::insert(&state.db, new).await?;
+    state.logs.put(key, std::sync::Arc::new(parsed));
     if is_new {
         Ok(created(&format!("/api/logs/{}", log.id), &log))
     } else {

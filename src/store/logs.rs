@@ -117,7 +117,7 @@ macro_rules! log_columns {
 /// first and then does nothing.
 ///
 /// On SQLite, logs under `LOOK_FIRST_BYTES` are inserted in groups (`insert_grouped`).
-pub async fn insert(db: &Db, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
+pub async fn insert(db: &Db, log: NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
     if log.bytes.len() >= LOOK_FIRST_BYTES {
         if let Some(found) = by_sha256(db, &log.sha256).await? {
             return Ok((found, false));
@@ -127,7 +127,7 @@ pub async fn insert(db: &Db, log: &NewLog) -> Result<(StoredLog, bool), sqlx::Er
     }
     retrying!(async {
         let mut tx = db.begin_write().await?;
-        let stored = insert_in(&mut tx, log).await?;
+        let stored = insert_in(&mut tx, &log).await?;
         tx.commit().await?;
         Ok(stored)
     })
@@ -167,16 +167,13 @@ fn queue(path: &Path) -> Arc<Mutex<Queue>> {
 /// each its result once that is committed. Under a burst of uploads the commits, and the
 /// round trips to SQLite's worker thread that begin and commit each, are shared; alone, a log
 /// is inserted as before. A request given up meanwhile does not break off the others' inserts.
-async fn insert_grouped(pool: &SqlitePool, log: &NewLog) -> Inserted {
+async fn insert_grouped(pool: &SqlitePool, log: NewLog) -> Inserted {
     let path = pool.connect_options().get_filename().to_path_buf();
     let queue = queue(&path);
     let (done, result) = oneshot::channel();
     let start_writer = {
         let mut q = lock(&queue);
-        q.waiting.push(Waiting {
-            log: log.clone(),
-            done,
-        });
+        q.waiting.push(Waiting { log, done });
         !std::mem::replace(&mut q.writing, true)
     };
     if start_writer {
@@ -276,10 +273,12 @@ async fn insert_together(
     Ok(stored)
 }
 
+/// The stored log with the bytes whose SHA-256 is `$1`.
+const BY_SHA256: &str = concat!("SELECT ", log_columns!(), " FROM logs WHERE sha256 = $1");
+
 /// The stored log with these bytes, if any.
 async fn by_sha256(db: &Db, sha256: &str) -> Result<Option<StoredLog>, sqlx::Error> {
-    let query = concat!("SELECT ", log_columns!(), " FROM logs WHERE sha256 = $1");
-    let row: Option<LogRow> = on_db!(db, p => sqlx::query_as(query)
+    let row: Option<LogRow> = on_db!(db, p => sqlx::query_as(BY_SHA256)
         .bind(sha256)
         .fetch_optional(p)
         .await)?;
@@ -318,11 +317,7 @@ async fn insert_in(tx: &mut Tx, log: &NewLog) -> Result<(StoredLog, bool), sqlx:
         if let Some(row) = inserted {
             return Ok((row.into_log()?, true));
         }
-        let row: LogRow = sqlx::query_as(concat!(
-            "SELECT ",
-            log_columns!(),
-            " FROM logs WHERE sha256 = $1"
-        ))
+        let row: LogRow = sqlx::query_as(BY_SHA256)
         .bind(&log.sha256)
         .fetch_one(&mut *conn)
         .await?;
@@ -461,7 +456,7 @@ mod tests {
         let good: Vec<_> = (100..110)
             .map(|k| {
                 let (db, log) = (db.clone(), log(k, "csv"));
-                tokio::spawn(async move { insert(&db, &log).await })
+                tokio::spawn(async move { insert(&db, log).await })
             })
             .collect();
         write_when_queued(10).await;
@@ -486,7 +481,7 @@ mod tests {
             for copy in 0..2 {
                 let format = if k == 7 && copy == 0 { "xyz" } else { "csv" };
                 let (db, log) = (db.clone(), log(k, format));
-                tasks.push(tokio::spawn(async move { (k, insert(&db, &log).await) }));
+                tasks.push(tokio::spawn(async move { (k, insert(&db, log).await) }));
             }
         }
         write_when_queued(40).await;
