@@ -327,3 +327,48 @@ fn a_height_record_that_starts_in_motion_is_fitted_from_its_estimated_start() {
         checked.fit_percent
     );
 }
+
+/// The sample data's height step sampled 20 000 times in 25 s (1.25 ms), the record starting
+/// in hover: with the initial states free, the fit must find what the rest fit finds. The
+/// state-variable filters then see the hover as a transient from zero, and from their estimate
+/// alone (10.6/(s² + 14 s + 10.6)) the fit crawled to its iteration limit at 93.8 % against
+/// the rest fit's 97.3 %. Tolerance: `estimate` contains every start `rest` can express up to
+/// the offset (here G(0)·h₀, within noise of h₀), so its fit % may differ from rest's only by
+/// that offset's share, well under 0.05 points on 20 000 samples of 5 mm noise.
+#[test]
+fn a_finely_sampled_record_from_hover_fits_as_well_with_its_states_free() {
+    use quadid::synth::{height_log, sample_height_truth, HeightTruth};
+    let truth = HeightTruth {
+        dt: 25.0 / 20_000.0,
+        ..sample_height_truth()
+    };
+    let csv = height_log(&truth).to_csv();
+    let log = FlightLog::from_csv("fine.csv", csv.as_bytes(), "t").expect("valid");
+    let o = |initial| TfOptions {
+        input: "h_ref".into(),
+        output: "h".into(),
+        noise: identify::NoiseKind::White,
+        initial,
+        ..Default::default()
+    };
+    let fit = |initial| {
+        identify::fit_tf(std::slice::from_ref(&log), &o(initial))
+            .expect("fits")
+            .remove(0)
+    };
+    let (rest, free) = (fit(InitialCondition::Rest), fit(InitialCondition::Estimate));
+    assert!(
+        matches!(free.status, identify::FitStatus::Converged),
+        "{:?} after {} iterations",
+        free.status,
+        free.iterations
+    );
+    assert!(
+        free.fit_percent > rest.fit_percent - 0.05,
+        "estimate {} against rest {}: {:?} {:?}",
+        free.fit_percent,
+        rest.fit_percent,
+        free.num,
+        free.den
+    );
+}

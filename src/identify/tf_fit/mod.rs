@@ -232,7 +232,7 @@ pub fn estimate(
     settings: &LmSettings,
 ) -> Result<Estimate, IdentifyError> {
     if s.initial != InitialCondition::Auto {
-        let mut e = estimate_nested(exps, s, settings)?;
+        let mut e = estimate_nested(exps, s, settings, None)?;
         e.initial_choice = format!("{} as asked", s.initial.as_str());
         return Ok(e);
     }
@@ -252,7 +252,17 @@ pub fn estimate(
                 continue;
             }
         }
-        match estimate_nested(exps, &si, settings) {
+        // The rest fit's model with the initial states it leaves (by least squares) is a
+        // second start for `estimate`: near its optimum when the record starts near rest,
+        // where a start of its own can leave the fit crawling along the initial states.
+        let rest = fits
+            .iter()
+            .find(|e| e.initial == InitialCondition::Rest && !failed(e))
+            .map(|e| e.lm.theta[..Layout::new(s, exps.len()).offsets].to_vec());
+        let hint = (initial == InitialCondition::Estimate)
+            .then_some(rest.as_deref())
+            .flatten();
+        match estimate_nested(exps, &si, settings, hint) {
             Ok(e) => fits.push(e),
             Err(err) if fits.is_empty() && initial == InitialCondition::Estimate => {
                 return Err(err)
@@ -335,8 +345,9 @@ fn estimate_nested(
     exps: &[Experiment],
     s: &Structure,
     settings: &LmSettings,
+    model_start: Option<&[f64]>,
 ) -> Result<Estimate, IdentifyError> {
-    let own = estimate_from(exps, s, settings, None)?;
+    let own = estimate_from(exps, s, settings, None, model_start)?;
     if s.zeros == 0 || s.unit_dc_gain {
         return Ok(own);
     }
@@ -344,13 +355,12 @@ fn estimate_nested(
         zeros: s.zeros - 1,
         ..*s
     };
-    let Ok(nested) = estimate_nested(exps, &smaller, settings) else {
+    let Ok(nested) = estimate_nested(exps, &smaller, settings, None) else {
         return Ok(own);
     };
     let mut start = vec![0.0];
     start.extend_from_slice(&nested.lm.theta);
-    let from_nested = estimate_from(exps, s, settings, Some(start))?;
-    let failed = |e: &Estimate| matches!(e.lm.status, FitStatus::Failed { .. });
+    let from_nested = estimate_from(exps, s, settings, Some(start), None)?;
     Ok(
         if !failed(&from_nested) && (failed(&own) || from_nested.raw_sse < own.raw_sse) {
             from_nested
@@ -373,11 +383,20 @@ fn enough_samples(exps: &[Experiment], needed: usize) -> Result<(), IdentifyErro
     }
 }
 
+fn failed(e: &Estimate) -> bool {
+    matches!(e.lm.status, FitStatus::Failed { .. })
+}
+
+/// One fit from `start` (else the state-variable-filter estimate). `model_start`, the model
+/// part of θ (numerator, denominator, delay) of another fit, is a second start, completed by
+/// the initial condition's own least-squares values: the fit starts from whichever of the two
+/// has the lower output error.
 fn estimate_from(
     exps: &[Experiment],
     s: &Structure,
     settings: &LmSettings,
     start: Option<Vec<f64>>,
+    model_start: Option<&[f64]>,
 ) -> Result<Estimate, IdentifyError> {
     let layout = Layout::new(s, exps.len());
     enough_samples(exps, layout.len() + 2)?;
@@ -386,9 +405,42 @@ fn estimate_from(
         structure: *s,
         layout,
     };
-    let theta0 = start
-        .filter(|t| t.len() == layout.len())
-        .unwrap_or_else(|| initial_estimate(&problem));
+    let start = start.filter(|t| t.len() == layout.len());
+    // With the initial states free, the state-variable filters see the record as it is, its
+    // start a transient in the estimate; the estimate from the deviations from the first
+    // sample (the rest start's) is the second start when no other is given. On a record that
+    // starts near rest it is much the better (20 000 samples of a step: 2.4/(s² + 3.1 s + 2.4)
+    // against 10.6/(s² + 14 s + 10.6), and 121 iterations from the first).
+    let rest_model = (s.initial == InitialCondition::Estimate
+        && start.is_none()
+        && model_start.is_none())
+    .then(|| {
+        let rest = OutputError {
+            exps,
+            structure: Structure {
+                initial: InitialCondition::Rest,
+                ..*s
+            },
+            layout: Layout::new(
+                &Structure {
+                    initial: InitialCondition::Rest,
+                    ..*s
+                },
+                exps.len(),
+            ),
+        };
+        initial_estimate(&rest)[..layout.offsets].to_vec()
+    });
+    let model_start = model_start.or(rest_model.as_deref());
+    let theta0 = start.unwrap_or_else(|| initial_estimate(&problem));
+    let theta0 = match model_start.filter(|m| m.len() == layout.offsets) {
+        Some(m) => {
+            let mut other = m.to_vec();
+            svf::push_initial(&problem, &mut other);
+            lower_output_error(&problem, theta0, other)
+        }
+        None => theta0,
+    };
     let (lower, upper) = bounds(&problem);
     let pem = noise::minimize(
         &problem,
@@ -424,6 +476,22 @@ fn estimate_from(
         fit_percent,
         predictions,
     })
+}
+
+/// Of two starts, the one with the lower output error (the first when the second cannot be
+/// simulated).
+fn lower_output_error(problem: &OutputError, first: Vec<f64>, second: Vec<f64>) -> Vec<f64> {
+    let mut r = vec![0.0; problem.len()];
+    let mut sse = |t: &[f64]| {
+        problem
+            .eval(t, &mut r)
+            .then(|| r.iter().map(|v| v * v).sum::<f64>())
+    };
+    match (sse(&first), sse(&second)) {
+        (Some(a), Some(b)) if b < a => second,
+        (None, Some(_)) => second,
+        _ => first,
+    }
 }
 
 /// The simulated output of every experiment at θ (NaN where it cannot be simulated).

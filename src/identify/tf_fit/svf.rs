@@ -368,7 +368,7 @@ mod tests {
         s: &Structure,
         case: &str,
     ) -> (Estimate, f64, bool) {
-        let chosen = estimate_from(exps, s, &LmSettings::default(), None).expect("fits");
+        let chosen = estimate_from(exps, s, &LmSettings::default(), None, None).expect("fits");
         let ends = ladder_fits(exps, s);
         let best = ends.iter().fold(f64::INFINITY, |a, e| a.min(e.1));
         assert!(
@@ -411,7 +411,7 @@ mod tests {
                     })
                     .min_by(|a, b| a.0.total_cmp(&b.0))?
                     .1;
-                let fit = estimate_from(exps, s, &LmSettings::default(), Some(start)).ok()?;
+                let fit = estimate_from(exps, s, &LmSettings::default(), Some(start), None).ok()?;
                 let failed = matches!(fit.lm.status, FitStatus::Failed { .. });
                 (!failed).then_some((lambda, fit.lm.sse))
             })
