@@ -139,11 +139,34 @@ impl OutputError<'_> {
     }
 
     /// The initial states of θ by linear least squares, the rest of θ held: the output is
-    /// linear in x0 (the free responses from each unit state).
+    /// linear in x0 (the free responses from each unit state). On uniform grids the weighted
+    /// errors from x0 = 0 and their x0 columns come from one pass of the fit's own recursion,
+    /// each experiment's states solved from its own rows; otherwise from n + 1 general
+    /// simulations of each experiment. Either way the rows are weighted as the fit's.
     fn fit_initial_states(&self, th: &mut [f64]) {
         let l = self.layout;
         if self.structure.initial != InitialCondition::Estimate {
             return;
+        }
+        let at = l.offsets..l.offsets + l.na * self.exps.len();
+        let mut zero = th.to_vec();
+        zero[at.clone()].iter_mut().for_each(|v| *v = 0.0);
+        let mut r = vec![0.0; self.len()];
+        let mut cols = Mat::zeros(r.len(), at.len());
+        match sens::initial_state_columns(self, &zero, &mut r, &mut cols) {
+            Some(true) => {
+                // min ‖r + C·x0‖²: the columns of different experiments never share a row, so
+                // one solve is each experiment's own.
+                let inf = vec![f64::INFINITY; at.len()];
+                let ninf = vec![f64::NEG_INFINITY; at.len()];
+                let b: Vec<f64> = r.iter().map(|v| -v).collect();
+                if let Ok(x) = qp::bounded_least_squares(&cols, &b, &ninf, &inf, &[]) {
+                    th[at].copy_from_slice(&x);
+                }
+                return;
+            }
+            Some(false) => return,
+            None => {}
         }
         let Some(g) = self.model(th) else { return };
         let ss = StateSpace::from_tf(&g);
@@ -164,8 +187,12 @@ impl OutputError<'_> {
             let rows: Vec<usize> = (0..exp.time.len())
                 .filter(|&k| exp.weight[k] > 0.0)
                 .collect();
-            let a = Mat::from_fn(rows.len(), l.na, |r, c| basis[c][rows[r]]);
-            let b: Vec<f64> = rows.iter().map(|&k| exp.output[k] - forced[k]).collect();
+            let w = &exp.weight;
+            let a = Mat::from_fn(rows.len(), l.na, |r, c| w[rows[r]] * basis[c][rows[r]]);
+            let b: Vec<f64> = rows
+                .iter()
+                .map(|&k| w[k] * (exp.output[k] - forced[k]))
+                .collect();
             let inf = vec![f64::INFINITY; l.na];
             let ninf = vec![f64::NEG_INFINITY; l.na];
             if let Ok(x) = qp::bounded_least_squares(&a, &b, &ninf, &inf, &[]) {

@@ -140,6 +140,36 @@ pub(super) fn residuals(
     out: &mut [f64],
     jac: Option<&mut Mat<f64>>,
 ) -> Option<bool> {
+    recursion(p, th, out, Wanted::from(jac))
+}
+
+/// The weighted output errors at θ and, with the initial states free, their derivatives in
+/// each experiment's initial state alone (the columns wₖ·C·Φᵏ, experiment e's in columns
+/// e·n … e·n + n − 1 and zero outside its rows): the output is linear in x₀, so these give the
+/// least-squares initial states from one pass. `None` as for [`residuals`].
+pub(super) fn initial_state_columns(
+    p: &OutputError,
+    th: &[f64],
+    out: &mut [f64],
+    columns: &mut Mat<f64>,
+) -> Option<bool> {
+    recursion(p, th, out, Wanted::InitialStates(columns))
+}
+
+/// What a pass computes beside the residuals.
+enum Wanted<'a> {
+    Nothing,
+    Jacobian(&'a mut Mat<f64>),
+    InitialStates(&'a mut Mat<f64>),
+}
+
+impl<'a> From<Option<&'a mut Mat<f64>>> for Wanted<'a> {
+    fn from(jac: Option<&'a mut Mat<f64>>) -> Self {
+        jac.map_or(Wanted::Nothing, Wanted::Jacobian)
+    }
+}
+
+fn recursion(p: &OutputError, th: &[f64], out: &mut [f64], wanted: Wanted) -> Option<bool> {
     let steps: Vec<f64> = p
         .exps
         .iter()
@@ -151,14 +181,14 @@ pub(super) fn residuals(
     let co = Coefficients::of(p, th);
     // The state size known at compile time: the fits allow up to 8 poles.
     match co.a.len() {
-        1 => Some(run::<1>(p, th, &co, &steps, out, jac)),
-        2 => Some(run::<2>(p, th, &co, &steps, out, jac)),
-        3 => Some(run::<3>(p, th, &co, &steps, out, jac)),
-        4 => Some(run::<4>(p, th, &co, &steps, out, jac)),
-        5 => Some(run::<5>(p, th, &co, &steps, out, jac)),
-        6 => Some(run::<6>(p, th, &co, &steps, out, jac)),
-        7 => Some(run::<7>(p, th, &co, &steps, out, jac)),
-        8 => Some(run::<8>(p, th, &co, &steps, out, jac)),
+        1 => Some(run::<1>(p, th, &co, &steps, out, wanted)),
+        2 => Some(run::<2>(p, th, &co, &steps, out, wanted)),
+        3 => Some(run::<3>(p, th, &co, &steps, out, wanted)),
+        4 => Some(run::<4>(p, th, &co, &steps, out, wanted)),
+        5 => Some(run::<5>(p, th, &co, &steps, out, wanted)),
+        6 => Some(run::<6>(p, th, &co, &steps, out, wanted)),
+        7 => Some(run::<7>(p, th, &co, &steps, out, wanted)),
+        8 => Some(run::<8>(p, th, &co, &steps, out, wanted)),
         _ => None,
     }
 }
@@ -169,9 +199,14 @@ fn run<const N: usize>(
     co: &Coefficients,
     steps: &[f64],
     out: &mut [f64],
-    jac: Option<&mut Mat<f64>>,
+    wanted: Wanted,
 ) -> bool {
     let l = p.layout;
+    let (jac, mut columns) = match wanted {
+        Wanted::Nothing => (None, None),
+        Wanted::Jacobian(j) => (Some(j), None),
+        Wanted::InitialStates(c) => (None, Some(c)),
+    };
     let want = jac.is_some();
     let c: [f64; N] = std::array::from_fn(|i| co.num[i + 1] - co.num[0] * co.a[i]);
     let a: [f64; N] = std::array::from_fn(|i| co.a[i]);
@@ -182,6 +217,12 @@ fn run<const N: usize>(
     );
     let estimate = p.structure.initial == InitialCondition::Estimate;
     let unit_dc = p.structure.unit_dc_gain;
+    if let Some(cols) = columns.as_deref_mut() {
+        if !estimate {
+            return false;
+        }
+        cols.fill(0.0);
+    }
     let mut jac = jac;
     let mut row = 0;
     for (e, (exp, &dt)) in p.exps.iter().zip(steps).enumerate() {
@@ -245,22 +286,29 @@ fn run<const N: usize>(
                         }
                     }
                 }
+                if let Some(cols) = columns.as_deref_mut() {
+                    for i in 0..N {
+                        cols.col_as_slice_mut(e * N + i)[row] = w * c_phi[i];
+                    }
+                }
                 row += 1;
+            }
+            if estimate && (want || columns.is_some()) {
+                c_phi = std::array::from_fn(|i| (0..N).map(|r| c_phi[r] * m.phi[r][i]).sum());
             }
             if want {
                 for j in 0..N {
                     let next = update(&m.phi, &s[j], &m.g1[j], &m.g2[j], u1, u2);
                     s[j] = std::array::from_fn(|i| next[i] + dot(&m.l[j][i], &x));
                 }
-                if estimate {
-                    c_phi = std::array::from_fn(|i| (0..N).map(|r| c_phi[r] * m.phi[r][i]).sum());
-                }
             }
             x = update(&m.phi, &x, &m.gx1, &m.gx2, u1, u2);
         }
     }
     let finite = |v: &[f64]| v.iter().all(|v| v.is_finite());
-    finite(out) && jac.is_none_or(|j| (0..l.len()).all(|c| finite(j.col_as_slice(c))))
+    finite(out)
+        && jac.is_none_or(|j| (0..l.len()).all(|c| finite(j.col_as_slice(c))))
+        && columns.is_none_or(|m| (0..m.ncols()).all(|c| finite(m.col_as_slice(c))))
 }
 
 #[cfg(test)]
@@ -269,6 +317,7 @@ mod tests {
     use crate::identify::lm;
     use crate::identify::{DelayOption, Experiment, InitialCondition, NoiseKind};
     use crate::simulate::time_grid;
+    use faer::Mat;
 
     /// A record with a few steps and a ramp, so every coefficient and the delay are excited.
     fn experiment(dt: f64, seed: u64) -> Experiment {
@@ -378,5 +427,99 @@ mod tests {
         }
         // (2 + 3 + 4 + 5 + 4·2) pole-zero pairs and 8 unit-gain ones, × 3 delays × 3 starts.
         assert_eq!(checked, (22 + 8) * 3 * 3);
+    }
+
+    /// The initial-state pass gives the residuals of the full pass and, as its columns, the
+    /// full Jacobian's initial-state columns (the same recursion: equal to rounding, 1e-12 on
+    /// entries of order 1); the least-squares states from them are those of the general
+    /// simulations on the same rows, weighted alike (1e-9: two routes through a 2·n-column
+    /// normal-equation solve of condition under 1e4).
+    #[test]
+    fn the_initial_state_columns_are_the_jacobian_s_and_give_the_least_squares_states() {
+        let exps = [experiment(0.05, 0), experiment(0.05, 1)];
+        for (poles, zeros, delay) in [
+            (1, 0, DelayOption::None),
+            (2, 0, DelayOption::Estimate),
+            (2, 1, DelayOption::Fixed(0.1)),
+            (4, 2, DelayOption::Estimate),
+        ] {
+            let s = Structure {
+                poles,
+                zeros,
+                delay,
+                unit_dc_gain: false,
+                nonnegative_gain: false,
+                noise: NoiseKind::White,
+                initial: InitialCondition::Estimate,
+            };
+            let layout = Layout::new(&s, exps.len());
+            let p = OutputError {
+                exps: &exps,
+                structure: s,
+                layout,
+            };
+            let th = theta(&layout);
+            let n = crate::identify::lm::Residuals::len(&p);
+            let (mut r_full, mut r_cols) = (vec![0.0; n], vec![0.0; n]);
+            let mut jac = Mat::zeros(n, layout.len());
+            let mut cols = Mat::zeros(n, poles * exps.len());
+            assert_eq!(
+                super::residuals(&p, &th, &mut r_full, Some(&mut jac)),
+                Some(true)
+            );
+            assert_eq!(
+                super::initial_state_columns(&p, &th, &mut r_cols, &mut cols),
+                Some(true)
+            );
+            for k in 0..n {
+                assert!((r_full[k] - r_cols[k]).abs() < 1e-12, "{s:?} row {k}");
+                for c in 0..cols.ncols() {
+                    let j = jac[(k, layout.offsets + c)];
+                    assert!((cols[(k, c)] - j).abs() < 1e-12, "{s:?} ({k}, {c})");
+                }
+            }
+            // The general route: each experiment's free responses from unit states, weighted
+            // as the fit weighs its rows.
+            let mut fast = th.clone();
+            p.fit_initial_states(&mut fast);
+            let g = p.model(&th).expect("stable");
+            let ss = crate::model::StateSpace::from_tf(&g);
+            for (e, exp) in exps.iter().enumerate() {
+                let sim = |u: &[f64], x0: Option<&[f64]>, delay: f64| {
+                    crate::simulate::simulate_ss(&ss, &exp.time, u, delay, x0).expect("simulates")
+                };
+                let forced = sim(&exp.input, None, g.delay());
+                let zeros = vec![0.0; exp.time.len()];
+                let basis: Vec<Vec<f64>> = (0..poles)
+                    .map(|i| {
+                        let mut x0 = vec![0.0; poles];
+                        x0[i] = 1.0;
+                        sim(&zeros, Some(&x0), 0.0)
+                    })
+                    .collect();
+                let rows: Vec<usize> = (0..exp.time.len())
+                    .filter(|&k| exp.weight[k] > 0.0)
+                    .collect();
+                let a = Mat::from_fn(rows.len(), poles, |r, c| {
+                    exp.weight[rows[r]] * basis[c][rows[r]]
+                });
+                let b: Vec<f64> = rows
+                    .iter()
+                    .map(|&k| exp.weight[k] * (exp.output[k] - forced[k]))
+                    .collect();
+                let inf = vec![f64::INFINITY; poles];
+                let ninf = vec![f64::NEG_INFINITY; poles];
+                let x = crate::identify::qp::bounded_least_squares(&a, &b, &ninf, &inf, &[])
+                    .expect("solves");
+                for i in 0..poles {
+                    let got = fast[layout.offsets + e * poles + i];
+                    assert!(
+                        (got - x[i]).abs() < 1e-9 * (1.0 + x[i].abs()),
+                        "{s:?} e{e} x{i}: {got} vs {}",
+                        x[i]
+                    );
+                }
+            }
+        }
     }
 }
