@@ -148,7 +148,7 @@ fn insert_error(e: sqlx::Error) -> AppError {
 
 /// Stores a model in one transaction and answers 201 with it.
 pub async fn store_model(state: &AppState, model: NewModel) -> AppResult<Response> {
-    let stored = store::models::insert_all(&state.db, std::slice::from_ref(&model))
+    let stored = store::models::insert_all(&state.db, vec![model])
         .await
         .map_err(insert_error)?
         .remove(0);
@@ -166,7 +166,7 @@ pub struct ModelList {
 
 /// Stores several models in one transaction (all or none) and answers 201 with them.
 pub async fn store_models(state: &AppState, models: Vec<NewModel>) -> AppResult<Response> {
-    let stored: Vec<ModelView> = store::models::insert_all(&state.db, &models)
+    let stored: Vec<ModelView> = store::models::insert_all(&state.db, models)
         .await
         .map_err(insert_error)?
         .into_iter()

@@ -1,13 +1,12 @@
 //! The `logs` table: uploaded flight logs, their raw bytes and what parsing them found.
 
-use super::{from_json, on_db, on_tx, retrying, to_json, write_turn, Db, Page, Tx, WriteTurn};
+use super::group::{self, Grouped, Queues};
+use super::{from_json, on_db, on_tx, retrying, to_json, Db, Page, Tx};
 use crate::log::{LogMeta, ReferenceSchedule};
 use serde::Serialize;
-use sqlx::{FromRow, SqlitePool};
-use std::collections::{BTreeMap, HashMap};
-use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
-use tokio::sync::oneshot;
+use sqlx::FromRow;
+use std::collections::BTreeMap;
+use std::future::Future;
 
 /// A parsed, validated upload about to be stored.
 #[derive(Debug, Clone)]
@@ -116,14 +115,14 @@ macro_rules! log_columns {
 /// two identical uploads racing, on one instance or several: the second insert waits for the
 /// first and then does nothing.
 ///
-/// On SQLite, logs under `LOOK_FIRST_BYTES` are inserted in groups (`insert_grouped`).
+/// On SQLite, logs under `LOOK_FIRST_BYTES` are inserted in groups ([`group`]).
 pub async fn insert(db: &Db, log: NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
     if log.bytes.len() >= LOOK_FIRST_BYTES {
         if let Some(found) = by_sha256(db, &log.sha256).await? {
             return Ok((found, false));
         }
     } else if let Db::Sqlite(pool) = db {
-        return insert_grouped(pool, log).await;
+        return group::insert(pool, log).await;
     }
     retrying!(async {
         let mut tx = db.begin_write().await?;
@@ -137,140 +136,19 @@ pub async fn insert(db: &Db, log: NewLog) -> Result<(StoredLog, bool), sqlx::Err
 /// the insert (which does nothing for bytes already stored) costs less than a query more.
 const LOOK_FIRST_BYTES: usize = 1 << 20;
 
-/// What an insert gives back: the log as stored, and whether it is new.
-type Inserted = Result<(StoredLog, bool), sqlx::Error>;
-
-/// A small log waiting for its insert, and where its result goes.
-struct Waiting {
-    log: NewLog,
-    done: oneshot::Sender<Inserted>,
-}
-
-/// The small logs waiting for their insert into one SQLite file, and whether a writer task is
-/// inserting them.
-#[derive(Default)]
-struct Queue {
-    waiting: Vec<Waiting>,
-    writing: bool,
-}
-
-/// The queue of the SQLite file `path`.
-fn queue(path: &Path) -> Arc<Mutex<Queue>> {
-    static QUEUES: std::sync::LazyLock<Mutex<HashMap<PathBuf, Arc<Mutex<Queue>>>>> =
-        std::sync::LazyLock::new(Default::default);
-    lock(&QUEUES).entry(path.to_path_buf()).or_default().clone()
-}
-
-/// Group commit: the log joins the file's queue, and one writer task (started when the queue
-/// fills from empty, ended when it is empty again) inserts everything waiting, in one
-/// transaction under the file's write turn (a statement each, one commit for all), and gives
-/// each its result once that is committed. Under a burst of uploads the commits, and the
-/// round trips to SQLite's worker thread that begin and commit each, are shared; alone, a log
-/// is inserted as before. A request given up meanwhile does not break off the others' inserts.
-async fn insert_grouped(pool: &SqlitePool, log: NewLog) -> Inserted {
-    let path = pool.connect_options().get_filename().to_path_buf();
-    let queue = queue(&path);
-    let (done, result) = oneshot::channel();
-    let start_writer = {
-        let mut q = lock(&queue);
-        q.waiting.push(Waiting { log, done });
-        !std::mem::replace(&mut q.writing, true)
-    };
-    if start_writer {
-        tokio::spawn(write_queue(pool.clone(), path, queue));
+impl Grouped for NewLog {
+    type Stored = (StoredLog, bool);
+    fn queues() -> &'static Queues<Self> {
+        static QUEUES: std::sync::LazyLock<Queues<NewLog>> =
+            std::sync::LazyLock::new(Default::default);
+        &QUEUES
     }
-    result
-        .await
-        .unwrap_or_else(|_| Err(sqlx::Error::WorkerCrashed))
-}
-
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-}
-
-/// The writer task of one file's queue: takes everything waiting, inserts it, and again,
-/// until the queue is empty.
-async fn write_queue(pool: SqlitePool, path: PathBuf, queue: Arc<Mutex<Queue>>) {
-    /// Should the task end any other way than by finding the queue empty (a panic, the
-    /// runtime shutting down), the logs still waiting are let go (each insert then fails
-    /// rather than waits for ever) and the next log starts a writer again.
-    struct Ended {
-        queue: Arc<Mutex<Queue>>,
-        emptied: bool,
+    fn insert_in<'a>(
+        &'a self,
+        tx: &'a mut Tx,
+    ) -> impl Future<Output = Result<Self::Stored, sqlx::Error>> + Send + 'a {
+        insert_in(tx, self)
     }
-    impl Drop for Ended {
-        fn drop(&mut self) {
-            if !self.emptied {
-                let mut q = lock(&self.queue);
-                q.waiting.clear();
-                q.writing = false;
-            }
-        }
-    }
-    let mut ended = Ended {
-        queue: queue.clone(),
-        emptied: false,
-    };
-    loop {
-        let batch = {
-            let mut q = lock(&queue);
-            if q.waiting.is_empty() {
-                q.writing = false;
-                ended.emptied = true;
-                return;
-            }
-            std::mem::take(&mut q.waiting)
-        };
-        let turn = write_turn(&path).await;
-        insert_batch(&pool, &path, turn, batch).await;
-    }
-}
-
-/// Inserts `batch` in one transaction under `turn`, and gives each its result once it is
-/// committed. Should the transaction fail (a statement's error, or the commit), each log is
-/// then inserted in a transaction of its own, so one that cannot be stored fails alone.
-async fn insert_batch(pool: &SqlitePool, path: &Path, turn: WriteTurn, batch: Vec<Waiting>) {
-    let mut turn = Some(turn);
-    let together = retrying!(insert_together(pool, path, turn.take(), &batch));
-    match together {
-        Ok(stored) => {
-            for (waiting, stored) in batch.into_iter().zip(stored) {
-                let _ = waiting.done.send(Ok(stored));
-            }
-        }
-        Err(e) if batch.len() == 1 => {
-            if let Some(waiting) = batch.into_iter().next() {
-                let _ = waiting.done.send(Err(e));
-            }
-        }
-        Err(_) => {
-            for waiting in batch {
-                let alone = std::slice::from_ref(&waiting);
-                let stored = retrying!(insert_together(pool, path, None, alone));
-                let _ = waiting.done.send(stored.map(|mut one| one.remove(0)));
-            }
-        }
-    }
-}
-
-/// The logs of `batch` inserted in one transaction, under `turn` or the file's next.
-async fn insert_together(
-    pool: &SqlitePool,
-    path: &Path,
-    turn: Option<WriteTurn>,
-    batch: &[Waiting],
-) -> Result<Vec<(StoredLog, bool)>, sqlx::Error> {
-    let turn = match turn {
-        Some(turn) => turn,
-        None => write_turn(path).await,
-    };
-    let mut tx = Tx::Sqlite(pool.begin_with("BEGIN IMMEDIATE").await?, turn);
-    let mut stored = Vec::with_capacity(batch.len());
-    for waiting in batch {
-        stored.push(insert_in(&mut tx, &waiting.log).await?);
-    }
-    tx.commit().await?;
-    Ok(stored)
 }
 
 /// The stored log with the bytes whose SHA-256 is `$1`.
@@ -404,7 +282,9 @@ pub async fn delete(db: &Db, id: i64) -> Result<bool, sqlx::Error> {
 
 #[cfg(test)]
 mod tests {
+    use super::group::{lock, queue, write_queue};
     use super::*;
+    use std::collections::HashMap;
 
     fn log(k: usize, format: &'static str) -> NewLog {
         NewLog {
@@ -436,7 +316,7 @@ mod tests {
             unreachable!("a path is SQLite")
         };
         let path = pool.connect_options().get_filename().to_path_buf();
-        let q = queue(&path);
+        let q = queue::<NewLog>(&path);
         let write_when_queued = |n: usize| {
             let (pool, path, q) = (pool.clone(), path.clone(), q.clone());
             async move {

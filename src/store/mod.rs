@@ -21,6 +21,7 @@
 //! timeout; SQLite busy or locked), so those never reach a client. All SQL is static text:
 //! sqlx 0.9 refuses non-`'static` query strings, so no request data can reach the SQL itself.
 
+mod group;
 pub mod jobs;
 pub mod logs;
 pub mod models;

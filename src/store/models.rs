@@ -1,11 +1,13 @@
 //! The `models` and `model_logs` tables: stored models and the logs they came from.
 
+use super::group::{self, Grouped, Queues};
 use super::{from_json, on_db, on_tx, retrying, to_json, Db, Page, Tx};
 use crate::identify::fit::DecodeError;
 use crate::identify::{Fit, FitKind, FitSettings, FitStatus};
 use crate::model::TransferFunction;
 use serde::{Deserialize, Serialize};
 use sqlx::FromRow;
+use std::future::Future;
 
 /// One log a model was built from, as it was then: the sha256 pins the exact bytes, and
 /// `log_id` becomes `None` when the log is deleted later.
@@ -181,17 +183,46 @@ macro_rules! model_columns {
 }
 
 /// Stores models and their sources in one transaction (all or none); fails with a foreign-key
-/// violation if a source log is gone.
-pub async fn insert_all(db: &Db, models: &[NewModel]) -> Result<Vec<StoredModel>, sqlx::Error> {
+/// violation if a source log is gone. On SQLite the models of fits finishing together are
+/// committed together ([`group`]), each fit's still all or none.
+pub async fn insert_all(db: &Db, models: Vec<NewModel>) -> Result<Vec<StoredModel>, sqlx::Error> {
+    if let Db::Sqlite(pool) = db {
+        return group::insert(pool, Models(models)).await;
+    }
     retrying!(async {
         let mut tx = db.begin_write().await?;
-        let mut stored = Vec::with_capacity(models.len());
-        for model in models {
-            stored.push(insert(&mut tx, model).await?);
-        }
+        let stored = Models::insert(&models, &mut tx).await?;
         tx.commit().await?;
         Ok(stored)
     })
+}
+
+/// The models of one fit, stored all or none.
+struct Models(Vec<NewModel>);
+
+impl Models {
+    async fn insert(models: &[NewModel], tx: &mut Tx) -> Result<Vec<StoredModel>, sqlx::Error> {
+        let mut stored = Vec::with_capacity(models.len());
+        for model in models {
+            stored.push(insert(tx, model).await?);
+        }
+        Ok(stored)
+    }
+}
+
+impl Grouped for Models {
+    type Stored = Vec<StoredModel>;
+    fn queues() -> &'static Queues<Self> {
+        static QUEUES: std::sync::LazyLock<Queues<Models>> =
+            std::sync::LazyLock::new(Default::default);
+        &QUEUES
+    }
+    fn insert_in<'a>(
+        &'a self,
+        tx: &'a mut Tx,
+    ) -> impl Future<Output = Result<Self::Stored, sqlx::Error>> + Send + 'a {
+        Models::insert(&self.0, tx)
+    }
 }
 
 /// Stores one model and its sources inside `tx`.
@@ -550,4 +581,101 @@ pub async fn delete(db: &Db, id: i64) -> Result<bool, sqlx::Error> {
         tx.commit().await?;
         Ok::<_, sqlx::Error>(done > 0)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::group::{lock, queue, write_queue};
+    use super::*;
+    use crate::identify::fit::{HeightSpec, TheorySpec};
+    use crate::model::height::HeightScheme;
+
+    /// A fit's models: `count` theory models of mass `mass`, their sources the log `source`.
+    fn fit(mass: f64, count: usize, source: Option<i64>) -> Vec<NewModel> {
+        let spec = TheorySpec::Height(HeightSpec {
+            mass,
+            kp: 1.0,
+            kd: 1.3,
+            scheme: HeightScheme::default(),
+        });
+        let (fit, name) = spec.clone().build().expect("builds");
+        (0..count)
+            .map(|i| NewModel {
+                name: format!("{name} {i}"),
+                notes: None,
+                drone: None,
+                fit: fit.clone(),
+                settings: FitSettings::Theory(spec.clone()),
+                sources: source
+                    .map(|id| ModelSource {
+                        log_id: Some(id),
+                        name: "gone.csv".into(),
+                        sha256: "0".repeat(64),
+                    })
+                    .into_iter()
+                    .collect(),
+            })
+            .collect()
+    }
+
+    /// The models of fits waiting in the queue go in together and come back as they would one
+    /// fit at a time: 12 fits of 1 to 3 models each, each model its own id and its own fit's
+    /// mass; one fit whose source log does not exist (a foreign-key violation, as when the
+    /// log is deleted while it is fitted) fails alone and leaves none of its models, the
+    /// others stored. The queue is marked as written so that all join before its writer is
+    /// started.
+    #[tokio::test]
+    async fn models_of_fits_waiting_together_are_stored_together_and_a_bad_fit_fails_alone() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let db = Db::connect(&dir.path().join("m.db").display().to_string(), 4)
+            .await
+            .expect("open");
+        let Db::Sqlite(pool) = &db else {
+            unreachable!("a path is SQLite")
+        };
+        let path = pool.connect_options().get_filename().to_path_buf();
+        let q = queue::<Models>(&path);
+        lock(&q).writing = true;
+        let tasks: Vec<_> = (0..12)
+            .map(|k| {
+                let source = (k == 5).then_some(9_999);
+                let models = fit(0.3 + 0.01 * k as f64, 1 + k % 3, source);
+                let db = db.clone();
+                tokio::spawn(async move { (k, insert_all(&db, models).await) })
+            })
+            .collect();
+        let started = std::time::Instant::now();
+        while lock(&q).waiting.len() < 12 {
+            assert!(started.elapsed().as_secs() < 10, "the fits did not queue");
+            tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+        }
+        tokio::spawn(write_queue(pool.clone(), path, q));
+        let mut ids = Vec::new();
+        for task in tasks {
+            match task.await.expect("task") {
+                (5, Err(e)) => assert!(e.to_string().contains("FOREIGN KEY"), "{e}"),
+                (5, Ok(_)) => panic!("a fit on a log that does not exist was stored"),
+                (k, Err(e)) => panic!("fit {k}: {e}"),
+                (k, Ok(stored)) => {
+                    assert_eq!(stored.len(), 1 + k % 3);
+                    for m in stored {
+                        let read = get(&db, m.id).await.expect("reads").expect("stored");
+                        assert_eq!(read.fit, m.fit);
+                        let expected = fit(0.3 + 0.01 * k as f64, 1, None).remove(0).fit;
+                        assert_eq!(m.fit, expected, "fit {k}");
+                        ids.push(m.id);
+                    }
+                }
+            }
+        }
+        // 12 fits of 1, 2, 3, 1, … models: 24, less fit 5's 3.
+        ids.sort();
+        ids.dedup();
+        assert_eq!(ids.len(), 24 - 3);
+        let stored: i64 = sqlx::query_scalar("SELECT count(*) FROM models")
+            .fetch_one(pool)
+            .await
+            .expect("count");
+        assert_eq!(stored, 21);
+    }
 }
