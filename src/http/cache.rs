@@ -574,32 +574,9 @@ mod tests {
     /// listening connection is killed the cache goes off, and it comes back listening.
     #[tokio::test]
     async fn on_postgres_changes_to_stored_models_are_heard_and_a_lost_listener_comes_back() {
-        let Some(admin) = std::env::var("QUADID_TEST_POSTGRES")
-            .ok()
-            .filter(|u| !u.trim().is_empty())
-        else {
-            println!("skipped: set QUADID_TEST_POSTGRES to an admin URL to run this test");
+        let Some(db) = crate::store::fresh_postgres("quadid_cache").await else {
             return;
         };
-        let admin_pool = sqlx::PgPool::connect(&admin).await.expect("admin");
-        let name = format!(
-            "quadid_cache_{}_{}",
-            std::process::id(),
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .expect("clock")
-                .subsec_nanos()
-        );
-        // The name is made of letters, digits and underscores only: safe to splice.
-        sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE {name}")))
-            .execute(&admin_pool)
-            .await
-            .expect("create a database");
-        let url = match admin.rfind('/') {
-            Some(at) => format!("{}/{name}", &admin[..at]),
-            None => unreachable!("an admin URL names its database"),
-        };
-        let db = Db::connect(&url, 2).await.expect("open");
         let Db::Postgres(pool) = &db else {
             unreachable!("a postgres URL")
         };

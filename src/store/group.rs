@@ -1,19 +1,18 @@
-//! Group commit on SQLite: inserts of one kind into one file join that file's queue, and one
-//! writer task (started when the queue fills from empty, ended when it is empty again) inserts
-//! everything waiting in one transaction under the file's write turn (a statement each, one
+//! Group commit: inserts of one kind into one database join that database's queue in this
+//! process, and one writer task (started when the queue fills from empty, ended when it is
+//! empty again) inserts everything waiting in one write transaction (a statement each, one
 //! commit for all), then gives each its result once that is committed. Under a burst the
-//! commits, and the round trips to SQLite's worker thread that begin and commit each, are
-//! shared; alone, an insert is made as before. A request given up meanwhile does not break
-//! off the others' inserts.
+//! commits are shared (on SQLite the file's one write lock and the round trips to its worker
+//! thread that begin and commit each; on PostgreSQL the WAL flush of each commit); alone, an
+//! insert is made as before. A request given up meanwhile does not break off the others'
+//! inserts.
 //!
 //! Small logs (see [`super::logs::insert`]) and the models of each fit
 //! ([`super::models::insert_all`]) are inserted this way.
 
-use super::{retrying, write_turn, Tx, WriteTurn};
-use sqlx::SqlitePool;
+use super::{retrying, Db, Tx};
 use std::collections::HashMap;
 use std::future::Future;
-use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use tokio::sync::oneshot;
 
@@ -21,7 +20,7 @@ use tokio::sync::oneshot;
 /// transaction, and the queues of its kind.
 pub(super) trait Grouped: Send + Sync + Sized + 'static {
     type Stored: Send + 'static;
-    /// This kind's queues, one per SQLite file.
+    /// This kind's queues, one per database.
     fn queues() -> &'static Queues<Self>;
     /// Inserts `self` inside `tx`. All of it is one item: should one of its statements fail,
     /// none of it is stored.
@@ -31,8 +30,8 @@ pub(super) trait Grouped: Send + Sync + Sized + 'static {
     ) -> impl Future<Output = Result<Self::Stored, sqlx::Error>> + Send + 'a;
 }
 
-/// The queues of one kind of insert, by SQLite file.
-pub(super) type Queues<T> = Mutex<HashMap<PathBuf, Arc<Mutex<Queue<T>>>>>;
+/// The queues of one kind of insert, by database ([`key`]).
+pub(super) type Queues<T> = Mutex<HashMap<String, Arc<Mutex<Queue<T>>>>>;
 
 type Inserted<T> = Result<<T as Grouped>::Stored, sqlx::Error>;
 
@@ -42,7 +41,7 @@ pub(super) struct Waiting<T: Grouped> {
     done: oneshot::Sender<Inserted<T>>,
 }
 
-/// The items waiting for their insert into one SQLite file, and whether a writer task is
+/// The items waiting for their insert into one database, and whether a writer task is
 /// inserting them.
 pub(super) struct Queue<T: Grouped> {
     pub(super) waiting: Vec<Waiting<T>>,
@@ -58,22 +57,35 @@ impl<T: Grouped> Default for Queue<T> {
     }
 }
 
-/// The queue of `T` for the SQLite file `path`.
-pub(super) fn queue<T: Grouped>(path: &Path) -> Arc<Mutex<Queue<T>>> {
-    lock(T::queues())
-        .entry(path.to_path_buf())
-        .or_default()
-        .clone()
+/// Which database `db` writes to: pools of one SQLite file, or of one PostgreSQL database,
+/// share a queue.
+fn key(db: &Db) -> String {
+    match db {
+        Db::Sqlite(p) => format!("sqlite:{}", p.connect_options().get_filename().display()),
+        Db::Postgres(p) => {
+            let o = p.connect_options();
+            format!(
+                "postgres://{}:{}/{}",
+                o.get_host(),
+                o.get_port(),
+                o.get_database().unwrap_or_default()
+            )
+        }
+    }
+}
+
+/// The queue of `T` for `db`.
+pub(super) fn queue<T: Grouped>(db: &Db) -> Arc<Mutex<Queue<T>>> {
+    lock(T::queues()).entry(key(db)).or_default().clone()
 }
 
 pub(super) fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
-/// Inserts `item` with whatever else of its kind is waiting for `pool`'s file (module docs).
-pub(super) async fn insert<T: Grouped>(pool: &SqlitePool, item: T) -> Inserted<T> {
-    let path = pool.connect_options().get_filename().to_path_buf();
-    let queue = queue::<T>(&path);
+/// Inserts `item` with whatever else of its kind is waiting for `db` (module docs).
+pub(super) async fn insert<T: Grouped>(db: &Db, item: T) -> Inserted<T> {
+    let queue = queue::<T>(db);
     let (done, result) = oneshot::channel();
     let start_writer = {
         let mut q = lock(&queue);
@@ -81,7 +93,7 @@ pub(super) async fn insert<T: Grouped>(pool: &SqlitePool, item: T) -> Inserted<T
         !std::mem::replace(&mut q.writing, true)
     };
     if start_writer {
-        tokio::spawn(write_queue(pool.clone(), path, queue));
+        tokio::spawn(write_queue(db.clone(), queue));
     }
     result
         .await
@@ -90,11 +102,7 @@ pub(super) async fn insert<T: Grouped>(pool: &SqlitePool, item: T) -> Inserted<T
 
 /// The writer task of one file's queue: takes everything waiting, inserts it, and again,
 /// until the queue is empty.
-pub(super) async fn write_queue<T: Grouped>(
-    pool: SqlitePool,
-    path: PathBuf,
-    queue: Arc<Mutex<Queue<T>>>,
-) {
+pub(super) async fn write_queue<T: Grouped>(db: Db, queue: Arc<Mutex<Queue<T>>>) {
     /// Should the task end any other way than by finding the queue empty (a panic, the
     /// runtime shutting down), the items still waiting are let go (each insert then fails
     /// rather than waits for ever) and the next item starts a writer again.
@@ -125,22 +133,15 @@ pub(super) async fn write_queue<T: Grouped>(
             }
             std::mem::take(&mut q.waiting)
         };
-        let turn = write_turn(&path).await;
-        insert_batch(&pool, &path, turn, batch).await;
+        insert_batch(&db, batch).await;
     }
 }
 
-/// Inserts `batch` in one transaction under `turn`, and gives each its result once it is
-/// committed. Should the transaction fail (a statement's error, or the commit), each item is
-/// then inserted in a transaction of its own, so one that cannot be stored fails alone.
-async fn insert_batch<T: Grouped>(
-    pool: &SqlitePool,
-    path: &Path,
-    turn: WriteTurn,
-    batch: Vec<Waiting<T>>,
-) {
-    let mut turn = Some(turn);
-    let together = retrying!(insert_together(pool, path, turn.take(), &batch));
+/// Inserts `batch` in one transaction, and gives each its result once it is committed.
+/// Should the transaction fail (a statement's error, or the commit), each item is then
+/// inserted in a transaction of its own, so one that cannot be stored fails alone.
+async fn insert_batch<T: Grouped>(db: &Db, batch: Vec<Waiting<T>>) {
+    let together = retrying!(insert_together(db, &batch));
     match together {
         Ok(stored) => {
             for (waiting, stored) in batch.into_iter().zip(stored) {
@@ -155,25 +156,19 @@ async fn insert_batch<T: Grouped>(
         Err(_) => {
             for waiting in batch {
                 let alone = std::slice::from_ref(&waiting);
-                let stored = retrying!(insert_together(pool, path, None, alone));
+                let stored = retrying!(insert_together(db, alone));
                 let _ = waiting.done.send(stored.map(|mut one| one.remove(0)));
             }
         }
     }
 }
 
-/// The items of `batch` inserted in one transaction, under `turn` or the file's next.
+/// The items of `batch` inserted in one write transaction.
 async fn insert_together<T: Grouped>(
-    pool: &SqlitePool,
-    path: &Path,
-    turn: Option<WriteTurn>,
+    db: &Db,
     batch: &[Waiting<T>],
 ) -> Result<Vec<T::Stored>, sqlx::Error> {
-    let turn = match turn {
-        Some(turn) => turn,
-        None => write_turn(path).await,
-    };
-    let mut tx = Tx::Sqlite(pool.begin_with("BEGIN IMMEDIATE").await?, turn);
+    let mut tx = db.begin_write().await?;
     let mut stored = Vec::with_capacity(batch.len());
     for waiting in batch {
         stored.push(waiting.item.insert_in(&mut tx).await?);

@@ -115,14 +115,14 @@ macro_rules! log_columns {
 /// two identical uploads racing, on one instance or several: the second insert waits for the
 /// first and then does nothing.
 ///
-/// On SQLite, logs under `LOOK_FIRST_BYTES` are inserted in groups ([`group`]).
+/// Logs under `LOOK_FIRST_BYTES` are inserted in groups ([`group`]); a larger one, whose write
+/// is far longer than a commit, in a transaction of its own.
 pub async fn insert(db: &Db, log: NewLog) -> Result<(StoredLog, bool), sqlx::Error> {
-    if log.bytes.len() >= LOOK_FIRST_BYTES {
-        if let Some(found) = by_sha256(db, &log.sha256).await? {
-            return Ok((found, false));
-        }
-    } else if let Db::Sqlite(pool) = db {
-        return group::insert(pool, log).await;
+    if log.bytes.len() < LOOK_FIRST_BYTES {
+        return group::insert(db, log).await;
+    }
+    if let Some(found) = by_sha256(db, &log.sha256).await? {
+        return Ok((found, false));
     }
     retrying!(async {
         let mut tx = db.begin_write().await?;
@@ -315,10 +315,9 @@ mod tests {
         let Db::Sqlite(pool) = &db else {
             unreachable!("a path is SQLite")
         };
-        let path = pool.connect_options().get_filename().to_path_buf();
-        let q = queue::<NewLog>(&path);
+        let q = queue::<NewLog>(&db);
         let write_when_queued = |n: usize| {
-            let (pool, path, q) = (pool.clone(), path.clone(), q.clone());
+            let (db, q) = (db.clone(), q.clone());
             async move {
                 let started = std::time::Instant::now();
                 while lock(&q).waiting.len() < n {
@@ -328,7 +327,7 @@ mod tests {
                     );
                     tokio::time::sleep(std::time::Duration::from_millis(1)).await;
                 }
-                tokio::spawn(write_queue(pool, path, q));
+                tokio::spawn(write_queue(db, q));
             }
         };
         // Ten good logs in one transaction: all new, each its own id.

@@ -379,3 +379,35 @@ fn from_json<T: serde::de::DeserializeOwned>(column: &str, text: &str) -> Result
         source: Box::new(e),
     })
 }
+
+/// A fresh PostgreSQL database on the server of `QUADID_TEST_POSTGRES` (an admin URL), its
+/// name made of `prefix`, the process id and the clock; `None`, saying so, when it is not set.
+#[cfg(test)]
+pub(crate) async fn fresh_postgres(prefix: &str) -> Option<Db> {
+    let Some(admin) = std::env::var("QUADID_TEST_POSTGRES")
+        .ok()
+        .filter(|u| !u.trim().is_empty())
+    else {
+        println!("skipped: set QUADID_TEST_POSTGRES to an admin URL to run this test");
+        return None;
+    };
+    let admin_pool = PgPool::connect(&admin).await.expect("admin");
+    let name = format!(
+        "{prefix}_{}_{}",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .expect("clock")
+            .subsec_nanos()
+    );
+    // The name is made of letters, digits and underscores only: safe to splice.
+    sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE {name}")))
+        .execute(&admin_pool)
+        .await
+        .expect("create a database");
+    let url = match admin.rfind('/') {
+        Some(at) => format!("{}/{name}", &admin[..at]),
+        None => unreachable!("an admin URL names its database"),
+    };
+    Some(Db::connect(&url, 2).await.expect("open"))
+}

@@ -183,18 +183,10 @@ macro_rules! model_columns {
 }
 
 /// Stores models and their sources in one transaction (all or none); fails with a foreign-key
-/// violation if a source log is gone. On SQLite the models of fits finishing together are
-/// committed together ([`group`]), each fit's still all or none.
+/// violation if a source log is gone. The models of fits finishing together are committed
+/// together ([`group`]), each fit's still all or none.
 pub async fn insert_all(db: &Db, models: Vec<NewModel>) -> Result<Vec<StoredModel>, sqlx::Error> {
-    if let Db::Sqlite(pool) = db {
-        return group::insert(pool, Models(models)).await;
-    }
-    retrying!(async {
-        let mut tx = db.begin_write().await?;
-        let stored = Models::insert(&models, &mut tx).await?;
-        tx.commit().await?;
-        Ok(stored)
-    })
+    group::insert(db, Models(models)).await
 }
 
 /// The models of one fit, stored all or none.
@@ -630,11 +622,19 @@ mod tests {
         let db = Db::connect(&dir.path().join("m.db").display().to_string(), 4)
             .await
             .expect("open");
-        let Db::Sqlite(pool) = &db else {
-            unreachable!("a path is SQLite")
-        };
-        let path = pool.connect_options().get_filename().to_path_buf();
-        let q = queue::<Models>(&path);
+        stored_together_and_a_bad_fit_alone(db).await;
+    }
+
+    /// The same on PostgreSQL (`QUADID_TEST_POSTGRES`).
+    #[tokio::test]
+    async fn on_postgres_models_of_fits_waiting_together_are_stored_together() {
+        if let Some(db) = super::super::fresh_postgres("quadid_group").await {
+            stored_together_and_a_bad_fit_alone(db).await;
+        }
+    }
+
+    async fn stored_together_and_a_bad_fit_alone(db: Db) {
+        let q = queue::<Models>(&db);
         lock(&q).writing = true;
         let tasks: Vec<_> = (0..12)
             .map(|k| {
@@ -649,11 +649,11 @@ mod tests {
             assert!(started.elapsed().as_secs() < 10, "the fits did not queue");
             tokio::time::sleep(std::time::Duration::from_millis(1)).await;
         }
-        tokio::spawn(write_queue(pool.clone(), path, q));
+        tokio::spawn(write_queue(db.clone(), q));
         let mut ids = Vec::new();
         for task in tasks {
             match task.await.expect("task") {
-                (5, Err(e)) => assert!(e.to_string().contains("FOREIGN KEY"), "{e}"),
+                (5, Err(e)) => assert!(e.to_string().to_lowercase().contains("foreign key"), "{e}"),
                 (5, Ok(_)) => panic!("a fit on a log that does not exist was stored"),
                 (k, Err(e)) => panic!("fit {k}: {e}"),
                 (k, Ok(stored)) => {
@@ -672,10 +672,6 @@ mod tests {
         ids.sort();
         ids.dedup();
         assert_eq!(ids.len(), 24 - 3);
-        let stored: i64 = sqlx::query_scalar("SELECT count(*) FROM models")
-            .fetch_one(pool)
-            .await
-            .expect("count");
-        assert_eq!(stored, 21);
+        assert_eq!(db.count("models").await.expect("count"), 21);
     }
 }
