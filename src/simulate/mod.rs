@@ -116,10 +116,29 @@ pub fn sine_input(timepts: &[f64], amplitude: f64, omega: f64, phase: f64) -> Ve
         .collect()
 }
 
-/// `n` + 1 evenly spaced time points from 0 to `t_end`.
+/// `n` + 1 evenly spaced time points from 0 to `t_end`. A step with a short decimal form
+/// (0.01, 0.065: at most 9 decimals) gives each point as the double nearest its decimal value,
+/// k·m / 10ᵖ, so it prints as a user would write it (0.35, not k·dt's 0.35000000000000003).
 pub fn time_grid(t_end: f64, dt: f64) -> Vec<f64> {
     let n = (t_end / dt).round() as usize;
-    (0..=n).map(|k| k as f64 * dt).collect()
+    match decimal(dt) {
+        Some((m, scale)) => (0..=n).map(|k| (k as f64 * m) / scale).collect(),
+        None => (0..=n).map(|k| k as f64 * dt).collect(),
+    }
+}
+
+/// `dt` as m / 10ᵖ with m a whole number below 2⁵³ / 10⁷ (so k·m is exact for every k of a
+/// grid of up to ten million points) and p ≤ 9, when it has such a form.
+fn decimal(dt: f64) -> Option<(f64, f64)> {
+    let mut scale = 1.0;
+    for _ in 0..=9 {
+        let m = (dt * scale).round();
+        if m > 0.0 && m < 9.0e8 && (m / scale - dt).abs() <= 1e-12 * dt {
+            return Some((m, scale));
+        }
+        scale *= 10.0;
+    }
+    None
 }
 
 fn check_signal(timepts: &[f64], inputs: &[f64]) -> Result<(), SimError> {

@@ -267,3 +267,27 @@ fn a_response_from_rest_starts_at_the_given_level_and_moves_by_the_input_change(
     assert!((yhat[199] - exact).abs() < 1e-9, "{} vs {exact}", yhat[199]);
     assert_eq!(from_rest(&tf, &[], &[], 0.0), Err(SimError::Empty));
 }
+
+/// A grid with a decimal step is the decimal values' nearest doubles: each prints as the
+/// decimal, and none is more than half an ulp of k·dt's exact value away (k·dt itself can be
+/// one off: 35·0.01 is 0.35000000000000003). A step with no short decimal form is k·dt.
+#[test]
+fn a_decimal_step_gives_the_decimal_times() {
+    for (t_end, dt, decimals) in [(10.0, 0.01, 2), (26.0, 0.065, 3), (1.0, 0.000125, 6)] {
+        let t = time_grid(t_end, dt);
+        assert_eq!(t.len(), (t_end / dt).round() as usize + 1);
+        for (k, &v) in t.iter().enumerate() {
+            let text = format!("{:.*}", decimals, k as f64 * dt);
+            let written: f64 = text.parse().expect("a number");
+            assert_eq!(v, written, "{dt}: point {k} is {v}, not {text}");
+            let shortest = v.to_string();
+            assert!(
+                shortest.len() <= text.trim_end_matches('0').len().max(1) + 1,
+                "{dt}: point {k} prints as {shortest}"
+            );
+        }
+    }
+    let third = 1.0 / 3.0;
+    let t = time_grid(2.0, third);
+    assert!(t.iter().enumerate().all(|(k, &v)| v == k as f64 * third));
+}
