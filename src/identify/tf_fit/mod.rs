@@ -282,14 +282,14 @@ pub fn estimate(
         // The rest fit's model with the initial states it leaves (by least squares) is a
         // second start for `estimate`: near its optimum when the record starts near rest,
         // where a start of its own can leave the fit crawling along the initial states.
-        let rest = fits
-            .iter()
-            .find(|e| e.initial == InitialCondition::Rest && !failed(e))
-            .map(|e| e.lm.theta[..Layout::new(s, exps.len()).offsets].to_vec());
-        let hint = (initial == InitialCondition::Estimate)
-            .then_some(rest.as_deref())
-            .flatten();
-        match estimate_nested(exps, &si, settings, hint) {
+        let hint = match initial {
+            InitialCondition::Estimate => fits
+                .iter()
+                .find(|e| e.initial == InitialCondition::Rest && !failed(e))
+                .map(|e| e.lm.theta[..Layout::new(s, exps.len()).offsets].to_vec()),
+            _ => None,
+        };
+        match estimate_nested(exps, &si, settings, hint.as_deref()) {
             Ok(e) => fits.push(e),
             Err(err) if fits.is_empty() && initial == InitialCondition::Estimate => {
                 return Err(err)
@@ -365,9 +365,10 @@ fn choose_initial(mut fits: Vec<Estimate>, skipped: &[String]) -> Estimate {
     chosen
 }
 
-/// One initial condition. A model with zeros is also started from the fit of the model with one
-/// zero fewer (its numerator's leading coefficient 0), so it never fits worse than the smaller
-/// model it contains.
+/// One initial condition, its own fit also started from `model_start` (see [`estimate_from`]).
+/// A model with zeros is also started from the fit of the model with one zero fewer (its
+/// numerator's leading coefficient 0), so it never fits worse than the smaller model it
+/// contains.
 fn estimate_nested(
     exps: &[Experiment],
     s: &Structure,
@@ -438,26 +439,9 @@ fn estimate_from(
     // sample (the rest start's) is the second start when no other is given. On a record that
     // starts near rest it is much the better (20 000 samples of a step: 2.4/(s² + 3.1 s + 2.4)
     // against 10.6/(s² + 14 s + 10.6), and 121 iterations from the first).
-    let rest_model = (s.initial == InitialCondition::Estimate
-        && start.is_none()
-        && model_start.is_none())
-    .then(|| {
-        let rest = OutputError {
-            exps,
-            structure: Structure {
-                initial: InitialCondition::Rest,
-                ..*s
-            },
-            layout: Layout::new(
-                &Structure {
-                    initial: InitialCondition::Rest,
-                    ..*s
-                },
-                exps.len(),
-            ),
-        };
-        initial_estimate(&rest)[..layout.offsets].to_vec()
-    });
+    let rest_model =
+        (s.initial == InitialCondition::Estimate && start.is_none() && model_start.is_none())
+            .then(|| rest_start_model(exps, s));
     let model_start = model_start.or(rest_model.as_deref());
     let theta0 = start.unwrap_or_else(|| initial_estimate(&problem));
     let theta0 = match model_start.filter(|m| m.len() == layout.offsets) {
@@ -503,6 +487,24 @@ fn estimate_from(
         fit_percent,
         predictions,
     })
+}
+
+/// The model part of θ (numerator, denominator, delay) of the start the fit at rest would
+/// take: the state-variable filters on the deviations from each experiment's first sample.
+fn rest_start_model(exps: &[Experiment], s: &Structure) -> Vec<f64> {
+    let structure = Structure {
+        initial: InitialCondition::Rest,
+        ..*s
+    };
+    let layout = Layout::new(&structure, exps.len());
+    let rest = OutputError {
+        exps,
+        structure,
+        layout,
+    };
+    let mut theta = initial_estimate(&rest);
+    theta.truncate(layout.offsets);
+    theta
 }
 
 /// Of two starts, the one with the lower output error (the first when the second cannot be
