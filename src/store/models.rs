@@ -590,14 +590,14 @@ mod tests {
             kd: 1.3,
             scheme: HeightScheme::default(),
         });
-        let (fit, name) = spec.clone().build().expect("builds");
+        let (fit, name) = spec.build().expect("builds");
         (0..count)
             .map(|i| NewModel {
                 name: format!("{name} {i}"),
                 notes: None,
                 drone: None,
                 fit: fit.clone(),
-                settings: FitSettings::Theory(spec.clone()),
+                settings: FitSettings::Theory(spec),
                 sources: source
                     .map(|id| ModelSource {
                         log_id: Some(id),

@@ -287,8 +287,8 @@ fn run<const N: usize>(
                     }
                 }
                 if let Some(cols) = columns.as_deref_mut() {
-                    for i in 0..N {
-                        cols.col_as_slice_mut(e * N + i)[row] = w * c_phi[i];
+                    for (i, v) in c_phi.iter().enumerate() {
+                        cols.col_as_slice_mut(e * N + i)[row] = w * v;
                     }
                 }
                 row += 1;
