@@ -396,4 +396,64 @@ mod tests {
             );
         }
     }
+
+    /// On PostgreSQL (`QUADID_TEST_POSTGRES`) a log's bytes are TOASTed with lz4 where the
+    /// server has it (the migration `log_bytes_lz4`), and read back exactly. 200 KB of a
+    /// regular CSV: far over the 2 KB at which PostgreSQL compresses a value.
+    #[tokio::test]
+    async fn on_postgres_log_bytes_are_compressed_with_lz4_and_read_back_exactly() {
+        let Some(db) = super::super::fresh_postgres("quadid_lz4").await else {
+            return;
+        };
+        let Db::Postgres(pool) = &db else {
+            unreachable!("a postgres URL")
+        };
+        // Whether the server has lz4, asked in a transaction rolled back, so that no
+        // connection's own default stands in for the column's.
+        let mut tx = pool.begin().await.expect("begin");
+        let has_lz4 = sqlx::query("SET LOCAL default_toast_compression = lz4")
+            .execute(&mut *tx)
+            .await
+            .is_ok();
+        drop(tx);
+        if !has_lz4 {
+            println!("skipped: this PostgreSQL server has no lz4");
+            return;
+        }
+        let column: String = sqlx::query_scalar(
+            "SELECT attcompression::text FROM pg_attribute \
+             WHERE attrelid = 'logs'::regclass AND attname = 'bytes'",
+        )
+        .fetch_one(pool)
+        .await
+        .expect("the column's compression");
+        assert_eq!(column, "l", "the migration sets the column's method");
+        let mut csv = String::from("t,h\n");
+        for k in 0..20_000 {
+            csv.push_str(&format!(
+                "{:.2},{:.4}\n",
+                k as f64 * 0.01,
+                (k % 97) as f64 * 0.01
+            ));
+        }
+        let bytes = csv.into_bytes();
+        assert!(bytes.len() > 200_000);
+        let new = NewLog {
+            bytes: bytes.clone(),
+            ..log(1, "csv")
+        };
+        let (stored, _) = insert(&db, new).await.expect("stored");
+        let method: String =
+            sqlx::query_scalar("SELECT pg_column_compression(bytes) FROM logs WHERE id = $1")
+                .bind(stored.id)
+                .fetch_one(pool)
+                .await
+                .expect("its compression");
+        assert_eq!(method, "lz4");
+        let read = get_bytes(&db, stored.id)
+            .await
+            .expect("reads")
+            .expect("stored");
+        assert_eq!(read, bytes);
+    }
 }
