@@ -11,17 +11,16 @@
 //! ([`super::models::insert_all`]) are inserted this way.
 
 use super::{retrying, Db, Tx};
+use std::any::TypeId;
 use std::collections::HashMap;
 use std::future::Future;
 use std::sync::{Arc, Mutex};
 use tokio::sync::oneshot;
 
-/// Something inserted in groups: what it gives back once stored, how it is inserted inside a
-/// transaction, and the queues of its kind.
+/// Something inserted in groups: what it gives back once stored, and how it is inserted
+/// inside a transaction.
 pub(super) trait Grouped: Send + Sync + Sized + 'static {
     type Stored: Send + 'static;
-    /// This kind's queues, one per database.
-    fn queues() -> &'static Queues<Self>;
     /// Inserts `self` inside `tx`. All of it is one item: should one of its statements fail,
     /// none of it is stored.
     fn insert_in<'a>(
@@ -29,9 +28,6 @@ pub(super) trait Grouped: Send + Sync + Sized + 'static {
         tx: &'a mut Tx,
     ) -> impl Future<Output = Result<Self::Stored, sqlx::Error>> + Send + 'a;
 }
-
-/// The queues of one kind of insert, by database ([`key`]).
-pub(super) type Queues<T> = Mutex<HashMap<String, Arc<Mutex<Queue<T>>>>>;
 
 type Inserted<T> = Result<<T as Grouped>::Stored, sqlx::Error>;
 
@@ -74,9 +70,17 @@ fn key(db: &Db) -> String {
     }
 }
 
-/// The queue of `T` for `db`.
+/// The queue of `T` for `db`: one per kind of insert and database.
 pub(super) fn queue<T: Grouped>(db: &Db) -> Arc<Mutex<Queue<T>>> {
-    lock(T::queues()).entry(key(db)).or_default().clone()
+    type Any = Arc<dyn std::any::Any + Send + Sync>;
+    static QUEUES: std::sync::LazyLock<Mutex<HashMap<(TypeId, String), Any>>> =
+        std::sync::LazyLock::new(Default::default);
+    let any = lock(&QUEUES)
+        .entry((TypeId::of::<T>(), key(db)))
+        .or_insert_with(|| Arc::new(Mutex::new(Queue::<T>::default())))
+        .clone();
+    any.downcast()
+        .unwrap_or_else(|_| unreachable!("each queue is kept under its own kind's TypeId"))
 }
 
 pub(super) fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {

@@ -1,6 +1,6 @@
 //! The `logs` table: uploaded flight logs, their raw bytes and what parsing them found.
 
-use super::group::{self, Grouped, Queues};
+use super::group::{self, Grouped};
 use super::{from_json, on_db, on_tx, retrying, to_json, Db, Page, Tx};
 use crate::log::{LogMeta, ReferenceSchedule};
 use serde::Serialize;
@@ -138,11 +138,6 @@ const LOOK_FIRST_BYTES: usize = 1 << 20;
 
 impl Grouped for NewLog {
     type Stored = (StoredLog, bool);
-    fn queues() -> &'static Queues<Self> {
-        static QUEUES: std::sync::LazyLock<Queues<NewLog>> =
-            std::sync::LazyLock::new(Default::default);
-        &QUEUES
-    }
     fn insert_in<'a>(
         &'a self,
         tx: &'a mut Tx,

@@ -1,6 +1,6 @@
 //! The `models` and `model_logs` tables: stored models and the logs they came from.
 
-use super::group::{self, Grouped, Queues};
+use super::group::{self, Grouped};
 use super::{from_json, on_db, on_tx, retrying, to_json, Db, Page, Tx};
 use crate::identify::fit::DecodeError;
 use crate::identify::{Fit, FitKind, FitSettings, FitStatus};
@@ -192,28 +192,19 @@ pub async fn insert_all(db: &Db, models: Vec<NewModel>) -> Result<Vec<StoredMode
 /// The models of one fit, stored all or none.
 struct Models(Vec<NewModel>);
 
-impl Models {
-    async fn insert(models: &[NewModel], tx: &mut Tx) -> Result<Vec<StoredModel>, sqlx::Error> {
-        let mut stored = Vec::with_capacity(models.len());
-        for model in models {
-            stored.push(insert(tx, model).await?);
-        }
-        Ok(stored)
-    }
-}
-
 impl Grouped for Models {
     type Stored = Vec<StoredModel>;
-    fn queues() -> &'static Queues<Self> {
-        static QUEUES: std::sync::LazyLock<Queues<Models>> =
-            std::sync::LazyLock::new(Default::default);
-        &QUEUES
-    }
     fn insert_in<'a>(
         &'a self,
         tx: &'a mut Tx,
     ) -> impl Future<Output = Result<Self::Stored, sqlx::Error>> + Send + 'a {
-        Models::insert(&self.0, tx)
+        async move {
+            let mut stored = Vec::with_capacity(self.0.len());
+            for model in &self.0 {
+                stored.push(insert(tx, model).await?);
+            }
+            Ok(stored)
+        }
     }
 }
 
