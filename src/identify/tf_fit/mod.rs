@@ -35,6 +35,39 @@ pub struct Structure {
     pub initial: InitialCondition,
 }
 
+#[cfg(test)]
+impl Structure {
+    /// A structure of the tests: white noise, the gain free and not tied to the denominator.
+    pub(super) fn for_tests(
+        poles: usize,
+        zeros: usize,
+        delay: DelayOption,
+        initial: InitialCondition,
+    ) -> Self {
+        Structure {
+            poles,
+            zeros,
+            delay,
+            unit_dc_gain: false,
+            nonnegative_gain: false,
+            noise: NoiseKind::White,
+            initial,
+        }
+    }
+}
+
+#[cfg(test)]
+impl<'a> OutputError<'a> {
+    /// The problem of `structure` on `exps`, with its layout.
+    pub(super) fn for_tests(exps: &'a [Experiment], structure: Structure) -> Self {
+        OutputError {
+            exps,
+            structure,
+            layout: Layout::new(&structure, exps.len()),
+        }
+    }
+}
+
 /// Where each parameter sits in θ = [b…, a…, T?, then per experiment y0 (rest), nothing
 /// (zero) or x0 (estimate)].
 #[derive(Debug, Clone, Copy)]
@@ -311,7 +344,7 @@ fn zero_start_cannot_win(exps: &[Experiment], s: &Structure, fits: &[Estimate]) 
     }
     let best = fits
         .iter()
-        .filter(|e| !matches!(e.lm.status, FitStatus::Failed { .. }))
+        .filter(|e| !failed(e))
         .map(output_error_aic)
         .fold(f64::INFINITY, f64::min);
     let floor: f64 = exps
@@ -334,7 +367,7 @@ fn output_error_aic(e: &Estimate) -> f64 {
 /// a wrong start: the first fit, in the order rest, zero, estimate, within 2 of the lowest
 /// AIC among those that did not fail; the choice says why.
 fn choose_initial(mut fits: Vec<Estimate>, skipped: &[String]) -> Estimate {
-    let ok = |e: &Estimate| !matches!(e.lm.status, FitStatus::Failed { .. });
+    let ok = |e: &Estimate| !failed(e);
     let min = fits
         .iter()
         .filter(|e| ok(e))
@@ -411,6 +444,7 @@ fn enough_samples(exps: &[Experiment], needed: usize) -> Result<(), IdentifyErro
     }
 }
 
+/// A fit that found no model it could simulate.
 fn failed(e: &Estimate) -> bool {
     matches!(e.lm.status, FitStatus::Failed { .. })
 }

@@ -140,7 +140,7 @@ pub(super) fn residuals(
     out: &mut [f64],
     jac: Option<&mut Mat<f64>>,
 ) -> Option<bool> {
-    recursion(p, th, out, Wanted::from(jac))
+    recursion(p, th, out, jac, None)
 }
 
 /// The weighted output errors at θ and, with the initial states free, their derivatives in
@@ -153,23 +153,18 @@ pub(super) fn initial_state_columns(
     out: &mut [f64],
     columns: &mut Mat<f64>,
 ) -> Option<bool> {
-    recursion(p, th, out, Wanted::InitialStates(columns))
+    recursion(p, th, out, None, Some(columns))
 }
 
-/// What a pass computes beside the residuals.
-enum Wanted<'a> {
-    Nothing,
-    Jacobian(&'a mut Mat<f64>),
-    InitialStates(&'a mut Mat<f64>),
-}
-
-impl<'a> From<Option<&'a mut Mat<f64>>> for Wanted<'a> {
-    fn from(jac: Option<&'a mut Mat<f64>>) -> Self {
-        jac.map_or(Wanted::Nothing, Wanted::Jacobian)
-    }
-}
-
-fn recursion(p: &OutputError, th: &[f64], out: &mut [f64], wanted: Wanted) -> Option<bool> {
+/// One pass: the residuals, and the Jacobian or the initial-state columns when asked (one of
+/// them at most).
+fn recursion(
+    p: &OutputError,
+    th: &[f64],
+    out: &mut [f64],
+    jac: Option<&mut Mat<f64>>,
+    columns: Option<&mut Mat<f64>>,
+) -> Option<bool> {
     let steps: Vec<f64> = p
         .exps
         .iter()
@@ -181,14 +176,14 @@ fn recursion(p: &OutputError, th: &[f64], out: &mut [f64], wanted: Wanted) -> Op
     let co = Coefficients::of(p, th);
     // The state size known at compile time: the fits allow up to 8 poles.
     match co.a.len() {
-        1 => Some(run::<1>(p, th, &co, &steps, out, wanted)),
-        2 => Some(run::<2>(p, th, &co, &steps, out, wanted)),
-        3 => Some(run::<3>(p, th, &co, &steps, out, wanted)),
-        4 => Some(run::<4>(p, th, &co, &steps, out, wanted)),
-        5 => Some(run::<5>(p, th, &co, &steps, out, wanted)),
-        6 => Some(run::<6>(p, th, &co, &steps, out, wanted)),
-        7 => Some(run::<7>(p, th, &co, &steps, out, wanted)),
-        8 => Some(run::<8>(p, th, &co, &steps, out, wanted)),
+        1 => Some(run::<1>(p, th, &co, &steps, out, jac, columns)),
+        2 => Some(run::<2>(p, th, &co, &steps, out, jac, columns)),
+        3 => Some(run::<3>(p, th, &co, &steps, out, jac, columns)),
+        4 => Some(run::<4>(p, th, &co, &steps, out, jac, columns)),
+        5 => Some(run::<5>(p, th, &co, &steps, out, jac, columns)),
+        6 => Some(run::<6>(p, th, &co, &steps, out, jac, columns)),
+        7 => Some(run::<7>(p, th, &co, &steps, out, jac, columns)),
+        8 => Some(run::<8>(p, th, &co, &steps, out, jac, columns)),
         _ => None,
     }
 }
@@ -199,14 +194,10 @@ fn run<const N: usize>(
     co: &Coefficients,
     steps: &[f64],
     out: &mut [f64],
-    wanted: Wanted,
+    jac: Option<&mut Mat<f64>>,
+    mut columns: Option<&mut Mat<f64>>,
 ) -> bool {
     let l = p.layout;
-    let (jac, mut columns) = match wanted {
-        Wanted::Nothing => (None, None),
-        Wanted::Jacobian(j) => (Some(j), None),
-        Wanted::InitialStates(c) => (None, Some(c)),
-    };
     let want = jac.is_some();
     let c: [f64; N] = std::array::from_fn(|i| co.num[i + 1] - co.num[0] * co.a[i]);
     let a: [f64; N] = std::array::from_fn(|i| co.a[i]);
@@ -315,7 +306,7 @@ fn run<const N: usize>(
 mod tests {
     use super::super::{Layout, OutputError, Structure};
     use crate::identify::lm;
-    use crate::identify::{DelayOption, Experiment, InitialCondition, NoiseKind};
+    use crate::identify::{DelayOption, Experiment, InitialCondition};
     use crate::simulate::time_grid;
     use faer::Mat;
 
@@ -394,20 +385,11 @@ mod tests {
                                 continue;
                             }
                             let s = Structure {
-                                poles,
-                                zeros,
-                                delay,
                                 unit_dc_gain,
-                                nonnegative_gain: false,
-                                noise: NoiseKind::White,
-                                initial,
+                                ..Structure::for_tests(poles, zeros, delay, initial)
                             };
-                            let layout = Layout::new(&s, exps.len());
-                            let p = OutputError {
-                                exps: &exps,
-                                structure: s,
-                                layout,
-                            };
+                            let p = OutputError::for_tests(&exps, s);
+                            let layout = p.layout;
                             let th = theta(&layout);
                             // The general simulation is the reference: both are exact ZOH,
                             // so the residuals agree to rounding.
@@ -443,21 +425,9 @@ mod tests {
             (2, 1, DelayOption::Fixed(0.1)),
             (4, 2, DelayOption::Estimate),
         ] {
-            let s = Structure {
-                poles,
-                zeros,
-                delay,
-                unit_dc_gain: false,
-                nonnegative_gain: false,
-                noise: NoiseKind::White,
-                initial: InitialCondition::Estimate,
-            };
-            let layout = Layout::new(&s, exps.len());
-            let p = OutputError {
-                exps: &exps,
-                structure: s,
-                layout,
-            };
+            let s = Structure::for_tests(poles, zeros, delay, InitialCondition::Estimate);
+            let p = OutputError::for_tests(&exps, s);
+            let layout = p.layout;
             let th = theta(&layout);
             let n = crate::identify::lm::Residuals::len(&p);
             let (mut r_full, mut r_cols) = (vec![0.0; n], vec![0.0; n]);

@@ -342,24 +342,6 @@ mod tests {
         }
     }
 
-    /// A structure of these tests: white noise, the gain free.
-    fn structure(
-        poles: usize,
-        zeros: usize,
-        delay: DelayOption,
-        initial: InitialCondition,
-    ) -> Structure {
-        Structure {
-            poles,
-            zeros,
-            delay,
-            unit_dc_gain: false,
-            nonnegative_gain: false,
-            noise: NoiseKind::White,
-            initial,
-        }
-    }
-
     /// The fit from the chosen start, held to the lowest cost the fits from each bandwidth end
     /// at (to 1e-6 of it; `case` names the record in a failure), with that lowest cost and
     /// whether some bandwidth ends in a worse minimum.
@@ -412,8 +394,7 @@ mod tests {
                     .min_by(|a, b| a.0.total_cmp(&b.0))?
                     .1;
                 let fit = estimate_from(exps, s, &LmSettings::default(), Some(start), None).ok()?;
-                let failed = matches!(fit.lm.status, FitStatus::Failed { .. });
-                (!failed).then_some((lambda, fit.lm.sse))
+                (!super::super::failed(&fit)).then_some((lambda, fit.lm.sse))
             })
             .collect()
     }
@@ -529,7 +510,7 @@ mod tests {
         ];
         for (i, (g, span, dt, noise, poles, zeros, delay)) in cases.into_iter().enumerate() {
             let exp = record(&g, span, dt, noise, 40 + i as u64, 0.0);
-            let s = structure(poles, zeros, delay, InitialCondition::Rest);
+            let s = Structure::for_tests(poles, zeros, delay, InitialCondition::Rest);
             let case = format!("case {i}");
             let (_, best, _) = chosen_against_ladder(std::slice::from_ref(&exp), &s, &case);
             assert!(best.is_finite(), "{case}: no bandwidth gave a fit");
@@ -579,7 +560,7 @@ mod tests {
             input: r.expect("h_ref").to_vec(),
             output: h.expect("h").to_vec(),
         };
-        let s = structure(2, 0, DelayOption::None, InitialCondition::Estimate);
+        let s = Structure::for_tests(2, 0, DelayOption::None, InitialCondition::Estimate);
         let exps = std::slice::from_ref(&exp);
         let (chosen, _, _) = chosen_against_ladder(exps, &s, "the sample flight");
         assert!(chosen.fit_percent > 95.0, "fit {:.1} %", chosen.fit_percent);
@@ -609,7 +590,7 @@ mod tests {
             let away = case % 3 == 2;
             let offset = if away { 1.0 } else { 0.0 };
             let exp = record(&g, 30.0, dt, 0.1 * rng.uniform(), case, offset);
-            let s = structure(
+            let s = Structure::for_tests(
                 2,
                 0,
                 match delay > 0.0 {
