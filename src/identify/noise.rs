@@ -93,6 +93,35 @@ impl NoiseModel {
         }
     }
 
+    /// The transpose of [`Self::whiten`] in place: ⟨x, A·e⟩ = ⟨Aᵀ·x, e⟩, each block's
+    /// x[k] + Σᵢ aᵢ·x[k + i] (zero past the block's last sample). A linear function of the
+    /// whitened residuals, c·(A·e), is then (Aᵀ·c)·e.
+    pub fn whiten_transpose(&self, x: &mut [f64]) {
+        let mut start = 0;
+        let mut ahead = Vec::new();
+        for (len, a) in self.blocks.iter().zip(&self.ar) {
+            let block = &mut x[start..start + len];
+            start += len;
+            if a.is_empty() {
+                continue;
+            }
+            ahead.clear();
+            ahead.resize(block.len(), 0.0);
+            for (i, &ai) in a.iter().enumerate() {
+                let lag = i + 1;
+                if lag >= block.len() {
+                    break;
+                }
+                for (p, x) in ahead[..block.len() - lag].iter_mut().zip(&block[lag..]) {
+                    *p += ai * x;
+                }
+            }
+            for (x, p) in block.iter_mut().zip(&ahead) {
+                *x += p;
+            }
+        }
+    }
+
     /// Fits A to residuals block by block, the order chosen by BIC.
     pub fn fit(residuals: &[f64], blocks: &[usize]) -> Self {
         let mut start = 0;
@@ -314,6 +343,37 @@ mod tests {
         assert!((var - 1.0).abs() < 0.08, "{var}");
         let white: Vec<f64> = (0..2000).map(|_| rng.normal()).collect();
         assert!(NoiseModel::fit(&white, &[2000]).is_white());
+    }
+
+    #[test]
+    fn the_whitening_s_transpose_keeps_every_inner_product() {
+        // ⟨x, A·e⟩ = ⟨Aᵀ·x, e⟩ for random x and e over blocks of several orders, a white one,
+        // and one shorter than its order: the identity holds to rounding (1e-12 relative).
+        let mut rng = Rng::new(23);
+        let model = NoiseModel {
+            blocks: vec![40, 3, 25, 17],
+            ar: vec![
+                vec![-1.1, 0.4, 0.05],
+                vec![0.3, -0.2, 0.1, 0.2],
+                vec![],
+                vec![0.7],
+            ],
+        };
+        let n: usize = model.blocks.iter().sum();
+        for _ in 0..20 {
+            let x: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+            let e: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+            let (mut ae, mut atx) = (e.clone(), x.clone());
+            model.whiten(&mut ae);
+            model.whiten_transpose(&mut atx);
+            let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
+            let (left, right) = (dot(&x, &ae), dot(&atx, &e));
+            let scale = x.iter().map(|v| v.abs()).sum::<f64>() * 3.0;
+            assert!(
+                (left - right).abs() < 1e-12 * scale,
+                "{left} against {right}"
+            );
+        }
     }
 
     #[test]

@@ -160,10 +160,6 @@ pub(super) fn widen(
     Ok(())
 }
 
-/// Draws of the linearised bootstrap ([`fed_back_covariance`]): the standard errors it gives
-/// carry a Monte Carlo error of about 1/√(2·draws), 5 % at 200.
-const LINEAR_DRAWS: usize = 200;
-
 /// The likelihood ratio against the loop acting on the whole logged speed error above which
 /// [`FedBackMap::speed_fed_back`] takes it not to.
 pub(super) const STRONG_EVIDENCE: f64 = 20.0;
@@ -200,7 +196,6 @@ pub(super) struct FedBack {
     /// the noise fed back is all there is, above where slower disturbances add to it; with a
     /// share of the speed's error read off it, over the altimeter's noise alone).
     pub explained: f64,
-    pub draws: usize,
 }
 
 /// Each flight's change of its logged heights and speeds, on its samples.
@@ -429,84 +424,135 @@ impl<'a> FedBackMap<'a> {
             .collect())
     }
 
-    /// The covariance of the step over `draws` draws of white noise at the levels read off the
-    /// fit (signs ±σ, not normals: the step is linear in the noise, so its covariance depends
-    /// on the noise's second moments alone, and ±σ spreads those least). With the loop acting
-    /// on a share β² of the logged speed error's variance, that error is the sum of the part
-    /// the loop acts on and an independent part of its own (a second reading's): the acted
-    /// part is β²·n + β·√(1 − β²)·z, with n the logged error and z an independent draw, whose
-    /// variance is β²σ² and whose covariance with n is β²σ² too. A flight's disturbance read
-    /// off its heights ([`Flight::disturbance`]) is flown beside it: white noise at its level
-    /// that the loop acts on and the logged speed does not hold.
-    fn covariance(&self, draws: usize, speed_fed_back: f64) -> Result<Mat<f64>, String> {
-        let n = self.m.ncols();
-        let mut dr = Mat::<f64>::zeros(n, draws);
-        let b2 = speed_fed_back * speed_fed_back;
-        let own = speed_fed_back * (1.0 - b2).max(0.0).sqrt();
-        for draw in 0..draws {
-            let (nh, nv) = self.noise_draw(draw as u64, 1.0, 1.0);
-            let mut acted: Vec<Vec<f64>> = if own > 0.0 {
-                let (_, z) = self.noise_draw(10_000 + draw as u64, 0.0, 1.0);
-                nv.iter()
-                    .zip(&z)
-                    .map(|(nv, z)| nv.iter().zip(z).map(|(n, z)| b2 * n + own * z).collect())
-                    .collect()
-            } else {
-                nv.iter()
-                    .map(|nv| nv.iter().map(|n| speed_fed_back * n).collect())
-                    .collect()
+    /// Each parameter's Gauss–Newton step ([`Self::step`]) as a linear function of every
+    /// noise sample of every flight, from one backward pass of each flight's loop per
+    /// parameter ([`loop_sim::LoopPhysics::noise_adjoint`]): δθᵢ = Σ_l (Lᵀ·Mᵢᵀ)_l·w_l·δy_l
+    /// over the output errors l (M = (JᵀJ)⁻¹Jᵀ, L the noise model's whitening, w_l the row's
+    /// weight, δy_l the data's change there), and the data's change is the loop's response to
+    /// the noise plus the noise as logged.
+    fn step_gradients(&self) -> Result<StepGradients, String> {
+        let p = self.m.nrows();
+        let mut gradients = Vec::with_capacity(p);
+        for i in 0..p {
+            let mut y: Vec<f64> = (0..self.m.ncols()).map(|l| self.m[(i, l)]).collect();
+            self.noise.whiten_transpose(&mut y);
+            // The weights on each flight's heights and logged speeds, laid out as
+            // residual_change lays out the output errors.
+            let mut rows = y.iter();
+            let mut next = || {
+                rows.next()
+                    .copied()
+                    .ok_or("more output errors than the fit's")
             };
-            self.add_disturbance(40_000 + draw as u64, &mut acted);
-            let change = self.flown(&nh, &nv, &acted);
-            self.residual_change(&change, dr.col_as_slice_mut(draw))?;
+            let mut seeds: Vec<(Vec<f64>, Vec<f64>)> = Vec::with_capacity(self.group.len());
+            for p in self.group {
+                let mut ch = vec![0.0; p.exp.time.len()];
+                for (c, w) in ch.iter_mut().zip(&p.exp.weight) {
+                    if *w > 0.0 {
+                        *c = w * next()?;
+                    }
+                }
+                seeds.push((ch, vec![0.0; p.exp.time.len()]));
+            }
+            if let Some(w) = self.speed_weight {
+                for (p, (_, cv)) in self.group.iter().zip(&mut seeds) {
+                    if p.speed.is_some() {
+                        for c in cv.iter_mut() {
+                            *c = w * next()?;
+                        }
+                    }
+                }
+            }
+            if rows.next().is_some() {
+                return Err("fewer output errors than the fit's".into());
+            }
+            let flights = self
+                .flights
+                .iter()
+                .zip(self.group)
+                .zip(seeds)
+                .map(|((f, p), (ch, cv))| {
+                    let (through_h, acted) = f.physics.noise_adjoint(&p.exp.time, p.kp, &ch, &cv);
+                    NoiseGradient {
+                        height: through_h.iter().zip(&ch).map(|(g, c)| g + c).collect(),
+                        logged: cv,
+                        acted,
+                    }
+                })
+                .collect();
+            gradients.push(flights);
         }
-        let steps = &self.m * &dr;
-        Ok(&steps * steps.transpose() * faer::Scale(1.0 / draws as f64))
+        Ok(StepGradients(gradients))
     }
 
-    /// Each flight's disturbance read off its heights, drawn (`draw`) at its level into the
-    /// speed error its loop acts on.
-    fn add_disturbance(&self, draw: u64, acted: &mut [Vec<f64>]) {
-        if self.flights.iter().all(|f| f.disturbance.is_none()) {
-            return;
-        }
-        let mut rng = Rng::new(0xd157_0b0e ^ draw.wrapping_mul(0x9E37_79B9));
-        for ((f, p), acted) in self.flights.iter().zip(self.group).zip(acted) {
-            let signs = rng.signs(p.exp.time.len(), 1.0);
-            if let Some((sigma, _)) = f.disturbance {
-                for (a, z) in acted.iter_mut().zip(signs) {
-                    *a += sigma * z;
+    /// The covariance of the step under white noise at the levels read off the fit, summed
+    /// exactly over every noise sample: Σ = Σₖ σ²·gₖgₖᵀ over each noise's gradient g
+    /// ([`Self::step_gradients`]), what draws of it estimate (200 draws of signs had a Monte
+    /// Carlo error of about 5 % on each standard error). With the loop acting on a share β²
+    /// of the logged speed error's variance, that error is the sum of the part the loop acts
+    /// on and an independent part of its own (a second reading's): the acted part is
+    /// β²·n + β·√(1 − β²)·z, with n the logged error and z an independent error, whose
+    /// variance is β²σ² and whose covariance with n is β²σ² too. A flight's disturbance read
+    /// off its heights ([`Flight::disturbance`]) is white noise at its level beside it, that
+    /// the loop acts on and the logged speed does not hold.
+    fn covariance(&self, g: &StepGradients, speed_fed_back: f64) -> Mat<f64> {
+        let b2 = speed_fed_back * speed_fed_back;
+        let own2 = b2 * (1.0 - b2).max(0.0);
+        let p = g.0.len();
+        let mut c = Mat::<f64>::zeros(p, p);
+        for (e, f) in self.flights.iter().enumerate() {
+            let (sh2, sv2) = (f.sigma_h.powi(2), f.sigma_v.unwrap_or(0.0).powi(2));
+            let sd2 = f.disturbance.map_or(0.0, |d| d.0 * d.0);
+            // The logged speed's error moves the step directly and, by β², through the loop.
+            let logged: Vec<Vec<f64>> = (0..p)
+                .map(|i| {
+                    let gi = &g.0[i][e];
+                    gi.logged
+                        .iter()
+                        .zip(&gi.acted)
+                        .map(|(l, a)| l + b2 * a)
+                        .collect()
+                })
+                .collect();
+            for i in 0..p {
+                for j in 0..=i {
+                    let (gi, gj) = (&g.0[i][e], &g.0[j][e]);
+                    let v = sh2 * dot(&gi.height, &gj.height)
+                        + sv2 * dot(&logged[i], &logged[j])
+                        + (sv2 * own2 + sd2) * dot(&gi.acted, &gj.acted);
+                    c[(i, j)] += v;
+                    if j < i {
+                        c[(j, i)] += v;
+                    }
                 }
             }
         }
+        c
     }
 
-    /// Each parameter's variance from flight `e`'s disturbance read off its heights alone,
-    /// over `draws` draws (zeros without one).
-    fn disturbance_variances(&self, draws: usize, e: usize) -> Result<Vec<f64>, String> {
-        let mut dr = Mat::<f64>::zeros(self.m.ncols(), draws);
-        let zeros = self.silence();
-        for draw in 0..draws {
-            let mut acted = self.silence();
-            self.add_disturbance(50_000 + draw as u64, &mut acted);
-            for (i, a) in acted.iter_mut().enumerate() {
-                if i != e {
-                    a.fill(0.0);
-                }
-            }
-            let change = self.flown(&zeros, &zeros, &acted);
-            self.residual_change(&change, dr.col_as_slice_mut(draw))?;
-        }
-        Ok(self.step_variances(&dr))
+    /// Each parameter's variance from flight `e`'s disturbance read off its heights alone
+    /// (zeros without one).
+    fn disturbance_variances(&self, g: &StepGradients, e: usize) -> Vec<f64> {
+        let sd2 = self.flights[e].disturbance.map_or(0.0, |d| d.0 * d.0);
+        g.0.iter()
+            .map(|gi| sd2 * dot(&gi[e].acted, &gi[e].acted))
+            .collect()
     }
 
-    /// Each parameter's mean square step over the draws whose residual changes are `dr`'s
-    /// columns (each draw's Gauss–Newton step, `m` times its column).
-    fn step_variances(&self, dr: &Mat<f64>) -> Vec<f64> {
-        let steps = &self.m * dr;
-        let draws = dr.ncols();
-        (0..steps.nrows())
-            .map(|i| (0..draws).map(|j| steps[(i, j)].powi(2)).sum::<f64>() / draws as f64)
+    /// Each parameter's variance from flight `e`'s speed noise alone, at its level, the loop
+    /// acting on all of it.
+    fn speed_variances(&self, g: &StepGradients, e: usize) -> Vec<f64> {
+        let sv2 = self.flights[e].sigma_v.unwrap_or(0.0).powi(2);
+        g.0.iter()
+            .map(|gi| {
+                let gi = &gi[e];
+                sv2 * gi
+                    .logged
+                    .iter()
+                    .zip(&gi.acted)
+                    .map(|(l, a)| (l + a).powi(2))
+                    .sum::<f64>()
+            })
             .collect()
     }
 
@@ -517,24 +563,22 @@ impl<'a> FedBackMap<'a> {
             .map(|p| vec![0.0; p.exp.time.len()])
             .collect()
     }
+}
 
-    /// Each parameter's variance from flight `e`'s speed noise alone, at its level, over
-    /// `draws` draws (the loop acting on all of it).
-    fn speed_variances(&self, draws: usize, e: usize) -> Result<Vec<f64>, String> {
-        let mut dr = Mat::<f64>::zeros(self.m.ncols(), draws);
-        let zeros = self.silence();
-        for draw in 0..draws {
-            let (_, mut nv) = self.noise_draw(20_000 + draw as u64, 0.0, 1.0);
-            for (i, v) in nv.iter_mut().enumerate() {
-                if i != e {
-                    v.fill(0.0);
-                }
-            }
-            let change = self.data_change(&zeros, &nv, 1.0);
-            self.residual_change(&change, dr.col_as_slice_mut(draw))?;
-        }
-        Ok(self.step_variances(&dr))
-    }
+/// [`FedBackMap::step_gradients`]: per parameter, per flight.
+struct StepGradients(Vec<Vec<NoiseGradient>>);
+
+/// A parameter's step's gradient by one flight's noise samples: by the altimeter's error
+/// (through the loop and as logged), by the logged speed's own error (as logged) and by the
+/// speed error the loop acts on.
+struct NoiseGradient {
+    height: Vec<f64>,
+    logged: Vec<f64>,
+    acted: Vec<f64>,
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(a, b)| a * b).sum()
 }
 
 /// A flight's heights change's autocovariance at each of `lags`, over the pairs of samples the
@@ -1025,12 +1069,13 @@ fn above_every_draw(observed: f64, draws: &[f64]) -> bool {
 /// Gauss–Newton step it would take from θ̂, δθ = −(JᵀJ)⁻¹Jᵀ·L·δr, with J the prediction errors'
 /// Jacobian at θ̂, L the fit's noise model and δr the output errors the draw's noise leaves at
 /// θ̂ (the fitted loop's response to white altimeter and speed noise fed back through the
-/// controller, plus the noise itself where it is measured). The covariance of δθ over the
-/// draws is what the fit's own intervals miss when the residuals are the loop's response to its
-/// measurement noise, which no finite AR model whitens. About 340 simulations per flight (one a
-/// draw, 128 for the share of the speed's error the loop acts on where a speed is logged, and
-/// the sensitivities; without a logged speed about 400: 64 to read its level off the heights,
-/// 32 for the ratio explained, 100 for the level's degrees of freedom), a fraction of a fit, so
+/// controller, plus the noise itself where it is measured). The covariance of δθ under that
+/// noise, summed exactly over its samples ([`FedBackMap::covariance`]), is what the fit's own
+/// intervals miss when the residuals are the loop's response to its measurement noise, which
+/// no finite AR model whitens. About 140 simulations per flight where a speed is logged (128
+/// for the share of the speed's error the loop acts on, and the sensitivities) and a backward
+/// pass per parameter for the covariance; without a logged speed some 300 more, to read its
+/// level off the heights and its degrees of freedom. A fraction of a fit, so
 /// every loop fit with a noise model has it. The noise levels are the bootstrap's (first differences of the residuals, by their
 /// median absolute deviation), but for a speed not logged, whose level is read off the heights
 /// ([`FedBackMap::read_speed_off_heights`]).
@@ -1048,18 +1093,19 @@ pub(super) fn fed_back_covariance(
     if choice.beyond_noise && choice.fed_back >= 1.0 {
         map.read_disturbance_off_heights()?;
     }
-    let covariance = map.covariance(LINEAR_DRAWS, choice.fed_back)?;
+    let gradients = map.step_gradients()?;
+    let covariance = map.covariance(&gradients, choice.fed_back);
     // Where speed levels were read off the heights, each is uncertain (its own degrees of
     // freedom ν_e), and so is the variance resting on it: V = V_rest + Σ_e V_e, V_e the part
-    // flight e's speed noise carries (100 draws of it alone), the altimeter's part taken as
+    // flight e's speed noise carries (summed over its samples alone), the altimeter's part taken as
     // known (its level is read off every sample's difference).
     let mut levels_read: Vec<(Vec<f64>, f64)> = Vec::new();
     for (e, f) in map.flights.iter().enumerate() {
         if let Some(nu) = f.speed_dof {
-            levels_read.push((map.speed_variances(100, e)?, nu));
+            levels_read.push((map.speed_variances(&gradients, e), nu));
         }
         if let Some((_, Some(nu))) = f.disturbance {
-            levels_read.push((map.disturbance_variances(100, e)?, nu));
+            levels_read.push((map.disturbance_variances(&gradients, e), nu));
         }
     }
     let t = (!levels_read.is_empty()).then(|| {
@@ -1108,7 +1154,6 @@ pub(super) fn fed_back_covariance(
         residuals_exceed: choice.residuals_exceed,
         beyond_noise: choice.beyond_noise,
         explained: choice.explained,
-        draws: LINEAR_DRAWS,
     })
 }
 

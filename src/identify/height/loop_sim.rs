@@ -325,6 +325,88 @@ fn run_loop<S: Scalar>(
     (out, speeds)
 }
 
+impl LoopPhysics {
+    /// The transpose of the loop's response to its controller's reading errors: where `nh[k]`
+    /// and `nv[k]` are the errors of the height and speed the controller reads at sample k and
+    /// δh, δv the change they make to the true heights and speeds (what
+    /// [`simulate_with_noise`](Self::simulate_with_noise) adds to the noise-free response,
+    /// which is linear in them), returns the gradients (∂J/∂nh, ∂J/∂nv) of
+    /// J = Σₖ ch[k]·δh[k] + cv[k]·δv[k]. One backward pass over the events of
+    /// [`run_loop`] gives what a forward simulation per noise sample would.
+    pub fn noise_adjoint(
+        &self,
+        time: &[f64],
+        kp: f64,
+        ch: &[f64],
+        cv: &[f64],
+    ) -> (Vec<f64>, Vec<f64>) {
+        let n = time.len();
+        // The events in the order run_loop takes them (the same comparisons and sums, so
+        // the same order and steps): Ok(k) a sample, Err(j) the switch to command j.
+        let mut events: Vec<(Result<usize, usize>, f64)> = Vec::with_capacity(2 * n);
+        let (mut k, mut j, mut tc) = (0, 0, time.first().copied().unwrap_or(0.0));
+        while k < n || j < k {
+            let ts = if k < n { time[k] } else { f64::INFINITY };
+            let tw = if j < k {
+                time[j] + self.delay
+            } else {
+                f64::INFINITY
+            };
+            if ts.min(tw).is_infinite() {
+                break;
+            }
+            let (event, te) = if ts <= tw {
+                k += 1;
+                (Ok(k - 1), ts)
+            } else {
+                j += 1;
+                (Err(j - 1), time[j - 1] + self.delay)
+            };
+            events.push((event, te - tc));
+            tc = te;
+        }
+        // Adjoints of the state after each event (height, speed, thrust, command) and of
+        // each sample's command.
+        let (mut hb, mut vb, mut tb, mut cb) = (0.0, 0.0, 0.0, 0.0);
+        let mut fb = vec![0.0; n];
+        let (mut gh, mut gv) = (vec![0.0; n], vec![0.0; n]);
+        for &(event, dt) in events.iter().rev() {
+            match event {
+                Ok(k) => {
+                    // F_k = kp·(r_k − h − nh_k) − kd·(v + nv_k), then the sample's outputs.
+                    gh[k] = -kp * fb[k];
+                    gv[k] = -self.kd * fb[k];
+                    hb += gh[k] + ch[k];
+                    vb += gv[k] + cv[k];
+                }
+                Err(j) => {
+                    // command = F_j / m.
+                    fb[j] += cb / self.mass;
+                    cb = 0.0;
+                }
+            }
+            // The motion over dt (lagged: h += v·dt + dh, v += dv, thrust = next), each
+            // linear in the thrust and the command: dh = αh·thrust + (dt²/2 − αh)·command,
+            // dv = αv·thrust + (dt − αv)·command, next = αt·thrust + (1 − αt)·command.
+            let (ah, av, at) = if self.lag <= 0.0 {
+                (0.0, 0.0, 0.0)
+            } else {
+                let one_minus = -(-dt / self.lag).exp_m1();
+                (
+                    self.lag * (dt - self.lag * one_minus),
+                    self.lag * one_minus,
+                    1.0 - one_minus,
+                )
+            };
+            let thrust = ah * hb + av * vb + at * tb;
+            cb += (0.5 * dt * dt - ah) * hb + (dt - av) * vb + (1.0 - at) * tb;
+            vb += dt * hb;
+            tb = thrust;
+        }
+        (gh, gv)
+    }
+}
+
 /// H/Href of the loop with e^(−sT) replaced by its [3/3] Padé approximant P = Pn/Pd:
 /// H/Href = kp·Pn / (m s² Pd + Pn (kp + kd s)).
 pub fn padé_closed_loop(
@@ -836,6 +918,68 @@ mod tests {
     use super::*;
     use crate::identify::lm;
     use crate::simulate::{step_response, time_grid};
+
+    #[test]
+    fn the_noise_adjoint_is_the_transpose_of_the_noise_response() {
+        // ⟨(ch, cv), (δh, δv)⟩ = ⟨(gh, gv), (nh, nv)⟩ for random weights and reading errors,
+        // δ the forward simulation with the errors less the one without: on a jittered grid
+        // with a delay off it, on a whole-sample delay (switches tying with samples), with no
+        // delay, and with the lagged loop. To rounding: 1e-9 of the terms' absolute sum.
+        let mut rng = crate::synth::Rng::new(77);
+        let mut time = vec![0.0];
+        for _ in 1..400 {
+            let last = *time.last().expect("a sample");
+            time.push(last + 0.05 + 0.03 * rng.uniform());
+        }
+        let uniform = time_grid(20.0, 0.05);
+        let cases = [
+            (&time, LoopPhysics::new(0.42, 0.8, 0.1)),
+            (&uniform, LoopPhysics::new(0.42, 0.8, 0.1)),
+            (&uniform, LoopPhysics::new(0.5, 1.2, 0.0)),
+            (
+                &time,
+                LoopPhysics {
+                    lag: 0.15,
+                    ..LoopPhysics::new(0.42, 0.8, 0.13)
+                },
+            ),
+        ];
+        for (time, physics) in cases {
+            let n = time.len();
+            let r: Vec<f64> = time
+                .iter()
+                .map(|t| if *t > 2.0 { 0.5 } else { 0.0 })
+                .collect();
+            let kp = 1.5;
+            let clean = physics.simulate_from(time, &r, kp, [0.01, -0.02]);
+            for _ in 0..5 {
+                let draw = |rng: &mut crate::synth::Rng| -> Vec<f64> {
+                    (0..n).map(|_| rng.normal()).collect()
+                };
+                let (nh, nv, ch, cv) = (
+                    draw(&mut rng),
+                    draw(&mut rng),
+                    draw(&mut rng),
+                    draw(&mut rng),
+                );
+                let (h, v) =
+                    physics.simulate_with_noise_from(time, &r, kp, [0.01, -0.02], &nh, &nv);
+                let (gh, gv) = physics.noise_adjoint(time, kp, &ch, &cv);
+                let (mut left, mut right, mut scale) = (0.0, 0.0, 0.0);
+                for k in 0..n {
+                    let terms = [ch[k] * (h[k] - clean.0[k]), cv[k] * (v[k] - clean.1[k])];
+                    let back = [gh[k] * nh[k], gv[k] * nv[k]];
+                    left += terms[0] + terms[1];
+                    right += back[0] + back[1];
+                    scale += terms.iter().chain(&back).map(|t| t.abs()).sum::<f64>();
+                }
+                assert!(
+                    (left - right).abs() < 1e-9 * scale,
+                    "{physics:?}: {left} against {right}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn the_forward_mode_jacobian_matches_central_differences() {

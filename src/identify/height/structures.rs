@@ -618,13 +618,12 @@ fn widen_to_fed_back(
         .filter_map(|(_, t)| *t)
         .max_by(f64::total_cmp);
     let text = format!(
-        "; intervals: {} the loop's own measurement noise fed back through its controller (a parametric bootstrap linearised at the estimate, {} draws; altimeter sigma {:.2e} m{}; the heights' residuals' sum of squares is {:.2} times {}, above 1 where slower disturbances these intervals do not cover add to it{}){}{}",
+        "; intervals: {} the loop's own measurement noise fed back through its controller (a parametric bootstrap linearised at the estimate, its covariance summed exactly over every noise sample; altimeter sigma {:.2e} m{}; the heights' residuals' sum of squares is {:.2} times {}, above 1 where slower disturbances these intervals do not cover add to it{}){}{}",
         if spread_alone {
             "those of"
         } else {
             "the larger of the prediction errors' and those of"
         },
-        fb.draws,
         fb.sigma_h,
         fb.sigma_v.map_or(String::new(), |s| format!(
             ", speed sigma {s:.2e} m/s, {}",
@@ -1177,12 +1176,37 @@ mod tests {
 
     #[test]
     fn the_fed_back_covariance_is_that_of_every_noise_sample_at_once() {
-        // The covariance from 200 draws of signs against the exact one: the step is linear in
-        // the noise, so Σ = Σ_k σ_h² s_k s_kᵀ + σ_v² u_k u_kᵀ (+ σ_x² d_k d_kᵀ) over unit
-        // impulses at each sample k of the altimeter (s_k), of the speed (u_k) and of a
-        // disturbance read off the heights (d_k), when one was. The draws' variances scatter by
-        // √(2/200) = 10 % (1 σ; less for signs than for normals): within 35 % (3.5 σ).
-        let (group, opts) = prepared(2.0, 11);
+        // The covariance from one backward pass per parameter against the sum written out:
+        // the step is linear in the noise, so Σ = Σ_k σ_h² s_k s_kᵀ + σ_v² u_k u_kᵀ
+        // (+ σ_x² d_k d_kᵀ) over the steps s_k, u_k, d_k that unit impulses at each sample k
+        // of the altimeter, of the speed and of a disturbance read off the heights (when one
+        // was) take, each a forward simulation. Both are sums of the same terms in another
+        // order: to rounding, 1e-9 of each entry's scale (√(Σ_aa·Σ_bb)). On a lab flight (the
+        // loop acting on the whole logged speed error), and on one with a second speed reading
+        // logged, where the loop acts on a share of it read off the heights.
+        let shares = [covariance_against_the_sum(prepared(2.0, 11))];
+        assert_eq!(
+            shares[0], 1.0,
+            "the lab's loop acts on all of its speed error"
+        );
+        let truth = FlightTruth::lab(1.0, crate::montecarlo::step_for(1.0), 300);
+        let mut table = flight_log(&truth);
+        crate::synth::LogFault::SecondSpeedReading.apply(&mut table, truth.dt, 900);
+        let csv = table.to_csv();
+        let log = FlightLog::from_csv("flight.csv", csv.as_bytes(), "t").expect("valid");
+        let opts = HeightOptions {
+            kp: vec![1.0],
+            structure: HeightStructure::Loop,
+            ..Default::default()
+        };
+        let (group, _) = prepare(&log, &opts, 1.0).expect("a step");
+        let share = covariance_against_the_sum((group, opts));
+        assert!(share > 0.0 && share < 1.0, "a share read: {share}");
+    }
+
+    /// [`the_fed_back_covariance_is_that_of_every_noise_sample_at_once`] on one flight; the
+    /// share of the speed error it takes the loop to act on.
+    fn covariance_against_the_sum((group, opts): (Vec<Prepared>, HeightOptions)) -> f64 {
         let settings = LmSettings::default();
         let (problem, pem, speed_weight) =
             loop_estimate(&group, &opts, &settings, false).expect("fits");
@@ -1196,9 +1220,14 @@ mod tests {
         let mut exact = vec![vec![0.0; p]; p];
         // Where the residuals held more than the noise, a disturbance read off the heights is
         // flown too: noise at its level the loop acts on and the logged speed does not hold.
+        // With the loop acting on a share β² of the logged speed's error, the error it acts on
+        // is β²·n + β·√(1 − β²)·z, z a reading's own error independent of n.
+        let (sigma_v, b2) = (fb.sigma_v.expect("speeds"), fb.speed_fed_back.powi(2));
+        let own = (b2 * (1.0 - b2).max(0.0)).sqrt();
         let channels = [
             (fb.sigma_h, 0),
-            (fb.sigma_v.expect("speeds"), 1),
+            (sigma_v, 1),
+            (sigma_v * own, 2),
             (fb.disturbance.unwrap_or(0.0), 2),
         ];
         for (sigma, channel) in channels {
@@ -1208,7 +1237,10 @@ mod tests {
                 let zero = vec![0.0; len];
                 let change = match channel {
                     0 => map.data_change(&[unit], &[zero], fb.speed_fed_back),
-                    1 => map.data_change(&[zero], &[unit], fb.speed_fed_back),
+                    1 => {
+                        let acted: Vec<f64> = unit.iter().map(|u| b2 * u).collect();
+                        map.flown(&[zero], &[unit], &[acted])
+                    }
                     _ => map.flown(&[zero.clone()], &[zero], &[unit]),
                 };
                 let s = map.step(&change).expect("a step");
@@ -1220,12 +1252,16 @@ mod tests {
             }
         }
         for a in 0..p {
-            let (drawn, truth) = (fb.covariance[(a, a)], exact[a][a]);
-            assert!(truth > 0.0, "parameter {a}: {truth}");
-            assert!(
-                (drawn / truth - 1.0).abs() < 0.35,
-                "parameter {a}: {drawn:e} against {truth:e}"
-            );
+            assert!(exact[a][a] > 0.0, "parameter {a}: {}", exact[a][a]);
+            for b in 0..p {
+                let (summed, truth) = (fb.covariance[(a, b)], exact[a][b]);
+                let scale = (exact[a][a] * exact[b][b]).sqrt();
+                assert!(
+                    (summed - truth).abs() < 1e-9 * scale,
+                    "({a}, {b}): {summed:e} against {truth:e}"
+                );
+            }
         }
+        fb.speed_fed_back
     }
 }
