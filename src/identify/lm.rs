@@ -319,8 +319,9 @@ fn damped_step(
     let gradient: Vec<f64> = cols.iter().map(|c| 2.0 * dot(c, r)).collect();
     let lo: Vec<f64> = lower.iter().zip(theta).map(|(l, t)| l - t).collect();
     let hi: Vec<f64> = upper.iter().zip(theta).map(|(u, t)| u - t).collect();
-    // Scaled to unit diagonal, so that both of BoxQp's ways see a well-conditioned problem:
-    // the unconstrained minimiser by Cholesky when it crosses no bound, else Clarabel.
+    // Scaled to unit diagonal, so that each of BoxQp's ways sees a well-conditioned problem:
+    // the unconstrained minimiser by Cholesky when it crosses no bound, else the active-set
+    // method, else Clarabel.
     let d: Vec<f64> = (0..p).map(|i| 1.0 / hessian[(i, i)].sqrt()).collect();
     let hs = Mat::from_fn(p, p, |i, j| hessian[(i, j)] * d[i] * d[j]);
     let gs: Vec<f64> = gradient.iter().zip(&d).map(|(g, d)| g * d).collect();
@@ -333,7 +334,7 @@ fn damped_step(
         upper: &his,
         ineq: &[],
     }
-    .solve()
+    .solve_bounds()
     .ok()?;
     let step: Vec<f64> = z.iter().zip(&d).map(|(z, d)| z * d).collect();
     step.iter().all(|s| s.is_finite()).then_some(step)

@@ -60,6 +60,149 @@ impl BoxQp<'_> {
         }
     }
 
+    /// As [`Self::solve`], for bounds alone (`ineq` empty) and a few variables, as the
+    /// Levenberg–Marquardt steps ask dozens of times a fit: a primal active-set method
+    /// ([`Self::active_set`]) between the unconstrained minimiser and Clarabel, which takes
+    /// the problems that method does not end on. The first estimates' least squares keep
+    /// [`Self::solve`].
+    pub fn solve_bounds(&self) -> Result<Vec<f64>, QpError> {
+        if let Some(x) = self.interior_minimiser() {
+            return Ok(x);
+        }
+        if self.ineq.is_empty() {
+            if let Some(x) = self.active_set() {
+                return Ok(x);
+            }
+        }
+        self.solve()
+    }
+
+    /// The bounds-only QP by a primal active-set method (Nocedal and Wright, *Numerical
+    /// Optimization*, 2nd ed., 2006, §16.5): from the point of the box nearest 0, each
+    /// iteration minimises over the variables not held at a bound, moves toward that
+    /// minimiser as far as the box allows (holding the bound it meets), and at a face's
+    /// minimiser frees the held variable whose multiplier has the wrong sign. Finite for a
+    /// positive definite H; the answer is returned only where its KKT conditions hold (the
+    /// free gradient below 1e-9 of the problem's scale, each held bound's multiplier of the
+    /// right sign), else None: H not positive definite on a face, an empty box, or more than
+    /// 10(n + 1) iterations.
+    fn active_set(&self) -> Option<Vec<f64>> {
+        let n = self.gradient.len();
+        let inf = f64::INFINITY;
+        let lo: Vec<f64> = (0..n)
+            .map(|j| self.lower.get(j).copied().unwrap_or(-inf))
+            .collect();
+        let hi: Vec<f64> = (0..n)
+            .map(|j| self.upper.get(j).copied().unwrap_or(inf))
+            .collect();
+        if lo
+            .iter()
+            .zip(&hi)
+            .any(|(l, h)| l.is_nan() || h.is_nan() || l > h)
+        {
+            return None;
+        }
+        let h = |i: usize, j: usize| 0.5 * (self.hessian[(i, j)] + self.hessian[(j, i)]);
+        let grad = |x: &[f64]| -> Vec<f64> {
+            (0..n)
+                .map(|i| self.gradient[i] + (0..n).map(|j| h(i, j) * x[j]).sum::<f64>())
+                .collect()
+        };
+        let mut x: Vec<f64> = (0..n).map(|j| 0.0_f64.clamp(lo[j], hi[j])).collect();
+        // Held at a bound: None free, Some(false) the lower, Some(true) the upper.
+        let mut held: Vec<Option<bool>> = (0..n)
+            .map(|j| {
+                if x[j] == lo[j] {
+                    Some(false)
+                } else if x[j] == hi[j] {
+                    Some(true)
+                } else {
+                    None
+                }
+            })
+            .collect();
+        let scale = 1.0
+            + self.gradient.iter().map(|g| g.abs()).fold(0.0, f64::max)
+            + (0..n).map(|i| h(i, i).abs()).fold(0.0, f64::max);
+        let tol = 1e-9 * scale;
+        for _ in 0..10 * (n + 1) {
+            let free: Vec<usize> = (0..n).filter(|&j| held[j].is_none()).collect();
+            // The face's minimiser: H_FF·x_F = −(g_F + H_FW·x_W).
+            let target = if free.is_empty() {
+                x.clone()
+            } else {
+                let m = free.len();
+                let hff = Mat::from_fn(m, m, |a, b| h(free[a], free[b]));
+                let rhs = Mat::from_fn(m, 1, |a, _| {
+                    let i = free[a];
+                    -(self.gradient[i]
+                        + (0..n)
+                            .filter(|j| held[*j].is_some())
+                            .map(|j| h(i, j) * x[j])
+                            .sum::<f64>())
+                });
+                let xf = hff.llt(faer::Side::Lower).ok()?.solve(&rhs);
+                let mut t = x.clone();
+                for (a, &i) in free.iter().enumerate() {
+                    t[i] = xf[(a, 0)];
+                }
+                t
+            };
+            // As far toward it as the box allows.
+            let mut alpha = 1.0;
+            let mut blocking = None;
+            for &i in &free {
+                let d = target[i] - x[i];
+                let room = if d < 0.0 {
+                    (lo[i] - x[i]) / d
+                } else if d > 0.0 {
+                    (hi[i] - x[i]) / d
+                } else {
+                    inf
+                };
+                if room < alpha {
+                    alpha = room.max(0.0);
+                    blocking = Some((i, d > 0.0));
+                }
+            }
+            for &i in &free {
+                x[i] += alpha * (target[i] - x[i]);
+            }
+            if let Some((i, upper)) = blocking {
+                x[i] = if upper { hi[i] } else { lo[i] };
+                held[i] = Some(upper);
+                continue;
+            }
+            // At the face's minimiser: a held bound whose multiplier has the wrong sign (the
+            // gradient pointing into the box) is freed, the most violated first.
+            let g = grad(&x);
+            let worst = (0..n)
+                .filter_map(|j| match held[j] {
+                    Some(false) if g[j] < -tol => Some((j, -g[j])),
+                    Some(true) if g[j] > tol => Some((j, g[j])),
+                    _ => None,
+                })
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            match worst {
+                Some((j, _)) => held[j] = None,
+                None => {
+                    let kkt = (0..n).all(|j| {
+                        x[j].is_finite()
+                            && x[j] >= lo[j]
+                            && x[j] <= hi[j]
+                            && match held[j] {
+                                None => g[j].abs() <= tol,
+                                Some(false) => g[j] >= -tol,
+                                Some(true) => g[j] <= tol,
+                            }
+                    });
+                    return kkt.then_some(x);
+                }
+            }
+        }
+        None
+    }
+
     /// The unconstrained minimiser −H⁻¹g (Cholesky), when H is positive definite and the point
     /// satisfies every bound and inequality: a convex QP's solution then, exactly, without the
     /// interior-point iterations. Most first estimates and damped steps are of this kind.
@@ -231,6 +374,115 @@ mod tests {
             (x[1] - 1.0).abs() < 1e-6 && (x[0] - (2.0 + 2.0 * mean_t)).abs() < 1e-5,
             "{x:?}"
         );
+    }
+
+    #[test]
+    fn the_active_set_method_finds_clarabel_s_optimum_on_random_boxes() {
+        // 2 000 random convex QPs of 1 to 8 variables (H = AᵀA + 0.05·I, A 8×n normal), each
+        // bound finite or not and the box placed about 0 or off it (0 outside), against
+        // Clarabel. Clarabel stops at a duality gap of about 1e-8 relative: the active set's
+        // objective must be no worse than Clarabel's by 1e-7 of the objective's scale, and the
+        // two points agree within 1e-4 (the problems' condition numbers reach about 10³). Where
+        // the minimiser crosses no bound the active set is not needed; at least half of them
+        // must hold some bound, and the method must end (KKT checked) on every one.
+        let mut rng = crate::synth::Rng::new(0xb0c5);
+        let inf = f64::INFINITY;
+        let mut bounded = 0;
+        for case in 0..2_000 {
+            let n = 1 + case % 8;
+            let a: Vec<f64> = (0..8 * n).map(|_| rng.normal()).collect();
+            let h = Mat::from_fn(n, n, |i, j| {
+                (0..8).map(|k| a[k * n + i] * a[k * n + j]).sum::<f64>()
+                    + if i == j { 0.05 } else { 0.0 }
+            });
+            let g: Vec<f64> = (0..n).map(|_| 3.0 * rng.normal()).collect();
+            let off = if case % 3 == 0 {
+                2.0 * rng.normal()
+            } else {
+                0.0
+            };
+            let lower: Vec<f64> = (0..n)
+                .map(|_| {
+                    if rng.uniform() < 0.8 {
+                        off - rng.uniform()
+                    } else {
+                        -inf
+                    }
+                })
+                .collect();
+            let upper: Vec<f64> = (0..n)
+                .map(|_| {
+                    if rng.uniform() < 0.8 {
+                        off + rng.uniform()
+                    } else {
+                        inf
+                    }
+                })
+                .collect();
+            let qp = BoxQp {
+                hessian: &h,
+                gradient: &g,
+                lower: &lower,
+                upper: &upper,
+                ineq: &[],
+            };
+            if qp.interior_minimiser().is_some() {
+                continue;
+            }
+            bounded += 1;
+            let x = qp
+                .active_set()
+                .unwrap_or_else(|| panic!("case {case}: no end"));
+            let y = qp.solve().expect("Clarabel solves");
+            let f = |x: &[f64]| -> f64 {
+                (0..n)
+                    .map(|i| {
+                        g[i] * x[i] + 0.5 * (0..n).map(|j| x[i] * h[(i, j)] * x[j]).sum::<f64>()
+                    })
+                    .sum()
+            };
+            let (fx, fy) = (f(&x), f(&y));
+            assert!(
+                fx <= fy + 1e-7 * (1.0 + fy.abs()),
+                "case {case}: {fx} against Clarabel's {fy}"
+            );
+            for j in 0..n {
+                assert!(x[j] >= lower[j] && x[j] <= upper[j], "case {case}: {x:?}");
+                assert!(
+                    (x[j] - y[j]).abs() < 1e-4,
+                    "case {case}: {x:?} against {y:?}"
+                );
+            }
+        }
+        assert!(bounded >= 1_000, "only {bounded} of 2 000 held a bound");
+    }
+
+    #[test]
+    fn an_empty_box_or_an_indefinite_face_goes_to_clarabel() {
+        let h = Mat::from_fn(2, 2, |i, j| if i == j { 1.0 } else { 0.0 });
+        let empty = BoxQp {
+            hessian: &h,
+            gradient: &[1.0, 1.0],
+            lower: &[1.0, 0.0],
+            upper: &[0.0, 1.0],
+            ineq: &[],
+        };
+        assert!(empty.active_set().is_none());
+        assert!(empty.solve_bounds().is_err());
+        // Negative curvature: no Cholesky of the face, so the method declines it.
+        let saddle = Mat::from_fn(2, 2, |i, j| match (i, j) {
+            (0, 0) => 1.0,
+            (1, 1) => -1.0,
+            _ => 0.0,
+        });
+        let indefinite = BoxQp {
+            hessian: &saddle,
+            gradient: &[1.0, 0.5],
+            lower: &[-1.0, -1.0],
+            upper: &[1.0, 1.0],
+            ineq: &[],
+        };
+        assert!(indefinite.active_set().is_none());
     }
 
     #[test]
