@@ -1,4 +1,4 @@
-//! Levenberg–Marquardt with bounds: each step is a bounded QP solved by Clarabel.
+//! Levenberg–Marquardt with bounds: each step is a bounded QP.
 //!
 //! At θ with residuals r and Jacobian J (the problem's own where it has one in closed form,
 //! else central differences), the step δ solves the QP
@@ -8,7 +8,8 @@
 //! with dⱼ = (JᵀJ)ⱼⱼ (Marquardt's scaling, so the damping is invariant to parameter units). The
 //! step is taken when it lowers the cost ‖r‖², and μ shrinks; otherwise μ grows and the step is
 //! solved again. When the unconstrained minimiser of the QP is inside the bounds it is the QP's
-//! solution and comes from a Cholesky factorisation; otherwise Clarabel solves it. Convergence is a relative cost decrease below `tolerance` on an accepted step,
+//! solution and comes from a Cholesky factorisation; otherwise a primal active-set method solves
+//! it (its KKT conditions checked), and Clarabel where that does not end. Convergence is a relative cost decrease below `tolerance` on an accepted step,
 //! or a step shorter than √`tolerance` relative to θ; when no damping lowers the cost, it is
 //! convergence if the Gauss–Newton step predicts no real decrease, `no_progress` otherwise.
 //! Each iteration first asks the thread's [budget](super::budget): once it is spent the loop

@@ -276,6 +276,82 @@ impl Residuals for PlantProblem<'_> {
     }
 }
 
+/// The plant problem in φ = [1/m, kd/m, the rest of θ], in which its prediction is linear but
+/// for the delays: h0 + v0·(t − t0) + A(T)·φ₀ − B(T)·φ₁. In θ the prediction's curvature in m
+/// (∝ 1/m³) slows Levenberg–Marquardt where the data push the mass far: on the benchmarks'
+/// record, whose logged speed is not the one the loop acted on, θ alone stopped 6 g short of
+/// the mass's bound of 1 000 kg after 54 iterations, where φ reaches it in 12 and θ's polish
+/// takes 1.
+struct Linear<'a, 'b>(&'b PlantProblem<'a>);
+
+impl Linear<'_, '_> {
+    fn theta(phi: &[f64]) -> Vec<f64> {
+        let mut th = phi.to_vec();
+        th[0] = 1.0 / phi[0];
+        th[1] = phi[1] / phi[0];
+        th
+    }
+
+    fn phi(theta: &[f64]) -> Vec<f64> {
+        let mut phi = theta.to_vec();
+        phi[0] = 1.0 / theta[0];
+        phi[1] = theta[1] / theta[0];
+        phi
+    }
+
+    /// θ's bounds in φ: 1/m within [1/m_max, 1/m_min], kd/m ≥ 0 (kd's upper bound, not a box
+    /// in φ, is θ's polish's to keep).
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let (mut lo, mut hi) = self.0.bounds();
+        (lo[0], hi[0]) = (1.0 / hi[0], 1.0 / lo[0]);
+        hi[1] = f64::INFINITY;
+        lo[1] = 0.0;
+        (lo, hi)
+    }
+}
+
+impl Residuals for Linear<'_, '_> {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+    fn blocks(&self) -> Vec<usize> {
+        self.0.blocks()
+    }
+    fn eval(&self, phi: &[f64], out: &mut [f64]) -> bool {
+        self.0.eval(&Self::theta(phi), out)
+    }
+    /// θ's Jacobian by the chain rule: m = 1/φ₀ and kd = φ₁/φ₀, so ∂r/∂φ₀ = −(∂r/∂m +
+    /// φ₁·∂r/∂kd)/φ₀² and ∂r/∂φ₁ = (∂r/∂kd)/φ₀.
+    fn eval_jacobian(&self, phi: &[f64], out: &mut [f64], jac: &mut Mat<f64>) -> Option<bool> {
+        let ok = self.0.eval_jacobian(&Self::theta(phi), out, jac)?;
+        let (p0, p1) = (phi[0], phi[1]);
+        for row in 0..jac.nrows() {
+            let (dm, dkd) = (jac[(row, 0)], jac[(row, 1)]);
+            jac[(row, 0)] = -(dm + p1 * dkd) / (p0 * p0);
+            jac[(row, 1)] = dkd / p0;
+        }
+        Some(ok)
+    }
+}
+
+/// Levenberg–Marquardt on a plant problem from θ₀: first in φ ([`Linear`]), then from there in
+/// θ, whose report (its Jacobian for the intervals, its status) is the fit's; the iterations
+/// are both runs'. A run in φ that fails leaves θ's to start from θ₀.
+fn minimize(problem: &PlantProblem, theta0: &[f64], settings: &LmSettings) -> LmReport {
+    let (lower, upper) = problem.bounds();
+    let linear = Linear(problem);
+    let (plo, phi_hi) = linear.bounds();
+    let first = lm::minimize(&linear, &Linear::phi(theta0), &plo, &phi_hi, settings);
+    let start = if matches!(first.status, FitStatus::Failed { .. }) {
+        theta0.to_vec()
+    } else {
+        Linear::theta(&first.theta)
+    };
+    let mut report = lm::minimize(problem, &start, &lower, &upper, settings);
+    report.iterations += first.iterations;
+    report
+}
+
 /// ∫∫ u from `time[0]`, at every sample time, for `u` held from each sample and reaching the
 /// plant `delay` s later (before the first sample arrives, its value: the window starts at
 /// rest). Exact: the integrand is piecewise constant between the events.
@@ -360,8 +436,7 @@ fn delay_check(problem: &PlantProblem, lm: &LmReport, settings: &LmSettings) -> 
     };
     let mut theta0 = lm.theta.clone();
     theta0.insert(3, lm.theta[2]);
-    let (lower, upper) = split.bounds();
-    let fit = lm::minimize(&split, &theta0, &lower, &upper, settings);
+    let fit = minimize(&split, &theta0, settings);
     if matches!(fit.status, FitStatus::Failed { .. }) {
         return None;
     }
@@ -423,8 +498,7 @@ pub(super) fn fit_checked(
         name: "structure",
         message: "the plant structure found no positive mass at any delay: the logged command does not explain the height (it needs vz to be the speed the drone's own loop acted on, as vz_ref is the command it was sent); use loop".into(),
     })?;
-    let (lower, upper) = problem.bounds();
-    let lm = lm::minimize(&problem, &theta0, &lower, &upper, settings);
+    let lm = minimize(&problem, &theta0, settings);
     // The classical errors, or the sandwich (Newey–West) ones where they are larger: what the
     // plant leaves in the residuals (the window's first commands, before it, are taken at
     // rest) cannot narrow the intervals.
@@ -625,7 +699,90 @@ mod tests {
             let direct = |th: &[f64], out: &mut [f64]| problem.eval(th, out);
             let label = format!("{delay:?} speed delay {speed_delay}");
             lm::assert_jacobian_matches_differences(&problem, &direct, &th, 1e-12, &label);
+            // The same in φ = [1/m, kd/m, …], by the chain rule.
+            let linear = Linear(&problem);
+            let phi = Linear::phi(&th);
+            let direct = |phi: &[f64], out: &mut [f64]| problem.eval(&Linear::theta(phi), out);
+            let label = format!("{label}, in 1/m and kd/m");
+            lm::assert_jacobian_matches_differences(&linear, &direct, &phi, 1e-12, &label);
         }
+    }
+
+    #[test]
+    fn the_fit_by_way_of_1_over_m_ends_where_the_fit_in_m_does_or_lower() {
+        // Against Levenberg–Marquardt in θ alone from the same start: on lab flights at kp
+        // 0.5 to 3 (the logged speed the one the loop acted on, an interior optimum) the same
+        // point, each parameter within 1 % of its standard error; on the benchmarks' record,
+        // whose logged speed is a
+        // second reading and whose optimum is at the mass's bound, in fewer iterations. The
+        // cost is everywhere within 1e-6 of θ's alone, relative: each run stops where a step
+        // lowers it by under 1e-10, which a slowly converging path can meet well above its
+        // minimum (the kp 1 flight's costs differ by 1.6e-8). A cost δ above the minimum,
+        // relative, leaves a parameter up to √(2δ·(n − p)) standard errors off it: 5e-3 of
+        // one there, on about 800 samples, in the valley along which the mass and the delay
+        // trade.
+        let settings = LmSettings::default();
+        let check = |log: &FlightLog, kp: f64, interior: bool| {
+            let opts = HeightOptions {
+                kp: vec![kp],
+                structure: HeightStructure::Plant,
+                ..Default::default()
+            };
+            let (group, _) = super::super::prepare(log, &opts, kp).expect("a step");
+            let p = &group[0];
+            let problem = PlantProblem {
+                windows: vec![Window {
+                    exp: &p.exp,
+                    command: p.command.as_deref().expect("vz_ref"),
+                    speed: p.speed.as_deref().expect("vz"),
+                }],
+                delay: DelayOption::Estimate,
+                speed_delay: false,
+            };
+            let theta0 = problem.start().expect("a start");
+            let (lower, upper) = problem.bounds();
+            let alone = lm::minimize(&problem, &theta0, &lower, &upper, &settings);
+            let both = minimize(&problem, &theta0, &settings);
+            assert!(
+                both.sse <= alone.sse * (1.0 + 1e-6),
+                "kp {kp}: {} against {}",
+                both.sse,
+                alone.sse
+            );
+            if interior {
+                let cov = stats::covariance(&alone.jacobian, alone.sse).expect("a covariance");
+                for j in 0..alone.theta.len() {
+                    let se = cov[(j, j)].sqrt();
+                    assert!(
+                        (both.theta[j] - alone.theta[j]).abs() < 1e-2 * se,
+                        "kp {kp}, θ[{j}]: {} against {} (se {se:e})",
+                        both.theta[j],
+                        alone.theta[j]
+                    );
+                }
+            } else {
+                assert!(
+                    both.iterations < alone.iterations,
+                    "{} against {} iterations",
+                    both.iterations,
+                    alone.iterations
+                );
+            }
+        };
+        for (i, kp) in [0.5, 1.0, 2.0, 3.0].into_iter().enumerate() {
+            let truth =
+                crate::synth::FlightTruth::lab(kp, crate::montecarlo::step_for(kp), 70 + i as u64);
+            let csv = crate::synth::flight_log(&truth).to_csv();
+            let log = FlightLog::from_csv("flight.csv", csv.as_bytes(), "t").expect("valid");
+            check(&log, kp, true);
+        }
+        let truth = crate::synth::HeightTruth {
+            dt: 25.0 / 866.0,
+            ..crate::synth::sample_height_truth()
+        };
+        let csv = crate::synth::height_log(&truth).to_csv();
+        let log = FlightLog::from_csv("height.csv", csv.as_bytes(), "t").expect("valid");
+        check(&log, 1.0, false);
     }
 
     #[test]
