@@ -201,14 +201,11 @@ pub(super) struct FedBack {
 /// Each flight's change of its logged heights and speeds, on its samples.
 type Changes = Vec<(Vec<f64>, Vec<f64>)>;
 
-/// One flight of a [`FedBackMap`]: its fitted loop, reference, noise-free response and noise.
+/// One flight of a [`FedBackMap`]: its fitted loop's response to noise, and the noise.
 struct Flight {
-    physics: loop_sim::LoopPhysics,
-    r: Vec<f64>,
-    clean: (Vec<f64>, Vec<f64>),
-    /// The height and speed the fit started the window at (0 at rest): the noise is flown
-    /// from there, as `clean` is, so that their difference is the noise's response alone.
-    start: [f64; 2],
+    /// The fitted loop's response to its readings' errors, on the flight's samples (linear in
+    /// them, so the same from wherever the window starts).
+    response: loop_sim::NoiseResponse,
     /// The data's change from the fitted loop's response (data − model), heights and speeds
     /// (empty without a logged speed).
     observed: (Vec<f64>, Vec<f64>),
@@ -294,10 +291,7 @@ impl<'a> FedBackMap<'a> {
                 .as_deref()
                 .map_or((Vec::new(), None), |v| speed_noise(v, &clean.1));
             flights.push(Flight {
-                physics,
-                r,
-                clean,
-                start,
+                response: loop_sim::NoiseResponse::new(&physics, &exp.time, p.kp),
                 observed: (residual, speed_residual),
                 sigma_h,
                 sigma_v,
@@ -368,16 +362,12 @@ impl<'a> FedBackMap<'a> {
     ) -> Changes {
         self.flights
             .iter()
-            .zip(self.group)
             .zip(height_noise.iter().zip(speed_noise).zip(acted))
-            .map(|((f, p), ((nh, nv), acted))| {
-                let (h, v) =
-                    f.physics
-                        .simulate_with_noise_from(&p.exp.time, &f.r, p.kp, f.start, nh, acted);
-                (
-                    (0..h.len()).map(|k| h[k] - f.clean.0[k] + nh[k]).collect(),
-                    (0..v.len()).map(|k| v[k] - f.clean.1[k] + nv[k]).collect(),
-                )
+            .map(|(f, ((nh, nv), acted))| {
+                let (mut h, mut v) = f.response.respond(nh, acted);
+                h.iter_mut().zip(nh).for_each(|(h, n)| *h += n);
+                v.iter_mut().zip(nv).for_each(|(v, n)| *v += n);
+                (h, v)
             })
             .collect()
     }
@@ -426,7 +416,7 @@ impl<'a> FedBackMap<'a> {
 
     /// Each parameter's Gauss–Newton step ([`Self::step`]) as a linear function of every
     /// noise sample of every flight, from one backward pass of each flight's loop per
-    /// parameter ([`loop_sim::LoopPhysics::noise_adjoint`]): δθᵢ = Σ_l (Lᵀ·Mᵢᵀ)_l·w_l·δy_l
+    /// parameter ([`loop_sim::NoiseResponse::adjoint`]): δθᵢ = Σ_l (Lᵀ·Mᵢᵀ)_l·w_l·δy_l
     /// over the output errors l (M = (JᵀJ)⁻¹Jᵀ, L the noise model's whitening, w_l the row's
     /// weight, δy_l the data's change there), and the data's change is the loop's response to
     /// the noise plus the noise as logged.
@@ -469,10 +459,9 @@ impl<'a> FedBackMap<'a> {
             let flights = self
                 .flights
                 .iter()
-                .zip(self.group)
                 .zip(seeds)
-                .map(|((f, p), (ch, cv))| {
-                    let (through_h, acted) = f.physics.noise_adjoint(&p.exp.time, p.kp, &ch, &cv);
+                .map(|(f, (ch, cv))| {
+                    let (through_h, acted) = f.response.adjoint(&ch, &cv);
                     NoiseGradient {
                         height: through_h.iter().zip(&ch).map(|(g, c)| g + c).collect(),
                         logged: cv,

@@ -325,30 +325,67 @@ fn run_loop<S: Scalar>(
     (out, speeds)
 }
 
-impl LoopPhysics {
-    /// The transpose of the loop's response to its controller's reading errors: where `nh[k]`
-    /// and `nv[k]` are the errors of the height and speed the controller reads at sample k and
-    /// δh, δv the change they make to the true heights and speeds (what
-    /// [`simulate_with_noise`](Self::simulate_with_noise) adds to the noise-free response,
-    /// which is linear in them), returns the gradients (∂J/∂nh, ∂J/∂nv) of
-    /// J = Σₖ ch[k]·δh[k] + cv[k]·δv[k]. One backward pass over the events of
-    /// [`run_loop`] gives what a forward simulation per noise sample would.
-    pub fn noise_adjoint(
-        &self,
-        time: &[f64],
-        kp: f64,
-        ch: &[f64],
-        cv: &[f64],
-    ) -> (Vec<f64>, Vec<f64>) {
+/// The loop's response to its controller's reading errors alone: δh, δv, the change that
+/// errors nh and nv of the height and speed the controller reads at each sample make to the
+/// true heights and speeds (what [`LoopPhysics::simulate_with_noise`] adds to the noise-free
+/// response, which is linear in them). Its events (samples and switches, in [`run_loop`]'s
+/// order) are laid out once with each one's motion, for the many draws of noise a fitted loop
+/// is flown with, and for the transpose ([`Self::adjoint`]).
+pub struct NoiseResponse {
+    kp: f64,
+    kd: f64,
+    mass: f64,
+    /// Ok(k) sample k, Err(j) the switch to command j; the motion over the interval before it.
+    events: Vec<(Result<usize, usize>, Motion)>,
+    samples: usize,
+}
+
+/// The motion over dt of [`lagged`], linear in the thrust and the command: h += dt·v +
+/// ah·thrust + bh·command, v += av·thrust + bv·command, thrust = at·thrust + (1 − at)·command.
+#[derive(Clone, Copy)]
+struct Motion {
+    dt: f64,
+    ah: f64,
+    bh: f64,
+    av: f64,
+    bv: f64,
+    at: f64,
+}
+
+impl Motion {
+    fn over(dt: f64, lag: f64) -> Self {
+        let (ah, av, at) = if lag <= 0.0 {
+            (0.0, 0.0, 0.0)
+        } else {
+            let one_minus = -(-dt / lag).exp_m1();
+            (
+                lag * (dt - lag * one_minus),
+                lag * one_minus,
+                1.0 - one_minus,
+            )
+        };
+        Self {
+            dt,
+            ah,
+            bh: 0.5 * dt * dt - ah,
+            av,
+            bv: dt - av,
+            at,
+        }
+    }
+}
+
+impl NoiseResponse {
+    /// The loop `physics` under outer gain `kp` on the samples `time`.
+    pub fn new(physics: &LoopPhysics, time: &[f64], kp: f64) -> Self {
         let n = time.len();
-        // The events in the order run_loop takes them (the same comparisons and sums, so
-        // the same order and steps): Ok(k) a sample, Err(j) the switch to command j.
-        let mut events: Vec<(Result<usize, usize>, f64)> = Vec::with_capacity(2 * n);
+        // The same comparisons and sums as run_loop, so the same order and steps.
+        let mut events = Vec::with_capacity(2 * n);
         let (mut k, mut j, mut tc) = (0, 0, time.first().copied().unwrap_or(0.0));
         while k < n || j < k {
             let ts = if k < n { time[k] } else { f64::INFINITY };
             let tw = if j < k {
-                time[j] + self.delay
+                time[j] + physics.delay
             } else {
                 f64::INFINITY
             };
@@ -360,21 +397,57 @@ impl LoopPhysics {
                 (Ok(k - 1), ts)
             } else {
                 j += 1;
-                (Err(j - 1), time[j - 1] + self.delay)
+                (Err(j - 1), time[j - 1] + physics.delay)
             };
-            events.push((event, te - tc));
+            events.push((event, Motion::over(te - tc, physics.lag)));
             tc = te;
         }
+        Self {
+            kp,
+            kd: physics.kd,
+            mass: physics.mass,
+            events,
+            samples: n,
+        }
+    }
+
+    /// (δh, δv) on the samples for the reading errors `nh` and `nv`.
+    pub fn respond(&self, nh: &[f64], nv: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let n = self.samples;
+        let (mut dh, mut dv) = (vec![0.0; n], vec![0.0; n]);
+        let mut force = vec![0.0; n];
+        let (mut h, mut v, mut thrust, mut command) = (0.0, 0.0, 0.0, 0.0);
+        for &(event, m) in &self.events {
+            h += m.dt * v + m.ah * thrust + m.bh * command;
+            v += m.av * thrust + m.bv * command;
+            thrust = m.at * thrust + (1.0 - m.at) * command;
+            match event {
+                Ok(k) => {
+                    dh[k] = h;
+                    dv[k] = v;
+                    force[k] = -self.kp * (h + nh[k]) - self.kd * (v + nv[k]);
+                }
+                Err(j) => command = force[j] / self.mass,
+            }
+        }
+        (dh, dv)
+    }
+
+    /// The transpose of [`Self::respond`]: the gradients (∂J/∂nh, ∂J/∂nv) of
+    /// J = Σₖ ch[k]·δh[k] + cv[k]·δv[k], by one backward pass over the events, what a forward
+    /// response per noise sample would give.
+    pub fn adjoint(&self, ch: &[f64], cv: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let n = self.samples;
         // Adjoints of the state after each event (height, speed, thrust, command) and of
         // each sample's command.
         let (mut hb, mut vb, mut tb, mut cb) = (0.0, 0.0, 0.0, 0.0);
         let mut fb = vec![0.0; n];
         let (mut gh, mut gv) = (vec![0.0; n], vec![0.0; n]);
-        for &(event, dt) in events.iter().rev() {
+        for &(event, m) in self.events.iter().rev() {
             match event {
                 Ok(k) => {
-                    // F_k = kp·(r_k − h − nh_k) − kd·(v + nv_k), then the sample's outputs.
-                    gh[k] = -kp * fb[k];
+                    // F_k = −kp·(h + nh_k) − kd·(v + nv_k), then the sample's outputs.
+                    gh[k] = -self.kp * fb[k];
                     gv[k] = -self.kd * fb[k];
                     hb += gh[k] + ch[k];
                     vb += gv[k] + cv[k];
@@ -385,22 +458,9 @@ impl LoopPhysics {
                     cb = 0.0;
                 }
             }
-            // The motion over dt (lagged: h += v·dt + dh, v += dv, thrust = next), each
-            // linear in the thrust and the command: dh = αh·thrust + (dt²/2 − αh)·command,
-            // dv = αv·thrust + (dt − αv)·command, next = αt·thrust + (1 − αt)·command.
-            let (ah, av, at) = if self.lag <= 0.0 {
-                (0.0, 0.0, 0.0)
-            } else {
-                let one_minus = -(-dt / self.lag).exp_m1();
-                (
-                    self.lag * (dt - self.lag * one_minus),
-                    self.lag * one_minus,
-                    1.0 - one_minus,
-                )
-            };
-            let thrust = ah * hb + av * vb + at * tb;
-            cb += (0.5 * dt * dt - ah) * hb + (dt - av) * vb + (1.0 - at) * tb;
-            vb += dt * hb;
+            let thrust = m.ah * hb + m.av * vb + m.at * tb;
+            cb += m.bh * hb + m.bv * vb + (1.0 - m.at) * tb;
+            vb += m.dt * hb;
             tb = thrust;
         }
         (gh, gv)
@@ -920,7 +980,7 @@ mod tests {
     use crate::simulate::{step_response, time_grid};
 
     #[test]
-    fn the_noise_adjoint_is_the_transpose_of_the_noise_response() {
+    fn the_noise_response_is_the_simulation_s_and_its_adjoint_its_transpose() {
         // ⟨(ch, cv), (δh, δv)⟩ = ⟨(gh, gv), (nh, nv)⟩ for random weights and reading errors,
         // δ the forward simulation with the errors less the one without: on a jittered grid
         // with a delay off it, on a whole-sample delay (switches tying with samples), with no
@@ -964,7 +1024,18 @@ mod tests {
                 );
                 let (h, v) =
                     physics.simulate_with_noise_from(time, &r, kp, [0.01, -0.02], &nh, &nv);
-                let (gh, gv) = physics.noise_adjoint(time, kp, &ch, &cv);
+                let response = NoiseResponse::new(&physics, time, kp);
+                let (gh, gv) = response.adjoint(&ch, &cv);
+                // The response alone against the whole simulation less the noise-free one:
+                // to rounding of the heights (1e-12 m) and speeds.
+                let (dh, dv) = response.respond(&nh, &nv);
+                for k in 0..n {
+                    assert!(
+                        (dh[k] - (h[k] - clean.0[k])).abs() < 1e-12
+                            && (dv[k] - (v[k] - clean.1[k])).abs() < 1e-12,
+                        "{physics:?}, sample {k}"
+                    );
+                }
                 let (mut left, mut right, mut scale) = (0.0, 0.0, 0.0);
                 for k in 0..n {
                     let terms = [ch[k] * (h[k] - clean.0[k]), cv[k] * (v[k] - clean.1[k])];
