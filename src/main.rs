@@ -37,8 +37,11 @@ fn main() -> std::process::ExitCode {
 /// The service: mimalloc's defaults on Linux commit each arena eagerly and return freed pages
 /// to the system a second after they are freed; under a service's steady load that keeps the
 /// peak resident (a 150 s soak: 144 to 231 MiB, against 53 to 83 MiB with glibc's malloc).
-/// Committed on demand and purged at once, it stays near glibc's (54 to 79 MiB) at a quarter
-/// more requests served and half the `/healthz` p99 (README: Hardening).
+/// Committed on demand it stays near glibc's (README: Hardening). Freed pages are returned
+/// 10 ms after they are freed, not at once: a fit frees and allocates again within that time,
+/// and purged at once each such page cost an `madvise`, a TLB shootdown on every core and a
+/// page fault (with `wrk` on `best` fits: 213 requests a second at once, 415 after 10 ms; in a
+/// 150 s soak 12 % more requests for 8 to 16 MiB more resident).
 ///
 /// Any other command ends within seconds: its arenas are committed eagerly (the default) and
 /// the pages it frees are kept for its next allocations rather than returned and faulted in
@@ -69,7 +72,7 @@ mod allocator_options {
         let options: &[(_, _, _)] = if service {
             &[
                 (ARENA_EAGER_COMMIT, c"MIMALLOC_ARENA_EAGER_COMMIT", 0),
-                (PURGE_DELAY, c"MIMALLOC_PURGE_DELAY", 0),
+                (PURGE_DELAY, c"MIMALLOC_PURGE_DELAY", 10),
             ]
         } else {
             &[(PURGE_DELAY, c"MIMALLOC_PURGE_DELAY", -1)]
