@@ -201,6 +201,9 @@ pub(super) struct FedBack {
 /// Each flight's change of its logged heights and speeds, on its samples.
 type Changes = Vec<(Vec<f64>, Vec<f64>)>;
 
+/// One draw of the readings' errors per flight: (height, speed).
+type Draw = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+
 /// One flight of a [`FedBackMap`]: its fitted loop's response to noise, and the noise.
 struct Flight {
     /// The fitted loop's response to its readings' errors, on the flight's samples (linear in
@@ -338,7 +341,9 @@ impl<'a> FedBackMap<'a> {
     /// How the logged heights and speeds of each flight move when its altimeter reads
     /// `height_noise` and its speed `speed_noise` (per flight, on its samples) with the loop
     /// acting on the altimeter's reading and on `speed_fed_back` (0 to 1) times the speed's
-    /// error: the loop's response plus each reading's error itself, as logged.
+    /// error: the loop's response plus each reading's error itself, as logged. The fits fly
+    /// their draws many at once ([`Self::data_changes`]); the tests, one at a time.
+    #[cfg(test)]
     pub(super) fn data_change(
         &self,
         height_noise: &[Vec<f64>],
@@ -352,24 +357,73 @@ impl<'a> FedBackMap<'a> {
         self.flown(height_noise, speed_noise, &acted)
     }
 
+    /// How the logged heights and speeds of each flight move, for each of many draws of its
+    /// readings' errors (height, speed; per flight, on its samples), with the loop acting on
+    /// the altimeter's reading and on `speed_fed_back` (0 to 1) times the speed's error: the
+    /// loop's response plus each reading's error itself, as logged.
+    fn data_changes(&self, draws: &[Draw], speed_fed_back: f64) -> Vec<Changes> {
+        let acted: Vec<Vec<Vec<f64>>> = draws
+            .iter()
+            .map(|(_, speed)| {
+                speed
+                    .iter()
+                    .map(|nv| nv.iter().map(|v| speed_fed_back * v).collect())
+                    .collect()
+            })
+            .collect();
+        let flights: Vec<[&[Vec<f64>]; 3]> = draws
+            .iter()
+            .zip(&acted)
+            .map(|((h, v), a)| [h.as_slice(), v.as_slice(), a.as_slice()])
+            .collect();
+        self.flown_many(&flights)
+    }
+
     /// [`Self::data_change`] with the speed error the loop acts on given apart from the one
     /// logged.
+    #[cfg(test)]
     pub(super) fn flown(
         &self,
         height_noise: &[Vec<f64>],
         speed_noise: &[Vec<f64>],
         acted: &[Vec<f64>],
     ) -> Changes {
-        self.flights
-            .iter()
-            .zip(height_noise.iter().zip(speed_noise).zip(acted))
-            .map(|(f, ((nh, nv), acted))| {
-                let (mut h, mut v) = f.response.respond(nh, acted);
-                h.iter_mut().zip(nh).for_each(|(h, n)| *h += n);
-                v.iter_mut().zip(nv).for_each(|(v, n)| *v += n);
+        let mut one = self.flown_many(&[[height_noise, speed_noise, acted]]);
+        one.pop().unwrap_or_default()
+    }
+
+    /// [`Self::data_changes`] with the speed error the loop acts on given apart from the one
+    /// logged: each draw is [height noise, speed noise, speed error acted on], per flight.
+    /// The responses are computed four at a time ([`loop_sim::NoiseResponse::respond_lanes`]), the
+    /// same numbers as one at a time.
+    fn flown_many(&self, draws: &[[&[Vec<f64>]; 3]]) -> Vec<Changes> {
+        const LANES: usize = 4;
+        let mut out: Vec<Changes> = vec![Vec::with_capacity(self.flights.len()); draws.len()];
+        for (e, f) in self.flights.iter().enumerate() {
+            let logged = |d: &[&[Vec<f64>]; 3], (mut h, mut v): (Vec<f64>, Vec<f64>)| {
+                h.iter_mut().zip(&d[0][e]).for_each(|(h, n)| *h += n);
+                v.iter_mut().zip(&d[1][e]).for_each(|(v, n)| *v += n);
                 (h, v)
-            })
-            .collect()
+            };
+            let mut at = 0;
+            for chunk in draws.chunks(LANES) {
+                if let Ok(four) = <&[_; LANES]>::try_from(chunk) {
+                    let nh = std::array::from_fn(|l| four[l][0][e].as_slice());
+                    let acted = std::array::from_fn(|l| four[l][2][e].as_slice());
+                    let responses = f.response.respond_lanes::<LANES>(nh, acted);
+                    for (d, r) in four.iter().zip(responses) {
+                        out[at].push(logged(d, r));
+                        at += 1;
+                    }
+                } else {
+                    for d in chunk {
+                        out[at].push(logged(d, f.response.respond(&d[0][e], &d[2][e])));
+                        at += 1;
+                    }
+                }
+            }
+        }
+        out
     }
 
     /// The prediction errors' change at θ̂ for a change of the data: the fit's residuals are
@@ -705,28 +759,54 @@ impl FedBackMap<'_> {
         let mut alt: Vec<Vec<f64>> = lags.iter().map(|l| vec![0.0; l.len()]).collect();
         let mut speed = alt.clone();
         let zeros = self.silence();
-        // One draw's refitted heights changes, altimeter and speed (at unit level) apart, per
-        // flight; the two sets of draws are independent.
-        let draw_pair = |set: u64, draw: u64| -> Result<(Changes, Changes), String> {
-            let (nh, _) = self.noise_draw(set + draw, 1.0, 0.0);
-            let mut rng = Rng::new((0x5bee_d0ff + set) ^ draw.wrapping_mul(0x9E37_79B9));
-            let unit: Vec<Vec<f64>> = self
-                .group
-                .iter()
-                .map(|p| rng.signs(p.exp.time.len(), 1.0))
+        // Draws `draws` of `set`: each one's refitted heights changes, altimeter and speed (at
+        // unit level) apart, per flight, flown together ([`Self::flown_many`]); the two sets of
+        // draws are independent.
+        let draw_pairs = |set: u64,
+                          draws: std::ops::Range<u64>|
+         -> Result<Vec<(Changes, Changes)>, String> {
+            let noise: Vec<(Vec<Vec<f64>>, Vec<Vec<f64>>)> = draws
+                .map(|draw| {
+                    let (nh, _) = self.noise_draw(set + draw, 1.0, 0.0);
+                    let mut rng = Rng::new((0x5bee_d0ff + set) ^ draw.wrapping_mul(0x9E37_79B9));
+                    let unit: Vec<Vec<f64>> = self
+                        .group
+                        .iter()
+                        .map(|p| rng.signs(p.exp.time.len(), 1.0))
+                        .collect();
+                    (nh, unit)
+                })
                 .collect();
-            Ok((
-                self.refitted(&self.data_change(&nh, &zeros, 1.0))?,
-                self.refitted(&self.data_change(&zeros, &unit, 1.0))?,
-            ))
+            // With the loop acting on all of the speed's error, as data_change(…, 1.0).
+            let flown: Vec<[&[Vec<f64>]; 3]> = noise
+                .iter()
+                .flat_map(|(nh, unit)| {
+                    [
+                        [&nh[..], &zeros[..], &zeros[..]],
+                        [&zeros[..], &unit[..], &unit[..]],
+                    ]
+                })
+                .collect();
+            let mut changes = self
+                .flown_many(&flown)
+                .into_iter()
+                .map(|c| self.refitted(&c));
+            let mut pairs = Vec::with_capacity(noise.len());
+            while let (Some(a), Some(v)) = (changes.next(), changes.next()) {
+                pairs.push((a?, v?));
+            }
+            Ok(pairs)
         };
-        for draw in 0..SHAPE_DRAWS {
-            let (a, v) = draw_pair(3_000, draw)?;
-            for (e, p) in self.group.iter().enumerate() {
-                for (mean, heights) in [(&mut alt[e], &a[e].0), (&mut speed[e], &v[e].0)] {
-                    let acv = autocovariance(heights, &p.exp.weight, &lags[e]);
-                    for (sum, x) in mean.iter_mut().zip(acv) {
-                        *sum += x / SHAPE_DRAWS as f64;
+        // In blocks of draws, so that what is held at once stays small on long windows.
+        const BLOCK: u64 = 16;
+        for from in (0..SHAPE_DRAWS).step_by(BLOCK as usize) {
+            for (a, v) in draw_pairs(3_000, from..(from + BLOCK).min(SHAPE_DRAWS))? {
+                for (e, p) in self.group.iter().enumerate() {
+                    for (mean, heights) in [(&mut alt[e], &a[e].0), (&mut speed[e], &v[e].0)] {
+                        let acv = autocovariance(heights, &p.exp.weight, &lags[e]);
+                        for (sum, x) in mean.iter_mut().zip(acv) {
+                            *sum += x / SHAPE_DRAWS as f64;
+                        }
                     }
                 }
             }
@@ -736,8 +816,7 @@ impl FedBackMap<'_> {
         // simulated flights per kp) gave about twice the degrees of freedom the flights'
         // readings showed.
         let mut kept: Vec<Vec<(Vec<f64>, Vec<f64>)>> = vec![Vec::new(); self.group.len()];
-        for draw in 0..DRAWS {
-            let (a, v) = draw_pair(7_000, draw)?;
+        for (a, v) in draw_pairs(7_000, 0..DRAWS)? {
             for (e, (a, v)) in a.into_iter().zip(v).enumerate() {
                 kept[e].push((a.0, v.0));
             }
@@ -807,7 +886,7 @@ impl FedBackMap<'_> {
         Ok(Some((variance, dof)))
     }
 
-    /// The data's change from the fitted loop's noise-free response, as [`Self::data_change`]
+    /// The data's change from the fitted loop's noise-free response, as [`Self::data_changes`]
     /// lays it out (zeros for a speed not logged).
     fn observed_change(&self) -> Changes {
         self.flights
@@ -845,28 +924,48 @@ impl FedBackMap<'_> {
     /// 0 where it does not (each biased by the noise's other paths, which the draws calibrate
     /// in [`Self::speed_fed_back`]). None without a logged speed.
     fn speed_regression(&self, change: &[(Vec<f64>, Vec<f64>)]) -> Option<f64> {
+        self.speed_regressions(&[change]).pop().flatten()
+    }
+
+    /// [`Self::speed_regression`] of each of many changes, their responses computed together
+    /// ([`Self::flown_many`]).
+    fn speed_regressions(&self, changes: &[&[(Vec<f64>, Vec<f64>)]]) -> Vec<Option<f64>> {
         let zeros = self.silence();
-        let speeds: Vec<Vec<f64>> = self
-            .group
+        let speeds: Vec<Vec<Vec<f64>>> = changes
             .iter()
-            .zip(change)
-            .map(|(p, (_, dv))| {
-                if p.speed.is_some() {
-                    dv.clone()
-                } else {
-                    vec![0.0; dv.len()]
-                }
+            .map(|change| {
+                self.group
+                    .iter()
+                    .zip(change.iter())
+                    .map(|(p, (_, dv))| {
+                        if p.speed.is_some() {
+                            dv.clone()
+                        } else {
+                            vec![0.0; dv.len()]
+                        }
+                    })
+                    .collect()
             })
             .collect();
-        let response = self.data_change(&zeros, &speeds, 1.0);
-        let (mut num, mut den) = (0.0, 0.0);
-        for ((p, (dh, _)), (rh, _)) in self.group.iter().zip(change).zip(&response) {
-            for ((w, d), r) in p.exp.weight.iter().zip(dh).zip(rh) {
-                num += w * w * d * r;
-                den += w * w * r * r;
-            }
-        }
-        (den > 0.0 && num.is_finite()).then(|| num / den)
+        let draws: Vec<[&[Vec<f64>]; 3]> = speeds
+            .iter()
+            .map(|v| [zeros.as_slice(), v.as_slice(), v.as_slice()])
+            .collect();
+        let responses = self.flown_many(&draws);
+        changes
+            .iter()
+            .zip(&responses)
+            .map(|(change, response)| {
+                let (mut num, mut den) = (0.0, 0.0);
+                for ((p, (dh, _)), (rh, _)) in self.group.iter().zip(change.iter()).zip(response) {
+                    for ((w, d), r) in p.exp.weight.iter().zip(dh).zip(rh) {
+                        num += w * w * d * r;
+                        den += w * w * r * r;
+                    }
+                }
+                (den > 0.0 && num.is_finite()).then(|| num / den)
+            })
+            .collect()
     }
 
     /// The data's change from the refitted loop's response: a refit takes the Gauss–Newton
@@ -893,11 +992,12 @@ impl FedBackMap<'_> {
     /// The mean heights' sum of squares over `draws` draws of the altimeter's noise fed back,
     /// each refitted: what the noise explains of the fit's own.
     fn heights_draws_sse(&self, draws: u64) -> Result<f64, String> {
+        let noise: Vec<Draw> = (0..draws)
+            .map(|draw| self.noise_draw(1_000 + draw, 1.0, 1.0))
+            .collect();
         let mut sse = 0.0;
-        for draw in 0..draws {
-            let (nh, nv) = self.noise_draw(1_000 + draw, 1.0, 1.0);
-            let change = self.refitted(&self.data_change(&nh, &nv, 1.0))?;
-            sse += self.change_heights_sse(&change) / draws as f64;
+        for change in self.data_changes(&noise, 1.0) {
+            sse += self.change_heights_sse(&self.refitted(&change)?) / draws as f64;
         }
         Ok(sse)
     }
@@ -967,16 +1067,28 @@ impl FedBackMap<'_> {
         let mut sse = [0.0; 2];
         // The heights' sum of squares of each draw with the loop acting on all of the speed.
         let mut acting_sse = Vec::with_capacity(DRAWS as usize);
-        for draw in 0..DRAWS {
-            let (nh, nv) = self.noise_draw(1_000 + draw, 1.0, 1.0);
+        // In blocks of draws flown together ([`Self::flown_many`]), so that what is held at
+        // once stays small on long windows; the same draws for both hypotheses.
+        const BLOCK: u64 = 16;
+        for from in (0..DRAWS).step_by(BLOCK as usize) {
+            let noise: Vec<Draw> = (from..(from + BLOCK).min(DRAWS))
+                .map(|draw| self.noise_draw(1_000 + draw, 1.0, 1.0))
+                .collect();
             for (beta, out) in draws.iter_mut().enumerate() {
-                let change = self.refitted(&self.data_change(&nh, &nv, beta as f64))?;
-                let one = self.change_heights_sse(&change);
-                sse[beta] += one / DRAWS as f64;
-                if beta == 1 {
-                    acting_sse.push(one);
+                let changes = self
+                    .data_changes(&noise, beta as f64)
+                    .iter()
+                    .map(|change| self.refitted(change))
+                    .collect::<Result<Vec<_>, _>>()?;
+                let slices: Vec<&[(Vec<f64>, Vec<f64>)]> = changes.iter().map(|c| &c[..]).collect();
+                for (change, regression) in changes.iter().zip(self.speed_regressions(&slices)) {
+                    let one = self.change_heights_sse(change);
+                    sse[beta] += one / DRAWS as f64;
+                    if beta == 1 {
+                        acting_sse.push(one);
+                    }
+                    out.extend(regression);
                 }
-                out.extend(self.speed_regression(&change));
             }
         }
         if !sse.iter().all(|s| s.is_finite()) {

@@ -413,24 +413,55 @@ impl NoiseResponse {
 
     /// (δh, δv) on the samples for the reading errors `nh` and `nv`.
     pub fn respond(&self, nh: &[f64], nv: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let [one] = self.respond_lanes([nh], [nv]);
+        one
+    }
+
+    /// [`Self::respond`] for `L` pairs of reading errors at once. One response is a
+    /// recursion bound by the latency of its own sums; `L` of them side by side, each lane
+    /// the same operations in the same order (so the same numbers as one at a time), fill
+    /// the core's pipelines and vector lanes.
+    pub fn respond_lanes<const L: usize>(
+        &self,
+        nh: [&[f64]; L],
+        nv: [&[f64]; L],
+    ) -> [(Vec<f64>, Vec<f64>); L] {
         let n = self.samples;
-        let (mut dh, mut dv) = (vec![0.0; n], vec![0.0; n]);
-        let mut force = vec![0.0; n];
-        let (mut h, mut v, mut thrust, mut command) = (0.0, 0.0, 0.0, 0.0);
+        assert!(
+            nh.iter().chain(&nv).all(|x| x.len() >= n),
+            "a reading error shorter than the {n} samples"
+        );
+        let mut dh = vec![[0.0; L]; n];
+        let mut dv = vec![[0.0; L]; n];
+        let mut force = vec![[0.0; L]; n];
+        let (mut h, mut v, mut thrust, mut command) = ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
         for &(event, m) in &self.events {
-            h += m.dt * v + m.ah * thrust + m.bh * command;
-            v += m.av * thrust + m.bv * command;
-            thrust = m.at * thrust + (1.0 - m.at) * command;
+            for l in 0..L {
+                h[l] += m.dt * v[l] + m.ah * thrust[l] + m.bh * command[l];
+                v[l] += m.av * thrust[l] + m.bv * command[l];
+                thrust[l] = m.at * thrust[l] + (1.0 - m.at) * command[l];
+            }
             match event {
                 Ok(k) => {
                     dh[k] = h;
                     dv[k] = v;
-                    force[k] = -self.kp * (h + nh[k]) - self.kd * (v + nv[k]);
+                    for l in 0..L {
+                        force[k][l] = -self.kp * (h[l] + nh[l][k]) - self.kd * (v[l] + nv[l][k]);
+                    }
                 }
-                Err(j) => command = force[j] / self.mass,
+                Err(j) => {
+                    for l in 0..L {
+                        command[l] = force[j][l] / self.mass;
+                    }
+                }
             }
         }
-        (dh, dv)
+        std::array::from_fn(|l| {
+            (
+                dh.iter().map(|x| x[l]).collect(),
+                dv.iter().map(|x| x[l]).collect(),
+            )
+        })
     }
 
     /// The transpose of [`Self::respond`]: the gradients (∂J/∂nh, ∂J/∂nv) of
@@ -981,6 +1012,7 @@ mod tests {
 
     #[test]
     fn the_noise_response_is_the_simulation_s_and_its_adjoint_its_transpose() {
+        // (Four responses side by side are each checked against the one alone, exactly.)
         // ⟨(ch, cv), (δh, δv)⟩ = ⟨(gh, gv), (nh, nv)⟩ for random weights and reading errors,
         // δ the forward simulation with the errors less the one without: on a jittered grid
         // with a delay off it, on a whole-sample delay (switches tying with samples), with no
@@ -1035,6 +1067,14 @@ mod tests {
                             && (dv[k] - (v[k] - clean.1[k])).abs() < 1e-12,
                         "{physics:?}, sample {k}"
                     );
+                }
+                // Four responses side by side are each the one alone, to the bit.
+                let lanes = response.respond_lanes([&nh, &ch, &nv, &cv], [&nv, &cv, &nh, &ch]);
+                for (l, (a, b)) in [(&nh, &nv), (&ch, &cv), (&nv, &nh), (&cv, &ch)]
+                    .into_iter()
+                    .enumerate()
+                {
+                    assert_eq!(lanes[l], response.respond(a, b), "{physics:?}, lane {l}");
                 }
                 let (mut left, mut right, mut scale) = (0.0, 0.0, 0.0);
                 for k in 0..n {
