@@ -627,17 +627,24 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// A flight's heights change's autocovariance at each of `lags`, over the pairs of samples the
 /// fit both weighs.
 fn autocovariance(dh: &[f64], weight: &[f64], lags: &[usize]) -> Vec<f64> {
+    // The weighted values, 0 where the weight is (those samples and their pairs left out),
+    // and which samples are in: each lag's sum and count are then two dot products, which
+    // vectorise (with the samples and their pairs tested one by one, this took some four
+    // fifths of a heights-only fit at 4 000 samples).
+    let n = dh.len().min(weight.len());
+    let (x, on): (Vec<f64>, Vec<f64>) = dh[..n]
+        .iter()
+        .zip(&weight[..n])
+        .map(|(d, w)| if *w > 0.0 { (w * d, 1.0) } else { (0.0, 0.0) })
+        .unzip();
     lags.iter()
         .map(|&l| {
-            let (mut sum, mut count) = (0.0, 0usize);
-            for k in l..dh.len() {
-                if weight[k] > 0.0 && weight[k - l] > 0.0 {
-                    sum += weight[k] * dh[k] * weight[k - l] * dh[k - l];
-                    count += 1;
-                }
+            if l >= n {
+                return 0.0;
             }
-            if count > 0 {
-                sum / count as f64
+            let count = crate::identify::lm::dot(&on[l..], &on[..n - l]);
+            if count > 0.0 {
+                crate::identify::lm::dot(&x[l..], &x[..n - l]) / count
             } else {
                 0.0
             }
@@ -1393,6 +1400,47 @@ fn erfc(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_autocovariance_is_the_mean_product_over_the_pairs_both_weighed() {
+        // Against the sum written out pair by pair, on 1 000 samples with a fifth of them
+        // unweighed (held samples), a NaN height among them (left out with its weight), and
+        // lags from 0 past the record's end. Rounding differs only by the order of the sums:
+        // 1e-12 of the sum of the products' magnitudes.
+        let mut rng = Rng::new(5);
+        let n = 1_000;
+        let mut dh: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+        let weight: Vec<f64> = (0..n)
+            .map(|_| {
+                if rng.uniform() < 0.2 {
+                    0.0
+                } else {
+                    0.5 + rng.uniform()
+                }
+            })
+            .collect();
+        let held = weight
+            .iter()
+            .position(|w| *w == 0.0)
+            .expect("a held sample");
+        dh[held] = f64::NAN;
+        let lags = [0, 1, 2, 7, 100, 999, 1_000, 5_000];
+        let fast = autocovariance(&dh, &weight, &lags);
+        for (&l, got) in lags.iter().zip(&fast) {
+            let (mut sum, mut size, mut count) = (0.0, 0.0, 0usize);
+            for k in l..n {
+                if weight[k] > 0.0 && weight[k - l] > 0.0 {
+                    let p = weight[k] * dh[k] * weight[k - l] * dh[k - l];
+                    sum += p;
+                    size += p.abs();
+                    count += 1;
+                }
+            }
+            let want = if count > 0 { sum / count as f64 } else { 0.0 };
+            let tol = 1e-12 * size / count.max(1) as f64;
+            assert!((got - want).abs() <= tol, "lag {l}: {got} against {want}");
+        }
+    }
 
     #[test]
     fn the_pivot_is_student_s_t_where_one_level_carries_all_and_normal_where_none_does() {
