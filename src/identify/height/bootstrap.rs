@@ -231,7 +231,7 @@ struct Flight {
 /// The autocovariance shapes a level is read off the heights by, for every flight of a map
 /// ([`FedBackMap::level_shapes`]).
 struct LevelShapes {
-    lags: Vec<Vec<usize>>,
+    lags: Vec<Lags>,
     /// The mean autocovariance of the refitted heights' change from the altimeter's noise at
     /// its level, and from unit white speed noise the loop acts on, per flight.
     alt: Vec<Vec<f64>>,
@@ -626,30 +626,55 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 /// A flight's heights change's autocovariance at each of `lags`, over the pairs of samples the
 /// fit both weighs.
-fn autocovariance(dh: &[f64], weight: &[f64], lags: &[usize]) -> Vec<f64> {
-    // The weighted values, 0 where the weight is (those samples and their pairs left out),
-    // and which samples are in: each lag's sum and count are then two dot products, which
-    // vectorise (with the samples and their pairs tested one by one, this took some four
-    // fifths of a heights-only fit at 4 000 samples).
+/// `pairs` is [`Lags::new`]'s count of those pairs at each lag.
+fn autocovariance(dh: &[f64], weight: &[f64], lags: &[usize], pairs: &[f64]) -> Vec<f64> {
+    // The weighted values, 0 where the weight is (those samples and their pairs left out):
+    // each lag's sum is then a dot product, which vectorises (with the samples and their pairs
+    // tested one by one, this took some four fifths of a heights-only fit at 4 000 samples).
     let n = dh.len().min(weight.len());
-    let (x, on): (Vec<f64>, Vec<f64>) = dh[..n]
+    let x: Vec<f64> = dh[..n]
         .iter()
         .zip(&weight[..n])
-        .map(|(d, w)| if *w > 0.0 { (w * d, 1.0) } else { (0.0, 0.0) })
-        .unzip();
+        .map(|(d, w)| if *w > 0.0 { w * d } else { 0.0 })
+        .collect();
     lags.iter()
-        .map(|&l| {
-            if l >= n {
-                return 0.0;
-            }
-            let count = crate::identify::lm::dot(&on[l..], &on[..n - l]);
-            if count > 0.0 {
+        .zip(pairs)
+        .map(|(&l, &count)| {
+            if l < n && count > 0.0 {
                 crate::identify::lm::dot(&x[l..], &x[..n - l]) / count
             } else {
                 0.0
             }
         })
         .collect()
+}
+
+/// The lags a flight's heights' autocovariance is read at, with the number of pairs of samples
+/// the fit both weighs at each (the same for every draw flown on the flight's samples).
+struct Lags {
+    at: Vec<usize>,
+    pairs: Vec<f64>,
+}
+
+impl Lags {
+    fn new(weight: &[f64], at: Vec<usize>) -> Self {
+        let n = weight.len();
+        let on: Vec<f64> = weight
+            .iter()
+            .map(|w| if *w > 0.0 { 1.0 } else { 0.0 })
+            .collect();
+        let pairs = at
+            .iter()
+            .map(|&l| {
+                if l < n {
+                    crate::identify::lm::dot(&on[l..], &on[..n - l])
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Self { at, pairs }
+    }
 }
 
 /// The lags [`FedBackMap::read_speed_off_heights`] looks at over a window of `n` samples: from 1
@@ -758,12 +783,12 @@ impl FedBackMap<'_> {
         // (0.0196-0.0209), for about 25 ms more per fit.
         const SHAPE_DRAWS: u64 = 128;
         const DRAWS: u64 = 32;
-        let lags: Vec<Vec<usize>> = self
+        let lags: Vec<Lags> = self
             .group
             .iter()
-            .map(|p| shape_lags(p.exp.time.len()))
+            .map(|p| Lags::new(&p.exp.weight, shape_lags(p.exp.time.len())))
             .collect();
-        let mut alt: Vec<Vec<f64>> = lags.iter().map(|l| vec![0.0; l.len()]).collect();
+        let mut alt: Vec<Vec<f64>> = lags.iter().map(|l| vec![0.0; l.at.len()]).collect();
         let mut speed = alt.clone();
         let zeros = self.silence();
         // Draws `draws` of `set`: each one's refitted heights changes, altimeter and speed (at
@@ -810,7 +835,8 @@ impl FedBackMap<'_> {
             for (a, v) in draw_pairs(3_000, from..(from + BLOCK).min(SHAPE_DRAWS))? {
                 for (e, p) in self.group.iter().enumerate() {
                     for (mean, heights) in [(&mut alt[e], &a[e].0), (&mut speed[e], &v[e].0)] {
-                        let acv = autocovariance(heights, &p.exp.weight, &lags[e]);
+                        let acv =
+                            autocovariance(heights, &p.exp.weight, &lags[e].at, &lags[e].pairs);
                         for (sum, x) in mean.iter_mut().zip(acv) {
                             *sum += x / SHAPE_DRAWS as f64;
                         }
@@ -861,7 +887,7 @@ impl FedBackMap<'_> {
         let l = (3 * fall).clamp(10.min(speed.len()), speed.len());
         let w = &self.group[e].exp.weight;
         let read = |heights: &[f64]| -> f64 {
-            let d: Vec<f64> = autocovariance(heights, w, &lags[..l])
+            let d: Vec<f64> = autocovariance(heights, w, &lags.at[..l], &lags.pairs[..l])
                 .iter()
                 .zip(alt)
                 .map(|(o, a)| o - a)
@@ -1425,7 +1451,8 @@ mod tests {
             .expect("a held sample");
         dh[held] = f64::NAN;
         let lags = [0, 1, 2, 7, 100, 999, 1_000, 5_000];
-        let fast = autocovariance(&dh, &weight, &lags);
+        let pairs = Lags::new(&weight, lags.to_vec()).pairs;
+        let fast = autocovariance(&dh, &weight, &lags, &pairs);
         for (&l, got) in lags.iter().zip(&fast) {
             let (mut sum, mut size, mut count) = (0.0, 0.0, 0usize);
             for k in l..n {
