@@ -780,7 +780,7 @@ impl FedBackMap<'_> {
         // The shapes are common to every flight's reading, so their Monte Carlo error is a
         // bias: from 32 draws the level read over 100 simulated flights per kp moved by ±10 %
         // with the draws' seeds (0.0172-0.0212 m/s for 0.02), from 128 by under 1 %
-        // (0.0196-0.0209), for about 25 ms more per fit.
+        // (0.0196-0.0209), for about 25 ms more per fit when each lag was summed pair by pair.
         const SHAPE_DRAWS: u64 = 128;
         const DRAWS: u64 = 32;
         let lags: Vec<Lags> = self
