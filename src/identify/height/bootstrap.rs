@@ -797,7 +797,7 @@ impl FedBackMap<'_> {
         let draw_pairs = |set: u64,
                           draws: std::ops::Range<u64>|
          -> Result<Vec<(Changes, Changes)>, String> {
-            let noise: Vec<(Vec<Vec<f64>>, Vec<Vec<f64>>)> = draws
+            let noise: Vec<Draw> = draws
                 .map(|draw| {
                     let (nh, _) = self.noise_draw(set + draw, 1.0, 0.0);
                     let mut rng = Rng::new((0x5bee_d0ff + set) ^ draw.wrapping_mul(0x9E37_79B9));
