@@ -396,7 +396,7 @@ impl<'a> FedBackMap<'a> {
     /// logged: each draw is [height noise, speed noise, speed error acted on], per flight.
     /// The responses are computed four at a time ([`loop_sim::NoiseResponse::respond_lanes`]), the
     /// same numbers as one at a time.
-    fn flown_many(&self, draws: &[[&[Vec<f64>]; 3]]) -> Vec<Changes> {
+    pub(super) fn flown_many(&self, draws: &[[&[Vec<f64>]; 3]]) -> Vec<Changes> {
         const LANES: usize = 4;
         let mut out: Vec<Changes> = vec![Vec::with_capacity(self.flights.len()); draws.len()];
         for (e, f) in self.flights.iter().enumerate() {

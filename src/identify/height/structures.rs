@@ -1204,6 +1204,32 @@ mod tests {
         assert!(share > 0.0 && share < 1.0, "a share read: {share}");
     }
 
+    #[test]
+    fn draws_flown_together_are_each_the_draw_flown_alone() {
+        // Six draws (a block of four lanes and two left over) on a lab flight, each against
+        // itself flown alone: the same numbers, to the bit.
+        let (group, opts) = prepared(2.0, 11);
+        let settings = LmSettings::default();
+        let (problem, pem, speed_weight) =
+            loop_estimate(&group, &opts, &settings, false).expect("fits");
+        let map = bootstrap::FedBackMap::new(&problem, &group, &pem.lm, &pem.noise, speed_weight)
+            .expect("a map");
+        let len = group[0].exp.time.len();
+        let mut rng = crate::synth::Rng::new(61);
+        let draws: Vec<[Vec<Vec<f64>>; 3]> = (0..6)
+            .map(|_| std::array::from_fn(|_| vec![(0..len).map(|_| rng.normal()).collect()]))
+            .collect();
+        let refs: Vec<[&[Vec<f64>]; 3]> = draws
+            .iter()
+            .map(|d| [&d[0][..], &d[1][..], &d[2][..]])
+            .collect();
+        let together = map.flown_many(&refs);
+        assert_eq!(together.len(), 6);
+        for (i, (d, got)) in draws.iter().zip(&together).enumerate() {
+            assert_eq!(*got, map.flown(&d[0], &d[1], &d[2]), "draw {i}");
+        }
+    }
+
     /// [`the_fed_back_covariance_is_that_of_every_noise_sample_at_once`] on one flight; the
     /// share of the speed error it takes the loop to act on.
     fn covariance_against_the_sum((group, opts): (Vec<Prepared>, HeightOptions)) -> f64 {
