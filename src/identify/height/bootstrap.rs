@@ -20,6 +20,7 @@
 //! refits are its check, draws at the level the fit reports.
 
 use super::*;
+use crate::identify::lm::dot;
 use crate::synth::Rng;
 use faer::Mat;
 
@@ -433,30 +434,59 @@ impl<'a> FedBackMap<'a> {
         change: &[(Vec<f64>, Vec<f64>)],
         out: &mut [f64],
     ) -> Result<(), String> {
-        let mut i = 0;
-        for (p, (dh, _)) in self.group.iter().zip(change) {
-            for (k, w) in p.exp.weight.iter().enumerate() {
-                if *w > 0.0 {
-                    *out.get_mut(i).ok_or("more output errors than the fit's")? = -w * dh[k];
-                    i += 1;
-                }
-            }
+        let mut rows = 0;
+        for (i, row) in self.output_rows().enumerate() {
+            let (dh, dv) = change
+                .get(row.flight)
+                .ok_or("a flight without its change")?;
+            let d = if row.speed { dv } else { dh };
+            let d = d
+                .get(row.sample)
+                .ok_or("a change shorter than its flight")?;
+            *out.get_mut(i).ok_or("more output errors than the fit's")? = -row.weight * d;
+            rows = i + 1;
         }
-        if let Some(w) = self.speed_weight {
-            for (p, (_, dv)) in self.group.iter().zip(change) {
-                if p.speed.is_some() {
-                    for d in dv {
-                        *out.get_mut(i).ok_or("more output errors than the fit's")? = -w * d;
-                        i += 1;
-                    }
-                }
-            }
-        }
-        if i != out.len() {
-            return Err(format!("{i} output errors against the fit's {}", out.len()));
+        if rows != out.len() {
+            return Err(format!(
+                "{rows} output errors against the fit's {}",
+                out.len()
+            ));
         }
         self.noise.whiten(out);
         Ok(())
+    }
+
+    /// The fit's output errors in its order: the weighed heights of every flight, then, with a
+    /// speed weight, the logged speeds of every flight that has them.
+    fn output_rows(&self) -> impl Iterator<Item = OutputRow> + '_ {
+        let heights = self.group.iter().enumerate().flat_map(|(flight, p)| {
+            p.exp
+                .weight
+                .iter()
+                .enumerate()
+                .filter(|(_, w)| **w > 0.0)
+                .map(move |(sample, &weight)| OutputRow {
+                    flight,
+                    speed: false,
+                    sample,
+                    weight,
+                })
+        });
+        let speeds = self.speed_weight.into_iter().flat_map(move |weight| {
+            self.group
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| p.speed.is_some())
+                .flat_map(move |(flight, p)| {
+                    (0..p.exp.time.len()).map(move |sample| OutputRow {
+                        flight,
+                        speed: true,
+                        sample,
+                        weight,
+                    })
+                })
+        });
+        heights.chain(speeds)
     }
 
     /// The Gauss–Newton step from θ̂ for a change of the data, −(JᵀJ)⁻¹Jᵀ·L·δr.
@@ -480,34 +510,22 @@ impl<'a> FedBackMap<'a> {
         for i in 0..p {
             let mut y: Vec<f64> = (0..self.m.ncols()).map(|l| self.m[(i, l)]).collect();
             self.noise.whiten_transpose(&mut y);
-            // The weights on each flight's heights and logged speeds, laid out as
-            // residual_change lays out the output errors.
-            let mut rows = y.iter();
-            let mut next = || {
-                rows.next()
-                    .copied()
-                    .ok_or("more output errors than the fit's")
-            };
-            let mut seeds: Vec<(Vec<f64>, Vec<f64>)> = Vec::with_capacity(self.group.len());
-            for p in self.group {
-                let mut ch = vec![0.0; p.exp.time.len()];
-                for (c, w) in ch.iter_mut().zip(&p.exp.weight) {
-                    if *w > 0.0 {
-                        *c = w * next()?;
-                    }
-                }
-                seeds.push((ch, vec![0.0; p.exp.time.len()]));
+            // The weights on each flight's heights and logged speeds, laid out as the output
+            // errors are.
+            let mut seeds: Vec<(Vec<f64>, Vec<f64>)> = self
+                .group
+                .iter()
+                .map(|p| (vec![0.0; p.exp.time.len()], vec![0.0; p.exp.time.len()]))
+                .collect();
+            let mut rows = 0;
+            for (l, row) in self.output_rows().enumerate() {
+                let yl = *y.get(l).ok_or("more output errors than the fit's")?;
+                let (ch, cv) = &mut seeds[row.flight];
+                let c = if row.speed { cv } else { ch };
+                c[row.sample] = row.weight * yl;
+                rows = l + 1;
             }
-            if let Some(w) = self.speed_weight {
-                for (p, (_, cv)) in self.group.iter().zip(&mut seeds) {
-                    if p.speed.is_some() {
-                        for c in cv.iter_mut() {
-                            *c = w * next()?;
-                        }
-                    }
-                }
-            }
-            if rows.next().is_some() {
+            if rows != y.len() {
                 return Err("fewer output errors than the fit's".into());
             }
             let flights = self
@@ -608,6 +626,15 @@ impl<'a> FedBackMap<'a> {
     }
 }
 
+/// One of a fit's output errors ([`FedBackMap::output_rows`]): a flight's height or logged
+/// speed at one sample, and its weight.
+struct OutputRow {
+    flight: usize,
+    speed: bool,
+    sample: usize,
+    weight: f64,
+}
+
 /// [`FedBackMap::step_gradients`]: per parameter, per flight.
 struct StepGradients(Vec<Vec<NoiseGradient>>);
 
@@ -618,10 +645,6 @@ struct NoiseGradient {
     height: Vec<f64>,
     logged: Vec<f64>,
     acted: Vec<f64>,
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(a, b)| a * b).sum()
 }
 
 /// A flight's heights change's autocovariance at each of `lags`, over the pairs of samples the
@@ -641,7 +664,7 @@ fn autocovariance(dh: &[f64], weight: &[f64], lags: &[usize], pairs: &[f64]) -> 
         .zip(pairs)
         .map(|(&l, &count)| {
             if l < n && count > 0.0 {
-                crate::identify::lm::dot(&x[l..], &x[..n - l]) / count
+                dot(&x[l..], &x[..n - l]) / count
             } else {
                 0.0
             }
@@ -667,7 +690,7 @@ impl Lags {
             .iter()
             .map(|&l| {
                 if l < n {
-                    crate::identify::lm::dot(&on[l..], &on[..n - l])
+                    dot(&on[l..], &on[..n - l])
                 } else {
                     0.0
                 }
