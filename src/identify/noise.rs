@@ -65,59 +65,49 @@ impl NoiseModel {
 
     /// A(q)·e in place, block by block (zero before each block's first sample).
     pub fn whiten(&self, e: &mut [f64]) {
-        let mut start = 0;
-        let mut past = Vec::new();
-        for (len, a) in self.blocks.iter().zip(&self.ar) {
-            let block = &mut e[start..start + len];
-            start += len;
-            if a.is_empty() {
-                continue;
-            }
-            // past[k] = Σᵢ aᵢ·e[k − i], lag by lag over the whole block (a loop the compiler
-            // vectorises), the terms added in the order of i; the first p samples see only
-            // the history the block has.
-            past.clear();
-            past.resize(block.len(), 0.0);
-            for (i, &ai) in a.iter().enumerate() {
-                let lag = i + 1;
-                if lag >= block.len() {
-                    break;
-                }
-                for (p, e) in past[lag..].iter_mut().zip(&block[..block.len() - lag]) {
-                    *p += ai * e;
-                }
-            }
-            for (e, p) in block.iter_mut().zip(&past) {
-                *e += p;
-            }
-        }
+        self.filter(e, false);
     }
 
     /// The transpose of [`Self::whiten`] in place: ⟨x, A·e⟩ = ⟨Aᵀ·x, e⟩, each block's
     /// x[k] + Σᵢ aᵢ·x[k + i] (zero past the block's last sample). A linear function of the
     /// whitened residuals, c·(A·e), is then (Aᵀ·c)·e.
     pub fn whiten_transpose(&self, x: &mut [f64]) {
+        self.filter(x, true);
+    }
+
+    /// [`Self::whiten`], or with `transpose` its transpose: each block's x[k] plus
+    /// Σᵢ aᵢ·x[k − i] (the past, zero before the block), or Σᵢ aᵢ·x[k + i] (what follows,
+    /// zero after it).
+    fn filter(&self, x: &mut [f64], transpose: bool) {
         let mut start = 0;
-        let mut ahead = Vec::new();
+        let mut sum = Vec::new();
         for (len, a) in self.blocks.iter().zip(&self.ar) {
             let block = &mut x[start..start + len];
             start += len;
             if a.is_empty() {
                 continue;
             }
-            ahead.clear();
-            ahead.resize(block.len(), 0.0);
+            // Lag by lag over the whole block (a loop the compiler vectorises), the terms added
+            // in the order of i; the first (or last) p samples see only what the block has.
+            sum.clear();
+            sum.resize(block.len(), 0.0);
+            let n = block.len();
             for (i, &ai) in a.iter().enumerate() {
                 let lag = i + 1;
-                if lag >= block.len() {
+                if lag >= n {
                     break;
                 }
-                for (p, x) in ahead[..block.len() - lag].iter_mut().zip(&block[lag..]) {
-                    *p += ai * x;
+                let (to, from) = if transpose {
+                    (&mut sum[..n - lag], &block[lag..])
+                } else {
+                    (&mut sum[lag..], &block[..n - lag])
+                };
+                for (s, x) in to.iter_mut().zip(from) {
+                    *s += ai * x;
                 }
             }
-            for (x, p) in block.iter_mut().zip(&ahead) {
-                *x += p;
+            for (x, s) in block.iter_mut().zip(&sum) {
+                *x += s;
             }
         }
     }
