@@ -40,8 +40,8 @@ fn main() -> std::process::ExitCode {
 /// Committed on demand it stays near glibc's (README: Hardening). Freed pages are returned
 /// 10 ms after they are freed, not at once: a fit frees and allocates again within that time,
 /// and purged at once each such page cost an `madvise`, a TLB shootdown on every core and a
-/// page fault (with `wrk` on `best` fits: 213 requests a second at once, 415 after 10 ms; in a
-/// 150 s soak 12 % more requests for 8 to 16 MiB more resident).
+/// page fault (with `wrk` on `best` fits, alternating: 213 and 210 requests a second at once,
+/// 373 and 333 after 10 ms; in a 150 s soak 12 % more requests for 8 to 16 MiB more resident).
 ///
 /// Any other command ends within seconds: its arenas are committed eagerly (the default) and
 /// the pages it frees are kept for its next allocations rather than returned and faulted in

@@ -340,8 +340,8 @@ impl Residuals for Linear<'_, '_> {
 fn minimize(problem: &PlantProblem, theta0: &[f64], settings: &LmSettings) -> LmReport {
     let (lower, upper) = problem.bounds();
     let linear = Linear(problem);
-    let (plo, phi_hi) = linear.bounds();
-    let first = lm::minimize(&linear, &Linear::phi(theta0), &plo, &phi_hi, settings);
+    let (phi_lo, phi_hi) = linear.bounds();
+    let first = lm::minimize(&linear, &Linear::phi(theta0), &phi_lo, &phi_hi, settings);
     let start = if matches!(first.status, FitStatus::Failed { .. }) {
         theta0.to_vec()
     } else {
@@ -713,8 +713,8 @@ mod tests {
         // Against Levenberg–Marquardt in θ alone from the same start: on lab flights at kp
         // 0.5 to 3 (the logged speed the one the loop acted on, an interior optimum) the same
         // point, each parameter within 1 % of its standard error; on the benchmarks' record,
-        // whose logged speed is a
-        // second reading and whose optimum is at the mass's bound, in fewer iterations. The
+        // whose logged speed is a second reading and whose optimum is at the mass's bound, in
+        // fewer iterations. The
         // cost is everywhere within 1e-6 of θ's alone, relative: each run stops where a step
         // lowers it by under 1e-10, which a slowly converging path can meet well above its
         // minimum (the kp 1 flight's costs differ by 1.6e-8). A cost δ above the minimum,

@@ -1184,11 +1184,8 @@ mod tests {
         // order: to rounding, 1e-9 of each entry's scale (√(Σ_aa·Σ_bb)). On a lab flight (the
         // loop acting on the whole logged speed error), and on one with a second speed reading
         // logged, where the loop acts on a share of it read off the heights.
-        let shares = [covariance_against_the_sum(prepared(2.0, 11))];
-        assert_eq!(
-            shares[0], 1.0,
-            "the lab's loop acts on all of its speed error"
-        );
+        let share = covariance_against_the_sum(prepared(2.0, 11));
+        assert_eq!(share, 1.0, "the lab's loop acts on all of its speed error");
         let truth = FlightTruth::lab(1.0, crate::montecarlo::step_for(1.0), 300);
         let mut table = flight_log(&truth);
         crate::synth::LogFault::SecondSpeedReading.apply(&mut table, truth.dt, 900);
